@@ -1,0 +1,263 @@
+"""Start, watch and stop the platform's real processes: Redis, Celery workers, Daphne.
+
+Used by ``errp serve`` (behind ``make run``) and by the integration-test fixtures, so the
+processes a test talks to are started exactly as a user's are. Every process runs in its own
+process group, its pid is written to a file, and :meth:`ManagedProcess.stop` ends the whole
+group by pid (SIGTERM, then SIGKILL after a grace period) so nothing is left behind.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from errp.paths import PLATFORM_DIR, REPO_ROOT
+
+logger = logging.getLogger(__name__)
+
+
+class ProcessError(RuntimeError):
+    """A managed process failed to start, died, or did not become ready in time."""
+
+
+def free_port(host: str = "127.0.0.1") -> int:
+    """Return a TCP port on ``host`` that nothing listens on right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind((host, 0))
+        return sock.getsockname()[1]
+
+
+def port_is_open(port: int, host: str = "127.0.0.1", timeout: float = 0.2) -> bool:
+    """True when something accepts TCP connections on ``host:port``."""
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            return True
+    except OSError:
+        return False
+
+
+def platform_env(extra: dict[str, str] | None = None) -> dict[str, str]:
+    """The environment every platform process gets: ``platform/`` and the repo on the path."""
+    env = dict(os.environ)
+    paths = [str(PLATFORM_DIR), str(REPO_ROOT)]
+    if env.get("PYTHONPATH"):
+        paths.append(env["PYTHONPATH"])
+    env["PYTHONPATH"] = os.pathsep.join(paths)
+    env.setdefault("DJANGO_SETTINGS_MODULE", "config.settings")
+    env["PYTHONUNBUFFERED"] = "1"
+    if extra:
+        env.update(extra)
+    return env
+
+
+@dataclass
+class ManagedProcess:
+    """One supervised child process with a pid file and a log file.
+
+    Attributes
+    ----------
+    name : str
+        Short name used in messages and file names (``redis``, ``worker``, ``web``).
+    argv : sequence of str
+        The command line.
+    run_dir : Path
+        Folder for ``<name>.pid`` and ``<name>.log``.
+    env : dict or None
+        Environment of the child; the parent's when None.
+    cwd : Path or None
+        Working directory of the child.
+    ready : callable or None
+        ``ready() -> bool``; :meth:`start` waits until it returns True.
+    """
+
+    name: str
+    argv: Sequence[str]
+    run_dir: Path
+    env: dict[str, str] | None = None
+    cwd: Path | None = None
+    ready: Callable[[], bool] | None = None
+    popen: subprocess.Popen | None = field(default=None, init=False, repr=False)
+
+    @property
+    def pid_path(self) -> Path:
+        return self.run_dir / f"{self.name}.pid"
+
+    @property
+    def log_path(self) -> Path:
+        return self.run_dir / f"{self.name}.log"
+
+    @property
+    def pid(self) -> int | None:
+        return self.popen.pid if self.popen else None
+
+    def start(self, timeout: float = 30.0) -> ManagedProcess:
+        """Start the process in a new session and wait until it is ready.
+
+        Raises
+        ------
+        ProcessError
+            If the process exits early or is not ready within ``timeout`` seconds; the tail
+            of its log is included in the message.
+        """
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        log = open(self.log_path, "ab")  # noqa: SIM115 - the child owns it for its lifetime
+        logger.info("starting %s: %s", self.name, " ".join(self.argv))
+        self.popen = subprocess.Popen(
+            list(self.argv),
+            env=self.env,
+            cwd=self.cwd,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,  # own process group: stop() reaches its children too
+        )
+        log.close()
+        self.pid_path.write_text(f"{self.popen.pid}\n")
+        deadline = time.monotonic() + timeout
+        while True:
+            if self.popen.poll() is not None:
+                raise ProcessError(
+                    f"{self.name} exited with code {self.popen.returncode} while starting; "
+                    f"log {self.log_path}:\n{self.log_tail()}"
+                )
+            if self.ready is None or self.ready():
+                return self
+            if time.monotonic() > deadline:
+                self.stop()
+                raise ProcessError(
+                    f"{self.name} was not ready after {timeout:.0f} s; "
+                    f"log {self.log_path}:\n{self.log_tail()}"
+                )
+            time.sleep(0.1)
+
+    def alive(self) -> bool:
+        return self.popen is not None and self.popen.poll() is None
+
+    def stop(self, grace: float = 10.0) -> None:
+        """End the process group: SIGTERM, then SIGKILL after ``grace`` seconds."""
+        if self.popen is None:
+            return
+        if self.popen.poll() is None:
+            try:
+                os.killpg(self.popen.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+            try:
+                self.popen.wait(grace)
+            except subprocess.TimeoutExpired:
+                logger.warning("%s ignored SIGTERM for %.0f s; killing it", self.name, grace)
+                try:
+                    os.killpg(self.popen.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                self.popen.wait(5)
+        # The leader is gone; make sure no straggler of its group survives it.
+        try:
+            os.killpg(self.popen.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        self.pid_path.unlink(missing_ok=True)
+
+    def log_tail(self, lines: int = 30) -> str:
+        try:
+            text = self.log_path.read_text(errors="replace")
+        except FileNotFoundError:
+            return "(no log)"
+        return "\n".join(text.splitlines()[-lines:])
+
+
+def _redis_ping(port: int) -> bool:
+    import redis
+
+    try:
+        return bool(redis.Redis(host="127.0.0.1", port=port, socket_timeout=0.5).ping())
+    except redis.RedisError:
+        return False
+
+
+def redis_process(port: int, run_dir: Path) -> ManagedProcess:
+    """A private Redis on loopback: no persistence, pid and log under ``run_dir``."""
+    binary = shutil.which("redis-server")
+    if binary is None:
+        raise ProcessError(
+            "redis-server is not installed: install Debian's 'redis-server' package "
+            "(apt-get install redis-server), or run 'make run', which installs it when it may."
+        )
+    argv = [
+        binary,
+        "--port", str(port),
+        "--bind", "127.0.0.1",
+        "--save", "",
+        "--appendonly", "no",
+        "--daemonize", "no",
+        "--dir", str(run_dir),
+        "--protected-mode", "yes",
+    ]  # fmt: skip
+    return ManagedProcess("redis", argv, run_dir, ready=lambda: _redis_ping(port))
+
+
+def worker_process(
+    run_dir: Path,
+    env: dict[str, str],
+    *,
+    name: str = "worker",
+    queues: str = "default,rl",
+    concurrency: int = 1,
+    ready_timeout: float = 60.0,
+) -> ManagedProcess:
+    """A Celery worker of the platform's app, ready once it answers a control ping."""
+    hostname = f"{name}-{os.getpid()}@%h"
+    argv = [
+        sys.executable, "-m", "celery", "-A", "config", "worker",
+        "--queues", queues,
+        "--concurrency", str(concurrency),
+        "--hostname", hostname,
+        "--loglevel", "INFO",
+        "--without-gossip", "--without-mingle",
+    ]  # fmt: skip
+
+    def ready() -> bool:
+        return _worker_answers(env, name)
+
+    return ManagedProcess(name, argv, run_dir, env=env, cwd=PLATFORM_DIR, ready=ready)
+
+
+def _worker_answers(env: dict[str, str], name_prefix: str) -> bool:
+    """Ask the broker in ``env`` whether a worker whose name starts with the prefix is up."""
+    from kombu import Connection
+
+    try:
+        with Connection(env["REDIS_URL"], connect_timeout=1) as conn:
+            conn.ensure_connection(max_retries=1)
+            from celery import Celery
+
+            probe = Celery(broker=env["REDIS_URL"])
+            probe.conf.accept_content = ["json"]
+            replies = probe.control.ping(timeout=0.5, connection=conn) or []
+    except Exception:  # noqa: BLE001 - not ready yet, whatever the reason
+        return False
+    return any(next(iter(r)).startswith(f"{name_prefix}-") for r in replies)
+
+
+def web_process(
+    port: int, run_dir: Path, env: dict[str, str], *, name: str = "web"
+) -> ManagedProcess:
+    """Daphne serving the platform's ASGI app on ``127.0.0.1:port``."""
+    argv = [
+        sys.executable, "-m", "daphne",
+        "-b", "127.0.0.1", "-p", str(port),
+        "--access-log", str(run_dir / f"{name}-access.log"),
+        "config.asgi:application",
+    ]  # fmt: skip
+    return ManagedProcess(
+        name, argv, run_dir, env=env, cwd=PLATFORM_DIR, ready=lambda: port_is_open(port)
+    )

@@ -1,0 +1,139 @@
+"""``errp serve``: run the whole platform on this machine (what ``make run`` calls).
+
+Starts, as separate supervised processes, a private Redis on a loopback non-default port
+(no persistence; pid and log under ``var/``), one Celery worker and Daphne serving the ASGI
+app; migrates the database first and prints the URLs and a staff login. Ctrl-C (or SIGTERM)
+stops every process by pid; if any of them dies, the others are stopped too and the command
+exits non-zero, saying which one and where its log is.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from errp.paths import REPO_ROOT, var_dir
+from errp.processes import (
+    ManagedProcess,
+    ProcessError,
+    platform_env,
+    port_is_open,
+    redis_process,
+    web_process,
+    worker_process,
+)
+
+logger = logging.getLogger(__name__)
+
+DEFAULT_WEB_PORT = 8000
+DEFAULT_REDIS_PORT = 6390  # not Redis's 6379: the private instance must not meet a system one
+
+
+def add_serve_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        "serve",
+        help="run the platform: private Redis + Celery worker + Daphne (make run)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--port", type=int, default=int(os.environ.get("ERRP_PORT", DEFAULT_WEB_PORT)),
+        help="HTTP port of the web server on 127.0.0.1 (default %(default)s, env ERRP_PORT)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--redis-port", type=int,
+        default=int(os.environ.get("ERRP_REDIS_PORT", DEFAULT_REDIS_PORT)),
+        help="port of the private Redis on 127.0.0.1 (default %(default)s, env ERRP_REDIS_PORT)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--no-worker", action="store_true", help="do not start a Celery worker on this machine"
+    )
+    parser.set_defaults(func=serve)
+
+
+def _manage(*args: str, env: dict[str, str]) -> str:
+    result = subprocess.run(
+        [sys.executable, str(REPO_ROOT / "manage.py"), *args],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    if result.returncode != 0:
+        raise ProcessError(f"manage.py {' '.join(args)} failed:\n{result.stdout}{result.stderr}")
+    return result.stdout
+
+
+def serve(args: argparse.Namespace) -> int:
+    run_dir = var_dir()
+    for port, what in ((args.port, "web server"), (args.redis_port, "private Redis")):
+        if port_is_open(port):
+            logger.error(
+                "port %d (for the %s) is already in use on 127.0.0.1: is another 'make run' "
+                "going? Stop it, or choose another port (--port / --redis-port).",
+                port,
+                what,
+            )
+            return 1
+
+    env = platform_env({"REDIS_URL": f"redis://127.0.0.1:{args.redis_port}/0"})
+    database = env.get("DATABASE_URL") or f"sqlite:///{run_dir / 'errp.sqlite3'}"
+    print(f"ErrP Lab: database {database.split('@')[-1]}, state in {run_dir}", flush=True)
+    print("Migrating the database ...", flush=True)
+    _manage("migrate", "--noinput", env=env)
+    login = _manage("ensure_staff", env=env).strip()
+
+    processes: list[ManagedProcess] = []
+
+    def stop_all(*_: object) -> None:
+        for process in reversed(processes):
+            process.stop()
+
+    def on_signal(signum: int, _frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        processes.append(redis_process(args.redis_port, run_dir).start())
+        if not args.no_worker:
+            processes.append(worker_process(run_dir, env).start(timeout=90))
+        processes.append(web_process(args.port, run_dir, env).start(timeout=60))
+        base = f"http://127.0.0.1:{args.port}"
+        print(
+            "\nErrP Lab is running:\n"
+            f"  home            {base}/\n"
+            f"  participant demo {base}/study/demo/\n"
+            f"  dashboards      {base}/dashboards/  (staff)\n"
+            f"  admin           {base}/admin/\n"
+            f"  health          {base}/healthz\n"
+            f"  {login}\n"
+            f"  logs            {run_dir}/{{redis,worker,web}}.log\n"
+            "Press Ctrl-C to stop.",
+            flush=True,
+        )
+        while True:
+            for process in processes:
+                if not process.alive():
+                    logger.error(
+                        "%s stopped unexpectedly (code %s); log %s:\n%s",
+                        process.name,
+                        process.popen.returncode if process.popen else "?",
+                        process.log_path,
+                        process.log_tail(),
+                    )
+                    return 1
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        print("\nStopping ...", flush=True)
+        return 0
+    except ProcessError as error:
+        logger.error("%s", error)
+        return 1
+    finally:
+        stop_all()
+        print("All ErrP Lab processes stopped.", flush=True)
+

@@ -1,0 +1,110 @@
+"""Health checks of every part the platform needs (selectors: they only read).
+
+Each check returns a dict with ``ok`` (bool), ``ms`` (how long the check took) and details or
+an ``error``; :func:`platform_health` gathers them. A part that depends on another that is
+down (the worker on Redis) is reported as down with the reason, without waiting for timeouts.
+"""
+
+from __future__ import annotations
+
+import platform
+import secrets
+import sys
+import time
+from collections.abc import Callable
+
+from asgiref.sync import async_to_sync
+from django.conf import settings
+from django.db import connection
+
+
+def _timed(check: Callable[[], dict]) -> dict:
+    started = time.perf_counter()
+    try:
+        result = check()
+    except Exception as error:  # noqa: BLE001 - a health page reports failures, it never raises
+        result = {"ok": False, "error": f"{type(error).__name__}: {error}"}
+    result.setdefault("ok", True)
+    result["ms"] = round((time.perf_counter() - started) * 1000, 1)
+    return result
+
+
+def check_database() -> dict:
+    with connection.cursor() as cursor:
+        cursor.execute("SELECT 1")
+        cursor.fetchone()
+    return {"vendor": connection.vendor, "name": str(settings.DATABASES["default"]["NAME"])}
+
+
+def check_redis() -> dict:
+    import redis
+
+    client = redis.Redis.from_url(settings.REDIS_URL, socket_timeout=1, socket_connect_timeout=1)
+    info = client.info("server")
+    return {"version": info.get("redis_version"), "port": info.get("tcp_port")}
+
+
+def check_workers() -> dict:
+    from config.celery import app
+
+    replies = app.control.ping(timeout=1.0) or []
+    names = sorted(name for reply in replies for name in reply)
+    if not names:
+        return {"ok": False, "error": "no Celery worker answered within 1 s", "workers": []}
+    return {"workers": names}
+
+
+def check_channel_layer() -> dict:
+    from channels.layers import get_channel_layer
+
+    layer = get_channel_layer()
+    if layer is None:
+        return {"ok": False, "error": "CHANNEL_LAYERS is not configured"}
+
+    async def round_trip() -> bool:
+        import asyncio
+
+        channel = await layer.new_channel()
+        nonce = secrets.token_hex(8)
+        await layer.send(channel, {"type": "health.ping", "nonce": nonce})
+        message = await asyncio.wait_for(layer.receive(channel), timeout=2)
+        return message.get("nonce") == nonce
+
+    if not async_to_sync(round_trip)():
+        return {"ok": False, "error": "the channel layer returned another message"}
+    return {"backend": type(layer).__name__}
+
+
+def runtime() -> dict:
+    return {
+        "python": sys.version.split()[0],
+        "platform_system": platform.system(),
+        "platform_module": getattr(platform, "__file__", None),
+    }
+
+
+def platform_health(*, roundtrip: bool = True) -> dict:
+    """Status of database, Redis, workers, channel layer and (optionally) a job round trip.
+
+    Returns
+    -------
+    dict
+        ``{"status": "ok" | "degraded", "checks": {...}, "runtime": {...}}``.
+    """
+    from jobs.services import job_roundtrip
+
+    checks = {"database": _timed(check_database), "redis": _timed(check_redis)}
+    down = {"ok": False, "error": "Redis is down", "ms": 0.0}
+    if checks["redis"]["ok"]:
+        checks["worker"] = _timed(check_workers)
+        checks["channel_layer"] = _timed(check_channel_layer)
+    else:
+        checks["worker"] = dict(down)
+        checks["channel_layer"] = dict(down)
+    if roundtrip:
+        if checks["worker"]["ok"]:
+            checks["job_roundtrip"] = _timed(lambda: job_roundtrip(timeout=5.0))
+        else:
+            checks["job_roundtrip"] = {"ok": False, "error": "no worker is up", "ms": 0.0}
+    status = "ok" if all(check["ok"] for check in checks.values()) else "degraded"
+    return {"status": status, "checks": checks, "runtime": runtime()}
