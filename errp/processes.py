@@ -8,6 +8,7 @@ group by pid (SIGTERM, then SIGKILL after a grace period) so nothing is left beh
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import shutil
@@ -147,24 +148,18 @@ class ManagedProcess:
         if self.popen is None:
             return
         if self.popen.poll() is None:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.killpg(self.popen.pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
             try:
                 self.popen.wait(grace)
             except subprocess.TimeoutExpired:
                 logger.warning("%s ignored SIGTERM for %.0f s; killing it", self.name, grace)
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     os.killpg(self.popen.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
                 self.popen.wait(5)
         # The leader is gone; make sure no straggler of its group survives it.
-        try:
+        with contextlib.suppress(ProcessLookupError, PermissionError):
             os.killpg(self.popen.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
         self.pid_path.unlink(missing_ok=True)
 
     def log_tail(self, lines: int = 30) -> str:
@@ -240,7 +235,7 @@ def _worker_answers(env: dict[str, str], name_prefix: str) -> bool:
             conn.ensure_connection(max_retries=1)
             from celery import Celery
 
-            probe = Celery(broker=env["REDIS_URL"])
+            probe = Celery(broker=env["REDIS_URL"], set_as_current=False)
             probe.conf.accept_content = ["json"]
             replies = probe.control.ping(timeout=0.5, connection=conn) or []
     except Exception:  # noqa: BLE001 - not ready yet, whatever the reason

@@ -136,4 +136,3 @@ def serve(args: argparse.Namespace) -> int:
     finally:
         stop_all()
         print("All ErrP Lab processes stopped.", flush=True)
-

@@ -16,4 +16,6 @@ class ClockConsumer(AsyncJsonWebsocketConsumer):
     """
 
     async def receive_json(self, content, **kwargs):
-        await self.send_json({"client_time": content.get("client_time"), "server_time": time.time()})
+        await self.send_json(
+            {"client_time": content.get("client_time"), "server_time": time.time()}
+        )

@@ -35,7 +35,11 @@ class Command(BaseCommand):
             self.stdout.write(f"staff login     {username} / {password}  (new)")
             return
         remembered = login_file.read_text().split() if login_file.exists() else []
-        if len(remembered) == 2 and remembered[0] == username and user.check_password(remembered[1]):
+        if (
+            len(remembered) == 2
+            and remembered[0] == username
+            and user.check_password(remembered[1])
+        ):
             self.stdout.write(f"staff login     {username} / {remembered[1]}")
         else:
             self.stdout.write(

@@ -1,0 +1,59 @@
+# ErrP Lab. Two commands: `make run` (set up + start the platform) and `make test` (set up +
+# the whole test suite). Set-up is idempotent: a second run skips what is done.
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+PG_URL ?= postgres://127.0.0.1:5432/test
+
+.PHONY: run test lint format bench reproduce lock clean system-run system-test help
+.DEFAULT_GOAL := help
+
+help:
+	@echo "make run    set up and start the platform at http://127.0.0.1:8000 (Ctrl-C stops it)"
+	@echo "make test   set up and run ruff + the whole test suite (SQLite, and PostgreSQL when one answers)"
+	@echo "make bench  run the benchmarks under benchmarks/ (results in benchmarks/results/)"
+
+# --- set-up -------------------------------------------------------------------------------
+$(STAMP): pyproject.toml requirements.lock
+	@test -x $(PY) || $$(scripts/find-python.sh) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade "pip>=24"
+	$(PY) -m pip install --quiet -c requirements.lock -e ".[dev]"
+	@touch $@
+
+system-run:
+	@scripts/ensure-system-packages.sh redis-server:redis-server
+
+system-test:
+	@scripts/ensure-system-packages.sh redis-server:redis-server chromium:chromium
+
+# --- the two commands ---------------------------------------------------------------------
+run: system-run $(STAMP)
+	@$(VENV)/bin/errp serve
+
+test: system-test $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(PY) -m pytest
+	@if $(PY) scripts/database_answers.py "$${DATABASE_URL:-$(PG_URL)}"; then \
+	  echo "== database-backed tests again on PostgreSQL ($${DATABASE_URL:-$(PG_URL)})"; \
+	  DATABASE_URL="$${DATABASE_URL:-$(PG_URL)}" $(PY) -m pytest tests/platform; \
+	else echo "== no PostgreSQL answers at $${DATABASE_URL:-$(PG_URL)}: database tests ran on SQLite only"; fi
+
+# --- the rest -----------------------------------------------------------------------------
+lint: $(STAMP)
+	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check .
+
+format: $(STAMP)
+	$(VENV)/bin/ruff check --fix . && $(VENV)/bin/ruff format .
+
+bench: $(STAMP)
+	@for script in benchmarks/bench_*.py; do echo "== $$script"; $(PY) $$script || exit 1; done
+
+lock: $(STAMP)
+	$(PY) -m pip freeze --exclude-editable | sed 's/+cpu//' > requirements.lock.new
+	@{ echo "# Full pin set resolved from pyproject.toml (pip freeze); used as pip constraints by the Makefile."; \
+	   echo "# Regenerate with: make lock"; cat requirements.lock.new; } > requirements.lock && rm requirements.lock.new
+
+clean:
+	rm -rf $(VENV) var .pytest_cache .ruff_cache

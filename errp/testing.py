@@ -1,0 +1,152 @@
+"""Pytest plugin of ErrP Lab: isolation of the test run and fixtures for the real processes.
+
+Loaded with ``-p errp.testing`` (pyproject ``addopts``) so that it is imported *before*
+pytest-django reads the Django settings: at import it points ``ERRP_VAR_DIR`` at a fresh
+temporary folder and ``REDIS_URL`` at a free loopback port, so a test run never touches the
+``var/`` folder or the Redis of a ``make run`` going on beside it.
+
+Fixtures (all start real processes, on loopback, and stop them by pid):
+
+``redis_server``   a private ``redis-server`` on the port of ``REDIS_URL`` (session).
+``celery_worker``  one Celery worker of the platform's app, on the test database (session).
+``daphne_server``  Daphne serving the ASGI app; yields its base URL (session).
+``browser``        headless Debian Chromium driven by Playwright (session); ``page`` per test.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from errp.paths import PLATFORM_DIR, REPO_ROOT
+from errp.processes import (
+    free_port,
+    platform_env,
+    redis_process,
+    web_process,
+    worker_process,
+)
+
+# --- isolation, at import time (before Django settings are read) ---------------------------
+TEST_VAR_DIR = Path(tempfile.mkdtemp(prefix="errp-test-var-"))
+TEST_REDIS_PORT = free_port()
+os.environ["ERRP_VAR_DIR"] = str(TEST_VAR_DIR)
+os.environ["REDIS_URL"] = f"redis://127.0.0.1:{TEST_REDIS_PORT}/0"
+os.environ.setdefault("DJANGO_SETTINGS_MODULE", "config.settings")
+os.environ.pop("DJANGO_DEBUG", None)
+for path in (str(REPO_ROOT), str(PLATFORM_DIR)):
+    if path not in sys.path:
+        sys.path.insert(0, path)
+
+CHROMIUM = os.environ.get("ERRP_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-quic",
+]
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    shutil.rmtree(TEST_VAR_DIR, ignore_errors=True)
+
+
+def _test_database_url() -> str:
+    """URL of the database pytest-django created, for processes started by the tests."""
+    from django.db import connection
+
+    settings_dict = connection.settings_dict
+    engine = settings_dict["ENGINE"]
+    name = settings_dict["NAME"]
+    if engine.endswith("sqlite3"):
+        if not name or str(name).startswith(("file:memorydb", ":memory:")):
+            raise RuntimeError(
+                "the test database is in memory: processes started by tests cannot share it. "
+                "Use the 'transactional_db' fixture with DATABASES TEST NAME set to a file."
+            )
+        return f"sqlite:///{name}"
+    user = settings_dict.get("USER") or ""
+    password = settings_dict.get("PASSWORD") or ""
+    auth = f"{user}:{password}@" if password else (f"{user}@" if user else "")
+    host = settings_dict.get("HOST") or "127.0.0.1"
+    port = settings_dict.get("PORT") or 5432
+    return f"postgres://{auth}{host}:{port}/{name}"
+
+
+@pytest.fixture(scope="session")
+def redis_server() -> Iterator[str]:
+    """A private Redis for the whole test session; yields its URL."""
+    process = redis_process(TEST_REDIS_PORT, TEST_VAR_DIR / "redis").start(timeout=20)
+    try:
+        yield os.environ["REDIS_URL"]
+    finally:
+        process.stop()
+
+
+@pytest.fixture(scope="session")
+def process_env(redis_server, django_db_setup, django_db_blocker) -> dict[str, str]:
+    """The environment of processes started by tests: test Redis, test database, test var."""
+    with django_db_blocker.unblock():
+        database_url = _test_database_url()
+    return platform_env({"REDIS_URL": redis_server, "DATABASE_URL": database_url})
+
+
+@pytest.fixture(scope="session")
+def celery_worker(process_env) -> Iterator[str]:
+    """One real Celery worker consuming the platform's queues; yields its node-name prefix."""
+    process = worker_process(TEST_VAR_DIR / "worker", process_env, name="testworker")
+    process.start(timeout=90)
+    try:
+        yield "testworker"
+    finally:
+        process.stop()
+
+
+@pytest.fixture(scope="session")
+def daphne_server(process_env) -> Iterator[str]:
+    """Daphne serving the platform on a free loopback port; yields ``http://127.0.0.1:PORT``."""
+    port = free_port()
+    process = web_process(port, TEST_VAR_DIR / "web", process_env).start(timeout=60)
+    try:
+        yield f"http://127.0.0.1:{port}"
+    finally:
+        process.stop()
+
+
+@pytest.fixture(scope="session")
+def browser():
+    """Headless Debian Chromium under Playwright (never a downloaded browser build)."""
+    if not Path(CHROMIUM).exists():
+        pytest.fail(f"Chromium is not at {CHROMIUM}: run 'make test', which installs it")
+    from playwright.sync_api import sync_playwright
+
+    # Playwright's sync API keeps an event loop running in this thread; Django would then
+    # refuse the ORM calls of the test itself. They are plain blocking calls: allow them.
+    os.environ["DJANGO_ALLOW_ASYNC_UNSAFE"] = "true"
+    with sync_playwright() as playwright:
+        instance = playwright.chromium.launch(
+            executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS
+        )
+        try:
+            yield instance
+        finally:
+            instance.close()
+
+
+@pytest.fixture
+def page(browser):
+    context = browser.new_context()
+    tab = context.new_page()
+    try:
+        yield tab
+    finally:
+        context.close()

@@ -1,0 +1,58 @@
+"""The ``errp`` console script: help, version, and the subcommands later work fills."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from errp import __version__
+from errp.cli import SUBCOMMANDS, build_parser, main
+
+ERRP = Path(sys.executable).parent / "errp"
+
+
+def test_the_console_script_is_installed_and_prints_its_version():
+    result = subprocess.run([str(ERRP), "--version"], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == f"errp {__version__}"
+
+
+def test_help_lists_every_subcommand(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--help"])
+    assert exit_info.value.code == 0
+    help_text = capsys.readouterr().out
+    for name in ("serve", "simulate", "decode", "rl", "reproduce", "rig", "upload"):
+        assert name in help_text
+    assert {name for name, _, _ in SUBCOMMANDS} >= {"simulate", "decode", "rl", "rig", "upload"}
+
+
+def test_every_subcommand_has_its_own_help(capsys):
+    parser = build_parser()
+    for name, _, _ in SUBCOMMANDS:
+        with pytest.raises(SystemExit) as exit_info:
+            parser.parse_args([name, "--help"])
+        assert exit_info.value.code == 0
+        assert f"errp {name}" in capsys.readouterr().out
+
+
+def test_no_command_prints_help_and_succeeds(capsys):
+    assert main([]) == 0
+    assert "usage: errp" in capsys.readouterr().out
+
+
+def test_a_subcommand_not_built_yet_says_so_and_fails(caplog):
+    missing = [name for name, module, _ in SUBCOMMANDS if _module_missing(module)]
+    if not missing:
+        pytest.skip("every subcommand is implemented")
+    assert main([missing[0]]) == 2
+    assert "not part of this version" in caplog.text
+
+
+def _module_missing(module: str) -> bool:
+    import importlib.util
+
+    try:
+        return importlib.util.find_spec(module) is None
+    except ModuleNotFoundError:
+        return True

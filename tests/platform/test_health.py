@@ -1,0 +1,52 @@
+"""``/healthz`` reports every part, and a job makes a real round trip through Redis + a worker."""
+
+import json
+import urllib.error
+import urllib.request
+
+import pytest
+
+
+def _get_json(url: str) -> tuple[int, dict]:
+    try:
+        with urllib.request.urlopen(url, timeout=30) as response:
+            return response.status, json.load(response)
+    except urllib.error.HTTPError as error:
+        return error.code, json.load(error)
+
+
+@pytest.mark.integration
+@pytest.mark.django_db(transaction=True)
+def test_healthz_is_green_when_every_part_runs(celery_worker, daphne_server):
+    status, report = _get_json(f"{daphne_server}/healthz")
+    assert status == 200, report
+    assert report["status"] == "ok"
+    checks = report["checks"]
+    assert set(checks) == {"database", "redis", "worker", "channel_layer", "job_roundtrip"}
+    assert all(check["ok"] for check in checks.values()), checks
+    assert any(name.startswith(f"{celery_worker}-") for name in checks["worker"]["workers"])
+    assert checks["job_roundtrip"]["ms"] > 0
+
+
+@pytest.mark.django_db
+def test_healthz_says_which_part_is_down_when_redis_is_unreachable(client, settings):
+    from errp.processes import free_port
+
+    settings.REDIS_URL = f"redis://127.0.0.1:{free_port()}/0"  # nothing listens there
+    response = client.get("/healthz")
+    assert response.status_code == 503
+    report = response.json()
+    assert report["status"] == "degraded"
+    assert report["checks"]["database"]["ok"] is True
+    assert report["checks"]["redis"]["ok"] is False
+    assert "Connection" in report["checks"]["redis"]["error"]
+    assert report["checks"]["worker"] == {"ok": False, "error": "Redis is down", "ms": 0.0}
+    assert report["checks"]["job_roundtrip"]["ok"] is False
+
+
+@pytest.mark.integration
+@pytest.mark.django_db(transaction=True)
+def test_the_channel_layer_round_trips_through_redis(redis_server):
+    from core.health import check_channel_layer
+
+    assert check_channel_layer() == {"backend": "RedisChannelLayer"}

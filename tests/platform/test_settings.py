@@ -1,0 +1,81 @@
+"""Settings come from the environment, with safe defaults."""
+
+import ast
+import os
+import subprocess
+import sys
+
+from errp.paths import PLATFORM_DIR, REPO_ROOT
+
+
+def _settings_in_subprocess(env_extra: dict[str, str], expression: str):
+    inherited = ("DJANGO_", "DATABASE_URL", "REDIS_URL", "ERRP_")
+    env = {k: v for k, v in os.environ.items() if not k.startswith(inherited)}
+    env.update(env_extra)
+    env["PYTHONPATH"] = os.pathsep.join([str(PLATFORM_DIR), str(REPO_ROOT)])
+    code = f"import config.settings as s; print(repr(({expression})))"
+    result = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    return ast.literal_eval(result.stdout.strip())
+
+
+def test_a_secret_key_is_generated_once_and_kept_private(tmp_path):
+    env = {"ERRP_VAR_DIR": str(tmp_path)}
+    first = _settings_in_subprocess(env, "s.SECRET_KEY")
+    second = _settings_in_subprocess(env, "s.SECRET_KEY")
+    assert first == second and len(first) >= 50
+    key_file = tmp_path / "secret_key"
+    assert key_file.read_text().strip() == first
+    assert key_file.stat().st_mode & 0o077 == 0
+
+
+def test_environment_overrides_secret_debug_and_database(tmp_path):
+    env = {
+        "ERRP_VAR_DIR": str(tmp_path),
+        "DJANGO_SECRET_KEY": "from-the-environment",
+        "DJANGO_DEBUG": "1",
+        "DATABASE_URL": "postgres://lab@db.example:5433/errp",
+    }
+    out = _settings_in_subprocess(
+        env,
+        "s.SECRET_KEY, s.DEBUG, s.DATABASES['default']['ENGINE'], s.DATABASES['default']['PORT']",
+    )
+    assert out == ("from-the-environment", True, "django.db.backends.postgresql", 5433)
+    assert not (tmp_path / "secret_key").exists()
+
+
+def test_defaults_are_safe(tmp_path):
+    out = _settings_in_subprocess(
+        {"ERRP_VAR_DIR": str(tmp_path)},
+        "s.DEBUG, s.ALLOWED_HOSTS, s.DATABASES['default']['ENGINE'], s.REDIS_URL",
+    )
+    assert out == (
+        False,
+        ["127.0.0.1", "localhost"],
+        "django.db.backends.sqlite3",
+        "redis://127.0.0.1:6390/0",
+    )
+
+
+def test_celery_speaks_json_only_and_acknowledges_late(settings):
+    from config.celery import app
+
+    assert app.conf.task_serializer == "json"
+    assert app.conf.result_serializer == "json"
+    assert list(app.conf.accept_content) == ["json"]
+    assert app.conf.task_acks_late is True
+    assert app.conf.task_reject_on_worker_lost is True
+    assert app.conf.worker_prefetch_multiplier == 1
+
+
+def test_the_celery_app_is_loaded_with_django():
+    import config
+
+    assert config.celery_app.main == "errp"
+    assert "jobs.tasks.ping" in config.celery_app.tasks
+
+
+def test_tests_never_use_the_var_folder_or_redis_of_make_run(settings):
+    assert settings.VAR_DIR != REPO_ROOT / "var"
+    assert not settings.REDIS_URL.endswith(":6390/0")
