@@ -65,6 +65,7 @@ INSTALLED_APPS = [
     "core",
     "jobs",
     "dashboards",
+    "studies",
 ]
 
 MIDDLEWARE = [

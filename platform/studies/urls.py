@@ -1,0 +1,4 @@
+"""URLs of the manual-labelling study (participant pages, participant API, staff pages)."""
+
+app_name = "studies"
+urlpatterns: list = []
