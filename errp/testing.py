@@ -10,7 +10,7 @@ Fixtures (all start real processes, on loopback, and stop them by pid):
 ``redis_server``   a private ``redis-server`` on the port of ``REDIS_URL`` (session).
 ``celery_worker``  one Celery worker of the platform's app, on the test database (session).
 ``daphne_server``  Daphne serving the ASGI app; yields its base URL (session).
-``browser``        headless Debian Chromium driven by Playwright (session); ``page`` per test.
+``browser``        headless Debian Chromium driven by Playwright (module); ``page`` per test.
 """
 
 from __future__ import annotations
@@ -122,9 +122,13 @@ def daphne_server(process_env) -> Iterator[str]:
         process.stop()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser():
-    """Headless Debian Chromium under Playwright (never a downloaded browser build)."""
+    """Headless Debian Chromium under Playwright (never a downloaded browser build).
+
+    Module scope, not session: Playwright's sync API keeps an asyncio loop running in the main
+    thread while it is open, which breaks ``async_to_sync`` in later, unrelated tests.
+    """
     if not Path(CHROMIUM).exists():
         pytest.fail(f"Chromium is not at {CHROMIUM}: run 'make test', which installs it")
     from playwright.sync_api import sync_playwright
