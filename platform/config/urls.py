@@ -7,6 +7,7 @@ from django.urls import include, path
 urlpatterns = [
     path("", include("core.urls")),
     path("dashboards/", include("dashboards.urls")),
+    path("jobs/", include("jobs.urls")),
     path("", include("studies.urls")),
     path(
         "accounts/login/",

@@ -1,11 +1,223 @@
-"""Writes and actions of the jobs app (HackSoft style: keyword-only, one purpose each)."""
+"""Writes and actions of the jobs app (HackSoft style: keyword-only, one purpose each, atomic).
+
+A job's life: :func:`job_create` (queued, its task sent after the transaction commits) ->
+:func:`job_claim` by a worker (running) -> :func:`job_report_progress` while it runs ->
+:func:`job_succeed` / :func:`job_fail` / cancelled. Every transition is guarded by the current
+status, so a task delivered twice (late acks, a worker lost mid-task) never runs a finished job
+again, and a job never stays "running" forever (:func:`job_reap_stale`).
+"""
 
 from __future__ import annotations
 
+import logging
 import secrets
 import time
+from datetime import timedelta
 
-from jobs.tasks import ping
+from asgiref.sync import async_to_sync
+from django.db import transaction
+from django.utils import timezone
+
+from jobs.models import Job
+
+logger = logging.getLogger(__name__)
+
+QUEUE_OF_KIND = {
+    Job.Kind.RL: "rl",
+    Job.Kind.RL_RUN: "rl",
+    Job.Kind.REPRODUCE: "rl",
+}
+LOG_TAIL_CHARS = 4000
+STALE_AFTER = timedelta(minutes=10)  # no heartbeat for this long: the worker is gone
+
+
+class JobCancelled(Exception):
+    """Raised inside a running job when staff asked to cancel it."""
+
+
+def job_create(*, kind: str, settings: dict, user=None, parent: Job | None = None) -> Job:
+    """Record a job and queue its task once the surrounding transaction commits."""
+    if kind not in Job.Kind.values:
+        raise ValueError(f"unknown job kind {kind!r}; expected one of {sorted(Job.Kind.values)}")
+    from jobs.runners import validate_settings
+
+    clean = validate_settings(kind, settings)
+    with transaction.atomic():
+        job = Job.objects.create(
+            kind=kind,
+            settings=clean,
+            created_by=user if getattr(user, "is_authenticated", False) else None,
+            parent=parent,
+            queue=QUEUE_OF_KIND.get(kind, "default"),
+        )
+        if parent is None:
+            transaction.on_commit(lambda: job_enqueue(job=job))
+    return job
+
+
+def job_enqueue(*, job: Job) -> None:
+    from jobs.tasks import run_job
+
+    result = run_job.apply_async(args=[job.pk], queue=job.queue)
+    Job.objects.filter(pk=job.pk, task_id="").update(task_id=result.id)
+
+
+def job_claim(*, job_id: int, task_id: str, worker: str = "") -> Job | None:
+    """Mark the job running for this task; None when there is nothing to run.
+
+    Nothing to run: the job is finished, or cancelled before it started. A job found
+    "running" is a redelivery after its worker was lost: it is run again until
+    ``max_attempts`` is reached, then marked failed with the reason.
+    """
+    with transaction.atomic():
+        job = Job.objects.select_for_update().filter(pk=job_id).first()
+        if job is None:
+            logger.warning("job %s does not exist (deleted?); nothing to run", job_id)
+            return None
+        if job.finished:
+            return None
+        now = timezone.now()
+        if job.cancel_requested:
+            _finish(job, Job.Status.CANCELLED, error="cancelled before it started", now=now)
+            return None
+        if job.attempts >= job.max_attempts:
+            _finish(
+                job,
+                Job.Status.FAILED,
+                error=f"gave up after {job.attempts} attempts: the worker running it was lost",
+                now=now,
+            )
+            return None
+        job.status = Job.Status.RUNNING
+        job.attempts += 1
+        job.task_id = task_id
+        job.worker = worker[:200]
+        job.started_at = job.started_at or now
+        job.heartbeat_at = now
+        job.save(
+            update_fields=["status", "attempts", "task_id", "worker", "started_at", "heartbeat_at"]
+        )
+    _broadcast(job)
+    return job
+
+
+def job_report_progress(
+    *, job_id: int, fraction: float, message: str = "", log: str = "", eta_seconds=None
+) -> None:
+    """Store progress, append to the log tail, tell watching browsers; raise if cancelled."""
+    fraction = min(max(float(fraction), 0.0), 1.0)
+    with transaction.atomic():
+        job = Job.objects.select_for_update().get(pk=job_id)
+        if job.cancel_requested:
+            raise JobCancelled(f"job {job_id} was cancelled")
+        job.progress = fraction
+        job.message = message[:200]
+        job.eta_seconds = eta_seconds
+        job.heartbeat_at = timezone.now()
+        if log:
+            job.log_tail = (job.log_tail + log.rstrip("\n") + "\n")[-LOG_TAIL_CHARS:]
+        job.save(update_fields=["progress", "message", "eta_seconds", "heartbeat_at", "log_tail"])
+    _broadcast(job)
+
+
+def job_succeed(*, job_id: int, result: dict) -> Job:
+    with transaction.atomic():
+        job = Job.objects.select_for_update().get(pk=job_id)
+        if job.finished:  # a duplicate delivery finished it already: results are written once
+            return job
+        job.result = result
+        job.progress = 1.0
+        _finish(job, Job.Status.SUCCEEDED)
+    return job
+
+
+def job_fail(*, job_id: int, error: str) -> Job:
+    with transaction.atomic():
+        job = Job.objects.select_for_update().get(pk=job_id)
+        if not job.finished:
+            _finish(job, Job.Status.FAILED, error=error)
+    return job
+
+
+def job_mark_cancelled(*, job_id: int) -> Job:
+    with transaction.atomic():
+        job = Job.objects.select_for_update().get(pk=job_id)
+        if not job.finished:
+            _finish(job, Job.Status.CANCELLED, error="cancelled by staff")
+    return job
+
+
+def job_cancel(*, job: Job) -> Job:
+    """Ask a job (and its children) to stop: queued ones never start, running ones stop at
+    their next progress report."""
+    from config.celery import app
+
+    with transaction.atomic():
+        ids = [job.pk, *job.children.values_list("pk", flat=True)]
+        Job.objects.filter(pk__in=ids).exclude(status__in=Job.FINISHED).update(
+            cancel_requested=True
+        )
+        queued = Job.objects.filter(pk__in=ids, status=Job.Status.QUEUED)
+        task_ids = [t for t in queued.values_list("task_id", flat=True) if t]
+        for queued_job in queued:
+            _finish(queued_job, Job.Status.CANCELLED, error="cancelled before it started")
+    for task_id in task_ids:
+        app.control.revoke(task_id)
+    job.refresh_from_db()
+    return job
+
+
+def job_reap_stale(*, older_than: timedelta = STALE_AFTER) -> int:
+    """Fail running jobs whose worker stopped sending heartbeats; returns how many."""
+    cutoff = timezone.now() - older_than
+    stale = Job.objects.filter(status=Job.Status.RUNNING, heartbeat_at__lt=cutoff)
+    count = 0
+    for job in stale:
+        job_fail(
+            job_id=job.pk,
+            error=f"no heartbeat since {job.heartbeat_at:%Y-%m-%d %H:%M:%S} UTC: worker lost",
+        )
+        count += 1
+    return count
+
+
+def _finish(job: Job, status: str, *, error: str = "", now=None) -> None:
+    job.status = status
+    job.error = error
+    job.finished_at = now or timezone.now()
+    job.save()
+    transaction.on_commit(lambda: _broadcast(job))
+
+
+def job_event(job: Job) -> dict:
+    """The JSON a browser receives about a job (on connect and on every change)."""
+    return {
+        "id": job.pk,
+        "kind": job.kind,
+        "status": job.status,
+        "progress": job.progress,
+        "message": job.message,
+        "eta_seconds": job.eta_seconds,
+        "log_tail": job.log_tail[-1500:],
+        "error": job.error,
+        "attempts": job.attempts,
+        "worker": job.worker,
+        "finished": job.finished,
+    }
+
+
+def _broadcast(job: Job) -> None:
+    """Send the job's state to its Channels group; progress must never fail the job."""
+    try:
+        from channels.layers import get_channel_layer
+
+        layer = get_channel_layer()
+        if layer is not None:
+            async_to_sync(layer.group_send)(
+                job.group_name, {"type": "job.update", "job": job_event(job)}
+            )
+    except Exception:  # noqa: BLE001 - a missing viewer or a Redis hiccup is not a job error
+        logger.debug("could not broadcast progress of job %s", job.pk, exc_info=True)
 
 
 def job_roundtrip(*, timeout: float = 5.0) -> dict:
@@ -17,6 +229,8 @@ def job_roundtrip(*, timeout: float = 5.0) -> dict:
         ``ok``, ``ms`` (round-trip wall time in milliseconds), ``worker`` (host name) and,
         on failure, ``error``.
     """
+    from jobs.tasks import ping
+
     nonce = secrets.token_hex(8)
     started = time.perf_counter()
     try:

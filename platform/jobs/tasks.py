@@ -1,15 +1,27 @@
 """Celery tasks. Each is a thin adapter: it takes ids or plain JSON values and calls services.
 
-All tasks are JSON-serialised, acknowledged late (settings) and idempotent.
+All tasks are JSON-serialised, acknowledged late (settings) and idempotent: ``run_job`` reads
+everything from the job row and does nothing for a job that is already finished.
 """
 
 from __future__ import annotations
 
+import logging
+import os
 import platform
 import socket
 import sys
+import traceback
 
 from celery import shared_task
+from celery.exceptions import SoftTimeLimitExceeded
+from django.db import InterfaceError, OperationalError
+from kombu.exceptions import OperationalError as BrokerOperationalError
+
+logger = logging.getLogger(__name__)
+
+# Errors worth a retry: the database or broker blinked. Anything else is the job's own failure.
+TRANSIENT_ERRORS = (OperationalError, InterfaceError, BrokerOperationalError, ConnectionError)
 
 
 def runtime_info() -> dict:
@@ -30,3 +42,50 @@ def ping(nonce: str) -> dict:
     Redis and a worker talk to each other.
     """
     return {"nonce": nonce, **runtime_info()}
+
+
+@shared_task(
+    bind=True,
+    name="jobs.tasks.run_job",
+    acks_late=True,
+    reject_on_worker_lost=True,
+    autoretry_for=TRANSIENT_ERRORS,
+    retry_backoff=2,
+    retry_backoff_max=60,
+    max_retries=5,
+    soft_time_limit=6 * 3600,
+    time_limit=6 * 3600 + 60,
+    ignore_result=True,
+)
+def run_job(self, job_id: int) -> None:
+    """Run the job ``job_id`` with the runner of its kind and store the outcome."""
+    from jobs.runners import RUNNERS, Progress
+    from jobs.services import (
+        JobCancelled,
+        job_claim,
+        job_fail,
+        job_mark_cancelled,
+        job_succeed,
+    )
+
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    job = job_claim(job_id=job_id, task_id=self.request.id or "", worker=worker)
+    if job is None:
+        return
+    runner = RUNNERS[job.kind]
+    try:
+        result = runner.run(job.settings, Progress(job.pk))
+    except JobCancelled:
+        job_mark_cancelled(job_id=job.pk)
+    except SoftTimeLimitExceeded:
+        job_fail(job_id=job.pk, error="stopped: the job ran past its time limit")
+    except TRANSIENT_ERRORS:
+        raise  # Celery retries; the claim on the next try counts the attempt
+    except Exception as error:  # noqa: BLE001 - the job failed: record why, do not retry
+        logger.exception("job %s failed", job.pk)
+        job_fail(
+            job_id=job.pk,
+            error=f"{type(error).__name__}: {error}\n\n{traceback.format_exc(limit=8)}",
+        )
+    else:
+        job_succeed(job_id=job.pk, result=result)

@@ -1,0 +1,12 @@
+from django.urls import path
+
+from jobs import views
+
+app_name = "jobs"
+urlpatterns = [
+    path("", views.job_index, name="index"),
+    path("start/", views.job_start, name="start"),
+    path("<int:job_id>/", views.job_detail, name="detail"),
+    path("<int:job_id>.json", views.job_json, name="json"),
+    path("<int:job_id>/cancel/", views.job_cancel_view, name="cancel"),
+]

@@ -1,0 +1,80 @@
+"""Staff pages for jobs: list, start, watch live, cancel. Thin: services do the work."""
+
+from __future__ import annotations
+
+import json
+
+from django.contrib import messages
+from django.contrib.admin.views.decorators import staff_member_required
+from django.http import Http404, JsonResponse
+from django.shortcuts import redirect, render
+from django.views.decorators.http import require_GET, require_POST
+
+from jobs.models import Job
+from jobs.runners import RUNNERS, SettingsError
+from jobs.selectors import job_get, job_list
+from jobs.services import job_cancel, job_create, job_event, job_reap_stale
+
+staff_required = staff_member_required(login_url="login")
+
+
+@staff_required
+@require_GET
+def job_index(request):
+    job_reap_stale()
+    kinds = [(value, label) for value, label in Job.Kind.choices if value in RUNNERS]
+    return render(request, "jobs/index.html", {"jobs": job_list(), "kinds": kinds})
+
+
+@staff_required
+@require_POST
+def job_start(request):
+    kind = request.POST.get("kind", "")
+    try:
+        settings = json.loads(request.POST.get("settings") or "{}")
+        job = job_create(kind=kind, settings=settings, user=request.user)
+    except json.JSONDecodeError as error:
+        messages.error(request, f"settings is not valid JSON: {error}")
+        return redirect("jobs:index")
+    except (SettingsError, ValueError) as error:
+        messages.error(request, str(error))
+        return redirect("jobs:index")
+    return redirect("jobs:detail", job_id=job.pk)
+
+
+def _job_or_404(job_id: int) -> Job:
+    job = job_get(job_id=job_id)
+    if job is None:
+        raise Http404(f"no job {job_id}")
+    return job
+
+
+@staff_required
+@require_GET
+def job_detail(request, job_id: int):
+    job = _job_or_404(job_id)
+    return render(
+        request,
+        "jobs/detail.html",
+        {
+            "job": job,
+            "event": job_event(job),
+            "settings_json": json.dumps(job.settings, indent=2),
+            "result_json": json.dumps(job.result, indent=2) if job.result is not None else "",
+        },
+    )
+
+
+@staff_required
+@require_GET
+def job_json(request, job_id: int):
+    job = _job_or_404(job_id)
+    return JsonResponse({**job_event(job), "settings": job.settings, "result": job.result})
+
+
+@staff_required
+@require_POST
+def job_cancel_view(request, job_id: int):
+    job = job_cancel(job=_job_or_404(job_id))
+    messages.info(request, f"Job {job.pk}: cancellation requested.")
+    return redirect("jobs:detail", job_id=job.pk)

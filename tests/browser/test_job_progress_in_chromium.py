@@ -1,0 +1,47 @@
+"""Staff watch a job's progress live in the browser (Channels over the Redis layer)."""
+
+import pytest
+from django.contrib.auth import get_user_model
+
+from jobs.services import job_create
+
+pytestmark = [pytest.mark.browser, pytest.mark.integration, pytest.mark.django_db(transaction=True)]
+
+
+def _log_in(page, base_url: str) -> None:
+    get_user_model().objects.create_superuser("watcher", password="a-long-passphrase")
+    page.goto(f"{base_url}/accounts/login/")
+    page.fill("input[name=username]", "watcher")
+    page.fill("input[name=password]", "a-long-passphrase")
+    page.get_by_role("button", name="Log in").click()
+    page.wait_for_url(f"{base_url}/dashboards/")
+
+
+def test_progress_bar_moves_live_and_the_result_appears(page, daphne_server, celery_worker):
+    _log_in(page, daphne_server)
+    job = job_create(kind="diagnostic", settings={"steps": 40, "seconds_per_step": 0.1})
+    page.goto(f"{daphne_server}/jobs/{job.pk}/")
+    # Only the WebSocket updates the bar: an intermediate value proves live delivery.
+    page.wait_for_function(
+        "() => { const v = document.getElementById('job-progress').value; return v > 0 && v < 1 }",
+        timeout=30_000,
+    )
+    assert "step" in page.locator("#job-message").inner_text()
+    page.wait_for_selector("#job-result", timeout=30_000)
+    assert page.locator("#job-status").inner_text() == "succeeded"
+    assert '"steps": 40' in page.locator("#job-result").inner_text()
+
+
+def test_the_job_socket_refuses_anonymous_visitors(page, daphne_server, celery_worker):
+    job = job_create(kind="diagnostic", settings={"steps": 1, "seconds_per_step": 0})
+    page.goto(f"{daphne_server}/")
+    ws_url = daphne_server.replace("http", "ws") + f"/ws/jobs/{job.pk}/"
+    code = page.evaluate(
+        """(url) => new Promise((resolve) => {
+             const socket = new WebSocket(url);
+             socket.onmessage = () => resolve('message');
+             socket.onclose = (event) => resolve(event.code);
+           })""",
+        ws_url,
+    )
+    assert code != "message"

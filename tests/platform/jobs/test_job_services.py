@@ -1,0 +1,122 @@
+"""Job records move through their life only forwards, whatever the queue delivers twice."""
+
+import re
+from datetime import timedelta
+
+import pytest
+from django.utils import timezone
+
+from jobs.models import Job
+from jobs.runners import SettingsError
+from jobs.services import (
+    JobCancelled,
+    job_cancel,
+    job_claim,
+    job_create,
+    job_fail,
+    job_reap_stale,
+    job_report_progress,
+    job_succeed,
+)
+
+pytestmark = pytest.mark.django_db
+
+
+def test_a_new_job_is_queued_with_validated_settings_and_sent_after_commit(
+    django_capture_on_commit_callbacks,
+):
+    with django_capture_on_commit_callbacks(execute=False) as callbacks:
+        job = job_create(kind="diagnostic", settings={"steps": 3})
+    assert job.status == "queued" and job.queue == "default"
+    assert job.settings == {"steps": 3, "seconds_per_step": 0.1}
+    assert len(callbacks) == 1  # the task is sent only once the row is committed
+
+
+@pytest.mark.parametrize(
+    ("settings", "message"),
+    [
+        ({"steps": 0}, "settings.steps must be an integer in [1, 100000], got 0"),
+        ({"steps": "10"}, "settings.steps must be an integer"),
+        ({"seconds_per_step": -1}, "settings.seconds_per_step must be a number"),
+        ({"colour": "red"}, "unknown settings field(s): colour"),
+    ],
+)
+def test_bad_settings_are_refused_with_the_field_named(settings, message):
+    with pytest.raises(SettingsError, match=re.escape(message)):
+        job_create(kind="diagnostic", settings=settings)
+    assert Job.objects.count() == 0
+
+
+def test_an_unknown_kind_is_refused():
+    with pytest.raises(ValueError, match="unknown job kind 'mine'"):
+        job_create(kind="mine", settings={})
+
+
+def _job(**fields) -> Job:
+    return Job.objects.create(kind="diagnostic", settings={"steps": 1}, **fields)
+
+
+def test_claiming_runs_a_queued_job_once_and_never_a_finished_one():
+    job = _job()
+    claimed = job_claim(job_id=job.pk, task_id="t1", worker="host:1")
+    assert claimed.status == "running" and claimed.attempts == 1 and claimed.worker == "host:1"
+    job_succeed(job_id=job.pk, result={"n": 1})
+    assert job_claim(job_id=job.pk, task_id="t1") is None
+
+
+def test_a_redelivered_running_job_is_run_again_until_attempts_run_out():
+    job = _job(max_attempts=2)
+    job_claim(job_id=job.pk, task_id="t1")
+    again = job_claim(job_id=job.pk, task_id="t1")  # worker lost, message redelivered
+    assert again.attempts == 2
+    assert job_claim(job_id=job.pk, task_id="t1") is None
+    job.refresh_from_db()
+    assert job.status == "failed" and "gave up after 2 attempts" in job.error
+
+
+def test_results_are_written_once_even_if_two_deliveries_finish():
+    job = _job()
+    job_claim(job_id=job.pk, task_id="t1")
+    job_succeed(job_id=job.pk, result={"first": True})
+    job_succeed(job_id=job.pk, result={"second": True})
+    job_fail(job_id=job.pk, error="late duplicate")
+    job.refresh_from_db()
+    assert job.status == "succeeded" and job.result == {"first": True} and job.error == ""
+
+
+def test_progress_is_stored_clamped_with_a_bounded_log_tail():
+    job = _job()
+    job_claim(job_id=job.pk, task_id="t1")
+    for i in range(500):
+        job_report_progress(job_id=job.pk, fraction=1.5, message="fold", log=f"line {i:04d} " * 3)
+    job.refresh_from_db()
+    assert job.progress == 1.0 and job.message == "fold"
+    assert len(job.log_tail) <= 4000 and job.log_tail.rstrip().endswith("line 0499")
+
+
+def test_cancelling_a_queued_job_means_it_never_starts():
+    job = _job()
+    job_cancel(job=job)
+    job.refresh_from_db()
+    assert job.status == "cancelled"
+    assert job_claim(job_id=job.pk, task_id="t1") is None
+
+
+def test_a_running_job_stops_at_its_next_progress_report_after_cancel():
+    job = _job()
+    job_claim(job_id=job.pk, task_id="t1")
+    job_cancel(job=job)
+    with pytest.raises(JobCancelled):
+        job_report_progress(job_id=job.pk, fraction=0.5)
+
+
+def test_a_job_without_heartbeat_is_failed_not_left_running_forever():
+    alive, lost = _job(), _job()
+    for job in (alive, lost):
+        job_claim(job_id=job.pk, task_id="t")
+    Job.objects.filter(pk=lost.pk).update(heartbeat_at=timezone.now() - timedelta(hours=1))
+    assert job_reap_stale() == 1
+    lost.refresh_from_db()
+    alive.refresh_from_db()
+    assert lost.status == "failed" and "worker lost" in lost.error
+    assert alive.status == "running"

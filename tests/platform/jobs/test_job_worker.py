@@ -1,0 +1,58 @@
+"""Jobs run on a real Celery worker: progress, results, failures, cancellation, a lost worker."""
+
+import os
+import signal
+import time
+
+import pytest
+
+from jobs.models import Job
+from jobs.services import job_cancel, job_create
+
+pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
+
+
+def _wait(job: Job, predicate, timeout: float = 60.0) -> Job:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job.refresh_from_db()
+        if predicate(job):
+            return job
+        time.sleep(0.1)
+    raise AssertionError(f"timed out; job is {job.status} {job.progress} {job.error!r}")
+
+
+def test_a_job_runs_on_the_worker_and_stores_its_result(celery_worker):
+    job = job_create(kind="diagnostic", settings={"steps": 5, "seconds_per_step": 0.05})
+    job = _wait(job, lambda j: j.finished)
+    assert job.status == "succeeded", job.error
+    assert job.result["steps"] == 5 and job.progress == 1.0 and job.attempts == 1
+    assert job.message == "step 5/5" and job.started_at <= job.finished_at
+
+
+def test_a_failing_job_is_marked_failed_with_the_reason_and_not_retried(celery_worker):
+    job = job_create(
+        kind="diagnostic", settings={"steps": 3, "seconds_per_step": 0, "fail_at_step": 2}
+    )
+    job = _wait(job, lambda j: j.finished)
+    assert job.status == "failed" and job.attempts == 1
+    assert "RuntimeError: diagnostic job asked to fail at step 2" in job.error
+
+
+def test_a_running_job_can_be_cancelled(celery_worker):
+    job = job_create(kind="diagnostic", settings={"steps": 200, "seconds_per_step": 0.05})
+    _wait(job, lambda j: j.status == "running" and j.progress > 0)
+    job_cancel(job=job)
+    job = _wait(job, lambda j: j.finished, timeout=20)
+    assert job.status == "cancelled" and job.progress < 1.0
+
+
+def test_a_worker_killed_mid_job_leaves_a_job_that_is_run_again(celery_worker):
+    job = job_create(kind="diagnostic", settings={"steps": 30, "seconds_per_step": 0.05})
+    job = _wait(job, lambda j: j.status == "running" and j.progress > 0.1)
+    pid = int(job.worker.rsplit(":", 1)[1])
+    os.kill(pid, signal.SIGKILL)  # the pool process running the task dies, as on OOM
+    job = _wait(job, lambda j: j.finished, timeout=90)
+    assert job.status == "succeeded", job.error
+    assert job.attempts == 2 and job.result["steps"] == 30
+    assert int(job.worker.rsplit(":", 1)[1]) != pid
