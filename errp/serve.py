@@ -53,6 +53,11 @@ def add_serve_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--no-worker", action="store_true", help="do not start a Celery worker on this machine"
     )
+    parser.add_argument(
+        "--no-demo",
+        action="store_true",
+        help="do not seed the demo lab (simulated sessions + decoding jobs) on a new platform",
+    )
     parser.set_defaults(func=serve)
 
 
@@ -100,17 +105,26 @@ def serve(args: argparse.Namespace) -> int:
     try:
         processes.append(redis_process(args.redis_port, run_dir).start())
         if not args.no_worker:
-            processes.append(worker_process(run_dir, env).start(timeout=90))
+            # Two pool processes: a long job on one still leaves the other for short tasks
+            # (the health round trip); add workers on other machines for more.
+            concurrency = int(os.environ.get("ERRP_WORKER_CONCURRENCY", "2"))
+            processes.append(
+                worker_process(run_dir, env, concurrency=concurrency).start(timeout=90)
+            )
         processes.append(web_process(args.port, run_dir, env).start(timeout=60))
+        demo = (
+            _manage("seed_demo_lab", env=env).strip() if not args.no_demo else "demo lab      off"
+        )
         base = f"http://127.0.0.1:{args.port}"
         print(
             "\nErrP Lab is running:\n"
             f"  home            {base}/\n"
-            f"  participant demo {base}/study/demo/\n"
+            f"  study demo      {base}/study/demo/\n"
             f"  dashboards      {base}/dashboards/  (staff)\n"
             f"  admin           {base}/admin/\n"
             f"  health          {base}/healthz\n"
             f"  {login}\n"
+            f"  {demo}\n"
             f"  logs            {run_dir}/{{redis,worker,web}}.log\n"
             "Press Ctrl-C to stop.",
             flush=True,

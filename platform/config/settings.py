@@ -65,6 +65,7 @@ INSTALLED_APPS = [
     "core",
     "jobs",
     "dashboards",
+    "recordings",
     "studies",
 ]
 
@@ -131,6 +132,9 @@ STATIC_ROOT = VAR_DIR / "static"
 STATIC_ROOT.mkdir(exist_ok=True)  # WhiteNoise warns about a missing one on every start
 WHITENOISE_USE_FINDERS = True  # serve straight from the source folders: no collectstatic step
 MEDIA_ROOT = VAR_DIR / "media"
+FILE_UPLOAD_TEMP_DIR = VAR_DIR / "tmp"  # on the same disk as MEDIA_ROOT: uploads move, not copy
+FILE_UPLOAD_TEMP_DIR.mkdir(exist_ok=True)
+RECORDINGS_MAX_UPLOAD_BYTES = int(os.environ.get("ERRP_MAX_UPLOAD_MB", "2048")) * 1024**2
 
 SESSION_COOKIE_HTTPONLY = True
 CSRF_COOKIE_HTTPONLY = False
@@ -173,4 +177,56 @@ LOGGING = {
     "handlers": {"console": {"class": "logging.StreamHandler", "formatter": "plain"}},
     "root": {"handlers": ["console"], "level": os.environ.get("ERRP_LOG_LEVEL", "INFO")},
     "loggers": {"django": {"level": "INFO"}},
+}
+
+# --- studies ---------------------------------------------------------------------------------
+# The browser manual-labelling study (platform/studies). Environment variables:
+# ERRP_PARTICIPANT_KEY_SECRET  secret of the participant-key HMAC (default: generated once into
+#                              var/participant_key_secret); changing it breaks "one take per
+#                              worker" for past participants, so keep it with the database.
+# ERRP_STUDY_API_RATE          participant API requests per token, "N/SECONDS" (default 240/60).
+# ERRP_STUDY_ENTRY_RATE        entry/consent requests per client address (default 60/60).
+# ERRP_STUDY_MTURK_SUBMIT_HOSTS comma-separated origins allowed as turkSubmitTo.
+
+
+def _study_key_secret() -> str:
+    if os.environ.get("ERRP_PARTICIPANT_KEY_SECRET"):
+        return os.environ["ERRP_PARTICIPANT_KEY_SECRET"]
+    path = VAR_DIR / "participant_key_secret"
+    if not path.exists():
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        except FileExistsError:
+            pass
+        else:
+            with os.fdopen(fd, "w") as handle:
+                handle.write(secrets.token_urlsafe(48))
+    return path.read_text().strip()
+
+
+def _rate(value: str) -> tuple[int, int]:
+    count, _, seconds = value.partition("/")
+    return int(count), int(seconds or 60)
+
+
+STUDIES_KEY_SECRET = _study_key_secret()
+STUDIES_RATE_LIMITS = {
+    "api": _rate(os.environ.get("ERRP_STUDY_API_RATE", "240/60")),
+    "entry": _rate(os.environ.get("ERRP_STUDY_ENTRY_RATE", "60/60")),
+}
+STUDIES_MTURK_SUBMIT_HOSTS = [
+    h.strip().rstrip("/")
+    for h in os.environ.get(
+        "ERRP_STUDY_MTURK_SUBMIT_HOSTS", "https://www.mturk.com,https://workersandbox.mturk.com"
+    ).split(",")
+    if h.strip()
+]
+STUDIES_PROLIFIC_COMPLETE_URL = "https://app.prolific.com/submissions/complete?cc={code}"
+STUDIES_MAX_BATCH_BYTES = 256 * 1024
+STUDIES_POOR_TIMING = {
+    "min_refresh_hz": 50.0,  # slower screens cannot show a 0.5 s pace cleanly
+    "max_frame_sd_ms": 4.0,  # frame-interval SD above this: an overloaded machine
+    "max_dropped_fraction": 0.05,  # more than 5 % of frames dropped
+    "max_late_onset_fraction": 0.02,  # moves painted a frame or more late
+    "max_timer_resolution_ms": 1.0,  # coarse timers (no cross-origin isolation and clamping)
 }

@@ -8,6 +8,7 @@ urlpatterns = [
     path("", include("core.urls")),
     path("dashboards/", include("dashboards.urls")),
     path("jobs/", include("jobs.urls")),
+    path("", include("recordings.urls")),
     path("", include("studies.urls")),
     path(
         "accounts/login/",

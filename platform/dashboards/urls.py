@@ -5,4 +5,6 @@ from dashboards import views
 app_name = "dashboards"
 urlpatterns = [
     path("", views.index, name="index"),
+    path("decoding/", views.decoding, name="decoding"),
+    path("tables/<slug:table>.csv", views.table_csv, name="table-csv"),
 ]

@@ -16,6 +16,7 @@ class Job(models.Model):
 
     class Kind(models.TextChoices):
         DIAGNOSTIC = "diagnostic", "Diagnostic (counts through steps; tests the queue)"
+        DEMO_LAB = "demo_lab", "Seed the demo lab (simulated cohort sessions)"
         DECODER = "decoder", "Train a decoder"
         ZEROSHOT = "zeroshot", "Zero-shot matrix"
         RL = "rl", "RL experiment"

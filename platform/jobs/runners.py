@@ -22,9 +22,10 @@ class Progress:
     Calling it may raise :class:`jobs.services.JobCancelled` when staff cancelled the job.
     """
 
-    def __init__(self, job_id: int, *, every: float = 0.5) -> None:
+    def __init__(self, job_id: int, *, every: float = 0.5, artifact_dir=None) -> None:
         self.job_id = job_id
         self.every = every
+        self.artifact_dir = artifact_dir  # files written here are stored with the job
         self.started = time.monotonic()
         self._last = 0.0
 
@@ -87,8 +88,203 @@ def _run_diagnostic(settings: dict, progress: Progress) -> dict:
     return {"steps": settings["steps"], "seconds": round(time.monotonic() - started, 3)}
 
 
+# --- decoding jobs: thin adapters over eeg.evaluation ------------------------------------------
+
+
+def _recording_ids(settings: dict) -> list[int]:
+    ids = settings.get("recordings")
+    if (
+        not isinstance(ids, list)
+        or not ids
+        or not all(isinstance(i, int) and not isinstance(i, bool) for i in ids)
+    ):
+        raise SettingsError("settings.recordings must be a non-empty list of recording ids")
+    from recordings.models import Recording
+
+    found = set(Recording.objects.filter(pk__in=ids).values_list("pk", flat=True))
+    missing = sorted(set(ids) - found)
+    if missing:
+        raise SettingsError(f"settings.recordings: no recording {', '.join(map(str, missing))}")
+    return sorted(set(ids))
+
+
+def _validate_decoding(settings: dict) -> dict:
+    unknown = set(settings) - {"recordings", "n_splits", "seed"}
+    if unknown:
+        raise SettingsError(f"unknown settings field(s): {', '.join(sorted(unknown))}")
+    return {
+        "recordings": _recording_ids(settings),
+        "n_splits": _int_field(settings, "n_splits", 10, 2, 20),
+        "seed": _int_field(settings, "seed", 0, 0, 2**31 - 1),
+    }
+
+
+def _load_sessions(ids: list[int], progress: Progress, share: float) -> tuple[dict, list[dict]]:
+    """``sessions[subject][game] -> EpochSet`` of the stored recordings (several recordings of
+    one subject and game are pooled), and a description of what was loaded."""
+    from pathlib import Path
+
+    import mne
+    import numpy as np
+    from django.conf import settings as django_settings
+
+    from eeg.preprocessing import EpochSet, epochs_from_raw
+    from recordings.models import Recording
+
+    sessions: dict = {}
+    loaded = []
+    recordings = list(
+        Recording.objects.filter(pk__in=ids)
+        .select_related("subject")
+        .order_by("subject__code", "game", "pk")
+    )
+    for index, recording in enumerate(recordings, 1):
+        raw = mne.io.read_raw_fif(
+            Path(django_settings.MEDIA_ROOT) / recording.normalised.name,
+            preload=True,
+            verbose="error",
+        )
+        epochs = epochs_from_raw(raw)
+        subject, game = recording.subject.code, recording.game
+        previous = sessions.setdefault(subject, {}).get(game)
+        if previous is not None:
+            if previous.ch_names != epochs.ch_names or previous.sfreq != epochs.sfreq:
+                raise SettingsError(
+                    f"recordings of {subject}/{game} differ in channels or sampling rate; decode them separately"
+                )
+            epochs = EpochSet(
+                np.concatenate([previous.X, epochs.X]), np.concatenate([previous.y, epochs.y]),
+                previous.saps + epochs.saps, epochs.times, epochs.ch_names, epochs.sfreq,
+            )  # fmt: skip
+        sessions[subject][game] = epochs
+        loaded.append(
+            {
+                "recording": recording.pk,
+                "subject": subject,
+                "game": game,
+                "epochs": len(epochs.saps),
+            }
+        )
+        progress(share * index / len(recordings), f"loaded recording {index}/{len(recordings)}")
+    return sessions, loaded
+
+
+def _run_decoder(settings: dict, progress: Progress) -> dict:
+    """10-fold CV of the decoder per subject and game (AUC, sensitivity, specificity)."""
+    from eeg.decoding import ErrPDecoder
+    from eeg.evaluation import within_game
+    from eeg.models import save_model
+
+    sessions, loaded = _load_sessions(settings["recordings"], progress, 0.2)
+    progress(0.25, "cross-validating")
+    within = within_game(sessions, n_splits=settings["n_splits"], seed=settings["seed"])
+    models = []
+    if progress.artifact_dir is not None:
+        progress(0.9, "fitting the final models on all epochs")
+        for subject, games in sessions.items():
+            for game, epochs in games.items():
+                known = epochs.y >= 0
+                model = ErrPDecoder().fit(epochs.X[known], epochs.y[known])
+                name = f"decoder-{subject}-{game}.errp.npz"
+                save_model(
+                    progress.artifact_dir / name, model, ch_names=epochs.ch_names, sfreq=epochs.sfreq,
+                    provenance={"subject": subject, "game": game, "epochs": int(known.sum()), "job": progress.job_id},
+                )  # fmt: skip
+                models.append(name)
+    return {"recordings": loaded, "within_game": within, "models": models}
+
+
+def _run_zeroshot(settings: dict, progress: Progress) -> dict:
+    """The zero-shot matrix (train on one game, test on another), with the within-game CV on
+    its diagonal, and the grand-average error-minus-correct waveforms per game."""
+    from eeg.evaluation import grand_average, within_game, zero_shot
+
+    sessions, loaded = _load_sessions(settings["recordings"], progress, 0.15)
+    progress(0.2, "10-fold cross-validation per subject and game")
+    within = within_game(sessions, n_splits=settings["n_splits"], seed=settings["seed"])
+    progress(0.7, "zero-shot transfer between games")
+    matrix = zero_shot(
+        sessions, n_splits=settings["n_splits"], seed=settings["seed"], within=within
+    )
+    progress(0.95, "grand averages")
+    return {
+        "recordings": loaded,
+        "within_game": within,
+        "zero_shot": matrix,
+        "grand_average": grand_average(sessions),
+    }
+
+
+# --- the demo lab ----------------------------------------------------------------------------
+
+
+def _validate_demo(settings: dict) -> dict:
+    unknown = set(settings) - {"subjects", "actions", "seed"}
+    if unknown:
+        raise SettingsError(f"unknown settings field(s): {', '.join(sorted(unknown))}")
+    return {
+        "subjects": _int_field(settings, "subjects", 5, 1, 12),
+        "actions": _int_field(settings, "actions", 150, 20, 2000),
+        "seed": _int_field(settings, "seed", 0, 0, 2**31 - 1),
+    }
+
+
+def _run_demo(settings: dict, progress: Progress) -> dict:
+    """Simulate the cohort's observation sessions of the three games, store each through the
+    upload service the rig API uses, then queue the zero-shot job over them."""
+    import tempfile
+    from pathlib import Path
+
+    from django.core.files.uploadedfile import SimpleUploadedFile
+
+    from eeg.simulate import cohort, simulate_session
+    from jobs.services import job_create
+    from recordings.services import UploadRejected, recording_upload
+
+    subjects = (
+        cohort(5)[: settings["subjects"]]
+        if settings["subjects"] <= 5
+        else _cohort12(settings["subjects"])
+    )
+    games = ("maze", "catch", "wobble")
+    ids, total = [], len(subjects) * len(games)
+    with tempfile.TemporaryDirectory() as folder:
+        for index, (subject, game) in enumerate(((s, g) for s in subjects for g in games), 1):
+            seed = settings["seed"] * 1000 + index
+            raw = simulate_session(subject, game, settings["actions"], seed=seed)
+            path = Path(folder) / f"{subject.subject_id}_{game}_raw.fif"
+            raw.save(path, verbose="error", overwrite=True)
+            upload = SimpleUploadedFile(path.name, path.read_bytes())
+            try:
+                recording = recording_upload(
+                    upload=upload, subject_code=subject.subject_id, game=game
+                )
+            except UploadRejected as rejection:
+                if rejection.code != "duplicate":  # a rerun finds what the first run stored
+                    raise RuntimeError(f"{path.name}: {rejection.message}") from None
+                recording = rejection.existing
+            ids.append(recording.pk)
+            progress(
+                index / total * 0.95,
+                f"stored session {index}/{total} ({subject.subject_id} {game})",
+            )
+    # One job: the zero-shot result carries the within-game CV as well, and a single long job
+    # leaves the worker's second process free for short tasks.
+    zero_shot = job_create(kind="zeroshot", settings={"recordings": ids})
+    return {"recordings": ids, "queued_jobs": {"zeroshot": zero_shot.pk}}
+
+
+def _cohort12(n: int):
+    from eeg.simulate import cohort12
+
+    return cohort12()[:n]
+
+
 RUNNERS: dict[str, Runner] = {
+    "demo_lab": Runner(_validate_demo, _run_demo),
     "diagnostic": Runner(_validate_diagnostic, _run_diagnostic),
+    "decoder": Runner(_validate_decoding, _run_decoder),
+    "zeroshot": Runner(_validate_decoding, _run_zeroshot),
 }
 
 

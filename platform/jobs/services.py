@@ -120,7 +120,28 @@ def job_report_progress(
     _broadcast(job)
 
 
-def job_succeed(*, job_id: int, result: dict) -> Job:
+def job_artifact_dir(*, job: Job):
+    """A fresh folder for the files of this attempt (a retried job starts from scratch)."""
+    import shutil
+    from pathlib import Path
+
+    from django.conf import settings
+
+    folder = Path(settings.MEDIA_ROOT) / "jobs" / str(job.pk) / f"attempt-{job.attempts}"
+    shutil.rmtree(folder, ignore_errors=True)
+    folder.mkdir(parents=True)
+    return folder
+
+
+def job_succeed(*, job_id: int, result: dict, artifact_dir=None) -> Job:
+    """Store the result and register the files the run wrote, once."""
+    import mimetypes
+    from pathlib import Path
+
+    from django.conf import settings
+
+    from jobs.models import JobArtifact
+
     with transaction.atomic():
         job = Job.objects.select_for_update().get(pk=job_id)
         if job.finished:  # a duplicate delivery finished it already: results are written once
@@ -128,6 +149,15 @@ def job_succeed(*, job_id: int, result: dict) -> Job:
         job.result = result
         job.progress = 1.0
         _finish(job, Job.Status.SUCCEEDED)
+        if artifact_dir is not None:
+            media = Path(settings.MEDIA_ROOT)
+            for path in sorted(Path(artifact_dir).iterdir()):
+                JobArtifact.objects.create(
+                    job=job,
+                    name=path.name,
+                    file=str(path.relative_to(media)),
+                    content_type=mimetypes.guess_type(path.name)[0] or "application/octet-stream",
+                )
     return job
 
 

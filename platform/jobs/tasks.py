@@ -62,6 +62,7 @@ def run_job(self, job_id: int) -> None:
     from jobs.runners import RUNNERS, Progress
     from jobs.services import (
         JobCancelled,
+        job_artifact_dir,
         job_claim,
         job_fail,
         job_mark_cancelled,
@@ -73,8 +74,9 @@ def run_job(self, job_id: int) -> None:
     if job is None:
         return
     runner = RUNNERS[job.kind]
+    artifact_dir = job_artifact_dir(job=job)
     try:
-        result = runner.run(job.settings, Progress(job.pk))
+        result = runner.run(job.settings, Progress(job.pk, artifact_dir=artifact_dir))
     except JobCancelled:
         job_mark_cancelled(job_id=job.pk)
     except SoftTimeLimitExceeded:
@@ -88,4 +90,4 @@ def run_job(self, job_id: int) -> None:
             error=f"{type(error).__name__}: {error}\n\n{traceback.format_exc(limit=8)}",
         )
     else:
-        job_succeed(job_id=job.pk, result=result)
+        job_succeed(job_id=job.pk, result=result, artifact_dir=artifact_dir)

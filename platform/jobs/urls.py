@@ -9,4 +9,5 @@ urlpatterns = [
     path("<int:job_id>/", views.job_detail, name="detail"),
     path("<int:job_id>.json", views.job_json, name="json"),
     path("<int:job_id>/cancel/", views.job_cancel_view, name="cancel"),
+    path("<int:job_id>/files/<str:name>", views.job_artifact, name="artifact"),
 ]

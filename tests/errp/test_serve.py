@@ -51,6 +51,7 @@ def test_serve_runs_the_platform_and_stops_cleanly_on_ctrl_c(tmp_path):
         printed = (tmp_path / "serve.out").read_text()
         assert f"http://127.0.0.1:{web_port}/" in printed
         assert "staff login     staff / " in printed
+        assert "demo lab      seeding simulated sessions in job 1" in printed
 
         with urllib.request.urlopen(f"http://127.0.0.1:{web_port}/healthz", timeout=30) as reply:
             report = json.load(reply)

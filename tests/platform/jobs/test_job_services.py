@@ -120,3 +120,28 @@ def test_a_job_without_heartbeat_is_failed_not_left_running_forever():
     alive.refresh_from_db()
     assert lost.status == "failed" and "worker lost" in lost.error
     assert alive.status == "running"
+
+
+def test_the_demo_lab_job_stores_simulated_sessions_and_queues_decoding(settings, tmp_path):
+    from jobs.tasks import run_job
+    from recordings.models import Recording
+
+    settings.MEDIA_ROOT = tmp_path / "media"
+    job = job_create(kind="demo_lab", settings={"subjects": 1, "actions": 30})
+    run_job.run(job.pk)  # the task's body in this process
+    job.refresh_from_db()
+    assert job.status == "succeeded", job.error
+    recordings = Recording.objects.order_by("game")
+    assert [r.game for r in recordings] == ["catch", "maze", "wobble"]
+    assert all(r.subject.code == "S01" and r.n_markers == 30 for r in recordings)
+    queued = Job.objects.filter(pk__in=job.result["queued_jobs"].values())
+    assert list(queued.values_list("kind", flat=True)) == ["zeroshot"]
+    assert queued.get(kind="zeroshot").settings["recordings"] == sorted(r.pk for r in recordings)
+
+
+def test_seed_demo_lab_queues_once():
+    from django.core.management import call_command
+
+    call_command("seed_demo_lab")
+    call_command("seed_demo_lab")
+    assert Job.objects.filter(kind="demo_lab").count() == 1

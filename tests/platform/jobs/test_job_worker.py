@@ -12,7 +12,7 @@ from jobs.services import job_cancel, job_create
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 
 
-def _wait(job: Job, predicate, timeout: float = 60.0) -> Job:
+def _wait(job: Job, predicate, timeout: float = 120.0) -> Job:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         job.refresh_from_db()

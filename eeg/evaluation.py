@@ -1,0 +1,532 @@
+"""The paper's decoding evaluation, as pure functions returning JSON-able dicts.
+
+- :func:`cross_validate` -- 10-fold CV of one session (AUC, sensitivity, specificity and the
+  out-of-fold decisions).
+- :func:`within_game` -- 10-fold CV per subject and game, mean +/- std over subjects (the
+  "Decoding ErrPs" figure).
+- :func:`zero_shot` -- train on one game, test on another: the 3x3 matrix (diagonal: 10-fold
+  CV) and Catch->Maze per subject beside its 10-fold CV.
+- :func:`grand_average` -- error-minus-correct waveforms per game at fronto-central channels.
+- :func:`subjectivity` -- the four analyses of "dependence and subjectivity of errors" (per
+  subject accuracy on ErrP / non-ErrP SAPs, per-SAP accuracy over users with Levene's test,
+  per-state mean/std maps, commission vs omission).
+- :func:`compare_pipelines` -- ours, the authors' published pipeline and MOABB's, side by side.
+
+Inputs are :class:`eeg.preprocessing.EpochSet` objects (one per recording), organised as
+``sessions[subject_id][game]``. Labels are the oracle outcomes of the SAPs (what a lab knows
+about the game the decoder is trained on); predictions always come from decoding the EEG.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Mapping
+
+import numpy as np
+
+from eeg.preprocessing import EpochSet
+
+__all__ = [
+    "compare_pipelines",
+    "cross_validate",
+    "grand_average",
+    "subjectivity",
+    "within_game",
+    "zero_shot",
+]
+
+logger = logging.getLogger(__name__)
+
+Sessions = Mapping[str, Mapping[str, EpochSet]]
+GAME_ORDER = ("maze", "catch", "wobble")
+
+
+def _known(ep: EpochSet) -> EpochSet:
+    return ep.subset(ep.y >= 0) if (ep.y < 0).any() else ep
+
+
+def _rates(y: np.ndarray, pred: np.ndarray) -> tuple[float, float]:
+    pos, neg = y == 1, y == 0
+    sens = float((pred[pos] == 1).mean()) if pos.any() else float("nan")
+    spec = float((pred[neg] == 0).mean()) if neg.any() else float("nan")
+    return sens, spec
+
+
+def _mean_std(values) -> dict:
+    v = np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=float)
+    if len(v) == 0:
+        return {"mean": None, "std": None, "n": 0}
+    return {
+        "mean": float(v.mean()),
+        "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
+        "n": len(v),
+    }
+
+
+def _make_decoder(decoder):
+    from sklearn.base import clone
+
+    from eeg.decoding import ErrPDecoder
+
+    return ErrPDecoder() if decoder is None else clone(decoder)
+
+
+def cross_validate(
+    X: np.ndarray,
+    y: np.ndarray,
+    *,
+    n_splits: int = 10,
+    seed: int = 0,
+    decoder=None,
+) -> dict:
+    """Stratified k-fold cross-validation of the decoder on one set of epochs.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n_epochs, n_channels, n_times)
+    y : ndarray, shape (n_epochs,)
+        1 = error, 0 = correct.
+    n_splits : int
+        Folds (paper: 10).
+    seed : int
+        Shuffling of the folds.
+    decoder : estimator or None
+        Cloned per fold; default :class:`eeg.decoding.ErrPDecoder` with default settings.
+
+    Returns
+    -------
+    result : dict
+        ``auc`` (mean of the per-fold AUCs), ``auc_pooled`` (AUC of all out-of-fold
+        decisions), ``sensitivity`` / ``specificity`` (means over folds, at each fold's
+        threshold), ``fold_auc``, ``decision`` and ``predicted`` (out-of-fold, per epoch),
+        ``n_epochs``, ``n_errors``.
+    """
+    from sklearn.metrics import roc_auc_score
+    from sklearn.model_selection import StratifiedKFold
+
+    y = np.asarray(y, dtype=int)
+    cv = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=seed)
+    decision = np.zeros(len(y))
+    predicted = np.zeros(len(y), dtype=int)
+    fold_auc, sens, spec = [], [], []
+    for train, test in cv.split(X, y):
+        model = _make_decoder(decoder).fit(X[train], y[train])
+        d = np.asarray(model.decision_function(X[test]), dtype=float)
+        decision[test] = d
+        predicted[test] = (d > 0).astype(int)
+        fold_auc.append(float(roc_auc_score(y[test], d)))
+        s, p = _rates(y[test], predicted[test])
+        sens.append(s)
+        spec.append(p)
+    return {
+        "auc": float(np.mean(fold_auc)),
+        "auc_pooled": float(roc_auc_score(y, decision)),
+        "sensitivity": float(np.nanmean(sens)),
+        "specificity": float(np.nanmean(spec)),
+        "fold_auc": fold_auc,
+        "decision": decision.tolist(),
+        "predicted": predicted.tolist(),
+        "n_epochs": int(len(y)),
+        "n_errors": int(y.sum()),
+    }
+
+
+def _progress(iterable, desc: str, total: int | None = None, enabled: bool = False):
+    if not enabled:
+        return iterable
+    from tqdm import tqdm
+
+    return tqdm(iterable, desc=desc, total=total, leave=False)
+
+
+def within_game(
+    sessions: Sessions, *, n_splits: int = 10, seed: int = 0, decoder=None, progress: bool = False
+) -> dict:
+    """10-fold CV per subject and game; mean +/- std over subjects per game.
+
+    Returns
+    -------
+    result : dict
+        ``per_subject[subject][game]`` = ``{auc, sensitivity, specificity, n_epochs,
+        n_errors}`` and ``summary[game]`` = ``{auc, sensitivity, specificity}`` each
+        ``{mean, std, n}`` (std over subjects, ddof 1).
+    """
+    per_subject: dict = {}
+    items = [(s, g) for s in sessions for g in sessions[s]]
+    for subject, game in _progress(items, "10-fold CV", len(items), progress):
+        ep = _known(sessions[subject][game])
+        r = cross_validate(ep.X, ep.y, n_splits=n_splits, seed=seed, decoder=decoder)
+        per_subject.setdefault(subject, {})[game] = {
+            k: r[k]
+            for k in ("auc", "auc_pooled", "sensitivity", "specificity", "n_epochs", "n_errors")
+        }
+    games = sorted({g for s in per_subject.values() for g in s}, key=_game_key)
+    summary = {
+        g: {
+            m: _mean_std(per_subject[s][g][m] for s in per_subject if g in per_subject[s])
+            for m in ("auc", "sensitivity", "specificity")
+        }
+        for g in games
+    }
+    return {"n_splits": n_splits, "per_subject": per_subject, "summary": summary}
+
+
+def _game_key(g: str) -> tuple[int, str]:
+    return (GAME_ORDER.index(g) if g in GAME_ORDER else len(GAME_ORDER), g)
+
+
+def zero_shot(
+    sessions: Sessions,
+    *,
+    n_splits: int = 10,
+    seed: int = 0,
+    decoder=None,
+    within: dict | None = None,
+    progress: bool = False,
+) -> dict:
+    """Zero-shot transfer: train on all epochs of one game, test on another game.
+
+    Parameters
+    ----------
+    sessions : mapping
+        ``sessions[subject][game] -> EpochSet``; a subject's games must share channels.
+    within : dict or None
+        A :func:`within_game` result to reuse for the diagonal (computed if None).
+
+    Returns
+    -------
+    result : dict
+        ``matrix[train][test]`` = ``{mean, std, n}`` of AUC over subjects (diagonal: the
+        10-fold CV), ``per_subject[subject][train][test]`` = AUC, ``games`` (order), and
+        ``catch_to_maze`` = per subject ``{zero_shot, cv}`` where both games exist.
+    """
+    from sklearn.metrics import roc_auc_score
+
+    within = within or within_game(
+        sessions, n_splits=n_splits, seed=seed, decoder=decoder, progress=progress
+    )
+    per_subject: dict = {}
+    items = [(s, a) for s in sessions for a in sessions[s]]
+    for subject, train_game in _progress(items, "zero-shot", len(items), progress):
+        games = sessions[subject]
+        tr = _known(games[train_game])
+        model = None
+        for test_game in games:
+            if test_game == train_game:
+                auc = within["per_subject"][subject][train_game]["auc"]
+            else:
+                if model is None:
+                    model = _make_decoder(decoder).fit(tr.X, tr.y)
+                te = _known(games[test_game])
+                auc = float(roc_auc_score(te.y, model.decision_function(te.X)))
+            per_subject.setdefault(subject, {}).setdefault(train_game, {})[test_game] = auc
+    games = sorted({g for s in sessions.values() for g in s}, key=_game_key)
+    matrix = {
+        a: {
+            b: _mean_std(
+                per_subject[s][a][b]
+                for s in per_subject
+                if a in per_subject[s] and b in per_subject[s][a]
+            )
+            for b in games
+        }
+        for a in games
+    }
+    c2m = {
+        s: {"zero_shot": per_subject[s]["catch"]["maze"], "cv": per_subject[s]["maze"]["maze"]}
+        for s in per_subject
+        if "catch" in per_subject[s] and "maze" in per_subject[s]["catch"]
+    }
+    return {"games": games, "matrix": matrix, "per_subject": per_subject, "catch_to_maze": c2m}
+
+
+def grand_average(sessions: Sessions, *, channels: tuple[str, ...] = ("Fz", "Cz", "FCz")) -> dict:
+    """Grand-average error-minus-correct waveforms per game at fronto-central channels.
+
+    For each subject and game the difference of the mean error epoch and the mean correct
+    epoch; the grand average is their mean over subjects.
+
+    Returns
+    -------
+    result : dict
+        ``times`` (s), ``channels`` (those present), ``per_game[game]`` =
+        ``{grand_average_uv: {ch: [...]}, per_subject_uv: {subject: {ch: [...]}},
+        negative_peak: {ch: {latency, amplitude_uv}}, positive_peak: {...}}``.
+    """
+    out: dict = {"per_game": {}}
+    times = None
+    present: list[str] | None = None
+    by_game: dict[str, dict[str, np.ndarray]] = {}
+    for subject, games in sessions.items():
+        for game, ep in games.items():
+            ep = _known(ep)
+            chans = [c for c in channels if c in ep.ch_names]
+            if present is None:
+                present, times = chans, ep.times
+            idx = [ep.ch_names.index(c) for c in present]
+            if not ((ep.y == 1).any() and (ep.y == 0).any()):
+                continue
+            diff = ep.X[ep.y == 1][:, idx].mean(0) - ep.X[ep.y == 0][:, idx].mean(0)
+            by_game.setdefault(game, {})[subject] = diff * 1e6
+    for game in sorted(by_game, key=_game_key):
+        subj = by_game[game]
+        ga = np.mean(list(subj.values()), axis=0)
+        neg = {c: _peak(times, ga[i], np.argmin, (0.15, 0.35)) for i, c in enumerate(present)}
+        pos = {c: _peak(times, ga[i], np.argmax, (0.25, 0.55)) for i, c in enumerate(present)}
+        out["per_game"][game] = {
+            "grand_average_uv": {c: ga[i].tolist() for i, c in enumerate(present)},
+            "per_subject_uv": {
+                s: {c: d[i].tolist() for i, c in enumerate(present)} for s, d in subj.items()
+            },
+            "negative_peak": neg,
+            "positive_peak": pos,
+        }
+    out["times"] = times.tolist() if times is not None else []
+    out["channels"] = present or []
+    return out
+
+
+def _peak(times: np.ndarray, wave: np.ndarray, fn, window: tuple[float, float]) -> dict:
+    m = (times >= window[0]) & (times <= window[1])
+    if not m.any():
+        return {"latency": None, "amplitude_uv": None}
+    i = np.flatnonzero(m)[fn(wave[m])]
+    return {"latency": float(times[i]), "amplitude_uv": float(wave[i])}
+
+
+def _sap_key(sap) -> tuple:
+    return (tuple(sap.state), int(sap.action))
+
+
+def subjectivity(
+    sessions: Mapping[str, EpochSet],
+    *,
+    n_splits: int = 10,
+    seed: int = 0,
+    decoder=None,
+    grid_shape: tuple[int, int] | None = (10, 10),
+    progress: bool = False,
+) -> dict:
+    """The paper's four subjectivity analyses on one game (Maze in the paper).
+
+    Every trial's prediction is its out-of-fold prediction of a 10-fold CV within the
+    subject; a trial is *accurate* when the prediction equals the oracle label. A SAP is a
+    unique (state, action); *ErrP SAPs* are the wrong actions, *non-ErrP SAPs* the correct
+    ones.
+
+    Parameters
+    ----------
+    sessions : mapping
+        ``subject -> EpochSet`` (one game).
+    grid_shape : (int, int) or None
+        Shape of the per-state maps (states are (row, col) for Maze); None skips the maps.
+
+    Returns
+    -------
+    result : dict
+        ``experiment1`` (per subject mean/std over SAPs of the per-SAP accuracy, for ErrP and
+        non-ErrP SAPs; the averages; the paired test of the std difference; the std over
+        subjects of the per-subject means), ``experiment2`` (per-SAP accuracy pooled over
+        users: mean/std for both kinds, Levene's test), ``experiment3`` (per-state
+        mean/std maps over users), ``experiment4`` (commission vs omission: counts, mean
+        accuracy, how many of the top-5/top-10 SAPs are commissions).
+    """
+    from scipy import stats
+
+    trials = []  # (subject, sap_key, state, outcome, accurate)
+    for subject in _progress(list(sessions), "subjectivity CV", len(sessions), progress):
+        ep = _known(sessions[subject])
+        r = cross_validate(ep.X, ep.y, n_splits=n_splits, seed=seed, decoder=decoder)
+        acc = np.asarray(r["predicted"]) == ep.y
+        for sap, a in zip(ep.saps, acc, strict=True):
+            trials.append((subject, _sap_key(sap), tuple(sap.state), sap.outcome, bool(a)))
+
+    def is_err(outcome: str) -> bool:
+        return outcome in ("commission", "omission")
+
+    # Experiment 1: per subject, per-SAP accuracy, then mean/std over SAPs
+    exp1: dict = {"per_subject": {}}
+    for subject in sessions:
+        rows = [t for t in trials if t[0] == subject]
+        res = {}
+        for kind, pick in (("errp", True), ("non_errp", False)):
+            per_sap: dict = {}
+            for _, key, _, outcome, a in rows:
+                if is_err(outcome) == pick:
+                    per_sap.setdefault(key, []).append(a)
+            accs = [float(np.mean(v)) for v in per_sap.values()]
+            res[kind] = {
+                "mean": float(np.mean(accs)) if accs else None,
+                "std": float(np.std(accs)) if accs else None,
+                "n_saps": len(accs),
+                "n_trials": int(sum(len(v) for v in per_sap.values())),
+            }
+        exp1["per_subject"][subject] = res
+    ps = exp1["per_subject"]
+    e_std = [
+        ps[s]["errp"]["std"]
+        for s in ps
+        if ps[s]["errp"]["std"] is not None and ps[s]["non_errp"]["std"] is not None
+    ]
+    n_std = [
+        ps[s]["non_errp"]["std"]
+        for s in ps
+        if ps[s]["errp"]["std"] is not None and ps[s]["non_errp"]["std"] is not None
+    ]
+    exp1["average"] = {
+        "errp_mean": _avg(ps[s]["errp"]["mean"] for s in ps),
+        "errp_std": _avg(ps[s]["errp"]["std"] for s in ps),
+        "non_errp_mean": _avg(ps[s]["non_errp"]["mean"] for s in ps),
+        "non_errp_std": _avg(ps[s]["non_errp"]["std"] for s in ps),
+    }
+    exp1["std_difference_test"] = (
+        _test(
+            stats.ttest_rel(e_std, n_std),
+            "paired t-test of per-subject std (ErrP vs non-ErrP SAPs)",
+        )
+        if len(e_std) > 1
+        else None
+    )
+    exp1["std_over_subjects"] = {
+        "errp": _sd([ps[s]["errp"]["mean"] for s in ps]),
+        "non_errp": _sd([ps[s]["non_errp"]["mean"] for s in ps]),
+    }
+
+    # Experiment 2: per SAP, accuracy pooled over all users' trials
+    per_sap: dict = {}
+    for _, key, _, outcome, a in trials:
+        entry = per_sap.setdefault(key, {"outcome": outcome, "acc": []})
+        entry["acc"].append(a)
+    sap_acc = {k: float(np.mean(v["acc"])) for k, v in per_sap.items()}
+    err_keys = [k for k, v in per_sap.items() if is_err(v["outcome"])]
+    ok_keys = [k for k, v in per_sap.items() if v["outcome"] == "correct"]
+    e_acc = [sap_acc[k] for k in err_keys]
+    c_acc = [sap_acc[k] for k in ok_keys]
+    exp2 = {
+        "errp": {"mean": _avg(e_acc), "std": _sd0(e_acc), "n_saps": len(e_acc)},
+        "non_errp": {"mean": _avg(c_acc), "std": _sd0(c_acc), "n_saps": len(c_acc)},
+        "levene": _test(
+            stats.levene(e_acc, c_acc), "Levene's test, ErrP vs non-ErrP per-SAP accuracy"
+        )
+        if len(e_acc) > 1 and len(c_acc) > 1
+        else None,
+    }
+
+    # Experiment 3: per initial state, mean/std over users of the users' accuracy there
+    exp3 = None
+    if grid_shape is not None:
+        exp3 = {}
+        for kind, pick in (("errp", True), ("non_errp", False)):
+            per_state_user: dict = {}
+            for subject, _, state, outcome, a in trials:
+                if is_err(outcome) == pick and len(state) == 2:
+                    per_state_user.setdefault(state, {}).setdefault(subject, []).append(a)
+            mean = np.full(grid_shape, np.nan)
+            std = np.full(grid_shape, np.nan)
+            for (r, c), users in per_state_user.items():
+                if 0 <= r < grid_shape[0] and 0 <= c < grid_shape[1]:
+                    v = [float(np.mean(x)) for x in users.values()]
+                    mean[r, c] = np.mean(v)
+                    std[r, c] = np.std(v)
+            exp3[kind] = {"mean": _grid(mean), "std": _grid(std), "mean_of_std": _nanmean(std)}
+
+    # Experiment 4: commission vs omission among ErrP SAPs
+    com = [k for k in err_keys if per_sap[k]["outcome"] == "commission"]
+    om = [k for k in err_keys if per_sap[k]["outcome"] == "omission"]
+    ranked = sorted(err_keys, key=lambda k: sap_acc[k], reverse=True)
+    exp4 = {
+        "n_saps": {"commission": len(com), "omission": len(om)},
+        "mean_accuracy": {
+            "commission": _avg(sap_acc[k] for k in com),
+            "omission": _avg(sap_acc[k] for k in om),
+        },
+        "top5_commission": sum(per_sap[k]["outcome"] == "commission" for k in ranked[:5]),
+        "top10_commission": sum(per_sap[k]["outcome"] == "commission" for k in ranked[:10]),
+        "mannwhitney": _test(
+            stats.mannwhitneyu([sap_acc[k] for k in com], [sap_acc[k] for k in om]),
+            "Mann-Whitney U, commission vs omission per-SAP accuracy",
+        )
+        if len(com) > 1 and len(om) > 1
+        else None,
+    }
+    return {
+        "n_subjects": len(sessions),
+        "n_trials": len(trials),
+        "experiment1": exp1,
+        "experiment2": exp2,
+        "experiment3": exp3,
+        "experiment4": exp4,
+    }
+
+
+def _avg(values) -> float | None:
+    v = [x for x in values if x is not None]
+    return float(np.mean(v)) if v else None
+
+
+def _sd(values) -> float | None:
+    v = [x for x in values if x is not None]
+    return float(np.std(v, ddof=1)) if len(v) > 1 else None
+
+
+def _sd0(values) -> float | None:
+    v = [x for x in values if x is not None]
+    return float(np.std(v)) if v else None
+
+
+def _nanmean(a: np.ndarray) -> float | None:
+    return float(np.nanmean(a)) if np.isfinite(a).any() else None
+
+
+def _grid(a: np.ndarray) -> list:
+    return [[None if not np.isfinite(x) else float(x) for x in row] for row in a]
+
+
+def _test(res, name: str) -> dict:
+    return {"test": name, "statistic": float(res.statistic), "p_value": float(res.pvalue)}
+
+
+def compare_pipelines(
+    X: np.ndarray,
+    y: np.ndarray,
+    *,
+    n_splits: int = 10,
+    seed: int = 0,
+    pipelines: dict | None = None,
+) -> dict:
+    """AUC (k-fold CV) and fit time of ours, the authors' pipeline and MOABB's on one set.
+
+    Returns
+    -------
+    result : dict
+        ``{name: {auc, auc_std (over folds), fit_time_s (mean per fold)}}``.
+    """
+    from sklearn.base import clone
+    from sklearn.metrics import roc_auc_score
+    from sklearn.model_selection import StratifiedKFold
+
+    from eeg.decoding import ErrPDecoder, authors_pipeline, moabb_pipeline
+
+    pipelines = pipelines or {
+        "errp_lab": ErrPDecoder(),
+        "authors": authors_pipeline(),
+        "moabb_xdawn_ts_lr": moabb_pipeline(),
+    }
+    cv = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=seed)
+    out = {}
+    for name, pipe in pipelines.items():
+        aucs, times = [], []
+        for train, test in cv.split(X, y):
+            model = clone(pipe)
+            t0 = time.perf_counter()
+            model.fit(X[train], y[train])
+            times.append(time.perf_counter() - t0)
+            aucs.append(float(roc_auc_score(y[test], model.decision_function(X[test]))))
+        out[name] = {
+            "auc": float(np.mean(aucs)),
+            "auc_std": float(np.std(aucs)),
+            "fit_time_s": float(np.mean(times)),
+        }
+    return out

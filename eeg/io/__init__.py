@@ -1,0 +1,127 @@
+"""Session files: readers into the canonical recording, writers out of it.
+
+The canonical recording is an :class:`mne.io.Raw` in volts whose annotations are the SAP
+marker texts of :mod:`eeg.markers` (see :mod:`eeg.io.base`). Thin typed readers, one module
+per format, each ending in :func:`validate_raw` and raising :class:`RecordingError`
+(``path``, ``problem``) on anything wrong; none drops a marker silently.
+
+========================  ===========================  ============================
+format                    reader                       writer
+========================  ===========================  ============================
+FIF (``.fif``)            :func:`read_fif`             :func:`write_fif`
+EDF/EDF+/BDF/BDF+         :func:`read_edf`             :func:`write_edf` (EDF+)
+BrainVision (``.vhdr``)   :func:`read_brainvision`     :func:`write_brainvision`
+BrainFlow CSV             :func:`read_brainflow_csv`   :func:`write_brainflow_csv`
+OpenViBE CSV              :func:`read_openvibe_csv`    :func:`write_openvibe_csv`
+XDF (LabRecorder)         :func:`read_xdf`             --
+========================  ===========================  ============================
+
+:func:`read_recording` picks the reader by extension (``.csv``: OpenViBE when the header
+starts with ``Time:``, else BrainFlow) and :func:`write_recording` the writer by ``fmt``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from eeg.io.base import RecordingError, annotation_onsets, saps_from_raw, validate_raw
+from eeg.io.brainflow_csv import read_brainflow_csv, write_brainflow_csv
+from eeg.io.brainvision import read_brainvision, write_brainvision
+from eeg.io.edf import read_edf, write_edf
+from eeg.io.fif import read_fif, write_fif
+from eeg.io.openvibe_csv import read_openvibe_csv, write_openvibe_csv
+from eeg.io.xdf import read_xdf
+
+__all__ = [
+    "FORMATS",
+    "RecordingError",
+    "annotation_onsets",
+    "read_brainflow_csv",
+    "read_brainvision",
+    "read_edf",
+    "read_fif",
+    "read_openvibe_csv",
+    "read_recording",
+    "read_xdf",
+    "saps_from_raw",
+    "validate_raw",
+    "write_brainflow_csv",
+    "write_brainvision",
+    "write_edf",
+    "write_fif",
+    "write_openvibe_csv",
+    "write_recording",
+]
+
+FORMATS = {
+    "fif": ("_raw.fif", write_fif),
+    "edf": (".edf", write_edf),
+    "brainvision": (".vhdr", write_brainvision),
+    "openvibe": (".csv", write_openvibe_csv),
+    "brainflow": (".csv", write_brainflow_csv),
+}
+"""Writable formats: ``name -> (file ending, writer)``."""
+
+
+def read_recording(path: str | Path, **kwargs):
+    """Read any supported session file into the canonical recording.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.fif``, ``.edf``, ``.bdf``, ``.vhdr``, ``.csv`` (OpenViBE or BrainFlow) or ``.xdf``.
+    **kwargs
+        Passed to the format's reader (e.g. ``board=`` for BrainFlow, ``unit=`` for XDF).
+
+    Returns
+    -------
+    raw : mne.io.Raw
+        Volts, SAP marker annotations.
+
+    Raises
+    ------
+    RecordingError
+        Unknown extension, missing file, or any problem the reader finds.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if not path.exists():
+        raise RecordingError(path, "no such file")
+    if suffix == ".fif" or path.name.endswith(".fif.gz"):
+        return read_fif(path, **kwargs)
+    if suffix in (".edf", ".bdf"):
+        return read_edf(path, **kwargs)
+    if suffix == ".vhdr":
+        return read_brainvision(path, **kwargs)
+    if suffix == ".xdf":
+        return read_xdf(path, **kwargs)
+    if suffix == ".csv":
+        with open(path, encoding="utf-8", errors="replace") as f:
+            first = f.readline()
+        if first.startswith("Time:"):
+            return read_openvibe_csv(path, **kwargs)
+        return read_brainflow_csv(path, **kwargs)
+    raise RecordingError(
+        path, f"unknown recording format {suffix!r} (known: .fif .edf .bdf .vhdr .csv .xdf)"
+    )
+
+
+def write_recording(
+    path: str | Path, raw, fmt: str | None = None, *, overwrite: bool = False, **kwargs
+) -> Path:
+    """Write a recording; ``fmt`` one of :data:`FORMATS` (default: from the extension).
+
+    Returns the main file's path (the ``.vhdr`` for BrainVision, the ``.csv`` for CSVs).
+    """
+    path = Path(path)
+    if fmt is None:
+        suffix = path.suffix.lower()
+        fmt = {".fif": "fif", ".edf": "edf", ".vhdr": "brainvision"}.get(suffix)
+        if fmt is None:
+            raise RecordingError(
+                path, f"cannot infer the format from {suffix!r}; pass fmt= ({', '.join(FORMATS)})"
+            )
+    if fmt not in FORMATS:
+        raise RecordingError(path, f"unknown format {fmt!r} (choose from {', '.join(FORMATS)})")
+    out = FORMATS[fmt][1](path, raw, overwrite=overwrite, **kwargs)
+    return out[0] if isinstance(out, tuple) else out

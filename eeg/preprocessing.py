@@ -1,0 +1,356 @@
+"""Preprocessing of the paper: band-pass 0.5-40 Hz, epochs 0-0.8 s, 0.2 s pre-stimulus baseline.
+
+One settings object (:class:`PreprocessingSettings`) drives both the offline path (filter the
+continuous recording, then cut epochs at the SAP markers: :func:`epochs_from_raw`) and the
+online path (filter a short raw window around one SAP, then cut: :func:`epoch_window`), so
+that a decoder trained offline sees the same kind of epoch on a rig and from
+:meth:`eeg.simulate.SimulatedSubject.epoch_for`.
+
+The filter is a zero-phase Butterworth band-pass (second-order sections, applied forward
+and backward with :func:`scipy.signal.sosfiltfilt`), i.e. what ``raw.filter(method='iir')``
+does in MNE, implemented here so the offline and online paths share one filter exactly.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict, dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from games.sap import SAP
+
+__all__ = [
+    "EpochSet",
+    "PreprocessingError",
+    "PreprocessingSettings",
+    "bandpass_sos",
+    "epoch_array",
+    "epoch_window",
+    "epochs_from_raw",
+    "filter_data",
+    "labels_from_saps",
+]
+
+logger = logging.getLogger(__name__)
+
+
+class PreprocessingError(ValueError):
+    """Settings that cannot apply to the data (e.g. a band edge above Nyquist)."""
+
+
+@dataclass(frozen=True)
+class PreprocessingSettings:
+    """Every preprocessing parameter, in one place (defaults: the paper's).
+
+    Attributes
+    ----------
+    l_freq : float
+        High-pass edge, Hz (paper: 0.5).
+    h_freq : float
+        Low-pass edge, Hz (paper: 40).
+    filter_order : int
+        Butterworth order of the band-pass design; applied forward and backward (zero phase,
+        effective order doubled).
+    tmin, tmax : float
+        The decoder's window relative to the SAP onset, seconds (paper: 0 to 0.8 s). Both
+        ends inclusive, as in MNE.
+    baseline : tuple of float or None
+        Interval (s, relative to onset) whose per-channel mean is subtracted (paper: the
+        0.2 s before the action).
+    reject_peak_to_peak : float or None
+        Optional artefact rejection: epochs whose peak-to-peak amplitude on any channel
+        (after filtering, within ``tmin..tmax``) exceeds this many volts are rejected (and
+        reported in :attr:`EpochSet.dropped`). None (default) keeps all, as the paper did.
+    online_pad : float
+        Seconds of raw signal before ``min(tmin, baseline)`` and after ``tmax`` that the
+        online path filters along with the window, so that the filter's edge transients
+        fall outside it.
+    """
+
+    l_freq: float = 0.5
+    h_freq: float = 40.0
+    filter_order: int = 4
+    tmin: float = 0.0
+    tmax: float = 0.8
+    baseline: tuple[float, float] | None = (-0.2, 0.0)
+    reject_peak_to_peak: float | None = None
+    online_pad: float = 3.0
+
+    def __post_init__(self) -> None:
+        if not 0 < self.l_freq < self.h_freq:
+            raise PreprocessingError(f"need 0 < l_freq < h_freq, got {self.l_freq}, {self.h_freq}")
+        if self.tmax <= self.tmin:
+            raise PreprocessingError(f"need tmin < tmax, got {self.tmin}, {self.tmax}")
+        if self.baseline is not None:
+            b0, b1 = self.baseline
+            if b1 <= b0:
+                raise PreprocessingError(f"baseline must be (start, end), got {self.baseline}")
+            object.__setattr__(self, "baseline", (float(b0), float(b1)))
+
+    @property
+    def window_start(self) -> float:
+        """Earliest time (s, relative to onset) the epoch needs: baseline or tmin."""
+        return min(self.tmin, self.baseline[0]) if self.baseline else self.tmin
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["baseline"] = list(self.baseline) if self.baseline else None
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict) -> PreprocessingSettings:
+        data = dict(data)
+        if data.get("baseline") is not None:
+            data["baseline"] = tuple(data["baseline"])
+        return cls(**data)
+
+
+@lru_cache(maxsize=32)
+def bandpass_sos(sfreq: float, l_freq: float, h_freq: float, order: int) -> np.ndarray:
+    """Butterworth band-pass in second-order sections, shape (n_sections, 6)."""
+    from scipy.signal import butter
+
+    nyq = sfreq / 2.0
+    if h_freq >= nyq:
+        raise PreprocessingError(
+            f"low-pass edge {h_freq} Hz must be below Nyquist ({nyq} Hz at {sfreq} Hz sampling)"
+        )
+    return butter(order, [l_freq, h_freq], btype="bandpass", fs=sfreq, output="sos")
+
+
+@lru_cache(maxsize=32)
+def _zi_and_padlen(
+    sfreq: float, l_freq: float, h_freq: float, order: int
+) -> tuple[np.ndarray, int]:
+    from scipy.signal import sosfilt_zi
+
+    sos = bandpass_sos(sfreq, l_freq, h_freq, order)
+    zeros = min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum()))
+    return sosfilt_zi(sos), 3 * (2 * len(sos) + 1 - zeros)
+
+
+def filter_data(data: np.ndarray, sfreq: float, settings: PreprocessingSettings) -> np.ndarray:
+    """Zero-phase band-pass along the last axis.
+
+    The same numbers as ``scipy.signal.sosfiltfilt(sos, data)`` (odd extension, default pad
+    length; tested), with the initial conditions cached so that filtering one short online
+    window costs about half as much.
+
+    Parameters
+    ----------
+    data : ndarray, shape (..., n_times)
+        Volts.
+    sfreq : float
+        Hz.
+    settings : PreprocessingSettings
+
+    Returns
+    -------
+    filtered : ndarray, same shape, float64
+    """
+    from scipy.signal import sosfilt
+
+    key = (float(sfreq), settings.l_freq, settings.h_freq, settings.filter_order)
+    sos = bandpass_sos(*key)
+    zi, padlen = _zi_and_padlen(*key)
+    x = np.asarray(data, dtype=float)
+    if x.shape[-1] <= padlen:
+        raise PreprocessingError(
+            f"{x.shape[-1]} samples are too few to band-pass (need more than {padlen})"
+        )
+    # odd extension at both ends
+    left = 2 * x[..., :1] - x[..., padlen:0:-1]
+    right = 2 * x[..., -1:] - x[..., -2 : -padlen - 2 : -1]
+    ext = np.concatenate([left, x, right], axis=-1)
+    shape = (zi.shape[0],) + (1,) * (x.ndim - 1) + (2,)
+    zi_b = zi.reshape(shape)
+    y, _ = sosfilt(sos, ext, axis=-1, zi=zi_b * ext[..., :1][None])
+    y = y[..., ::-1]
+    y, _ = sosfilt(sos, y, axis=-1, zi=zi_b * y[..., :1][None])
+    return np.ascontiguousarray(y[..., ::-1][..., padlen:-padlen])
+
+
+def epoch_array(
+    filtered: np.ndarray,
+    sfreq: float,
+    onset_samples: np.ndarray,
+    settings: PreprocessingSettings,
+) -> np.ndarray:
+    """Cut baseline-corrected epochs out of filtered continuous data.
+
+    Parameters
+    ----------
+    filtered : ndarray, shape (n_channels, n_samples)
+        Band-passed data, volts.
+    sfreq : float
+    onset_samples : ndarray of int, shape (n_epochs,)
+        Sample index of each onset; every window must lie inside the data.
+    settings : PreprocessingSettings
+
+    Returns
+    -------
+    X : ndarray, shape (n_epochs, n_channels, n_times)
+        ``n_times = round(tmax*sfreq) - round(tmin*sfreq) + 1``.
+    """
+    onset_samples = np.asarray(onset_samples, dtype=int)
+    i_tmin = int(round(settings.tmin * sfreq))
+    i_tmax = int(round(settings.tmax * sfreq))
+    idx = onset_samples[:, None] + np.arange(i_tmin, i_tmax + 1)[None, :]
+    X = filtered[:, idx].transpose(1, 0, 2)  # (n_epochs, n_channels, n_times)
+    if settings.baseline is not None:
+        b0 = int(round(settings.baseline[0] * sfreq))
+        b1 = int(round(settings.baseline[1] * sfreq))
+        bidx = onset_samples[:, None] + np.arange(b0, b1 + 1)[None, :]
+        base = filtered[:, bidx].mean(axis=2).T  # (n_epochs, n_channels)
+        X = X - base[:, :, None]
+    return np.ascontiguousarray(X)
+
+
+def epoch_window(
+    window: np.ndarray, sfreq: float, onset_index: int, settings: PreprocessingSettings
+) -> np.ndarray:
+    """The online path: filter one raw window and cut the epoch of the SAP it holds.
+
+    Parameters
+    ----------
+    window : ndarray, shape (n_channels, n_samples)
+        Raw volts, ideally from ``onset - settings.online_pad + window_start`` to
+        ``onset + tmax + settings.online_pad``.
+    sfreq : float
+    onset_index : int
+        Sample of the SAP onset inside ``window``.
+    settings : PreprocessingSettings
+
+    Returns
+    -------
+    epoch : ndarray, shape (n_channels, n_times)
+    """
+    filtered = filter_data(window, sfreq, settings)
+    return epoch_array(filtered, sfreq, np.array([onset_index]), settings)[0]
+
+
+def labels_from_saps(saps: list[SAP]) -> np.ndarray:
+    """Oracle ErrP labels: 1 = error (commission/omission), 0 = correct, -1 = unknown."""
+    return np.array([(-1 if s.outcome == "unknown" else int(s.is_error)) for s in saps], dtype=int)
+
+
+@dataclass
+class EpochSet:
+    """Epochs of one recording, ready for the decoder.
+
+    Attributes
+    ----------
+    X : ndarray, shape (n_epochs, n_channels, n_times)
+        Volts, filtered and baseline-corrected.
+    y : ndarray of int, shape (n_epochs,)
+        Oracle labels (1 error, 0 correct, -1 unknown outcome).
+    saps : list of SAP
+        One per epoch, with onsets (s from the start of the recording).
+    times : ndarray, shape (n_times,)
+        Seconds relative to the onset.
+    ch_names : list of str
+    sfreq : float
+    dropped : list of (SAP, str)
+        SAPs without an epoch, and why (window outside the data, artefact).
+    source : str
+        Where the epochs came from (file name or "memory").
+    """
+
+    X: np.ndarray
+    y: np.ndarray
+    saps: list[SAP]
+    times: np.ndarray
+    ch_names: list[str]
+    sfreq: float
+    dropped: list[tuple[SAP, str]] = field(default_factory=list)
+    source: str = "memory"
+
+    def __len__(self) -> int:
+        return len(self.saps)
+
+    def subset(self, mask: np.ndarray) -> EpochSet:
+        """The epochs where ``mask`` is true (bool array or indices)."""
+        idx = np.flatnonzero(mask) if np.asarray(mask).dtype == bool else np.asarray(mask)
+        return EpochSet(
+            self.X[idx], self.y[idx], [self.saps[i] for i in idx], self.times,
+            self.ch_names, self.sfreq, list(self.dropped), self.source,
+        )  # fmt: skip
+
+
+def epochs_from_raw(
+    raw, settings: PreprocessingSettings | None = None, *, picks: str | list[str] = "eeg"
+) -> EpochSet:
+    """Band-pass a recording and cut one epoch per SAP marker.
+
+    Parameters
+    ----------
+    raw : mne.io.BaseRaw
+        The canonical recording (volts, SAP annotations).
+    settings : PreprocessingSettings or None
+        Default: the paper's.
+    picks : str or list of str
+        Channels passed to :meth:`mne.io.Raw.get_data` (default all EEG channels).
+
+    Returns
+    -------
+    epochs : EpochSet
+        SAPs whose window is not inside the data, or that the optional artefact rejection
+        rejects, are listed in ``dropped`` (and logged), not silently lost.
+    """
+    from eeg.io.base import saps_from_raw
+
+    settings = settings or PreprocessingSettings()
+    sfreq = float(raw.info["sfreq"])
+    idx = _pick_indices(raw, picks)
+    data = raw.get_data(picks=idx)
+    ch_names = [raw.ch_names[i] for i in idx]
+    filtered = filter_data(data, sfreq, settings)
+    saps = saps_from_raw(raw)
+    onsets = np.array([int(round(s.onset * sfreq)) for s in saps], dtype=int)
+    i_start = int(round(settings.window_start * sfreq))
+    i_end = int(round(settings.tmax * sfreq))
+    n = filtered.shape[1]
+    inside = (onsets + i_start >= 0) & (onsets + i_end < n)
+    dropped = [
+        (s, "epoch window outside the data") for s, ok in zip(saps, inside, strict=True) if not ok
+    ]
+    keep = np.flatnonzero(inside)
+    X = epoch_array(filtered, sfreq, onsets[keep], settings)
+    kept = [saps[i] for i in keep]
+    if settings.reject_peak_to_peak is not None and len(kept):
+        ptp = X.max(axis=2) - X.min(axis=2)
+        good = (ptp <= settings.reject_peak_to_peak).all(axis=1)
+        dropped += [
+            (s, "peak-to-peak above threshold") for s, g in zip(kept, good, strict=True) if not g
+        ]
+        X = X[good]
+        kept = [s for s, g in zip(kept, good, strict=True) if g]
+    source = (
+        str(raw.filenames[0]) if getattr(raw, "filenames", None) and raw.filenames[0] else "memory"
+    )
+    if dropped:
+        logger.warning("%s: %d of %d SAPs have no epoch (%s)", source, len(dropped), len(saps),
+                       "; ".join(sorted({r for _, r in dropped})))  # fmt: skip
+    i_tmin = int(round(settings.tmin * sfreq))
+    times = np.arange(i_tmin, int(round(settings.tmax * sfreq)) + 1) / sfreq
+    return EpochSet(X, labels_from_saps(kept), kept, times, ch_names, sfreq, dropped, source)
+
+
+def _pick_indices(raw, picks) -> list[int]:
+    import mne
+
+    if isinstance(picks, str):
+        if picks != "eeg":
+            raise PreprocessingError(
+                f"picks must be 'eeg' or a list of channel names, got {picks!r}"
+            )
+        idx = list(mne.pick_types(raw.info, eeg=True, exclude=[]))
+        if not idx:
+            raise PreprocessingError("the recording has no EEG channel")
+        return idx
+    missing = [p for p in picks if p not in raw.ch_names]
+    if missing:
+        raise PreprocessingError(f"channels not in the recording: {', '.join(missing)}")
+    return [raw.ch_names.index(p) for p in picks]

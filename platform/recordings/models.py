@@ -1,0 +1,88 @@
+"""EEG sessions uploaded from lab rigs, the subjects they record and the rigs that send them."""
+
+from __future__ import annotations
+
+import hashlib
+
+from django.conf import settings as django_settings
+from django.core.validators import RegexValidator
+from django.db import models
+
+GAMES = [("wobble", "Wobble"), ("catch", "Catch"), ("maze", "Maze")]
+
+subject_code_validator = RegexValidator(
+    r"^[A-Za-z0-9][A-Za-z0-9_-]{0,31}$",
+    "a subject code is 1-32 letters, digits, '_' or '-' (a pseudonym, never a name)",
+)
+
+
+class Subject(models.Model):
+    """A pseudonymous participant of EEG sessions (``S01``); no personal data."""
+
+    code = models.CharField(max_length=32, unique=True, validators=[subject_code_validator])
+    created_at = models.DateTimeField(auto_now_add=True)
+
+    class Meta:
+        ordering = ["code"]
+
+    def __str__(self) -> str:
+        return self.code
+
+
+def hash_token(token: str) -> str:
+    """SHA-256 of a rig token: tokens are random 256-bit strings, so no salt/KDF is needed."""
+    return hashlib.sha256(token.encode()).hexdigest()
+
+
+class Rig(models.Model):
+    """A lab PC with an amplifier that uploads sessions with its API token (stored hashed)."""
+
+    name = models.CharField(max_length=64, unique=True)
+    token_hash = models.CharField(max_length=64, unique=True)
+    token_prefix = models.CharField(
+        max_length=8, help_text="first characters, to tell tokens apart"
+    )
+    active = models.BooleanField(default=True)
+    created_at = models.DateTimeField(auto_now_add=True)
+    last_used_at = models.DateTimeField(null=True, blank=True)
+
+    class Meta:
+        ordering = ["name"]
+
+    def __str__(self) -> str:
+        return self.name
+
+
+class Recording(models.Model):
+    """One EEG session: the original file exactly as uploaded, a normalised FIF copy, and
+    what validation found."""
+
+    subject = models.ForeignKey(Subject, on_delete=models.PROTECT, related_name="recordings")
+    game = models.CharField(max_length=10, choices=GAMES)
+    rig = models.ForeignKey(Rig, null=True, blank=True, on_delete=models.SET_NULL)
+    uploaded_by = models.ForeignKey(
+        django_settings.AUTH_USER_MODEL, null=True, blank=True, on_delete=models.SET_NULL
+    )
+    recorded_at = models.DateTimeField(null=True, blank=True)
+    uploaded_at = models.DateTimeField(auto_now_add=True)
+
+    file_format = models.CharField(max_length=20)
+    original_name = models.CharField(max_length=200, help_text="the client's name, display only")
+    original = models.FileField(max_length=300)
+    normalised = models.FileField(max_length=300)
+    size_bytes = models.BigIntegerField()
+    sha256 = models.CharField(max_length=64, unique=True)
+
+    sfreq = models.FloatField()
+    n_channels = models.PositiveIntegerField()
+    channel_names = models.JSONField(default=list)
+    duration_s = models.FloatField()
+    n_markers = models.PositiveIntegerField()
+    error_fraction = models.FloatField()
+    report = models.JSONField(default=dict, help_text="validation checks, channel quality, figures")
+
+    class Meta:
+        ordering = ["-uploaded_at", "-id"]
+
+    def __str__(self) -> str:
+        return f"{self.subject} {self.game} ({self.original_name})"

@@ -1,0 +1,384 @@
+"""Writes of the recordings app: rig tokens and session uploads.
+
+An upload is either stored completely (original bytes unmodified, a normalised FIF copy, one
+database row) or not at all: files are assembled in a private staging folder named by the
+server, moved into place inside the database transaction, and removed on any failure.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import secrets
+import shutil
+import uuid
+import zipfile
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+
+from django.conf import settings
+from django.db import IntegrityError, transaction
+from django.utils import timezone
+
+from recordings.models import GAMES, Recording, Rig, Subject, hash_token
+
+logger = logging.getLogger(__name__)
+
+# Client file name suffix -> format name. The suffix is the only thing taken from the name.
+SUFFIX_FORMATS = {
+    ".fif": "fif",
+    ".fif.gz": "fif",
+    ".edf": "edf",
+    ".bdf": "bdf",
+    ".xdf": "xdf",
+    ".xdfz": "xdf",
+    ".csv": "csv",
+    ".zip": "brainvision",  # .vhdr + .vmrk + .eeg in one archive
+}
+MAX_ZIP_MEMBERS = 8
+MAX_ZIP_RATIO = 50  # uncompressed / compressed: refuse zip bombs
+
+
+@dataclass
+class UploadRejected(Exception):
+    """An upload refused with a reason; ``code`` is stable for clients, ``message`` for people."""
+
+    code: str
+    message: str
+    status: int = 400
+    field: str = "file"
+    existing: Recording | None = None
+
+    def __str__(self) -> str:
+        return self.message
+
+    def as_json(self) -> dict:
+        body = {"error": self.code, "field": self.field, "message": self.message}
+        if self.existing is not None:
+            body["recording"] = self.existing.pk
+        return body
+
+
+def rig_create_token(*, name: str) -> tuple[Rig, str]:
+    """Create the rig (or give it a new token) and return the token, shown only this once."""
+    token = secrets.token_urlsafe(32)
+    rig, _ = Rig.objects.update_or_create(
+        name=name,
+        defaults={"token_hash": hash_token(token), "token_prefix": token[:6], "active": True},
+    )
+    return rig, token
+
+
+def rig_authenticate(*, token: str) -> Rig | None:
+    rig = Rig.objects.filter(token_hash=hash_token(token), active=True).first()
+    if rig is not None:
+        Rig.objects.filter(pk=rig.pk).update(last_used_at=timezone.now())
+    return rig
+
+
+def _suffix(name: str) -> str:
+    lower = name.lower()
+    for suffix in sorted(SUFFIX_FORMATS, key=len, reverse=True):
+        if lower.endswith(suffix):
+            return suffix
+    return Path(lower).suffix
+
+
+def _clean_display_name(name: str) -> str:
+    base = os.path.basename(name.replace("\\", "/"))
+    return "".join(ch for ch in base if ch.isprintable())[:200] or "upload"
+
+
+def _extract_brainvision(archive: Path, into: Path) -> Path:
+    """Unpack a BrainVision triplet from a zip safely; return the .vhdr path."""
+    try:
+        with zipfile.ZipFile(archive) as zf:
+            members = [m for m in zf.infolist() if not m.is_dir()]
+            if len(members) > MAX_ZIP_MEMBERS:
+                raise UploadRejected(
+                    "bad_archive",
+                    f"the zip holds {len(members)} files; expected the 3 of a BrainVision recording",
+                )
+            total = sum(m.file_size for m in members)
+            if total > MAX_ZIP_RATIO * max(archive.stat().st_size, 1):
+                raise UploadRejected(
+                    "bad_archive", "the zip expands implausibly (more than 50x): refused"
+                )
+            for member in members:
+                # Flatten: names from the archive never choose where files go.
+                target = into / _clean_display_name(member.filename)
+                with zf.open(member) as source, open(target, "wb") as out:
+                    shutil.copyfileobj(source, out, 1024 * 1024)
+    except zipfile.BadZipFile:
+        raise UploadRejected("not_eeg", "the .zip file is not a valid zip archive") from None
+    headers = sorted(into.glob("*.vhdr"))
+    if len(headers) != 1:
+        raise UploadRejected(
+            "bad_archive", f"the zip must hold exactly one .vhdr header, found {len(headers)}"
+        )
+    return headers[0]
+
+
+def _read(
+    path: Path,
+    file_format: str,
+    marker_table: Path | None,
+    *,
+    board: str | None,
+    display_name: str,
+    staging: Path,
+):
+    """Read and validate with the EEG package's readers; map their errors to rejections.
+
+    Messages name the client's file, never the server's staging path.
+    """
+    from eeg.io import RecordingError, read_recording
+
+    def public(text: str) -> str:
+        for private in (str(path), repr(path), str(staging)):
+            text = text.replace(private, display_name)
+        return text
+
+    kwargs = {"markers": marker_table} if marker_table is not None else {}
+    if board and path.suffix == ".csv" and not _starts_with(path, b"Time:"):
+        kwargs["board"] = board  # BrainFlow CSVs (not OpenViBE's) do not say which board wrote them
+    try:
+        return read_recording(path, **kwargs)
+    except RecordingError as error:
+        raise UploadRejected("invalid_recording", public(error.problem)) from None
+    except (ValueError, OSError, KeyError, IndexError) as error:
+        # A reader choking on bytes that are not what the suffix says.
+        raise UploadRejected(
+            "not_eeg", public(f"not a readable {file_format.upper()} recording ({error})")
+        ) from None
+
+
+def _starts_with(path: Path, prefix: bytes) -> bool:
+    with open(path, "rb") as handle:
+        return handle.read(len(prefix)) == prefix
+
+
+def _known_channel_names() -> set[str]:
+    import mne
+
+    return {name.lower() for name in mne.channels.make_standard_montage("colin27_1005").ch_names}
+
+
+def _check_content(raw, *, game: str, expected_sfreq: float | None):
+    import mne
+
+    from eeg.io import saps_from_raw
+
+    sfreq = float(raw.info["sfreq"])
+    if expected_sfreq is not None and abs(sfreq - expected_sfreq) > 1e-6:
+        raise UploadRejected(
+            "sfreq_mismatch",
+            f"the file is sampled at {sfreq:g} Hz, the upload said {expected_sfreq:g} Hz",
+            field="sfreq",
+        )
+    eeg_names = [raw.ch_names[i] for i in mne.pick_types(raw.info, eeg=True, exclude=[])]
+    known = _known_channel_names()
+    unknown = [name for name in eeg_names if name.lower() not in known]
+    if unknown:
+        raise UploadRejected(
+            "unknown_channels", f"channel names not in the 10-05 system: {', '.join(unknown[:10])}"
+        )
+    saps = saps_from_raw(raw)
+    if not saps:
+        raise UploadRejected(
+            "no_markers", "the recording carries no SAP markers (sap/v1 annotations)"
+        )
+    games = sorted({sap.game for sap in saps})
+    if games != [game]:
+        raise UploadRejected(
+            "game_mismatch",
+            f"the markers are from {', '.join(games)}, the upload said {game}",
+            field="game",
+        )
+    return saps
+
+
+def recording_upload(
+    *,
+    upload,
+    subject_code: str,
+    game: str,
+    rig: Rig | None = None,
+    user=None,
+    expected_sfreq: float | None = None,
+    marker_table=None,
+    board: str | None = None,
+) -> Recording:
+    """Validate and store one uploaded session file.
+
+    Parameters
+    ----------
+    upload : django.core.files.uploadedfile.TemporaryUploadedFile
+        Streamed to disk by :class:`recordings.uploads.HashingTemporaryFileUploadHandler`
+        (``upload.sha256`` set).
+    subject_code, game : str
+        Metadata of the session; the game must match the markers.
+    rig, user : the sender (a rig token or a staff account).
+    expected_sfreq : float or None
+        When given, the file's sampling rate must equal it.
+    marker_table : uploaded file or None
+        Side-car code table (.json / .tsv) for numeric-only marker channels (BrainFlow and
+        OpenViBE CSV).
+    board : str or None
+        BrainFlow board of a BrainFlow CSV (e.g. ``CYTON_BOARD``); default Cyton+Daisy.
+
+    Raises
+    ------
+    UploadRejected
+        With a code and a message naming the problem; nothing is stored.
+    """
+    from recordings.analysis import channel_quality, error_minus_correct, marker_timeline
+    from recordings.models import subject_code_validator
+
+    if game not in dict(GAMES):
+        raise UploadRejected(
+            "bad_field", f"game must be one of {', '.join(dict(GAMES))}", field="game"
+        )
+    try:
+        subject_code_validator(subject_code)
+    except Exception:  # noqa: BLE001 - ValidationError; re-raised as a rejection
+        raise UploadRejected(
+            "bad_field",
+            "subject must be a pseudonymous code of 1-32 letters, digits, '_' or '-'",
+            field="subject",
+        ) from None
+    display_name = _clean_display_name(upload.name or "")
+    suffix = _suffix(display_name)
+    file_format = SUFFIX_FORMATS.get(suffix)
+    if file_format is None:
+        raise UploadRejected(
+            "unsupported_format",
+            f"files ending in '{suffix or display_name}' are not EEG recordings ErrP Lab reads (FIF, EDF, BDF, BrainVision .zip, BrainFlow/OpenViBE .csv, XDF)",
+        )
+    sha256 = getattr(upload, "sha256", None) or _sha256_of(upload)
+    existing = Recording.objects.filter(sha256=sha256).first()
+    if existing is not None:
+        raise UploadRejected(
+            "duplicate",
+            f"this file was uploaded before (recording {existing.pk})",
+            status=409,
+            existing=existing,
+        )
+
+    media = Path(settings.MEDIA_ROOT)
+    staging = media / "recordings" / ".staging" / uuid.uuid4().hex
+    staging.mkdir(parents=True)
+    relative_dir = Path("recordings") / sha256[:2] / sha256
+    final = media / relative_dir
+    try:
+        original = staging / f"original{suffix}"
+        _copy_upload(upload, original)
+        read_path = original
+        if file_format == "brainvision":
+            unpacked = staging / "unpacked"
+            unpacked.mkdir()
+            read_path = _extract_brainvision(original, unpacked)
+        table_path = None
+        if marker_table is not None:
+            table_suffix = _suffix(_clean_display_name(marker_table.name or ""))
+            if table_suffix not in (".json", ".tsv"):
+                raise UploadRejected(
+                    "bad_field", "the marker table must be a .json or .tsv file", field="markers"
+                )
+            table_path = staging / f"markers{table_suffix}"
+            _copy_upload(marker_table, table_path)
+        raw = _read(
+            read_path,
+            file_format,
+            table_path,
+            board=board,
+            display_name=display_name,
+            staging=staging,
+        )
+        saps = _check_content(raw, game=game, expected_sfreq=expected_sfreq)
+        raw.save(staging / "normalised_raw.fif", verbose="error")
+        if file_format == "brainvision":
+            shutil.rmtree(staging / "unpacked")  # the zip is the original; the FIF is the copy
+        report = {
+            "checks": "passed",
+            "channel_quality": channel_quality(raw),
+            "timeline": marker_timeline(saps),
+            "erp": error_minus_correct(raw),
+            "dropped_markers": 0,
+        }
+        meas_date = raw.info.get("meas_date")
+        n_errors = sum(1 for sap in saps if sap.is_error)
+        with transaction.atomic():
+            subject, _ = Subject.objects.get_or_create(code=subject_code)
+            recording = Recording.objects.create(
+                subject=subject,
+                game=game,
+                rig=rig,
+                uploaded_by=user if getattr(user, "is_authenticated", False) else None,
+                recorded_at=meas_date
+                if isinstance(meas_date, datetime) and meas_date.year > 1971
+                else None,
+                file_format=file_format,
+                original_name=display_name,
+                original=str(relative_dir / original.name),
+                normalised=str(relative_dir / "normalised_raw.fif"),
+                size_bytes=original.stat().st_size,
+                sha256=sha256,
+                sfreq=float(raw.info["sfreq"]),
+                n_channels=len(raw.ch_names),
+                channel_names=list(raw.ch_names),
+                duration_s=float(raw.times[-1]),
+                n_markers=len(saps),
+                error_fraction=n_errors / len(saps),
+                report=report,
+            )
+            final.parent.mkdir(parents=True, exist_ok=True)
+            if final.exists():
+                # Our row was created, so no committed row owns these files: they are left
+                # over from a crash between moving files and committing. Replace them.
+                logger.warning("removing orphaned files of %s", sha256)
+                shutil.rmtree(final)
+            os.rename(staging, final)
+            transaction.on_commit(lambda: logger.info("stored recording %s", recording.pk))
+    except IntegrityError:
+        existing = Recording.objects.filter(sha256=sha256).first()
+        raise UploadRejected(
+            "duplicate",
+            "this file was uploaded at the same time by another request",
+            status=409,
+            existing=existing,
+        ) from None
+    except OSError as error:
+        if final.exists() and not Recording.objects.filter(sha256=sha256).exists():
+            shutil.rmtree(final, ignore_errors=True)
+        raise UploadRejected(
+            "storage_error", f"could not store the file: {error}", status=500
+        ) from None
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return recording
+
+
+def _copy_upload(upload, target: Path) -> None:
+    """Move a temporary upload into place (no copy), or stream it in chunks."""
+    temporary = getattr(upload, "temporary_file_path", None)
+    if temporary is not None:
+        # Move while still open: closing a NamedTemporaryFile deletes it (Django's close then
+        # ignores the missing file).
+        shutil.move(temporary(), target)
+        upload.close()
+        return
+    with open(target, "wb") as out:
+        for chunk in upload.chunks():
+            out.write(chunk)
+
+
+def _sha256_of(upload) -> str:
+    import hashlib
+
+    digest = hashlib.sha256()
+    for chunk in upload.chunks():
+        digest.update(chunk)
+    upload.seek(0)
+    return digest.hexdigest()

@@ -1,0 +1,173 @@
+"""Upload session files to an ErrP Lab server's rig API (``POST /api/recordings/``).
+
+The body is streamed from disk as multipart/form-data with a known length (a 15-minute
+session never sits in memory), network failures and 5xx answers are retried with
+exponential back-off, and a 409 "duplicate" answer counts as success: the server already
+holds that exact file, so retrying an upload after a lost reply never duplicates it.
+"""
+
+from __future__ import annotations
+
+import http.client
+import json
+import logging
+import mimetypes
+import os
+import secrets
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from urllib.parse import urlsplit
+
+logger = logging.getLogger(__name__)
+
+CHUNK = 256 * 1024
+
+
+class UploadError(RuntimeError):
+    """The server refused the file (4xx) or could not be reached after every retry."""
+
+
+@dataclass(frozen=True)
+class UploadResult:
+    path: Path
+    status: int
+    body: dict
+
+    @property
+    def recording_id(self) -> int | None:
+        return self.body.get("id") or self.body.get("recording")
+
+    @property
+    def duplicate(self) -> bool:
+        return self.status == 409
+
+
+def _multipart(path: Path, fields: dict[str, str], boundary: str) -> tuple[list, int]:
+    """Parts of the body (bytes or the file path) and the total length in bytes."""
+    parts: list[bytes | Path] = []
+    for name, value in fields.items():
+        parts.append(
+            f'--{boundary}\r\nContent-Disposition: form-data; name="{name}"\r\n\r\n{value}\r\n'.encode()
+        )
+    content_type = mimetypes.guess_type(path.name)[0] or "application/octet-stream"
+    safe_name = path.name.replace('"', "_")
+    parts.append(
+        (
+            f'--{boundary}\r\nContent-Disposition: form-data; name="file"; filename="{safe_name}"\r\n'
+            f"Content-Type: {content_type}\r\n\r\n"
+        ).encode()
+    )
+    parts.append(path)
+    parts.append(f"\r\n--{boundary}--\r\n".encode())
+    length = sum(len(p) if isinstance(p, bytes) else p.stat().st_size for p in parts)
+    return parts, length
+
+
+def _body_chunks(parts: list, on_bytes: Callable[[int], None]) -> Iterator[bytes]:
+    for part in parts:
+        if isinstance(part, bytes):
+            on_bytes(len(part))
+            yield part
+            continue
+        with open(part, "rb") as handle:
+            while chunk := handle.read(CHUNK):
+                on_bytes(len(chunk))
+                yield chunk
+
+
+def upload_file(
+    path: str | os.PathLike,
+    *,
+    server: str,
+    token: str,
+    subject: str,
+    game: str,
+    sfreq: float | None = None,
+    retries: int = 5,
+    backoff: float = 1.0,
+    timeout: float = 120.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> UploadResult:
+    """Upload one file; return the server's answer (201 stored, 409 already stored).
+
+    Parameters
+    ----------
+    path : path-like
+        The session file (FIF, EDF, BDF, BrainVision .zip, .csv, XDF).
+    server : str
+        Base URL, e.g. ``http://127.0.0.1:8000``.
+    token : str
+        The rig's API token (``manage.py rig_token NAME``).
+    retries, backoff : int, float
+        Network errors and 5xx answers are retried ``retries`` times, waiting
+        ``backoff * 2**attempt`` seconds (capped at 60 s).
+    progress : callable or None
+        ``progress(sent_bytes, total_bytes)``.
+
+    Raises
+    ------
+    UploadError
+        On a 4xx answer other than 409 (with the server's message), or when every retry
+        failed.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise UploadError(f"{path}: no such file")
+    url = urlsplit(server.rstrip("/"))
+    if url.scheme not in ("http", "https") or not url.hostname:
+        raise UploadError(f"--server must be an http(s) URL, got {server!r}")
+    fields = {"subject": subject, "game": game}
+    if sfreq is not None:
+        fields["sfreq"] = f"{sfreq:g}"
+    last_error = ""
+    for attempt in range(retries + 1):
+        boundary = secrets.token_hex(16)
+        parts, length = _multipart(path, fields, boundary)
+        sent = 0
+
+        def on_bytes(n: int, length: int = length) -> None:
+            nonlocal sent
+            sent += n
+            if progress:
+                progress(sent, length)
+
+        connection_class = (
+            http.client.HTTPSConnection if url.scheme == "https" else http.client.HTTPConnection
+        )
+        connection = connection_class(url.hostname, url.port, timeout=timeout)
+        try:
+            connection.putrequest("POST", f"{url.path}/api/recordings/")
+            connection.putheader("Authorization", f"Token {token}")
+            connection.putheader("Content-Type", f"multipart/form-data; boundary={boundary}")
+            connection.putheader("Content-Length", str(length))
+            connection.endheaders()
+            for chunk in _body_chunks(parts, on_bytes):
+                connection.send(chunk)
+            response = connection.getresponse()
+            status, raw = response.status, response.read()
+        except (OSError, http.client.HTTPException) as error:
+            last_error = f"{type(error).__name__}: {error}"
+            status, raw = None, b""
+        finally:
+            connection.close()
+        if status is not None:
+            try:
+                body = json.loads(raw or b"{}")
+            except ValueError:
+                body = {"message": raw[:200].decode(errors="replace")}
+            if status in (200, 201, 409):
+                return UploadResult(path, status, body)
+            if 400 <= status < 500:
+                raise UploadError(
+                    f"{path}: refused ({status} {body.get('error', '')}): {body.get('message', '')}"
+                )
+            last_error = f"server answered {status}"
+        if attempt < retries:
+            wait = min(backoff * 2**attempt, 60.0)
+            logger.warning(
+                "%s: %s; retrying in %.0f s (%d/%d)", path, last_error, wait, attempt + 1, retries
+            )
+            time.sleep(wait)
+    raise UploadError(f"{path}: not uploaded after {retries + 1} tries ({last_error})")

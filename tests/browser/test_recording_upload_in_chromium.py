@@ -1,0 +1,34 @@
+"""Staff drop session files on the upload page and see each file's verdict."""
+
+import pytest
+from django.contrib.auth import get_user_model
+
+pytestmark = [pytest.mark.browser, pytest.mark.integration, pytest.mark.django_db(transaction=True)]
+
+
+def test_dropped_files_show_progress_and_the_validation_result(page, daphne_server, tmp_path):
+    from eeg.simulate import cohort, simulate_session
+
+    good = tmp_path / "S03_wobble_raw.fif"
+    simulate_session(cohort(5)[2], "wobble", 16, seed=5, pause=2.0).save(good, verbose="error")
+    bad = tmp_path / "notes.edf"
+    bad.write_bytes(b"not an EDF header at all" * 20)
+
+    get_user_model().objects.create_superuser("uploader", password="a-long-passphrase")
+    page.goto(f"{daphne_server}/accounts/login/?next=/recordings/upload/")
+    page.fill("input[name=username]", "uploader")
+    page.fill("input[name=password]", "a-long-passphrase")
+    page.get_by_role("button", name="Log in").click()
+    page.wait_for_url(f"{daphne_server}/recordings/upload/")
+    page.fill("input[name=subject]", "S03")
+    page.select_option("select[name=game]", "wobble")
+    page.set_input_files("#file-input", [str(good), str(bad)])
+    page.wait_for_selector("#upload-list li.accepted")
+    page.wait_for_selector("#upload-list li.rejected")
+    accepted = page.locator("li.accepted .verdict").inner_text()
+    rejected = page.locator("li.rejected .verdict").inner_text()
+    assert "accepted: 16 markers, 16 channels" in accepted
+    assert rejected.startswith("rejected (400)")
+    assert page.locator("li.accepted progress").get_attribute("value") is not None
+    page.locator("li.accepted a").click()
+    assert "S03 · Wobble" in page.locator("h1").inner_text()
