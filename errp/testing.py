@@ -40,6 +40,7 @@ os.environ["ERRP_VAR_DIR"] = str(TEST_VAR_DIR)
 os.environ["REDIS_URL"] = f"redis://127.0.0.1:{TEST_REDIS_PORT}/0"
 os.environ.setdefault("DJANGO_SETTINGS_MODULE", "config.settings")
 os.environ.pop("DJANGO_DEBUG", None)
+os.environ["ERRP_TEST_FAST_PASSWORD_HASHER"] = "1"  # processes started by tests inherit it
 for path in (str(REPO_ROOT), str(PLATFORM_DIR)):
     if path not in sys.path:
         sys.path.insert(0, path)
