@@ -45,6 +45,9 @@ for path in (str(REPO_ROOT), str(PLATFORM_DIR)):
     if path not in sys.path:
         sys.path.insert(0, path)
 
+RESTARTED_REDIS: list = []
+"""Redis processes a fault test started in place of the session's one; stopped with it."""
+
 CHROMIUM = os.environ.get("ERRP_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = [
     "--no-sandbox",
@@ -91,6 +94,8 @@ def redis_server() -> Iterator[str]:
         yield os.environ["REDIS_URL"]
     finally:
         process.stop()
+        for restarted in RESTARTED_REDIS:
+            restarted.stop()
 
 
 @pytest.fixture(scope="session")

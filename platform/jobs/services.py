@@ -197,6 +197,25 @@ def job_cancel(*, job: Job) -> Job:
     return job
 
 
+def job_requeue_lost(*, older_than: timedelta = timedelta(minutes=2)) -> int:
+    """Send again the tasks of jobs still queued after ``older_than``; returns how many.
+
+    A queued job's message can vanish with its broker (a Redis restarted without
+    persistence). Sending a second message is safe: :func:`job_claim` runs a job once.
+    """
+    cutoff = timezone.now() - older_than
+    lost = Job.objects.filter(status=Job.Status.QUEUED, parent__isnull=True, created_at__lt=cutoff)
+    count = 0
+    for job in lost:
+        logger.warning(
+            "job %s still queued since %s: sending its task again", job.pk, job.created_at
+        )
+        Job.objects.filter(pk=job.pk).update(task_id="")
+        job_enqueue(job=job)
+        count += 1
+    return count
+
+
 def job_reap_stale(*, older_than: timedelta = STALE_AFTER) -> int:
     """Fail running jobs whose worker stopped sending heartbeats; returns how many."""
     cutoff = timezone.now() - older_than

@@ -15,6 +15,7 @@ import traceback
 
 from celery import shared_task
 from celery.exceptions import SoftTimeLimitExceeded
+from celery.signals import worker_ready
 from django.db import InterfaceError, OperationalError
 from kombu.exceptions import OperationalError as BrokerOperationalError
 
@@ -32,6 +33,19 @@ def runtime_info() -> dict:
         "platform_system": platform.system(),
         "platform_module": getattr(platform, "__file__", None),
     }
+
+
+@worker_ready.connect
+def reconcile_jobs_at_start(**_kwargs) -> None:
+    """A worker that starts (e.g. after a broker restart) fails jobs whose worker vanished
+    and re-sends tasks that the broker lost."""
+    from jobs.services import job_reap_stale, job_requeue_lost
+
+    try:
+        job_reap_stale()
+        job_requeue_lost()
+    except Exception:  # noqa: BLE001 - never keep a worker from starting
+        logger.exception("could not reconcile jobs at worker start")
 
 
 @shared_task(name="jobs.tasks.ping", ignore_result=False, time_limit=30)

@@ -13,7 +13,7 @@ from django.views.decorators.http import require_GET, require_POST
 from jobs.models import Job
 from jobs.runners import RUNNERS, SettingsError
 from jobs.selectors import job_get, job_list
-from jobs.services import job_cancel, job_create, job_event, job_reap_stale
+from jobs.services import job_cancel, job_create, job_event, job_reap_stale, job_requeue_lost
 
 staff_required = staff_member_required(login_url="login")
 
@@ -22,6 +22,7 @@ staff_required = staff_member_required(login_url="login")
 @require_GET
 def job_index(request):
     job_reap_stale()
+    job_requeue_lost()
     kinds = [(value, label) for value, label in Job.Kind.choices if value in RUNNERS]
     return render(request, "jobs/index.html", {"jobs": job_list(), "kinds": kinds})
 

@@ -56,3 +56,36 @@ def test_a_worker_killed_mid_job_leaves_a_job_that_is_run_again(celery_worker):
     assert job.status == "succeeded", job.error
     assert job.attempts == 2 and job.result["steps"] == 30
     assert int(job.worker.rsplit(":", 1)[1]) != pid
+
+
+def test_jobs_queued_when_redis_restarts_are_sent_again_and_run(celery_worker, redis_server):
+    from datetime import timedelta
+
+    import errp.testing
+    from errp.processes import redis_process
+    from jobs.services import job_requeue_lost
+
+    busy = job_create(kind="diagnostic", settings={"steps": 40, "seconds_per_step": 0.05})
+    _wait(busy, lambda j: j.status == "running")
+    waiting = job_create(kind="diagnostic", settings={"steps": 2, "seconds_per_step": 0})
+    # The only worker process is busy, so `waiting`'s message sits in Redis. Restart Redis
+    # (no persistence, as make run starts it): the message is gone.
+    port = errp.testing.TEST_REDIS_PORT
+    restarted = redis_process(port, errp.testing.TEST_VAR_DIR / "redis-restarted")
+    _stop_redis_on(port)
+    restarted.start(timeout=20)
+    try:
+        _wait(busy, lambda j: j.finished)
+        waiting.refresh_from_db()
+        assert waiting.status == "queued"  # lost with the broker: nothing would ever run it
+        assert job_requeue_lost(older_than=timedelta(0)) == 1
+        waiting = _wait(waiting, lambda j: j.finished, timeout=120)
+        assert waiting.status == "succeeded" and waiting.attempts == 1
+    finally:
+        errp.testing.RESTARTED_REDIS.append(restarted)
+
+
+def _stop_redis_on(port: int) -> None:
+    import redis
+
+    redis.Redis(host="127.0.0.1", port=port).shutdown(nosave=True)
