@@ -167,7 +167,8 @@ CELERY_TASK_ACKS_LATE = True  # a task is acknowledged after it ran, so a dead w
 CELERY_TASK_REJECT_ON_WORKER_LOST = True
 CELERY_WORKER_PREFETCH_MULTIPLIER = 1  # long jobs: do not hoard tasks another worker could run
 CELERY_TASK_DEFAULT_QUEUE = "default"
-CELERY_TASK_ROUTES = {"jobs.tasks.rl_*": {"queue": "rl"}}
+# Queues: each job is sent to "default" or "rl" by its kind (jobs.services.QUEUE_OF_KIND), so
+# a long RL sweep waits in its own queue and decoder jobs are not stuck behind it.
 CELERY_TASK_TRACK_STARTED = True
 CELERY_RESULT_EXPIRES = 24 * 3600
 CELERY_BROKER_CONNECTION_RETRY_ON_STARTUP = True

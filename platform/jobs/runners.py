@@ -280,7 +280,105 @@ def _cohort12(n: int):
     return cohort12()[:n]
 
 
+# --- RL: an experiment fans out into one child job per chunk of runs ---------------------------
+
+RL_CHUNKS = 8
+"""Child jobs an RL experiment is split into: enough to keep several workers busy."""
+
+
+def _validate_rl(settings: dict) -> dict:
+    from rl.settings import Settings
+
+    unknown = set(settings) - {"experiments"}
+    if unknown:
+        raise SettingsError(f"unknown settings field(s): {', '.join(sorted(unknown))}")
+    experiments = settings.get("experiments")
+    if not isinstance(experiments, list) or not experiments:
+        raise SettingsError("settings.experiments must be a non-empty list of RL settings")
+    clean = []
+    for index, data in enumerate(experiments):
+        try:
+            clean.append(Settings.from_dict(data).to_dict())
+        except (TypeError, ValueError, KeyError) as error:
+            raise SettingsError(f"settings.experiments[{index}]: {error}") from None
+    return {"experiments": clean}
+
+
+def rl_plan(settings: dict) -> list[list[list]]:
+    """The chunks of ``[experiment index, seed]`` the experiment's child jobs run."""
+    from rl.settings import Settings
+    from rl.sweep import plan_chunks
+
+    experiments = [Settings.from_dict(d) for d in settings["experiments"]]
+    return [[[i, seed] for i, seed in chunk] for chunk in plan_chunks(experiments, RL_CHUNKS)]
+
+
+def _validate_rl_run(settings: dict) -> dict:
+    if not isinstance(settings.get("runs"), list) or not settings["runs"]:
+        raise SettingsError("settings.runs must list [settings, seed] pairs")
+    return settings
+
+
+def _run_rl_runs(settings: dict, progress: Progress) -> dict:
+    """Train one chunk of runs (batched, as ``rl.sweep`` does in a process) and return them."""
+    import torch
+
+    from rl.experiment import train_runs
+    from rl.settings import Settings
+
+    torch.set_num_threads(1)
+    runs = [(Settings.from_dict(data), int(seed)) for data, seed in settings["runs"]]
+    total = sum(s.max_episodes for s, _ in runs)
+    done = 0
+
+    def on_episodes(units: int) -> None:
+        nonlocal done
+        done += units
+        progress(min(done / total, 0.99), f"{done} episodes of at most {total}")
+
+    results = train_runs(runs, on_episodes)
+    return {
+        "runs": [
+            [index, r.to_dict()] for index, r in zip(settings["indices"], results, strict=True)
+        ]
+    }
+
+
+def rl_gather(settings: dict, children_results: list[dict]) -> dict:
+    """The experiment's result from its children's runs: per experiment, the summary and the
+    per-episode success-rate curve (mean and std over seeds)."""
+    import numpy as np
+
+    from rl.experiment import Result, RunResult
+    from rl.settings import Settings
+
+    experiments = [Settings.from_dict(d) for d in settings["experiments"]]
+    runs: dict[int, list[RunResult]] = {i: [] for i in range(len(experiments))}
+    for child in children_results:
+        for index, run in child["runs"]:
+            runs[index].append(RunResult.from_dict(run))
+    out = []
+    for index, experiment in enumerate(experiments):
+        result = Result(experiment, sorted(runs[index], key=lambda r: r.seed))
+        curves = result.curves()["success_rate"]
+        out.append(
+            {
+                "settings": experiment.to_dict(),
+                "summary": result.summary(),
+                "success_rate_mean": np.round(curves.mean(axis=0), 4).tolist()
+                if curves.size
+                else [],
+                "success_rate_std": np.round(curves.std(axis=0), 4).tolist() if curves.size else [],
+                "complete_episodes": [r.complete_episode for r in result.runs],
+                "queries": [r.queries for r in result.runs],
+            }
+        )
+    return {"experiments": out}
+
+
 RUNNERS: dict[str, Runner] = {
+    "rl": Runner(_validate_rl, lambda settings, progress: {}),  # fans out: see jobs.tasks
+    "rl_run": Runner(_validate_rl_run, _run_rl_runs),
     "demo_lab": Runner(_validate_demo, _run_demo),
     "diagnostic": Runner(_validate_diagnostic, _run_diagnostic),
     "decoder": Runner(_validate_decoding, _run_decoder),

@@ -118,6 +118,94 @@ def job_report_progress(
             job.log_tail = (job.log_tail + log.rstrip("\n") + "\n")[-LOG_TAIL_CHARS:]
         job.save(update_fields=["progress", "message", "eta_seconds", "heartbeat_at", "log_tail"])
     _broadcast(job)
+    if job.parent_id:
+        _update_parent_progress(job.parent_id)
+
+
+def _update_parent_progress(parent_id: int) -> None:
+    """A fanned-out job's progress is its children's mean; their beat is its heartbeat."""
+    from django.db.models import Avg, Count, Q
+
+    stats = Job.objects.filter(parent_id=parent_id).aggregate(
+        mean=Avg("progress"), total=Count("id"), done=Count("id", filter=Q(status__in=Job.FINISHED))
+    )
+    Job.objects.filter(pk=parent_id, status=Job.Status.RUNNING).update(
+        progress=min(stats["mean"] or 0.0, 0.99),
+        message=f"{stats['done']}/{stats['total']} parts done",
+        heartbeat_at=timezone.now(),
+    )
+    parent = Job.objects.filter(pk=parent_id).first()
+    if parent is not None:
+        _broadcast(parent)
+
+
+def job_fan_out(*, job: Job) -> list[Job]:
+    """Split a running RL experiment into child jobs (once) and queue the unfinished ones."""
+    from jobs.runners import rl_plan
+
+    with transaction.atomic():
+        Job.objects.select_for_update().get(pk=job.pk)
+        children = list(job.children.order_by("pk"))
+        if not children:
+            experiments = job.settings["experiments"]
+            for chunk in rl_plan(job.settings):
+                children.append(
+                    job_create(
+                        kind=Job.Kind.RL_RUN,
+                        settings={
+                            "runs": [[experiments[i], seed] for i, seed in chunk],
+                            "indices": [i for i, _ in chunk],
+                        },
+                        parent=job,
+                    )
+                )
+        pending = [child for child in children if child.status == Job.Status.QUEUED]
+        transaction.on_commit(lambda: [job_enqueue(job=child) for child in pending])
+    if not pending and all(child.finished for child in children):
+        transaction.on_commit(lambda: _queue_gather(job.pk))
+    return children
+
+
+def _queue_gather(parent_id: int) -> None:
+    from jobs.tasks import gather_job
+
+    gather_job.apply_async(args=[parent_id], queue="rl")
+
+
+def _child_finished(job: Job) -> None:
+    if (
+        job.parent_id
+        and not Job.objects.filter(parent_id=job.parent_id)
+        .exclude(status__in=Job.FINISHED)
+        .exists()
+    ):
+        transaction.on_commit(lambda: _queue_gather(job.parent_id))
+
+
+def job_gather(*, parent_id: int) -> Job:
+    """Finish a fanned-out job from its children (idempotent)."""
+    from jobs.runners import rl_gather
+
+    parent = Job.objects.get(pk=parent_id)
+    if parent.finished:
+        return parent
+    children = list(parent.children.order_by("pk"))
+    if any(not child.finished for child in children):
+        return parent  # a late duplicate; the last child queues the gather again
+    failed = [child for child in children if child.status == Job.Status.FAILED]
+    if failed:
+        reasons = "; ".join(
+            f"part {child.pk}: {child.error.splitlines()[0] if child.error else '?'}"
+            for child in failed
+        )
+        return job_fail(
+            job_id=parent_id, error=f"{len(failed)} of {len(children)} parts failed: {reasons}"
+        )
+    if any(child.status == Job.Status.CANCELLED for child in children):
+        return job_mark_cancelled(job_id=parent_id)
+    return job_succeed(
+        job_id=parent_id, result=rl_gather(parent.settings, [c.result for c in children])
+    )
 
 
 def job_artifact_dir(*, job: Job):
@@ -204,7 +292,7 @@ def job_requeue_lost(*, older_than: timedelta = timedelta(minutes=2)) -> int:
     persistence). Sending a second message is safe: :func:`job_claim` runs a job once.
     """
     cutoff = timezone.now() - older_than
-    lost = Job.objects.filter(status=Job.Status.QUEUED, parent__isnull=True, created_at__lt=cutoff)
+    lost = Job.objects.filter(status=Job.Status.QUEUED, created_at__lt=cutoff)
     count = 0
     for job in lost:
         logger.warning(
@@ -236,6 +324,7 @@ def _finish(job: Job, status: str, *, error: str = "", now=None) -> None:
     job.finished_at = now or timezone.now()
     job.save()
     transaction.on_commit(lambda: _broadcast(job))
+    _child_finished(job)
 
 
 def job_event(job: Job) -> dict:

@@ -87,6 +87,11 @@ def run_job(self, job_id: int) -> None:
     job = job_claim(job_id=job_id, task_id=self.request.id or "", worker=worker)
     if job is None:
         return
+    if job.kind == "rl":
+        from jobs.services import job_fan_out
+
+        job_fan_out(job=job)  # the children do the work; the last one to finish gathers
+        return
     runner = RUNNERS[job.kind]
     artifact_dir = job_artifact_dir(job=job)
     try:
@@ -105,3 +110,28 @@ def run_job(self, job_id: int) -> None:
         )
     else:
         job_succeed(job_id=job.pk, result=result, artifact_dir=artifact_dir)
+
+
+@shared_task(
+    name="jobs.tasks.gather_job",
+    acks_late=True,
+    reject_on_worker_lost=True,
+    autoretry_for=TRANSIENT_ERRORS,
+    retry_backoff=2,
+    max_retries=5,
+    ignore_result=True,
+    time_limit=600,
+)
+def gather_job(parent_id: int) -> None:
+    """Finish a fanned-out job (an RL experiment) from its children's results."""
+    from jobs.services import job_fail, job_gather
+
+    try:
+        job_gather(parent_id=parent_id)
+    except TRANSIENT_ERRORS:
+        raise
+    except Exception as error:  # noqa: BLE001 - record why the gather failed
+        logger.exception("gathering job %s failed", parent_id)
+        job_fail(
+            job_id=parent_id, error=f"gathering the parts failed: {type(error).__name__}: {error}"
+        )
