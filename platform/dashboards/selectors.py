@@ -111,3 +111,40 @@ def table_to_csv(rows: list[dict]) -> str:
         writer.writeheader()
         writer.writerows(rows)
     return out.getvalue()
+
+
+PAPER_QUERIES = {"full_access": (1879.4, 2293.7), "robust_20": (361.3, 681.4)}
+"""The paper's query table (min and max over its 5 subjects), for the caption only."""
+
+
+def rl_results() -> tuple[Job | None, list[dict]]:
+    """The newest finished RL experiment job and its experiments (summary + curves)."""
+    job = latest_job(Job.Kind.RL)
+    return job, (job.result or {}).get("experiments", []) if job else []
+
+
+def rl_rows(experiments: list[dict]) -> list[dict]:
+    """Complete episode and queries per method (mean ± std over seeds), with the speed-up
+    against no feedback and the query reduction against full access of the same job."""
+    rows = []
+    by_label = {e["summary"]["label"]: e["summary"] for e in experiments}
+    base = by_label.get("no_feedback", {}).get("complete_episode", {}).get("mean")
+    full_queries = by_label.get("full_access", {}).get("queries", {}).get("mean")
+    for experiment in experiments:
+        s = experiment["summary"]
+        mean = s["complete_episode"]["mean"]
+        queries = s["queries"]["mean"]
+        rows.append(
+            {
+                "method": s["label"],
+                "feedback": s["feedback"],
+                "runs": s["n_runs"],
+                "completed": s["n_completed"],
+                "complete_episode_mean": mean,
+                "complete_episode_std": s["complete_episode"]["std"],
+                "queries_mean": queries,
+                "speed_up_vs_no_feedback": (base / mean) if base and mean else None,
+                "query_reduction_vs_full_access": (1 - queries / full_queries) if full_queries and queries is not None and s["label"] != "full_access" else None,
+            }
+        )
+    return rows

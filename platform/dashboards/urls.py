@@ -6,5 +6,6 @@ app_name = "dashboards"
 urlpatterns = [
     path("", views.index, name="index"),
     path("decoding/", views.decoding, name="decoding"),
+    path("rl/", views.rl, name="rl"),
     path("tables/<slug:table>.csv", views.table_csv, name="table-csv"),
 ]

@@ -47,7 +47,28 @@ def _decoding_figures(result: dict) -> dict:
     return figures
 
 
+@staff_required
+def rl(request):
+    job, experiments = selectors.rl_results()
+    context = {"job": job, "rows": selectors.rl_rows(experiments) if experiments else []}
+    if experiments:
+        length = max(len(e["success_rate_mean"]) for e in experiments)
+        series = []
+        for e in experiments:
+            mean, std = e["success_rate_mean"], e["success_rate_std"]
+            pad = length - len(mean)  # a method that completed early stays at its last rate
+            series.append({"label": e["summary"]["label"], "y": mean + [mean[-1]] * pad if mean else [], "band": std + [std[-1]] * pad if std else []})
+        context["curves"] = svg.line_chart(list(range(1, length + 1)), series, x_label="episode", y_label="success rate (last 32 episodes)", y_range=(0.0, 1.0), height=320)
+    return render(request, "dashboards/rl.html", context)
+
+
+def _rl_table(_result) -> list[dict]:
+    _job, experiments = selectors.rl_results()
+    return selectors.rl_rows(experiments)
+
+
 TABLES = {
+    "rl-methods": _rl_table,
     "decoding-summary": selectors.decoding_summary_rows,
     "decoding-subjects": selectors.decoding_subject_rows,
     "zero-shot": selectors.zero_shot_rows,
@@ -73,8 +94,11 @@ def table_csv(request, table: str):
     rows_of = TABLES.get(table)
     if rows_of is None:
         raise Http404(f"no table {table!r}")
-    _job, result = selectors.decoding_results()
-    rows = rows_of(result) if result else []
+    if rows_of is _rl_table:
+        rows = _rl_table(None)
+    else:
+        _job, result = selectors.decoding_results()
+        rows = rows_of(result) if result else []
     response = HttpResponse(selectors.table_to_csv(rows), content_type="text/csv")
     response["Content-Disposition"] = f'attachment; filename="{table}.csv"'
     return response
