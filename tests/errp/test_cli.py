@@ -42,17 +42,16 @@ def test_no_command_prints_help_and_succeeds(capsys):
 
 
 def test_a_subcommand_not_built_yet_says_so_and_fails(caplog):
-    missing = [name for name, module, _ in SUBCOMMANDS if _module_missing(module)]
+    import importlib
+
+    def provided(name: str, module: str) -> bool:
+        try:
+            return hasattr(importlib.import_module(module), f"add_{name}_parser")
+        except ModuleNotFoundError:
+            return False
+
+    missing = [name for name, module, _ in SUBCOMMANDS if not provided(name, module)]
     if not missing:
         pytest.skip("every subcommand is implemented")
     assert main([missing[0]]) == 2
     assert "not part of this version" in caplog.text
-
-
-def _module_missing(module: str) -> bool:
-    import importlib.util
-
-    try:
-        return importlib.util.find_spec(module) is None
-    except ModuleNotFoundError:
-        return True

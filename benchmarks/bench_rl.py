@@ -1,0 +1,127 @@
+"""Speed of the RL package: BDQN training steps per second on the maze, batched and not, and
+one maze run to completion on one core.
+
+    .venv/bin/python benchmarks/bench_rl.py            # full (a few minutes)
+    .venv/bin/python benchmarks/bench_rl.py --quick    # under a minute
+
+Prints a table and writes ``benchmarks/results/rl.json``. Every measurement runs with one
+torch thread. Throughput counts environment steps: with the default ``train_frequency`` of
+4, one gradient step per member every 4 environment steps, a posterior update every 20.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import torch  # noqa: E402
+
+from rl.experiment import train, train_runs  # noqa: E402
+from rl.settings import Settings  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results" / "rl.json"
+
+
+def steps_per_second(n_members: int, episodes: int) -> dict:
+    """Lockstep throughput: ``n_members`` maze runs (no feedback, stop_at_complete off),
+    ``episodes`` episodes each (the early episodes of the maze last the full 200 steps)."""
+    settings = Settings(max_episodes=episodes, stop_at_complete=False)
+    specs = [(settings, seed) for seed in range(n_members)]
+    t0 = time.perf_counter()
+    runs = train_runs(specs)
+    wall = time.perf_counter() - t0
+    steps = sum(r.env_steps for r in runs)
+    locksteps = max(r.env_steps for r in runs)
+    return {
+        "members": n_members,
+        "env_steps": steps,
+        "wall_s": wall,
+        "env_steps_per_s_total": steps / wall,
+        "env_steps_per_s_per_run": locksteps / wall,
+        "gradient_steps_per_s_per_run": locksteps / settings.bdqn.train_frequency / wall,
+    }
+
+
+def run_to_completion(seed: int, max_episodes: int) -> dict:
+    settings = Settings(seeds=(seed,), max_episodes=max_episodes)
+    t0 = time.perf_counter()
+    result = train(settings)
+    wall = time.perf_counter() - t0
+    run = result.runs[0]
+    return {
+        "seed": seed,
+        "completed": run.completed,
+        "complete_episode": run.complete_episode,
+        "episodes": run.n_episodes,
+        "env_steps": run.env_steps,
+        "wall_s": wall,
+        "env_steps_per_s": run.env_steps / wall,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer episodes, no completion run")
+    parser.add_argument("--out", default=str(RESULTS))
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+
+    t0 = time.perf_counter()
+    train(Settings(seeds=(0,), max_episodes=1))  # warm-up: imports, first kernels
+    warm_up = time.perf_counter() - t0
+
+    episodes = 3 if args.quick else 10
+    rows = [steps_per_second(n, episodes) for n in (1, 10, 40)]
+    completion = []
+    if not args.quick:
+        completion = [run_to_completion(seed, 600) for seed in (0, 1)]
+
+    print(f"BDQN on the maze, one torch thread ({platform.processor() or platform.machine()})")
+    print(
+        f"{'runs batched':>12} {'env steps/s/run':>16} {'env steps/s total':>18} {'grad steps/s/run':>17}"
+    )
+    for r in rows:
+        print(
+            f"{r['members']:>12} {r['env_steps_per_s_per_run']:>16.0f} "
+            f"{r['env_steps_per_s_total']:>18.0f} {r['gradient_steps_per_s_per_run']:>17.0f}"
+        )
+    base = rows[0]["env_steps_per_s_total"]
+    for r in rows[1:]:
+        print(
+            f"batching {r['members']} runs: {r['env_steps_per_s_total'] / base:.1f}x the throughput of one"
+        )
+    for c in completion:
+        state = (
+            f"complete at episode {c['complete_episode']}" if c["completed"] else "not completed"
+        )
+        print(
+            f"one maze run (seed {c['seed']}), one core: {c['wall_s']:.1f} s, {c['env_steps']} env "
+            f"steps, {state}"
+        )
+    data = {
+        "benchmark": "rl",
+        "quick": args.quick,
+        "torch": torch.__version__,
+        "python": platform.python_version(),
+        "warm_up_s": warm_up,
+        "throughput": rows,
+        "batching_speedup": {str(r["members"]): r["env_steps_per_s_total"] / base for r in rows},
+        "run_to_completion": completion,
+        "note": "the machine is shared; numbers vary with its load",
+    }
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(data, indent=1))
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,344 @@
+"""Bayesian DQN (Azizzadenesheli, Brunskill & Anandkumar 2018) for R runs at once.
+
+The Q function is linear in learned features: ``Q(x, a) = w_a . [phi_theta(x), 1]``. Each
+action has its own Bayesian linear regression (BLR) on the features, with prior
+``w_a ~ N(0, sigma_0^2 I)`` and noise ``sigma_n^2``. The algorithm (their Algorithm 1):
+
+- **Acting**: greedy in ``w~_a . phi(x)``, where ``w~`` is a Thompson sample from each
+  action's posterior, re-drawn every ``thompson_period`` steps and at each episode start.
+- **Feature learning**: a gradient step on ``(y - wbar_a . phi_theta(x))^2`` (Huber), with
+  ``wbar`` the posterior means held fixed, and the Double-DQN target
+  ``y = r + gamma (1 - terminated) wbar_{a*} . phi_target(x')``,
+  ``a* = argmax_a w~_a . phi_theta(x')``.
+- **Target network**: ``theta_target <- theta`` every ``target_update_period`` steps.
+- **Posterior**: every ``posterior_update_period`` steps, each action's posterior is
+  recomputed from *all* transitions in the replay buffer that took that action, with the
+  target network's features and the target network's DQN targets
+  ``y = r + gamma (1 - terminated) max_a' wbar_a' . phi_target(x')``:
+  ``Lambda_a = Phi_a^T Phi_a / sigma_n^2 + I / sigma_0^2``, ``Sigma_a = Lambda_a^-1``,
+  ``wbar_a = Sigma_a Phi_a^T y_a / sigma_n^2``.
+
+Every action keeps its **own** covariance ``Sigma_a`` (stored as the Cholesky factor of
+``Lambda_a``); some public ports sample all actions with one action's covariance.
+
+Everything carries a leading member dimension R (see :mod:`rl.networks`): R runs, each with
+its own seed, weights, posteriors and Thompson draws, trained by the same batched calls.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+from rl.buffers import BatchedReplayBuffer
+from rl.networks import Adam, FeatureNet, clip_grad_norm_per_member, member_generators
+from rl.settings import BDQNSettings
+
+_STREAM_INIT = 1
+_STREAM_THOMPSON = 2
+
+
+class BDQN:
+    """The agent of R independent runs.
+
+    Parameters
+    ----------
+    obs_shape : tuple of int
+        One observation's shape: ``(n,)`` or ``(C, H, W)``.
+    n_actions : int
+    settings : BDQNSettings
+    seeds : sequence of int
+        One per member; the member's initial weights and Thompson draws depend only on it.
+
+    Attributes
+    ----------
+    mean : torch.Tensor, shape (R, A, d + 1)
+        Posterior means ``wbar`` (the "target" head weights).
+    precision_chol : torch.Tensor, shape (R, A, d + 1, d + 1)
+        Lower Cholesky factor of each action's posterior precision ``Lambda_a``.
+    sample : torch.Tensor, shape (R, A, d + 1)
+        Current Thompson sample ``w~``.
+    n_updates, n_posterior_updates : int
+    """
+
+    def __init__(
+        self,
+        obs_shape: tuple[int, ...],
+        n_actions: int,
+        settings: BDQNSettings,
+        seeds: Sequence[int],
+    ) -> None:
+        self.settings = settings
+        self.n_members = len(seeds)
+        self.n_actions = int(n_actions)
+        self.obs_shape = tuple(obs_shape)
+        self.online = FeatureNet(
+            self.n_members,
+            self.obs_shape,
+            settings.hidden,
+            member_generators(seeds, _STREAM_INIT),
+            settings.conv_channels,
+            init=settings.init,
+        )
+        self.target = copy.deepcopy(self.online)
+        for p in self.target.parameters():
+            p.requires_grad_(False)
+        # Adam is elementwise: on stacked parameters each member moves as if alone.
+        self.optimizer = Adam(self.online.parameters(), lr=settings.learning_rate)
+        self.dim = self.online.out_features + 1
+        r, a, d = self.n_members, self.n_actions, self.dim
+        self.mean = torch.zeros(r, a, d)
+        eye = torch.eye(d).expand(r, a, d, d)
+        self.precision_chol = (eye / np.sqrt(settings.prior_var)).contiguous()
+        # Sigma^(1/2) = L^-T (upper triangular), so that w~ = wbar + L^-T z.
+        self.sample_factor = (eye * np.sqrt(settings.prior_var)).contiguous()
+        self._thompson_gens = member_generators(seeds, _STREAM_THOMPSON)
+        self.sample = torch.zeros(r, a, d)
+        self.n_updates = 0
+        self.n_posterior_updates = 0
+        self.resample(range(self.n_members))
+
+    # ------------------------------------------------------------------ features and values
+    def _features(self, net: FeatureNet, obs: torch.Tensor) -> torch.Tensor:
+        """``[phi(x), 1]``: (R, B, d + 1)."""
+        phi = net(obs)
+        return torch.cat([phi, torch.ones(*phi.shape[:-1], 1)], dim=-1)
+
+    @staticmethod
+    def _q(features: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+        """(R, B, d) x (R, A, d) -> (R, B, A)."""
+        return torch.bmm(features, weights.transpose(1, 2))
+
+    def to_tensor(self, obs: np.ndarray) -> torch.Tensor:
+        x = torch.from_numpy(np.ascontiguousarray(obs))
+        if x.dtype == torch.uint8:
+            x = x.float().div_(255.0)
+        return x.float()
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Greedy actions under the current Thompson samples.
+
+        Parameters
+        ----------
+        obs : ndarray, shape (R, *obs_shape)
+
+        Returns
+        -------
+        actions : ndarray of int64, shape (R,)
+        """
+        x = self.to_tensor(obs).unsqueeze(1)
+        q = self._q(self._features(self.online, x), self.sample)
+        return q[:, 0].argmax(dim=1).numpy()
+
+    @torch.no_grad()
+    def q_values(self, obs: np.ndarray, which: str = "mean") -> np.ndarray:
+        """Q values (R, B, A) of observations (R, B, *obs_shape) under the posterior
+        ``"mean"`` or the current Thompson ``"sample"``."""
+        weights = self.mean if which == "mean" else self.sample
+        return self._q(self._features(self.online, self.to_tensor(obs)), weights).numpy()
+
+    # ------------------------------------------------------------------ Thompson sampling
+    @torch.no_grad()
+    def resample(self, members: Sequence[int] | range) -> None:
+        """Draw new head weights ``w~_a ~ N(wbar_a, Sigma_a)`` for ``members``, every action
+        from its own posterior: ``w~ = wbar + L^-T z``, ``Lambda_a = L L^T``, z ~ N(0, I)
+        from the member's own generator."""
+        members = list(members)
+        if not members:
+            return
+        z = torch.stack(
+            [
+                torch.randn(self.n_actions, self.dim, 1, generator=self._thompson_gens[m])
+                for m in members
+            ]
+        )
+        idx = torch.as_tensor(members)
+        u = torch.matmul(self.sample_factor[idx], z)[..., 0]
+        self.sample[idx] = self.mean[idx] + u
+
+    def covariance(self, member: int, action: int) -> torch.Tensor:
+        """Posterior covariance ``Sigma_a`` of one member and action, shape (d + 1, d + 1)."""
+        return torch.cholesky_inverse(self.precision_chol[member, action])
+
+    # ------------------------------------------------------------------ learning
+    def _targets(
+        self, batch: dict[str, torch.Tensor], online_next: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """``y = r + gamma (1 - terminated) wbar_{a*} . phi_target(x')`` (R, B); ``a*`` from the
+        Thompson sample on the online features (Double DQN), or from the target itself."""
+        feat_target = self._features(self.target, batch["next_obs"])
+        q_target = self._q(feat_target, self.mean)
+        if self.settings.double_q:
+            if online_next is None:
+                online_next = self._features(self.online, batch["next_obs"])
+            a_star = self._q(online_next, self.sample).argmax(dim=2)
+        else:
+            a_star = q_target.argmax(dim=2)
+        q_next = q_target.gather(2, a_star.unsqueeze(2)).squeeze(2)
+        return batch["rewards"] + self.settings.gamma * (1.0 - batch["terminated"]) * q_next
+
+    def _to_torch(self, batch: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
+        out = {}
+        for key, value in batch.items():
+            if key in ("obs", "next_obs"):
+                out[key] = self.to_tensor(value)
+            else:
+                out[key] = torch.from_numpy(np.ascontiguousarray(value))
+        return out
+
+    def train_step(self, batch: dict[str, np.ndarray], active: np.ndarray | None = None) -> float:
+        """One gradient step of every member on its own minibatch.
+
+        Parameters
+        ----------
+        batch : dict of ndarray
+            From :meth:`rl.buffers.BatchedReplayBuffer.sample`.
+        active : ndarray of bool, shape (R,), optional
+            Members whose loss counts (finished runs are left as they are).
+
+        Returns
+        -------
+        loss : float
+            Mean TD loss over the active members.
+        """
+        b = self._to_torch(batch)
+        n_batch = b["obs"].shape[1]
+        # One online forward on [x, x'] (x' only selects a* and gets no gradient).
+        feat_both = self._features(self.online, torch.cat([b["obs"], b["next_obs"]], dim=1))
+        feat, feat_next = feat_both[:, :n_batch], feat_both[:, n_batch:].detach()
+        with torch.no_grad():
+            y = self._targets(b, feat_next)
+        q = self._q(feat, self.mean).gather(2, b["actions"].unsqueeze(2)).squeeze(2)
+        if self.settings.huber:
+            per = torch.nn.functional.smooth_l1_loss(q, y, reduction="none")
+        else:
+            per = (q - y).pow(2)
+        per_member = per.mean(dim=1)
+        if active is not None:
+            per_member = per_member * torch.from_numpy(active.astype(np.float32))
+        loss = per_member.sum()
+        self.optimizer.zero_grad()
+        loss.backward()
+        if self.settings.max_grad_norm is not None:
+            clip_grad_norm_per_member(
+                list(self.online.parameters()), self.n_members, self.settings.max_grad_norm
+            )
+        self.optimizer.step()
+        self.n_updates += 1
+        n_active = self.n_members if active is None else max(int(active.sum()), 1)
+        return float(loss.detach()) / n_active
+
+    @torch.no_grad()
+    def update_target(self) -> None:
+        """``theta_target <- theta`` for every member (the cached posterior features of the
+        replay buffer become stale and are recomputed at the next posterior update)."""
+        for p_t, p in zip(self.target.parameters(), self.online.parameters(), strict=True):
+            p_t.copy_(p)
+        self._stats_fresh = False
+
+    # ------------------------------------------------------------------ posterior
+    def _init_stats(self, buffer: BatchedReplayBuffer) -> None:
+        r, cap, d, a = self.n_members, buffer.capacity, self.dim, self.n_actions
+        self._phi = torch.zeros(r, cap, d)
+        self._phi_next = torch.zeros(r, cap, d)
+        self._gram = torch.zeros(r, a, d, d)
+        self._slot_action = np.full((r, cap), -1, dtype=np.int64)
+        self._seen = np.zeros(r, dtype=np.int64)
+        self._stats_fresh = False
+
+    @torch.no_grad()
+    def _refresh_stats(self, buffer: BatchedReplayBuffer) -> None:
+        """Target features of every stored transition and each action's Gram matrix."""
+        n = int(buffer.size.max())
+        valid = np.arange(n)[None, :] < buffer.size[:, None]
+        self._phi[:, :n] = self._features(self.target, self.to_tensor(buffer.obs[:, :n]))
+        self._phi_next[:, :n] = self._features(self.target, self.to_tensor(buffer.next_obs[:, :n]))
+        actions = np.where(valid, buffer.actions[:, :n], -1)
+        self._slot_action[:, :n] = actions
+        phi = self._phi[:, :n]
+        for a in range(self.n_actions):
+            m = torch.from_numpy((actions == a).astype(np.float32)).unsqueeze(2)
+            self._gram[:, a] = torch.bmm((phi * m).transpose(1, 2), phi)
+        self._seen = buffer.n_added.copy()
+        self._stats_fresh = True
+
+    @torch.no_grad()
+    def _add_new_transitions(self, buffer: BatchedReplayBuffer) -> None:
+        """Fold the transitions stored since the last update into the cached statistics:
+        their target features enter their action's Gram matrix, and those of the transitions
+        they overwrote in the ring buffer leave theirs."""
+        new = np.minimum(buffer.n_added - self._seen, buffer.capacity)
+        k = int(new.max())
+        if k == 0:
+            return
+        cap = buffer.capacity
+        # slots[m, j]: the j-th newest-but-(k-1-j) slot of member m; padded entries repeat
+        # the newest slot and are masked out.
+        offsets = np.arange(k)[None, :] - k  # -k .. -1
+        slots = (buffer.pos[:, None] + offsets) % cap
+        use = np.arange(k)[None, :] >= (k - new)[:, None]
+        rows = np.arange(self.n_members)[:, None]
+        old_actions = np.where(use, self._slot_action[rows, slots], -1)
+        new_actions = np.where(use, buffer.actions[rows, slots], -1)
+        slots_t = torch.from_numpy(slots)
+        idx = slots_t.unsqueeze(2).expand(-1, -1, self.dim)
+        phi_old = torch.gather(self._phi, 1, idx)
+        phi_new = self._features(self.target, self.to_tensor(buffer.obs[rows, slots]))
+        phi_next_new = self._features(self.target, self.to_tensor(buffer.next_obs[rows, slots]))
+        for a in range(self.n_actions):
+            m_old = torch.from_numpy((old_actions == a).astype(np.float32)).unsqueeze(2)
+            m_new = torch.from_numpy((new_actions == a).astype(np.float32)).unsqueeze(2)
+            self._gram[:, a] -= torch.bmm((phi_old * m_old).transpose(1, 2), phi_old)
+            self._gram[:, a] += torch.bmm((phi_new * m_new).transpose(1, 2), phi_new)
+        use_t = torch.from_numpy(use).unsqueeze(2)
+        self._phi.scatter_(1, idx, torch.where(use_t, phi_new, phi_old))
+        phi_next_old = torch.gather(self._phi_next, 1, idx)
+        self._phi_next.scatter_(1, idx, torch.where(use_t, phi_next_new, phi_next_old))
+        self._slot_action[rows, slots] = np.where(use, new_actions, self._slot_action[rows, slots])
+        self._seen = buffer.n_added.copy()
+
+    @torch.no_grad()
+    def update_posterior(self, buffer: BatchedReplayBuffer) -> None:
+        """Recompute every action's posterior from all transitions in ``buffer``.
+
+        Features are the target network's, cached between target updates (the Gram
+        matrices are then updated with the new transitions only, which is exact). The
+        regression targets are ``y = r + gamma (1 - terminated) max_a wbar_a . phi_target(x')``
+        with the current means: the target network's own DQN target, computable from the
+        cached features.
+        """
+        s = self.settings
+        if not hasattr(self, "_gram"):
+            self._init_stats(buffer)
+        if self._stats_fresh:
+            self._add_new_transitions(buffer)
+        else:
+            self._refresh_stats(buffer)
+        n = int(buffer.size.max())
+        if n == 0:
+            return
+        phi = self._phi[:, :n]
+        q_next = self._q(self._phi_next[:, :n], self.mean).max(dim=2).values  # (R, N)
+        rewards = torch.from_numpy(buffer.rewards[:, :n])
+        done = torch.from_numpy(buffer.terminated[:, :n])
+        y = rewards + s.gamma * (1.0 - done) * q_next
+        actions = torch.from_numpy(self._slot_action[:, :n])
+        onehot = (actions.unsqueeze(1) == torch.arange(self.n_actions)[None, :, None]).float()
+        rhs = torch.bmm(onehot * y.unsqueeze(1), phi) / s.noise_var  # (R, A, d)
+        eye = torch.eye(self.dim)
+        precision = self._gram / s.noise_var + eye / s.prior_var
+        chol, info = torch.linalg.cholesky_ex(precision)
+        if bool((info != 0).any()):
+            # Round-off in the incremental Gram: recompute it exactly and retry once.
+            self._refresh_stats(buffer)
+            precision = self._gram / s.noise_var + eye / s.prior_var
+            chol = torch.linalg.cholesky(precision)
+        self.precision_chol = chol
+        self.mean = torch.cholesky_solve(rhs.unsqueeze(3), chol)[..., 0]
+        inv_l = torch.linalg.solve_triangular(chol, eye.expand_as(chol), upper=False)
+        self.sample_factor = inv_l.transpose(-1, -2).contiguous()
+        self.n_posterior_updates += 1

@@ -1,0 +1,207 @@
+"""``errp rl`` (one experiment or a small sweep) and ``errp reproduce`` (the paper's RL
+evaluation end to end).
+
+Examples::
+
+    errp rl --method no_feedback --seeds 3 --json
+    errp rl --method full_access --feedback oracle --accuracy 0.8 --out runs/fa
+    errp rl --method robust,simple --trajectories 20 --feedback subject --subject S02,S04
+    errp rl --settings my_settings.json --out runs/x
+    errp reproduce --quick --out reproduce-quick
+
+Heavy modules (torch, the EEG stack) are imported inside the handlers, so ``errp --help``
+answers at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import logging
+import sys
+from pathlib import Path
+
+logger = logging.getLogger(__name__)
+
+_FEEDBACK_ALIASES = {
+    "none": "none",
+    "oracle": "flip_oracle",
+    "flip_oracle": "flip_oracle",
+    "subject": "simulated_subject",
+    "simulated_subject": "simulated_subject",
+    "session": "stored_session",
+    "stored_session": "stored_session",
+}
+
+
+def _csv(text: str) -> list[str]:
+    return [item.strip() for item in text.split(",") if item.strip()]
+
+
+def add_rl_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "rl",
+        help="train a Bayesian DQN agent with implicit human feedback",
+        description=(
+            "Train BDQN on a game with a feedback method; comma-separated --method, "
+            "--subject or --accuracy values run a small sweep over their product. Writes "
+            "settings.json, result.json and episodes.csv per experiment under --out."
+        ),
+    )
+    parser.add_argument("--game", default="maze", choices=("maze", "catch", "wobble"))
+    parser.add_argument(
+        "--method",
+        default="no_feedback",
+        help="no_feedback | full_access | robust | simple | no_baseline | no_beta "
+        "(comma-separated for several)",
+    )
+    parser.add_argument(
+        "--feedback",
+        default=None,
+        choices=sorted(_FEEDBACK_ALIASES),
+        help="observer: none, oracle (label-flip oracle, a calibration device), subject "
+        "(simulated subject + zero-shot decoder), session (stored decoded labels); default: "
+        "none for no_feedback, subject otherwise",
+    )
+    parser.add_argument("--accuracy", default="0.8", help="flip-oracle accuracy p (comma list)")
+    parser.add_argument("--subject", default="S01", help="simulated subject id(s), comma list")
+    parser.add_argument("--session", default=None, help="decoded-labels JSON of a stored session")
+    parser.add_argument("--trajectories", type=int, default=20, help="K MCTS trajectories")
+    parser.add_argument("--seeds", type=int, default=10, help="number of seeds (0..N-1)")
+    parser.add_argument("--seed-list", default=None, help="explicit seeds, e.g. 3,7,11")
+    parser.add_argument("--max-episodes", type=int, default=None, help="episode cap per run")
+    parser.add_argument(
+        "--observation",
+        default="onehot",
+        choices=("onehot", "onehot_joint", "normalised", "pixels"),
+    )
+    parser.add_argument("--settings", default=None, help="a settings JSON (overrides the rest)")
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: CPUs)")
+    parser.add_argument("--out", default=None, help="folder for the results")
+    parser.add_argument("--json", action="store_true", help="print the summaries as JSON")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(func=rl_command)
+    return parser
+
+
+def build_settings(args: argparse.Namespace) -> list:
+    """The experiments an ``errp rl`` command line asks for."""
+    from rl.settings import FeedbackSettings, Settings
+
+    if args.settings:
+        return [Settings.from_json(Path(args.settings).read_text())]
+    seeds = (
+        tuple(int(s) for s in _csv(args.seed_list)) if args.seed_list else tuple(range(args.seeds))
+    )
+    out = []
+    methods = _csv(args.method)
+    for method in methods:
+        kind = _FEEDBACK_ALIASES[args.feedback] if args.feedback else None
+        if kind is None:
+            kind = "none" if method == "no_feedback" else "simulated_subject"
+        if method == "no_feedback":
+            kind = "none"
+        if kind == "flip_oracle":
+            feedbacks = [
+                FeedbackSettings(kind=kind, accuracy=float(p)) for p in _csv(args.accuracy)
+            ]
+        elif kind == "simulated_subject":
+            feedbacks = [FeedbackSettings(kind=kind, subject=s) for s in _csv(args.subject)]
+        elif kind == "stored_session":
+            feedbacks = [FeedbackSettings(kind=kind, session_path=args.session)]
+        else:
+            feedbacks = [FeedbackSettings()]
+        for feedback in feedbacks:
+            kwargs = {
+                "game": args.game,
+                "method": method,
+                "n_trajectories": args.trajectories,
+                "feedback": feedback,
+                "observation": args.observation,
+                "seeds": seeds,
+            }
+            if args.max_episodes:
+                kwargs["max_episodes"] = args.max_episodes
+            out.append(Settings(**kwargs))
+    return out
+
+
+def _slug(settings) -> str:
+    return f"{settings.game}-{settings.label}-{settings.feedback.label}".replace(":", "_").replace(
+        "/", "_"
+    )
+
+
+def rl_command(args: argparse.Namespace) -> int:
+    from rl.sweep import run_sweep
+
+    try:
+        settings_list = build_settings(args)
+    except ValueError as error:
+        logger.error("%s", error)
+        return 2
+    results = run_sweep(
+        settings_list,
+        args.workers,
+        show_progress=not args.no_progress and not args.json,
+        description="errp rl",
+    )
+    summaries = []
+    for result in results:
+        summary = result.summary()
+        summaries.append(summary)
+        if args.out:
+            folder = Path(args.out) / _slug(result.settings) if len(results) > 1 else Path(args.out)
+            result.write(folder)
+    if args.json:
+        json.dump(summaries if len(summaries) > 1 else summaries[0], sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        for s in summaries:
+            ce = s["complete_episode"]
+            q = s["queries"]
+            print(
+                f"{s['label']:<16} {s['feedback']:<14} complete episode "
+                f"{ce['mean']:.1f} +/- {ce['std']:.1f} ({s['n_completed']}/{s['n_runs']} "
+                f"completed, cap {s['cap']})  queries {q['mean']:.0f}"
+            )
+    return 0
+
+
+def add_reproduce_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "reproduce",
+        help="reproduce the paper's results end to end",
+        description=(
+            "Run the paper's RL evaluation on the simulated cohort (no feedback, full access, "
+            "robust shaping with 10 and 20 trajectories, simple / no-baseline / no-beta, and "
+            "the flip-oracle calibration), plus the decoding table when the EEG evaluation is "
+            "available, and write OUT/report.md, OUT/results.json and the figures."
+        ),
+    )
+    parser.add_argument("--quick", action="store_true", help="3 seeds, 2 subjects (< 15 min)")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: CPUs)")
+    parser.add_argument("--seeds", type=int, default=None, help="override the number of seeds")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.set_defaults(func=reproduce_command)
+    return parser
+
+
+def reproduce_command(args: argparse.Namespace) -> int:
+    from rl.reproduce import reproduce
+
+    results = reproduce(
+        Path(args.out),
+        quick=args.quick,
+        workers=args.workers,
+        n_seeds=args.seeds,
+        show_progress=not args.no_progress,
+    )
+    print(f"wrote {Path(args.out) / 'report.md'} and {Path(args.out) / 'results.json'}")
+    rl = results.get("rl", {}).get("maze", {})
+    for method in itertools.islice(rl, 20):
+        ce = rl[method]["complete_episode"]
+        print(f"  {method:<16} complete episode {ce['mean']:.1f} +/- {ce['std']:.1f}")
+    return 0

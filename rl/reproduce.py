@@ -1,0 +1,343 @@
+"""``errp reproduce``: the paper's evaluation end to end on the simulated cohort.
+
+Stages (each with a progress bar):
+
+1. **Decoding** (from the EEG package, :mod:`eeg.evaluation`): every subject of the 5-subject
+   cohort watches an open-loop session of each game; 10-fold CV AUC per game and the
+   zero-shot matrix (Catch -> Maze in particular).
+2. **Labels**: for every (subject, seed) of the trajectory methods, MCTS (c = 0.5) generates
+   20 trajectories and the subject's decoded EEG labels every pair on them (cached, so
+   robust_10 = the first 10 of them, and robust / simple / no-baseline / no-beta share them).
+3. **RL**: every experiment below as one sweep (:func:`rl.sweep.run_sweep`):
+
+   - ``no_feedback`` (the "No ErrP" baseline);
+   - ``full_access`` for each subject;
+   - ``robust_10`` and ``robust_20`` for each subject;
+   - ``simple_20``, ``no_baseline_20``, ``no_beta_20`` for the two robustness subjects;
+   - calibration: ``full_access`` with the label-flip oracle at p = 0.6, 0.7, 0.8, 0.9.
+
+4. **Report** (:mod:`rl.report`): ``report.md``, figures, ``results.json``.
+
+Every method uses the same agent settings (:class:`rl.settings.BDQNSettings` defaults) and
+the same shaping settings; nothing is tuned per result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import multiprocessing as mp
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rl.settings import FeedbackSettings, Settings, ShapingSettings
+from rl.sweep import default_workers, run_sweep
+
+logger = logging.getLogger(__name__)
+
+COHORT = ("S01", "S02", "S03", "S04", "S05")
+ROBUSTNESS_SUBJECTS = ("S02", "S04")
+"""The two subjects of the robustness and ablation comparison (the paper used two of its
+subjects, 02 and 07). Fixed before any run, not chosen by outcome."""
+CALIBRATION_ACCURACIES = (0.6, 0.7, 0.8, 0.9)
+AUTHORS_CALIBRATION = {
+    "no_feedback": {"mean": 171.0, "std": 38.0},
+    "0.8": {"mean": 102.0, "std": 16.0},
+    "0.9": {"mean": 85.0, "std": 13.0},
+    "note": "the authors' earlier public full-access runs on the same maze with a simulated "
+    "label accuracy p; worse than no feedback at p <= 0.6 (no figure given)",
+}
+PAPER = {
+    "speed_up": 2.25,
+    "query_reduction": 0.7556,
+    "queries_full_access": [1879.4, 2072.1, 2293.7, 1975.4, 2130.1],
+    "queries_proposed": [505.7, 394.7, 587.1, 681.4, 361.3],
+    "cv_auc": {"maze": (0.89, 0.05), "catch": (0.83, 0.08), "wobble": (0.77, 0.09)},
+    "zeroshot_auc": {
+        "catch->maze": (0.81, 0.02),
+        "wobble->maze": (0.69, 0.03),
+        "maze->catch": (0.79, 0.02),
+        "maze->wobble": (0.68, 0.02),
+    },
+}
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What one reproduction runs."""
+
+    n_seeds: int = 10
+    subjects: tuple[str, ...] = COHORT
+    robustness_subjects: tuple[str, ...] = ROBUSTNESS_SUBJECTS
+    calibration: tuple[float, ...] = CALIBRATION_ACCURACIES
+    decoding_subjects: tuple[str, ...] = COHORT
+    decoding_actions: int = 500
+    decoding_folds: int = 10
+    max_episodes: int = 600
+    quick: bool = False
+
+
+FULL_PLAN = Plan()
+QUICK_PLAN = Plan(
+    n_seeds=3,
+    subjects=ROBUSTNESS_SUBJECTS,
+    decoding_actions=300,
+    decoding_folds=5,
+    quick=True,
+)
+
+
+def experiments(plan: Plan, labels_cache: str | None = None) -> list[Settings]:
+    """The RL experiments of ``plan`` (every method, the same agent settings)."""
+    seeds = tuple(range(plan.n_seeds))
+    shaping = ShapingSettings(labels_cache=labels_cache)
+    base = Settings(seeds=seeds, shaping=shaping, max_episodes=plan.max_episodes)
+    out = [base.replace(method="no_feedback", name="no feedback")]
+    for subject in plan.subjects:
+        fb = FeedbackSettings(kind="simulated_subject", subject=subject)
+        out.append(base.replace(method="full_access", feedback=fb, name=f"full access {subject}"))
+        for k in (10, 20):
+            out.append(
+                base.replace(
+                    method="robust", n_trajectories=k, feedback=fb, name=f"robust {subject}"
+                )
+            )
+    for subject in plan.robustness_subjects:
+        fb = FeedbackSettings(kind="simulated_subject", subject=subject)
+        for method in ("simple", "no_baseline", "no_beta"):
+            out.append(
+                base.replace(
+                    method=method, n_trajectories=20, feedback=fb, name=f"{method} {subject}"
+                )
+            )
+    for p in plan.calibration:
+        fb = FeedbackSettings(kind="flip_oracle", accuracy=p)
+        out.append(base.replace(method="full_access", feedback=fb, name=f"calibration p={p}"))
+    return out
+
+
+# --------------------------------------------------------------------------- decoding
+def _decoding_worker(subject_id: str, n_actions: int, folds: int, seed: int) -> dict[str, Any]:
+    from eeg.evaluation import within_game, zero_shot
+    from eeg.preprocessing import epochs_from_raw
+    from eeg.simulate import cohort, simulate_session
+
+    subject = next(s for s in cohort() if s.subject_id == subject_id)
+    sessions = {
+        subject_id: {
+            game: epochs_from_raw(simulate_session(subject, game, n_actions, seed=seed + i))
+            for i, game in enumerate(("maze", "catch", "wobble"))
+        }
+    }
+    within = within_game(sessions, n_splits=folds, seed=seed)
+    zs = zero_shot(sessions, n_splits=folds, seed=seed, within=within)
+    return {"within": within["per_subject"][subject_id], "zero_shot": zs["per_subject"][subject_id]}
+
+
+def _mean_std(values: Sequence[float]) -> dict[str, float | None]:
+    import numpy as np
+
+    v = np.asarray([x for x in values if x is not None], dtype=float)
+    if len(v) == 0:
+        return {"mean": None, "std": None, "n": 0}
+    return {
+        "mean": float(v.mean()),
+        "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
+        "n": len(v),
+    }
+
+
+def decoding_stage(plan: Plan, workers: int, show_progress: bool) -> dict[str, Any]:
+    """10-fold CV AUC per game and the zero-shot AUC matrix over the cohort (EEG package).
+
+    Returns ``{"available": False, "reason": ...}`` when the EEG evaluation cannot run."""
+    try:
+        import eeg.evaluation  # noqa: F401
+    except ImportError as error:
+        return {"available": False, "reason": f"eeg.evaluation is not importable: {error}"}
+    started = time.perf_counter()
+    per_subject: dict[str, Any] = {}
+    bar = _bar(len(plan.decoding_subjects), "decoding (cv + zero-shot)", show_progress)
+    try:
+        with ProcessPoolExecutor(
+            max_workers=max(1, min(workers, len(plan.decoding_subjects))),
+            mp_context=mp.get_context("spawn"),
+        ) as pool:
+            futures = {
+                s: pool.submit(
+                    _decoding_worker, s, plan.decoding_actions, plan.decoding_folds, 100 + i
+                )
+                for i, s in enumerate(plan.decoding_subjects)
+            }
+            for s, future in futures.items():
+                per_subject[s] = future.result()
+                if bar is not None:
+                    bar.update(1)
+    except Exception as error:  # the EEG side may still be changing: report, do not crash
+        logger.exception("decoding stage failed")
+        return {"available": False, "reason": f"{type(error).__name__}: {error}"}
+    finally:
+        if bar is not None:
+            bar.close()
+    games = ("maze", "catch", "wobble")
+    cv = {
+        g: {
+            m: _mean_std([per_subject[s]["within"][g][m] for s in per_subject])
+            for m in ("auc", "sensitivity", "specificity")
+        }
+        for g in games
+    }
+    zs = {
+        f"{a}->{b}": _mean_std([per_subject[s]["zero_shot"][a][b] for s in per_subject])
+        for a in games
+        for b in games
+        if a != b
+    }
+    return {
+        "available": True,
+        "n_subjects": len(per_subject),
+        "n_actions": plan.decoding_actions,
+        "n_splits": plan.decoding_folds,
+        "cv": cv,
+        "cv_auc": {g: cv[g]["auc"] for g in games},
+        "zeroshot_auc": zs,
+        "per_subject": per_subject,
+        "wall_time_s": time.perf_counter() - started,
+    }
+
+
+# --------------------------------------------------------------------------- labels
+def _labels_worker(settings_dicts: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    import torch
+
+    from rl.experiment import _seed_streams
+    from rl.feedback import make_feedback
+    from rl.shaping import labelled_trajectories
+
+    torch.set_num_threads(1)
+    out = []
+    for data in settings_dicts:
+        settings = Settings.from_dict(data)
+        seed = settings.seeds[0]
+        streams = _seed_streams(seed)
+        import numpy as np
+
+        feedback = make_feedback(settings.feedback, np.random.default_rng(streams["feedback"]))
+        started = time.perf_counter()
+        lt = labelled_trajectories(settings, seed, feedback, streams["labels"])
+        out.append(
+            {
+                "subject": settings.feedback.label,
+                "seed": seed,
+                "n_saps": lt.n_saps,
+                "label_accuracy": lt.label_accuracy(),
+                "wall_time_s": time.perf_counter() - started,
+            }
+        )
+    return out
+
+
+def labels_stage(
+    settings_list: Sequence[Settings], workers: int, show_progress: bool
+) -> list[dict[str, Any]]:
+    """Label the MCTS trajectories of every (observer, seed) once, into the labels cache."""
+    jobs: dict[tuple[str, int], Settings] = {}
+    for s in settings_list:
+        if s.method in ("no_feedback", "full_access") or not s.shaping.labels_cache:
+            continue
+        for seed in s.seeds:
+            key = (json.dumps(s.feedback.to_dict(), sort_keys=True), seed)
+            k_max = max(jobs[key].n_trajectories if key in jobs else 0, s.n_trajectories)
+            jobs[key] = s.replace(seeds=(seed,), n_trajectories=k_max)
+    if not jobs:
+        return []
+    # One chunk per worker, grouped by observer so each process trains few decoders.
+    ordered = sorted(jobs.items(), key=lambda kv: kv[0])
+    n_chunks = max(1, min(workers, len(ordered)))
+    size = -(-len(ordered) // n_chunks)
+    chunks = [[s.to_dict() for _, s in ordered[i : i + size]] for i in range(0, len(ordered), size)]
+    bar = _bar(len(ordered), "labels (MCTS + observer)", show_progress)
+    results: list[dict[str, Any]] = []
+    if len(chunks) == 1:
+        results = _labels_worker(chunks[0])
+        if bar is not None:
+            bar.update(len(results))
+    else:
+        with ProcessPoolExecutor(
+            max_workers=len(chunks), mp_context=mp.get_context("spawn")
+        ) as pool:
+            for future in [pool.submit(_labels_worker, c) for c in chunks]:
+                part = future.result()
+                results.extend(part)
+                if bar is not None:
+                    bar.update(len(part))
+    if bar is not None:
+        bar.close()
+    return results
+
+
+def _bar(total: int, desc: str, show: bool):
+    if not show:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, dynamic_ncols=True)
+
+
+# --------------------------------------------------------------------------- entry point
+def reproduce(
+    out: Path,
+    *,
+    quick: bool = False,
+    workers: int | None = None,
+    n_seeds: int | None = None,
+    show_progress: bool = True,
+    plan: Plan | None = None,
+    skip_decoding: bool = False,
+) -> dict[str, Any]:
+    """Run the reproduction into ``out``; returns the ``results.json`` content."""
+    from rl.report import write_report
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    plan = plan or (QUICK_PLAN if quick else FULL_PLAN)
+    if n_seeds is not None:
+        plan = dataclasses.replace(plan, n_seeds=n_seeds)
+    workers = workers or default_workers()
+    started = time.perf_counter()
+    timings: dict[str, float] = {}
+
+    t = time.perf_counter()
+    decoding = (
+        {"available": False, "reason": "skipped"}
+        if skip_decoding
+        else decoding_stage(plan, workers, show_progress)
+    )
+    timings["decoding"] = time.perf_counter() - t
+
+    settings_list = experiments(plan, labels_cache=str(out / "labels-cache"))
+    t = time.perf_counter()
+    labels = labels_stage(settings_list, workers, show_progress)
+    timings["labels"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    results = run_sweep(settings_list, workers, show_progress=show_progress, description="rl")
+    timings["rl"] = time.perf_counter() - t
+
+    runs_dir = out / "runs"
+    for result in results:
+        s = result.settings
+        result.write(runs_dir / f"{s.label}-{s.feedback.label}".replace(":", "_"))
+    timings["total"] = time.perf_counter() - started
+    meta = {
+        "plan": dataclasses.asdict(plan),
+        "workers": workers,
+        "timings_s": timings,
+        "labels": labels,
+    }
+    return write_report(out, results, decoding, meta)

@@ -1,0 +1,395 @@
+"""Typed settings of every RL experiment: the agent, the observer, the reward shaping, the run.
+
+One experiment is ``rl.experiment.train(Settings(...)) -> Result``. Every hyperparameter lives
+in one of the frozen dataclasses below, each field with its docstring; the defaults were fixed
+before any feedback method was run and are the same for every method (see the docstrings for
+why each value was chosen). All four dataclasses round-trip through JSON::
+
+    settings = Settings(method="robust", n_trajectories=20,
+                        feedback=FeedbackSettings(kind="simulated_subject", subject="S02"))
+    data = settings.to_dict()              # JSON-ready, saved beside every result
+    assert Settings.from_dict(data) == settings
+
+Methods (``Settings.method``) and the label used in results (``Settings.label``):
+
+============  =========================================================  ===================
+method        what the agent receives                                    label
+============  =========================================================  ===================
+no_feedback   the environment reward only (the paper's "No ErrP")        ``no_feedback``
+full_access   env reward minus a penalty for every decoded ErrP; every   ``full_access``
+              visited state-action pair is a query
+robust        Algorithm 2: r_e + beta(e) r_a, r_a from a soft-Q model     ``robust_<K>``
+              of the labels on K MCTS trajectories and a baseline t(s)
+simple        r_e + beta(e) r_s, r_s from a 5-head bootstrap classifier  ``simple_<K>``
+              of the same labels (FRESH)
+no_baseline   Algorithm 2 with t = 0                                     ``no_baseline_<K>``
+no_beta       Algorithm 2 with beta = 1                                  ``no_beta_<K>``
+============  =========================================================  ===================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field, fields
+from typing import Any, Literal, TypeVar
+
+GAMES = ("wobble", "catch", "maze")
+METHODS = ("no_feedback", "full_access", "robust", "simple", "no_baseline", "no_beta")
+TRAJECTORY_METHODS = ("robust", "simple", "no_baseline", "no_beta")
+"""Methods that query the observer only on the K MCTS trajectories given before training."""
+FEEDBACK_KINDS = ("none", "flip_oracle", "simulated_subject", "stored_session")
+OBSERVATIONS = ("onehot", "onehot_joint", "normalised", "pixels")
+
+T = TypeVar("T")
+
+
+def _from_dict(cls: type[T], data: dict[str, Any]) -> T:
+    """Build a settings dataclass from a dict, refusing unknown keys (typos fail loudly)."""
+    names = {f.name: f for f in fields(cls)}  # type: ignore[arg-type]
+    unknown = set(data) - set(names)
+    if unknown:
+        raise ValueError(f"unknown {cls.__name__} field(s): {', '.join(sorted(unknown))}")
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        default = getattr(cls, key, None)
+        if isinstance(default, tuple) and isinstance(value, list):
+            value = tuple(value)
+        kwargs[key] = value
+    return cls(**kwargs)
+
+
+@dataclass(frozen=True)
+class BDQNSettings:
+    """Hyperparameters of the Bayesian DQN agent (Azizzadenesheli et al. 2018).
+
+    The agent is a feature network ``phi(x)`` (an MLP, or a small CNN on pixels) followed by a
+    Bayesian linear regression per action on ``[phi(x), 1]``. The defaults are for the paper's
+    10x10 maze (sparse +1 on reaching the target, 200-step limit, 30-step shortest path) and
+    are used unchanged for every method.
+    """
+
+    hidden: tuple[int, ...] = (64, 64)
+    """Hidden layer widths of the feature MLP; the last one is the feature dimension d. The
+    authors' small-maze agent used a 64-64 MLP."""
+    gamma: float = 0.95
+    """Discount factor, as in the authors' small-maze agent (a 30-step path keeps
+    0.95**29 = 0.23 of the win at the start, so the gradient towards the target is visible)."""
+    learning_rate: float = 1e-3
+    """Adam step size of the feature network; 1e-3 is the usual value for 64-unit MLPs on
+    small control tasks (SB3-zoo, CleanRL classic control use 2.5e-4 .. 2.3e-3)."""
+    batch_size: int = 32
+    """Transitions per gradient step (DQN and BDQN use 32)."""
+    buffer_size: int = 10_000
+    """Replay capacity per run. The authors used 1000 on their maze; here one losing episode is
+    200 transitions, so 1000 would keep only the last five episodes and forget a first win
+    before its value has propagated back along the 30-step path; 10,000 keeps ~50 of them."""
+    learning_starts: int = 200
+    """Environment steps (one full losing episode) before the first gradient step."""
+    train_frequency: int = 1
+    """Environment steps per gradient step. Every step: the networks are tiny and sample
+    efficiency (episodes to complete) is what the experiments measure."""
+    target_update_period: int = 500
+    """Steps between hard copies of the feature network into the target network."""
+    posterior_update_period: int = 500
+    """Steps between recomputations of the per-action posteriors from the whole replay buffer
+    (with the target network's features, right after a target update when the periods
+    coincide). BDQN recomputes them at a fixed period, as here."""
+    thompson_period: int = 100
+    """Steps between Thompson samples of the head weights (BDQN's T_sample), and a new sample
+    at the start of every episode. Holding one sample for many steps gives deep (episode-long)
+    exploration; re-drawing within a 200-step episode lets an agent stuck against a wall
+    under one sample try another."""
+    prior_var: float = 1e-3
+    """Prior variance sigma_0^2 of the head weights (the reference implementation's 0.001)."""
+    noise_var: float = 1e-2
+    """Observation noise variance sigma_n^2 of the Bayesian regression. The reference used 1
+    for Atari's clipped rewards with thousands of steps per episode; the maze's returns lie in
+    [0, 1] with 0.95-discounting, so a noise standard deviation of 0.1 (a tenth of the win)
+    keeps the Thompson noise on the scale of the value differences between actions."""
+    huber: bool = True
+    """Huber (smooth L1) TD loss, as in DQN/SB3, instead of the squared error."""
+    double_q: bool = True
+    """Double-DQN targets: the Thompson sample with the online features selects the next
+    action, the posterior mean with the target features evaluates it (BDQN's Algorithm 1)."""
+    max_grad_norm: float | None = None
+    """Per-run gradient norm clipping (SB3's DQN uses 10); None (default) disables it: the
+    Huber loss already bounds each sample's gradient, as in DQN (Mnih et al. 2015)."""
+    init: str = "orthogonal"
+    """Feature-network initialisation: ``"orthogonal"`` (gain sqrt(2), zero biases, the ReLU
+    networks of SB3 and CleanRL) or ``"default"`` (``nn.Linear``'s uniform weights and
+    biases). On one-hot inputs the default's biases make the features of all states nearly
+    parallel (cosine ~0.95), so the per-action posteriors cannot tell states apart and
+    Thompson sampling explores no better than chance; orthogonal weights with zero biases
+    halve that similarity."""
+    conv_channels: tuple[int, ...] = (16, 32)
+    """Pixel observations only: output channels of the CNN layers before the MLP."""
+
+    def __post_init__(self) -> None:
+        if not self.hidden or any(h < 1 for h in self.hidden):
+            raise ValueError(f"hidden must be positive widths, got {self.hidden}")
+        if not 0.0 <= self.gamma < 1.0:
+            raise ValueError(f"gamma must be in [0, 1), got {self.gamma}")
+        for name in ("batch_size", "buffer_size", "train_frequency", "target_update_period"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1")
+        if self.posterior_update_period < 1 or self.thompson_period < 1:
+            raise ValueError("posterior_update_period and thompson_period must be >= 1")
+        if self.prior_var <= 0 or self.noise_var <= 0:
+            raise ValueError("prior_var and noise_var must be > 0")
+        if self.init not in ("orthogonal", "default"):
+            raise ValueError(f"init must be 'orthogonal' or 'default', got {self.init!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return _to_json(dataclasses.asdict(self))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> BDQNSettings:
+        return _from_dict(cls, data)
+
+
+@dataclass(frozen=True)
+class FeedbackSettings:
+    """Which observer labels the agent's state-action pairs (see :mod:`rl.feedback`)."""
+
+    kind: Literal["none", "flip_oracle", "simulated_subject", "stored_session"] = "none"
+    """``none``: no observer; ``flip_oracle``: the game's oracle with each label flipped with
+    probability 1 - accuracy (a calibration device, never decoded EEG);
+    ``simulated_subject``: a simulated subject's EEG epoch for each queried pair, decoded by
+    an ErrP decoder trained on another game; ``stored_session``: decoded labels of a session
+    recorded earlier (a JSON file of SAP -> label)."""
+    accuracy: float = 0.8
+    """``flip_oracle`` only: probability that a label equals the oracle's truth."""
+    subject: str = "S01"
+    """``simulated_subject`` only: subject id in the cohort (``S01`` .. ``S05``)."""
+    cohort_size: int = 5
+    """``simulated_subject`` only: size of the simulated cohort (5 = the paper's subjects)."""
+    cohort_seed: int | None = None
+    """``simulated_subject`` only: cohort seed; None = the EEG package's default cohort."""
+    decoder_game: str = "catch"
+    """``simulated_subject`` only: game whose labelled session trains the decoder
+    (zero-shot transfer to the RL game; the paper trains on Catch)."""
+    decoder_actions: int = 600
+    """``simulated_subject`` only: actions in the decoder's training session (the open-loop
+    protocol, 20 % errors)."""
+    decoder_seed: int = 0
+    """``simulated_subject`` only: seed of the decoder's training session; one decoder per
+    subject, shared by every RL seed, as one calibration session per person would be."""
+    session_path: str | None = None
+    """``stored_session`` only: path of the decoded-labels JSON
+    (``{"format": "errp-decoded-labels/v1", "labels": [{"sap": {...}, "errp": 0|1}]}``)."""
+
+    def __post_init__(self) -> None:
+        if self.kind not in FEEDBACK_KINDS:
+            raise ValueError(f"feedback kind must be one of {FEEDBACK_KINDS}, got {self.kind!r}")
+        if not 0.0 <= self.accuracy <= 1.0:
+            raise ValueError(f"accuracy must be in [0, 1], got {self.accuracy}")
+        if self.decoder_game not in GAMES:
+            raise ValueError(f"decoder_game must be one of {GAMES}, got {self.decoder_game!r}")
+        if self.kind == "stored_session" and not self.session_path:
+            raise ValueError("stored_session feedback needs session_path")
+
+    @property
+    def label(self) -> str:
+        """Short name: ``none``, ``oracle_p0.80``, ``S02``, ``session:<file>``."""
+        if self.kind == "none":
+            return "none"
+        if self.kind == "flip_oracle":
+            return f"oracle_p{self.accuracy:.2f}"
+        if self.kind == "simulated_subject":
+            return self.subject
+        return f"session:{self.session_path}"
+
+    def to_dict(self) -> dict[str, Any]:
+        return _to_json(dataclasses.asdict(self))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> FeedbackSettings:
+        return _from_dict(cls, data)
+
+
+@dataclass(frozen=True)
+class ShapingSettings:
+    """How feedback becomes reward: full access and Algorithm 2 with its baselines."""
+
+    full_access_penalty: float = 0.1
+    """Full access: reward added (negated) for each decoded ErrP. A tenth of the win reward,
+    below the win's discounted value at the maze start (0.95**29 = 0.23), so penalties shape
+    the path without making the target look worse than wandering."""
+    mcts_c: float = 0.5
+    """UCB weight of the MCTS that generates the labelled trajectories (the paper: 0.5)."""
+    mcts_max_trajectories: int = 10_000
+    """MCTS budget of attempted trajectories (an error if fewer than K are won)."""
+    alpha: float = 0.1
+    """Temperature of the soft-Q model of the observer, pi_h = softmax(Q_h / alpha). Q_h
+    differences are alpha times the labels' log-odds, so alpha sets the scale of r_a: 0.1
+    puts a confidently labelled pair (log-odds ~ +-1.5) at ~0.15, the scale of the
+    full-access penalty (0.1). (The paper tunes alpha empirically and gives no value; with
+    alpha = 1 the auxiliary reward summed along the 30-step path is ~50 win rewards.)"""
+    beta_scale: float = 3.0
+    """a in beta(e) = a exp(-e / b) (the paper: 3)."""
+    beta_decay: float = 80.0
+    """b in beta(e) = a exp(-e / b) (the paper: 80 episodes)."""
+    hidden: tuple[int, ...] = (64, 64)
+    """Hidden widths of Q_h, t and the simple baseline's trunk (the paper: two 64-unit ReLU
+    layers)."""
+    learning_rate: float = 1e-3
+    """Adam step size for fitting Q_h, t and the simple baseline."""
+    epochs: int = 500
+    """Full-batch Adam steps for each of Q_h and t (and the simple heads): enough for the loss
+    of ~1000 labels to flatten, fixed so that no fit is stopped on its outcome."""
+    weight_decay: float = 1e-4
+    """L2 penalty on the reward models' weights: the likelihood alone would drive Q_h to
+    infinity on pairs whose labels all agree."""
+    n_random_transitions: int = 2000
+    """Size of D_R: reward-free transitions of a uniformly random policy from the start state
+    (ten 200-step maze episodes), which give t(s) the state dynamics away from the labels."""
+    simple_heads: int = 5
+    """Bootstrap heads of the simple (FRESH) baseline (the paper: 5)."""
+    simple_reward_scale: float = 0.1
+    """Simple baseline: auxiliary reward of a pair all heads are sure about (r_s in
+    [-scale, scale]); 0.1, the scale of the full-access penalty and of robust's r_a."""
+    simple_agreement: bool = True
+    """Simple baseline: shape only where every head agrees on the sign (FRESH's confidence
+    gate); elsewhere the pair gets no auxiliary reward."""
+    labels_cache: str | None = None
+    """Folder to cache labelled trajectories (MCTS + the observer's labels) in, keyed by a
+    hash of everything they depend on; sharing one cache lets robust_10, robust_20 and the
+    ablations of a seed and subject use the same labels, as the paper's methods do. None:
+    no cache (the labels are recomputed, with the same result)."""
+
+    def __post_init__(self) -> None:
+        if self.alpha <= 0:
+            raise ValueError(f"alpha must be > 0, got {self.alpha}")
+        if self.epochs < 1 or self.simple_heads < 1 or self.n_random_transitions < 0:
+            raise ValueError("epochs and simple_heads must be >= 1, n_random_transitions >= 0")
+
+    def to_dict(self) -> dict[str, Any]:
+        return _to_json(dataclasses.asdict(self))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ShapingSettings:
+        return _from_dict(cls, data)
+
+
+@dataclass(frozen=True)
+class Settings:
+    """One experiment: a method with an observer on a game, over several seeds."""
+
+    game: str = "maze"
+    """``"maze"``, ``"catch"`` or ``"wobble"``."""
+    method: str = "no_feedback"
+    """One of :data:`METHODS` (see the module docstring)."""
+    n_trajectories: int = 20
+    """K: labelled MCTS trajectories for the trajectory methods (the paper: 10 and 20)."""
+    feedback: FeedbackSettings = field(default_factory=FeedbackSettings)
+    """The observer."""
+    shaping: ShapingSettings = field(default_factory=ShapingSettings)
+    """Reward shaping hyperparameters."""
+    bdqn: BDQNSettings = field(default_factory=BDQNSettings)
+    """Agent hyperparameters."""
+    observation: str = "onehot"
+    """``onehot`` (one-hot of each symbolic component, concatenated), ``normalised`` (each
+    component scaled to [0, 1]) or ``pixels`` (the rendered frame, via a wrapper)."""
+    pixel_cell_px: int = 4
+    """``pixels`` only: pixels per grid cell of the rendered frame (4: a 40x40 maze frame)."""
+    max_episodes: int = 600
+    """Episode cap of a run; a run that has not completed by then is reported as not
+    completed (its complete episode is censored at the cap), never dropped."""
+    success_window: int = 32
+    """Success rate = wins over the last this-many episodes (the paper: 32)."""
+    stop_at_complete: bool = True
+    """End a run at its complete episode (the paper: "training converges and terminates at
+    complete episode"); False trains to ``max_episodes``."""
+    max_episode_steps: int | None = None
+    """Override of the game's registered step limit (None: the registration's, 200 for the
+    maze)."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Extra arguments of the env (e.g. a small ``layout``, ``start``, ``target`` for tests)."""
+    seeds: tuple[int, ...] = tuple(range(10))
+    """RL seeds; each is an independent run (its own env, network, buffer, observer
+    randomness and, for trajectory methods, its own MCTS trajectories and labels)."""
+    name: str = ""
+    """Free-text name of the experiment (for reports); not used by the runs."""
+
+    def __post_init__(self) -> None:
+        if self.game not in GAMES:
+            raise ValueError(f"game must be one of {GAMES}, got {self.game!r}")
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.observation not in OBSERVATIONS:
+            raise ValueError(f"observation must be one of {OBSERVATIONS}")
+        if self.method != "no_feedback" and self.feedback.kind == "none":
+            raise ValueError(f"method {self.method!r} needs an observer (feedback.kind != 'none')")
+        if self.method in TRAJECTORY_METHODS and self.n_trajectories < 1:
+            raise ValueError("n_trajectories must be >= 1")
+        if self.max_episodes < 1 or self.success_window < 1:
+            raise ValueError("max_episodes and success_window must be >= 1")
+        if not self.seeds:
+            raise ValueError("seeds must not be empty")
+        if len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"seeds must be distinct, got {self.seeds}")
+        # JSON form (tuples -> lists) so that settings equal their round trip.
+        object.__setattr__(self, "env_kwargs", _to_json(dict(self.env_kwargs)))
+        object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
+
+    @property
+    def label(self) -> str:
+        """The method's name in results: ``no_feedback``, ``full_access``, ``robust_20``, ..."""
+        if self.method in TRAJECTORY_METHODS:
+            return f"{self.method}_{self.n_trajectories}"
+        return self.method
+
+    def with_seeds(self, seeds: tuple[int, ...] | list[int]) -> Settings:
+        return dataclasses.replace(self, seeds=tuple(int(s) for s in seeds))
+
+    def replace(self, **changes: Any) -> Settings:
+        return dataclasses.replace(self, **changes)
+
+    def batch_key(self) -> str:
+        """Runs with equal keys can train in one batched computation (same network shapes
+        and agent hyperparameters; the observer and the shaping may differ)."""
+        data = {
+            "game": self.game,
+            "bdqn": self.bdqn.to_dict(),
+            "observation": self.observation,
+            "pixel_cell_px": self.pixel_cell_px,
+            "env_kwargs": _to_json(self.env_kwargs),
+        }
+        return hashlib.sha1(json.dumps(data, sort_keys=True).encode()).hexdigest()[:12]
+
+    def to_dict(self) -> dict[str, Any]:
+        data = _to_json(dataclasses.asdict(self))
+        data["label"] = self.label
+        return data
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Settings:
+        data = dict(data)
+        data.pop("label", None)
+        nested = {
+            "feedback": FeedbackSettings,
+            "shaping": ShapingSettings,
+            "bdqn": BDQNSettings,
+        }
+        for key, sub in nested.items():
+            if key in data and isinstance(data[key], dict):
+                data[key] = sub.from_dict(data[key])
+        return _from_dict(cls, data)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> Settings:
+        return cls.from_dict(json.loads(text))
+
+
+def _to_json(value: Any) -> Any:
+    """Tuples to lists, recursively (what ``json.dumps`` would do), for stable equality."""
+    if isinstance(value, dict):
+        return {str(k): _to_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_to_json(v) for v in value]
+    return value

@@ -1,0 +1,594 @@
+"""From feedback to reward: full access, robust reward shaping (Algorithm 2) and baselines.
+
+Every method is a :class:`Shaper` that turns the environment reward of one transition into
+the reward the agent stores: ``reward(sap, r_env, terminated, episode) -> float``.
+
+**Full access** (:class:`FullAccessShaper`): every visited SAP is a query; a decoded ErrP
+subtracts ``full_access_penalty`` from the environment reward.
+
+**Robust reward shaping** (:class:`RewardModelShaper` with :func:`fit_robust`, the paper's
+Algorithm 2), before the agent learns:
+
+1. MCTS (``c = 0.5``, :mod:`games.mcts`) generates K complete trajectories; the observer
+   labels every SAP on them (:func:`labelled_trajectories`; these are all the queries).
+2. ``Q_h`` is fitted as a soft-Q policy, ``pi_h(a|s) = exp((Q_h(s,a) - V_h(s)) / alpha)``,
+   ``V_h(s) = alpha log sum_a exp(Q_h(s,a) / alpha)``, by **maximum likelihood** of the
+   labels: a positive (ErrP = 0) pair has likelihood ``pi_h(a|s)``, a negative one
+   ``1 - pi_h(a|s)``. The paper prints J1 as the sum of these likelihoods without logs; we
+   maximise the sum of their **logarithms** (the likelihood proper, the maximum-entropy IRL
+   objective the paper cites), computed stably:
+   ``log(1 - pi(a|s)) = logsumexp_{b != a} Q(s,b)/alpha - logsumexp_b Q(s,b)/alpha``.
+3. The baseline ``t(s)`` minimises the L1 Bellman residual (J2)
+   ``|Q_h(s,a) + t(s) - gamma max_a' [Q_h(s',a') + t(s')]|`` over the labelled transitions D
+   plus reward-free transitions D_R of a uniformly random policy (``Q_h`` fixed; no
+   bootstrap term after a terminal transition).
+4. The agent receives ``r_e + beta(e) r_a`` with
+   ``r_a(s,a,s') = Q_h(s,a) + t(s) - gamma max_a' [Q_h(s',a') + t(s')]`` and
+   ``beta(e) = 3 exp(-e / 80)``, e the episode index (from 0).
+
+``Q_h`` and ``t`` are MLPs with two 64-unit ReLU layers on the one-hot symbolic state.
+Ablations: **no-baseline** (``t = 0``), **no-beta** (``beta = 1``).
+
+**Simple** (:func:`fit_simple`, FRESH, Xiao et al. 2020): a 64-64 MLP trunk with 5 bootstrap
+heads, each a logistic classifier of ``P(ErrP | s, a)`` trained (binary cross-entropy) on
+its own bootstrap resample of the same labelled pairs. The auxiliary reward is
+``r_s = c mean_k (1 - 2 P_k(ErrP | s, a))`` (``c = simple_reward_scale``) where every head
+agrees on the sign (FRESH's confidence gate), else 0; the agent receives
+``r_e + beta(e) r_s`` with the same beta.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+import os
+import tempfile
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from games.sap import SAP
+from rl.envs import make_symbolic_env, one_hot_states
+from rl.feedback import FeedbackSource
+from rl.networks import Adam, BatchedMLP, member_generators
+from rl.settings import Settings, ShapingSettings
+
+logger = logging.getLogger(__name__)
+
+_STREAM_QH = 11
+_STREAM_T = 12
+_STREAM_SIMPLE = 13
+
+
+def beta(episode: int, settings: ShapingSettings) -> float:
+    """``beta(e) = a exp(-e / b)`` (the paper: a = 3, b = 80)."""
+    return settings.beta_scale * math.exp(-episode / settings.beta_decay)
+
+
+# --------------------------------------------------------------------------- shapers
+class Shaper(ABC):
+    """Turns the environment reward of one transition into the agent's reward."""
+
+    feedback: FeedbackSource | None = None
+    queries_before_training: int = 0
+    info: dict[str, Any]
+
+    def __init__(self) -> None:
+        self.info = {}
+
+    @property
+    def n_queries(self) -> int:
+        """Every label asked of the observer by this run (before and during training)."""
+        return 0 if self.feedback is None else self.feedback.n_queries
+
+    @abstractmethod
+    def reward(self, sap: SAP, r_env: float, terminated: bool, episode: int) -> float: ...
+
+
+class NoShaping(Shaper):
+    """The environment reward as it is (no feedback)."""
+
+    def reward(self, sap: SAP, r_env: float, terminated: bool, episode: int) -> float:
+        return r_env
+
+
+class FullAccessShaper(Shaper):
+    """Query every visited SAP; ``r_env - penalty`` when the decoded label is an ErrP."""
+
+    def __init__(self, feedback: FeedbackSource, penalty: float) -> None:
+        super().__init__()
+        self.feedback = feedback
+        self.penalty = float(penalty)
+        self.n_errp = 0
+
+    def reward(self, sap: SAP, r_env: float, terminated: bool, episode: int) -> float:
+        errp = int(self.feedback.label([sap])[0])  # type: ignore[union-attr]
+        self.n_errp += errp
+        return r_env - self.penalty * errp
+
+
+class RewardModelShaper(Shaper):
+    """``r_env + beta(e) * aux(s, a, s', terminated)`` with a fitted auxiliary reward.
+
+    Parameters
+    ----------
+    aux : callable
+        ``aux(states, actions, next_states, terminated) -> ndarray (N,)`` on symbolic states.
+    settings : ShapingSettings
+    use_beta : bool
+        False: ``beta = 1`` (the no-beta ablation).
+    feedback : FeedbackSource
+        The source that labelled the trajectories (for the query count).
+    """
+
+    def __init__(
+        self,
+        aux: Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+        settings: ShapingSettings,
+        use_beta: bool,
+        feedback: FeedbackSource,
+    ) -> None:
+        super().__init__()
+        self.aux = aux
+        self.settings = settings
+        self.use_beta = use_beta
+        self.feedback = feedback
+        self.queries_before_training = feedback.n_queries
+        self._cache: dict[tuple, float] = {}
+
+    def aux_reward(self, sap: SAP, terminated: bool) -> float:
+        key = (sap.state, sap.action, sap.next_state, bool(terminated))
+        value = self._cache.get(key)
+        if value is None:
+            value = float(
+                self.aux(
+                    np.asarray([sap.state]),
+                    np.asarray([sap.action]),
+                    np.asarray([sap.next_state]),
+                    np.asarray([float(terminated)]),
+                )[0]
+            )
+            self._cache[key] = value
+        return value
+
+    def reward(self, sap: SAP, r_env: float, terminated: bool, episode: int) -> float:
+        weight = beta(episode, self.settings) if self.use_beta else 1.0
+        return r_env + weight * self.aux_reward(sap, terminated)
+
+
+# --------------------------------------------------------------------------- data
+@dataclass
+class LabelledTrajectories:
+    """The K trajectories shown to the observer and its labels (Algorithm 2, lines 1-2).
+
+    Attributes
+    ----------
+    trajectories : list of list of SAP
+    labels : list of ndarray of int64
+        One label per SAP (1 = ErrP), aligned with ``trajectories``.
+    n_attempted : int
+        MCTS trajectories played to find these (0 for a stored session's).
+    """
+
+    trajectories: list[list[SAP]]
+    labels: list[np.ndarray]
+    n_attempted: int = 0
+
+    def head(self, k: int) -> LabelledTrajectories:
+        """The first ``k`` trajectories (MCTS generates them in order, so the first K of a
+        larger set are exactly the set MCTS would have returned for K)."""
+        if k > len(self.trajectories):
+            raise ValueError(f"asked for {k} trajectories, have {len(self.trajectories)}")
+        return LabelledTrajectories(self.trajectories[:k], self.labels[:k], self.n_attempted)
+
+    @property
+    def n_saps(self) -> int:
+        return sum(len(t) for t in self.trajectories)
+
+    def flat(self) -> tuple[list[SAP], np.ndarray]:
+        saps = [s for t in self.trajectories for s in t]
+        labels = np.concatenate(self.labels) if self.labels else np.zeros(0, dtype=np.int64)
+        return saps, labels
+
+    def label_accuracy(self) -> float | None:
+        """Agreement of the labels with the oracle (None when outcomes are unknown)."""
+        saps, labels = self.flat()
+        if not saps or any(s.outcome == "unknown" for s in saps):
+            return None
+        truth = np.array([int(s.is_error) for s in saps])
+        return float((truth == labels).mean())
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "format": "errp-labelled-trajectories/v1",
+            "n_attempted": self.n_attempted,
+            "trajectories": [
+                [{"sap": s.to_dict(), "errp": int(y)} for s, y in zip(t, lab, strict=True)]
+                for t, lab in zip(self.trajectories, self.labels, strict=True)
+            ],
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> LabelledTrajectories:
+        trajectories, labels = [], []
+        for traj in data["trajectories"]:
+            trajectories.append([SAP.from_dict(item["sap"]) for item in traj])
+            labels.append(np.array([int(item["errp"]) for item in traj], dtype=np.int64))
+        return cls(trajectories, labels, int(data.get("n_attempted", 0)))
+
+
+def _labels_key(settings: Settings, seed: int) -> str:
+    data = {
+        "game": settings.game,
+        "env_kwargs": settings.env_kwargs,
+        "max_episode_steps": settings.max_episode_steps,
+        "mcts_c": settings.shaping.mcts_c,
+        "mcts_max_trajectories": settings.shaping.mcts_max_trajectories,
+        "gamma": settings.bdqn.gamma,
+        "feedback": settings.feedback.to_dict(),
+        "seed": int(seed),
+    }
+    return hashlib.sha1(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def labelled_trajectories(
+    settings: Settings,
+    seed: int,
+    feedback: FeedbackSource,
+    rng_seed: np.random.SeedSequence,
+) -> LabelledTrajectories:
+    """MCTS trajectories of ``settings.game`` labelled by ``feedback`` (Algorithm 2, 1-2).
+
+    The MCTS seed and the labelling randomness come from ``rng_seed`` only (not from the
+    method), so robust, simple and the ablations of one seed and observer see the same
+    trajectories and labels. A stored session's own trajectories replace MCTS. With
+    ``settings.shaping.labels_cache`` the result is cached on disk; labels are queried
+    sequentially, so the first K of a cached larger set are what K alone would give.
+    ``feedback.n_queries`` is set to the number of labelled SAPs either way.
+    """
+    k = settings.n_trajectories
+    stored = feedback.session_trajectories()
+    if stored is not None:
+        trajectories = stored[:k]
+        labels = [feedback.label(t) for t in trajectories]
+        return LabelledTrajectories(trajectories, labels, 0)
+
+    cache_dir = settings.shaping.labels_cache
+    path = None
+    if cache_dir:
+        path = Path(cache_dir) / f"labels-{_labels_key(settings, seed)}.json"
+        if path.exists():
+            cached = LabelledTrajectories.from_dict(json.loads(path.read_text()))
+            if len(cached.trajectories) >= k:
+                result = cached.head(k)
+                feedback.n_queries += result.n_saps
+                return result
+
+    from games.mcts import MCTSSettings, generate_trajectories
+
+    mcts_seed, label_seed = rng_seed.spawn(2)
+    env = make_symbolic_env(settings)
+    try:
+        limit = env.spec.max_episode_steps if env.spec and env.spec.max_episode_steps else 200
+        mcts = generate_trajectories(
+            MCTSSettings(
+                game=settings.game,
+                k=k,
+                c=settings.shaping.mcts_c,
+                gamma=settings.bdqn.gamma,
+                max_steps=int(limit),
+                max_trajectories=settings.shaping.mcts_max_trajectories,
+                seed=int(mcts_seed.generate_state(1)[0]),
+            ),
+            env=env,
+        )
+    finally:
+        env.close()
+    if hasattr(feedback, "rng"):
+        # The labelling randomness of this seed, independent of everything else in the run.
+        saved_rng = feedback.rng
+        feedback.rng = np.random.default_rng(label_seed)
+    saps = [s for t in mcts.trajectories for s in t]
+    flat = feedback.label(saps)
+    if hasattr(feedback, "rng"):
+        feedback.rng = saved_rng
+    labels, start = [], 0
+    for t in mcts.trajectories:
+        labels.append(flat[start : start + len(t)])
+        start += len(t)
+    result = LabelledTrajectories(mcts.trajectories, labels, mcts.n_attempted)
+    if path is not None:
+        _atomic_write(path, json.dumps(result.to_dict()))
+    return result
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    with os.fdopen(fd, "w") as handle:
+        handle.write(text)
+    os.replace(tmp, path)
+
+
+def random_transitions(
+    settings: Settings, n: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """D_R: ``n`` reward-free transitions of a uniformly random policy from the start state.
+
+    Returns
+    -------
+    states, actions, next_states, terminated : ndarray
+        Shapes (n, k), (n,), (n, k), (n,) (terminated as float 0/1).
+    """
+    env = make_symbolic_env(settings)
+    states, actions, next_states, terms = [], [], [], []
+    try:
+        u = env.unwrapped
+        env.reset(seed=int(rng.integers(2**31)))
+        n_actions = int(env.action_space.n)
+        while len(actions) < n:
+            state = u.symbolic_state()
+            action = int(rng.integers(n_actions))
+            _, _, terminated, truncated, _ = env.step(action)
+            states.append(state)
+            actions.append(action)
+            next_states.append(u.symbolic_state())
+            terms.append(float(terminated))
+            if terminated or truncated:
+                env.reset()
+    finally:
+        env.close()
+    return (
+        np.asarray(states, dtype=np.int64).reshape(n, -1),
+        np.asarray(actions, dtype=np.int64),
+        np.asarray(next_states, dtype=np.int64).reshape(n, -1),
+        np.asarray(terms, dtype=np.float32),
+    )
+
+
+# --------------------------------------------------------------------------- models
+class StateMLP(nn.Module):
+    """An MLP on one-hot symbolic states: (N, k) ints -> (N, out)."""
+
+    def __init__(self, nvec: np.ndarray, hidden: Sequence[int], out: int, seed: int, stream: int):
+        super().__init__()
+        self.nvec = np.asarray(nvec, dtype=np.int64)
+        gens = member_generators([seed], stream)
+        self.net = BatchedMLP(1, (int(self.nvec.sum()), *hidden, out), gens)
+
+    def encode(self, states: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(one_hot_states(states, self.nvec))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net(x.unsqueeze(0))[0]
+
+
+def _fit(
+    module: nn.Module, loss_fn: Callable[[], torch.Tensor], settings: ShapingSettings
+) -> list[float]:
+    """Full-batch Adam for ``settings.epochs`` steps with L2 weight decay on the weight
+    matrices (not the biases); returns the losses (without the penalty)."""
+    opt = Adam(module.parameters(), lr=settings.learning_rate)
+    weights = [p for n, p in module.named_parameters() if n.endswith("weight")]
+    losses = []
+    for _ in range(settings.epochs):
+        loss = loss_fn()
+        total = loss
+        if settings.weight_decay:
+            total = loss + settings.weight_decay * sum((p**2).sum() for p in weights)
+        opt.zero_grad()
+        total.backward()
+        opt.step()
+        losses.append(float(loss.detach()))
+    return losses
+
+
+def soft_q_log_likelihood(
+    q: torch.Tensor, actions: torch.Tensor, errp: torch.Tensor, alpha: float
+) -> torch.Tensor:
+    """Per-pair log-likelihood of the labels under the soft-Q policy ``softmax(q / alpha)``.
+
+    Parameters
+    ----------
+    q : Tensor, shape (N, A)
+    actions : Tensor of int64, shape (N,)
+    errp : Tensor of float, shape (N,)
+        1 = ErrP (negative sample), 0 = positive.
+    alpha : float
+
+    Returns
+    -------
+    ll : Tensor, shape (N,)
+        ``(1 - errp) log pi(a|s) + errp log(1 - pi(a|s))``.
+    """
+    logits = q / alpha
+    log_z = torch.logsumexp(logits, dim=1)
+    chosen = logits.gather(1, actions[:, None])[:, 0]
+    log_pi = chosen - log_z
+    others = logits.scatter(1, actions[:, None], float("-inf"))
+    log_not_pi = torch.logsumexp(others, dim=1) - log_z
+    return (1.0 - errp) * log_pi + errp * log_not_pi
+
+
+@dataclass
+class RobustModel:
+    """Fitted ``Q_h`` and ``t`` of Algorithm 2 (``t`` is None for no-baseline)."""
+
+    q_h: StateMLP
+    t: StateMLP | None
+    gamma: float
+    info: dict[str, Any]
+
+    @torch.no_grad()
+    def q_b(self, states: np.ndarray) -> torch.Tensor:
+        """``Q_B(s, .) = Q_h(s, .) + t(s)``, shape (N, A)."""
+        x = self.q_h.encode(states)
+        q = self.q_h(x)
+        if self.t is not None:
+            q = q + self.t(x)
+        return q
+
+    @torch.no_grad()
+    def aux_reward(
+        self,
+        states: np.ndarray,
+        actions: np.ndarray,
+        next_states: np.ndarray,
+        terminated: np.ndarray,
+    ) -> np.ndarray:
+        """``r_a = Q_B(s,a) - gamma (1 - terminated) max_a' Q_B(s',a')``, shape (N,)."""
+        q = self.q_b(states).gather(
+            1, torch.from_numpy(np.asarray(actions, dtype=np.int64))[:, None]
+        )
+        q_next = self.q_b(next_states).max(dim=1).values
+        done = torch.from_numpy(np.asarray(terminated, dtype=np.float32))
+        return (q[:, 0] - self.gamma * (1.0 - done) * q_next).numpy()
+
+
+def _transitions(
+    data: LabelledTrajectories,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    saps, labels = data.flat()
+    states = np.asarray([s.state for s in saps], dtype=np.int64)
+    actions = np.asarray([s.action for s in saps], dtype=np.int64)
+    next_states = np.asarray([s.next_state for s in saps], dtype=np.int64)
+    # MCTS returns winning trajectories; in the maze a win ends the episode (the target is
+    # terminal), in catch and wobble it ends only a round, so nothing there is terminal.
+    terminated = np.zeros(len(saps), dtype=np.float32)
+    i = 0
+    for t in data.trajectories:
+        i += len(t)
+        if t and t[-1].game == "maze":
+            terminated[i - 1] = 1.0
+    return states, actions, next_states, terminated, labels.astype(np.float32)
+
+
+def fit_robust(
+    data: LabelledTrajectories,
+    d_r: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    nvec: np.ndarray,
+    n_actions: int,
+    settings: ShapingSettings,
+    gamma: float,
+    seed: int,
+    use_baseline: bool = True,
+) -> RobustModel:
+    """Algorithm 2, lines 3-5: ``Q_h`` by maximum likelihood, then ``t`` by the L1 residual.
+
+    Parameters
+    ----------
+    data : LabelledTrajectories
+    d_r : tuple of ndarray
+        Reward-free transitions (:func:`random_transitions`).
+    nvec : ndarray
+        Sizes of the symbolic state components.
+    n_actions : int
+    settings : ShapingSettings
+    gamma : float
+        The agent's discount (the r_a and J2 formula use it).
+    seed : int
+        Initial weights of ``Q_h`` and ``t``.
+    use_baseline : bool
+        False: ``t = 0`` (the no-baseline ablation; J2 is not optimised).
+    """
+    states, actions, next_states, terminated, errp = _transitions(data)
+    q_h = StateMLP(nvec, settings.hidden, n_actions, seed, _STREAM_QH)
+    x = q_h.encode(states)
+    a = torch.from_numpy(actions)
+    y = torch.from_numpy(errp)
+
+    def j1() -> torch.Tensor:
+        return -soft_q_log_likelihood(q_h(x), a, y, settings.alpha).mean()
+
+    j1_losses = _fit(q_h, j1, settings)
+    for p in q_h.parameters():
+        p.requires_grad_(False)
+    info: dict[str, Any] = {"j1_nll": j1_losses[-1], "n_labelled": len(actions)}
+    t_model = None
+    if use_baseline:
+        s_all = np.concatenate([states, d_r[0]])
+        a_all = torch.from_numpy(np.concatenate([actions, d_r[1]]))
+        ns_all = np.concatenate([next_states, d_r[2]])
+        done_all = torch.from_numpy(np.concatenate([terminated, d_r[3]]).astype(np.float32))
+        t_model = StateMLP(nvec, settings.hidden, 1, seed, _STREAM_T)
+        xs, xn = t_model.encode(s_all), t_model.encode(ns_all)
+        with torch.no_grad():
+            qs = q_h(xs).gather(1, a_all[:, None])[:, 0]
+            qn = q_h(xn)
+
+        def j2() -> torch.Tensor:
+            ts = t_model(xs)[:, 0]
+            tn = t_model(xn)
+            target = (qn + tn).max(dim=1).values
+            return (qs + ts - gamma * (1.0 - done_all) * target).abs().mean()
+
+        j2_losses = _fit(t_model, j2, settings)
+        for p in t_model.parameters():
+            p.requires_grad_(False)
+        info["j2_l1"] = j2_losses[-1]
+        info["n_random"] = int(len(d_r[1]))
+    return RobustModel(q_h, t_model, gamma, info)
+
+
+class SimpleModel:
+    """The simple (FRESH) baseline: a 64-64 trunk with bootstrap heads of ``P(ErrP|s,a)``."""
+
+    def __init__(self, nvec: np.ndarray, n_actions: int, settings: ShapingSettings, seed: int):
+        self.settings = settings
+        self.n_actions = n_actions
+        self.heads = settings.simple_heads
+        self.net = StateMLP(nvec, settings.hidden, n_actions * self.heads, seed, _STREAM_SIMPLE)
+        self.info: dict[str, Any] = {}
+
+    def logits(self, x: torch.Tensor) -> torch.Tensor:
+        """(N, heads, A) logits of P(ErrP | s, a)."""
+        return self.net(x).reshape(-1, self.heads, self.n_actions)
+
+    def fit(self, data: LabelledTrajectories, rng: np.random.Generator) -> SimpleModel:
+        states, actions, _, _, errp = _transitions(data)
+        n = len(actions)
+        # Bootstrap: head k weighs pair i by its count in a resample of size n.
+        weights = np.stack(
+            [np.bincount(rng.integers(0, n, n), minlength=n) for _ in range(self.heads)], axis=1
+        )
+        w = torch.from_numpy(weights.astype(np.float32))  # (N, heads)
+        x = self.net.encode(states)
+        a = torch.from_numpy(actions)
+        y = torch.from_numpy(errp)[:, None].expand(n, self.heads)
+        bce = nn.BCEWithLogitsLoss(reduction="none")
+
+        def loss() -> torch.Tensor:
+            chosen = self.logits(x).gather(2, a[:, None, None].expand(n, self.heads, 1))[..., 0]
+            return (bce(chosen, y) * w).sum() / w.sum()
+
+        losses = _fit(self.net, loss, self.settings)
+        for p in self.net.parameters():
+            p.requires_grad_(False)
+        self.info = {"bce": losses[-1], "n_labelled": n}
+        return self
+
+    @torch.no_grad()
+    def aux_reward(
+        self,
+        states: np.ndarray,
+        actions: np.ndarray,
+        next_states: np.ndarray,
+        terminated: np.ndarray,
+    ) -> np.ndarray:
+        x = self.net.encode(states)
+        p = torch.sigmoid(self.logits(x))  # (N, heads, A)
+        a = torch.from_numpy(np.asarray(actions, dtype=np.int64))
+        p_a = p.gather(2, a[:, None, None].expand(len(a), self.heads, 1))[..., 0]  # (N, heads)
+        value = self.settings.simple_reward_scale * (1.0 - 2.0 * p_a).mean(dim=1)
+        if self.settings.simple_agreement:
+            agree = ((p_a > 0.5).all(dim=1)) | ((p_a < 0.5).all(dim=1))
+            value = torch.where(agree, value, torch.zeros_like(value))
+        return value.numpy()

@@ -1,0 +1,115 @@
+"""The reproduction plan, the sweep and the report (results.json keys)."""
+
+from __future__ import annotations
+
+import json
+
+from rl.experiment import Result, RunResult
+from rl.report import write_report
+from rl.reproduce import FULL_PLAN, QUICK_PLAN, experiments, labels_stage
+from rl.settings import FeedbackSettings
+from rl.sweep import plan_chunks, run_sweep
+
+REQUIRED = (
+    "no_feedback",
+    "full_access",
+    "robust_10",
+    "robust_20",
+    "simple_20",
+    "no_baseline_20",
+    "no_beta_20",
+)
+
+
+def test_plans_cover_every_method_with_the_same_agent_settings():
+    for plan in (FULL_PLAN, QUICK_PLAN):
+        settings = experiments(plan)
+        labels = {s.label for s in settings}
+        assert set(REQUIRED) <= labels
+        assert len({s.bdqn for s in settings}) == 1
+        assert len({json.dumps(s.shaping.to_dict(), sort_keys=True) for s in settings}) == 1
+        assert plan.n_seeds >= 3
+        observers = {s.feedback.kind for s in settings if s.method != "no_feedback"}
+        assert observers == {"simulated_subject", "flip_oracle"}
+        calibration = [s for s in settings if s.feedback.kind == "flip_oracle"]
+        assert sorted(s.feedback.accuracy for s in calibration) == [0.6, 0.7, 0.8, 0.9]
+
+
+def test_sweep_matches_train_and_splits_into_chunks(tiny):
+    a = tiny(max_episodes=4, seeds=(0, 1))
+    b = tiny(
+        method="full_access",
+        feedback=FeedbackSettings(kind="flip_oracle"),
+        max_episodes=4,
+        seeds=(0, 1, 2),
+    )
+    chunks = plan_chunks([a, b], workers=2)
+    assert sorted(len(c) for c in chunks) == [2, 3]
+    results = run_sweep([a, b], workers=1, show_progress=False)
+    assert [len(r.runs) for r in results] == [2, 3]
+    assert results[1].runs[2].queries == results[1].runs[2].env_steps
+
+
+def test_labels_stage_fills_the_shared_cache(tiny, tmp_path):
+    from rl.settings import ShapingSettings
+
+    fb = FeedbackSettings(kind="flip_oracle", accuracy=0.8)
+    shaping = ShapingSettings(labels_cache=str(tmp_path), epochs=10, n_random_transitions=20)
+    settings = [
+        tiny(method="robust", n_trajectories=3, feedback=fb, shaping=shaping, seeds=(0, 1)),
+        tiny(method="simple", n_trajectories=5, feedback=fb, shaping=shaping, seeds=(0, 1)),
+    ]
+    done = labels_stage(settings, workers=1, show_progress=False)
+    assert sorted(d["seed"] for d in done) == [0, 1]
+    assert len(list(tmp_path.glob("labels-*.json"))) == 2
+
+
+def _fake(settings, completes, queries):
+    runs = []
+    for seed, (ce, q) in enumerate(zip(completes, queries, strict=True)):
+        n = ce or settings.max_episodes
+        rate = [min(1.0, (i + 1) / n) for i in range(n)]
+        runs.append(
+            RunResult(
+                seed=seed,
+                returns=[1.0] * n,
+                successes=[True] * n,
+                steps=[30] * n,
+                success_rate=rate,
+                queries_per_episode=[q] * n,
+                complete_episode=ce,
+                queries=q,
+                env_steps=30 * n,
+            )
+        )
+    return Result(settings.replace(seeds=tuple(range(len(runs)))), runs)
+
+
+def test_report_writes_the_required_keys(tmp_path):
+    results = []
+    for s in experiments(QUICK_PLAN):
+        if s.method == "no_feedback":
+            results.append(_fake(s, [200, None, 180], [0, 0, 0]))
+        elif s.method == "full_access":
+            results.append(_fake(s, [100, 120, 90], [2000, 2100, 1900]))
+        else:
+            results.append(_fake(s, [80, 90, 85], [500, 600, 550]))
+    data = write_report(
+        tmp_path, results, {"available": False, "reason": "test"}, {"plan": {"quick": True}}
+    )
+    saved = json.loads((tmp_path / "results.json").read_text())
+    for method in REQUIRED:
+        entry = saved["rl"]["maze"][method]
+        assert entry["complete_episode"]["mean"] is not None
+        assert "std" in entry["complete_episode"]
+        assert entry["queries"]["mean"] is not None
+    nf = saved["rl"]["maze"]["no_feedback"]
+    assert nf["n_censored"] == 1 and nf["complete_episode"]["mean"] == (200 + 600 + 180) / 3
+    assert saved["rl"]["maze"]["full_access"]["queries"]["mean"] == 2000  # oracle runs excluded
+    assert "oracle_p0.80" in saved["calibration"]
+    assert data["headline"]["query_reduction_robust_20"] > 0.7
+    report = (tmp_path / "report.md").read_text()
+    assert "Gap" in report and "robust_20" in report
+    assert (tmp_path / "fig_full_access.png").exists() and (
+        tmp_path / "fig_calibration.svg"
+    ).exists()

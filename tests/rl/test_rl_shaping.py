@@ -1,0 +1,154 @@
+"""Reward shaping: the soft-Q likelihood, Algorithm 2's r_a, the baselines, shared labels."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from games.sap import SAP
+from rl.feedback import FlipOracle
+from rl.settings import FeedbackSettings, ShapingSettings
+from rl.shaping import (
+    FullAccessShaper,
+    LabelledTrajectories,
+    SimpleModel,
+    beta,
+    fit_robust,
+    labelled_trajectories,
+    random_transitions,
+    soft_q_log_likelihood,
+)
+
+
+def test_soft_q_log_likelihood_is_the_log_of_the_papers_likelihood():
+    q = torch.tensor([[1.0, 2.0, 0.5], [0.0, -1.0, 3.0]])
+    actions = torch.tensor([1, 0])
+    errp = torch.tensor([0.0, 1.0])
+    alpha = 0.7
+    ll = soft_q_log_likelihood(q, actions, errp, alpha)
+    pi = torch.softmax(q / alpha, dim=1)
+    expected = torch.stack([torch.log(pi[0, 1]), torch.log(1 - pi[1, 0])])
+    torch.testing.assert_close(ll, expected)
+    # Stable where pi is ~1: log(1 - pi) stays finite.
+    big = torch.tensor([[200.0, 0.0]])
+    assert torch.isfinite(
+        soft_q_log_likelihood(big, torch.tensor([0]), torch.tensor([1.0]), 1.0)
+    ).all()
+
+
+def test_beta_schedule():
+    s = ShapingSettings()
+    assert beta(0, s) == pytest.approx(3.0)
+    assert beta(80, s) == pytest.approx(3.0 / math.e)
+
+
+def test_full_access_penalises_decoded_errps_and_counts_every_step():
+    oracle = FlipOracle(1.0, np.random.default_rng(0))
+    shaper = FullAccessShaper(oracle, penalty=0.1)
+    good = SAP("maze", 0, 0, (1, 1), 3, (2, 1), "correct")
+    bad = SAP("maze", 0, 1, (2, 1), 0, (1, 1), "commission")
+    assert shaper.reward(good, 0.0, False, 0) == 0.0
+    assert shaper.reward(bad, 1.0, False, 0) == pytest.approx(0.9)
+    assert shaper.n_queries == 2
+
+
+@pytest.fixture
+def labelled(tiny):
+    settings = tiny(
+        method="robust",
+        n_trajectories=6,
+        feedback=FeedbackSettings(kind="flip_oracle", accuracy=0.9),
+    )
+    oracle = FlipOracle(0.9, np.random.default_rng(0))
+    data = labelled_trajectories(settings, 0, oracle, np.random.SeedSequence(1))
+    return settings, data, oracle
+
+
+def test_labelled_trajectories_query_every_sap(labelled):
+    settings, data, oracle = labelled
+    assert len(data.trajectories) == 6
+    assert oracle.n_queries == data.n_saps
+    assert all(len(t) == len(y) for t, y in zip(data.trajectories, data.labels, strict=True))
+    assert 0.8 < data.label_accuracy() <= 1.0
+
+
+def test_labels_are_shared_through_the_cache_and_prefix_consistent(tiny, tmp_path):
+    fb = FeedbackSettings(kind="flip_oracle", accuracy=0.8)
+    shaping = ShapingSettings(labels_cache=str(tmp_path))
+    big = tiny(method="robust", n_trajectories=6, feedback=fb, shaping=shaping)
+    small = big.replace(n_trajectories=3)
+    fresh = labelled_trajectories(
+        small.replace(shaping=ShapingSettings()),
+        0,
+        FlipOracle(0.8, np.random.default_rng(5)),
+        np.random.SeedSequence(9),
+    )
+    labelled_trajectories(
+        big, 0, FlipOracle(0.8, np.random.default_rng(5)), np.random.SeedSequence(9)
+    )
+    assert len(list(tmp_path.glob("labels-*.json"))) == 1
+    oracle = FlipOracle(0.8, np.random.default_rng(5))
+    cached = labelled_trajectories(small, 0, oracle, np.random.SeedSequence(9))
+    assert oracle.n_queries == cached.n_saps  # cached labels still count as queries
+    assert cached.trajectories == fresh.trajectories
+    assert all((a == b).all() for a, b in zip(cached.labels, fresh.labels, strict=True))
+
+
+def test_robust_model_prefers_correct_actions_and_r_a_follows_the_formula(labelled, tiny):
+    settings, data, _ = labelled
+    nvec = np.array([5, 6])
+    d_r = random_transitions(settings, 300, np.random.default_rng(0))
+    shaping = ShapingSettings(epochs=300)
+    model = fit_robust(data, d_r, nvec, 4, shaping, 0.95, seed=0)
+    saps, labels = data.flat()
+    states = np.array([s.state for s in saps])
+    actions = np.array([s.action for s in saps])
+    q = model.q_h(model.q_h.encode(states))
+    pi = torch.softmax(q / shaping.alpha, dim=1).gather(1, torch.from_numpy(actions)[:, None])[:, 0]
+    correct = torch.from_numpy(np.array([s.outcome == "correct" for s in saps]))
+    assert pi[correct].mean() > pi[~correct].mean() + 0.2
+    # r_a = Q_B(s,a) - gamma * max_a' Q_B(s',a'), Q_B = Q_h + t.
+    next_states = np.array([s.next_state for s in saps])
+    r_a = model.aux_reward(states, actions, next_states, np.zeros(len(saps)))
+    qb = model.q_b(states).gather(1, torch.from_numpy(actions)[:, None])[:, 0]
+    expected = qb - 0.95 * model.q_b(next_states).max(dim=1).values
+    np.testing.assert_allclose(r_a, expected.numpy(), rtol=1e-5, atol=1e-6)
+    # A terminal transition has no bootstrap term.
+    r_end = model.aux_reward(states[:1], actions[:1], next_states[:1], np.ones(1))
+    np.testing.assert_allclose(r_end, qb[:1].numpy(), rtol=1e-5)
+    assert "j2_l1" in model.info
+
+
+def test_no_baseline_has_t_zero(labelled):
+    settings, data, _ = labelled
+    d_r = random_transitions(settings, 50, np.random.default_rng(0))
+    model = fit_robust(
+        data, d_r, np.array([5, 6]), 4, ShapingSettings(epochs=20), 0.95, 0, use_baseline=False
+    )
+    assert model.t is None
+    s = np.array([[1, 1]])
+    torch.testing.assert_close(model.q_b(s), model.q_h(model.q_h.encode(s)))
+
+
+def test_simple_model_learns_the_labels(labelled):
+    _, data, _ = labelled
+    model = SimpleModel(np.array([5, 6]), 4, ShapingSettings(epochs=300), seed=0).fit(
+        data, np.random.default_rng(0)
+    )
+    saps, _ = data.flat()
+    states = np.array([s.state for s in saps])
+    actions = np.array([s.action for s in saps])
+    r = model.aux_reward(states, actions, states, np.zeros(len(saps)))
+    correct = np.array([s.outcome == "correct" for s in saps])
+    assert r[correct].mean() > r[~correct].mean()
+    assert np.all(np.abs(r) <= 0.1 + 1e-6)
+
+
+def test_labelled_trajectories_json_round_trip(labelled):
+    _, data, _ = labelled
+    again = LabelledTrajectories.from_dict(data.to_dict())
+    assert again.trajectories == data.trajectories
+    assert again.head(2).n_saps == sum(len(t) for t in data.trajectories[:2])
