@@ -144,7 +144,9 @@ def rl_rows(experiments: list[dict]) -> list[dict]:
                 "complete_episode_std": s["complete_episode"]["std"],
                 "queries_mean": queries,
                 "speed_up_vs_no_feedback": (base / mean) if base and mean else None,
-                "query_reduction_vs_full_access": (1 - queries / full_queries) if full_queries and queries is not None and s["label"] != "full_access" else None,
+                "query_reduction_vs_full_access": (1 - queries / full_queries)
+                if full_queries and queries is not None and s["label"] != "full_access"
+                else None,
             }
         )
     return rows

@@ -57,8 +57,21 @@ def rl(request):
         for e in experiments:
             mean, std = e["success_rate_mean"], e["success_rate_std"]
             pad = length - len(mean)  # a method that completed early stays at its last rate
-            series.append({"label": e["summary"]["label"], "y": mean + [mean[-1]] * pad if mean else [], "band": std + [std[-1]] * pad if std else []})
-        context["curves"] = svg.line_chart(list(range(1, length + 1)), series, x_label="episode", y_label="success rate (last 32 episodes)", y_range=(0.0, 1.0), height=320)
+            series.append(
+                {
+                    "label": e["summary"]["label"],
+                    "y": mean + [mean[-1]] * pad if mean else [],
+                    "band": std + [std[-1]] * pad if std else [],
+                }
+            )
+        context["curves"] = svg.line_chart(
+            list(range(1, length + 1)),
+            series,
+            x_label="episode",
+            y_label="success rate (last 32 episodes)",
+            y_range=(0.0, 1.0),
+            height=320,
+        )
     return render(request, "dashboards/rl.html", context)
 
 

@@ -10,7 +10,11 @@ from jobs.services import job_create
 
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 
-TINY = {"layout": ["000000", "011110", "000010", "000010", "000000"], "start": [1, 1], "target": [3, 4]}
+TINY = {
+    "layout": ["000000", "011110", "000010", "000010", "000000"],
+    "start": [1, 1],
+    "target": [3, 4],
+}
 
 
 def _experiment(method: str, feedback: dict | None = None) -> dict:
@@ -40,11 +44,16 @@ def _wait(job: Job, timeout: float = 240.0) -> Job:
 
 
 def test_an_rl_experiment_runs_in_parts_and_is_gathered(celery_worker, admin_client):
-    experiments = [_experiment("no_feedback"), _experiment("full_access", {"kind": "flip_oracle", "accuracy": 0.9})]
+    experiments = [
+        _experiment("no_feedback"),
+        _experiment("full_access", {"kind": "flip_oracle", "accuracy": 0.9}),
+    ]
     job = _wait(job_create(kind="rl", settings={"experiments": experiments}))
     assert job.status == "succeeded", job.error
     parts = job.children.all()
-    assert parts.count() > 1 and all(part.status == "succeeded" and part.queue == "rl" for part in parts)
+    assert parts.count() > 1 and all(
+        part.status == "succeeded" and part.queue == "rl" for part in parts
+    )
     summaries = [e["summary"] for e in job.result["experiments"]]
     assert [s["label"] for s in summaries] == ["no_feedback", "full_access"]
     assert all(s["n_runs"] == 3 for s in summaries)
@@ -67,7 +76,9 @@ def test_an_rl_experiment_is_identical_to_training_it_directly(celery_worker):
     experiment = _experiment("no_feedback")
     job = _wait(job_create(kind="rl", settings={"experiments": [experiment]}))
     direct = train(Settings.from_dict(experiment))
-    assert job.result["experiments"][0]["complete_episodes"] == [r.complete_episode for r in direct.runs]
+    assert job.result["experiments"][0]["complete_episodes"] == [
+        r.complete_episode for r in direct.runs
+    ]
 
 
 def test_bad_rl_settings_name_the_experiment_and_field():
