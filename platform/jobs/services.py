@@ -367,14 +367,30 @@ def job_roundtrip(*, timeout: float = 5.0) -> dict:
         ``ok``, ``ms`` (round-trip wall time in milliseconds), ``worker`` (host name) and,
         on failure, ``error``.
     """
+    import json
+
+    import redis
+    from django.conf import settings
+
     from jobs.tasks import ping
 
     nonce = secrets.token_hex(8)
+    reply_to = f"errp:ping:{nonce}"
     started = time.perf_counter()
+    client = redis.Redis.from_url(settings.REDIS_URL, socket_timeout=timeout + 1)
     try:
-        result = ping.apply_async(args=[nonce]).get(timeout=timeout, propagate=True)
+        ping.apply_async(args=[nonce, reply_to], ignore_result=True)
+        reply = client.blpop([reply_to], timeout=max(int(round(timeout)), 1))
     except Exception as error:  # noqa: BLE001 - reported, not raised: this is a health probe
         return {"ok": False, "error": f"{type(error).__name__}: {error}"}
+    finally:
+        client.close()
+    if reply is None:
+        return {
+            "ok": False,
+            "error": f"no worker ran the ping job within {timeout:g} s (all busy, or none)",
+        }
+    result = json.loads(reply[1])
     elapsed_ms = (time.perf_counter() - started) * 1000
     if result.get("nonce") != nonce:
         return {"ok": False, "error": "the worker answered with another job's nonce"}

@@ -49,13 +49,25 @@ def reconcile_jobs_at_start(**_kwargs) -> None:
 
 
 @shared_task(name="jobs.tasks.ping", ignore_result=False, time_limit=30)
-def ping(nonce: str) -> dict:
+def ping(nonce: str, reply_to: str | None = None) -> dict:
     """The trivial round-trip job: echoes ``nonce`` with the worker's runtime facts.
 
-    Idempotent and side-effect free; ``/healthz`` uses it to prove that the web process,
-    Redis and a worker talk to each other.
+    Idempotent; ``/healthz`` uses it to prove that the web process, Redis and a worker talk to
+    each other. With ``reply_to`` the answer is also pushed to that Redis list (expiring in a
+    minute), which the health check reads on a fresh connection: unlike the result backend's
+    long-lived subscription, that survives a Redis restart.
     """
-    return {"nonce": nonce, **runtime_info()}
+    answer = {"nonce": nonce, **runtime_info()}
+    if reply_to:
+        import json
+
+        import redis
+        from django.conf import settings
+
+        client = redis.Redis.from_url(settings.REDIS_URL, socket_timeout=5)
+        client.rpush(reply_to, json.dumps(answer))
+        client.expire(reply_to, 60)
+    return answer
 
 
 @shared_task(
