@@ -192,6 +192,8 @@ LOGGING = {
 # ERRP_STUDY_API_RATE          participant API requests per token, "N/SECONDS" (default 240/60).
 # ERRP_STUDY_ENTRY_RATE        entry/consent requests per client address (default 60/60).
 # ERRP_STUDY_MTURK_SUBMIT_HOSTS comma-separated origins allowed as turkSubmitTo.
+# ERRP_STUDY_DB_CONCURRENCY    participant requests that use the database at once, per web
+#                              process (default 16; the rest wait, see studies/throttle.py).
 
 
 def _study_key_secret() -> str:
@@ -235,3 +237,5 @@ STUDIES_POOR_TIMING = {
     "max_late_onset_fraction": 0.02,  # moves painted a frame or more late
     "max_timer_resolution_ms": 1.0,  # coarse timers (no cross-origin isolation and clamping)
 }
+STUDIES_DB_CONCURRENCY = int(os.environ.get("ERRP_STUDY_DB_CONCURRENCY", "16"))
+STUDIES_DB_WAIT_S = 20.0

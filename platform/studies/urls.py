@@ -1,4 +1,30 @@
 """URLs of the manual-labelling study (participant pages, participant API, staff pages)."""
 
+from django.urls import path
+
+from studies import api, staff, views
+
 app_name = "studies"
-urlpatterns: list = []
+urlpatterns = [
+    # participants
+    path("study/<slug:slug>/", views.entry, name="entry"),
+    path("study/<slug:slug>/consent/", views.consent, name="consent"),
+    path("study/<slug:slug>/resume/", views.resume, name="resume"),
+    path("study/<slug:slug>/run/", views.run, name="run"),
+    # participant API (bearer token)
+    path("study/<slug:slug>/api/session", api.session_view, name="api-session"),
+    path("study/<slug:slug>/api/records", api.records_view, name="api-records"),
+    path("study/<slug:slug>/api/complete", api.complete_view, name="api-complete"),
+    # staff
+    path("staff/studies/", staff.studies_index, name="staff-index"),
+    path("staff/studies/<slug:slug>/", staff.study_dashboard, name="staff-dashboard"),
+    path("staff/studies/<slug:slug>/live.json", staff.study_live, name="staff-live"),
+    path("staff/studies/<slug:slug>/comparison/", staff.study_comparison, name="staff-comparison"),
+    path("staff/studies/<slug:slug>/export.csv", staff.study_export_csv, name="export-csv"),
+    path("staff/studies/<slug:slug>/export.json", staff.study_export_json, name="export-json"),
+    path(
+        "staff/studies/<slug:slug>/sessions.csv",
+        staff.study_export_sessions_csv,
+        name="export-sessions",
+    ),
+]

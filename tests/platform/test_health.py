@@ -19,7 +19,8 @@ def _get_json(url: str) -> tuple[int, dict]:
 @pytest.mark.django_db(transaction=True)
 def test_healthz_is_green_when_every_part_runs(celery_worker, daphne_server):
     status, report = _get_json(f"{daphne_server}/healthz")
-    assert status == 200, report
+    down = {name: check for name, check in report["checks"].items() if not check["ok"]}
+    assert status == 200, down
     assert report["status"] == "ok"
     checks = report["checks"]
     assert set(checks) == {"database", "redis", "worker", "channel_layer", "job_roundtrip"}

@@ -1,0 +1,155 @@
+"""The participant API: JSON over HTTPS, authorised by the session's bearer token.
+
+``GET  /study/<slug>/api/session``   the session's plan, settings and what the server holds
+``POST /study/<slug>/api/records``   a batch ``{"batch": n, "records": [...]}``
+``POST /study/<slug>/api/complete``  close the session once everything is held
+
+The token reaches only its own session, and only within its study. There are no cookies, so
+cross-site requests carry no credentials and the API needs no CSRF token (a page elsewhere
+cannot set the ``Authorization`` header without a CORS preflight, which is never granted).
+Errors are JSON: ``{"error": code, "field": name, "detail": text}`` with a 4xx status.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from functools import wraps
+
+from django.conf import settings
+from django.http import JsonResponse
+from django.views.decorators.cache import never_cache
+from django.views.decorators.csrf import csrf_exempt
+from django.views.decorators.http import require_GET, require_POST
+
+from studies import ratelimit, selectors, services
+from studies.keys import token_hash
+from studies.models import StudySession
+from studies.throttle import db_gate
+from studies.validation import PayloadError, parse_batch
+
+
+def server_timing(view):
+    """Add ``Server-Timing: app;dur=<ms>``: the server's time for the request, waiting for
+    the database gate included (for load tests and DevTools)."""
+
+    @wraps(view)
+    def wrapped(request, *args, **kwargs):
+        started = time.perf_counter()
+        response = view(request, *args, **kwargs)
+        response["Server-Timing"] = f"app;dur={(time.perf_counter() - started) * 1000:.2f}"
+        return response
+
+    return wrapped
+
+
+def error(http_status: int, code: str, detail: str, /, **extra) -> JsonResponse:
+    response = JsonResponse({"error": code, "detail": detail, **extra}, status=http_status)
+    response["Cache-Control"] = "no-store"
+    return response
+
+
+def _bearer(request) -> str:
+    header = request.headers.get("Authorization", "")
+    scheme, _, token = header.partition(" ")
+    return token.strip() if scheme.lower() == "bearer" else ""
+
+
+def _authorise(request, slug: str) -> StudySession | JsonResponse:
+    token = _bearer(request)
+    if not token:
+        return error(401, "no_token", "send the session token as 'Authorization: Bearer ...'")
+    verdict = ratelimit.hit("api", token_hash(token)[:32])
+    if not verdict.allowed:
+        response = error(
+            429, "rate_limited", "too many requests; retry later", retry_after=verdict.retry_after
+        )
+        response["Retry-After"] = str(verdict.retry_after)
+        return response
+    session = selectors.session_for_token_in(slug=slug, token=token)
+    if session is None:
+        return error(401, "unknown_token", "this token opens no session of this study")
+    return session
+
+
+def _ok(data: dict) -> JsonResponse:
+    response = JsonResponse(data)
+    response["Cache-Control"] = "no-store"
+    return response
+
+
+@never_cache
+@require_GET
+@server_timing
+@db_gate(json=True)
+def session_view(request, slug: str):
+    session = _authorise(request, slug)
+    if isinstance(session, JsonResponse):
+        return session
+    if services.session_expire_if_stale(session=session):
+        return error(
+            410,
+            "session_expired",
+            "the resume window of this session has passed",
+            status=session.status,
+        )
+    services.session_touch(session=session, resumed=request.GET.get("resume") == "1")
+    return _ok(selectors.session_state(session))
+
+
+@csrf_exempt
+@require_POST
+@server_timing
+@db_gate(json=True)
+def records_view(request, slug: str):
+    session = _authorise(request, slug)
+    if isinstance(session, JsonResponse):
+        return session
+    length = int(request.headers.get("Content-Length") or 0)
+    if length > settings.STUDIES_MAX_BATCH_BYTES:
+        return error(
+            413,
+            "too_large",
+            f"a batch may hold at most {settings.STUDIES_MAX_BATCH_BYTES} bytes",
+            field="body",
+        )
+    if not request.content_type.startswith("application/json"):
+        return error(415, "unsupported_media_type", "send application/json", field="body")
+    body = request.body
+    if len(body) > settings.STUDIES_MAX_BATCH_BYTES:
+        return error(413, "too_large", "the batch is too large", field="body")
+    try:
+        payload = json.loads(body)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        return error(400, "invalid_json", f"the body is not JSON: {exc}", field="body")
+    try:
+        batch, records = parse_batch(payload)
+        result = services.records_ingest(session=session, batch=batch, records=records)
+    except PayloadError as exc:
+        return error(400, "invalid", exc.message, field=exc.field)
+    except services.SessionClosed as exc:
+        return error(409, "session_closed", str(exc), status=exc.status)
+    return _ok(result.as_dict())
+
+
+@csrf_exempt
+@require_POST
+@server_timing
+@db_gate(json=True)
+def complete_view(request, slug: str):
+    session = _authorise(request, slug)
+    if isinstance(session, JsonResponse):
+        return session
+    try:
+        session = services.session_complete(session=session)
+    except services.Incomplete as exc:
+        return error(
+            409,
+            "incomplete",
+            str(exc),
+            missing_moves=exc.missing_moves,
+            missing_surveys=exc.missing_surveys,
+        )
+    except services.SessionClosed as exc:
+        return error(409, "session_closed", str(exc), status=exc.status)
+    return _ok({"status": session.status, "completion": selectors.completion_target(session)})

@@ -1,0 +1,320 @@
+"""Reads of the studies app: what the participant pages, the API and the staff pages show."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Iterator
+from datetime import timedelta
+from urllib.parse import quote
+
+from django.conf import settings
+from django.db.models import Count, Max, Q
+from django.utils import timezone
+
+from studies.keys import token_hash
+from studies.maze import maze_spec
+from studies.models import (
+    BatchReceipt,
+    ConsentRefusal,
+    MoveEvent,
+    Participant,
+    Study,
+    StudySession,
+    SurveyResponse,
+    TimingReport,
+)
+
+ACTIVE_WITHIN = timedelta(minutes=2)
+"""A session whose browser was in touch this recently counts as "active now"."""
+
+
+def study_get(*, slug: str, active_only: bool = True) -> Study | None:
+    queryset = Study.objects.filter(slug=slug)
+    if active_only:
+        queryset = queryset.filter(is_active=True)
+    return queryset.first()
+
+
+def session_for_token(*, study: Study, token: str) -> StudySession | None:
+    """The session a bearer token opens, in this study only (None for any other token)."""
+    if not token or len(token) > 200:
+        return None
+    return (
+        StudySession.objects.select_related("study", "participant")
+        .filter(study=study, token_hash=token_hash(token))
+        .first()
+    )
+
+
+def session_for_token_in(*, slug: str, token: str) -> StudySession | None:
+    """:func:`session_for_token` by the study's slug, in one query (the API's hot path)."""
+    if not token or len(token) > 200:
+        return None
+    return (
+        StudySession.objects.select_related("study", "participant")
+        .filter(study__slug=slug, token_hash=token_hash(token))
+        .first()
+    )
+
+
+def session_of_participant(*, study: Study, key: str) -> StudySession | None:
+    return (
+        StudySession.objects.select_related("study")
+        .filter(study=study, participant__key=key)
+        .first()
+    )
+
+
+def _public_plan(plan: dict) -> dict:
+    """The plan without the oracle's outcomes: only what the browser must draw."""
+
+    def strip(moves: list[dict]) -> list[dict]:
+        return [{"from": m["from"], "to": m["to"]} for m in moves]
+
+    return {
+        "practice": strip(plan["practice"]),
+        "instances": [
+            {"interval_s": inst["interval_s"], "trials": [strip(t) for t in inst["trials"]]}
+            for inst in plan["instances"]
+        ],
+    }
+
+
+def session_progress(session: StudySession) -> dict:
+    """What the server holds: move indices per trial, surveys, and the next sequence numbers."""
+    held: dict[str, list[int]] = defaultdict(list)
+    for phase, instance, trial, move in (
+        MoveEvent.objects.filter(session=session)
+        .order_by("phase", "instance", "trial", "move")
+        .values_list("phase", "instance", "trial", "move")
+    ):
+        held[f"{phase}:{instance}:{trial}"].append(move)
+    surveys = sorted(
+        SurveyResponse.objects.filter(session=session).values_list("instance", flat=True)
+    )
+    max_seq = max(
+        MoveEvent.objects.filter(session=session).aggregate(m=Max("seq"))["m"] or 0,
+        SurveyResponse.objects.filter(session=session).aggregate(m=Max("seq"))["m"] or 0,
+        TimingReport.objects.filter(session=session).aggregate(m=Max("seq"))["m"] or 0,
+    )
+    max_batch = BatchReceipt.objects.filter(session=session).aggregate(m=Max("batch"))["m"] or 0
+    return {
+        "held": dict(held),
+        "surveys": surveys,
+        "next_seq": max_seq + 1,
+        "next_batch": max_batch + 1,
+        "moves_held": sum(len(v) for k, v in held.items() if k.startswith("main:")),
+        "moves_planned": session.planned_moves(),
+    }
+
+
+def session_state(session: StudySession) -> dict:
+    """Everything the study page needs to run (or resume) a session."""
+    study = session.study
+    spec = maze_spec()
+    return {
+        "session": str(session.public_id),
+        "status": session.status,
+        "study": {
+            "slug": study.slug,
+            "title": study.title,
+            "instructions_text": study.instructions_text,
+            "completion_text": study.completion_text,
+            "keys": {"correct": study.key_correct, "wrong": study.key_wrong},
+            "lead_in_s": study.lead_in_s,
+            "practice_interval_s": study.practice_interval_s,
+            "trials_per_instance": study.trials_per_instance,
+            "survey_items": study.survey_items,
+        },
+        "maze": {
+            "layout": study.maze["layout"],
+            "start": study.maze["start"],
+            "target": study.maze["target"],
+            "colours": spec["colours"],
+            "blink_ms": 150,
+        },
+        "plan": _public_plan(session.plan),
+        "progress": session_progress(session),
+        "completion": completion_target(session) if session.status == "completed" else None,
+    }
+
+
+def completion_target(session: StudySession) -> dict:
+    """Where a completed participant goes: Prolific, an MTurk submit, a URL, or nowhere.
+
+    Returns
+    -------
+    dict
+        ``{"kind": "prolific", "url", "code"}``, ``{"kind": "mturk", "submit_url"}`` (the
+        browser adds the assignment id it was given, which the server never stores),
+        ``{"kind": "url", "url"}`` or ``{"kind": "none"}``.
+    """
+    study = session.study
+    source = session.participant.source
+    if source == Participant.Source.PROLIFIC and study.prolific_completion_code:
+        code = study.prolific_completion_code
+        return {
+            "kind": "prolific",
+            "code": code,
+            "url": settings.STUDIES_PROLIFIC_COMPLETE_URL.format(code=quote(code)),
+        }
+    if source == Participant.Source.MTURK and session.crowd.get("turk_submit_to"):
+        return {
+            "kind": "mturk",
+            "submit_url": session.crowd["turk_submit_to"].rstrip("/") + "/mturk/externalSubmit",
+        }
+    if study.completion_url:
+        return {"kind": "url", "url": study.completion_url}
+    return {"kind": "none"}
+
+
+# ------------------------------------------------------------------ staff
+def studies_overview() -> list[dict]:
+    rows = []
+    for study in Study.objects.annotate(
+        n_sessions=Count("sessions"),
+        n_completed=Count("sessions", filter=Q(sessions__status=StudySession.Status.COMPLETED)),
+    ).order_by("slug"):
+        rows.append({"study": study, "sessions": study.n_sessions, "completed": study.n_completed})
+    return rows
+
+
+def study_live_counts(study: Study, *, now=None) -> dict:
+    """Counts for the dashboard's live panel (polled every few seconds)."""
+    now = now or timezone.now()
+    sessions = StudySession.objects.filter(study=study)
+    in_progress = sessions.filter(status=StudySession.Status.IN_PROGRESS)
+    window = timedelta(minutes=study.resume_window_minutes)
+    return {
+        "active_now": in_progress.filter(last_seen_at__gte=now - ACTIVE_WITHIN).count(),
+        "in_progress": in_progress.filter(last_seen_at__gte=now - window).count(),
+        "completed": sessions.filter(status=StudySession.Status.COMPLETED).count(),
+        "abandoned": sessions.filter(status=StudySession.Status.ABANDONED).count()
+        + in_progress.filter(last_seen_at__lt=now - window).count(),
+        "declined": ConsentRefusal.objects.filter(study=study).count(),
+        "poor_timing": sessions.filter(poor_timing=True).count(),
+        "moves": MoveEvent.objects.filter(session__study=study, phase=MoveEvent.Phase.MAIN).count(),
+        "surveys": SurveyResponse.objects.filter(session__study=study).count(),
+        "at": now.isoformat(),
+    }
+
+
+EXPORT_COLUMNS = [
+    "record",
+    "participant_key",
+    "source",
+    "session",
+    "session_status",
+    "counterbalance",
+    "poor_timing",
+    "phase",
+    "instance_position",
+    "instance_interval_s",
+    "trial",
+    "move_index",
+    "action",
+    "outcome",
+    "move_correct",
+    "response",
+    "response_correct",
+    "onset_ms",
+    "response_ts_ms",
+    "latency_ms",
+    "time_origin_ms",
+    "scheduled_ms",
+    "extra_presses",
+    "interrupted",
+    "item",
+    "value",
+]
+"""Columns of the long-format export: one row per move (``record = move``) and one per survey
+answer (``record = survey``; then ``item`` and ``value`` are filled and the move columns are
+empty)."""
+
+
+def study_export_rows(study: Study, *, include_practice: bool = False) -> Iterator[dict]:
+    """Every move with its response, then every survey answer, in long format."""
+    sessions = {
+        s.pk: s for s in StudySession.objects.filter(study=study).select_related("participant")
+    }
+
+    def base(session: StudySession) -> dict:
+        return {
+            "participant_key": session.participant.key,
+            "source": session.participant.source,
+            "session": str(session.public_id),
+            "session_status": session.status,
+            "counterbalance": session.counterbalance,
+            "poor_timing": session.poor_timing,
+        }
+
+    moves = MoveEvent.objects.filter(session__study=study).order_by(
+        "session_id", "phase", "instance", "trial", "move"
+    )
+    if not include_practice:
+        moves = moves.filter(phase=MoveEvent.Phase.MAIN)
+    for event in moves.iterator(chunk_size=2000):
+        session = sessions[event.session_id]
+        yield {
+            "record": "move",
+            **base(session),
+            "phase": event.phase,
+            "instance_position": event.instance,
+            "instance_interval_s": event.interval_s,
+            "trial": event.trial,
+            "move_index": event.move,
+            "action": event.action,
+            "outcome": event.outcome,
+            "move_correct": event.correct,
+            "response": event.response,
+            "response_correct": event.response_correct,
+            "onset_ms": event.onset_ms,
+            "response_ts_ms": event.response_ts_ms,
+            "latency_ms": None if event.latency_ms is None else float(event.latency_ms),
+            "time_origin_ms": event.time_origin_ms,
+            "scheduled_ms": event.scheduled_ms,
+            "extra_presses": event.extra_presses,
+            "interrupted": event.interrupted,
+        }
+    for survey in SurveyResponse.objects.filter(session__study=study).order_by(
+        "session_id", "instance"
+    ):
+        session = sessions[survey.session_id]
+        for item, value in survey.answers.items():
+            yield {
+                "record": "survey",
+                **base(session),
+                "instance_position": survey.instance,
+                "instance_interval_s": survey.interval_s,
+                "item": item,
+                "value": value,
+            }
+
+
+def study_sessions_table(study: Study) -> list[StudySession]:
+    return list(
+        StudySession.objects.filter(study=study)
+        .select_related("participant")
+        .annotate(n_moves=Count("moves", filter=Q(moves__phase=MoveEvent.Phase.MAIN)))
+        .order_by("-started_at")
+    )
+
+
+def errp_decoding_figures(*, game: str = "maze") -> list[dict]:
+    """ErrP decoding figures comparable to manual labelling, from stored decoder evaluations.
+
+    The contract the lab side fills (issue "lab side of the platform"): one dict per stored
+    evaluation of a decoder on ``game``, with
+
+    - ``source``: ``"simulated cohort"`` or ``"lab sessions"`` (shown as a label, always);
+    - ``label``: e.g. ``"10-fold CV, 12 simulated subjects"``;
+    - ``n_subjects`` (int), ``evaluated_at`` (datetime or ISO string);
+    - ``tpr_correct``: fraction of correct moves decoded as "no ErrP" (specificity);
+    - ``tpr_incorrect``: fraction of wrong moves decoded as "ErrP" (sensitivity);
+    - ``latency_ms``: time from the move's onset until the label is available (epoch end plus
+      decoding time), or None.
+
+    No decoder evaluations are stored on the platform yet, so this returns an empty list and
+    the comparison page says so; nothing is made up in their place.
+    """
+    return []

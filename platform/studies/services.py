@@ -1,0 +1,609 @@
+"""Writes of the studies app (HackSoft style: keyword-only, one purpose each, atomic).
+
+A participant's life: :func:`session_start` (after consent: participant key, counterbalanced
+order, the whole move plan, a bearer token) or :func:`consent_refusal_record`; then
+:func:`records_ingest` for every batch the browser sends (idempotent: a record already held is
+counted as a duplicate, never stored twice); :func:`session_resume` when they come back on
+another device; :func:`session_complete` once the server holds every move and survey.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import secrets
+from dataclasses import dataclass, field
+from datetime import timedelta
+from decimal import ROUND_HALF_EVEN, Decimal
+
+from django.conf import settings
+from django.db import IntegrityError, transaction
+from django.db.models import Count, F, Q
+from django.utils import timezone
+
+from studies.keys import new_token, participant_key
+from studies.maze import session_plan
+from studies.models import (
+    BatchReceipt,
+    ConsentRefusal,
+    MoveEvent,
+    Participant,
+    Study,
+    StudySession,
+    SurveyResponse,
+    TimingReport,
+)
+from studies.validation import (
+    MoveRecord,
+    PayloadError,
+    SurveyRecord,
+    TimingRecord,
+    check_survey_answers,
+)
+
+logger = logging.getLogger(__name__)
+
+TOUCH_EVERY = timedelta(seconds=20)
+"""``last_seen_at`` is written at most this often per session (it decides abandonment)."""
+LATENCY_STEP = Decimal("0.1")
+
+
+class AlreadyParticipated(Exception):
+    """This person (participant key) already has a session in this study."""
+
+    def __init__(self, participant: Participant) -> None:
+        super().__init__(f"participant {participant} already took part")
+        self.participant = participant
+
+
+class SessionClosed(Exception):
+    """The session is completed or abandoned and takes no new data."""
+
+    def __init__(self, status: str) -> None:
+        super().__init__(f"the session is {status}")
+        self.status = status
+
+
+@dataclass
+class Incomplete(Exception):
+    """Completion was asked for before the server held everything."""
+
+    missing_moves: int
+    missing_surveys: list[int] = field(default_factory=list)
+
+    def __str__(self) -> str:
+        return f"{self.missing_moves} moves and surveys {self.missing_surveys} are missing"
+
+
+def _lock_session(session_id: int) -> str:
+    """Lock a session row for this transaction and return its status.
+
+    The lock is taken by a write (touching ``last_seen_at``), not ``SELECT ... FOR UPDATE``:
+    on PostgreSQL both lock the row, and on SQLite (which has no row locks) a transaction
+    that starts with a write takes the database's write lock at once and so waits its turn,
+    where one that read first would fail with "database is locked" when it tried to write
+    while another writer was committing.
+    """
+    StudySession.objects.filter(pk=session_id).update(last_seen_at=timezone.now())
+    return StudySession.objects.filter(pk=session_id).values_list("status", flat=True).get()
+
+
+# ------------------------------------------------------------------ consent and sessions
+def consent_refusal_record(*, study: Study, source: str) -> ConsentRefusal:
+    """Record that someone declined consent: the fact, the time and the link type only."""
+    return ConsentRefusal.objects.create(study=study, source=source)
+
+
+def _least_used_order(study: Study) -> int:
+    """The permutation of the intervals with the fewest live or completed sessions.
+
+    Abandoned sessions do not count, so drop-outs do not unbalance the design (the "balanced
+    randomiser" researchers know from Gorilla / JATOS).
+    """
+    from studies.maze import counterbalanced_order
+
+    n_orders = math.factorial(len(study.intervals_s))
+    used = dict(
+        StudySession.objects.filter(study=study)
+        .exclude(status=StudySession.Status.ABANDONED)
+        .values_list("counterbalance")
+        .annotate(n=Count("id"))
+    )
+    if n_orders > 720:  # pragma: no cover - validation caps intervals at 6
+        return counterbalanced_order(len(study.intervals_s), study.sessions_assigned)[0]
+    return min(range(n_orders), key=lambda index: (used.get(index, 0), index))
+
+
+@transaction.atomic
+def session_start(
+    *, study: Study, source: str, key: str | None = None, crowd: dict | None = None
+) -> tuple[StudySession, str]:
+    """Admit a consenting participant: key, counterbalanced order, move plan, token.
+
+    Parameters
+    ----------
+    study : Study
+    source : str
+        ``"prolific"``, ``"mturk"`` or ``"anonymous"``.
+    key : str or None
+        The participant key, :func:`studies.keys.participant_key` of the crowd platform's
+        worker id (the id itself never reaches this function); ``None`` for an anonymous
+        link, which gets the key of a random id.
+    crowd : dict or None
+        Non-identifying platform context (study/HIT id, submit URL, HMACs of assignment ids).
+
+    Returns
+    -------
+    session : StudySession
+    token : str
+        The bearer token for the participant API; only its hash is stored.
+
+    Raises
+    ------
+    AlreadyParticipated
+        When this worker already has a session in the study (completed or not).
+    """
+    from studies.maze import counterbalanced_order
+
+    if source not in Participant.Source.values:
+        raise ValueError(f"unknown source {source!r}")
+    if key is None:
+        source = Participant.Source.ANONYMOUS
+        key = participant_key(source=source, worker_id=secrets.token_hex(16))
+    # Lock the study row with a write (see _lock_session): concurrent starts pick their
+    # orders one after the other.
+    Study.objects.filter(pk=study.pk).update(sessions_assigned=F("sessions_assigned") + 1)
+    study = Study.objects.get(pk=study.pk)
+    try:
+        with transaction.atomic():
+            participant = Participant.objects.create(study=study, key=key, source=source)
+    except IntegrityError:
+        raise AlreadyParticipated(Participant.objects.get(study=study, key=key)) from None
+    counterbalance = _least_used_order(study)
+    _, order = counterbalanced_order(len(study.intervals_s), counterbalance)
+    seed = secrets.randbits(62)
+    plan = session_plan(
+        maze=study.maze,
+        intervals_s=study.intervals_s,
+        order=order,
+        trials_per_instance=study.trials_per_instance,
+        p_correct=study.p_correct,
+        max_moves=study.max_moves_per_trial,
+        practice_moves=study.practice_moves,
+        seed=seed,
+    )
+    token, hashed = new_token()
+    session = StudySession.objects.create(
+        study=study,
+        participant=participant,
+        token_hash=hashed,
+        counterbalance=counterbalance,
+        order=[float(study.intervals_s[i]) for i in order],
+        seed=seed,
+        plan=plan,
+        crowd=crowd or {},
+        last_seen_at=timezone.now(),
+    )
+    return session, token
+
+
+def session_resume(*, session: StudySession) -> str:
+    """Give a returning participant a new token (the old one stops working).
+
+    Raises
+    ------
+    SessionClosed
+        When the session is completed or abandoned (a lapsed one is marked abandoned).
+    """
+    session_expire_if_stale(session=session)  # committed even though we raise below
+    with transaction.atomic():
+        status = _lock_session(session.pk)
+        if status != StudySession.Status.IN_PROGRESS:
+            raise SessionClosed(status)
+        token, hashed = new_token()
+        StudySession.objects.filter(pk=session.pk).update(
+            token_hash=hashed, resumes=F("resumes") + 1, last_seen_at=timezone.now()
+        )
+    return token
+
+
+def session_expire_if_stale(*, session: StudySession, now=None) -> bool:
+    """Mark an in-progress session abandoned once its resume window has passed.
+
+    Returns True when the session is (now) abandoned.
+    """
+    if session.status == StudySession.Status.ABANDONED:
+        return True
+    if session.status != StudySession.Status.IN_PROGRESS:
+        return False
+    now = now or timezone.now()
+    window = timedelta(minutes=session.study.resume_window_minutes)
+    if session.last_seen_at + window >= now:
+        return False
+    updated = StudySession.objects.filter(
+        pk=session.pk, status=StudySession.Status.IN_PROGRESS
+    ).update(status=StudySession.Status.ABANDONED)
+    if updated:
+        logger.info("session %s abandoned (no contact for %s)", session.public_id, window)
+    session.status = StudySession.Status.ABANDONED
+    return True
+
+
+def sessions_expire_stale(*, now=None) -> int:
+    """Mark every in-progress session past its study's resume window abandoned."""
+    now = now or timezone.now()
+    count = 0
+    for study in Study.objects.all():
+        cutoff = now - timedelta(minutes=study.resume_window_minutes)
+        count += StudySession.objects.filter(
+            study=study, status=StudySession.Status.IN_PROGRESS, last_seen_at__lt=cutoff
+        ).update(status=StudySession.Status.ABANDONED)
+    return count
+
+
+def session_touch(*, session: StudySession, resumed: bool = False) -> None:
+    """Note that the participant's browser is here (at most every :data:`TOUCH_EVERY`).
+
+    ``resumed``: the study page was (re)loaded; it counts as a resume once the session has
+    been running (a page sends its environment report first thing after loading).
+    """
+    now = timezone.now()
+    if resumed and session.timing_reports.exists():
+        StudySession.objects.filter(pk=session.pk).update(
+            last_seen_at=now, resumes=F("resumes") + 1
+        )
+        session.last_seen_at = now
+        return
+    if now - session.last_seen_at >= TOUCH_EVERY:
+        StudySession.objects.filter(pk=session.pk).update(last_seen_at=now)
+        session.last_seen_at = now
+
+
+# ------------------------------------------------------------------ records
+def _latency(onset: float, response_ts: float | None) -> Decimal | None:
+    if response_ts is None:
+        return None
+    return Decimal(repr(response_ts - onset)).quantize(LATENCY_STEP, rounding=ROUND_HALF_EVEN)
+
+
+def _planned_move(session: StudySession, record: MoveRecord, field_name: str) -> tuple:
+    plan = session.plan
+    try:
+        if record.phase == MoveEvent.Phase.PRACTICE:
+            if record.instance != 0 or record.trial != 0:
+                raise PayloadError(f"{field_name}.trial", "practice has one trial, instance 0")
+            return plan["practice"][record.move], session.study.practice_interval_s
+        instance = plan["instances"][record.instance]
+        return instance["trials"][record.trial][record.move], instance["interval_s"]
+    except IndexError:
+        raise PayloadError(f"{field_name}.move", "is not a move of this session's plan") from None
+
+
+@dataclass
+class IngestResult:
+    batch: int
+    stored: int
+    duplicates: int
+    acked: list[int]
+
+    def as_dict(self) -> dict:
+        return {
+            "batch": self.batch,
+            "stored": self.stored,
+            "duplicates": self.duplicates,
+            "acked": self.acked,
+        }
+
+
+def _held(session: StudySession, records: list) -> tuple[set, set, set]:
+    """What of this batch the server already holds: seqs, move keys, survey instances.
+
+    One query per kind of record present in the batch (moves: their seqs and any move with
+    the same trial and index - a superset of the repeats, narrowed in Python).
+    """
+    seqs: set[int] = set()
+    moves: set[tuple] = set()
+    surveys: set[int] = set()
+    batch_moves = [r for r in records if isinstance(r, MoveRecord)]
+    if batch_moves:
+        for seq, *key in MoveEvent.objects.filter(
+            Q(seq__in=[r.seq for r in batch_moves])
+            | Q(trial__in={r.trial for r in batch_moves}, move__in={r.move for r in batch_moves}),
+            session=session,
+        ).values_list("seq", "phase", "instance", "trial", "move"):
+            seqs.add(seq)
+            moves.add(tuple(key))
+    if any(isinstance(r, SurveyRecord) for r in records):
+        for seq, instance in SurveyResponse.objects.filter(session=session).values_list(
+            "seq", "instance"
+        ):
+            seqs.add(seq)
+            surveys.add(instance)
+    timings = [r.seq for r in records if isinstance(r, TimingRecord)]
+    if timings:
+        seqs |= set(
+            TimingReport.objects.filter(session=session, seq__in=timings).values_list(
+                "seq", flat=True
+            )
+        )
+    return seqs, moves, surveys
+
+
+@transaction.atomic
+def records_ingest(*, session: StudySession, batch: int, records: list) -> IngestResult:
+    """Store a validated batch of browser records, once each.
+
+    A record is a duplicate when its ``seq`` is already held, or (moves, surveys) when the
+    same move / instance is already held under another ``seq`` (a participant who came back
+    on a second device); duplicates are acknowledged and ignored. Every record is checked
+    against the session's plan first, so a bad record rejects the whole batch with nothing
+    stored. Every delivery of a batch is logged in :class:`BatchReceipt`.
+
+    Raises
+    ------
+    PayloadError
+        A record does not fit the session (a move outside the plan, an unknown survey item).
+    SessionClosed
+        New moves or surveys for a completed session.
+    """
+    status = _lock_session(session.pk)
+    held_seqs, held_moves, held_surveys = _held(session, records)
+    new_moves, new_surveys, new_timings = [], [], []
+    for index, record in enumerate(records):
+        f = f"records[{index}]"
+        if isinstance(record, MoveRecord):
+            natural = (record.phase, record.instance, record.trial, record.move)
+            planned, interval = _planned_move(session, record, f)
+            if record.seq in held_seqs or natural in held_moves:
+                continue
+            held_moves.add(natural)
+            new_moves.append(
+                MoveEvent(
+                    session=session,
+                    seq=record.seq,
+                    phase=record.phase,
+                    instance=record.instance,
+                    interval_s=interval,
+                    trial=record.trial,
+                    move=record.move,
+                    action=planned["action"],
+                    outcome=planned["outcome"],
+                    correct=planned["outcome"] == "correct",
+                    onset_ms=record.onset,
+                    scheduled_ms=record.scheduled,
+                    time_origin_ms=record.origin,
+                    response=record.response,
+                    response_ts_ms=record.response_ts,
+                    latency_ms=_latency(record.onset, record.response_ts),
+                    extra_presses=record.extra_presses,
+                    interrupted=record.interrupted,
+                )
+            )
+        elif isinstance(record, SurveyRecord):
+            if record.instance >= session.n_instances:
+                raise PayloadError(f"{f}.instance", "is not an instance of this session")
+            answers = check_survey_answers(
+                record.answers, session.study.survey_items, f"{f}.answers"
+            )
+            if record.seq in held_seqs or record.instance in held_surveys:
+                continue
+            held_surveys.add(record.instance)
+            new_surveys.append(
+                SurveyResponse(
+                    session=session,
+                    seq=record.seq,
+                    instance=record.instance,
+                    interval_s=session.plan["instances"][record.instance]["interval_s"],
+                    answers=answers,
+                )
+            )
+        elif isinstance(record, TimingRecord) and record.seq not in held_seqs:
+            new_timings.append(
+                TimingReport(session=session, seq=record.seq, kind=record.kind, data=record.data)
+            )
+    stored = len(new_moves) + len(new_surveys) + len(new_timings)
+    # A lapsed (abandoned) session still takes what its browser had not sent yet: data is
+    # never thrown away. A completed one already holds every move and survey.
+    if (new_moves or new_surveys) and status == StudySession.Status.COMPLETED:
+        raise SessionClosed(status)
+
+    if new_moves:
+        MoveEvent.objects.bulk_create(new_moves, ignore_conflicts=True)
+    if new_surveys:
+        SurveyResponse.objects.bulk_create(new_surveys, ignore_conflicts=True)
+    if new_timings:
+        TimingReport.objects.bulk_create(new_timings, ignore_conflicts=True)
+        _session_timing_update(session=session)
+    redelivered = BatchReceipt.objects.filter(session=session, batch=batch).update(
+        deliveries=F("deliveries") + 1, stored=F("stored") + stored, last_received_at=timezone.now()
+    )
+    if not redelivered:
+        BatchReceipt.objects.bulk_create(
+            [
+                BatchReceipt(
+                    session=session,
+                    batch=batch,
+                    records=len(records),
+                    stored=stored,
+                    duplicates=len(records) - stored,
+                )
+            ],
+            ignore_conflicts=True,
+        )
+    return IngestResult(
+        batch=batch,
+        stored=stored,
+        duplicates=len(records) - stored,
+        acked=[record.seq for record in records],
+    )
+
+
+def _pooled(parts: list[dict]) -> tuple[float, float]:
+    """Grand mean and pooled SD of frame intervals from per-trial summaries."""
+    n_total = sum(p["frames"] for p in parts)
+    if n_total == 0:
+        return 0.0, 0.0
+    mean = sum(p["frames"] * p["mean"] for p in parts) / n_total
+    if n_total < 2:
+        return mean, 0.0
+    ss = sum(
+        max(p["frames"] - 1, 0) * p["sd"] ** 2 + p["frames"] * (p["mean"] - mean) ** 2
+        for p in parts
+    )
+    return mean, math.sqrt(ss / (n_total - 1))
+
+
+def _session_timing_update(*, session: StudySession) -> None:
+    """Recompute the session's environment and frame statistics, and the poor-timing flag."""
+    reports = list(TimingReport.objects.filter(session=session).order_by("seq"))
+    envs = [r.data for r in reports if r.kind == TimingReport.Kind.ENV]
+    frames = [r.data for r in reports if r.kind == TimingReport.Kind.FRAMES]
+    fields = []
+    if envs:
+        env = envs[-1]
+        session.user_agent = env["user_agent"]
+        session.browser = env["browser"] or _browser_from_ua(env["user_agent"])
+        session.os = env["os"] or _os_from_ua(env["user_agent"])
+        session.cross_origin_isolated = env["coi"]
+        session.timer_resolution_ms = max(e["timer_res_ms"] for e in envs)
+        fields += ["user_agent", "browser", "os", "cross_origin_isolated", "timer_resolution_ms"]
+    main = [f for f in frames if f["scope"] == "instance" and f["frames"] > 0]
+    if main:
+        mean, sd = _pooled(main)
+        n_frames = sum(f["frames"] for f in main)
+        medians = sorted(f["median"] for f in main)
+        median = medians[len(medians) // 2]
+        session.frames = n_frames
+        session.frame_interval_mean_ms = round(mean, 3)
+        session.frame_interval_sd_ms = round(sd, 3)
+        session.frame_interval_p95_ms = round(
+            sum(f["frames"] * f["p95"] for f in main) / n_frames, 3
+        )
+        session.frame_interval_max_ms = max(f["max"] for f in main)
+        session.refresh_hz = round(1000.0 / median, 1) if median > 0 else None
+        session.dropped_frames = sum(f["dropped"] for f in main)
+        session.late_onsets = sum(f["late_onsets"] for f in main)
+        session.hidden_count = sum(f["hidden"] for f in main)
+        fields += [
+            "frames",
+            "frame_interval_mean_ms",
+            "frame_interval_sd_ms",
+            "frame_interval_p95_ms",
+            "frame_interval_max_ms",
+            "refresh_hz",
+            "dropped_frames",
+            "late_onsets",
+            "hidden_count",
+        ]
+    notes = timing_problems(session)
+    session.poor_timing = bool(notes)
+    session.timing_notes = notes
+    fields += ["poor_timing", "timing_notes"]
+    session.save(update_fields=fields)
+
+
+def timing_problems(session: StudySession) -> list[str]:
+    """Why a session's timing is poor (empty when it is fine), by ``STUDIES_POOR_TIMING``."""
+    limits = settings.STUDIES_POOR_TIMING
+    notes = []
+    if session.refresh_hz is not None and session.refresh_hz < limits["min_refresh_hz"]:
+        notes.append(f"refresh rate {session.refresh_hz:.0f} Hz < {limits['min_refresh_hz']:g} Hz")
+    if (
+        session.frame_interval_sd_ms is not None
+        and session.frame_interval_sd_ms > limits["max_frame_sd_ms"]
+    ):
+        notes.append(
+            f"frame-interval SD {session.frame_interval_sd_ms:.1f} ms > "
+            f"{limits['max_frame_sd_ms']:g} ms"
+        )
+    if session.frames and session.dropped_frames / session.frames > limits["max_dropped_fraction"]:
+        notes.append(
+            f"{session.dropped_frames} of {session.frames} frames dropped "
+            f"(> {limits['max_dropped_fraction']:.0%})"
+        )
+    planned = session.planned_moves()
+    if planned and session.late_onsets / planned > limits["max_late_onset_fraction"]:
+        notes.append(f"{session.late_onsets} moves painted a frame or more late")
+    if (
+        session.timer_resolution_ms is not None
+        and session.timer_resolution_ms > limits["max_timer_resolution_ms"]
+    ):
+        notes.append(f"timer resolution {session.timer_resolution_ms:g} ms")
+    if session.hidden_count:
+        notes.append(f"page hidden {session.hidden_count} times during trials")
+    return notes
+
+
+def _browser_from_ua(ua: str) -> str:
+    for token, name in (
+        ("Edg/", "Edge"),
+        ("OPR/", "Opera"),
+        ("Firefox/", "Firefox"),
+        ("Chromium/", "Chromium"),
+        ("HeadlessChrome/", "Chrome (headless)"),
+        ("Chrome/", "Chrome"),
+        ("Safari/", "Safari"),
+    ):
+        if token in ua:
+            version = ua.split(token, 1)[1].split(" ", 1)[0].split(".", 1)[0]
+            return f"{name} {version}".strip()
+    return "unknown"
+
+
+def _os_from_ua(ua: str) -> str:
+    for token, name in (
+        ("Windows", "Windows"),
+        ("Android", "Android"),
+        ("iPhone", "iOS"),
+        ("iPad", "iPadOS"),
+        ("Mac OS X", "macOS"),
+        ("CrOS", "ChromeOS"),
+        ("Linux", "Linux"),
+    ):
+        if token in ua:
+            return name
+    return "unknown"
+
+
+# ------------------------------------------------------------------ completion
+@transaction.atomic
+def session_complete(*, session: StudySession) -> StudySession:
+    """Close the session once the server holds every planned move and every survey.
+
+    Idempotent: completing a completed session returns it unchanged.
+
+    Raises
+    ------
+    Incomplete
+        With what is missing; the browser keeps sending and asks again.
+    SessionClosed
+        When the session was abandoned.
+    """
+    status = _lock_session(session.pk)
+    session = StudySession.objects.get(pk=session.pk)
+    if status == StudySession.Status.COMPLETED:
+        return session
+    if status == StudySession.Status.ABANDONED:
+        raise SessionClosed(status)
+    held = MoveEvent.objects.filter(session=session, phase=MoveEvent.Phase.MAIN).count()
+    surveys = set(SurveyResponse.objects.filter(session=session).values_list("instance", flat=True))
+    missing_surveys = [i for i in range(session.n_instances) if i not in surveys]
+    missing_moves = session.planned_moves() - held
+    if missing_moves or missing_surveys:
+        raise Incomplete(missing_moves=missing_moves, missing_surveys=missing_surveys)
+    now = timezone.now()
+    session.status = StudySession.Status.COMPLETED
+    session.completed_at = now
+    session.last_seen_at = now
+    session.save(update_fields=["status", "completed_at", "last_seen_at"])
+    return session
+
+
+@transaction.atomic
+def participant_erase(*, study: Study, key: str) -> int:
+    """Delete everything held about one participant (a withdrawal or deletion request).
+
+    Returns the number of participants deleted (0 or 1).
+    """
+    deleted = Participant.objects.filter(study=study, key=key).delete()[1]
+    return int(deleted.get("studies.Participant", 0))

@@ -1,0 +1,245 @@
+"""Staff pages of the studies app: overview, per-study dashboard, live counts, exports and the
+manual-versus-ErrP comparison. Every view needs a staff account."""
+
+from __future__ import annotations
+
+import csv
+import json
+from datetime import date, datetime
+from decimal import Decimal
+
+from django.contrib.admin.views.decorators import staff_member_required
+from django.http import Http404, JsonResponse, StreamingHttpResponse
+from django.shortcuts import render
+from django.views.decorators.http import require_GET
+
+from studies import analysis, charts, selectors
+from studies.models import Study
+
+staff_only = staff_member_required(login_url="login")
+
+
+def _study(slug: str) -> Study:
+    study = selectors.study_get(slug=slug, active_only=False)
+    if study is None:
+        raise Http404("no such study")
+    return study
+
+
+def _flag(request, name: str) -> bool:
+    return request.GET.get(name) == "1"
+
+
+@staff_only
+@require_GET
+def studies_index(request):
+    return render(request, "studies/staff_index.html", {"rows": selectors.studies_overview()})
+
+
+@staff_only
+@require_GET
+def study_dashboard(request, slug: str):
+    study = _study(slug)
+    completed_only = _flag(request, "completed")
+    exclude_poor = _flag(request, "good_timing")
+    result = analysis.study_analysis(
+        study, completed_only=completed_only, exclude_poor_timing=exclude_poor
+    )
+    groups = [f"{v:g} s" for v in result["intervals"]]
+    tpr_chart = charts.bars_svg(
+        groups,
+        [
+            {"label": "TPR correct (all)", "values": [r.tpr_correct for r in result["all"]]},
+            {"label": "TPR incorrect (all)", "values": [r.tpr_incorrect for r in result["all"]]},
+            {"label": "TPR correct (>=50 %)", "values": [r.tpr_correct for r in result["active"]]},
+            {
+                "label": "TPR incorrect (>=50 %)",
+                "values": [r.tpr_incorrect for r in result["active"]],
+            },
+        ],
+        unit=" %",
+        maximum=100,
+        width=640,
+        title="True-positive rates per interval",
+    )
+    latency_chart = charts.bars_svg(
+        groups,
+        [
+            {
+                "label": "correct moves",
+                "values": [r.latency_correct_mean for r in result["active"]],
+            },
+            {
+                "label": "incorrect moves",
+                "values": [r.latency_incorrect_mean for r in result["active"]],
+            },
+        ],
+        unit=" ms",
+        title="Mean latency per interval (participants with >= 50 % feedback)",
+    )
+    context = {
+        "study": study,
+        "result": result,
+        "completed_only": completed_only,
+        "exclude_poor": exclude_poor,
+        "live": selectors.study_live_counts(study),
+        "sessions": selectors.study_sessions_table(study)[:200],
+        "radar": charts.radar_svg(result["radar"]["axes"], result["radar"]["series"]),
+        "tpr_chart": tpr_chart,
+        "latency_chart": latency_chart,
+        "paper": analysis.PAPER_TABLE,
+    }
+    return render(request, "studies/staff_dashboard.html", context)
+
+
+@staff_only
+@require_GET
+def study_live(request, slug: str):
+    return JsonResponse(selectors.study_live_counts(_study(slug)))
+
+
+@staff_only
+@require_GET
+def study_comparison(request, slug: str):
+    study = _study(slug)
+    comparison = analysis.manual_vs_errp(study)
+    rows = comparison["manual"] + comparison["errp"]
+    groups = [row["label"] for row in rows]
+    tpr_chart = charts.bars_svg(
+        groups,
+        [
+            {"label": "TPR correct", "values": [r["tpr_correct"] for r in rows]},
+            {"label": "TPR incorrect", "values": [r["tpr_incorrect"] for r in rows]},
+        ],
+        unit=" %",
+        maximum=100,
+        width=max(560, 150 * len(groups)),
+        title="Manual labelling versus ErrP decoding: true-positive rates",
+    )
+    latency_chart = charts.bars_svg(
+        groups,
+        [{"label": "latency", "values": [r["latency_ms"] for r in rows]}],
+        unit=" ms",
+        width=max(560, 150 * len(groups)),
+        title="Manual labelling versus ErrP decoding: latency",
+    )
+    return render(
+        request,
+        "studies/staff_comparison.html",
+        {
+            "study": study,
+            "comparison": comparison,
+            "tpr_chart": tpr_chart,
+            "latency_chart": latency_chart,
+        },
+    )
+
+
+class _Echo:
+    def write(self, value: str) -> str:
+        return value
+
+
+def _cell(value):
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, dict | list):
+        return json.dumps(value)
+    return value
+
+
+def _json_default(value):
+    if isinstance(value, Decimal):
+        return float(value)
+    if isinstance(value, datetime | date):
+        return value.isoformat()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+@staff_only
+@require_GET
+def study_export_csv(request, slug: str):
+    """Long format: one row per move and per survey answer (see ``EXPORT_COLUMNS``)."""
+    study = _study(slug)
+    writer = csv.writer(_Echo())
+    columns = selectors.EXPORT_COLUMNS
+    kind = request.GET.get("record")
+    include_practice = _flag(request, "practice")
+
+    def rows():
+        yield writer.writerow(columns)
+        for row in selectors.study_export_rows(study, include_practice=include_practice):
+            if kind and row["record"] != kind:
+                continue
+            yield writer.writerow([_cell(row.get(column)) for column in columns])
+
+    response = StreamingHttpResponse(rows(), content_type="text/csv; charset=utf-8")
+    response["Content-Disposition"] = f'attachment; filename="{study.slug}-long.csv"'
+    return response
+
+
+@staff_only
+@require_GET
+def study_export_sessions_csv(request, slug: str):
+    """One row per session: order, status, browser, OS and timing quality."""
+    study = _study(slug)
+    writer = csv.writer(_Echo())
+    columns = [
+        "participant_key", "source", "session", "status", "counterbalance", "order",
+        "started_at", "completed_at", "resumes", "browser", "os", "cross_origin_isolated",
+        "timer_resolution_ms", "refresh_hz", "frames", "frame_interval_mean_ms",
+        "frame_interval_sd_ms", "frame_interval_p95_ms", "frame_interval_max_ms",
+        "dropped_frames", "late_onsets", "hidden_count", "poor_timing", "timing_notes",
+    ]  # fmt: skip
+
+    def rows():
+        yield writer.writerow(columns)
+        for s in selectors.study_sessions_table(study):
+            values = {
+                "participant_key": s.participant.key,
+                "source": s.participant.source,
+                "session": str(s.public_id),
+                **{c: getattr(s, c, None) for c in columns[3:]},
+            }
+            values["order"] = " ".join(f"{v:g}" for v in s.order)
+            values["timing_notes"] = "; ".join(s.timing_notes)
+            yield writer.writerow([_cell(values[c]) for c in columns])
+
+    response = StreamingHttpResponse(rows(), content_type="text/csv; charset=utf-8")
+    response["Content-Disposition"] = f'attachment; filename="{study.slug}-sessions.csv"'
+    return response
+
+
+@staff_only
+@require_GET
+def study_export_json(request, slug: str):
+    """The study's settings and every move and survey answer (long format), as JSON."""
+    study = _study(slug)
+    include_practice = _flag(request, "practice")
+    header = {
+        "study": {
+            "slug": study.slug,
+            "title": study.title,
+            "intervals_s": study.intervals_s,
+            "trials_per_instance": study.trials_per_instance,
+            "p_correct": study.p_correct,
+            "keys": {"correct": study.key_correct, "wrong": study.key_wrong},
+            "maze": study.maze,
+            "survey_items": study.survey_items,
+        },
+        "columns": selectors.EXPORT_COLUMNS,
+    }
+
+    def chunks():
+        yield json.dumps(header, default=_json_default)[:-1] + ', "rows": ['
+        first = True
+        for row in selectors.study_export_rows(study, include_practice=include_practice):
+            yield ("" if first else ",") + json.dumps(row, default=_json_default)
+            first = False
+        yield "]}"
+
+    response = StreamingHttpResponse(chunks(), content_type="application/json")
+    response["Content-Disposition"] = f'attachment; filename="{study.slug}-long.json"'
+    return response

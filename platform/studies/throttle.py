@@ -1,0 +1,68 @@
+"""Bounded database concurrency for the participant side, and "busy" answers instead of 500s.
+
+Under ASGI every in-flight request runs its view in a thread of its own and holds a database
+connection while it does. A burst of participants (a crowd study going live) would otherwise
+open more connections than PostgreSQL allows and make SQLite writers fight for the lock. The
+participant pages and API therefore pass through one gate per web process: at most
+``settings.STUDIES_DB_CONCURRENCY`` of them work at a time, the rest wait their turn (up to
+``STUDIES_DB_WAIT_S``). A database that is still overloaded answers 503 with ``Retry-After``,
+which the study page treats like an outage: it keeps the records and sends them again.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from functools import wraps
+
+from django.conf import settings
+from django.db import InterfaceError, OperationalError
+from django.http import HttpResponse, JsonResponse
+
+logger = logging.getLogger(__name__)
+_gates: dict[int, threading.BoundedSemaphore] = {}
+_lock = threading.Lock()
+
+
+def _gate() -> threading.BoundedSemaphore:
+    size = int(settings.STUDIES_DB_CONCURRENCY)
+    with _lock:
+        if size not in _gates:
+            _gates[size] = threading.BoundedSemaphore(size)
+        return _gates[size]
+
+
+def _busy(request, json: bool, detail: str):
+    if json:
+        response = JsonResponse({"error": "busy", "detail": detail}, status=503)
+    else:
+        response = HttpResponse(
+            "The study server is busy. Please wait a moment and reload this page.",
+            status=503,
+            content_type="text/plain; charset=utf-8",
+        )
+    response["Retry-After"] = "2"
+    response["Cache-Control"] = "no-store"
+    return response
+
+
+def db_gate(*, json: bool):
+    """Decorate a participant view: bounded concurrency, 503 on a busy database."""
+
+    def decorate(view):
+        @wraps(view)
+        def wrapped(request, *args, **kwargs):
+            gate = _gate()
+            if not gate.acquire(timeout=float(settings.STUDIES_DB_WAIT_S)):
+                return _busy(request, json, "too many requests at once; retry shortly")
+            try:
+                return view(request, *args, **kwargs)
+            except (OperationalError, InterfaceError) as error:
+                logger.warning("database busy in %s: %s", request.path, error)
+                return _busy(request, json, "the database is busy; retry shortly")
+            finally:
+                gate.release()
+
+        return wrapped
+
+    return decorate
