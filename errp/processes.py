@@ -247,10 +247,11 @@ def web_process(
     port: int, run_dir: Path, env: dict[str, str], *, name: str = "web"
 ) -> ManagedProcess:
     """Daphne serving the platform's ASGI app on ``127.0.0.1:port``."""
+    # No access log: study URLs carry crowd-worker ids (PROLIFIC_PID, workerId) in their query
+    # strings, which must never be stored in the clear.
     argv = [
         sys.executable, "-m", "daphne",
         "-b", "127.0.0.1", "-p", str(port),
-        "--access-log", str(run_dir / f"{name}-access.log"),
         "config.asgi:application",
     ]  # fmt: skip
     return ManagedProcess(

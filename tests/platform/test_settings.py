@@ -72,6 +72,7 @@ def test_celery_speaks_json_only_and_acknowledges_late(settings):
 def test_the_celery_app_is_loaded_with_django():
     import config
 
+    config.celery_app.loader.import_default_modules()  # what a worker does at start
     assert config.celery_app.main == "errp"
     assert "jobs.tasks.ping" in config.celery_app.tasks
 
