@@ -47,7 +47,9 @@ def check_redis() -> dict:
 def check_workers() -> dict:
     from config.celery import app
 
-    replies = app.control.ping(timeout=1.0) or []
+    # A fresh connection, not the pool's: a pooled one may be dead after a Redis restart.
+    with app.connection_for_write() as connection:
+        replies = app.control.ping(timeout=1.0, connection=connection) or []
     names = sorted(name for reply in replies for name in reply)
     if not names:
         return {"ok": False, "error": "no Celery worker answered within 1 s", "workers": []}
