@@ -24,7 +24,7 @@ sys.path.insert(0, str(ROOT))
 import torch  # noqa: E402
 
 from rl.experiment import train, train_runs  # noqa: E402
-from rl.settings import Settings  # noqa: E402
+from rl.settings import FeedbackSettings, Settings  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results" / "rl.json"
 
@@ -49,13 +49,18 @@ def steps_per_second(n_members: int, episodes: int) -> dict:
     }
 
 
-def run_to_completion(seed: int, max_episodes: int) -> dict:
+def run_to_completion(seed: int, max_episodes: int, method: str = "no_feedback") -> dict:
     settings = Settings(seeds=(seed,), max_episodes=max_episodes)
+    if method == "full_access":
+        settings = settings.replace(
+            method="full_access", feedback=FeedbackSettings(kind="flip_oracle", accuracy=0.8)
+        )
     t0 = time.perf_counter()
     result = train(settings)
     wall = time.perf_counter() - t0
     run = result.runs[0]
     return {
+        "method": settings.label + ("" if method == "no_feedback" else " (flip oracle p=0.8)"),
         "seed": seed,
         "completed": run.completed,
         "complete_episode": run.complete_episode,
@@ -79,9 +84,9 @@ def main(argv: list[str] | None = None) -> int:
 
     episodes = 3 if args.quick else 10
     rows = [steps_per_second(n, episodes) for n in (1, 10, 40)]
-    completion = []
+    completion = [run_to_completion(0, 500, "full_access")]
     if not args.quick:
-        completion = [run_to_completion(seed, 600) for seed in (0, 1)]
+        completion += [run_to_completion(seed, 500) for seed in range(4)]
 
     print(f"BDQN on the maze, one torch thread ({platform.processor() or platform.machine()})")
     print(
@@ -102,8 +107,8 @@ def main(argv: list[str] | None = None) -> int:
             f"complete at episode {c['complete_episode']}" if c["completed"] else "not completed"
         )
         print(
-            f"one maze run (seed {c['seed']}), one core: {c['wall_s']:.1f} s, {c['env_steps']} env "
-            f"steps, {state}"
+            f"one maze run, {c['method']}, seed {c['seed']}, one core: {c['wall_s']:.1f} s, "
+            f"{c['env_steps']} env steps, {state}"
         )
     data = {
         "benchmark": "rl",

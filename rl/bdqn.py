@@ -34,7 +34,14 @@ import numpy as np
 import torch
 
 from rl.buffers import BatchedReplayBuffer
-from rl.networks import Adam, FeatureNet, clip_grad_norm_per_member, member_generators
+from rl.networks import (
+    Adam,
+    FeatureNet,
+    clip_grad_norm_per_member,
+    member_generators,
+    select_member_tensors,
+    select_members_,
+)
 from rl.settings import BDQNSettings
 
 _STREAM_INIT = 1
@@ -96,6 +103,8 @@ class BDQN:
         # Sigma^(1/2) = L^-T (upper triangular), so that w~ = wbar + L^-T z.
         self.sample_factor = (eye * np.sqrt(settings.prior_var)).contiguous()
         self._thompson_gens = member_generators(seeds, _STREAM_THOMPSON)
+        self._z = torch.zeros(self.n_members, self._Z_BLOCK, self.n_actions, self.dim, 1)
+        self._z_used = np.full(self.n_members, self._Z_BLOCK, dtype=np.int64)
         self.sample = torch.zeros(r, a, d)
         self.n_updates = 0
         self.n_posterior_updates = 0
@@ -142,6 +151,23 @@ class BDQN:
         return self._q(self._features(self.online, self.to_tensor(obs)), weights).numpy()
 
     # ------------------------------------------------------------------ Thompson sampling
+    _Z_BLOCK = 256
+    """Thompson noise is drawn from each member's generator this many samples at a time."""
+
+    def _noise(self, members: list[int]) -> torch.Tensor:
+        """Standard normal draws (len(members), A, d, 1), each member from its own stream
+        (pre-drawn in blocks of :attr:`_Z_BLOCK` per member, consumed in order)."""
+        for m in members:
+            if self._z_used[m] >= self._Z_BLOCK:
+                self._z[m] = torch.randn(
+                    self._Z_BLOCK, self.n_actions, self.dim, 1, generator=self._thompson_gens[m]
+                )
+                self._z_used[m] = 0
+        rows = np.asarray(members, dtype=np.int64)
+        z = self._z[torch.from_numpy(rows), torch.from_numpy(self._z_used[rows])]
+        self._z_used[rows] += 1
+        return z
+
     @torch.no_grad()
     def resample(self, members: Sequence[int] | range) -> None:
         """Draw new head weights ``w~_a ~ N(wbar_a, Sigma_a)`` for ``members``, every action
@@ -150,15 +176,43 @@ class BDQN:
         members = list(members)
         if not members:
             return
-        z = torch.stack(
-            [
-                torch.randn(self.n_actions, self.dim, 1, generator=self._thompson_gens[m])
-                for m in members
-            ]
-        )
+        z = self._noise(members)  # (M, A, d, 1)
+        n, a, d = len(members), self.n_actions, self.dim
+        if n == self.n_members and members == list(range(n)):
+            u = torch.bmm(self.sample_factor.view(n * a, d, d), z.view(n * a, d, 1))
+            self.sample = self.mean + u.view(n, a, d)
+            return
         idx = torch.as_tensor(members)
-        u = torch.matmul(self.sample_factor[idx], z)[..., 0]
+        factor = self.sample_factor[idx].reshape(n * a, d, d)
+        u = torch.bmm(factor, z.reshape(n * a, d, 1)).reshape(n, a, d)
         self.sample[idx] = self.mean[idx] + u
+
+    @torch.no_grad()
+    def keep_members(self, keep: Sequence[int]) -> None:
+        """Drop every member not in ``keep`` (finished runs), keeping the others exactly as
+        they are: weights, target, Adam state, posteriors, samples and random streams."""
+        old = self.n_members
+        idx = torch.as_tensor(list(keep), dtype=torch.long)
+        opt = self.optimizer
+        m = select_member_tensors(opt.exp_avg, old, idx)
+        v = select_member_tensors(opt.exp_avg_sq, old, idx)
+        select_members_(self.online, old, idx)
+        select_members_(self.target, old, idx)
+        self.optimizer = Adam(self.online.parameters(), lr=opt.lr, betas=opt.betas, eps=opt.eps)
+        self.optimizer.exp_avg, self.optimizer.exp_avg_sq = m, v
+        self.optimizer.steps = [t.clone() for t in opt.steps]
+        for name in ("mean", "precision_chol", "sample_factor", "sample"):
+            setattr(self, name, getattr(self, name)[idx].contiguous())
+        if hasattr(self, "_gram"):
+            self._phi = self._phi[idx].contiguous()
+            self._phi_next = self._phi_next[idx].contiguous()
+            self._gram = self._gram[idx].contiguous()
+            self._slot_action = self._slot_action[idx.numpy()]
+            self._seen = self._seen[idx.numpy()]
+        self._thompson_gens = [self._thompson_gens[i] for i in keep]
+        self._z = self._z[idx].contiguous()
+        self._z_used = self._z_used[idx.numpy()].copy()
+        self.n_members = len(idx)
 
     def covariance(self, member: int, action: int) -> torch.Tensor:
         """Posterior covariance ``Sigma_a`` of one member and action, shape (d + 1, d + 1)."""
@@ -326,9 +380,16 @@ class BDQN:
         rewards = torch.from_numpy(buffer.rewards[:, :n])
         done = torch.from_numpy(buffer.terminated[:, :n])
         y = rewards + s.gamma * (1.0 - done) * q_next
-        actions = torch.from_numpy(self._slot_action[:, :n])
-        onehot = (actions.unsqueeze(1) == torch.arange(self.n_actions)[None, :, None]).float()
-        rhs = torch.bmm(onehot * y.unsqueeze(1), phi) / s.noise_var  # (R, A, d)
+        # rhs[r, a] = sum of phi * y over member r's transitions with action a (empty slots,
+        # action -1, go to a discarded extra bucket).
+        r_, a_ = self.n_members, self.n_actions
+        actions = torch.from_numpy(self._slot_action[:, :n]).clone()
+        actions[actions < 0] = a_
+        bucket = (actions + (a_ + 1) * torch.arange(r_)[:, None]).reshape(-1)
+        rhs = torch.zeros(r_ * (a_ + 1), self.dim).index_add_(
+            0, bucket, (phi * y.unsqueeze(2)).reshape(-1, self.dim)
+        )
+        rhs = rhs.reshape(r_, a_ + 1, self.dim)[:, :a_] / s.noise_var  # (R, A, d)
         eye = torch.eye(self.dim)
         precision = self._gram / s.noise_var + eye / s.prior_var
         chol, info = torch.linalg.cholesky_ex(precision)

@@ -70,6 +70,23 @@ class BatchedReplayBuffer:
         self.size[member] = min(self.size[member] + 1, self.capacity)
         self.n_added[member] += 1
 
+    def keep_members(self, keep: Sequence[int]) -> None:
+        """Drop every member not in ``keep`` (their transitions and generators)."""
+        idx = np.asarray(list(keep), dtype=np.int64)
+        for name in (
+            "obs",
+            "next_obs",
+            "actions",
+            "rewards",
+            "terminated",
+            "pos",
+            "size",
+            "n_added",
+        ):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[idx]))
+        self.rngs = [self.rngs[i] for i in idx]
+        self.n_members = len(idx)
+
     def sample(self, batch_size: int) -> dict[str, np.ndarray]:
         """``batch_size`` transitions per member, uniformly with replacement.
 

@@ -359,51 +359,58 @@ def train_runs(
         obs_dtype=obs_dtype,
     )
     obs = np.stack(obs_list)
-    active = np.ones(n, dtype=bool)
-    step_time = np.zeros(n)
+    # Agent/buffer slot j holds run members[j]; finished runs are compacted away, which
+    # leaves the other runs' computations exactly as they were (members never mix).
+    members = list(range(n))
+    active = np.ones(n, dtype=bool)  # per slot
+    step_time = np.zeros(n)  # per run
     t = 0
     t0 = time.perf_counter()
     while active.any():
         tick = time.perf_counter()
-        was_active = active.copy()
+        was_active = [members[j] for j in np.flatnonzero(active)]
         actions = agent.act(obs)
         to_resample = []
-        for i in np.flatnonzero(active):
-            run = runs[i]
+        for j in np.flatnonzero(active):
+            run = runs[members[j]]
             u = run.env.unwrapped
-            action = int(actions[i])
-            state = u.symbolic_state()
-            outcome = u.classify(action) if run.settings.method != "no_feedback" else "unknown"
-            next_obs, r_env, terminated, truncated, step_info = run.env.step(action)
+            action = int(actions[j])
+            if run.shaper.needs_sap:
+                state = u.symbolic_state()
+                outcome = u.classify(action)
+                next_obs, r_env, terminated, truncated, step_info = run.env.step(action)
+                sap = SAP(
+                    run.settings.game,
+                    run.episode,
+                    run.ep_steps,
+                    state,
+                    action,
+                    u.symbolic_state(),
+                    outcome,
+                )
+                reward = run.shaper.reward(sap, float(r_env), bool(terminated), run.episode)
+            else:
+                next_obs, r_env, terminated, truncated, step_info = run.env.step(action)
+                reward = float(r_env)
             run.rounds_won += bool(step_info.get("won", False))
-            sap = SAP(
-                run.settings.game,
-                run.episode,
-                run.ep_steps,
-                state,
-                action,
-                u.symbolic_state(),
-                outcome,
-            )
-            reward = run.shaper.reward(sap, float(r_env), bool(terminated), run.episode)
-            buffer.add(i, obs[i], action, reward, next_obs, bool(terminated))
+            buffer.add(j, obs[j], action, reward, next_obs, bool(terminated))
             run.ep_return += float(r_env)
             run.ep_steps += 1
             run.steps_since_sample += 1
             run.result.env_steps += 1
             if terminated or truncated:
-                self_done = _end_episode(run, progress)
+                finished = _end_episode(run, progress)
                 next_obs, _ = run.env.reset()
-                to_resample.append(i)
-                if self_done:
-                    active[i] = False
+                to_resample.append(int(j))
+                if finished:
+                    active[j] = False
             elif run.steps_since_sample >= bdqn_settings.thompson_period:
-                to_resample.append(i)
-            obs[i] = next_obs
+                to_resample.append(int(j))
+            obs[j] = next_obs
         if to_resample:
             agent.resample(to_resample)
-            for i in to_resample:
-                runs[i].steps_since_sample = 0
+            for j in to_resample:
+                runs[members[j]].steps_since_sample = 0
         t += 1
         if t >= bdqn_settings.learning_starts:
             if t % bdqn_settings.train_frequency == 0:
@@ -412,8 +419,16 @@ def train_runs(
                 agent.update_target()
             if t % bdqn_settings.posterior_update_period == 0:
                 agent.update_posterior(buffer)
+        n_done = int((~active).sum())
+        if n_done and active.any() and n_done * 4 >= len(members):
+            keep = [int(j) for j in np.flatnonzero(active)]
+            agent.keep_members(keep)
+            buffer.keep_members(keep)
+            obs = np.ascontiguousarray(obs[keep])
+            members = [members[j] for j in keep]
+            active = np.ones(len(members), dtype=bool)
         # Each run active in this lockstep is charged an equal share of its time.
-        step_time[was_active] += (time.perf_counter() - tick) / int(was_active.sum())
+        step_time[was_active] += (time.perf_counter() - tick) / len(was_active)
     total = time.perf_counter() - t0
     logger.info("trained %d runs in %.1f s (%d locksteps)", n, total, t)
     out = []
@@ -422,6 +437,8 @@ def train_runs(
         run.result.wall_time_s = run.started + float(step_time[i])
         if hasattr(run.shaper, "n_errp"):
             run.result.info["n_errp"] = run.shaper.n_errp
+        if hasattr(run.shaper, "diagnostics"):
+            run.result.info.update(run.shaper.diagnostics())
         run.env.close()
         out.append(run.result)
     return out
@@ -465,3 +482,40 @@ def train(settings: Settings, progress: ProgressFn | None = None) -> Result:
     started = time.perf_counter()
     runs = train_runs([(settings, seed) for seed in settings.seeds], progress)
     return Result(settings, runs, time.perf_counter() - started)
+
+
+def train_json(
+    settings: dict[str, Any],
+    out_dir: str | Path | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, Any]:
+    """JSON in, JSON out: what a Celery task calls.
+
+    Parameters
+    ----------
+    settings : dict
+        :meth:`Settings.to_dict` output (unknown keys are refused).
+    out_dir : path, optional
+        Where to write ``settings.json``, ``result.json`` and ``episodes.csv``.
+    progress : callable, optional
+        ``progress(done, total)`` in episode units (total = seeds x max_episodes).
+
+    Returns
+    -------
+    result : dict
+        :meth:`Result.to_dict`.
+    """
+    parsed = Settings.from_dict(settings)
+    total = parsed.max_episodes * len(parsed.seeds)
+    done = 0
+
+    def advance(units: int) -> None:
+        nonlocal done
+        done += units
+        if progress is not None:
+            progress(done, total)
+
+    result = train(parsed, advance)
+    if out_dir is not None:
+        result.write(out_dir)
+    return result.to_dict()

@@ -221,6 +221,35 @@ class FeatureNet(nn.Module):
         return self.mlp(x)
 
 
+def select_members_(module: nn.Module, n_members: int, keep: torch.Tensor) -> None:
+    """Keep only members ``keep`` (indices) of every parameter of ``module``, in place.
+
+    Parameters have the member on dimension 0 (grouped-conv weights ``(R * out, ...)`` are
+    viewed as ``(R, out, ...)``); modules with an ``n_members`` attribute are updated.
+    """
+    for sub in module.modules():
+        for name, p in list(sub.named_parameters(recurse=False)):
+            data = p.data.reshape(n_members, -1, *p.shape[1:])[keep]
+            data = data.reshape(len(keep) * (p.shape[0] // n_members), *p.shape[1:])
+            setattr(sub, name, nn.Parameter(data.contiguous(), requires_grad=p.requires_grad))
+        if hasattr(sub, "n_members"):
+            sub.n_members = len(keep)
+
+
+def select_member_tensors(
+    tensors: Sequence[torch.Tensor], n_members: int, keep: torch.Tensor
+) -> list[torch.Tensor]:
+    """The same selection for plain tensors shaped like parameters (optimizer state)."""
+    out = []
+    for t in tensors:
+        if t.dim() == 0:
+            out.append(t.clone())
+            continue
+        data = t.reshape(n_members, -1, *t.shape[1:])[keep]
+        out.append(data.reshape(len(keep) * (t.shape[0] // n_members), *t.shape[1:]).contiguous())
+    return out
+
+
 def clip_grad_norm_per_member(
     params: Sequence[nn.Parameter], n_members: int, max_norm: float
 ) -> None:

@@ -86,10 +86,18 @@ def aggregate(results: Sequence[Result]) -> dict[str, Any]:
                 res.settings.feedback.label: _summarise_runs(res.runs, res.settings.max_episodes)
                 for res in group
             }
-            accs = [r.info.get("label_accuracy") for res in group for r in res.runs]
-            accs = [a for a in accs if a is not None]
-            if accs:
-                entry["label_accuracy"] = _stats(accs)
+            for key in ("label_accuracy", "aux_reward_positive_share", "aux_reward_mean"):
+                values = [r.info.get(key) for res in group for r in res.runs]
+                values = [v for v in values if v is not None]
+                if values:
+                    entry[key] = _stats(values)
+            first_wins = [
+                r.successes.index(True) + 1 if any(r.successes) else None
+                for res in group
+                for r in res.runs
+            ]
+            entry["first_win_episode"] = _stats([w for w in first_wins if w is not None])
+            entry["n_never_won"] = sum(w is None for w in first_wins)
             rl[game][label] = entry
     nf = rl.get("maze", {}).get("no_feedback")
     if nf is not None:
@@ -355,6 +363,16 @@ def render_markdown(data: dict[str, Any], results: Sequence[Result]) -> str:
     lines += [
         "",
         "Runs that did not complete within the cap count at the cap (a lower bound on their mean).",
+        "",
+        "| method | first win (episode) | never won | auxiliary reward > 0 (share of steps) | mean auxiliary reward |",
+        "|---|---|---|---|---|",
+    ]
+    for label, entry in rl.items():
+        lines.append(
+            f"| {label} | {_fmt(entry.get('first_win_episode'))} | {entry.get('n_never_won', 0)} "
+            f"| {_fmt(entry.get('aux_reward_positive_share'), 2)} | {_fmt(entry.get('aux_reward_mean'), 3)} |"
+        )
+    lines += [
         "",
         "## Headline figures (measured)",
         "",

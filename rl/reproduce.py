@@ -78,7 +78,7 @@ class Plan:
     decoding_subjects: tuple[str, ...] = COHORT
     decoding_actions: int = 500
     decoding_folds: int = 10
-    max_episodes: int = 600
+    max_episodes: int = 500
     quick: bool = False
 
 
@@ -88,8 +88,11 @@ QUICK_PLAN = Plan(
     subjects=ROBUSTNESS_SUBJECTS,
     decoding_actions=300,
     decoding_folds=5,
+    max_episodes=300,
     quick=True,
 )
+"""3 seeds, the two robustness subjects for every method, a 300-episode cap (runs that
+never complete set the wall time: 300 x 200 steps), a lighter decoding evaluation."""
 
 
 def experiments(plan: Plan, labels_cache: str | None = None) -> list[Settings]:

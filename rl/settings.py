@@ -87,22 +87,29 @@ class BDQNSettings:
     before its value has propagated back along the 30-step path; 10,000 keeps ~50 of them."""
     learning_starts: int = 200
     """Environment steps (one full losing episode) before the first gradient step."""
-    train_frequency: int = 1
-    """Environment steps per gradient step. Every step: the networks are tiny and sample
-    efficiency (episodes to complete) is what the experiments measure."""
+    train_frequency: int = 4
+    """Environment steps per gradient step (DQN's, SB3's and BDQN's 4). Exploration is driven
+    by the posterior, which is updated every ``posterior_update_period`` steps regardless."""
     target_update_period: int = 500
     """Steps between hard copies of the feature network into the target network."""
-    posterior_update_period: int = 500
+    posterior_update_period: int = 20
     """Steps between recomputations of the per-action posteriors from the whole replay buffer
-    (with the target network's features, right after a target update when the periods
-    coincide). BDQN recomputes them at a fixed period, as here."""
-    thompson_period: int = 100
-    """Steps between Thompson samples of the head weights (BDQN's T_sample), and a new sample
-    at the start of every episode. Holding one sample for many steps gives deep (episode-long)
-    exploration; re-drawing within a 200-step episode lets an agent stuck against a wall
-    under one sample try another."""
-    prior_var: float = 1e-3
-    """Prior variance sigma_0^2 of the head weights (the reference implementation's 0.001)."""
+    (exactly: the target network's features of stored transitions are cached between target
+    updates, so an update only adds the new transitions). Thompson sampling can only steer
+    away from what the posterior already knows: with 500 steps between updates an agent
+    stuck against a wall kept its stale uncertainty for two and a half episodes."""
+    thompson_period: int = 1
+    """Steps between Thompson samples of the head weights (BDQN's T_sample), plus a new
+    sample at every episode start. In a maze where most actions bump into a wall, a sample
+    held for many steps is a fixed deterministic policy that loops or pushes against a wall
+    until it is re-drawn (held for 100 steps, the agent never left the first five cells in
+    12,000 steps); drawn every step, the agent prefers the actions the posterior is least sure
+    of in each state."""
+    prior_var: float = 1e-2
+    """Prior variance sigma_0^2 of the head weights. The reference used 0.001 with 512 Atari
+    features; with 65 features of norm ~2-3 here, 0.01 gives an untried action a prior Q
+    standard deviation of ~0.2-0.3, the scale of the maze's values (0.23 at the start, 1 at
+    the target)."""
     noise_var: float = 1e-2
     """Observation noise variance sigma_n^2 of the Bayesian regression. The reference used 1
     for Atari's clipped rewards with thousands of steps per episode; the maze's returns lie in
@@ -294,7 +301,7 @@ class Settings:
     component scaled to [0, 1]) or ``pixels`` (the rendered frame, via a wrapper)."""
     pixel_cell_px: int = 4
     """``pixels`` only: pixels per grid cell of the rendered frame (4: a 40x40 maze frame)."""
-    max_episodes: int = 600
+    max_episodes: int = 500
     """Episode cap of a run; a run that has not completed by then is reported as not
     completed (its complete episode is censored at the cap), never dropped."""
     success_window: int = 32

@@ -79,6 +79,8 @@ class Shaper(ABC):
 
     feedback: FeedbackSource | None = None
     queries_before_training: int = 0
+    needs_sap: bool = True
+    """False when :meth:`reward` ignores the transition (the trainer then builds no SAP)."""
     info: dict[str, Any]
 
     def __init__(self) -> None:
@@ -95,6 +97,8 @@ class Shaper(ABC):
 
 class NoShaping(Shaper):
     """The environment reward as it is (no feedback)."""
+
+    needs_sap = False
 
     def reward(self, sap: SAP, r_env: float, terminated: bool, episode: int) -> float:
         return r_env
@@ -143,6 +147,9 @@ class RewardModelShaper(Shaper):
         self.feedback = feedback
         self.queries_before_training = feedback.n_queries
         self._cache: dict[tuple, float] = {}
+        self.n_steps = 0
+        self.n_positive = 0
+        self.aux_sum = 0.0
 
     def aux_reward(self, sap: SAP, terminated: bool) -> float:
         key = (sap.state, sap.action, sap.next_state, bool(terminated))
@@ -161,7 +168,20 @@ class RewardModelShaper(Shaper):
 
     def reward(self, sap: SAP, r_env: float, terminated: bool, episode: int) -> float:
         weight = beta(episode, self.settings) if self.use_beta else 1.0
-        return r_env + weight * self.aux_reward(sap, terminated)
+        aux = self.aux_reward(sap, terminated)
+        self.n_steps += 1
+        self.n_positive += aux > 0
+        self.aux_sum += aux
+        return r_env + weight * aux
+
+    def diagnostics(self) -> dict[str, float]:
+        """Mean auxiliary reward over the steps taken and the share of steps where it was
+        positive (a share near 1 means the agent is paid for simply moving around)."""
+        n = max(self.n_steps, 1)
+        return {
+            "aux_reward_mean": self.aux_sum / n,
+            "aux_reward_positive_share": self.n_positive / n,
+        }
 
 
 # --------------------------------------------------------------------------- data

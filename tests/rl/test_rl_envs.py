@@ -54,3 +54,16 @@ def test_pixel_observations_train(fast):
     b = train(settings).runs[0]
     assert a.env_steps == 40
     assert a.steps == b.steps and a.returns == b.returns
+
+
+def test_pixel_members_compact(fast):
+    from rl.experiment import train_runs
+
+    base = Settings(
+        observation="pixels",
+        max_episode_steps=30,
+        bdqn=fast(learning_starts=10, buffer_size=200, target_update_period=20),
+    )
+    alone = train_runs([(base.replace(max_episodes=3), 2)])[0]
+    mixed = train_runs([(base.replace(max_episodes=1), 1), (base.replace(max_episodes=3), 2)])
+    assert mixed[1].steps == alone.steps and mixed[1].returns == alone.returns

@@ -104,7 +104,7 @@ def test_report_writes_the_required_keys(tmp_path):
         assert "std" in entry["complete_episode"]
         assert entry["queries"]["mean"] is not None
     nf = saved["rl"]["maze"]["no_feedback"]
-    assert nf["n_censored"] == 1 and nf["complete_episode"]["mean"] == (200 + 600 + 180) / 3
+    assert nf["n_censored"] == 1 and nf["complete_episode"]["mean"] == (200 + 300 + 180) / 3
     assert saved["rl"]["maze"]["full_access"]["queries"]["mean"] == 2000  # oracle runs excluded
     assert "oracle_p0.80" in saved["calibration"]
     assert data["headline"]["query_reduction_robust_20"] > 0.7
