@@ -28,23 +28,24 @@ from errp.paths import var_dir  # noqa: E402
 VAR_DIR = var_dir()
 
 
-def _secret_key() -> str:
-    if os.environ.get("DJANGO_SECRET_KEY"):
-        return os.environ["DJANGO_SECRET_KEY"]
-    path = VAR_DIR / "secret_key"
+def _secret(env_var: str, file_name: str, length: int = 50) -> str:
+    """The secret in ``env_var``, else one generated once and kept in ``var/<file_name>``."""
+    if os.environ.get(env_var):
+        return os.environ[env_var]
+    path = VAR_DIR / file_name
     if not path.exists():
-        # O_EXCL: two processes starting at once never overwrite each other's key.
+        # O_EXCL: two processes starting at once never overwrite each other's secret.
         try:
             fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
         except FileExistsError:
             pass
         else:
             with os.fdopen(fd, "w") as handle:
-                handle.write(secrets.token_urlsafe(50))
+                handle.write(secrets.token_urlsafe(length))
     return path.read_text().strip()
 
 
-SECRET_KEY = _secret_key()
+SECRET_KEY = _secret("DJANGO_SECRET_KEY", "secret_key")
 DEBUG = os.environ.get("DJANGO_DEBUG", "") == "1"
 ALLOWED_HOSTS = [
     h.strip() for h in os.environ.get("DJANGO_ALLOWED_HOSTS", "127.0.0.1,localhost").split(",")
@@ -196,27 +197,12 @@ LOGGING = {
 #                              process (default 16; the rest wait, see studies/throttle.py).
 
 
-def _study_key_secret() -> str:
-    if os.environ.get("ERRP_PARTICIPANT_KEY_SECRET"):
-        return os.environ["ERRP_PARTICIPANT_KEY_SECRET"]
-    path = VAR_DIR / "participant_key_secret"
-    if not path.exists():
-        try:
-            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-        except FileExistsError:
-            pass
-        else:
-            with os.fdopen(fd, "w") as handle:
-                handle.write(secrets.token_urlsafe(48))
-    return path.read_text().strip()
-
-
 def _rate(value: str) -> tuple[int, int]:
     count, _, seconds = value.partition("/")
     return int(count), int(seconds or 60)
 
 
-STUDIES_KEY_SECRET = _study_key_secret()
+STUDIES_KEY_SECRET = _secret("ERRP_PARTICIPANT_KEY_SECRET", "participant_key_secret", 48)
 STUDIES_RATE_LIMITS = {
     "api": _rate(os.environ.get("ERRP_STUDY_API_RATE", "240/60")),
     "entry": _rate(os.environ.get("ERRP_STUDY_ENTRY_RATE", "60/60")),
