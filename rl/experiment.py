@@ -36,7 +36,7 @@ from games.sap import SAP
 from rl.bdqn import BDQN
 from rl.buffers import BatchedReplayBuffer
 from rl.envs import make_env, rounds_to_win, state_nvec
-from rl.feedback import make_feedback
+from rl.feedback import FeedbackSource, make_feedback
 from rl.settings import TRAJECTORY_METHODS, Settings
 from rl.shaping import (
     FullAccessShaper,
@@ -248,17 +248,25 @@ def _seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
     )
 
 
-def make_shaper(settings: Settings, seed: int, n_actions: int) -> Shaper:
+def make_shaper(
+    settings: Settings, seed: int, n_actions: int, feedback: FeedbackSource | None = None
+) -> Shaper:
     """The shaping of ``settings.method`` for one seed (labelling and reward fitting
-    included, for the trajectory methods)."""
+    included, for the trajectory methods).
+
+    ``feedback``, when given, is the observer instead of the one ``settings.feedback``
+    describes (a live rig source: :mod:`rig.live_train`)."""
     streams = _seed_streams(seed)
     method = settings.method
     if method == "no_feedback":
         return NoShaping()
     fresh = FULL_ACCESS_FRESH_EPOCHS if method == "full_access" else None
-    feedback = make_feedback(
-        settings.feedback, np.random.default_rng(streams["feedback"]), fresh_epochs_per_pair=fresh
-    )
+    if feedback is None:
+        feedback = make_feedback(
+            settings.feedback,
+            np.random.default_rng(streams["feedback"]),
+            fresh_epochs_per_pair=fresh,
+        )
     if method == "full_access":
         return FullAccessShaper(feedback, settings.shaping.full_access_penalty)
     assert method in TRAJECTORY_METHODS
@@ -305,6 +313,7 @@ def make_shaper(settings: Settings, seed: int, n_actions: int) -> Shaper:
 def train_runs(
     specs: Sequence[tuple[Settings, int]],
     progress: ProgressFn | None = None,
+    feedback: FeedbackSource | None = None,
 ) -> list[RunResult]:
     """Train runs ``(settings, seed)`` together; they must share ``Settings.batch_key()``.
 
@@ -315,6 +324,9 @@ def train_runs(
         Called with a number of episode units done: 1 per finished episode, plus the rest of
         a run's ``max_episodes`` budget when it completes early (so the total is the sum of
         ``max_episodes``).
+    feedback : FeedbackSource, optional
+        The observer of a single run (``len(specs) == 1``), instead of the one its settings
+        describe: a live rig observer, who can watch one agent at a time.
 
     Returns
     -------
@@ -325,6 +337,8 @@ def train_runs(
     keys = {s.batch_key() for s, _ in specs}
     if len(keys) != 1:
         raise ValueError("runs trained together must share the agent settings (batch_key)")
+    if feedback is not None and len(specs) != 1:
+        raise ValueError("an explicit feedback source observes one run, not a batch")
     torch.set_num_threads(1)
     base = specs[0][0]
     bdqn_settings = base.bdqn
@@ -335,7 +349,7 @@ def train_runs(
         started = time.perf_counter()
         env = make_env(settings)
         n_actions = int(env.action_space.n)
-        shaper = make_shaper(settings, seed, n_actions)
+        shaper = make_shaper(settings, seed, n_actions, feedback)
         result = RunResult(seed=int(seed))
         result.queries_before_training = shaper.n_queries
         result.info = dict(shaper.info)
@@ -472,15 +486,21 @@ def _end_episode(run: _Run, progress: ProgressFn | None) -> bool:
     return finished
 
 
-def train(settings: Settings, progress: ProgressFn | None = None) -> Result:
+def train(
+    settings: Settings,
+    progress: ProgressFn | None = None,
+    *,
+    feedback: FeedbackSource | None = None,
+) -> Result:
     """Train every seed of ``settings`` (together, batched) and return the :class:`Result`.
 
     Callable from tests, the CLI and a Celery task alike: ``settings`` is JSON-able
-    (:meth:`Settings.to_dict`), the result too (:meth:`Result.to_dict`).
+    (:meth:`Settings.to_dict`), the result too (:meth:`Result.to_dict`). ``feedback``
+    replaces the observer ``settings.feedback`` describes, for a single seed (a live rig).
     """
     logger.info("train %s: %s", settings.label, settings.to_json())
     started = time.perf_counter()
-    runs = train_runs([(settings, seed) for seed in settings.seeds], progress)
+    runs = train_runs([(settings, seed) for seed in settings.seeds], progress, feedback)
     return Result(settings, runs, time.perf_counter() - started)
 
 

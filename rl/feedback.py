@@ -335,6 +335,10 @@ def make_feedback(
         return NoFeedback()
     if settings.kind == "flip_oracle":
         return FlipOracle(settings.accuracy, rng)
+    if settings.kind == "live":
+        raise ValueError(
+            "live feedback comes from a rig: pass the observer as train(settings, feedback=...)"
+        )
     if settings.kind == "stored_session":
         return StoredSessionFeedback.from_json(settings.session_path)  # type: ignore[arg-type]
     subject = simulated_subject(settings)

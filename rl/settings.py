@@ -39,7 +39,7 @@ GAMES = ("wobble", "catch", "maze")
 METHODS = ("no_feedback", "full_access", "robust", "simple", "no_baseline", "no_beta")
 TRAJECTORY_METHODS = ("robust", "simple", "no_baseline", "no_beta")
 """Methods that query the observer only on the K MCTS trajectories given before training."""
-FEEDBACK_KINDS = ("none", "flip_oracle", "simulated_subject", "stored_session")
+FEEDBACK_KINDS = ("none", "flip_oracle", "simulated_subject", "stored_session", "live")
 OBSERVATIONS = ("onehot", "onehot_joint", "normalised", "pixels")
 
 T = TypeVar("T")
@@ -160,12 +160,13 @@ class BDQNSettings:
 class FeedbackSettings:
     """Which observer labels the agent's state-action pairs (see :mod:`rl.feedback`)."""
 
-    kind: Literal["none", "flip_oracle", "simulated_subject", "stored_session"] = "none"
+    kind: Literal["none", "flip_oracle", "simulated_subject", "stored_session", "live"] = "none"
     """``none``: no observer; ``flip_oracle``: the game's oracle with each label flipped with
     probability 1 - accuracy (a calibration device, never decoded EEG);
     ``simulated_subject``: a simulated subject's EEG epoch for each queried pair, decoded by
     an ErrP decoder trained on another game; ``stored_session``: decoded labels of a session
-    recorded earlier (a JSON file of SAP -> label)."""
+    recorded earlier (a JSON file of SAP -> label); ``live``: an observer on a rig, handed
+    to :func:`rl.experiment.train` as ``feedback=`` (``errp rig train``)."""
     accuracy: float = 0.8
     """``flip_oracle`` only: probability that a label equals the oracle's truth."""
     subject: str = "S01"
@@ -206,6 +207,8 @@ class FeedbackSettings:
             return f"oracle_p{self.accuracy:.2f}"
         if self.kind == "simulated_subject":
             return self.subject
+        if self.kind == "live":
+            return f"live:{self.subject}"
         return f"session:{self.session_path}"
 
     def to_dict(self) -> dict[str, Any]:

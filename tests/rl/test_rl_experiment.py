@@ -140,3 +140,30 @@ def test_finished_runs_are_compacted_away_without_changing_the_others(tiny):
     mixed = train_runs([(short, 1), (short, 2), (long, 7), (short, 3)])
     assert [r.n_episodes for r in mixed] == [2, 2, 14, 2]
     assert mixed[2].steps == alone.steps and mixed[2].returns == alone.returns
+
+
+def test_an_explicit_feedback_source_observes_a_single_run(tiny):
+    """A live observer (the rig's) replaces the settings' one and is asked every step."""
+    from rl.feedback import FeedbackSource, oracle_labels
+
+    class CountingOracle(FeedbackSource):
+        name = "counting oracle"
+
+        def __init__(self):
+            super().__init__()
+            self.seen = []
+
+        def _label(self, saps):
+            self.seen.extend(saps)
+            return oracle_labels(saps)
+
+    observer = CountingOracle()
+    live = FeedbackSettings(kind="live", subject="P01")
+    settings = tiny(method="full_access", max_episodes=5, seeds=(0,), feedback=live)
+    with pytest.raises(ValueError, match="rig"):
+        train(settings)
+    result = train(settings, feedback=observer)
+    run = result.runs[0]
+    assert observer.n_queries == run.queries == len(observer.seen) > 0
+    with pytest.raises(ValueError, match="one run"):
+        train(tiny(method="full_access", seeds=(0, 1), feedback=live), feedback=CountingOracle())
