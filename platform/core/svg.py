@@ -138,8 +138,15 @@ def heatmap(
     cell: int = 64,
     row_title: str = "",
     column_title: str = "",
+    hover: str = "{row} → {column}",
+    show_values: bool = True,
 ) -> SafeString:
-    """A labelled matrix (e.g. zero-shot AUC, train game x test game), colour from low to high."""
+    """A labelled matrix (e.g. zero-shot AUC, train game x test game), colour from low to high.
+
+    ``hover`` formats each cell's tooltip title (``{row}``, ``{column}``; the value follows);
+    ``show_values`` prints the value in the cell (off for small cells). Missing values (None,
+    NaN) are drawn grey.
+    """
     left, top = 90, 40
     width, height = left + cell * len(columns) + 10, top + cell * len(rows) + 10
     parts = [
@@ -167,11 +174,12 @@ def heatmap(
             colour = f"rgb({int(255 - 208 * t)},{int(255 - 144 * t)},{int(255 - 33 * t)})"
             ink = "#fff" if t > 0.6 else "#1d2330"
             parts.append(
-                f'<rect x="{x}" y="{y}" width="{cell}" height="{cell}" fill="{colour}" stroke="#fff"><title>{escape(rows[i])} → {escape(columns[j])}: {value:.3f}</title></rect>'
+                f'<rect x="{x}" y="{y}" width="{cell}" height="{cell}" fill="{colour}" stroke="#fff"><title>{escape(hover.format(row=rows[i], column=columns[j]))}: {value:.3f}</title></rect>'
             )
-            parts.append(
-                f'<text x="{x + cell / 2:.0f}" y="{y + cell / 2 + 4:.0f}" text-anchor="middle" font-size="13" fill="{ink}">{value:.2f}</text>'
-            )
+            if show_values:
+                parts.append(
+                    f'<text x="{x + cell / 2:.0f}" y="{y + cell / 2 + 4:.0f}" text-anchor="middle" font-size="{13 if cell >= 48 else 10}" fill="{ink}">{value:.2f}</text>'
+                )
     if row_title:
         parts.append(
             f'<text x="12" y="{top + cell * len(rows) / 2:.0f}" font-size="12" transform="rotate(-90 12 {top + cell * len(rows) / 2:.0f})" text-anchor="middle">{escape(row_title)}</text>'

@@ -150,3 +150,163 @@ def rl_rows(experiments: list[dict]) -> list[dict]:
             }
         )
     return rows
+
+
+# --------------------------------------------------------------------------- subjectivity
+PAPER_SUBJECTIVITY = {
+    "per_user_std": {"errp": 0.28, "non_errp": 0.14},
+    "per_sap": {"errp": (0.75, 0.13), "non_errp": (0.75, 0.07), "levene_p": 0.023},
+    "accuracy": {"commission": 0.77, "omission": 0.72},
+    "top_commission": {"top5": 5, "top10": 9},
+    "saps": {"commission": 37, "omission": 34},
+}
+"""The paper's Maze subjectivity figures (12 subjects; section "Analysis of the dependence
+and subjectivity of errors"), printed beside ours, never in their place."""
+
+
+def subjectivity_results() -> tuple[Job | None, dict | None]:
+    """The newest finished subjectivity job and its result."""
+    job = latest_job(Job.Kind.SUBJECTIVITY)
+    return job, (job.result if job else None)
+
+
+def subjectivity_subject_rows(result: dict) -> list[dict]:
+    """Per subject: mean/std over SAPs of the per-SAP accuracy on ErrP and non-ErrP SAPs
+    (experiment 1), and the decoded TPR on correct and wrong moves."""
+    rows = []
+    per_subject = result["analyses"]["experiment1"]["per_subject"]
+    decoded = result.get("per_subject_decoded", {})
+    for subject in sorted(per_subject):
+        e, n = per_subject[subject]["errp"], per_subject[subject]["non_errp"]
+        d = decoded.get(subject, {})
+        rows.append(
+            {
+                "subject": subject,
+                "errp_accuracy_mean": e["mean"],
+                "errp_accuracy_std": e["std"],
+                "errp_saps": e["n_saps"],
+                "errp_trials": e["n_trials"],
+                "non_errp_accuracy_mean": n["mean"],
+                "non_errp_accuracy_std": n["std"],
+                "non_errp_saps": n["n_saps"],
+                "non_errp_trials": n["n_trials"],
+                "tpr_correct": d.get("tpr_correct"),
+                "tpr_incorrect": d.get("tpr_incorrect"),
+            }
+        )
+    average = result["analyses"]["experiment1"]["average"]
+    if rows:
+        rows.append(
+            {
+                "subject": "average",
+                "errp_accuracy_mean": average["errp_mean"],
+                "errp_accuracy_std": average["errp_std"],
+                "errp_saps": None,
+                "errp_trials": sum(r["errp_trials"] or 0 for r in rows),
+                "non_errp_accuracy_mean": average["non_errp_mean"],
+                "non_errp_accuracy_std": average["non_errp_std"],
+                "non_errp_saps": None,
+                "non_errp_trials": sum(r["non_errp_trials"] or 0 for r in rows),
+                "tpr_correct": _mean_of(r["tpr_correct"] for r in rows),
+                "tpr_incorrect": _mean_of(r["tpr_incorrect"] for r in rows),
+            }
+        )
+    return rows
+
+
+def _mean_of(values) -> float | None:
+    values = [v for v in values if v is not None]
+    return sum(values) / len(values) if values else None
+
+
+def _test_columns(test: dict | None, prefix: str) -> dict:
+    return {
+        f"{prefix}_statistic": test["statistic"] if test else None,
+        f"{prefix}_p": test["p_value"] if test else None,
+    }
+
+
+def subjectivity_sap_rows(result: dict) -> list[dict]:
+    """Experiment 2: per-SAP accuracy pooled over users, ErrP vs non-ErrP, Levene's test."""
+    exp2 = result["analyses"]["experiment2"]
+    test = _test_columns(exp2.get("levene"), "levene")
+    return [
+        {
+            "saps": kind.replace("_", "-").replace("errp", "ErrP"),
+            "n_saps": exp2[kind]["n_saps"],
+            "accuracy_mean": exp2[kind]["mean"],
+            "accuracy_std": exp2[kind]["std"],
+            **test,
+        }
+        for kind in ("errp", "non_errp")
+    ]
+
+
+def subjectivity_state_rows(result: dict) -> list[dict]:
+    """Per state: actions shown, wrong ones (oracle), decoded as errors, and (experiment 3)
+    the mean/std over users of their accuracy there on ErrP and non-ErrP SAPs."""
+    exp3 = result["analyses"].get("experiment3") or {}
+    rows = []
+    for cell in result.get("trials", []):
+        state = cell["state"]
+        row = {
+            "state": ":".join(str(v) for v in state),
+            "actions": cell["actions"],
+            "wrong": cell["wrong"],
+            "commission": cell["commission"],
+            "omission": cell["omission"],
+            "decoded_error": cell["decoded_error"],
+            "wrong_share": cell["wrong"] / cell["actions"] if cell["actions"] else None,
+            "decoded_error_share": cell["decoded_error"] / cell["actions"]
+            if cell["actions"]
+            else None,
+        }
+        for kind in ("errp", "non_errp"):
+            grid = exp3.get(kind)
+            inside = grid and len(state) == 2 and 0 <= state[0] < len(grid["mean"])
+            inside = inside and 0 <= state[1] < len(grid["mean"][state[0]])
+            row[f"{kind}_accuracy_mean"] = grid["mean"][state[0]][state[1]] if inside else None
+            row[f"{kind}_accuracy_std"] = grid["std"][state[0]][state[1]] if inside else None
+        rows.append(row)
+    return rows
+
+
+def subjectivity_commission_rows(result: dict) -> list[dict]:
+    """Experiment 4: commission vs omission ErrP SAPs (counts, mean per-SAP accuracy, how
+    many of the 5 / 10 best-decoded ErrP SAPs are commissions, Mann-Whitney U)."""
+    exp4 = result["analyses"]["experiment4"]
+    test = _test_columns(exp4.get("mannwhitney"), "mannwhitney")
+    return [
+        {
+            "error": kind,
+            "n_saps": exp4["n_saps"][kind],
+            "accuracy_mean": exp4["mean_accuracy"][kind],
+            "top5": exp4["top5_commission"]
+            if kind == "commission"
+            else min(5, exp4["n_saps"]["commission"] + exp4["n_saps"]["omission"])
+            - exp4["top5_commission"],
+            "top10": exp4["top10_commission"]
+            if kind == "commission"
+            else min(10, exp4["n_saps"]["commission"] + exp4["n_saps"]["omission"])
+            - exp4["top10_commission"],
+            **test,
+        }
+        for kind in ("commission", "omission")
+    ]
+
+
+def state_grid(result: dict, value: str) -> list[list[float | None]] | None:
+    """A per-state quantity as a grid (Maze), None where no action started or off-grid.
+
+    ``value``: ``wrong_share``, ``decoded_error_share``, ``errp_accuracy_mean``,
+    ``non_errp_accuracy_mean`` (a column of :func:`subjectivity_state_rows`).
+    """
+    shape = result.get("grid_shape")
+    if not shape:
+        return None
+    grid: list[list[float | None]] = [[None] * shape[1] for _ in range(shape[0])]
+    for row in subjectivity_state_rows(result):
+        r, c = (int(v) for v in row["state"].split(":"))
+        if 0 <= r < shape[0] and 0 <= c < shape[1]:
+            grid[r][c] = row[value]
+    return grid

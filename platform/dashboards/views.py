@@ -75,16 +75,94 @@ def rl(request):
     return render(request, "dashboards/rl.html", context)
 
 
-def _rl_table(_result) -> list[dict]:
+def _subjectivity_figures(result: dict) -> dict:
+    figures = {}
+    per_subject = result["analyses"]["experiment1"]["per_subject"]
+    subjects = sorted(per_subject)
+    if subjects:
+        figures["subjects"] = svg.heatmap(
+            subjects,
+            ["ErrP SAPs", "non-ErrP SAPs"],
+            [
+                [per_subject[s]["errp"]["mean"], per_subject[s]["non_errp"]["mean"]]
+                for s in subjects
+            ],
+            low=0.5,
+            high=1.0,
+            cell=56,
+            row_title="subject",
+            column_title="mean per-SAP accuracy",
+        )
+    shape = result.get("grid_shape")
+    if shape:
+        rows = [str(r) for r in range(shape[0])]
+        columns = [str(c) for c in range(shape[1])]
+        maps = {
+            "wrong_share": "share of the state's actions that were wrong (oracle)",
+            "decoded_error_share": "share of the state's actions decoded as errors",
+            "errp_accuracy_mean": "accuracy on wrong actions (mean over users)",
+            "non_errp_accuracy_mean": "accuracy on correct actions (mean over users)",
+        }
+        figures["maps"] = [
+            {
+                "key": key,
+                "title": title,
+                "svg": svg.heatmap(
+                    rows,
+                    columns,
+                    selectors.state_grid(result, key),
+                    low=0.0,
+                    high=1.0,
+                    cell=30,
+                    row_title="row",
+                    column_title="column",
+                    hover="state {row}:{column}",
+                    show_values=False,
+                ),
+            }
+            for key, title in maps.items()
+        ]
+    return figures
+
+
+@staff_required
+def subjectivity(request):
+    job, result = selectors.subjectivity_results()
+    context = {"job": job, "paper": selectors.PAPER_SUBJECTIVITY}
+    if result:
+        context.update(
+            result=result,
+            subjects=selectors.subjectivity_subject_rows(result),
+            saps=selectors.subjectivity_sap_rows(result),
+            commission=selectors.subjectivity_commission_rows(result),
+            states=selectors.subjectivity_state_rows(result),
+            figures=_subjectivity_figures(result),
+            analyses=result["analyses"],
+        )
+    return render(request, "dashboards/subjectivity.html", context)
+
+
+def _rl_rows(_result) -> list[dict]:
     _job, experiments = selectors.rl_results()
     return selectors.rl_rows(experiments)
 
 
 TABLES = {
-    "rl-methods": _rl_table,
-    "decoding-summary": selectors.decoding_summary_rows,
-    "decoding-subjects": selectors.decoding_subject_rows,
-    "zero-shot": selectors.zero_shot_rows,
+    # name: (where the result comes from, how it becomes rows)
+    "rl-methods": (lambda: (None, True), _rl_rows),
+    "decoding-summary": (selectors.decoding_results, selectors.decoding_summary_rows),
+    "decoding-subjects": (selectors.decoding_results, selectors.decoding_subject_rows),
+    "zero-shot": (selectors.decoding_results, selectors.zero_shot_rows),
+    "subjectivity-subjects": (
+        selectors.subjectivity_results,
+        selectors.subjectivity_subject_rows,
+    ),
+    "subjectivity-saps": (selectors.subjectivity_results, selectors.subjectivity_sap_rows),
+    "subjectivity-states": (selectors.subjectivity_results, selectors.subjectivity_state_rows),
+    "subjectivity-commission": (
+        selectors.subjectivity_results,
+        selectors.subjectivity_commission_rows,
+    ),
 }
 
 
@@ -104,14 +182,12 @@ def decoding(request):
 
 @staff_required
 def table_csv(request, table: str):
-    rows_of = TABLES.get(table)
-    if rows_of is None:
+    entry = TABLES.get(table)
+    if entry is None:
         raise Http404(f"no table {table!r}")
-    if rows_of is _rl_table:
-        rows = _rl_table(None)
-    else:
-        _job, result = selectors.decoding_results()
-        rows = rows_of(result) if result else []
+    results_of, rows_of = entry
+    _job, result = results_of()
+    rows = rows_of(result) if result else []
     response = HttpResponse(selectors.table_to_csv(rows), content_type="text/csv")
     response["Content-Disposition"] = f'attachment; filename="{table}.csv"'
     return response

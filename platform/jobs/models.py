@@ -19,9 +19,14 @@ class Job(models.Model):
         DEMO_LAB = "demo_lab", "Seed the demo lab (simulated cohort sessions)"
         DECODER = "decoder", "Train a decoder"
         ZEROSHOT = "zeroshot", "Zero-shot matrix"
+        SUBJECTIVITY = "subjectivity", "Subjectivity analyses (one game, several subjects)"
         RL = "rl", "RL experiment"
         RL_RUN = "rl_run", "One RL run (part of an RL experiment)"
         REPRODUCE = "reproduce", "Reproduce the paper"
+        REPRODUCE_DECODING = (
+            "reproduce_decoding",
+            "The decoding stage of a paper reproduction (part of one)",
+        )
 
     class Status(models.TextChoices):
         QUEUED = "queued"

@@ -11,6 +11,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+GAME_ORDER = ("maze", "catch", "wobble")
+
 
 class SettingsError(ValueError):
     """Job settings that do not validate; the message names the field and the problem."""
@@ -163,6 +165,7 @@ def _load_sessions(ids: list[int], progress: Progress, share: float) -> tuple[di
                 "subject": subject,
                 "game": game,
                 "epochs": len(epochs.saps),
+                "description": raw.info.get("description") or "",
             }
         )
         progress(share * index / len(recordings), f"loaded recording {index}/{len(recordings)}")
@@ -170,28 +173,54 @@ def _load_sessions(ids: list[int], progress: Progress, share: float) -> tuple[di
 
 
 def _run_decoder(settings: dict, progress: Progress) -> dict:
-    """10-fold CV of the decoder per subject and game (AUC, sensitivity, specificity)."""
+    """10-fold CV of the decoder per subject and game (AUC, sensitivity, specificity), the
+    final models, and per game the figures the manual-vs-ErrP comparison shows."""
     from eeg.decoding import ErrPDecoder
     from eeg.evaluation import within_game
     from eeg.models import save_model
+    from jobs.decoded import decode_time_ms, errp_figure, session_source
 
     sessions, loaded = _load_sessions(settings["recordings"], progress, 0.2)
     progress(0.25, "cross-validating")
     within = within_game(sessions, n_splits=settings["n_splits"], seed=settings["seed"])
     models = []
-    if progress.artifact_dir is not None:
-        progress(0.9, "fitting the final models on all epochs")
-        for subject, games in sessions.items():
-            for game, epochs in games.items():
-                known = epochs.y >= 0
-                model = ErrPDecoder().fit(epochs.X[known], epochs.y[known])
+    decode_ms: dict[str, list[float]] = {}
+    progress(0.9, "fitting the final models on all epochs")
+    for subject, games in sessions.items():
+        for game, epochs in games.items():
+            known = epochs.y >= 0
+            model = ErrPDecoder().fit(epochs.X[known], epochs.y[known])
+            decode_ms.setdefault(game, []).append(decode_time_ms(model, epochs.X[known]))
+            if progress.artifact_dir is not None:
                 name = f"decoder-{subject}-{game}.errp.npz"
                 save_model(
                     progress.artifact_dir / name, model, ch_names=epochs.ch_names, sfreq=epochs.sfreq,
                     provenance={"subject": subject, "game": game, "epochs": int(known.sum()), "job": progress.job_id},
                 )  # fmt: skip
                 models.append(name)
-    return {"recordings": loaded, "within_game": within, "models": models}
+    figures = []
+    for game in sorted(decode_ms, key=lambda g: (GAME_ORDER.index(g) if g in GAME_ORDER else 9, g)):
+        subjects = [s for s in within["per_subject"] if game in within["per_subject"][s]]
+        rates = [
+            (
+                within["per_subject"][s][game]["specificity"],
+                within["per_subject"][s][game]["sensitivity"],
+            )
+            for s in subjects
+        ]
+        source = session_source([e["description"] for e in loaded if e["game"] == game])
+        epochs = next(sessions[s][game] for s in subjects)
+        figures.append(
+            errp_figure(
+                game=game,
+                label=f"decoder job, {settings['n_splits']}-fold CV, {len(subjects)} subjects ({source})",
+                source=source,
+                per_subject_rates=rates,
+                epoch_end_s=float(epochs.times[-1]),
+                decode_ms=decode_ms[game],
+            )
+        )
+    return {"recordings": loaded, "within_game": within, "models": models, "errp_figures": figures}
 
 
 def _run_zeroshot(settings: dict, progress: Progress) -> dict:
@@ -219,27 +248,52 @@ def _run_zeroshot(settings: dict, progress: Progress) -> dict:
 
 
 def _validate_demo(settings: dict) -> dict:
-    unknown = set(settings) - {"subjects", "actions", "seed"}
+    unknown = set(settings) - {"subjects", "actions", "seed", "subjectivity_subjects"}
     if unknown:
         raise SettingsError(f"unknown settings field(s): {', '.join(sorted(unknown))}")
     return {
         "subjects": _int_field(settings, "subjects", 5, 1, 12),
         "actions": _int_field(settings, "actions", 150, 20, 2000),
         "seed": _int_field(settings, "seed", 0, 0, 2**31 - 1),
+        "subjectivity_subjects": _int_field(settings, "subjectivity_subjects", 12, 0, 12),
     }
 
 
-def _run_demo(settings: dict, progress: Progress) -> dict:
-    """Simulate the cohort's observation sessions of the three games, store each through the
-    upload service the rig API uses, then queue the zero-shot job over them."""
-    import tempfile
+SUBJECTIVITY_COHORT_PREFIX = "c12-"
+"""Subject codes of the 12-subject cohort's Maze sessions (``c12-S01``...): other simulated
+people than the 5-subject cohort's ``S01``..., so they must not share its codes."""
+
+
+def _store_simulated(subject, code: str, game: str, actions: int, seed: int, folder) -> int:
+    """Simulate one session, store it through the upload service; the recording's id."""
     from pathlib import Path
 
     from django.core.files.uploadedfile import SimpleUploadedFile
 
-    from eeg.simulate import cohort, simulate_session
-    from jobs.services import job_create
+    from eeg.simulate import simulate_session
     from recordings.services import UploadRejected, recording_upload
+
+    raw = simulate_session(subject, game, actions, seed=seed)
+    path = Path(folder) / f"{code}_{game}_raw.fif"
+    raw.save(path, verbose="error", overwrite=True)
+    upload = SimpleUploadedFile(path.name, path.read_bytes())
+    try:
+        recording = recording_upload(upload=upload, subject_code=code, game=game)
+    except UploadRejected as rejection:
+        if rejection.code != "duplicate":  # a rerun finds what the first run stored
+            raise RuntimeError(f"{path.name}: {rejection.message}") from None
+        recording = rejection.existing
+    return recording.pk
+
+
+def _run_demo(settings: dict, progress: Progress) -> dict:
+    """Simulate the cohort's observation sessions of the three games and the 12-subject
+    cohort's Maze sessions, store each through the upload service the rig API uses, then
+    queue the zero-shot job and the subjectivity job over them."""
+    import tempfile
+
+    from eeg.simulate import cohort, cohort12
+    from jobs.services import job_create
 
     subjects = (
         cohort(5)[: settings["subjects"]]
@@ -247,31 +301,24 @@ def _run_demo(settings: dict, progress: Progress) -> dict:
         else _cohort12(settings["subjects"])
     )
     games = ("maze", "catch", "wobble")
-    ids, total = [], len(subjects) * len(games)
+    pairs = [(s, s.subject_id, g) for s in subjects for g in games]
+    maze12 = [
+        (s, SUBJECTIVITY_COHORT_PREFIX + s.subject_id, "maze")
+        for s in cohort12()[: settings["subjectivity_subjects"]]
+    ]
+    ids, ids12, total = [], [], len(pairs) + len(maze12)
     with tempfile.TemporaryDirectory() as folder:
-        for index, (subject, game) in enumerate(((s, g) for s in subjects for g in games), 1):
+        for index, (subject, code, game) in enumerate(pairs + maze12, 1):
             seed = settings["seed"] * 1000 + index
-            raw = simulate_session(subject, game, settings["actions"], seed=seed)
-            path = Path(folder) / f"{subject.subject_id}_{game}_raw.fif"
-            raw.save(path, verbose="error", overwrite=True)
-            upload = SimpleUploadedFile(path.name, path.read_bytes())
-            try:
-                recording = recording_upload(
-                    upload=upload, subject_code=subject.subject_id, game=game
-                )
-            except UploadRejected as rejection:
-                if rejection.code != "duplicate":  # a rerun finds what the first run stored
-                    raise RuntimeError(f"{path.name}: {rejection.message}") from None
-                recording = rejection.existing
-            ids.append(recording.pk)
-            progress(
-                index / total * 0.95,
-                f"stored session {index}/{total} ({subject.subject_id} {game})",
-            )
+            pk = _store_simulated(subject, code, game, settings["actions"], seed, folder)
+            (ids if index <= len(pairs) else ids12).append(pk)
+            progress(index / total * 0.95, f"stored session {index}/{total} ({code} {game})")
     # One job: the zero-shot result carries the within-game CV as well, and a single long job
     # leaves the worker's second process free for short tasks.
-    zero_shot = job_create(kind="zeroshot", settings={"recordings": ids})
-    return {"recordings": ids, "queued_jobs": {"zeroshot": zero_shot.pk}}
+    queued = {"zeroshot": job_create(kind="zeroshot", settings={"recordings": ids}).pk}
+    if len(ids12) >= 2:
+        queued["subjectivity"] = job_create(kind="subjectivity", settings={"recordings": ids12}).pk
+    return {"recordings": ids, "subjectivity_recordings": ids12, "queued_jobs": queued}
 
 
 def _cohort12(n: int):
@@ -376,7 +423,20 @@ def rl_gather(settings: dict, children_results: list[dict]) -> dict:
     return {"experiments": out}
 
 
+def _validate_subjectivity(settings: dict) -> dict:
+    from jobs.subjectivity import validate
+
+    return validate(settings)
+
+
+def _run_subjectivity(settings: dict, progress: Progress) -> dict:
+    from jobs.subjectivity import run
+
+    return run(settings, progress)
+
+
 RUNNERS: dict[str, Runner] = {
+    "subjectivity": Runner(_validate_subjectivity, _run_subjectivity),
     "rl": Runner(_validate_rl, lambda settings, progress: {}),  # fans out: see jobs.tasks
     "rl_run": Runner(_validate_rl_run, _run_rl_runs),
     "demo_lab": Runner(_validate_demo, _run_demo),

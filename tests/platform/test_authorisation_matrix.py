@@ -48,6 +48,8 @@ MATRIX = [
     ("get", "/dashboards/", PAGE),
     ("get", "/dashboards/decoding/", PAGE),
     ("get", "/dashboards/tables/zero-shot.csv", PAGE),
+    ("get", "/dashboards/subjectivity/", PAGE),
+    ("get", "/dashboards/tables/subjectivity-states.csv", PAGE),
     ("get", "/jobs/", PAGE),
     ("get", "/jobs/{job}/", PAGE),
     ("get", "/jobs/{job}.json", PAGE),

@@ -127,16 +127,24 @@ def test_the_demo_lab_job_stores_simulated_sessions_and_queues_decoding(settings
     from recordings.models import Recording
 
     settings.MEDIA_ROOT = tmp_path / "media"
-    job = job_create(kind="demo_lab", settings={"subjects": 1, "actions": 30})
+    job = job_create(
+        kind="demo_lab", settings={"subjects": 1, "actions": 30, "subjectivity_subjects": 2}
+    )
     run_job.run(job.pk)  # the task's body in this process
     job.refresh_from_db()
     assert job.status == "succeeded", job.error
-    recordings = Recording.objects.order_by("game")
+    recordings = Recording.objects.filter(pk__in=job.result["recordings"]).order_by("game")
     assert [r.game for r in recordings] == ["catch", "maze", "wobble"]
     assert all(r.subject.code == "S01" and r.n_markers == 30 for r in recordings)
+    cohort12 = Recording.objects.filter(pk__in=job.result["subjectivity_recordings"])
+    assert sorted(cohort12.values_list("subject__code", "game")) == [
+        ("c12-S01", "maze"),
+        ("c12-S02", "maze"),
+    ]
     queued = Job.objects.filter(pk__in=job.result["queued_jobs"].values())
-    assert list(queued.values_list("kind", flat=True)) == ["zeroshot"]
+    assert sorted(queued.values_list("kind", flat=True)) == ["subjectivity", "zeroshot"]
     assert queued.get(kind="zeroshot").settings["recordings"] == sorted(r.pk for r in recordings)
+    assert queued.get(kind="subjectivity").settings["recordings"] == sorted(r.pk for r in cohort12)
 
 
 def test_seed_demo_lab_queues_once():
