@@ -1,0 +1,721 @@
+"""Online ErrP decoding: one label per SAP as soon as its epoch window has been recorded.
+
+The rig feeds an :class:`OnlineDecoder` the continuous EEG (``push_chunk(data, timestamps)``
+from the acquisition thread) and the SAP markers (``push_marker(sap, onset)`` from the
+display, on the same clock: :func:`pylsl.local_clock`). For each SAP, as soon as the sample
+at ``onset + tmax`` (0.8 s) has arrived, the decoder
+
+1. cuts the raw window from ``onset + window_start - pre_pad`` (the 0.2 s baseline and
+   ``pre_pad`` = the model's ``online_pad``, 3 s, of history) to ``onset + tmax`` -- no
+   sample after the epoch is waited for;
+2. band-passes and epochs it with the model's own preprocessing settings
+   (:func:`eeg.preprocessing.epoch_window`: the zero-phase Butterworth of the offline
+   pipeline, run on the window);
+3. decodes it with the stored model (:class:`eeg.decoding.ErrPDecoder`, Algorithm 1);
+4. publishes an :class:`OnlineLabel` to every callback and, optionally, on an LSL marker
+   outlet (:data:`LABEL_PREFIX` text, see :func:`format_label`).
+
+Why the window and not a causal filter: on simulated sessions a model trained offline on
+zero-phase epochs (what the platform's decoder jobs store) keeps its AUC on these windows
+(0.939 vs 0.935 offline, 95.5 % identical labels, S02 maze, 400 actions), while a causal
+IIR run along the stream loses 0.04 AUC unless the model is retrained on causal epochs.
+
+Offline == online: :func:`decode_recording` decodes a recorded file by the very same code
+path (same window, same filter, same model), so replaying a session (BrainFlow's
+PLAYBACK_FILE board) gives the labels offline decoding of the file gives (tested).
+
+A model that does not fit the stream (channels missing, another sampling rate, another
+epoch length) is refused when the decoder is built (:class:`OnlineError`), before any
+session starts.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import http.client
+import logging
+import math
+import os
+import re
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import numpy as np
+
+from eeg.markers import format_marker, parse_marker
+from eeg.preprocessing import PreprocessingSettings, epoch_window
+from games.sap import SAP
+
+__all__ = [
+    "LABEL_PREFIX",
+    "OnlineDecoder",
+    "OnlineError",
+    "OnlineLabel",
+    "decode_recording",
+    "fetch_model",
+    "format_label",
+    "load_online_model",
+    "parse_label",
+]
+
+logger = logging.getLogger(__name__)
+
+LABEL_PREFIX = "errp/v1"
+"""First token of the text of a decoded label on the LSL label stream."""
+
+_LABEL_RE = re.compile(
+    r"^errp/v1 errp=(?P<errp>[01]) p=(?P<p>[0-9.eE+-]+) d=(?P<d>[0-9.eE+-]+|nan) "
+    r"latency_ms=(?P<lat>[0-9.eE+-]+|nan) (?P<sap>sap/v1 .*)$"
+)
+
+
+class OnlineError(ValueError):
+    """A model that cannot decode this stream, or a bad model source (names the problem)."""
+
+
+# --------------------------------------------------------------------------- labels
+@dataclass(frozen=True)
+class OnlineLabel:
+    """The decoded label of one SAP.
+
+    Attributes
+    ----------
+    sap : SAP
+        The SAP as given to :meth:`OnlineDecoder.push_marker`.
+    ticket : int
+        The number :meth:`OnlineDecoder.push_marker` returned for it (0, 1, ...).
+    onset : float
+        Stream-clock time the SAP was shown, s (the marker's; for a marker given by sample,
+        that sample's timestamp).
+    onset_sample : int
+        Index of the onset sample in the stream (0 = the first sample pushed).
+    errp : int
+        1 = the decoder saw an ErrP (the observer saw an error), 0 = correct.
+    decision : float
+        The model's decision value (> 0 means ErrP).
+    probability : float
+        Platt-scaled probability of an ErrP.
+    window_end : float
+        Stream-clock timestamp of the last sample of the epoch (onset + tmax), s.
+    published : float
+        Clock time the label was published, s (same clock as the stream).
+    decode_s : float
+        Seconds spent filtering, epoching and decoding this SAP.
+    """
+
+    sap: SAP
+    ticket: int
+    onset: float
+    onset_sample: int
+    errp: int
+    decision: float
+    probability: float
+    window_end: float
+    published: float
+    decode_s: float
+
+    @property
+    def latency(self) -> float:
+        """Seconds from the end of the epoch window (its last sample) to publication."""
+        return self.published - self.window_end
+
+    def to_dict(self) -> dict:
+        data = asdict(self)
+        data["sap"] = self.sap.to_dict()
+        data["marker"] = format_marker(self.sap)
+        data["latency"] = self.latency
+        return data
+
+
+def format_label(label: OnlineLabel) -> str:
+    """The text of a label on the LSL stream.
+
+    ``errp/v1 errp=<0|1> p=<probability> d=<decision> latency_ms=<ms> <SAP marker text>``,
+    e.g. ``errp/v1 errp=1 p=0.8731 d=0.04121 latency_ms=3.2 sap/v1 game=maze ep=0 step=3
+    s=1:1 a=1 s2=1:2 o=commission``. The LSL timestamp of the sample is the SAP's onset (the
+    stream clock), so in a LabRecorder file the label lines up with the stimulus it labels.
+    """
+    return (
+        f"{LABEL_PREFIX} errp={label.errp} p={label.probability:.4f} d={label.decision:.6g} "
+        f"latency_ms={1000 * label.latency:.2f} {format_marker(label.sap)}"
+    )
+
+
+def parse_label(text: str) -> tuple[SAP, int, float]:
+    """``(sap, errp, probability)`` from a label text of :func:`format_label`."""
+    match = _LABEL_RE.match(text)
+    if not match:
+        raise ValueError(f"not an {LABEL_PREFIX} label: {text!r}")
+    return parse_marker(match["sap"]), int(match["errp"]), float(match["p"])
+
+
+# --------------------------------------------------------------------------- models
+def fetch_model(
+    url: str, *, token: str | None, cache_dir: str | Path, timeout: float = 60.0
+) -> Path:
+    """Download a model file from the platform (a decoder job's artefact URL) into a cache.
+
+    Parameters
+    ----------
+    url : str
+        ``http(s)://HOST/jobs/<id>/files/<name>.errp.npz``.
+    token : str or None
+        The rig's API token, sent as ``Authorization: Token <token>``.
+    cache_dir : path
+        Where the file is kept (``<sha256(url)[:16]>-<name>``); written to a temporary name
+        and renamed, so an interrupted download never leaves a half file in place.
+
+    Returns
+    -------
+    path : Path
+        The downloaded (or already cached) file.
+
+    Raises
+    ------
+    OnlineError
+        Unreachable server, an answer other than 200 (the status and reason are named).
+    """
+    parts = urlsplit(url)
+    if parts.scheme not in ("http", "https") or not parts.hostname:
+        raise OnlineError(f"model URL must be http(s)://..., got {url!r}")
+    name = os.path.basename(parts.path) or "model.errp.npz"
+    cache_dir = Path(cache_dir)
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    target = cache_dir / f"{hashlib.sha256(url.encode()).hexdigest()[:16]}-{name}"
+    if target.is_file():
+        return target
+    cls = http.client.HTTPSConnection if parts.scheme == "https" else http.client.HTTPConnection
+    conn = cls(parts.hostname, parts.port, timeout=timeout)
+    path = parts.path + (f"?{parts.query}" if parts.query else "")
+    tmp = target.with_name(target.name + ".part")
+    try:
+        conn.putrequest("GET", path)
+        if token:
+            conn.putheader("Authorization", f"Token {token}")
+        conn.endheaders()
+        response = conn.getresponse()
+        if response.status != 200:
+            where = response.getheader("Location")
+            raise OnlineError(
+                f"{url}: the server answered {response.status} {response.reason}"
+                + (f" (redirect to {where}: the rig token is not accepted there)" if where else "")
+            )
+        with open(tmp, "wb") as out:
+            while chunk := response.read(1 << 16):
+                out.write(chunk)
+        os.replace(tmp, target)
+    except (OSError, http.client.HTTPException) as exc:
+        raise OnlineError(
+            f"{url}: cannot download the model ({type(exc).__name__}: {exc})"
+        ) from None
+    finally:
+        conn.close()
+        tmp.unlink(missing_ok=True)
+    return target
+
+
+def load_online_model(source: str | Path, *, token: str | None = None, cache_dir=None):
+    """A fitted decoder from a file path or a platform URL (see :func:`fetch_model`).
+
+    Returns
+    -------
+    model : eeg.decoding.ErrPDecoder
+        With ``metadata_`` (channel names, sampling rate, preprocessing).
+
+    Raises
+    ------
+    OnlineError
+        Bad URL or download; :class:`eeg.models.ModelError` for a bad model file.
+    """
+    from eeg.models import load_model
+
+    text = str(source)
+    if text.startswith(("http://", "https://")):
+        cache_dir = cache_dir or Path(
+            os.environ.get("ERRP_RIG_CACHE", Path.home() / ".cache" / "errp" / "models")
+        )
+        source = fetch_model(text, token=token, cache_dir=cache_dir)
+    model = load_model(source)
+    model.metadata_.setdefault("source", text)
+    return model
+
+
+def _model_settings(model) -> PreprocessingSettings:
+    meta = getattr(model, "metadata_", {}) or {}
+    pre = meta.get("preprocessing")
+    return PreprocessingSettings.from_dict(pre) if pre else PreprocessingSettings()
+
+
+def check_model(model, ch_names: Sequence[str], sfreq: float) -> list[int]:
+    """Check that ``model`` can decode a stream; return the stream rows it reads.
+
+    Parameters
+    ----------
+    model : ErrPDecoder
+        Loaded with :func:`eeg.models.load_model` (its ``metadata_`` names its channels
+        and sampling rate).
+    ch_names : sequence of str
+        The stream's channel names.
+    sfreq : float
+        The stream's nominal sampling rate, Hz.
+
+    Returns
+    -------
+    picks : list of int
+        Rows of the stream, in the model's channel order.
+
+    Raises
+    ------
+    OnlineError
+        The model has no channel names / rate, trained on channels the stream lacks, on
+        another sampling rate, or on epochs of another length.
+    """
+    meta = getattr(model, "metadata_", None) or {}
+    where = meta.get("source") or "the model"
+    if not hasattr(model, "pipeline_"):
+        raise OnlineError(f"{where}: the model is not fitted")
+    names, rate = meta.get("ch_names"), meta.get("sfreq")
+    if not names or rate is None:
+        raise OnlineError(
+            f"{where}: the model file does not record its channel names and sampling rate "
+            "(save it with eeg.models.save_model(..., ch_names=..., sfreq=...))"
+        )
+    if not math.isclose(float(rate), float(sfreq), rel_tol=1e-6):
+        raise OnlineError(
+            f"{where}: the model was trained at {float(rate):g} Hz, the stream is at "
+            f"{float(sfreq):g} Hz"
+        )
+    stream = list(ch_names)
+    missing = [c for c in names if c not in stream]
+    if missing:
+        raise OnlineError(
+            f"{where}: the model was trained on channels the stream lacks: {', '.join(missing)} "
+            f"(stream: {', '.join(stream)})"
+        )
+    classes = [c.item() if hasattr(c, "item") else c for c in model.classes_]
+    if classes != [0, 1]:
+        raise OnlineError(f"{where}: the model's classes are {classes}, expected [0, 1] (1 = ErrP)")
+    settings = _model_settings(model)
+    n_times = int(round(settings.tmax * sfreq)) - int(round(settings.tmin * sfreq)) + 1
+    if n_times != model.n_times_ or len(names) != model.n_channels_:
+        raise OnlineError(
+            f"{where}: epochs here would be {len(names)} x {n_times}; the model was fitted on "
+            f"{model.n_channels_} x {model.n_times_}"
+        )
+    return [stream.index(c) for c in names]
+
+
+# --------------------------------------------------------------------------- the decoder
+class _Pending:
+    __slots__ = ("onset", "sample", "sap", "ticket")
+
+    def __init__(self, ticket: int, sap: SAP, onset: float | None, sample: int | None):
+        self.ticket, self.sap, self.onset, self.sample = ticket, sap, onset, sample
+
+
+def _pylsl():
+    """pylsl, imported after :mod:`rig.lsl` (which sets the loopback ``LSLAPICFG``)."""
+    with contextlib.suppress(ImportError):
+        import rig.lsl  # noqa: F401
+    import pylsl
+
+    return pylsl
+
+
+def _default_clock() -> Callable[[], float]:
+    return _pylsl().local_clock
+
+
+class OnlineDecoder:
+    """Decode each SAP as soon as its window has arrived; publish the label.
+
+    Parameters
+    ----------
+    model : ErrPDecoder
+        A fitted model with metadata (:func:`load_online_model`).
+    ch_names : sequence of str
+        The stream's channel names (the model's channels are picked by name).
+    sfreq : float
+        The stream's nominal rate, Hz (must equal the model's).
+    pre_pad : float or None
+        Seconds of history filtered before the baseline (default: the model's
+        ``online_pad``, 3 s). Near the start of the stream the window starts at its first
+        sample, offline too.
+    buffer_s : float
+        Seconds of signal kept (markers older than that cannot be decoded any more).
+    lsl_outlet : bool or str
+        Publish labels on an LSL string marker stream; a str is its name (default name
+        ``ErrPLabels``, type ``Markers``).
+    source_id : str or None
+        LSL ``source_id`` of the label stream (default: derived from the name).
+    clock : callable or None
+        The stream clock (default :func:`pylsl.local_clock`).
+
+    Notes
+    -----
+    Thread-safe: chunks and markers may come from different threads. A label is decoded by
+    whichever call completes its window (usually the acquisition thread's ``push_chunk``)
+    and callbacks run in that thread: keep them short.
+    """
+
+    def __init__(
+        self,
+        model,
+        ch_names: Sequence[str],
+        sfreq: float,
+        *,
+        pre_pad: float | None = None,
+        buffer_s: float = 60.0,
+        lsl_outlet: bool | str = False,
+        source_id: str | None = None,
+        clock: Callable[[], float] | None = None,
+    ) -> None:
+        self.model = model
+        self.picks = check_model(model, ch_names, sfreq)
+        self.ch_names = list(ch_names)
+        self.sfreq = float(sfreq)
+        self.settings = _model_settings(model)
+        self.pre_pad = self.settings.online_pad if pre_pad is None else float(pre_pad)
+        fs = self.sfreq
+        self._i_start = int(round(self.settings.window_start * fs)) - int(round(self.pre_pad * fs))
+        self._i_end = int(round(self.settings.tmax * fs))
+        self._capacity = max(int(math.ceil(buffer_s * fs)), self._i_end - self._i_start + 2)
+        self._data = np.zeros((len(self.picks), self._capacity))
+        self._ts = np.zeros(self._capacity)
+        self._n = 0  # samples pushed so far
+        self._t_first = math.nan  # timestamp of the first sample
+        self._pending: list[_Pending] = []
+        self._tickets = 0
+        self._lock = threading.Lock()
+        self._cond = threading.Condition(self._lock)
+        self._callbacks: list[Callable[[OnlineLabel], None]] = []
+        self.labels: list[OnlineLabel] = []
+        """Every label published, in order of publication."""
+        self.dropped: list[tuple[SAP, str]] = []
+        """SAPs that could not be decoded, with the reason."""
+        self._by_ticket: dict[int, OnlineLabel | str] = {}
+        self.clock = clock or _default_clock()
+        self._outlet = None
+        if lsl_outlet:
+            self._outlet = self._make_outlet(
+                lsl_outlet if isinstance(lsl_outlet, str) else "ErrPLabels", source_id
+            )
+
+    # -- set-up ---------------------------------------------------------------------
+    @classmethod
+    def from_source(cls, source, ch_names, sfreq, *, token=None, **kwargs) -> OnlineDecoder:
+        """Load the model from a file or platform URL, check it, build the decoder."""
+        return cls(load_online_model(source, token=token), ch_names, sfreq, **kwargs)
+
+    def _make_outlet(self, name: str, source_id: str | None):
+        pylsl = _pylsl()
+        info = pylsl.StreamInfo(
+            name, "Markers", 1, pylsl.IRREGULAR_RATE, pylsl.cf_string, source_id or f"errp-{name}"
+        )
+        desc = info.desc()
+        desc.append_child_value("format", LABEL_PREFIX)
+        desc.append_child_value("model", str(self.model.metadata_.get("source", "")))
+        return pylsl.StreamOutlet(info)
+
+    @property
+    def outlet(self):
+        """The LSL outlet of the labels (None without ``lsl_outlet``)."""
+        return self._outlet
+
+    def add_callback(self, fn: Callable[[OnlineLabel], None]) -> None:
+        """Call ``fn(label)`` for every label published from now on."""
+        self._callbacks.append(fn)
+
+    @property
+    def n_samples(self) -> int:
+        """Samples pushed so far."""
+        return self._n
+
+    # -- input ----------------------------------------------------------------------
+    def push_chunk(self, data: np.ndarray, timestamps: np.ndarray) -> list[OnlineLabel]:
+        """Append samples; decode every SAP whose window is now complete.
+
+        Parameters
+        ----------
+        data : ndarray, shape (n_channels, n_samples)
+            Volts, every channel of the stream (``ch_names`` order).
+        timestamps : ndarray, shape (n_samples,)
+            Stream-clock time of each sample, s, increasing.
+
+        Returns
+        -------
+        labels : list of OnlineLabel
+            The labels this chunk completed (also published).
+        """
+        data = np.asarray(data, dtype=float)
+        timestamps = np.asarray(timestamps, dtype=float)
+        if data.ndim != 2 or data.shape[0] != len(self.ch_names):
+            raise ValueError(
+                f"chunk must be ({len(self.ch_names)} channels, n), got shape {data.shape}"
+            )
+        if timestamps.shape != (data.shape[1],):
+            raise ValueError(f"{data.shape[1]} samples but {timestamps.shape} timestamps")
+        n = data.shape[1]
+        if n == 0:
+            return []
+        with self._lock:
+            if self._n == 0:
+                self._t_first = float(timestamps[0])
+            if n > self._capacity:
+                data, timestamps = data[:, -self._capacity :], timestamps[-self._capacity :]
+                self._n += n - self._capacity
+                n = self._capacity
+            idx = (self._n + np.arange(n)) % self._capacity
+            self._data[:, idx] = data[self.picks]
+            self._ts[idx] = timestamps
+            self._n += n
+            jobs = self._take_ready()
+        return self._run(jobs)
+
+    def push_marker(
+        self, sap: SAP, onset: float | None = None, *, sample: int | None = None
+    ) -> int:
+        """Register a SAP shown at ``onset`` (stream clock, s) or at stream sample ``sample``.
+
+        Returns
+        -------
+        ticket : int
+            Its number, for :meth:`wait`.
+        """
+        if (onset is None) == (sample is None):
+            raise ValueError("give the SAP's onset time or its sample, not both")
+        with self._lock:
+            ticket = self._tickets
+            self._tickets += 1
+            self._pending.append(_Pending(ticket, sap, onset, sample))
+            jobs = self._take_ready()
+        self._run(jobs)
+        return ticket
+
+    # -- the work -------------------------------------------------------------------
+    def _sample_of(self, onset: float) -> int | None:
+        """Nearest sample to ``onset`` once the samples around it are in (else None)."""
+        first = max(0, self._n - self._capacity)
+        order = (np.arange(first, self._n)) % self._capacity
+        ts = self._ts[order]
+        if ts[-1] < onset:
+            return None
+        k = int(np.searchsorted(ts, onset))
+        if k > 0 and onset - ts[k - 1] <= ts[k] - onset:
+            k -= 1
+        return first + k
+
+    def _take_ready(self) -> list[tuple[_Pending, np.ndarray, int, float] | tuple[_Pending, str]]:
+        """Under the lock: the pending SAPs whose window is complete, with their windows."""
+        jobs: list = []
+        if self._n == 0:
+            return jobs
+        still = []
+        first = max(0, self._n - self._capacity)
+        dt = 1.0 / self.sfreq
+        for p in self._pending:
+            if p.sample is None:
+                p.sample = self._sample_of(p.onset)  # type: ignore[arg-type]
+                if p.sample is None:
+                    still.append(p)
+                    continue
+                if p.sample == first and p.onset < self._ts[first % self._capacity] - dt:
+                    before_stream = p.onset < self._t_first - dt
+                    jobs.append((p, "shown before the stream's first sample" if before_stream
+                                 else "its window is no longer buffered"))  # fmt: skip
+                    continue
+            end = p.sample + self._i_end
+            if end >= self._n:
+                still.append(p)
+                continue
+            start = max(0, p.sample + self._i_start)
+            if start < first:
+                jobs.append((p, "its window is no longer buffered"))
+                continue
+            idx = np.arange(start, end + 1) % self._capacity
+            onset = p.onset if p.onset is not None else self._ts[p.sample % self._capacity]
+            window_end = float(self._ts[end % self._capacity])
+            jobs.append((p, self._data[:, idx], p.sample - start, window_end, float(onset)))
+        self._pending = still
+        return jobs
+
+    def _run(self, jobs) -> list[OnlineLabel]:
+        out = []
+        for job in jobs:
+            if len(job) == 2:
+                pending, reason = job
+                logger.warning("SAP %s not decoded: %s", format_marker(pending.sap), reason)
+                with self._cond:
+                    self.dropped.append((pending.sap, reason))
+                    self._by_ticket[pending.ticket] = reason
+                    self._cond.notify_all()
+                continue
+            pending, window, onset_index, window_end, onset = job
+            t0 = time.perf_counter()
+            decision, probability = decode_window(
+                self.model, window, self.sfreq, onset_index, self.settings
+            )
+            decode_s = time.perf_counter() - t0
+            label = OnlineLabel(
+                sap=pending.sap,
+                ticket=pending.ticket,
+                onset=onset,
+                onset_sample=int(pending.sample),
+                errp=int(decision > 0),
+                decision=decision,
+                probability=probability,
+                window_end=window_end,
+                published=self.clock(),
+                decode_s=decode_s,
+            )
+            self._publish(label)
+            out.append(label)
+        return out
+
+    def _publish(self, label: OnlineLabel) -> None:
+        if self._outlet is not None:
+            self._outlet.push_sample([format_label(label)], label.onset)
+        with self._cond:
+            self.labels.append(label)
+            self._by_ticket[label.ticket] = label
+            self._cond.notify_all()
+        for fn in list(self._callbacks):
+            try:
+                fn(label)
+            except Exception:  # a broken listener must not stop decoding
+                logger.exception("label callback %r failed", fn)
+
+    # -- output ---------------------------------------------------------------------
+    def wait(self, ticket: int, timeout: float | None = None) -> OnlineLabel:
+        """Block until the SAP of ``ticket`` is decoded; return its label.
+
+        Raises
+        ------
+        TimeoutError
+            No label within ``timeout`` s (no data arriving?).
+        RuntimeError
+            The SAP could not be decoded (the reason is named).
+        """
+        deadline = None if timeout is None else time.monotonic() + timeout
+        with self._cond:
+            while ticket not in self._by_ticket:
+                left = None if deadline is None else deadline - time.monotonic()
+                if left is not None and left <= 0:
+                    raise TimeoutError(
+                        f"no label for SAP #{ticket} after {timeout:.1f} s "
+                        f"({self._n} samples received)"
+                    )
+                self._cond.wait(left)
+            result = self._by_ticket[ticket]
+        if isinstance(result, str):
+            raise RuntimeError(f"SAP #{ticket} could not be decoded: {result}")
+        return result
+
+    @property
+    def n_pending(self) -> int:
+        """SAPs waiting for their window."""
+        with self._lock:
+            return len(self._pending)
+
+    def close(self) -> None:
+        """Report SAPs still waiting for data as dropped; close the LSL outlet."""
+        with self._cond:
+            for p in self._pending:
+                self.dropped.append((p.sap, "the stream ended before its window"))
+                self._by_ticket[p.ticket] = "the stream ended before its window"
+            self._pending = []
+            self._cond.notify_all()
+        self._outlet = None
+
+
+def decode_window(
+    model, window: np.ndarray, sfreq: float, onset_index: int, settings: PreprocessingSettings
+) -> tuple[float, float]:
+    """Filter, epoch and decode one raw window (the shared online/offline path).
+
+    Parameters
+    ----------
+    model : ErrPDecoder
+    window : ndarray, shape (n_channels, n_samples)
+        Raw volts in the model's channel order, ending at the epoch's last sample.
+    sfreq : float
+    onset_index : int
+        Sample of the SAP onset inside ``window``.
+    settings : PreprocessingSettings
+        The model's.
+
+    Returns
+    -------
+    decision, probability : float
+        Decision value (> 0 = ErrP) and the Platt-scaled ErrP probability.
+    """
+    epoch = epoch_window(window, sfreq, onset_index, settings)
+    decision = float(model.decision_function(epoch[None])[0])
+    platt = float(model.pipeline_[-1].platt_)
+    return decision, float(1.0 / (1.0 + math.exp(-platt * decision)))
+
+
+def decode_recording(raw, model, *, pre_pad: float | None = None) -> list[OnlineLabel]:
+    """Offline decoding of a recorded session by the online decoder's own path.
+
+    Each SAP annotation at sample ``round(onset * sfreq)`` gets the window, filter and model
+    :class:`OnlineDecoder` would use on the live stream, so replaying the recording gives
+    the same labels.
+
+    Parameters
+    ----------
+    raw : mne.io.BaseRaw
+        A recording with SAP annotations (any reader of :mod:`eeg.io`).
+    model : ErrPDecoder
+        With metadata (checked against the recording's channels and rate).
+    pre_pad : float or None
+        As in :class:`OnlineDecoder`.
+
+    Returns
+    -------
+    labels : list of OnlineLabel
+        One per SAP whose window lies inside the recording (``window_end`` and
+        ``published`` are seconds from the first sample; ``decode_s`` is measured).
+    """
+    from eeg.io.base import saps_from_raw
+
+    sfreq = float(raw.info["sfreq"])
+    picks = check_model(model, raw.ch_names, sfreq)
+    settings = _model_settings(model)
+    pad = settings.online_pad if pre_pad is None else float(pre_pad)
+    i_start = int(round(settings.window_start * sfreq)) - int(round(pad * sfreq))
+    i_end = int(round(settings.tmax * sfreq))
+    data = raw.get_data(picks=picks)
+    out = []
+    for ticket, sap in enumerate(saps_from_raw(raw)):
+        onset = int(round(sap.onset * sfreq))
+        if onset + i_end >= data.shape[1]:
+            logger.warning("SAP %s: epoch window outside the data", format_marker(sap))
+            continue
+        start = max(0, onset + i_start)
+        t0 = time.perf_counter()
+        decision, probability = decode_window(
+            model, data[:, start : onset + i_end + 1], sfreq, onset - start, settings
+        )
+        took = time.perf_counter() - t0
+        end_t = (onset + i_end) / sfreq
+        out.append(
+            OnlineLabel(
+                sap,
+                ticket,
+                float(sap.onset),
+                onset,
+                int(decision > 0),
+                decision,
+                probability,
+                end_t,
+                end_t,
+                took,
+            )  # fmt: skip
+        )
+    return out

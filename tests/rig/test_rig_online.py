@@ -1,0 +1,202 @@
+"""The online decoder: labels as soon as the window is in, the same as offline, checked models."""
+
+import os
+import tempfile
+import time
+import uuid
+
+import numpy as np
+import pytest
+
+from eeg.decoding import ErrPDecoder
+from eeg.models import ModelError, load_model, save_model
+from eeg.preprocessing import epochs_from_raw
+from eeg.simulate import cohort, simulate_session
+from games.sap import SAP
+from rig.online import (
+    OnlineDecoder,
+    OnlineError,
+    decode_recording,
+    format_label,
+    load_online_model,
+    parse_label,
+)
+
+
+def _lsl():
+    try:
+        import rig.lsl  # noqa: F401
+    except ImportError:  # before the rig's LSL module lands: the same loopback config
+        cfg = os.path.join(tempfile.mkdtemp(), "lsl_api.cfg")
+        with open(cfg, "w") as f:
+            f.write(
+                "[ports]\nIPv6 = disable\n[multicast]\nResolveScope = machine\n"
+                "[lab]\nKnownPeers = {127.0.0.1}\n"
+            )
+        os.environ["LSLAPICFG"] = cfg
+    import pylsl
+
+    return pylsl
+
+
+@pytest.fixture(scope="module")
+def model_path(tmp_path_factory):
+    """S02's decoder, trained on a simulated Catch session (the zero-shot set-up)."""
+    raw = simulate_session(cohort(5)[1], "catch", 240, seed=0)
+    epochs = epochs_from_raw(raw)
+    known = epochs.y >= 0
+    model = ErrPDecoder().fit(epochs.X[known], epochs.y[known])
+    path = tmp_path_factory.mktemp("model") / "S02-catch.errp.npz"
+    save_model(path, model, ch_names=epochs.ch_names, sfreq=epochs.sfreq)
+    return path
+
+
+@pytest.fixture(scope="module")
+def model(model_path):
+    return load_online_model(model_path)
+
+
+@pytest.fixture(scope="module")
+def session():
+    """A Maze session of the same subject, 1 action a second (unseen by the model)."""
+    return simulate_session(
+        cohort(5)[1], "maze", 90, seed=7, interval=1.0, pause=2.0, return_truth=True
+    )
+
+
+def _stream(raw, decoder, rng, *, t0=1000.0, markers_late=False):
+    """Push ``raw`` in chunks of 1-12 samples as an amplifier would; markers at their onset."""
+    from eeg.io.base import saps_from_raw
+
+    sf = raw.info["sfreq"]
+    data = raw.get_data()
+    saps = saps_from_raw(raw)
+    n, k, m = data.shape[1], 0, 0
+    tickets = []
+    while k < n:
+        size = int(rng.integers(1, 13))
+        ts = t0 + np.arange(k, min(n, k + size)) / sf
+        while not markers_late and m < len(saps) and t0 + saps[m].onset <= ts[-1]:
+            tickets.append(decoder.push_marker(saps[m], t0 + saps[m].onset))
+            m += 1
+        decoder.push_chunk(data[:, k : k + size], ts)
+        # late markers: each SAP's marker arrives 0.5 s after the frame was shown
+        while markers_late and m < len(saps) and t0 + saps[m].onset + 0.5 <= ts[-1]:
+            tickets.append(decoder.push_marker(saps[m], t0 + saps[m].onset))
+            m += 1
+        k += size
+    return tickets
+
+
+@pytest.mark.parametrize("markers_late", [False, True])
+def test_streamed_labels_equal_offline_decoding_of_the_recording(model, session, markers_late):
+    raw, truth = session
+    decoder = OnlineDecoder(model, raw.ch_names, raw.info["sfreq"], clock=time.monotonic)
+    seen = []
+    decoder.add_callback(seen.append)
+    tickets = _stream(raw, decoder, np.random.default_rng(3), markers_late=markers_late)
+    decoder.close()
+    offline = decode_recording(raw, model)
+    assert len(offline) == 90 and not decoder.dropped
+    assert [lab.ticket for lab in decoder.labels] == tickets == list(range(90))
+    assert seen == decoder.labels
+    assert [lab.errp for lab in decoder.labels] == [lab.errp for lab in offline]
+    np.testing.assert_allclose(
+        [lab.decision for lab in decoder.labels], [lab.decision for lab in offline], rtol=1e-9
+    )
+    assert [lab.onset_sample for lab in decoder.labels] == [lab.onset_sample for lab in offline]
+    # the labels carry information about the errors the simulated observer perceived
+    errp = np.array([lab.errp for lab in offline])
+    perceived = truth["errp"]
+    bacc = (errp[perceived].mean() + (1 - errp[~perceived]).mean()) / 2
+    assert bacc > 0.7, bacc
+
+
+def test_a_label_is_published_when_the_last_sample_of_its_window_arrives(model, session):
+    raw, _ = session
+    sf = raw.info["sfreq"]
+    data = raw.get_data()
+    decoder = OnlineDecoder(model, raw.ch_names, sf, clock=time.monotonic)
+    sap = SAP("maze", 0, 0, (1, 1), 1, (1, 2), "correct")
+    onset = 700  # sample of the onset
+    decoder.push_chunk(data[:, :onset], np.arange(onset) / sf)
+    ticket = decoder.push_marker(sap, onset / sf)
+    last = onset + int(round(0.8 * sf))  # the epoch's last sample
+    assert decoder.push_chunk(data[:, onset:last], np.arange(onset, last) / sf) == []
+    assert decoder.n_pending == 1
+    labels = decoder.push_chunk(data[:, last : last + 1], np.array([last / sf]))
+    assert len(labels) == 1 and labels[0].ticket == ticket and labels[0].onset_sample == onset
+    assert labels[0].window_end == pytest.approx(last / sf)
+    assert decoder.wait(ticket, timeout=0.1) is labels[0]
+
+
+def test_markers_outside_the_data_are_reported_not_lost(model, session):
+    raw, _ = session
+    sf = raw.info["sfreq"]
+    data = raw.get_data()
+    decoder = OnlineDecoder(model, raw.ch_names, sf, buffer_s=10, clock=time.monotonic)
+    sap = SAP("maze", 0, 0, (1, 1), 1, (1, 2), "correct")
+    early = decoder.push_marker(sap, 99.0)  # before the first sample (t = 100 s)
+    decoder.push_chunk(data[:, :2500], 100.0 + np.arange(2500) / sf)  # 20 s
+    with pytest.raises(RuntimeError, match="before the stream's first sample"):
+        decoder.wait(early, timeout=0.1)
+    old = decoder.push_marker(sap, 101.0)  # its window left the 10-s buffer
+    with pytest.raises(RuntimeError, match="no longer buffered"):
+        decoder.wait(old, timeout=0.1)
+    never = decoder.push_marker(sap, 119.9)
+    with pytest.raises(TimeoutError, match="no label"):
+        decoder.wait(never, timeout=0.05)
+    decoder.close()
+    with pytest.raises(RuntimeError, match="stream ended"):
+        decoder.wait(never, timeout=0.1)
+    assert len(decoder.dropped) == 3 and not decoder.labels
+
+
+def test_a_model_that_does_not_fit_the_stream_is_refused_before_the_session(
+    model, model_path, tmp_path
+):
+    names = list(model.metadata_["ch_names"])
+    with pytest.raises(OnlineError, match=r"trained at 125 Hz, the stream is at 250 Hz"):
+        OnlineDecoder(model, names, 250.0)
+    with pytest.raises(OnlineError, match=r"channels the stream lacks: Cz"):
+        OnlineDecoder(model, [c for c in names if c != "Cz"] + ["X1"], 125.0)
+    # extra stream channels are fine: the model's are picked by name, in its order
+    decoder = OnlineDecoder(model, ["AUX"] + names[::-1], 125.0)
+    assert [(["AUX"] + names[::-1])[i] for i in decoder.picks] == names
+    # a model file without channel names / rate cannot be checked: refused
+    bare = tmp_path / "bare.errp.npz"
+    save_model(bare, load_model(model_path))
+    with pytest.raises(OnlineError, match="does not record its channel names"):
+        OnlineDecoder(load_online_model(bare), names, 125.0)
+    with pytest.raises(ModelError, match="no such file"):
+        load_online_model(tmp_path / "missing.errp.npz")
+
+
+def test_labels_go_out_on_an_lsl_stream_stamped_at_the_saps_onset(model, session):
+    pylsl = _lsl()
+    raw, _ = session
+    name = f"ErrPLabels-{uuid.uuid4().hex[:8]}"
+    decoder = OnlineDecoder(model, raw.ch_names, raw.info["sfreq"], lsl_outlet=name, source_id=name)
+    streams = pylsl.resolve_byprop("name", name, timeout=5.0)
+    assert streams, "label stream not found on loopback"
+    inlet = pylsl.StreamInlet(streams[0])
+    inlet.open_stream(timeout=5.0)
+    time.sleep(0.2)
+    sub = raw.copy().crop(0, 20)
+    _stream(sub, decoder, np.random.default_rng(1), t0=50.0)
+    got = []
+    deadline = time.monotonic() + 5
+    while len(got) < len(decoder.labels) and time.monotonic() < deadline:
+        sample, ts = inlet.pull_sample(timeout=0.5)
+        if sample:
+            got.append((sample[0], ts))
+    assert len(decoder.labels) >= 15 and len(got) == len(decoder.labels)
+    for (text, ts), label in zip(got, decoder.labels, strict=True):
+        assert text == format_label(label)
+        sap, errp, p = parse_label(text)
+        assert (
+            sap == label.sap
+            and errp == label.errp
+            and p == pytest.approx(label.probability, abs=1e-4)
+        )
+        assert ts == pytest.approx(label.onset, abs=1e-6) == 50.0 + label.sap.onset
