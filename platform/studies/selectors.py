@@ -314,7 +314,32 @@ def errp_decoding_figures(*, game: str = "maze") -> list[dict]:
     - ``latency_ms``: time from the move's onset until the label is available (epoch end plus
       decoding time), or None.
 
-    No decoder evaluations are stored on the platform yet, so this returns an empty list and
-    the comparison page says so; nothing is made up in their place.
+    The evaluations are the ``errp_figures`` that finished decoder and subjectivity jobs
+    store with their result (:mod:`jobs.decoded`: out-of-fold decoded labels, the epoch's
+    end after the onset plus the measured single-epoch decoding time), newest first. With
+    none stored this is an empty list and the comparison page says so; nothing is made up
+    in their place.
     """
-    return []
+    from jobs.models import Job
+
+    jobs = Job.objects.filter(
+        kind__in=[Job.Kind.DECODER, Job.Kind.SUBJECTIVITY], status=Job.Status.SUCCEEDED
+    ).order_by("-finished_at", "-id")[:20]
+    figures = []
+    for job in jobs:
+        for figure in (job.result or {}).get("errp_figures", []):
+            if figure.get("game") != game:
+                continue
+            figures.append(
+                {
+                    "source": figure["source"],
+                    "label": f"ErrP, {figure['label']} (job {job.pk})",
+                    "n_subjects": figure["n_subjects"],
+                    "evaluated_at": job.finished_at,
+                    "tpr_correct": figure.get("tpr_correct"),
+                    "tpr_incorrect": figure.get("tpr_incorrect"),
+                    "latency_ms": figure.get("latency_ms"),
+                    "job": job.pk,
+                }
+            )
+    return figures
