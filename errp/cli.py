@@ -24,7 +24,7 @@ SUBCOMMANDS: tuple[tuple[str, str, str], ...] = (
     ("decode", "eeg.cli", "train, cross-validate and apply the ErrP decoder"),
     ("rl", "rl.cli", "train a Bayesian DQN agent with implicit human feedback"),
     ("reproduce", "rl.cli", "reproduce the paper's results end to end"),
-    ("rig", "rig.cli", "run a live observation session on an EEG rig"),
+    ("rig", "rig.cli", "live sessions on an EEG rig: observe, virtual-subject, train"),
     ("upload", "rig.cli", "upload session files to an ErrP Lab server"),
 )
 
