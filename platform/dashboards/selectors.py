@@ -123,6 +123,20 @@ def rl_results() -> tuple[Job | None, list[dict]]:
     return job, (job.result or {}).get("experiments", []) if job else []
 
 
+def reproduction() -> dict | None:
+    """The newest finished paper reproduction: its job, headline figures and stored files."""
+    job = latest_job(Job.Kind.REPRODUCE)
+    if job is None:
+        return None
+    names = list(job.artifacts.order_by("name").values_list("name", flat=True))
+    order = {"report.md": 0, "results.json": 1}
+    return {
+        "job": job,
+        "headline": (job.result or {}).get("headline", {}),
+        "files": sorted(names, key=lambda n: (order.get(n, 2 if n.endswith(".png") else 3), n)),
+    }
+
+
 def rl_rows(experiments: list[dict]) -> list[dict]:
     """Complete episode and queries per method (mean ± std over seeds), with the speed-up
     against no feedback and the query reduction against full access of the same job."""

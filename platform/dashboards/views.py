@@ -50,7 +50,11 @@ def _decoding_figures(result: dict) -> dict:
 @staff_required
 def rl(request):
     job, experiments = selectors.rl_results()
-    context = {"job": job, "rows": selectors.rl_rows(experiments) if experiments else []}
+    context = {
+        "job": job,
+        "rows": selectors.rl_rows(experiments) if experiments else [],
+        "reproduction": selectors.reproduction(),
+    }
     if experiments:
         length = max(len(e["success_rate_mean"]) for e in experiments)
         series = []

@@ -368,6 +368,8 @@ def _validate_rl_run(settings: dict) -> dict:
 
 def _run_rl_runs(settings: dict, progress: Progress) -> dict:
     """Train one chunk of runs (batched, as ``rl.sweep`` does in a process) and return them."""
+    import dataclasses
+
     import torch
 
     from rl.experiment import train_runs
@@ -383,7 +385,19 @@ def _run_rl_runs(settings: dict, progress: Progress) -> dict:
         done += units
         progress(min(done / total, 0.99), f"{done} episodes of at most {total}")
 
-    results = train_runs(runs, on_episodes)
+    if settings.get("share_labels"):
+        # The runs of this part share their labelled trajectories (a reproduction's robust_10
+        # is the first 10 of robust_20's); the labels are the same without the cache.
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="errp-labels-") as cache:
+            runs = [
+                (s.replace(shaping=dataclasses.replace(s.shaping, labels_cache=cache)), seed)
+                for s, seed in runs
+            ]
+            results = train_runs(runs, on_episodes)
+    else:
+        results = train_runs(runs, on_episodes)
     return {
         "runs": [
             [index, r.to_dict()] for index, r in zip(settings["indices"], results, strict=True)
@@ -435,7 +449,27 @@ def _run_subjectivity(settings: dict, progress: Progress) -> dict:
     return run(settings, progress)
 
 
+def _validate_reproduce(settings: dict) -> dict:
+    from jobs.reproduce import validate
+
+    return validate(settings)
+
+
+def _validate_reproduce_decoding(settings: dict) -> dict:
+    from jobs.reproduce import validate_decoding
+
+    return validate_decoding(settings)
+
+
+def _run_reproduce_decoding(settings: dict, progress: Progress) -> dict:
+    from jobs.reproduce import run_decoding
+
+    return run_decoding(settings, progress)
+
+
 RUNNERS: dict[str, Runner] = {
+    "reproduce": Runner(_validate_reproduce, lambda settings, progress: {}),  # fans out
+    "reproduce_decoding": Runner(_validate_reproduce_decoding, _run_reproduce_decoding),
     "subjectivity": Runner(_validate_subjectivity, _run_subjectivity),
     "rl": Runner(_validate_rl, lambda settings, progress: {}),  # fans out: see jobs.tasks
     "rl_run": Runner(_validate_rl_run, _run_rl_runs),

@@ -9,6 +9,7 @@ again, and a job never stays "running" forever (:func:`job_reap_stale`).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import secrets
 import time
@@ -26,7 +27,10 @@ QUEUE_OF_KIND = {
     Job.Kind.RL: "rl",
     Job.Kind.RL_RUN: "rl",
     Job.Kind.REPRODUCE: "rl",
+    Job.Kind.REPRODUCE_DECODING: "rl",
 }
+FAN_OUT_KINDS = (Job.Kind.RL, Job.Kind.REPRODUCE)
+"""Kinds whose job becomes child jobs (gathered by the last to finish) instead of running."""
 LOG_TAIL_CHARS = 4000
 STALE_AFTER = timedelta(minutes=10)  # no heartbeat for this long: the worker is gone
 
@@ -139,28 +143,44 @@ def _update_parent_progress(parent_id: int) -> None:
         _broadcast(parent)
 
 
-def job_fan_out(*, job: Job) -> list[Job]:
-    """Split a running RL experiment into child jobs (once) and queue the unfinished ones."""
+def _fan_out_specs(job: Job) -> list[tuple[str, dict]]:
+    """The children of a fanned-out job: ``(kind, settings)`` each."""
+    if job.kind == Job.Kind.REPRODUCE:
+        from jobs.reproduce import fan_out_specs
+
+        return fan_out_specs(job.settings)
     from jobs.runners import rl_plan
 
+    experiments = job.settings["experiments"]
+    return [
+        (
+            Job.Kind.RL_RUN,
+            {
+                "runs": [[experiments[i], seed] for i, seed in chunk],
+                "indices": [i for i, _ in chunk],
+            },
+        )
+        for chunk in rl_plan(job.settings)
+    ]
+
+
+def job_fan_out(*, job: Job) -> list[Job]:
+    """Split a running RL experiment or reproduction into child jobs (once) and queue the
+    unfinished ones."""
     with transaction.atomic():
         Job.objects.select_for_update().get(pk=job.pk)
         children = list(job.children.order_by("pk"))
         if not children:
-            experiments = job.settings["experiments"]
-            for chunk in rl_plan(job.settings):
-                children.append(
-                    job_create(
-                        kind=Job.Kind.RL_RUN,
-                        settings={
-                            "runs": [[experiments[i], seed] for i, seed in chunk],
-                            "indices": [i for i, _ in chunk],
-                        },
-                        parent=job,
-                    )
-                )
+            for kind, settings in _fan_out_specs(job):
+                children.append(job_create(kind=kind, settings=settings, parent=job))
         pending = [child for child in children if child.status == Job.Status.QUEUED]
         transaction.on_commit(lambda: [job_enqueue(job=child) for child in pending])
+    # A cancelled parent: job_cancel has cancelled the queued children; their end gathers it.
+    with contextlib.suppress(JobCancelled):
+        job_report_progress(
+            job_id=job.pk, fraction=0.0, message=f"0/{len(children)} parts done",
+            log=f"split into {len(children)} parts on the {job.queue} queue",
+        )  # fmt: skip
     if not pending and all(child.finished for child in children):
         transaction.on_commit(lambda: _queue_gather(job.pk))
     return children
@@ -203,6 +223,11 @@ def job_gather(*, parent_id: int) -> Job:
         )
     if any(child.status == Job.Status.CANCELLED for child in children):
         return job_mark_cancelled(job_id=parent_id)
+    if parent.kind == Job.Kind.REPRODUCE:
+        from jobs.reproduce import gather
+
+        result, artifact_dir = gather(parent, children)
+        return job_succeed(job_id=parent_id, result=result, artifact_dir=artifact_dir)
     return job_succeed(
         job_id=parent_id, result=rl_gather(parent.settings, [c.result for c in children])
     )

@@ -99,7 +99,9 @@ def run_job(self, job_id: int) -> None:
     job = job_claim(job_id=job_id, task_id=self.request.id or "", worker=worker)
     if job is None:
         return
-    if job.kind == "rl":
+    from jobs.services import FAN_OUT_KINDS
+
+    if job.kind in FAN_OUT_KINDS:
         from jobs.services import job_fan_out
 
         job_fan_out(job=job)  # the children do the work; the last one to finish gathers
@@ -132,7 +134,8 @@ def run_job(self, job_id: int) -> None:
     retry_backoff=2,
     max_retries=5,
     ignore_result=True,
-    time_limit=600,
+    soft_time_limit=1200,
+    time_limit=1260,
 )
 def gather_job(parent_id: int) -> None:
     """Finish a fanned-out job (an RL experiment) from its children's results."""

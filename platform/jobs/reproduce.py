@@ -1,0 +1,313 @@
+"""The paper reproduction as a fanned-out job (kind ``reproduce``, on the ``rl`` queue).
+
+What ``errp reproduce`` (:func:`rl.reproduce.reproduce`) does in one process pool, spread over
+Celery workers instead, so adding workers (on any machine) makes it faster:
+
+1. the parent job validates its settings into a :class:`rl.reproduce.Plan` and the list of
+   experiments :func:`rl.reproduce.experiments` makes of it (stored in the job's settings);
+2. it fans out into one ``reproduce_decoding`` child per decoding subject (the CV and
+   zero-shot table of :func:`rl.reproduce.decoding_stage`, see :func:`run_decoding`) and one
+   ``rl_run`` child per batched chunk of runs
+   (:func:`rl.sweep.plan_chunks`, the same chunks an RL experiment job uses);
+3. the last child to finish queues the gather, which rebuilds each experiment's
+   :class:`rl.experiment.Result` from the children's runs and writes ``report.md``,
+   ``results.json`` and the figures with :func:`rl.report.write_report` into the job's files,
+   plus one ``episodes-*.csv`` per experiment.
+
+The labels stage of the CLI (every observer labels its MCTS trajectories once, into a shared
+cache) has no counterpart here: workers on other machines share no folder, so each ``rl_run``
+child labels its runs' trajectories itself, sharing a cache only between the runs it trains
+(``rl.settings.ShapingSettings.labels_cache``: "None: ... recomputed, with the same result").
+
+Settings (all optional)::
+
+    {"quick": true,              # start from QUICK_PLAN (else FULL_PLAN)
+     "n_seeds": 3, "max_episodes": 300,
+     "subjects": ["S02", "S04"], "robustness_subjects": ["S02", "S04"],
+     "calibration": [0.6, 0.7, 0.8, 0.9],
+     "decoding": true, "decoding_subjects": [...], "decoding_actions": 300, "decoding_folds": 5,
+     "overrides": {...}}         # rl.settings.Settings fields applied to every experiment
+                                 # (e.g. a small maze for a test); merged into nested ones
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+
+from jobs.runners import Progress, SettingsError, _int_field
+
+PLAN_FIELDS = {
+    "n_seeds": (1, 50),
+    "max_episodes": (1, 5000),
+    "decoding_actions": (40, 2000),
+    "decoding_folds": (2, 20),
+}
+SUBJECT_FIELDS = ("subjects", "robustness_subjects", "decoding_subjects")
+KNOWN = {"quick", "calibration", "decoding", "overrides", *PLAN_FIELDS, *SUBJECT_FIELDS}
+
+
+def _merge(base: dict, changes: dict) -> dict:
+    """``changes`` over ``base``, recursively for nested settings (never inside env_kwargs)."""
+    out = dict(base)
+    for key, value in changes.items():
+        nested = isinstance(value, dict) and isinstance(base.get(key), dict)
+        out[key] = _merge(base[key], value) if nested and key != "env_kwargs" else value
+    return out
+
+
+def plan_from_settings(settings: dict):
+    """The :class:`rl.reproduce.Plan` a reproduce job's settings describe."""
+    from rl.reproduce import FULL_PLAN, QUICK_PLAN
+
+    plan = QUICK_PLAN if settings.get("quick", True) else FULL_PLAN
+    changes = {k: settings[k] for k in PLAN_FIELDS if k in settings}
+    changes.update({k: tuple(settings[k]) for k in SUBJECT_FIELDS if k in settings})
+    if "calibration" in settings:
+        changes["calibration"] = tuple(float(p) for p in settings["calibration"])
+    return dataclasses.replace(plan, **changes)
+
+
+def validate(settings: dict) -> dict:
+    from eeg.simulate import cohort
+    from rl.reproduce import experiments
+
+    unknown = set(settings) - KNOWN
+    if unknown:
+        raise SettingsError(f"unknown settings field(s): {', '.join(sorted(unknown))}")
+    clean: dict = {}
+    for name in ("quick", "decoding"):
+        value = settings.get(name, True)
+        if not isinstance(value, bool):
+            raise SettingsError(f"settings.{name} must be true or false, got {value!r}")
+        clean[name] = value
+    for name, (low, high) in PLAN_FIELDS.items():
+        if name in settings:
+            clean[name] = _int_field(settings, name, 0, low, high)
+    known_subjects = {s.subject_id for s in cohort()}
+    for name in SUBJECT_FIELDS:
+        if name in settings:
+            value = settings[name]
+            if not isinstance(value, list) or not all(isinstance(s, str) for s in value):
+                raise SettingsError(f"settings.{name} must be a list of subject ids")
+            bad = sorted(set(value) - known_subjects)
+            if bad:
+                raise SettingsError(
+                    f"settings.{name}: no simulated subject {', '.join(bad)} "
+                    f"(the cohort is {', '.join(sorted(known_subjects))})"
+                )
+            clean[name] = list(value)
+    if "calibration" in settings:
+        value = settings["calibration"]
+        if not isinstance(value, list) or not all(
+            isinstance(p, int | float) and not isinstance(p, bool) and 0.5 <= p <= 1.0
+            for p in value
+        ):
+            raise SettingsError("settings.calibration must list label accuracies in [0.5, 1]")
+        clean["calibration"] = [float(p) for p in value]
+    overrides = settings.get("overrides", {})
+    if not isinstance(overrides, dict):
+        raise SettingsError("settings.overrides must be an object of rl.settings.Settings fields")
+    clean["overrides"] = overrides
+    plan = plan_from_settings(clean)
+    from rl.settings import Settings
+
+    clean_experiments = []
+    for experiment in experiments(plan, labels_cache=None):
+        try:
+            merged = Settings.from_dict(_merge(experiment.to_dict(), overrides))
+        except (TypeError, ValueError, KeyError) as error:
+            raise SettingsError(f"settings.overrides: {error}") from None
+        clean_experiments.append(merged.to_dict())
+    clean["plan"] = dataclasses.asdict(plan)
+    clean["experiments"] = clean_experiments
+    return clean
+
+
+def fan_out_specs(settings: dict) -> list[tuple[str, dict]]:
+    """The children of a reproduce job: ``(kind, settings)`` each."""
+    from jobs.runners import rl_plan
+
+    specs: list[tuple[str, dict]] = []
+    if settings["decoding"]:
+        for index, subject in enumerate(settings["plan"]["decoding_subjects"]):
+            specs.append(
+                (
+                    "reproduce_decoding",
+                    {"plan": settings["plan"], "subject": subject, "index": index},
+                )
+            )
+    experiments = settings["experiments"]
+    for chunk in rl_plan(settings):
+        specs.append(
+            (
+                "rl_run",
+                {
+                    "runs": [[experiments[i], seed] for i, seed in chunk],
+                    "indices": [i for i, _ in chunk],
+                    "share_labels": True,
+                },
+            )
+        )
+    return specs
+
+
+def validate_decoding(settings: dict) -> dict:
+    if (
+        set(settings) != {"plan", "subject", "index"}
+        or not isinstance(settings["plan"], dict)
+        or not isinstance(settings["subject"], str)
+        or not isinstance(settings["index"], int)
+    ):
+        raise SettingsError(
+            "settings must be {'plan': <rl.reproduce.Plan as JSON>, 'subject': id, 'index': i}"
+        )
+    return settings
+
+
+GAMES = ("maze", "catch", "wobble")
+
+
+def run_decoding(settings: dict, progress: Progress) -> dict:
+    """One subject's part of the reproduction's decoding stage: an open-loop session of each
+    game simulated, 10-fold CV per game and the zero-shot transfers (:mod:`eeg.evaluation`).
+
+    The same sessions, seeds and evaluation as :func:`rl.reproduce.decoding_stage` (subject
+    ``index`` of the plan uses seed ``100 + index``, game ``i`` of maze, catch, wobble
+    ``seed + i``), run in the worker itself: that function runs its subjects in a process
+    pool, which a Celery worker's (daemonic) process may not start.
+    """
+    from eeg.evaluation import within_game, zero_shot
+    from eeg.preprocessing import epochs_from_raw
+    from eeg.simulate import cohort, simulate_session
+
+    plan = settings["plan"]
+    subject_id, seed = settings["subject"], 100 + settings["index"]
+    subject = next(s for s in cohort() if s.subject_id == subject_id)
+    games = {}
+    for i, game in enumerate(GAMES):
+        progress(0.1 + 0.2 * i, f"{subject_id}: simulating the {game} session")
+        raw = simulate_session(subject, game, plan["decoding_actions"], seed=seed + i)
+        games[game] = epochs_from_raw(raw)
+    progress(0.7, f"{subject_id}: {plan['decoding_folds']}-fold CV and zero-shot transfer")
+    sessions = {subject_id: games}
+    within = within_game(sessions, n_splits=plan["decoding_folds"], seed=seed)
+    zs = zero_shot(sessions, n_splits=plan["decoding_folds"], seed=seed, within=within)
+    return {
+        "subject": subject_id,
+        "within": within["per_subject"][subject_id],
+        "zero_shot": zs["per_subject"][subject_id],
+    }
+
+
+def _mean_std(values) -> dict:
+    import numpy as np
+
+    v = np.asarray([x for x in values if x is not None], dtype=float)
+    if len(v) == 0:
+        return {"mean": None, "std": None, "n": 0}
+    return {
+        "mean": float(v.mean()),
+        "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
+        "n": len(v),
+    }
+
+
+def decoding_summary(plan: dict, per_subject: dict, wall_time_s: float) -> dict:
+    """The decoding stage's result (the shape :func:`rl.reproduce.decoding_stage` returns and
+    :func:`rl.report.write_report` reads) from the subjects' parts."""
+    cv = {
+        g: {
+            m: _mean_std([per_subject[s]["within"][g][m] for s in per_subject])
+            for m in ("auc", "sensitivity", "specificity")
+        }
+        for g in GAMES
+    }
+    zs = {
+        f"{a}->{b}": _mean_std([per_subject[s]["zero_shot"][a][b] for s in per_subject])
+        for a in GAMES
+        for b in GAMES
+        if a != b
+    }
+    return {
+        "available": True,
+        "n_subjects": len(per_subject),
+        "n_actions": plan["decoding_actions"],
+        "n_splits": plan["decoding_folds"],
+        "cv": cv,
+        "cv_auc": {g: cv[g]["auc"] for g in GAMES},
+        "zeroshot_auc": zs,
+        "per_subject": per_subject,
+        "wall_time_s": wall_time_s,
+    }
+
+
+def gather(parent, children) -> tuple[dict, object]:
+    """Write the report of a finished reproduction; its result and the folder of its files."""
+    from jobs.services import job_artifact_dir
+    from rl.experiment import Result, RunResult, write_episodes_csv
+    from rl.report import write_report
+    from rl.settings import Settings
+
+    settings = parent.settings
+    experiments = [Settings.from_dict(d) for d in settings["experiments"]]
+    runs: dict[int, list[RunResult]] = {i: [] for i in range(len(experiments))}
+    decoding_parts: dict = {}
+    timings = {"decoding": 0.0, "rl": 0.0}
+    workers = set()
+    for child in children:
+        workers.add(child.worker)  # host:pid of the process that ran the part
+        wall = (
+            (child.finished_at - child.started_at).total_seconds()
+            if child.finished_at and child.started_at
+            else 0.0
+        )
+        if child.kind == "reproduce_decoding":
+            decoding_parts[child.result["subject"]] = child.result
+            timings["decoding"] += wall
+            continue
+        timings["rl"] += wall
+        for index, run in child.result["runs"]:
+            runs[index].append(RunResult.from_dict(run))
+    order = settings["plan"]["decoding_subjects"]
+    decoding = (
+        decoding_summary(
+            settings["plan"],
+            {
+                s: {k: decoding_parts[s][k] for k in ("within", "zero_shot")}
+                for s in order
+                if s in decoding_parts
+            },
+            timings["decoding"],
+        )
+        if decoding_parts
+        else {"available": False, "reason": "skipped (settings.decoding is false)"}
+    )
+    results = [
+        Result(s, sorted(runs[i], key=lambda r: r.seed), sum(r.wall_time_s for r in runs[i]))
+        for i, s in enumerate(experiments)
+    ]
+    started = parent.started_at or parent.created_at
+    timings["total"] = time.time() - started.timestamp()
+    meta = {
+        "plan": settings["plan"],
+        "workers": len(workers),
+        "timings_s": timings,
+        "labels": [],
+        "platform": {
+            "job": parent.pk,
+            "parts": len(children),
+            "celery_workers": sorted(w for w in workers if w),
+            "timings_note": "decoding and rl are the summed wall times of the parts (they "
+            "ran in parallel); total is the job's wall time",
+        },
+    }
+    out = job_artifact_dir(job=parent)
+    write_report(out, results, decoding, meta)
+    for result in results:
+        s = result.settings
+        name = f"episodes-{s.label}-{s.feedback.label}".replace(":", "_").replace("/", "_")
+        write_episodes_csv(result.runs, out / f"{name}.csv", s.label)
+    data = json.loads((out / "results.json").read_text())
+    return data, out
