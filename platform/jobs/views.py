@@ -23,7 +23,12 @@ staff_required = staff_member_required(login_url="login")
 def job_index(request):
     job_reap_stale()
     job_requeue_lost()
-    kinds = [(value, label) for value, label in Job.Kind.choices if value in RUNNERS]
+    parts = {Job.Kind.RL_RUN, Job.Kind.REPRODUCE_DECODING}  # created by their parent only
+    kinds = [
+        (value, label)
+        for value, label in Job.Kind.choices
+        if value in RUNNERS and value not in parts
+    ]
     return render(request, "jobs/index.html", {"jobs": job_list(), "kinds": kinds})
 
 
@@ -94,3 +99,25 @@ def job_cancel_view(request, job_id: int):
     job = job_cancel(job=_job_or_404(job_id))
     messages.info(request, f"Job {job.pk}: cancellation requested.")
     return redirect("jobs:detail", job_id=job.pk)
+
+
+@staff_required
+@require_GET
+def workers(request):
+    from jobs.workers import queue_lengths, workers_overview
+
+    overview = workers_overview()
+    return render(
+        request,
+        "jobs/workers.html",
+        {"overview": overview, "queues": queue_lengths() if overview["ok"] else {}},
+    )
+
+
+@staff_required
+@require_GET
+def workers_json(request):
+    from jobs.workers import queue_lengths, workers_overview
+
+    overview = workers_overview()
+    return JsonResponse({**overview, "queues": queue_lengths() if overview["ok"] else {}})

@@ -51,6 +51,8 @@ MATRIX = [
     ("get", "/dashboards/subjectivity/", PAGE),
     ("get", "/dashboards/tables/subjectivity-states.csv", PAGE),
     ("get", "/jobs/", PAGE),
+    ("get", "/jobs/workers/", PAGE),
+    ("get", "/jobs/workers.json", PAGE),
     ("get", "/jobs/{job}/", PAGE),
     ("get", "/jobs/{job}.json", PAGE),
     ("post", "/jobs/{job}/cancel/", {**PAGE, "staff": 302, "admin": 302}),

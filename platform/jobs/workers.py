@@ -1,0 +1,134 @@
+"""What the Celery workers are doing (a reader, Flower-style): who is online, which queues each
+consumes, its pool, the tasks it runs and holds, and how many jobs each has finished.
+
+Asked over a fresh broker connection with a short timeout, as :mod:`core.health` does: a
+pooled connection may be dead after a Redis restart, and a page must never hang on a worker.
+"""
+
+from __future__ import annotations
+
+import time
+
+TIMEOUT_S = 1.0
+
+
+def _job_id(task: dict) -> int | None:
+    """The job id a ``run_job`` / ``gather_job`` task carries (its only argument)."""
+    args = task.get("args")
+    if isinstance(args, list | tuple) and len(args) == 1 and isinstance(args[0], int):
+        return args[0]
+    return None
+
+
+def _task_row(task: dict) -> dict:
+    started = task.get("time_start")
+    return {
+        "id": task.get("id", ""),
+        "name": task.get("name") or task.get("type", ""),
+        "job": _job_id(task) if "jobs.tasks" in (task.get("name") or "") else None,
+        "queue": (task.get("delivery_info") or {}).get("routing_key", ""),
+        "running_s": round(time.time() - started, 1) if isinstance(started, int | float) else None,
+    }
+
+
+def workers_overview(*, timeout: float = TIMEOUT_S) -> dict:
+    """Every worker that answers within ``timeout`` seconds, with what it is doing.
+
+    Returns
+    -------
+    dict
+        ``ok`` (False with ``error`` when the broker cannot be reached), ``ms``, ``workers``:
+        a list of ``{name, host, queues, pool: {implementation, size, processes},
+        active: [task rows], reserved: [task rows], tasks_total (by task name, since the
+        worker started), jobs: {succeeded, failed, cancelled} (jobs its current pool
+        processes ran, from the job records)}``, and ``by_process``: finished jobs per
+        ``host:pid`` that ran them (every process, past ones included).
+    """
+    from django.db.models import Count
+
+    from config.celery import app
+    from jobs.models import Job
+
+    started = time.perf_counter()
+    workers: list[dict] = []
+    try:
+        with app.connection_for_write() as connection:
+            names = sorted(
+                name
+                for reply in app.control.ping(timeout=timeout, connection=connection) or []
+                for name in reply
+            )
+            if names:
+                inspect = app.control.inspect(
+                    destination=names, timeout=timeout, connection=connection, limit=len(names)
+                )
+                stats = inspect.stats() or {}
+                queues = inspect.active_queues() or {}
+                active = inspect.active() or {}
+                reserved = inspect.reserved() or {}
+    except Exception as error:  # noqa: BLE001 - a status page reports, it never raises
+        return {
+            "ok": False,
+            "error": f"{type(error).__name__}: {error}",
+            "workers": [],
+            "by_process": [],
+            "ms": round((time.perf_counter() - started) * 1000, 1),
+        }
+    by_process = list(
+        Job.objects.filter(status__in=Job.FINISHED)
+        .exclude(worker="")
+        .values("worker", "status")
+        .annotate(n=Count("id"))
+        .order_by("worker", "status")
+    )
+    for name in names:
+        info = stats.get(name, {})
+        pool = info.get("pool", {}) or {}
+        host = name.split("@", 1)[1] if "@" in name else name
+        processes = [int(p) for p in pool.get("processes", []) if isinstance(p, int)]
+        mine = {f"{host}:{pid}" for pid in processes}
+        if not mine and isinstance(info.get("pid"), int):  # solo / threads pools
+            mine = {f"{host}:{info['pid']}"}
+        jobs = {"succeeded": 0, "failed": 0, "cancelled": 0}
+        for row in by_process:
+            if row["worker"] in mine:
+                jobs[row["status"]] = jobs.get(row["status"], 0) + row["n"]
+        workers.append(
+            {
+                "name": name,
+                "host": host,
+                "pid": info.get("pid"),
+                "queues": sorted(q["name"] for q in queues.get(name, []) if "name" in q),
+                "pool": {
+                    "implementation": str(pool.get("implementation", "")).rsplit(":", 1)[-1],
+                    "size": pool.get("max-concurrency"),
+                    "processes": processes,
+                },
+                "prefetch_count": info.get("prefetch_count"),
+                "uptime_s": info.get("uptime"),
+                "tasks_total": info.get("total", {}),
+                "active": [_task_row(t) for t in active.get(name, [])],
+                "reserved": [_task_row(t) for t in reserved.get(name, [])],
+                "jobs": jobs,
+            }
+        )
+    return {
+        "ok": True,
+        "workers": workers,
+        "by_process": by_process,
+        "ms": round((time.perf_counter() - started) * 1000, 1),
+    }
+
+
+def queue_lengths() -> dict[str, int | None]:
+    """Messages waiting in each platform queue (Redis lists of the same names)."""
+    import redis
+    from django.conf import settings
+
+    client = redis.Redis.from_url(settings.REDIS_URL, socket_timeout=1, socket_connect_timeout=1)
+    try:
+        return {queue: int(client.llen(queue)) for queue in ("default", "rl")}
+    except Exception:  # noqa: BLE001 - unknown, shown as such
+        return {"default": None, "rl": None}
+    finally:
+        client.close()
