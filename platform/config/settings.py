@@ -9,6 +9,16 @@ DATABASE_URL        e.g. ``postgres://user@127.0.0.1:5432/errp``; default SQLite
 REDIS_URL           broker, results and channel layer (default the private Redis of ``make run``,
                     ``redis://127.0.0.1:6390/0``).
 ERRP_VAR_DIR        run-time state folder (default ``<repo>/var``).
+ERRP_MEDIA_STORAGE  where uploaded sessions and job files are kept: ``filesystem`` (default,
+                    ``var/media``) or ``s3`` (any S3-compatible store, through django-storages,
+                    an optional extra: ``pip install -e '.[s3]'``). With ``s3``:
+ERRP_S3_BUCKET      the bucket (required; ``AWS_STORAGE_BUCKET_NAME`` is read too).
+ERRP_S3_ENDPOINT_URL e.g. ``http://127.0.0.1:9000`` for MinIO / Ceph / Garage (``AWS_S3_ENDPOINT_URL``);
+                    unset: Amazon S3.
+ERRP_S3_REGION      region name (``AWS_S3_REGION_NAME`` / ``AWS_DEFAULT_REGION``).
+ERRP_S3_PREFIX      key prefix inside the bucket (default ``errp-lab``).
+AWS_ACCESS_KEY_ID, AWS_SECRET_ACCESS_KEY (and AWS_SESSION_TOKEN, AWS_PROFILE ...) are read by
+                    boto3 itself, never copied into the settings.
 """
 
 import os
@@ -137,6 +147,48 @@ STATIC_ROOT = VAR_DIR / "static"
 STATIC_ROOT.mkdir(exist_ok=True)  # WhiteNoise warns about a missing one on every start
 WHITENOISE_USE_FINDERS = True  # serve straight from the source folders: no collectstatic step
 MEDIA_ROOT = VAR_DIR / "media"
+STORAGES = {
+    "default": {"BACKEND": "django.core.files.storage.FileSystemStorage"},
+    "staticfiles": {"BACKEND": "django.contrib.staticfiles.storage.StaticFilesStorage"},
+}
+MEDIA_STORAGE = os.environ.get("ERRP_MEDIA_STORAGE", "filesystem").strip().lower() or "filesystem"
+
+
+def _s3_storage(env) -> dict:
+    """``STORAGES["default"]`` for django-storages' S3 backend, from the environment."""
+    from django.core.exceptions import ImproperlyConfigured
+
+    bucket = env.get("ERRP_S3_BUCKET") or env.get("AWS_STORAGE_BUCKET_NAME")
+    if not bucket:
+        raise ImproperlyConfigured(
+            "ERRP_MEDIA_STORAGE=s3 needs the bucket in ERRP_S3_BUCKET (or AWS_STORAGE_BUCKET_NAME)"
+        )
+    options = {
+        "bucket_name": bucket,
+        "location": env.get("ERRP_S3_PREFIX", "errp-lab").strip("/"),
+        "default_acl": None,  # the bucket's policy decides; never public-read
+        "querystring_auth": True,  # downloads go through the staff views anyway
+        "file_overwrite": False,  # a key that exists is never replaced silently
+    }
+    endpoint = env.get("ERRP_S3_ENDPOINT_URL") or env.get("AWS_S3_ENDPOINT_URL")
+    if endpoint:
+        options["endpoint_url"] = endpoint
+    region = (
+        env.get("ERRP_S3_REGION") or env.get("AWS_S3_REGION_NAME") or env.get("AWS_DEFAULT_REGION")
+    )
+    if region:
+        options["region_name"] = region
+    return {"BACKEND": "storages.backends.s3.S3Storage", "OPTIONS": options}
+
+
+if MEDIA_STORAGE == "s3":
+    STORAGES["default"] = _s3_storage(os.environ)
+elif MEDIA_STORAGE != "filesystem":
+    from django.core.exceptions import ImproperlyConfigured
+
+    raise ImproperlyConfigured(
+        f"ERRP_MEDIA_STORAGE must be 'filesystem' or 's3', got {MEDIA_STORAGE!r}"
+    )
 FILE_UPLOAD_TEMP_DIR = VAR_DIR / "tmp"  # on the same disk as MEDIA_ROOT: uploads move, not copy
 FILE_UPLOAD_TEMP_DIR.mkdir(exist_ok=True)
 RECORDINGS_MAX_UPLOAD_BYTES = int(os.environ.get("ERRP_MAX_UPLOAD_MB", "2048")) * 1024**2

@@ -5,6 +5,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from errp.paths import PLATFORM_DIR, REPO_ROOT
 
 
@@ -80,3 +82,81 @@ def test_the_celery_app_is_loaded_with_django():
 def test_tests_never_use_the_var_folder_or_redis_of_make_run(settings):
     assert settings.VAR_DIR != REPO_ROOT / "var"
     assert not settings.REDIS_URL.endswith(":6390/0")
+
+
+def test_media_are_on_the_filesystem_unless_s3_is_asked_for(tmp_path):
+    out = _settings_in_subprocess(
+        {"ERRP_VAR_DIR": str(tmp_path)}, "s.MEDIA_STORAGE, s.STORAGES['default']"
+    )
+    assert out == ("filesystem", {"BACKEND": "django.core.files.storage.FileSystemStorage"})
+
+
+def test_s3_media_storage_is_configured_from_the_environment(tmp_path):
+    env = {
+        "ERRP_VAR_DIR": str(tmp_path),
+        "ERRP_MEDIA_STORAGE": "s3",
+        "ERRP_S3_BUCKET": "lab-media",
+        "ERRP_S3_ENDPOINT_URL": "http://127.0.0.1:9000",
+        "ERRP_S3_REGION": "eu-west-1",
+        "AWS_ACCESS_KEY_ID": "AKIDEXAMPLE",
+        "AWS_SECRET_ACCESS_KEY": "not-in-the-settings",
+    }
+    storage = _settings_in_subprocess(env, "s.STORAGES['default']")
+    assert storage == {
+        "BACKEND": "storages.backends.s3.S3Storage",
+        "OPTIONS": {
+            "bucket_name": "lab-media",
+            "location": "errp-lab",
+            "default_acl": None,
+            "querystring_auth": True,
+            "file_overwrite": False,
+            "endpoint_url": "http://127.0.0.1:9000",
+            "region_name": "eu-west-1",
+        },
+    }
+    assert "not-in-the-settings" not in repr(storage)  # boto3 reads the keys itself
+    # the bucket may also come from django-storages' own variable; the prefix is configurable
+    options = _settings_in_subprocess(
+        {
+            "ERRP_VAR_DIR": str(tmp_path),
+            "ERRP_MEDIA_STORAGE": "S3",
+            "AWS_STORAGE_BUCKET_NAME": "other",
+            "ERRP_S3_PREFIX": "/lab-2/",
+        },
+        "s.STORAGES['default']['OPTIONS']",
+    )
+    assert options["bucket_name"] == "other" and options["location"] == "lab-2"
+    assert "endpoint_url" not in options and "region_name" not in options
+
+
+@pytest.mark.parametrize(
+    ("env", "message"),
+    [
+        ({"ERRP_MEDIA_STORAGE": "s3"}, "needs the bucket in ERRP_S3_BUCKET"),
+        ({"ERRP_MEDIA_STORAGE": "ftp"}, "must be 'filesystem' or 's3', got 'ftp'"),
+    ],
+)
+def test_bad_media_storage_settings_say_what_is_wrong(tmp_path, env, message):
+    with pytest.raises(subprocess.CalledProcessError) as failure:
+        _settings_in_subprocess({"ERRP_VAR_DIR": str(tmp_path), **env}, "s.STORAGES")
+    assert "ImproperlyConfigured" in failure.value.stderr and message in failure.value.stderr
+
+
+def test_a_missing_django_storages_is_a_system_check_error(tmp_path):
+    import importlib.util
+
+    env = {"ERRP_VAR_DIR": str(tmp_path), "ERRP_MEDIA_STORAGE": "s3", "ERRP_S3_BUCKET": "b"}
+    env.update({k: v for k, v in os.environ.items() if not k.startswith(("DJANGO_", "ERRP_"))})
+    env["PYTHONPATH"] = os.pathsep.join([str(PLATFORM_DIR), str(REPO_ROOT)])
+    env.pop("DATABASE_URL", None)
+    result = subprocess.run(
+        [sys.executable, str(REPO_ROOT / "manage.py"), "check"],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    if importlib.util.find_spec("storages") is None:
+        assert result.returncode != 0
+        assert "errp.E001" in result.stderr and "pip install -e '.[s3]'" in result.stderr
+    else:
+        assert result.returncode == 0, result.stderr
