@@ -113,8 +113,15 @@ class BDQN:
     # ------------------------------------------------------------------ features and values
     def _features(self, net: FeatureNet, obs: torch.Tensor) -> torch.Tensor:
         """``[phi(x), 1]``: (R, B, d + 1)."""
-        phi = net(obs)
-        return torch.cat([phi, torch.ones(*phi.shape[:-1], 1)], dim=-1)
+        if net.conv is None:
+            # The MLP's layers called directly: nn.Module dispatch costs more than the
+            # arithmetic of a 64-64 network on one observation.
+            phi = obs
+            for layer in net.mlp.layers:
+                phi = torch.relu(torch.baddbmm(layer.bias, phi, layer.weight))
+        else:
+            phi = net(obs)
+        return torch.cat([phi, phi.new_ones(*phi.shape[:-1], 1)], dim=-1)
 
     @staticmethod
     def _q(features: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
@@ -157,13 +164,12 @@ class BDQN:
     def _noise(self, members: list[int]) -> torch.Tensor:
         """Standard normal draws (len(members), A, d, 1), each member from its own stream
         (pre-drawn in blocks of :attr:`_Z_BLOCK` per member, consumed in order)."""
-        for m in members:
-            if self._z_used[m] >= self._Z_BLOCK:
-                self._z[m] = torch.randn(
-                    self._Z_BLOCK, self.n_actions, self.dim, 1, generator=self._thompson_gens[m]
-                )
-                self._z_used[m] = 0
         rows = np.asarray(members, dtype=np.int64)
+        for m in rows[self._z_used[rows] >= self._Z_BLOCK]:
+            self._z[m] = torch.randn(
+                self._Z_BLOCK, self.n_actions, self.dim, 1, generator=self._thompson_gens[m]
+            )
+            self._z_used[m] = 0
         z = self._z[torch.from_numpy(rows), torch.from_numpy(self._z_used[rows])]
         self._z_used[rows] += 1
         return z
@@ -260,8 +266,73 @@ class BDQN:
             Mean TD loss over the active members.
         """
         b = self._to_torch(batch)
+        weight = None if active is None else torch.from_numpy(active.astype(np.float32))
+        if self.online.conv is None:
+            loss = self._mlp_gradients(b, weight)
+        else:
+            loss = self._autograd_gradients(b, weight)
+        if self.settings.max_grad_norm is not None:
+            clip_grad_norm_per_member(
+                list(self.online.parameters()), self.n_members, self.settings.max_grad_norm
+            )
+        self.optimizer.step()
+        self.n_updates += 1
+        n_active = self.n_members if active is None else max(int(active.sum()), 1)
+        return float(loss) / n_active
+
+    def _td_loss(
+        self, q: torch.Tensor, y: torch.Tensor, weight: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Summed per-member mean TD loss and its gradient with respect to ``q`` (R, B)."""
+        diff = q - y
+        n_batch = q.shape[1]
+        if self.settings.huber:
+            # smooth_l1_loss (beta 1): 0.5 d^2 for |d| < 1, |d| - 0.5 beyond.
+            abs_diff = diff.abs()
+            per = torch.where(abs_diff < 1.0, 0.5 * diff * diff, abs_diff - 0.5)
+            grad = diff.clamp(-1.0, 1.0)
+        else:
+            per = diff * diff
+            grad = 2.0 * diff
+        per_member = per.mean(dim=1)
+        grad = grad / n_batch
+        if weight is not None:
+            per_member = per_member * weight
+            grad = grad * weight[:, None]
+        return per_member.sum(), grad
+
+    @torch.no_grad()
+    def _mlp_gradients(self, b: dict[str, torch.Tensor], weight: torch.Tensor | None) -> float:
+        """The TD loss's gradients of the feature MLP, by hand (the autograd graph of a
+        64-64 network costs more than its arithmetic); equal to
+        :meth:`_autograd_gradients` up to rounding (tested). Returns the loss."""
         n_batch = b["obs"].shape[1]
+        layers = list(self.online.mlp.layers)
         # One online forward on [x, x'] (x' only selects a* and gets no gradient).
+        acts = [torch.cat([b["obs"], b["next_obs"]], dim=1)]
+        for layer in layers:
+            acts.append(torch.relu(torch.baddbmm(layer.bias, acts[-1], layer.weight)))
+        phi = acts[-1]
+        feat_both = torch.cat([phi, phi.new_ones(*phi.shape[:-1], 1)], dim=-1)
+        feat, feat_next = feat_both[:, :n_batch], feat_both[:, n_batch:]
+        y = self._targets(b, feat_next)
+        w_a = torch.gather(
+            self.mean, 1, b["actions"].unsqueeze(2).expand(-1, -1, self.dim)
+        )  # (R, B, d + 1): the posterior mean of each sample's action
+        q = (feat * w_a).sum(dim=2)
+        loss, dq = self._td_loss(q, y, weight)
+        delta = dq.unsqueeze(2) * w_a[..., :-1]  # dL/dphi, (R, B, d)
+        for i in range(len(layers) - 1, -1, -1):
+            delta = delta * (acts[i + 1][:, :n_batch] > 0)
+            layers[i].weight.grad = torch.bmm(acts[i][:, :n_batch].transpose(1, 2), delta)
+            layers[i].bias.grad = delta.sum(dim=1, keepdim=True)
+            if i:
+                delta = torch.bmm(delta, layers[i].weight.transpose(1, 2))
+        return float(loss)
+
+    def _autograd_gradients(self, b: dict[str, torch.Tensor], weight: torch.Tensor | None) -> float:
+        """The TD loss's gradients through autograd (any feature network). Returns the loss."""
+        n_batch = b["obs"].shape[1]
         feat_both = self._features(self.online, torch.cat([b["obs"], b["next_obs"]], dim=1))
         feat, feat_next = feat_both[:, :n_batch], feat_both[:, n_batch:].detach()
         with torch.no_grad():
@@ -272,19 +343,12 @@ class BDQN:
         else:
             per = (q - y).pow(2)
         per_member = per.mean(dim=1)
-        if active is not None:
-            per_member = per_member * torch.from_numpy(active.astype(np.float32))
+        if weight is not None:
+            per_member = per_member * weight
         loss = per_member.sum()
         self.optimizer.zero_grad()
         loss.backward()
-        if self.settings.max_grad_norm is not None:
-            clip_grad_norm_per_member(
-                list(self.online.parameters()), self.n_members, self.settings.max_grad_norm
-            )
-        self.optimizer.step()
-        self.n_updates += 1
-        n_active = self.n_members if active is None else max(int(active.sum()), 1)
-        return float(loss.detach()) / n_active
+        return float(loss.detach())
 
     @torch.no_grad()
     def update_target(self) -> None:
@@ -313,10 +377,15 @@ class BDQN:
         self._phi_next[:, :n] = self._features(self.target, self.to_tensor(buffer.next_obs[:, :n]))
         actions = np.where(valid, buffer.actions[:, :n], -1)
         self._slot_action[:, :n] = actions
-        phi = self._phi[:, :n]
-        for a in range(self.n_actions):
-            m = torch.from_numpy((actions == a).astype(np.float32)).unsqueeze(2)
-            self._gram[:, a] = torch.bmm((phi * m).transpose(1, 2), phi)
+        # Each action's Gram matrix from its own rows only (a masked product over all rows
+        # would cost n_actions times the arithmetic).
+        self._gram.zero_()
+        for r in range(self.n_members):
+            for a in range(self.n_actions):
+                rows = torch.from_numpy(np.flatnonzero(actions[r] == a))
+                if len(rows):
+                    phi_a = self._phi[r].index_select(0, rows)
+                    self._gram[r, a] = phi_a.T @ phi_a
         self._seen = buffer.n_added.copy()
         self._stats_fresh = True
 
@@ -380,16 +449,13 @@ class BDQN:
         rewards = torch.from_numpy(buffer.rewards[:, :n])
         done = torch.from_numpy(buffer.terminated[:, :n])
         y = rewards + s.gamma * (1.0 - done) * q_next
-        # rhs[r, a] = sum of phi * y over member r's transitions with action a (empty slots,
-        # action -1, go to a discarded extra bucket).
-        r_, a_ = self.n_members, self.n_actions
-        actions = torch.from_numpy(self._slot_action[:, :n]).clone()
-        actions[actions < 0] = a_
-        bucket = (actions + (a_ + 1) * torch.arange(r_)[:, None]).reshape(-1)
-        rhs = torch.zeros(r_ * (a_ + 1), self.dim).index_add_(
-            0, bucket, (phi * y.unsqueeze(2)).reshape(-1, self.dim)
-        )
-        rhs = rhs.reshape(r_, a_ + 1, self.dim)[:, :a_] / s.noise_var  # (R, A, d)
+        # rhs[r, a] = sum of phi * y over member r's transitions with action a (empty slots
+        # have action -1 and no weight): one (A, N) x (N, d) product per member.
+        slot_action = torch.from_numpy(self._slot_action[:, :n])
+        by_action = (slot_action.unsqueeze(1) == torch.arange(self.n_actions)[None, :, None]).to(
+            y.dtype
+        )  # (R, A, N)
+        rhs = torch.bmm(by_action * y.unsqueeze(1), phi) / s.noise_var  # (R, A, d)
         eye = torch.eye(self.dim)
         precision = self._gram / s.noise_var + eye / s.prior_var
         chol, info = torch.linalg.cholesky_ex(precision)

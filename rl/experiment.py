@@ -47,6 +47,7 @@ from rl.shaping import (
     fit_robust,
     labelled_trajectories,
     random_transitions,
+    terminal_states,
 )
 
 logger = logging.getLogger(__name__)
@@ -300,6 +301,7 @@ def make_shaper(
             settings.bdqn.gamma,
             model_seed,
             use_baseline=method != "no_baseline",
+            terminal=terminal_states(settings),
         )
         info.update(robust.info)
         shaper = RewardModelShaper(

@@ -473,21 +473,38 @@ class RobustModel:
         return (q[:, 0] - self.gamma * (1.0 - done) * q_next).numpy()
 
 
+def terminal_states(settings: Settings) -> frozenset[tuple[int, ...]]:
+    """Symbolic states whose arrival ends an episode: the maze's target; none in catch and
+    wobble (a won round there does not end the episode)."""
+    if settings.game != "maze":
+        return frozenset()
+    env = make_symbolic_env(settings)
+    try:
+        return frozenset({tuple(int(v) for v in env.unwrapped.target)})
+    finally:
+        env.close()
+
+
 def _transitions(
-    data: LabelledTrajectories,
+    data: LabelledTrajectories, terminal: frozenset[tuple[int, ...]] | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The labelled pairs as arrays (states, actions, next states, terminated, errp).
+
+    A pair is terminal when its next state is in ``terminal`` (default: the target of the
+    paper's maze for maze pairs). Not "the last pair of a trajectory": a stored session's
+    episode can end by the step limit or be cut short, and bootstrapping must go on there.
+    """
+    if terminal is None:
+        from games.maze import TARGET
+
+        terminal = frozenset({TARGET})
     saps, labels = data.flat()
     states = np.asarray([s.state for s in saps], dtype=np.int64)
     actions = np.asarray([s.action for s in saps], dtype=np.int64)
     next_states = np.asarray([s.next_state for s in saps], dtype=np.int64)
-    # MCTS returns winning trajectories; in the maze a win ends the episode (the target is
-    # terminal), in catch and wobble it ends only a round, so nothing there is terminal.
-    terminated = np.zeros(len(saps), dtype=np.float32)
-    i = 0
-    for t in data.trajectories:
-        i += len(t)
-        if t and t[-1].game == "maze":
-            terminated[i - 1] = 1.0
+    terminated = np.asarray(
+        [float(s.game == "maze" and s.next_state in terminal) for s in saps], dtype=np.float32
+    )
     return states, actions, next_states, terminated, labels.astype(np.float32)
 
 
@@ -500,6 +517,7 @@ def fit_robust(
     gamma: float,
     seed: int,
     use_baseline: bool = True,
+    terminal: frozenset[tuple[int, ...]] | None = None,
 ) -> RobustModel:
     """Algorithm 2, lines 3-5: ``Q_h`` by maximum likelihood, then ``t`` by the L1 residual.
 
@@ -518,8 +536,11 @@ def fit_robust(
         Initial weights of ``Q_h`` and ``t``.
     use_baseline : bool
         False: ``t = 0`` (the no-baseline ablation; J2 is not optimised).
+    terminal : frozenset of tuple, optional
+        Symbolic states that end an episode (:func:`terminal_states`; default: the paper's
+        maze target).
     """
-    states, actions, next_states, terminated, errp = _transitions(data)
+    states, actions, next_states, terminated, errp = _transitions(data, terminal)
     q_h = StateMLP(nvec, settings.hidden, n_actions, seed, _STREAM_QH)
     x = q_h.encode(states)
     a = torch.from_numpy(actions)

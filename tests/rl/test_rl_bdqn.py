@@ -16,6 +16,8 @@ def _filled(agent_seeds=(0, 1), n=300, cap=120, obs_dim=6, n_actions=3, skew=Tru
     r = len(agent_seeds)
     buf = BatchedReplayBuffer(r, cap, (obs_dim,), [np.random.default_rng(i) for i in range(r)])
     rng = np.random.default_rng(5)
+    # torch's global generator is seeded at random per process: draw from our own.
+    gen = torch.Generator().manual_seed(7)
     for step in range(n):
         for m in range(r):
             # Action 0 mostly in "left" states, action 2 rarely: different data per action.
@@ -28,7 +30,7 @@ def _filled(agent_seeds=(0, 1), n=300, cap=120, obs_dim=6, n_actions=3, skew=Tru
         if step % 61 == 0:
             with torch.no_grad():
                 for p in agent.online.parameters():
-                    p.add_(0.05 * torch.randn_like(p))
+                    p.add_(0.05 * torch.randn(p.shape, generator=gen))
             agent.update_target()
     agent.update_posterior(buf)
     return agent, buf
@@ -118,3 +120,25 @@ def test_train_step_reduces_td_loss_on_a_fixed_batch():
     for _ in range(200):
         last = agent.train_step(batch)
     assert last < first
+
+
+def test_hand_written_gradients_equal_autograd():
+    """The MLP's TD-loss gradients by hand (the fast path) equal autograd's, Huber and
+    squared loss, with inactive members weighted out."""
+    for huber in (True, False):
+        agent, buf = _filled(agent_seeds=(0, 1, 2))
+        agent.settings = BDQNSettings(hidden=(8, 8), noise_var=0.1, prior_var=0.01, huber=huber)
+        agent.resample(range(3))
+        b = agent._to_torch(buf.sample(16))
+        # Spread the TD errors over both sides of the Huber threshold.
+        b["rewards"] = b["rewards"] * 3.0 - 1.0
+        weight = torch.tensor([1.0, 0.0, 1.0])
+        loss_hand = agent._mlp_gradients(b, weight)
+        hand = [p.grad.clone() for p in agent.online.parameters()]
+        loss_auto = agent._autograd_gradients(b, weight)
+        auto = [p.grad.clone() for p in agent.online.parameters()]
+        assert abs(loss_hand - loss_auto) < 1e-5 * max(1.0, abs(loss_auto))
+        for g_hand, g_auto in zip(hand, auto, strict=True):
+            torch.testing.assert_close(g_hand, g_auto, rtol=1e-4, atol=1e-6)
+        assert any(float(g[1].abs().sum()) == 0.0 for g in hand)  # member 1 weighted out
+        assert all(float(g.abs().sum()) > 0.0 for g in hand)

@@ -15,11 +15,13 @@ from rl.shaping import (
     FullAccessShaper,
     LabelledTrajectories,
     SimpleModel,
+    _transitions,
     beta,
     fit_robust,
     labelled_trajectories,
     random_transitions,
     soft_q_log_likelihood,
+    terminal_states,
 )
 
 
@@ -152,3 +154,21 @@ def test_labelled_trajectories_json_round_trip(labelled):
     again = LabelledTrajectories.from_dict(data.to_dict())
     assert again.trajectories == data.trajectories
     assert again.head(2).n_saps == sum(len(t) for t in data.trajectories[:2])
+
+
+def test_only_arrivals_at_the_target_are_terminal(tiny):
+    """A stored session's episode may end at the step limit or be cut short: its last pair
+    is not terminal then (the old rule marked every trajectory's last maze pair terminal)."""
+    settings = tiny(method="robust", feedback=FeedbackSettings(kind="flip_oracle"))
+    won = [
+        SAP("maze", 0, 0, (3, 3), 1, (3, 4), "correct"),  # arrives at the tiny target
+    ]
+    cut = [
+        SAP("maze", 1, 0, (1, 1), 1, (1, 2), "correct"),
+        SAP("maze", 1, 1, (1, 2), 1, (1, 3), "correct"),  # the session stopped here
+    ]
+    data = LabelledTrajectories([won, cut], [np.zeros(1, int), np.zeros(2, int)], 0)
+    terminal = terminal_states(settings)
+    assert terminal == {(3, 4)}
+    _, _, _, done, _ = _transitions(data, terminal)
+    np.testing.assert_array_equal(done, [1.0, 0.0, 0.0])
