@@ -124,12 +124,10 @@ def _validate_decoding(settings: dict) -> dict:
 def _load_sessions(ids: list[int], progress: Progress, share: float) -> tuple[dict, list[dict]]:
     """``sessions[subject][game] -> EpochSet`` of the stored recordings (several recordings of
     one subject and game are pooled), and a description of what was loaded."""
-    from pathlib import Path
-
     import mne
     import numpy as np
-    from django.conf import settings as django_settings
 
+    from core import media
     from eeg.preprocessing import EpochSet, epochs_from_raw
     from recordings.models import Recording
 
@@ -141,11 +139,8 @@ def _load_sessions(ids: list[int], progress: Progress, share: float) -> tuple[di
         .order_by("subject__code", "game", "pk")
     )
     for index, recording in enumerate(recordings, 1):
-        raw = mne.io.read_raw_fif(
-            Path(django_settings.MEDIA_ROOT) / recording.normalised.name,
-            preload=True,
-            verbose="error",
-        )
+        with media.local_copy(recording.normalised.name) as path:  # a download on S3
+            raw = mne.io.read_raw_fif(path, preload=True, verbose="error")
         epochs = epochs_from_raw(raw)
         subject, game = recording.subject.code, recording.game
         previous = sessions.setdefault(subject, {}).get(game)

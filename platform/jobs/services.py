@@ -240,7 +240,12 @@ def job_artifact_dir(*, job: Job):
 
     from django.conf import settings
 
-    folder = Path(settings.MEDIA_ROOT) / "jobs" / str(job.pk) / f"attempt-{job.attempts}"
+    from core import media
+
+    # On a filesystem storage the files are written in place; elsewhere (S3) into a local
+    # folder, saved to the storage when the job succeeds (job_succeed).
+    root = Path(settings.MEDIA_ROOT) if media.is_local() else Path(settings.FILE_UPLOAD_TEMP_DIR)
+    folder = root / "jobs" / str(job.pk) / f"attempt-{job.attempts}"
     shutil.rmtree(folder, ignore_errors=True)
     folder.mkdir(parents=True)
     return folder
@@ -249,10 +254,12 @@ def job_artifact_dir(*, job: Job):
 def job_succeed(*, job_id: int, result: dict, artifact_dir=None) -> Job:
     """Store the result and register the files the run wrote, once."""
     import mimetypes
+    import shutil
     from pathlib import Path
 
     from django.conf import settings
 
+    from core import media
     from jobs.models import JobArtifact
 
     with transaction.atomic():
@@ -263,12 +270,20 @@ def job_succeed(*, job_id: int, result: dict, artifact_dir=None) -> Job:
         job.progress = 1.0
         _finish(job, Job.Status.SUCCEEDED)
         if artifact_dir is not None:
-            media = Path(settings.MEDIA_ROOT)
-            for path in sorted(Path(artifact_dir).iterdir()):
+            artifact_dir = Path(artifact_dir)
+            paths = sorted(p for p in artifact_dir.iterdir() if p.is_file())
+            if media.is_local():
+                names = [p.relative_to(settings.MEDIA_ROOT).as_posix() for p in paths]
+            else:
+                names = media.store_folder(
+                    artifact_dir, f"jobs/{job.pk}/{artifact_dir.name}"
+                )  # each file saved to the storage; the local folder goes
+                transaction.on_commit(lambda: shutil.rmtree(artifact_dir, ignore_errors=True))
+            for path, name in zip(paths, names, strict=True):
                 JobArtifact.objects.create(
                     job=job,
                     name=path.name,
-                    file=str(path.relative_to(media)),
+                    file=name,
                     content_type=mimetypes.guess_type(path.name)[0] or "application/octet-stream",
                 )
     return job

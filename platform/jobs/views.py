@@ -81,16 +81,12 @@ def job_json(request, job_id: int):
 @staff_required
 @require_GET
 def job_artifact(request, job_id: int, name: str):
-    from pathlib import Path
-
-    from django.conf import settings
     from django.http import FileResponse
 
     artifact = _job_or_404(job_id).artifacts.filter(name=name).first()
     if artifact is None:
         raise Http404(f"job {job_id} has no file {name!r}")
-    path = Path(settings.MEDIA_ROOT) / artifact.file.name
-    return FileResponse(open(path, "rb"), as_attachment=True, filename=artifact.name)
+    return FileResponse(artifact.file.open("rb"), as_attachment=True, filename=artifact.name)
 
 
 @staff_required

@@ -22,23 +22,24 @@ def export_bids_zip(recordings: list[Recording]) -> Path:
     import mne
     from mne_bids import BIDSPath, make_dataset_description, write_raw_bids
 
+    from core import media
+
     workdir = Path(tempfile.mkdtemp(prefix="bids-", dir=settings.FILE_UPLOAD_TEMP_DIR))
     root = workdir / "errp-lab-bids"
     runs: dict[tuple[str, str], int] = {}
     for recording in sorted(recordings, key=lambda r: (r.subject.code, r.game, r.pk)):
-        raw = mne.io.read_raw_fif(
-            Path(settings.MEDIA_ROOT) / recording.normalised.name, verbose="error"
-        )
-        raw.info["line_freq"] = raw.info.get("line_freq") or 50.0
         subject = "".join(ch for ch in recording.subject.code if ch.isalnum())
         key = (subject, recording.game)
         runs[key] = runs.get(key, 0) + 1
         bids_path = BIDSPath(
             subject=subject, task=recording.game, run=runs[key], datatype="eeg", root=root
         )
-        write_raw_bids(
-            raw, bids_path, format="EDF", allow_preload=True, overwrite=True, verbose="error"
-        )
+        with media.local_copy(recording.normalised.name) as path:  # a download on S3
+            raw = mne.io.read_raw_fif(path, verbose="error")
+            raw.info["line_freq"] = raw.info.get("line_freq") or 50.0
+            write_raw_bids(
+                raw, bids_path, format="EDF", allow_preload=True, overwrite=True, verbose="error"
+            )
     make_dataset_description(
         path=root,
         name="ErrP Lab export",

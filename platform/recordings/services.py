@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
-from django.conf import settings
 from django.db import IntegrityError, transaction
 from django.utils import timezone
 
@@ -266,11 +265,13 @@ def recording_upload(
             existing=existing,
         )
 
-    media = Path(settings.MEDIA_ROOT)
-    staging = media / "recordings" / ".staging" / uuid.uuid4().hex
+    from core import media
+
+    # Assembled in a local folder, stored through the storage API (core.media): on a
+    # filesystem storage one atomic rename into MEDIA_ROOT, elsewhere (S3) a save per file.
+    staging = media.staging_root() / uuid.uuid4().hex
     staging.mkdir(parents=True)
     relative_dir = Path("recordings") / sha256[:2] / sha256
-    final = media / relative_dir
     try:
         original = staging / f"original{suffix}"
         _copy_upload(upload, original)
@@ -333,13 +334,9 @@ def recording_upload(
                 error_fraction=n_errors / len(saps),
                 report=report,
             )
-            final.parent.mkdir(parents=True, exist_ok=True)
-            if final.exists():
-                # Our row was created, so no committed row owns these files: they are left
-                # over from a crash between moving files and committing. Replace them.
-                logger.warning("removing orphaned files of %s", sha256)
-                shutil.rmtree(final)
-            os.rename(staging, final)
+            # Our row was created, so no committed row owns files already stored there: they
+            # are left over from a crash between storing and committing, and are replaced.
+            media.store_folder(staging, relative_dir.as_posix())
             transaction.on_commit(lambda: logger.info("stored recording %s", recording.pk))
     except IntegrityError:
         existing = Recording.objects.filter(sha256=sha256).first()
@@ -350,8 +347,8 @@ def recording_upload(
             existing=existing,
         ) from None
     except OSError as error:
-        if final.exists() and not Recording.objects.filter(sha256=sha256).exists():
-            shutil.rmtree(final, ignore_errors=True)
+        if not Recording.objects.filter(sha256=sha256).exists():
+            media.delete_prefix(relative_dir.as_posix())
         raise UploadRejected(
             "storage_error", f"could not store the file: {error}", status=500
         ) from None

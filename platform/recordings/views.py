@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from django.conf import settings
 from django.contrib.admin.views.decorators import staff_member_required
 from django.http import FileResponse, Http404, HttpResponseBadRequest
 from django.shortcuts import render
@@ -84,8 +81,9 @@ def recording_detail(request, recording_id: int):
 @require_GET
 def recording_original(request, recording_id: int):
     recording = _recording_or_404(recording_id)
-    path = Path(settings.MEDIA_ROOT) / recording.original.name
-    return FileResponse(open(path, "rb"), as_attachment=True, filename=recording.original_name)
+    return FileResponse(
+        recording.original.open("rb"), as_attachment=True, filename=recording.original_name
+    )
 
 
 @staff_required
