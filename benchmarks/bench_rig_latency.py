@@ -21,7 +21,9 @@ Figures (seconds, reported in ms):
   goal p99 < 50 ms. It includes the amplifier's chunking, LSL transport, the read loop and
   the decode.
 - ``consumer_latency``: the label received by another LSL inlet - the same timestamp.
-- ``decode``: filtering + epoching + decoding of one SAP inside the decoder: goal p99 < 5 ms.
+- ``decode``: filtering + epoching + decoding of one SAP inside the decoder, wall clock:
+  goal p99 < 5 ms; ``decode_cpu``: the same as CPU time of the decoding thread (the work
+  itself: on a shared, loaded machine the wall-clock tail is time spent waiting for a core).
 - references, same run: ``arrival_delay`` (the epoch's last sample received - its
   timestamp: the part of the latency that is transport, not decoding), ``offline_batched``
   (the same SAPs decoded from the recording in one batch, per epoch) and ``offline_per_sap``
@@ -198,6 +200,7 @@ def run(quick: bool, chunk: int) -> dict:
         t0 = time.perf_counter()
         offline = decode_recording(raw, model)
         per_sap = [lab.decode_s for lab in offline]
+        per_sap_cpu = [lab.decode_cpu_s for lab in offline]
         offline_total = time.perf_counter() - t0
         X = epochs_from_raw(raw).X  # zero-phase epochs of the whole file: the batched reference
         reps = []
@@ -217,9 +220,11 @@ def run(quick: bool, chunk: int) -> dict:
         "label_latency": _stats([lab.latency for lab in labels]),
         "consumer_latency": _stats(consumer_lat) if consumer_lat else None,
         "decode": _stats([lab.decode_s for lab in labels]),
+        "decode_cpu": _stats([lab.decode_cpu_s for lab in labels]),
         "reference": {
             "arrival_delay": _stats(arrival),
             "offline_per_sap": _stats(per_sap),
+            "offline_per_sap_cpu": _stats(per_sap_cpu),
             "offline_batched_per_epoch_ms": 1000 * float(np.median(reps)),
             "offline_total_s": offline_total,
         },
@@ -245,7 +250,7 @@ def main() -> None:
         "platform": platform.platform(),
     }
     res["command"] = " ".join(["python", "benchmarks/bench_rig_latency.py", *sys.argv[1:]])
-    for key in ("label_latency", "consumer_latency", "decode"):
+    for key in ("label_latency", "consumer_latency", "decode", "decode_cpu"):
         s = res[key]
         if s:
             print(

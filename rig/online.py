@@ -105,7 +105,10 @@ class OnlineLabel:
     published : float
         Clock time the label was published, s (same clock as the stream).
     decode_s : float
-        Seconds spent filtering, epoching and decoding this SAP.
+        Seconds (wall clock) spent filtering, epoching and decoding this SAP.
+    decode_cpu_s : float
+        CPU time of the decoding thread for it (the work itself, without the time the thread
+        waited for a core).
     """
 
     sap: SAP
@@ -118,6 +121,7 @@ class OnlineLabel:
     window_end: float
     published: float
     decode_s: float
+    decode_cpu_s: float = float("nan")
 
     @property
     def latency(self) -> float:
@@ -556,11 +560,11 @@ class OnlineDecoder:
                     self._cond.notify_all()
                 continue
             pending, window, onset_index, window_end, onset = job
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             decision, probability = decode_window(
                 self.model, window, self.sfreq, onset_index, self.settings
             )
-            decode_s = time.perf_counter() - t0
+            decode_s, decode_cpu = time.perf_counter() - t0, time.thread_time() - c0
             label = OnlineLabel(
                 sap=pending.sap,
                 ticket=pending.ticket,
@@ -572,6 +576,7 @@ class OnlineDecoder:
                 window_end=window_end,
                 published=self.clock(),
                 decode_s=decode_s,
+                decode_cpu_s=decode_cpu,
             )
             self._publish(label)
             out.append(label)
@@ -698,11 +703,11 @@ def decode_recording(raw, model, *, pre_pad: float | None = None) -> list[Online
             logger.warning("SAP %s: epoch window outside the data", format_marker(sap))
             continue
         start = max(0, onset + i_start)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         decision, probability = decode_window(
             model, data[:, start : onset + i_end + 1], sfreq, onset - start, settings
         )
-        took = time.perf_counter() - t0
+        took, cpu = time.perf_counter() - t0, time.thread_time() - c0
         end_t = (onset + i_end) / sfreq
         out.append(
             OnlineLabel(
@@ -716,6 +721,7 @@ def decode_recording(raw, model, *, pre_pad: float | None = None) -> list[Online
                 end_t,
                 end_t,
                 took,
+                cpu,
             )  # fmt: skip
         )
     return out

@@ -200,3 +200,47 @@ def test_labels_go_out_on_an_lsl_stream_stamped_at_the_saps_onset(model, session
             and p == pytest.approx(label.probability, abs=1e-4)
         )
         assert ts == pytest.approx(label.onset, abs=1e-6) == 50.0 + label.sap.onset
+
+
+def test_a_model_is_downloaded_by_url_with_the_rig_token_once(model_path, tmp_path):
+    import http.server
+    import threading
+
+    hits = []
+
+    class Handler(http.server.BaseHTTPRequestHandler):
+        def do_GET(self):  # noqa: N802 - http.server's name
+            hits.append(self.path)
+            if self.headers.get("Authorization") != "Token rig-secret":
+                self.send_response(302)
+                self.send_header("Location", "/accounts/login/?next=" + self.path)
+                self.end_headers()
+                return
+            body = model_path.read_bytes()
+            self.send_response(200)
+            self.send_header("Content-Length", str(len(body)))
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, *args):
+            pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    url = f"http://127.0.0.1:{server.server_port}/jobs/7/files/decoder-S02-catch.errp.npz"
+    try:
+        with pytest.raises(OnlineError, match=r"302 Found \(redirect to /accounts/login"):
+            load_online_model(url, token="wrong", cache_dir=tmp_path)
+        assert list(tmp_path.iterdir()) == []  # nothing half-written
+        model = load_online_model(url, token="rig-secret", cache_dir=tmp_path)
+        again = load_online_model(url, token="rig-secret", cache_dir=tmp_path)
+    finally:
+        server.shutdown()
+        server.server_close()
+    assert len(hits) == 2  # the second load came from the cache
+    assert model.metadata_["ch_names"] == again.metadata_["ch_names"]
+    assert model.metadata_["source"] == url
+    (cached,) = tmp_path.iterdir()
+    assert cached.read_bytes() == model_path.read_bytes()
+    with pytest.raises(OnlineError, match="cannot download"):
+        load_online_model(url.replace("/jobs/7/", "/jobs/8/"), token="x", cache_dir=tmp_path)
