@@ -25,6 +25,7 @@ RIG_SUBCOMMANDS: tuple[tuple[str, str, str], ...] = (
     ("observe", "rig.cli", "record an open-loop observation session (the observed agent)"),
     ("virtual-subject", "rig.cli", "publish a simulated observer's live EEG over LSL"),
     ("train", "rig.live_train", "train the Bayesian DQN live from decoded ErrPs (full access)"),
+    ("outbox", "rig.outbox", "list and flush the uploads waiting in the rig's outbox"),
 )
 """``(subcommand, module, help while the module is missing)`` of ``errp rig``."""
 

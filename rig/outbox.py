@@ -375,3 +375,51 @@ def flush_at_start(token: str | None, *, folder=None, retries: int = 0) -> Flush
         return None
     logger.info("retrying %d upload(s) left in the outbox %s", len(waiting), outbox.folder)
     return outbox.flush(token, retries=retries)
+
+
+# --------------------------------------------------------------------------- CLI
+def add_outbox_parser(rig_subparsers) -> None:
+    """``errp rig outbox``: list the waiting uploads, ``--flush`` to send them now."""
+    parser = rig_subparsers.add_parser(
+        "outbox",
+        help="list (and --flush) the session uploads waiting in the rig's outbox",
+        description=(
+            "Session files are kept in the outbox before they are uploaded, so a network "
+            "failure loses nothing: every 'errp rig' command retries them when it starts. "
+            "This lists what waits, what the server refused (kept, not retried) and what was "
+            "sent; --flush sends the waiting ones now. A file is never uploaded twice (the "
+            "server recognises it by SHA-256)."
+        ),
+    )
+    parser.add_argument("--outbox", metavar="DIR", help="the folder (default $ERRP_RIG_OUTBOX)")
+    parser.add_argument("--flush", action="store_true", help="upload the waiting files now")
+    parser.add_argument(
+        "--token",
+        default=os.environ.get("ERRP_RIG_TOKEN"),
+        help="the rig's API token, for --flush (env ERRP_RIG_TOKEN)",
+    )
+    parser.add_argument("--json", action="store_true", help="print the entries as JSON")
+    parser.set_defaults(func=outbox_command)
+
+
+def outbox_command(args) -> int:
+    outbox = Outbox(args.outbox)
+    status = 0
+    if args.flush:
+        if not args.token:
+            logger.error("--flush needs --token (or ERRP_RIG_TOKEN)")
+            return 2
+        report = outbox.flush(args.token)
+        print(f"{outbox.folder}: {report.summary()}")
+        status = 1 if report.pending or report.refused else 0
+    groups = {"pending": outbox.pending(), "refused": outbox.refused(), "sent": outbox.sent()}
+    if args.json:
+        print(json.dumps({k: [e.to_dict() for e in v] for k, v in groups.items()}, indent=1))
+        return status
+    for name, entries in groups.items():
+        print(f"{name}: {len(entries)}")
+        for e in entries if name != "sent" else entries[-5:]:
+            when = time.strftime("%Y-%m-%d %H:%M", time.localtime(e.added))
+            why = f"  ({e.last_error})" if e.last_error else ""
+            print(f"  {when}  {e.name}  {e.subject}/{e.game} -> {e.server}{why}")
+    return status

@@ -8,13 +8,17 @@ stored the file).
 
 import contextlib
 import socket
+import subprocess
+import sys
 import threading
+from pathlib import Path
 
 import pytest
 
 from errp.processes import free_port
 from rig.outbox import Outbox, flush_at_start, sha256_file
 
+ERRP = Path(sys.executable).parent / "errp"
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 
 
@@ -126,9 +130,14 @@ def test_an_upload_made_while_the_server_is_down_is_sent_at_the_next_start(
     assert outbox.add(session_file, **common).sha256 == entry.sha256
     assert len(outbox.pending()) == 1
 
-    relay.up()  # the network is back; the rig is started again (a fresh Outbox object)
-    report = flush_at_start(token, folder=tmp_path / "outbox")
-    assert [e.sha256 for e in report.stored] == [entry.sha256] and not report.pending
+    relay.up()  # the network is back; the rig is started again (a new process)
+    run = subprocess.run(
+        [str(ERRP), "rig", "outbox", "--outbox", str(tmp_path / "outbox"), "--flush",
+         f"--token={token}"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert "1 uploaded, 0 already on the server, 0 refused, 0 still waiting" in run.stdout
     assert _count() == 1
     outbox = Outbox(tmp_path / "outbox")
     assert outbox.pending() == [] and not kept.exists()
