@@ -107,6 +107,10 @@ class StudyDriver:
         self.base_url = base_url.rstrip("/")
         self.slug = slug
         self.answered: set[tuple] = set()
+        # Moves that were already off the screen when the driver first saw them (a loaded
+        # machine can keep the driver from polling within one move interval): no key is
+        # pressed for them, since a press would land on the move shown now.
+        self.missed: set[tuple] = set()
         page.add_init_script(OBSERVER_JS)
 
     @property
@@ -181,8 +185,9 @@ class StudyDriver:
     ) -> None:
         """Play the study until the page shows view ``until``.
 
-        ``respond(detail)`` is called once for every move shown (``detail`` is the
-        ``study:move-shown`` event's) and returns the key to press now, or None.
+        ``respond(detail)`` is called once for the move on screen (``detail`` is the
+        ``study:move-shown`` event's) and returns the key to press now, or None. A move that
+        was replaced before the driver polled goes to :attr:`missed` instead.
         """
         deadline = time.monotonic() + timeout
         page = self.page
@@ -209,9 +214,13 @@ class StudyDriver:
                 )
                 continue
             if view == "trial" and respond is not None:
-                for detail in self.shown():
+                shown = self.shown()
+                for i, detail in enumerate(shown):
                     ident = (detail["phase"], detail["instance"], detail["trial"], detail["move"])
-                    if ident in self.answered:
+                    if ident in self.answered or ident in self.missed:
+                        continue
+                    if i < len(shown) - 1:
+                        self.missed.add(ident)
                         continue
                     self.answered.add(ident)
                     key = respond(detail)

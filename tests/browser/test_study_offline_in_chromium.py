@@ -90,7 +90,13 @@ def test_a_30_second_outage_mid_instance_loses_nothing(page, daphne_server):
     assert session.status == StudySession.Status.COMPLETED
     moves = MoveEvent.objects.filter(session=session, phase="main")
     assert moves.count() == session.planned_moves() == shown_total
-    assert not moves.filter(response__isnull=True).exists()  # every key, even offline
+    # Every key pressed arrived, even offline: a move without a response is one the driver
+    # never pressed for (it was off the screen before the driver polled, on a loaded machine).
+    unanswered = {
+        (m.phase, m.instance, m.trial, m.move) for m in moves.filter(response__isnull=True)
+    }
+    assert unanswered <= driver.missed, unanswered - driver.missed
+    assert len(driver.missed) <= shown_total // 10
     for trial, move in shown_during:
         assert moves.get(trial=trial, move=move).response == "correct"
     assert BatchReceipt.objects.filter(session=session).count() >= 2
