@@ -242,8 +242,10 @@ def main() -> None:
         "--out", type=Path, default=ROOT / "benchmarks" / "results" / "rig_latency.json"
     )
     args = ap.parse_args()
+    load_before = os.getloadavg()
     res = run(args.quick, args.chunk)
     res["machine"] = {
+        "loadavg_before": load_before,
         "loadavg_after": os.getloadavg(),
         "python": platform.python_version(),
         "cpus": os.cpu_count(),
