@@ -146,6 +146,14 @@ class BDQN:
         -------
         actions : ndarray of int64, shape (R,)
         """
+        if self.online.conv is None and obs.dtype == np.float32:
+            # numpy on one observation per member: a tenth of torch's per-call cost.
+            h = obs.reshape(self.n_members, 1, -1)
+            for layer in self.online.mlp.layers:
+                h = np.maximum(h @ layer.weight.detach().numpy() + layer.bias.detach().numpy(), 0.0)
+            w = self.sample.numpy()
+            q = h @ w[:, :, :-1].transpose(0, 2, 1) + w[:, None, :, -1]
+            return q[:, 0].argmax(axis=1)
         x = self.to_tensor(obs).unsqueeze(1)
         q = self._q(self._features(self.online, x), self.sample)
         return q[:, 0].argmax(dim=1).numpy()
@@ -164,6 +172,22 @@ class BDQN:
     def _noise(self, members: list[int]) -> torch.Tensor:
         """Standard normal draws (len(members), A, d, 1), each member from its own stream
         (pre-drawn in blocks of :attr:`_Z_BLOCK` per member, consumed in order)."""
+        used = self._z_used
+        if members == list(range(self.n_members)) and (used == used[0]).all():
+            # Every member at the same point of its block (the lockstep's usual case).
+            k = int(used[0])
+            if k >= self._Z_BLOCK:
+                for m in range(self.n_members):
+                    self._z[m] = torch.randn(
+                        self._Z_BLOCK,
+                        self.n_actions,
+                        self.dim,
+                        1,
+                        generator=self._thompson_gens[m],
+                    )
+                used[:] = k = 0
+            used += 1
+            return self._z[:, k]
         rows = np.asarray(members, dtype=np.int64)
         for m in rows[self._z_used[rows] >= self._Z_BLOCK]:
             self._z[m] = torch.randn(
@@ -182,16 +206,19 @@ class BDQN:
         members = list(members)
         if not members:
             return
-        z = self._noise(members)  # (M, A, d, 1)
-        n, a, d = len(members), self.n_actions, self.dim
-        if n == self.n_members and members == list(range(n)):
-            u = torch.bmm(self.sample_factor.view(n * a, d, d), z.view(n * a, d, 1))
-            self.sample = self.mean + u.view(n, a, d)
+        z = self._noise(members).numpy()  # (M, A, d, 1)
+        # In numpy, in place (the tensors share memory with these arrays): a few small
+        # matrix-vector products cost less there than torch's dispatch.
+        factor, mean, sample = (
+            self.sample_factor.numpy(),
+            self.mean.numpy(),
+            self.sample.numpy(),
+        )
+        if len(members) == self.n_members and members == list(range(self.n_members)):
+            np.add(mean, np.matmul(factor, z)[..., 0], out=sample)
             return
-        idx = torch.as_tensor(members)
-        factor = self.sample_factor[idx].reshape(n * a, d, d)
-        u = torch.bmm(factor, z.reshape(n * a, d, 1)).reshape(n, a, d)
-        self.sample[idx] = self.mean[idx] + u
+        rows = np.asarray(members, dtype=np.int64)
+        sample[rows] = mean[rows] + np.matmul(factor[rows], z)[..., 0]
 
     @torch.no_grad()
     def keep_members(self, keep: Sequence[int]) -> None:
