@@ -193,9 +193,10 @@ def run_live_training(
     Parameters
     ----------
     session : rig.session.ObservationSession
-        Started; the caller closes it.
+        Started here if it is not yet; the caller closes it.
     decoder : rig.online.OnlineDecoder
-        Built for the session's channels and rate (its chunks are wired here).
+        Built for the session's channels and rate; attached here for the chunks (attach it
+        before starting the session so that it sees the stream from its first sample).
     settings : rl.settings.Settings
         ``method="full_access"``, feedback kind ``live``, exactly one seed.
     interval, pause : float
@@ -218,7 +219,8 @@ def run_live_training(
             f"--interval {interval:g} s is shorter than the decoder's window "
             f"({decoder.settings.tmax:g} s): each label must arrive before the next action"
         )
-    session.add_chunk_listener(decoder.push_chunk)
+    decoder.attach(session, markers=False)  # the SAPs are pushed by LiveFeedback
+    session.start()
     first = session.fixation("Relax and watch the agent learn. It starts in a moment.") + pause
     bar = tqdm(
         total=settings.max_episodes, unit="episode", desc="train", file=sys.stderr,
@@ -438,6 +440,7 @@ def train_command(args: argparse.Namespace) -> int:
     stopped = threading.Event()
     signal.signal(signal.SIGTERM, lambda signum, frame: stopped.set())
     try:
+        decoder.attach(session, markers=False)  # from the first sample on, as the recording
         session.start()
         wait = args.wait_for_consumer
         if (

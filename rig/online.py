@@ -435,6 +435,19 @@ class OnlineDecoder:
         """Call ``fn(label)`` for every label published from now on."""
         self._callbacks.append(fn)
 
+    def attach(self, session, *, markers: bool = True) -> OnlineDecoder:
+        """Listen to a :class:`rig.session.ObservationSession`: its chunks and (``markers``)
+        the SAPs it shows. Attach before ``session.start()`` so the decoder sees the stream
+        from its first sample, as the recording does. Attaching twice does nothing."""
+        attached = self.__dict__.setdefault("_attached", set())
+        if id(session) in attached:
+            return self
+        attached.add(id(session))
+        session.add_chunk_listener(self.push_chunk)
+        if markers:
+            session.add_marker_listener(lambda sap, text, onset: self.push_marker(sap, onset))
+        return self
+
     @property
     def n_samples(self) -> int:
         """Samples pushed so far."""

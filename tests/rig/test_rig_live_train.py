@@ -101,6 +101,14 @@ def test_live_full_access_training_with_a_virtual_subject(daphne_server, model_p
     assert [s.to_dict() | {"onset": None} for s in saps] == [
         x["sap"] | {"onset": None} for x in labels["labels"]
     ]
+    # online labels == offline decoding of the recorded file by the same path
+    from rig.online import decode_recording, load_online_model
+
+    offline = decode_recording(raw.load_data(), load_online_model(model_path))
+    assert [lab.errp for lab in offline] == [x["errp"] for x in labels["labels"]]
+    np.testing.assert_allclose(
+        [lab.decision for lab in offline], [x["decision"] for x in labels["labels"]], atol=1e-6
+    )
     errp_ann = [d for d in raw.annotations.description if d.startswith("errp/v1 ")]
     assert [int(d.split()[1] == "errp=1") for d in errp_ann] == [
         x["errp"] for x in labels["labels"]
