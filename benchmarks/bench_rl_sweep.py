@@ -74,7 +74,9 @@ def _reference(experiments: list[dict]) -> dict:
     }
 
 
-def _platform_run(experiments: list[dict], n_workers: int, env: dict, var: Path) -> dict:
+def _platform_run(
+    experiments: list[dict], n_workers: int, env: dict, var: Path, parts: int | None = None
+) -> dict:
     from errp.processes import worker_process
     from jobs.services import job_create
 
@@ -83,13 +85,14 @@ def _platform_run(experiments: list[dict], n_workers: int, env: dict, var: Path)
         for index in range(n_workers):
             workers.append(
                 worker_process(
-                    var / f"workers-{n_workers}" / str(index), env,
-                    name=f"bench{n_workers}w{index}", queues="rl,default",
+                    var / f"workers-{n_workers}-{parts}" / str(index), env,
+                    name=f"bench{n_workers}p{parts or 0}w{index}", queues="rl,default",
                 ).start(timeout=120)
             )  # fmt: skip
         before = _load()
         started = time.perf_counter()
-        job = job_create(kind="rl", settings={"experiments": experiments})
+        settings = {"experiments": experiments, **({"parts": parts} if parts else {})}
+        job = job_create(kind="rl", settings=settings)
         last = ""
         while True:
             job.refresh_from_db()
@@ -167,6 +170,11 @@ def main(argv: list[str] | None = None) -> int:
                 experiments, n, env, var
             )
             logger.info("%d worker(s): %.1f s", n, result["wall_s"])
+        for n in (1, 2):  # as many parts as workers: the batching of run_sweep kept
+            measured[f"{n}_worker{'s' if n > 1 else ''}_{n}_part{'s' if n > 1 else ''}"] = (
+                result
+            ) = _platform_run(experiments, n, env, var, parts=n)
+            logger.info("%d worker(s), %d part(s): %.1f s", n, n, result["wall_s"])
     finally:
         redis.stop()
     one, two = measured["1_worker"], measured["2_workers"]
@@ -190,7 +198,15 @@ def main(argv: list[str] | None = None) -> int:
             "celery_2_workers_s": two["wall_s"],
             "speed_up_2_vs_1_workers": round(one["wall_s"] / two["wall_s"], 3),
             "overhead_1_worker_vs_reference": round(one["wall_s"] / reference["wall_s"], 3),
+            "celery_1_worker_1_part_s": measured["1_worker_1_part"]["wall_s"],
+            "celery_2_workers_2_parts_s": measured["2_workers_2_parts"]["wall_s"],
+            "speed_up_2_vs_1_workers_parts_matched": round(
+                measured["1_worker_1_part"]["wall_s"] / measured["2_workers_2_parts"]["wall_s"], 3
+            ),
         },
+        "parts_note": "the rl job splits a sweep into settings.parts parts (default 8, "
+        "jobs.runners.RL_CHUNKS), each one batched computation; the first pair uses the "
+        "default, the second as many parts as workers",
         "same_runs_everywhere": one["complete_episodes"]
         == two["complete_episodes"]
         == reference["complete_episodes"],

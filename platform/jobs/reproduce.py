@@ -26,8 +26,9 @@ Settings (all optional)::
      "subjects": ["S02", "S04"], "robustness_subjects": ["S02", "S04"],
      "calibration": [0.6, 0.7, 0.8, 0.9],
      "decoding": true, "decoding_subjects": [...], "decoding_actions": 300, "decoding_folds": 5,
-     "overrides": {...}}         # rl.settings.Settings fields applied to every experiment
+     "overrides": {...},         # rl.settings.Settings fields applied to every experiment
                                  # (e.g. a small maze for a test); merged into nested ones
+     "parts": 8}                 # RL parts (batched chunks of runs), see jobs.runners.RL_CHUNKS
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ PLAN_FIELDS = {
     "decoding_folds": (2, 20),
 }
 SUBJECT_FIELDS = ("subjects", "robustness_subjects", "decoding_subjects")
-KNOWN = {"quick", "calibration", "decoding", "overrides", *PLAN_FIELDS, *SUBJECT_FIELDS}
+KNOWN = {"quick", "calibration", "decoding", "overrides", "parts", *PLAN_FIELDS, *SUBJECT_FIELDS}
 
 
 def _merge(base: dict, changes: dict) -> dict:
@@ -76,7 +77,9 @@ def validate(settings: dict) -> dict:
     unknown = set(settings) - KNOWN
     if unknown:
         raise SettingsError(f"unknown settings field(s): {', '.join(sorted(unknown))}")
-    clean: dict = {}
+    from jobs.runners import RL_CHUNKS
+
+    clean: dict = {"parts": _int_field(settings, "parts", RL_CHUNKS, 1, 256)}
     for name in ("quick", "decoding"):
         value = settings.get(name, True)
         if not isinstance(value, bool):

@@ -325,15 +325,19 @@ def _cohort12(n: int):
 # --- RL: an experiment fans out into one child job per chunk of runs ---------------------------
 
 RL_CHUNKS = 8
-"""Child jobs an RL experiment is split into: enough to keep several workers busy."""
+"""Default number of child jobs an RL experiment is split into (``settings.parts``): enough
+to keep several workers busy. Each part trains its runs in one batched computation, and a
+batch of many runs costs little more per step than a batch of few, so fewer parts are
+faster on one worker and more parts on many (benchmarks/bench_rl_sweep.py)."""
 
 
 def _validate_rl(settings: dict) -> dict:
     from rl.settings import Settings
 
-    unknown = set(settings) - {"experiments"}
+    unknown = set(settings) - {"experiments", "parts"}
     if unknown:
         raise SettingsError(f"unknown settings field(s): {', '.join(sorted(unknown))}")
+    parts = _int_field(settings, "parts", RL_CHUNKS, 1, 256)
     experiments = settings.get("experiments")
     if not isinstance(experiments, list) or not experiments:
         raise SettingsError("settings.experiments must be a non-empty list of RL settings")
@@ -343,7 +347,7 @@ def _validate_rl(settings: dict) -> dict:
             clean.append(Settings.from_dict(data).to_dict())
         except (TypeError, ValueError, KeyError) as error:
             raise SettingsError(f"settings.experiments[{index}]: {error}") from None
-    return {"experiments": clean}
+    return {"experiments": clean, "parts": parts}
 
 
 def rl_plan(settings: dict) -> list[list[list]]:
@@ -352,7 +356,8 @@ def rl_plan(settings: dict) -> list[list[list]]:
     from rl.sweep import plan_chunks
 
     experiments = [Settings.from_dict(d) for d in settings["experiments"]]
-    return [[[i, seed] for i, seed in chunk] for chunk in plan_chunks(experiments, RL_CHUNKS)]
+    parts = settings.get("parts", RL_CHUNKS)
+    return [[[i, seed] for i, seed in chunk] for chunk in plan_chunks(experiments, parts)]
 
 
 def _validate_rl_run(settings: dict) -> dict:

@@ -80,6 +80,9 @@ def test_a_reproduction_runs_in_parts_and_stores_the_report(celery_worker, admin
     )
     assert stored["rl"] == result["rl"]
 
+    detail = admin_client.get(f"/jobs/{job.pk}/").content.decode()
+    assert 'id="job-parts"' in detail and all(f'href="/jobs/{p.pk}/"' in detail for p in parts)
+
     # The RL dashboard links the newest reproduction's report and files.
     html = admin_client.get("/dashboards/rl/").content.decode()
     assert f"/jobs/{job.pk}/files/report.md" in html

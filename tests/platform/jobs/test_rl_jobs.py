@@ -85,3 +85,19 @@ def test_bad_rl_settings_name_the_experiment_and_field():
     with pytest.raises(SettingsError, match=r"settings.experiments\[0\]: method must be one of"):
         job_create(kind="rl", settings={"experiments": [{"method": "telepathy"}]})
     assert Job.objects.count() == 0
+
+
+def test_an_rl_experiment_is_split_into_the_parts_asked_for():
+    from jobs.runners import RL_CHUNKS, rl_plan
+
+    experiments = [_experiment("no_feedback"), _experiment("simple", {"kind": "flip_oracle"})]
+    default = job_create(kind="rl", settings={"experiments": experiments})
+    assert default.settings["parts"] == RL_CHUNKS
+    assert len(rl_plan(default.settings)) == 6  # 6 runs: never more parts than runs
+    two = job_create(kind="rl", settings={"experiments": experiments, "parts": 2})
+    chunks = rl_plan(two.settings)
+    assert len(chunks) == 2 and sorted(r for c in chunks for r in map(tuple, c)) == [
+        (i, seed) for i in (0, 1) for seed in (0, 1, 2)
+    ]
+    with pytest.raises(SettingsError, match=r"settings.parts must be an integer in \[1, 256\]"):
+        job_create(kind="rl", settings={"experiments": experiments, "parts": 0})

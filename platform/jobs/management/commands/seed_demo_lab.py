@@ -1,9 +1,10 @@
 """``manage.py seed_demo_lab``: on a platform with no sessions yet, queue the demo-lab job.
 
-The job (run by a worker) simulates the default 5-subject cohort watching the three games,
-stores every session through the same upload service the rig API uses, and queues the
-zero-shot job (which carries the within-game decoder CV too), so a newcomer's first ``make run`` shows the dashboards filling
-in. Does nothing when sessions exist or a demo job was queued before (``--force`` to queue one
+The job (run by a worker) simulates the default 5-subject cohort watching the three games and
+the 12-subject cohort watching the Maze, stores every session through the same upload service
+the rig API uses, and queues the zero-shot job (which carries the within-game decoder CV too)
+over the first and the subjectivity job over the second, so a newcomer's first ``make run``
+shows the decoding and subjectivity dashboards filling in. Does nothing when sessions exist or a demo job was queued before (``--force`` to queue one
 anyway).
 """
 
