@@ -140,7 +140,7 @@ def resolve_stream(
     if not clauses:
         raise ValueError("resolve_stream needs a name, source_id or type")
     pred = " and ".join(clauses)
-    found = pylsl.resolve_bypred(pred, 0, float(timeout))
+    found = pylsl.resolve_bypred(pred, 1, float(timeout))
     # resolve_bypred returns as soon as one matches; wait briefly for duplicates to show up
     if found:
         found = pylsl.resolve_bypred(pred, 2, min(0.3, float(timeout)))

@@ -250,7 +250,8 @@ class VirtualSubject:
             [f"source_id='{marker_source_id}'"] if marker_source_id else []
         )
         resolver = pylsl.ContinuousResolver(pred=" and ".join(clauses), forget_after=2.0)
-        inlet = None
+        inlet, inlet_id = None, ""
+        gone: set[str] = set()  # source ids of marker streams that went away
         truth_file = open(truth_path, "a", encoding="utf-8") if truth_path else None  # noqa: SIM115
         sent: list[np.ndarray] = []
         t0 = local_clock()
@@ -266,19 +267,25 @@ class VirtualSubject:
             while not stop.is_set() and (end is None or local_clock() < end):
                 now = local_clock()
                 if inlet is None and now >= next_resolve:
-                    found = resolver.results()
                     next_resolve = now + 0.2
+                    found = [f for f in resolver.results() if f.source_id() not in gone]
                     if found:
-                        inlet = pylsl.StreamInlet(
-                            found[0], recover=False, processing_flags=pylsl.proc_clocksync
-                        )
-                        inlet.open_stream(timeout=2.0)
-                        logger.info("following marker stream %s", found[0].source_id())
+                        try:
+                            inlet = pylsl.StreamInlet(
+                                found[0], recover=False, processing_flags=pylsl.proc_clocksync
+                            )
+                            inlet.open_stream(timeout=2.0)
+                            inlet_id = found[0].source_id()
+                            logger.info("following marker stream %s", found[0].source_id())
+                        except (pylsl.util.LostError, TimeoutError):
+                            gone.add(found[0].source_id())
+                            inlet = None
                 if inlet is not None:
                     try:
                         texts, stamps = inlet.pull_chunk(timeout=0.0)
                     except pylsl.util.LostError:
                         logger.info("marker stream gone; looking for the next one")
+                        gone.add(inlet_id)
                         inlet, texts, stamps = None, [], []
                     for (text,), ts in zip(texts, stamps, strict=True):
                         if not is_sap_marker(text):
