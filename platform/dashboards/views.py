@@ -86,16 +86,17 @@ def _subjectivity_figures(result: dict) -> dict:
     if subjects:
         figures["subjects"] = svg.heatmap(
             subjects,
-            ["ErrP SAPs", "non-ErrP SAPs"],
+            ["ErrP", "non-ErrP"],
             [
                 [per_subject[s]["errp"]["mean"], per_subject[s]["non_errp"]["mean"]]
                 for s in subjects
             ],
             low=0.5,
             high=1.0,
-            cell=56,
+            cell=64,
             row_title="subject",
             column_title="mean per-SAP accuracy",
+            hover="{row}, {column} SAPs",
         )
     shape = result.get("grid_shape")
     if shape:
@@ -117,7 +118,7 @@ def _subjectivity_figures(result: dict) -> dict:
                     selectors.state_grid(result, key),
                     low=0.0,
                     high=1.0,
-                    cell=30,
+                    cell=32,
                     row_title="row",
                     column_title="column",
                     hover="state {row}:{column}",
