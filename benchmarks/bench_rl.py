@@ -29,6 +29,42 @@ from rl.settings import FeedbackSettings, Settings  # noqa: E402
 RESULTS = ROOT / "benchmarks" / "results" / "rl.json"
 
 
+def reference_step_us(n: int = 2000) -> dict:
+    """The reference figure of this run: one forward + backward + SGD update of a plain
+    ``nn.Sequential`` 20-64-64-4 MLP on a batch of 32 (autograd, one thread), in us. The
+    issue measured ~600 us for such an Adam step on this machine when idle; numbers of the
+    same run divided by this one compare across loads."""
+    gen = torch.Generator().manual_seed(0)
+    net = torch.nn.Sequential(
+        torch.nn.Linear(20, 64),
+        torch.nn.ReLU(),
+        torch.nn.Linear(64, 64),
+        torch.nn.ReLU(),
+        torch.nn.Linear(64, 4),
+    )
+    x = torch.rand(32, 20, generator=gen)
+    y = torch.rand(32, 4, generator=gen)
+
+    def step() -> None:
+        loss = torch.nn.functional.smooth_l1_loss(net(x), y)
+        net.zero_grad()
+        loss.backward()
+        with torch.no_grad():
+            for p in net.parameters():
+                p.add_(p.grad, alpha=-1e-3)
+
+    for _ in range(100):
+        step()
+    t0, c0 = time.perf_counter(), time.process_time()
+    for _ in range(n):
+        step()
+    return {
+        "what": "forward+backward+SGD of a 20-64-64-4 MLP, batch 32, one thread",
+        "wall_us": (time.perf_counter() - t0) / n * 1e6,
+        "cpu_us": (time.process_time() - c0) / n * 1e6,
+    }
+
+
 def steps_per_second(n_members: int, episodes: int) -> dict:
     """Lockstep throughput: ``n_members`` maze runs (no feedback, stop_at_complete off),
     ``episodes`` episodes each (the early episodes of the maze last the full 200 steps)."""
@@ -55,9 +91,9 @@ def run_to_completion(seed: int, max_episodes: int, method: str = "no_feedback")
         settings = settings.replace(
             method="full_access", feedback=FeedbackSettings(kind="flip_oracle", accuracy=0.8)
         )
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     result = train(settings)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     run = result.runs[0]
     return {
         "method": settings.label + ("" if method == "no_feedback" else " (flip oracle p=0.8)"),
@@ -67,6 +103,7 @@ def run_to_completion(seed: int, max_episodes: int, method: str = "no_feedback")
         "episodes": run.n_episodes,
         "env_steps": run.env_steps,
         "wall_s": wall,
+        "cpu_s": cpu,
         "env_steps_per_s": run.env_steps / wall,
     }
 
@@ -82,13 +119,19 @@ def main(argv: list[str] | None = None) -> int:
     train(Settings(seeds=(0,), max_episodes=1))  # warm-up: imports, first kernels
     warm_up = time.perf_counter() - t0
 
+    reference_before = reference_step_us()
     episodes = 3 if args.quick else 10
     rows = [steps_per_second(n, episodes) for n in (1, 10, 40)]
     completion = [run_to_completion(0, 500, "full_access")]
     if not args.quick:
         completion += [run_to_completion(seed, 500) for seed in range(4)]
 
+    reference_after = reference_step_us()
     print(f"BDQN on the maze, one torch thread ({platform.processor() or platform.machine()})")
+    print(
+        f"reference (plain 64-64 MLP step, batch 32): {reference_before['wall_us']:.0f} us "
+        f"before, {reference_after['wall_us']:.0f} us after (load indicator)"
+    )
     print(
         f"{'runs batched':>12} {'env steps/s/run':>16} {'env steps/s total':>18} {'grad steps/s/run':>17}"
     )
@@ -107,7 +150,8 @@ def main(argv: list[str] | None = None) -> int:
             f"complete at episode {c['complete_episode']}" if c["completed"] else "not completed"
         )
         print(
-            f"one maze run, {c['method']}, seed {c['seed']}, one core: {c['wall_s']:.1f} s, "
+            f"one maze run, {c['method']}, seed {c['seed']}, one core: {c['wall_s']:.1f} s "
+            f"({c['cpu_s']:.1f} s CPU), "
             f"{c['env_steps']} env steps, {state}"
         )
     data = {
@@ -116,6 +160,7 @@ def main(argv: list[str] | None = None) -> int:
         "torch": torch.__version__,
         "python": platform.python_version(),
         "warm_up_s": warm_up,
+        "reference": {"before": reference_before, "after": reference_after},
         "throughput": rows,
         "batching_speedup": {str(r["members"]): r["env_steps_per_s_total"] / base for r in rows},
         "run_to_completion": completion,

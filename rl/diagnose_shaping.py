@@ -147,6 +147,15 @@ def main() -> None:
         v_b = q_b.max(axis=1)
         r = m.aux_reward(s, a, ns, t)
         print(f"  {name} fit: {m.info}")
+        # Is V_B shaped like a value (higher near the target)? r_a's potential is -V_B.
+        dist = np.asarray([u.distances[tuple(x)] for x in s], dtype=float)
+        corr = np.corrcoef(v_b, -dist)[0, 1]
+        near_zero = np.mean(np.abs(r[~t.astype(bool)]) < 0.05)
+        print(
+            f"    corr(V_B, -distance to target) {corr:.2f}; |r_aux| < 0.05 on "
+            f"{100 * near_zero:.0f} % of non-terminal pairs; terminal r_aux "
+            f"{r[t.astype(bool)].mean():.2f}; mean |r_aux| {np.abs(r).mean():.3f}"
+        )
         print(
             f"    V_B = max_a Q_B: start {m.q_b(np.asarray([u.start])).numpy().max():.2f}, "
             f"mean {v_b.mean():.2f}, min {v_b.min():.2f}, max {v_b.max():.2f}; "
