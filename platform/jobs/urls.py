@@ -6,6 +6,7 @@ app_name = "jobs"
 urlpatterns = [
     path("", views.job_index, name="index"),
     path("start/", views.job_start, name="start"),
+    path("start-on-sessions/", views.job_start_on_sessions, name="start-on-sessions"),
     path("workers/", views.workers, name="workers"),
     path("workers.json", views.workers_json, name="workers-json"),
     path("<int:job_id>/", views.job_detail, name="detail"),

@@ -48,6 +48,37 @@ def job_start(request):
     return redirect("jobs:detail", job_id=job.pk)
 
 
+SESSION_KINDS = (Job.Kind.DECODER, Job.Kind.ZEROSHOT, Job.Kind.SUBJECTIVITY)
+"""Jobs the sessions page starts on the sessions ticked there."""
+
+
+@staff_required
+@require_POST
+def job_start_on_sessions(request):
+    """Start a decoder / zero-shot / subjectivity job on the sessions ticked on the sessions
+    page (``kind`` and ``recording`` ids, as its form posts them)."""
+    from django.http import HttpResponseBadRequest
+
+    kind = request.POST.get("kind", "")
+    if kind not in SESSION_KINDS:
+        return HttpResponseBadRequest(
+            f"kind must be one of {', '.join(SESSION_KINDS)}, got {kind!r}"
+        )
+    try:
+        ids = [int(value) for value in request.POST.getlist("recording")]
+    except ValueError:
+        return HttpResponseBadRequest("recording must be session ids")
+    if not ids:
+        messages.error(request, "Select at least one session on the sessions page.")
+        return redirect("jobs:index")
+    try:
+        job = job_create(kind=kind, settings={"recordings": ids}, user=request.user)
+    except (SettingsError, ValueError) as error:
+        messages.error(request, str(error))
+        return redirect("jobs:index")
+    return redirect("jobs:detail", job_id=job.pk)
+
+
 def _job_or_404(job_id: int) -> Job:
     job = job_get(job_id=job_id)
     if job is None:

@@ -132,3 +132,21 @@ def test_bad_settings_are_refused_naming_the_problem(tmp_path, settings):
     with pytest.raises(SettingsError, match="no recording 999"):
         job_create(kind="subjectivity", settings={"recordings": [maze, 999]})
     assert Job.objects.count() == 0
+
+
+def test_the_sessions_page_starts_the_job_on_the_ticked_sessions(admin_client, maze_sessions):
+    page = admin_client.get("/recordings/").content.decode()
+    assert 'formaction="/jobs/start-on-sessions/" name="kind" value="subjectivity"' in page
+    response = admin_client.post(
+        "/jobs/start-on-sessions/", {"kind": "subjectivity", "recording": maze_sessions[::-1]}
+    )
+    job = Job.objects.get()
+    assert response.status_code == 302 and response["Location"] == f"/jobs/{job.pk}/"
+    assert job.kind == "subjectivity" and job.settings["recordings"] == sorted(maze_sessions)
+
+    refused = admin_client.post(
+        "/jobs/start-on-sessions/", {"kind": "subjectivity", "recording": maze_sessions[:1]}
+    )
+    assert refused["Location"] == "/jobs/" and Job.objects.count() == 1
+    assert "at least two subjects" in admin_client.get("/jobs/").content.decode()
+    assert admin_client.post("/jobs/start-on-sessions/", {"kind": "rl"}).status_code == 400
