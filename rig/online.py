@@ -359,6 +359,12 @@ class OnlineDecoder:
         LSL ``source_id`` of the label stream (default: derived from the name).
     clock : callable or None
         The stream clock (default :func:`pylsl.local_clock`).
+    onset_clock : str
+        How a marker time becomes a sample: ``"fit"`` (default) rounds its position on the
+        least-squares sample clock ``t_i = a + b i`` of every timestamp so far
+        (:class:`rig.recorder.SampleClock`, the one the session's recorder places the
+        file's annotations with, so live and recorded onsets agree and arrival jitter does
+        not move them); ``"nearest"``: the sample with the nearest timestamp.
 
     Notes
     -----
@@ -378,6 +384,7 @@ class OnlineDecoder:
         lsl_outlet: bool | str = False,
         source_id: str | None = None,
         clock: Callable[[], float] | None = None,
+        onset_clock: str = "fit",
     ) -> None:
         self.model = model
         self.picks = check_model(model, ch_names, sfreq)
@@ -393,6 +400,13 @@ class OnlineDecoder:
         self._ts = np.zeros(self._capacity)
         self._n = 0  # samples pushed so far
         self._t_first = math.nan  # timestamp of the first sample
+        if onset_clock not in ("fit", "nearest"):
+            raise ValueError(f"onset_clock must be 'fit' or 'nearest', got {onset_clock!r}")
+        self._clock = None
+        if onset_clock == "fit":
+            from rig.recorder import SampleClock
+
+            self._clock = SampleClock(self.sfreq)
         self._pending: list[_Pending] = []
         self._tickets = 0
         self._lock = threading.Lock()
@@ -483,6 +497,8 @@ class OnlineDecoder:
         with self._lock:
             if self._n == 0:
                 self._t_first = float(timestamps[0])
+            if self._clock is not None:
+                self._clock.update(timestamps)
             if n > self._capacity:
                 data, timestamps = data[:, -self._capacity :], timestamps[-self._capacity :]
                 self._n += n - self._capacity
@@ -516,12 +532,21 @@ class OnlineDecoder:
 
     # -- the work -------------------------------------------------------------------
     def _sample_of(self, onset: float) -> int | None:
-        """Nearest sample to ``onset`` once the samples around it are in (else None)."""
+        """The onset's sample once the samples around it are in (else None); -1 before the
+        stream's first sample."""
         first = max(0, self._n - self._capacity)
+        last_ts = self._ts[(self._n - 1) % self._capacity]
+        if last_ts < onset:
+            return None
+        dt = 1.0 / self.sfreq
+        if onset < self._t_first - dt:
+            return -1
+        if self._clock is not None:  # the fitted sample clock, as the recorder places markers
+            return max(0, int(round(self._clock.position(onset))))
         order = (np.arange(first, self._n)) % self._capacity
         ts = self._ts[order]
-        if ts[-1] < onset:
-            return None
+        if onset < ts[0] - dt:
+            return first - 1  # older than the buffer
         k = int(np.searchsorted(ts, onset))
         if k > 0 and onset - ts[k - 1] <= ts[k] - onset:
             k -= 1
@@ -534,24 +559,23 @@ class OnlineDecoder:
             return jobs
         still = []
         first = max(0, self._n - self._capacity)
-        dt = 1.0 / self.sfreq
         for p in self._pending:
-            if p.sample is None:
-                p.sample = self._sample_of(p.onset)  # type: ignore[arg-type]
+            if p.onset is not None and (p.sample is None or self._clock is not None):
+                # on the fitted clock the place is re-estimated until the window is complete
+                # (the fit only improves as samples come in)
+                p.sample = self._sample_of(p.onset)
                 if p.sample is None:
                     still.append(p)
                     continue
-                if p.sample == first and p.onset < self._ts[first % self._capacity] - dt:
-                    before_stream = p.onset < self._t_first - dt
-                    jobs.append((p, "shown before the stream's first sample" if before_stream
-                                 else "its window is no longer buffered"))  # fmt: skip
-                    continue
+            if p.sample < 0:
+                jobs.append((p, "shown before the stream's first sample"))
+                continue
             end = p.sample + self._i_end
             if end >= self._n:
                 still.append(p)
                 continue
             start = max(0, p.sample + self._i_start)
-            if start < first:
+            if start < first or p.sample < first:
                 jobs.append((p, "its window is no longer buffered"))
                 continue
             idx = np.arange(start, end + 1) % self._capacity

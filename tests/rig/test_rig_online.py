@@ -244,3 +244,45 @@ def test_a_model_is_downloaded_by_url_with_the_rig_token_once(model_path, tmp_pa
     assert cached.read_bytes() == model_path.read_bytes()
     with pytest.raises(OnlineError, match="cannot download"):
         load_online_model(url.replace("/jobs/7/", "/jobs/8/"), token="x", cache_dir=tmp_path)
+
+
+def test_onsets_follow_the_fitted_sample_clock_not_the_jittery_arrival_stamps(model, session):
+    """BrainFlow stamps samples when they are read: bursts, a few ms late, irregularly. The
+    decoder places a marker on the least-squares sample clock, as the recorder places the
+    file's annotations, so jitter moves no onset."""
+    from rig.recorder import SampleClock
+
+    raw, _ = session
+    sf = raw.info["sfreq"]
+    data = raw.get_data()
+    rng = np.random.default_rng(12)
+    n, k, stamps, chunks = data.shape[1], 0, [], []
+    while k < n:
+        size = int(rng.integers(1, 9))  # up to 64 ms of samples per read
+        arrival = 500.0 + (k + size - 1) / sf + rng.uniform(0.0, 0.010)  # read a bit late
+        stamps.append(arrival - (size - 1 - np.arange(size)) * 0.0002)  # stamped in a burst
+        chunks.append((k, size))
+        k += size
+    stamps = np.concatenate(stamps)[:n]
+    final = SampleClock(sf)
+    final.update(stamps)
+    from eeg.io.base import saps_from_raw
+
+    saps = saps_from_raw(raw)
+    onsets = [500.0 + s.onset for s in saps]  # the display's flip times, true clock
+    expected = [int(round(final.position(t))) for t in onsets]
+    got = {}
+    for mode in ("fit", "nearest"):
+        decoder = OnlineDecoder(model, raw.ch_names, sf, clock=time.monotonic, onset_clock=mode)
+        m = 0
+        for k, size in chunks:
+            ts = stamps[k : k + size]
+            while m < len(saps) and onsets[m] <= ts[-1] - 0.05:
+                decoder.push_marker(saps[m], onsets[m])
+                m += 1
+            decoder.push_chunk(data[:, k : k + size], ts)
+        got[mode] = [lab.onset_sample for lab in decoder.labels]
+    assert got["fit"] == expected  # the samples the recorder writes for these markers
+    assert got["nearest"] != expected  # nearest-stamp placement is moved by the jitter
+    with pytest.raises(ValueError, match="onset_clock"):
+        OnlineDecoder(model, raw.ch_names, sf, onset_clock="linear")
