@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
+import time
 import uuid
 from pathlib import Path
 
@@ -136,14 +137,29 @@ def resolve_stream(
         No such stream within ``timeout``, or several match (give its source id).
     """
     props = {"name": name, "source_id": source_id, "type": type}
-    clauses = [f"{k}='{v}'" for k, v in props.items() if v]
-    if not clauses:
+    given = {k: v for k, v in props.items() if v}
+    if not given:
         raise ValueError("resolve_stream needs a name, source_id or type")
-    pred = " and ".join(clauses)
-    found = pylsl.resolve_bypred(pred, 1, float(timeout))
-    # resolve_bypred returns as soon as one matches; wait briefly for duplicates to show up
-    if found:
-        found = pylsl.resolve_bypred(pred, 2, min(0.3, float(timeout)))
+    # liblsl's one-shot resolvers sometimes take ~5 s whatever their timeout; a continuous
+    # resolver polled here keeps the timeout. Query the most specific property, filter the rest.
+    key = next(k for k in ("source_id", "name", "type") if k in given)
+
+    def matches(info: pylsl.StreamInfo) -> bool:
+        values = {"name": info.name(), "source_id": info.source_id(), "type": info.type()}
+        return all(values[k] == v for k, v in given.items())
+
+    resolver = pylsl.ContinuousResolver(prop=key, value=given[key], forget_after=5.0)
+    start = time.monotonic()
+    found: list[pylsl.StreamInfo] = []
+    first_seen = None
+    while time.monotonic() - start < float(timeout):
+        found = [i for i in resolver.results() if matches(i)]
+        if found and first_seen is None:
+            first_seen = time.monotonic()
+        if first_seen is not None and time.monotonic() - first_seen >= 0.2:
+            break  # give duplicates a moment to answer too
+        time.sleep(0.02)
+    del resolver
     described = ", ".join(f"{k}={v!r}" for k, v in props.items() if v)
     if not found:
         scope = "this machine (LSLAPICFG loopback)" if _loopback() else "the network"
