@@ -133,8 +133,57 @@ def reproduction() -> dict | None:
     return {
         "job": job,
         "headline": (job.result or {}).get("headline", {}),
+        "rows": reproduction_rows(job.result or {}),
+        "figures": [n for n in names if n.endswith(".svg")],
         "files": sorted(names, key=lambda n: (order.get(n, 2 if n.endswith(".png") else 3), n)),
     }
+
+
+def reproduction_rows(result: dict) -> list[dict]:
+    """Per method of a reproduction (Maze, over subjects and seeds): complete episode, runs
+    completed, queries, decoded label accuracy; then the flip-oracle calibration rows."""
+
+    def stat(entry: dict | None, key: str):
+        value = (entry or {}).get(key)
+        return value if value is not None else None
+
+    rows = []
+    for label, entry in (result.get("rl", {}).get("maze", {}) or {}).items():
+        rows.append(
+            {
+                "method": label,
+                "observer": "simulated subjects",
+                "runs": entry.get("n_runs"),
+                "completed": entry.get("n_completed"),
+                "complete_episode_mean": stat(entry.get("complete_episode"), "mean"),
+                "complete_episode_std": stat(entry.get("complete_episode"), "std"),
+                "queries_mean": stat(entry.get("queries"), "mean"),
+                "queries_std": stat(entry.get("queries"), "std"),
+                "label_accuracy_mean": stat(entry.get("label_accuracy"), "mean"),
+            }
+        )
+    for key, entry in (result.get("calibration", {}) or {}).items():
+        if not key.startswith("oracle_"):
+            continue
+        rows.append(
+            {
+                "method": "full_access",
+                "observer": f"flip oracle p = {entry.get('accuracy')}",
+                "runs": entry.get("n_runs"),
+                "completed": entry.get("n_completed"),
+                "complete_episode_mean": stat(entry.get("complete_episode"), "mean"),
+                "complete_episode_std": stat(entry.get("complete_episode"), "std"),
+                "queries_mean": stat(entry.get("queries"), "mean"),
+                "queries_std": stat(entry.get("queries"), "std"),
+                "label_accuracy_mean": entry.get("accuracy"),
+            }
+        )
+    return rows
+
+
+def reproduction_results() -> tuple[Job | None, dict | None]:
+    job = latest_job(Job.Kind.REPRODUCE)
+    return job, (job.result if job else None)
 
 
 def rl_rows(experiments: list[dict]) -> list[dict]:

@@ -158,6 +158,7 @@ TABLES = {
     "decoding-summary": (selectors.decoding_results, selectors.decoding_summary_rows),
     "decoding-subjects": (selectors.decoding_results, selectors.decoding_subject_rows),
     "zero-shot": (selectors.decoding_results, selectors.zero_shot_rows),
+    "reproduction-methods": (selectors.reproduction_results, selectors.reproduction_rows),
     "subjectivity-subjects": (
         selectors.subjectivity_results,
         selectors.subjectivity_subject_rows,

@@ -86,6 +86,16 @@ def test_a_reproduction_runs_in_parts_and_stores_the_report(celery_worker, admin
     # The RL dashboard links the newest reproduction's report and files.
     html = admin_client.get("/dashboards/rl/").content.decode()
     assert f"/jobs/{job.pk}/files/report.md" in html
+    svgs = [n for n in names if n.endswith(".svg")]
+    assert all(f'<img src="/jobs/{job.pk}/files/{n}"' in html for n in svgs)
+    rows = admin_client.get("/dashboards/tables/reproduction-methods.csv").content.decode()
+    assert [line.split(",")[:2] for line in rows.splitlines()[1:]] == [
+        ["no_feedback", "simulated subjects"],
+        ["full_access", "simulated subjects"],
+        ["robust_10", "simulated subjects"],
+        ["robust_20", "simulated subjects"],
+        ["full_access", "flip oracle p = 0.9"],
+    ]
 
 
 def test_bad_reproduction_settings_name_the_field():
