@@ -2,8 +2,10 @@
 
 The rig feeds an :class:`OnlineDecoder` the continuous EEG (``push_chunk(data, timestamps)``
 from the acquisition thread) and the SAP markers (``push_marker(sap, onset)`` from the
-display, on the same clock: :func:`pylsl.local_clock`). For each SAP, as soon as the sample
-at ``onset + tmax`` (0.8 s) has arrived, the decoder
+display, on the same clock: :func:`pylsl.local_clock`). A marker's sample is its position on the
+least-squares sample clock of the stream's timestamps (:class:`rig.recorder.SampleClock`,
+the clock the session's recorder places the file's annotations with). For each SAP, as soon
+as the sample at ``onset + tmax`` (0.8 s) has arrived, the decoder
 
 1. cuts the raw window from ``onset + window_start - pre_pad`` (the 0.2 s baseline and
    ``pre_pad`` = the model's ``online_pad``, 3 s, of history) to ``onset + tmax`` -- no
@@ -423,6 +425,14 @@ class OnlineDecoder:
             self._outlet = self._make_outlet(
                 lsl_outlet if isinstance(lsl_outlet, str) else "ErrPLabels", source_id
             )
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Decode one seeded noise window, so that the first SAP of a session does not pay
+        for the filter design, lazy imports and first-call set-up (~30 ms)."""
+        n = self._i_end - self._i_start + 1
+        noise = np.random.default_rng(0).standard_normal((len(self.picks), n)) * 1e-5
+        decode_window(self.model, noise, self.sfreq, -self._i_start, self.settings)
 
     # -- set-up ---------------------------------------------------------------------
     @classmethod
