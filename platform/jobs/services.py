@@ -325,20 +325,61 @@ def job_cancel(*, job: Job) -> Job:
     return job
 
 
+def _task_ids_in_broker(queues: set[str]) -> set[str] | None:
+    """Ids of the task messages Redis holds for ``queues``: waiting in the queue lists, or
+    delivered to a worker and not yet acknowledged (kombu's ``unacked`` hash). None when
+    Redis cannot be read (then nothing is known to be lost)."""
+    import json
+
+    import redis
+    from django.conf import settings
+
+    client = redis.Redis.from_url(settings.REDIS_URL, socket_timeout=2, socket_connect_timeout=2)
+    ids: set[str] = set()
+    try:
+        for queue in queues:
+            # kombu keeps priority levels in lists named "<queue>\x06\x16<priority>"
+            for name in (queue, *(f"{queue}\x06\x16{p}" for p in (3, 6, 9))):
+                for raw in client.lrange(name, 0, -1):
+                    ids.add(json.loads(raw).get("headers", {}).get("id", ""))
+        for raw in client.hvals("unacked"):
+            payload = json.loads(raw)
+            message = payload[0] if isinstance(payload, list) and payload else {}
+            ids.add(message.get("headers", {}).get("id", ""))
+    except Exception:  # noqa: BLE001 - unknown broker state: send nothing again
+        logger.warning("could not read the broker's queues", exc_info=True)
+        return None
+    finally:
+        client.close()
+    return ids
+
+
 def job_requeue_lost(*, older_than: timedelta = timedelta(minutes=2)) -> int:
-    """Send again the tasks of jobs still queued after ``older_than``; returns how many.
+    """Send again the tasks of jobs still queued after ``older_than`` whose message the
+    broker no longer holds; returns how many.
 
     A queued job's message can vanish with its broker (a Redis restarted without
-    persistence). Sending a second message is safe: :func:`job_claim` runs a job once.
+    persistence). One still waiting in a long queue (the parts of a big sweep) is left
+    alone: a second message for it could start it twice at once on two workers.
     """
     cutoff = timezone.now() - older_than
-    lost = Job.objects.filter(status=Job.Status.QUEUED, created_at__lt=cutoff)
+    lost = list(Job.objects.filter(status=Job.Status.QUEUED, created_at__lt=cutoff))
+    if not lost:
+        return 0
+    present = _task_ids_in_broker({job.queue for job in lost})
+    if present is None:
+        return 0
     count = 0
     for job in lost:
+        if job.task_id and job.task_id in present:
+            continue
         logger.warning(
-            "job %s still queued since %s: sending its task again", job.pk, job.created_at
+            "job %s still queued since %s and its message is gone: sending its task again",
+            job.pk,
+            job.created_at,
         )
         Job.objects.filter(pk=job.pk).update(task_id="")
+        job.task_id = ""
         job_enqueue(job=job)
         count += 1
     return count

@@ -89,3 +89,27 @@ def _stop_redis_on(port: int) -> None:
     import redis
 
     redis.Redis(host="127.0.0.1", port=port).shutdown(nosave=True)
+
+
+def test_a_queued_job_whose_message_is_still_in_redis_is_not_sent_twice(redis_server):
+    from datetime import timedelta
+
+    import redis
+    from django.utils import timezone
+
+    from jobs.services import job_enqueue, job_requeue_lost
+
+    # A queue no worker consumes: the message waits there, as behind a long sweep.
+    job = Job.objects.create(kind="diagnostic", settings={"steps": 1}, queue="errp-test-idle")
+    job_enqueue(job=job)
+    Job.objects.filter(pk=job.pk).update(created_at=timezone.now() - timedelta(minutes=5))
+    client = redis.Redis.from_url(redis_server)
+    try:
+        assert client.llen("errp-test-idle") == 1
+        assert job_requeue_lost() == 0 and client.llen("errp-test-idle") == 1
+        client.delete("errp-test-idle")  # the message is lost (a broker restart)
+        assert job_requeue_lost() == 1 and client.llen("errp-test-idle") == 1
+        job.refresh_from_db()
+        assert job.status == "queued" and job.task_id
+    finally:
+        client.delete("errp-test-idle")
