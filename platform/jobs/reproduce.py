@@ -7,8 +7,8 @@ Celery workers instead, so adding workers (on any machine) makes it faster:
    experiments :func:`rl.reproduce.experiments` makes of it (stored in the job's settings);
 2. it fans out into one ``reproduce_decoding`` child per decoding subject (the CV and
    zero-shot table of :func:`rl.reproduce.decoding_stage`, see :func:`run_decoding`) and one
-   ``rl_run`` child per batched chunk of runs
-   (:func:`rl.sweep.plan_chunks`, the same chunks an RL experiment job uses);
+   ``rl_run`` child per batched chunk of runs (:func:`reproduce_chunks`: the runs that share
+   labelled trajectories kept together);
 3. the last child to finish queues the gather, which rebuilds each experiment's
    :class:`rl.experiment.Result` from the children's runs and writes ``report.md``,
    ``results.json`` and the figures with :func:`rl.report.write_report` into the job's files,
@@ -16,8 +16,9 @@ Celery workers instead, so adding workers (on any machine) makes it faster:
 
 The labels stage of the CLI (every observer labels its MCTS trajectories once, into a shared
 cache) has no counterpart here: workers on other machines share no folder, so each ``rl_run``
-child labels its runs' trajectories itself, sharing a cache only between the runs it trains
-(``rl.settings.ShapingSettings.labels_cache``: "None: ... recomputed, with the same result").
+child labels its runs' trajectories itself, in a cache shared by the runs it trains
+(``rl.settings.ShapingSettings.labels_cache``: "None: ... recomputed, with the same result"),
+and the runs that use the same labels are put in the same child.
 
 Settings (all optional)::
 
@@ -128,10 +129,42 @@ def validate(settings: dict) -> dict:
     return clean
 
 
+def reproduce_chunks(settings: dict) -> list[list[list[int]]]:
+    """The RL parts of a reproduction: chunks of ``[experiment index, seed]``.
+
+    Like :func:`rl.sweep.plan_chunks` (runs that can share a batched computation, at most
+    ``settings.parts`` chunks per batch group and :data:`rl.sweep.MAX_MEMBERS` runs per
+    chunk), but the runs of the trajectory methods that share labelled trajectories (one
+    observer and seed: robust_10, robust_20, simple, no-baseline, no-beta) stay in one chunk,
+    so each part labels them once (the CLI's labels stage does this in a shared folder,
+    which workers on other machines do not have). Chunks are filled greedily, largest
+    label group first, into the chunk with the fewest runs.
+    """
+    from rl.settings import TRAJECTORY_METHODS, Settings
+    from rl.sweep import MAX_MEMBERS
+
+    experiments = [Settings.from_dict(d) for d in settings["experiments"]]
+    groups: dict[str, dict[tuple, list[list[int]]]] = {}
+    for index, experiment in enumerate(experiments):
+        for seed in experiment.seeds:
+            if experiment.method in TRAJECTORY_METHODS:
+                key = ("labels", json.dumps(experiment.feedback.to_dict(), sort_keys=True), seed)
+            else:
+                key = ("own", index, seed)
+            groups.setdefault(experiment.batch_key(), {}).setdefault(key, []).append([index, seed])
+    chunks: list[list[list[int]]] = []
+    for by_labels in groups.values():
+        total = sum(len(runs) for runs in by_labels.values())
+        n = min(max(settings["parts"], -(-total // MAX_MEMBERS)), len(by_labels))
+        bins: list[list[list[int]]] = [[] for _ in range(n)]
+        for _key, runs in sorted(by_labels.items(), key=lambda kv: (-len(kv[1]), str(kv[0]))):
+            min(bins, key=len).extend(runs)
+        chunks.extend(sorted(b) for b in bins if b)
+    return chunks
+
+
 def fan_out_specs(settings: dict) -> list[tuple[str, dict]]:
     """The children of a reproduce job: ``(kind, settings)`` each."""
-    from jobs.runners import rl_plan
-
     specs: list[tuple[str, dict]] = []
     if settings["decoding"]:
         for index, subject in enumerate(settings["plan"]["decoding_subjects"]):
@@ -142,7 +175,7 @@ def fan_out_specs(settings: dict) -> list[tuple[str, dict]]:
                 )
             )
     experiments = settings["experiments"]
-    for chunk in rl_plan(settings):
+    for chunk in reproduce_chunks(settings):
         specs.append(
             (
                 "rl_run",

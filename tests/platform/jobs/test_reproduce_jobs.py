@@ -108,3 +108,26 @@ def test_bad_reproduction_settings_name_the_field():
     with pytest.raises(SettingsError, match="unknown settings field"):
         job_create(kind="reproduce", settings={"quickly": True})
     assert Job.objects.count() == 0
+
+
+def test_the_runs_that_share_labels_are_trained_in_one_part():
+    import json as json_
+
+    from jobs.reproduce import reproduce_chunks
+
+    job = job_create(kind="reproduce", settings={"quick": True, "parts": 4})
+    experiments = job.settings["experiments"]
+    chunks = reproduce_chunks(job.settings)
+    runs = sorted(tuple(run) for chunk in chunks for run in chunk)
+    assert runs == sorted((i, seed) for i, e in enumerate(experiments) for seed in e["seeds"])
+    assert len(chunks) == 4  # one batch group (every experiment has the same agent settings)
+    part_of = {tuple(run): n for n, chunk in enumerate(chunks) for run in chunk}
+    shared: dict = {}
+    for i, e in enumerate(experiments):
+        if e["method"] in ("robust", "simple", "no_baseline", "no_beta"):
+            for seed in e["seeds"]:
+                key = (json_.dumps(e["feedback"], sort_keys=True), seed)
+                shared.setdefault(key, set()).add(part_of[(i, seed)])
+    assert shared and all(len(parts) == 1 for parts in shared.values())
+    sizes = [len(chunk) for chunk in chunks]
+    assert max(sizes) - min(sizes) <= 5  # balanced within one label group's size
