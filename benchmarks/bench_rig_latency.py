@@ -29,6 +29,9 @@ Figures (seconds, reported in ms):
   (the same SAPs decoded from the recording in one batch, per epoch) and ``offline_per_sap``
   (:func:`rig.online.decode_recording`, the same path one SAP at a time, no streaming).
 - ``cpu``: CPU time of the rig process over the streaming, as a share of one core.
+- ``filters``: why the online path band-passes a window (:func:`compare_filters`): AUC and
+  agreement with offline labels of the window, of a causal filter along the stream, and of
+  the offline zero-phase reference, on an unseen 400-action session.
 - ``labels_equal_offline``: the streamed labels equal offline decoding of the recording
   (the recording holds the float32 microvolts that went over LSL). The simulated actions
   are shown on sample times (pause 3.52 s, interval 0.6 s at 125 Hz): an onset exactly
@@ -234,6 +237,71 @@ def run(quick: bool, chunk: int) -> dict:
     }  # fmt: skip
 
 
+def compare_filters(n_actions: int = 400) -> dict:
+    """Why the online path filters a window: AUC and label agreement, on an unseen Maze
+    session of S02, of a model trained offline on zero-phase Catch epochs (what the
+    platform's decoder jobs store) when the epochs come from
+
+    - ``offline_zero_phase``: the whole recording band-passed zero-phase (the offline
+      pipeline, the reference);
+    - ``online_window``: the online path (:func:`rig.online.decode_recording`: the raw
+      window up to the epoch's last sample, band-passed zero-phase);
+    - ``causal_stream``: a causal IIR run along the whole stream (the usual online filter),
+      with the same model, and with a model retrained on causal epochs.
+    """
+    from scipy.signal import sosfilt, sosfilt_zi
+    from sklearn.metrics import roc_auc_score
+
+    from eeg.decoding import ErrPDecoder
+    from eeg.io.base import saps_from_raw
+    from eeg.models import load_model, save_model
+    from eeg.preprocessing import PreprocessingSettings, bandpass_sos, epoch_array, epochs_from_raw
+    from eeg.simulate import cohort, simulate_session
+    from rig.online import decode_recording
+
+    settings = PreprocessingSettings()
+    subject = cohort(5)[1]
+    train = simulate_session(subject, "catch", 600, seed=0)
+    test = simulate_session(subject, "maze", n_actions, seed=5)
+    ep = epochs_from_raw(train)
+    known = ep.y >= 0
+    tmp = Path(os.environ.get("TMPDIR", "/tmp")) / f"bench-rig-{uuid.uuid4().hex[:8]}.errp.npz"
+    save_model(
+        tmp, ErrPDecoder().fit(ep.X[known], ep.y[known]), ch_names=ep.ch_names, sfreq=ep.sfreq
+    )
+    model = load_model(tmp)
+    tmp.unlink()
+    ref = epochs_from_raw(test)
+    y, keep = ref.y, ref.y >= 0
+    ref_labels = model.predict(ref.X)
+    sf = float(test.info["sfreq"])
+    sos = bandpass_sos(sf, settings.l_freq, settings.h_freq, settings.filter_order)
+
+    def causal(raw):
+        data = raw.get_data()
+        out, _ = sosfilt(
+            sos, data, axis=-1, zi=sosfilt_zi(sos)[:, None, :] * data[:, 0][None, :, None]
+        )
+        onsets = np.array([int(round(s.onset * sf)) for s in saps_from_raw(raw)])
+        return epoch_array(out, sf, onsets, settings)
+
+    def row(decisions):
+        d = np.asarray(decisions)
+        return {
+            "auc": float(roc_auc_score(y[keep], d[keep])),
+            "labels_equal_offline": float(np.mean((d > 0).astype(int) == ref_labels)),
+        }
+
+    causal_model = ErrPDecoder().fit(causal(train)[known], ep.y[known])
+    return {
+        "n_actions": n_actions,
+        "offline_zero_phase": row(model.decision_function(ref.X)),
+        "online_window": row([lab.decision for lab in decode_recording(test, model)]),
+        "causal_stream": row(model.decision_function(causal(test))),
+        "causal_stream_causal_model": row(causal_model.decision_function(causal(test))),
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="40 SAPs instead of 200")
@@ -244,6 +312,11 @@ def main() -> None:
     args = ap.parse_args()
     load_before = os.getloadavg()
     res = run(args.quick, args.chunk)
+    if not args.no_filters:
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1, user_api="blas"):
+            res["filters"] = compare_filters(120 if args.quick else 400)
     res["machine"] = {
         "loadavg_before": load_before,
         "loadavg_after": os.getloadavg(),
@@ -269,6 +342,11 @@ def main() -> None:
     print(
         f"CPU: {100 * res['cpu_share_of_one_core']:.1f} % of one core; labels equal offline: {res['labels_equal_offline']}"
     )
+    for name, row in res.get("filters", {}).items():
+        if isinstance(row, dict):
+            print(
+                f"{name:28s} AUC {row['auc']:.3f}  labels equal offline {100 * row['labels_equal_offline']:.1f} %"
+            )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(res, indent=1, allow_nan=False), encoding="utf-8")
     print(f"wrote {args.out}")

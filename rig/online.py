@@ -20,7 +20,8 @@ as the sample at ``onset + tmax`` (0.8 s) has arrived, the decoder
 Why the window and not a causal filter: on simulated sessions a model trained offline on
 zero-phase epochs (what the platform's decoder jobs store) keeps its AUC on these windows
 (0.939 vs 0.935 offline, 95.5 % identical labels, S02 maze, 400 actions), while a causal
-IIR run along the stream loses 0.04 AUC unless the model is retrained on causal epochs.
+IIR run along the stream loses 0.04 AUC unless the model is retrained on causal epochs
+(``benchmarks/bench_rig_latency.py``, section ``filters``).
 
 Offline == online: :func:`decode_recording` decodes a recorded file by the very same code
 path (same window, same filter, same model), so replaying a session (BrainFlow's
