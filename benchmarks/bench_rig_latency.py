@@ -305,6 +305,7 @@ def compare_filters(n_actions: int = 400) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="40 SAPs instead of 200")
+    ap.add_argument("--no-filters", action="store_true", help="skip the filter comparison")
     ap.add_argument("--chunk", type=int, default=4, help="samples per amplifier push (default 4)")
     ap.add_argument(
         "--out", type=Path, default=ROOT / "benchmarks" / "results" / "rig_latency.json"
