@@ -329,7 +329,9 @@ class BrainFlowSource(EEGSource):
         self._streaming = True
 
     def stop(self) -> None:
-        if not hasattr(self, "shim"):
+        if getattr(self, "shim", None) is None:
+            return
+        if self.shim is None:
             return
         try:
             if self._streaming:
@@ -338,9 +340,10 @@ class BrainFlowSource(EEGSource):
             self._streaming = False
             if self.shim.is_prepared():
                 self.shim.release_session()
+            self.shim = None  # BoardShim.__del__ at interpreter exit fails noisily
 
     def read(self) -> tuple[np.ndarray, np.ndarray]:
-        if not self._streaming:
+        if not self._streaming or self.shim is None:
             return self._empty()
         raw = self.shim.get_board_data()
         if raw.shape[1] == 0:

@@ -210,6 +210,7 @@ class PygameDisplay:
                 "--display none / set SDL_VIDEODRIVER=dummy on a machine without one"
             ) from None
         pygame.display.set_caption(title)
+        pygame.event.clear()  # no stale key press or quit from an earlier window stops this one
         pygame.mouse.set_visible(False)
         self.driver = pygame.display.get_driver()
         self.size = self.screen.get_size()

@@ -30,6 +30,8 @@ logger = logging.getLogger(__name__)
 
 
 def _configure() -> None:
+    # rig/__init__.py has set LSLAPICFG already (before any pylsl import in a rig process);
+    # this repeats it for the record and warns when liblsl may have been configured without it
     if os.environ.get("ERRP_LSL_NETWORK") == "1":
         return
     if "pylsl" in sys.modules and "LSLAPICFG" not in os.environ:

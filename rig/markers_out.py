@@ -109,7 +109,7 @@ class BrainFlowMarkerSink:
         self.shim.insert_marker(float(code))
 
     def close(self) -> None:
-        pass
+        self.shim = None
 
 
 class LSLMarkerSink:

@@ -15,10 +15,13 @@ code table (``<out>.openvibe.markers.json``) every ``flush_interval`` seconds:
   platform accepts it) with every SAP that had been shown up to then.
 
 Onsets: every timestamp is on :func:`rig.lsl.local_clock`. A marker's place in the data is
-found on the fitted sample clock ``t_i = a + b i`` (least squares over all samples so far:
-the same de-jittering LabRecorder + pyxdf apply), so jitter in the arrival times of
-samples (BrainFlow stamps samples when they are read from the dongle) does not move markers.
-The residual of the fit is logged at the end.
+found on the sample clock ``t_i = a + b i`` fitted by least squares to the samples within
+2 s of it (:func:`local_position`; pyxdf de-jitters LabRecorder files the same way, per
+segment), so jitter in the arrival times of samples (BrainFlow stamps samples when they are
+read from the dongle) does not move markers, and a source whose rate wanders (BrainFlow's
+synthetic board on a loaded machine) or that stalled and caught up bends the clock only
+locally. A constant transport delay (amplifier to PC) is not in any timestamp and is not
+corrected. The global fit (:class:`SampleClock`) is logged at the end.
 
 :meth:`SessionRecorder.close` writes the final file (FIF by default; EDF+ or BrainVision by
 the extension of ``out``) with one annotation per SAP: the marker text at its onset
@@ -123,6 +126,46 @@ class SampleClock:
     def position(self, t: float) -> float:
         """Fractional sample index of time ``t`` (local clock, s)."""
         return (float(t) - self.origin) / self.period
+
+
+def local_position(stamps: np.ndarray, t: float, *, window: float = 2.0) -> float:
+    """Fractional sample index of time ``t`` on the sample clock fitted around it.
+
+    A least-squares line ``t_i = a + b i`` through the samples stamped within ``window``
+    seconds of ``t`` (all samples when fewer than 2 s of them are there): arrival jitter
+    averages out, while a rate that drifts or a gap (a source that stalled and caught up)
+    only bends the clock locally.
+
+    Parameters
+    ----------
+    stamps : ndarray, shape (n_samples,)
+        Sample timestamps, non-decreasing (local clock, s).
+    t : float
+        The time to place (local clock, s).
+    window : float
+        Half-width of the fitted stretch, s.
+    """
+    n = stamps.size
+    if n == 0:
+        raise RigError("no sample recorded yet")
+    if n == 1:
+        return 0.0
+    lo = int(np.searchsorted(stamps, t - window, side="left"))
+    hi = int(np.searchsorted(stamps, t + window, side="right"))
+    if hi - lo < 2 or stamps[hi - 1] - stamps[lo] < min(2.0, window):
+        lo, hi = max(0, min(lo, n - 2)), n
+        if stamps[hi - 1] - stamps[lo] < min(2.0, window):
+            lo = 0
+    idx = np.arange(lo, hi, dtype=float)
+    ts = stamps[lo:hi]
+    mi, mt = idx.mean(), ts.mean()
+    cii = float(((idx - mi) ** 2).sum())
+    if cii <= 0 or not np.isfinite(cii):
+        return float(lo)
+    b = float(((idx - mi) * (ts - mt)).sum()) / cii
+    if b <= 0:
+        return float(np.interp(t, stamps, np.arange(n)))
+    return mi + (t - mt) / b
 
 
 class SessionRecorder:
@@ -258,9 +301,12 @@ class SessionRecorder:
                 upto = self._written + int(
                     np.searchsorted(pend_ts, now - self.safety, side="right")
                 )
-            pending = [
-                (self.clock.position(m.timestamp), m) for m in self.markers[self._marker_written :]
-            ]
+            new_markers = self.markers[self._marker_written :]
+            if new_markers:
+                all_ts = self._all_stamps()
+                pending = [(local_position(all_ts, m.timestamp), m) for m in new_markers]
+            else:
+                pending = []
             due = [(p, m) for p, m in pending if final or p < upto - 0.5]
             markers = sorted(due, key=lambda pm: pm[0])
             self._marker_written += len(due)
@@ -298,11 +344,23 @@ class SessionRecorder:
         with self._lock:
             if not self._chunks:
                 return np.zeros((len(self.ch_names), 0)), np.zeros(0)
-            return np.concatenate(self._chunks, axis=1), np.concatenate(self._stamps)
+            if len(self._chunks) > 1:
+                self._chunks = [np.concatenate(self._chunks, axis=1)]
+            return self._chunks[0], self._all_stamps()
+
+    def _all_stamps(self) -> np.ndarray:
+        if len(self._stamps) > 1:
+            self._stamps = [np.concatenate(self._stamps)]
+        return self._stamps[0] if self._stamps else np.zeros(0)
 
     def onsets(self) -> np.ndarray:
-        """Onset of every marker in seconds from the first sample, on the fitted sample clock."""
-        return np.array([self.clock.position(m.timestamp) / self.sfreq for m in self.markers])
+        """Onset of every marker in seconds from the first sample, on the sample clock fitted
+        around it (:func:`local_position`)."""
+        with self._lock:
+            stamps = self._all_stamps()
+            return np.array(
+                [local_position(stamps, m.timestamp) / self.sfreq for m in self.markers]
+            )
 
     def to_raw(self):
         """The recording as :class:`mne.io.RawArray` (volts) with one annotation per SAP."""

@@ -144,3 +144,29 @@ def test_observe_refuses_before_the_session_starts(tmp_path):
     wrong = _observe("--display", "none", "--out", str(tmp_path / "s.txt"))
     assert wrong.returncode == 2 and "must end in .fif, .edf or .vhdr" in wrong.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.fif"]  # nothing written
+
+
+def test_playback_file_replays_a_brainflow_recording_sample_for_sample(tmp_path):
+    from eeg.io import write_brainflow_csv
+    from eeg.simulate import cohort, simulate_session
+
+    raw = simulate_session(cohort()[2], "maze", 2, seed=1, pause=0.3, interval=0.5)
+    path, _ = write_brainflow_csv(tmp_path / "session.csv", raw, board="CYTON_DAISY_BOARD")
+    source = BrainFlowSource("PLAYBACK_FILE", file=path, master_board="CYTON_DAISY")
+    assert source.ch_names == raw.ch_names and source.sfreq == 125.0
+    source.start()
+    data, stamps = np.zeros((16, 0)), np.zeros(0)
+    deadline = time.monotonic() + 10
+    try:
+        while stamps.size < raw.n_times and time.monotonic() < deadline:
+            d, s = source.read()
+            data, stamps = np.concatenate([data, d], axis=1), np.concatenate([stamps, s])
+            time.sleep(0.05)
+    finally:
+        source.stop()
+    assert data.shape[1] >= raw.n_times
+    # µV with 6 decimals in the CSV
+    assert np.abs(data[:, : raw.n_times] - raw.get_data()).max() < 1e-11
+    assert np.median(np.diff(stamps)) == pytest.approx(1 / 125, rel=0.05)  # replayed in real time
+    with pytest.raises(RigError, match="playback file .* does not exist"):
+        BrainFlowSource("PLAYBACK_FILE", file=tmp_path / "nope.csv")

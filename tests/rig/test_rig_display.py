@@ -47,10 +47,11 @@ def test_the_pygame_display_shows_the_frame_and_returns_the_flip_time():
         normal[:] = (200, 10, 30)
         before = local_clock()
         onset = display.present(frame, normal=normal)
-        assert before <= onset <= local_clock() and onset > t
+        after = local_clock()
+        assert t < before <= onset <= after
         assert tuple(display.screen.get_at((200, 150)))[:3] == (10, 200, 30)
         while local_clock() < onset + 0.06:
-            assert display.pump()
+            assert display.pump(), "the display says the observer asked to stop"
         assert tuple(display.screen.get_at((200, 150)))[:3] == (200, 10, 30)
     finally:
         display.close()

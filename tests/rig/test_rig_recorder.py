@@ -16,7 +16,7 @@ import pytest
 from eeg.io import read_recording, saps_from_raw
 from games.sap import SAP
 from rig.errors import RigError
-from rig.recorder import SampleClock, SessionRecorder, continuous_paths
+from rig.recorder import SampleClock, SessionRecorder, continuous_paths, local_position
 
 ERRP = Path(sys.executable).parent / "errp"
 
@@ -34,6 +34,19 @@ def test_the_sample_clock_removes_arrival_jitter():
     lag = np.mean(arrival - true)
     assert clock.origin == pytest.approx(t0 + lag, abs=2e-3)
     assert clock.position(true[2500] + lag) == pytest.approx(2500, abs=0.3)
+
+
+def test_markers_are_placed_on_the_clock_fitted_around_them():
+    rng = np.random.default_rng(1)
+    # a source whose rate changes (a loaded machine's synthetic board): 250 Hz, then 240 Hz
+    true = np.concatenate([np.arange(2500) / 250.0, 10.0 + np.arange(1, 2401) / 240.0]) + 500
+    arrival = true + rng.uniform(0, 0.004, true.size)  # stamped on arrival
+    for k in (300, 2000, 3100, 4800):  # 2 s or more from the change
+        assert local_position(arrival, true[k] + 0.002) == pytest.approx(k, abs=0.5)
+    # a single global line would misplace the markers by several samples
+    clock = SampleClock(250.0)
+    clock.update(arrival)
+    assert abs(clock.position(true[300] + 0.002) - 300) > 3
 
 
 def test_a_recorder_refuses_outputs_it_would_clobber(tmp_path):

@@ -16,6 +16,7 @@ from rig.display import PygameDisplay
 from rig.errors import RigError
 from rig.lsl import local_clock
 from rig.openvibe_tcp import TCPTaggingServer
+from rig.recorder import local_position
 from rig.session import ObservationSession, SinkSettings
 
 N_ACTIONS = 12
@@ -69,8 +70,8 @@ def test_the_final_file_has_one_annotation_per_sap_at_its_onset(recorded):
     raw = read_recording(recorded["path"])
     saps = saps_from_raw(raw)
     assert [format_marker(s) for s in saps] == [format_marker(s) for s in recorded["saps"]]
-    clock = recorded["session"].recorder.clock
-    expected = (recorded["onsets"] - clock.origin) / clock.period / raw.info["sfreq"]
+    _, stamps = recorded["session"].recorder.data()
+    expected = [local_position(stamps, t) / raw.info["sfreq"] for t in recorded["onsets"]]
     assert np.abs(np.array([s.onset for s in saps]) - expected).max() < 1e-6
     assert np.all(np.diff([s.onset for s in saps]) > INTERVAL - 0.02)
     assert raw.info["sfreq"] == 250.0 and raw.ch_names[0] == "Fz"
