@@ -298,6 +298,7 @@ def main(argv: list[str] | None = None) -> int:
             "cpu_seconds": cpu_seconds,
         },
         "offsets": {},
+        "load_average_at_start": [round(x, 2) for x in os.getloadavg()],
     }
     with tempfile.TemporaryDirectory(prefix="bench-rig-display-") as tmp:
         folder = Path(tmp)
@@ -313,6 +314,7 @@ def main(argv: list[str] | None = None) -> int:
         "python": platform.python_version(),
         "platform": platform.platform(),
         "display": os.environ.get("DISPLAY") or "none (no screen on this machine)",
+        "load_average_at_end": [round(x, 2) for x in os.getloadavg()],
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(res, indent=1, allow_nan=False), encoding="utf-8")

@@ -209,10 +209,17 @@ class PygameDisplay:
                 f"cannot open the display ({error}): run on the rig's screen, or pass "
                 "--display none / set SDL_VIDEODRIVER=dummy on a machine without one"
             ) from None
+        self.driver = pygame.display.get_driver()
+        if not driver and self.driver in ("offscreen", "dummy"):
+            pygame.display.quit()
+            raise RigError(
+                f"no screen to show the game on (SDL fell back to its {self.driver!r} driver: "
+                "no X11/Wayland display here); run on the rig's screen, or pass --display "
+                "dummy / none deliberately"
+            )
         pygame.display.set_caption(title)
         pygame.event.clear()  # no stale key press or quit from an earlier window stops this one
         pygame.mouse.set_visible(False)
-        self.driver = pygame.display.get_driver()
         self.size = self.screen.get_size()
         self.transition = float(transition)
         self._font = pygame.font.Font(None, max(24, self.size[1] // 28))

@@ -60,3 +60,10 @@ def test_the_pygame_display_shows_the_frame_and_returns_the_flip_time():
 def test_unknown_display_kind_is_refused():
     with pytest.raises(RigError, match="unknown display 'crt'"):
         make_display("crt")
+
+
+def test_no_screen_is_an_error_unless_a_headless_driver_was_asked_for(monkeypatch):
+    monkeypatch.setenv("SDL_VIDEODRIVER", "offscreen")  # what SDL falls back to without a screen
+    with pytest.raises(RigError, match="no screen to show the game on"):
+        PygameDisplay(fullscreen=False)
+    PygameDisplay(fullscreen=False, driver="offscreen").close()  # asked for: fine
