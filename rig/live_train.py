@@ -67,7 +67,8 @@ class LiveRecord:
     onset : float
         When its frame was shown, :func:`rig.lsl.local_clock` s.
     errp : int
-        The decoded label (1 = ErrP).
+        The decoded label (1 = ErrP, 0 = correct), or -1 when the epoch could not be
+        decoded (e.g. NaN samples); the agent then gets no ErrP for the action.
     probability, decision : float
         The decoder's ErrP probability and decision value.
     latency : float
@@ -84,7 +85,13 @@ class LiveRecord:
     latency: float
     late: float
 
+    @property
+    def decoded(self) -> bool:
+        return self.errp >= 0
+
     def to_dict(self) -> dict:
+        if not self.decoded:
+            return {"sap": self.sap.to_dict(), "onset_clock": self.onset, "late_s": self.late}
         return {
             "sap": self.sap.to_dict(), "errp": self.errp, "probability": self.probability,
             "decision": self.decision, "onset_clock": self.onset, "latency_s": self.latency,
@@ -145,9 +152,14 @@ class LiveFeedback(FeedbackSource):
             onset = self.session.show(sap)
             ticket = self.decoder.push_marker(sap, onset)
             deadline = onset + self.decoder.settings.tmax + self.label_timeout
+            label = None
             while True:
                 try:
                     label = self.decoder.wait(ticket, timeout=0.02)
+                    break
+                except RuntimeError as exc:  # this SAP could not be decoded: no label
+                    logger.warning("action %d: %s; the agent gets no ErrP for it",
+                                   len(self.records) + 1, exc)  # fmt: skip
                     break
                 except TimeoutError:
                     if not self.session.wait_until(local_clock()):
@@ -157,15 +169,20 @@ class LiveFeedback(FeedbackSource):
                             f"no decoded label {self.label_timeout:g} s after the window of "
                             f"action {len(self.records) + 1} closed: is EEG arriving?"
                         ) from None
-            record = LiveRecord(
-                sap, onset, label.errp, label.probability, label.decision, label.latency,
-                max(0.0, onset - scheduled),
-            )  # fmt: skip
+            late = max(0.0, onset - scheduled)
+            if label is None:
+                nan = float("nan")
+                record = LiveRecord(sap, onset, -1, nan, nan, nan, late)
+            else:
+                record = LiveRecord(
+                    sap, onset, label.errp, label.probability, label.decision, label.latency,
+                    late,
+                )  # fmt: skip
             self.records.append(record)
             if self.on_record is not None:
                 self.on_record(record)
             self._next = max(scheduled + self.interval, onset + self.interval * 0.5)
-            out[i] = label.errp
+            out[i] = max(record.errp, 0)
         return out
 
 
@@ -229,7 +246,7 @@ def run_live_training(
 
     def on_record(record: LiveRecord) -> None:
         n = len(feedback.records)
-        errp = sum(r.errp for r in feedback.records)
+        errp = sum(r.errp for r in feedback.records if r.decoded)
         bar.set_postfix(actions=n, errp=f"{errp / n:.0%}", latency=f"{1000 * record.latency:.0f}ms")
 
     feedback = LiveFeedback(
@@ -260,7 +277,8 @@ def save_training_outputs(out: str | Path, live: LiveTrainingResult, *, subject:
     labels_path = out.with_name(out.name.split(".")[0] + ".labels.json")
     data = {
         "format": LABELS_FORMAT, "name": f"live:{subject}", "recording": out.name,
-        "labels": [r.to_dict() for r in live.records],
+        "labels": [r.to_dict() for r in live.records if r.decoded],
+        "undecoded": [r.to_dict() for r in live.records if not r.decoded],
     }  # fmt: skip
     tmp = labels_path.with_name(labels_path.name + ".tmp")
     tmp.write_text(json.dumps(data, indent=1), encoding="utf-8")
@@ -281,14 +299,15 @@ def save_training_outputs(out: str | Path, live: LiveTrainingResult, *, subject:
             logger.warning("%s: SAP annotations differ from the actions labelled; labels not "
                            "annotated (they are in %s)", out, labels_path)  # fmt: skip
         else:
+            pairs = list(zip(live.records, saps, texts, strict=True))
             labels = [
                 f"{LABEL_PREFIX} errp={r.errp} p={r.probability:.4f} d={r.decision:.6g} "
                 f"latency_ms={1000 * r.latency:.2f} {t}"
-                for r, t in zip(live.records, texts, strict=True)
+                for r, _, t in pairs
+                if r.decoded
             ]
-            raw.annotations.append(
-                [s.onset + raw.first_time for s in saps], [0.0] * len(saps), labels
-            )
+            onsets = [s.onset + raw.first_time for r, s, _ in pairs if r.decoded]
+            raw.annotations.append(onsets, [0.0] * len(onsets), labels)
             tmp_fif = out.with_name(out.stem + ".tmp_raw.fif")
             raw.save(tmp_fif, overwrite=True, verbose="error")
             os.replace(tmp_fif, out)
@@ -474,9 +493,12 @@ def train_command(args: argparse.Namespace) -> int:
         return 1
     paths = save_training_outputs(path, live, subject=args.subject)
     n = len(live.records)
-    errp = sum(r.errp for r in live.records)
-    latencies = [r.latency for r in live.records]
+    decoded = [r for r in live.records if r.decoded]
+    errp = sum(r.errp for r in decoded)
+    latencies = [r.latency for r in decoded]
     summary = f"{n} actions shown, {errp} decoded ErrPs"
+    if len(decoded) < n:
+        summary += f", {n - len(decoded)} not decodable (no ErrP given)"
     if latencies:
         summary += f", label latency p50 {1000 * float(np.median(latencies)):.0f} ms"
     if live.result is not None:

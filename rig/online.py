@@ -596,22 +596,28 @@ class OnlineDecoder:
         self._pending = still
         return jobs
 
+    def _drop(self, pending: _Pending, reason: str) -> None:
+        logger.warning("SAP %s not decoded: %s", format_marker(pending.sap), reason)
+        with self._cond:
+            self.dropped.append((pending.sap, reason))
+            self._by_ticket[pending.ticket] = reason
+            self._cond.notify_all()
+
     def _run(self, jobs) -> list[OnlineLabel]:
         out = []
         for job in jobs:
             if len(job) == 2:
-                pending, reason = job
-                logger.warning("SAP %s not decoded: %s", format_marker(pending.sap), reason)
-                with self._cond:
-                    self.dropped.append((pending.sap, reason))
-                    self._by_ticket[pending.ticket] = reason
-                    self._cond.notify_all()
+                self._drop(*job)
                 continue
             pending, window, onset_index, window_end, onset = job
             t0, c0 = time.perf_counter(), time.thread_time()
-            decision, probability = decode_window(
-                self.model, window, self.sfreq, onset_index, self.settings
-            )
+            try:
+                decision, probability = decode_window(
+                    self.model, window, self.sfreq, onset_index, self.settings
+                )
+            except ValueError as exc:  # e.g. NaN samples of an amplifier drop-out
+                self._drop(pending, f"decoding failed ({exc})")
+                continue
             decode_s, decode_cpu = time.perf_counter() - t0, time.thread_time() - c0
             label = OnlineLabel(
                 sap=pending.sap,

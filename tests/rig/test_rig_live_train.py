@@ -132,3 +132,34 @@ def test_a_model_for_another_sampling_rate_is_refused_before_the_session(model_p
     assert run.returncode == 2
     assert "trained at 125 Hz, the stream is at 250 Hz" in run.stderr
     assert not out.exists() and not list(tmp_path.glob("never*"))
+
+
+def test_saved_outputs_keep_undecodable_actions_apart(tmp_path):
+    """An action whose epoch could not be decoded (errp -1) is listed as undecoded, gets no
+    label annotation, and the labels file stays a valid stored-session feedback source."""
+    import mne
+
+    from eeg.simulate import simulate_recording
+    from games.observed_agent import observation_session
+    from rig.live_train import LiveRecord, LiveTrainingResult, save_training_outputs
+    from rl.feedback import StoredSessionFeedback
+
+    saps = observation_session("maze", n_actions=5, seed=1, pause=1.0, interval=1.0)
+    out = tmp_path / "s_raw.fif"
+    simulate_recording(cohort(5)[1], saps, seed=2).save(out, verbose="error")
+    nan = float("nan")
+    records = [
+        LiveRecord(s, 100.0 + i, -1 if i == 2 else i % 2, nan if i == 2 else 0.6, 0.1, 0.02, 0.0)
+        for i, s in enumerate(saps)
+    ]
+    paths = save_training_outputs(out, LiveTrainingResult(None, records), subject="S02")
+    data = json.loads(paths["labels"].read_text())
+    assert len(data["labels"]) == 4 and len(data["undecoded"]) == 1
+    assert data["undecoded"][0]["sap"]["step"] == saps[2].step
+    source = StoredSessionFeedback.from_json(paths["labels"])
+    assert [label for _, label in source.records] == [0, 1, 1, 0]
+    raw = mne.io.read_raw_fif(out, verbose="error")
+    errp_onsets = [o for o, d in zip(raw.annotations.onset, raw.annotations.description, strict=True)
+                   if d.startswith("errp/v1 ")]  # fmt: skip
+    assert np.allclose(errp_onsets, [s.onset for i, s in enumerate(saps) if i != 2])
+    assert paths["training"] is None

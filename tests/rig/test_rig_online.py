@@ -286,3 +286,17 @@ def test_onsets_follow_the_fitted_sample_clock_not_the_jittery_arrival_stamps(mo
     assert got["nearest"] != expected  # nearest-stamp placement is moved by the jitter
     with pytest.raises(ValueError, match="onset_clock"):
         OnlineDecoder(model, raw.ch_names, sf, onset_clock="linear")
+
+
+def test_an_epoch_with_missing_samples_is_reported_and_the_next_one_decoded(model, session):
+    raw, _ = session
+    sf = raw.info["sfreq"]
+    data = raw.get_data().copy()
+    data[3, 900:905] = np.nan  # an amplifier drop-out inside the first window
+    decoder = OnlineDecoder(model, raw.ch_names, sf, clock=time.monotonic)
+    sap = SAP("maze", 0, 0, (1, 1), 1, (1, 2), "correct")
+    bad, good = decoder.push_marker(sap, 880 / sf), decoder.push_marker(sap, 2000 / sf)
+    decoder.push_chunk(data[:, :2200], np.arange(2200) / sf)
+    with pytest.raises(RuntimeError, match="decoding failed .*NaN"):
+        decoder.wait(bad, timeout=0.1)
+    assert decoder.wait(good, timeout=0.1).onset_sample == 2000
