@@ -413,7 +413,7 @@ def _settings(args):
 
 def train_command(args: argparse.Namespace) -> int:
     from eeg.models import ModelError
-    from rig.cli import _brainflow_sidecar, session_from_args
+    from rig.cli import session_from_args
     from rig.errors import RigError
     from rig.online import OnlineDecoder, OnlineError, load_online_model
     from rig.outbox import Outbox, flush_at_start
@@ -480,11 +480,9 @@ def train_command(args: argparse.Namespace) -> int:
             )  # fmt: skip
         finally:
             decoder.close()
-        _brainflow_sidecar(args, session)
         path = session.close()
     except (RigError, TimeoutError, ValueError) as error:
         session.abort()
-        _brainflow_sidecar(args, session)
         logger.error("session failed: %s", error)
         return 1
     except KeyboardInterrupt:
