@@ -18,6 +18,7 @@ import os
 import signal
 import sys
 import threading
+from pathlib import Path
 
 logger = logging.getLogger(__name__)
 
@@ -288,6 +289,8 @@ def session_from_args(args: argparse.Namespace, *, game: str, description: str =
 
     if args.brainflow_file and args.board == "LSL":
         raise RigError("--brainflow-file is for BrainFlow boards, not --board LSL")
+    if args.brainflow_file and Path(args.brainflow_file).exists() and not args.overwrite:
+        raise RigError(f"{args.brainflow_file} exists (choose another file, or --overwrite)")
     source = source_from_args(args)
     display = None
     try:
@@ -313,16 +316,12 @@ def session_from_args(args: argparse.Namespace, *, game: str, description: str =
         if display is not None:
             display.close()
         raise
-    return session
-
-
-def _brainflow_sidecar(args, session) -> None:
-    """Write the code table beside the BrainFlow streamer's CSV (read_brainflow_csv finds it)."""
-    from pathlib import Path
-
     if args.brainflow_file:
-        path = Path(args.brainflow_file)
-        session.codebook.write(path.with_name(path.stem + ".markers.json"))
+        # the code table beside BrainFlow's own file, kept current as the session runs, so
+        # that eeg.io.read_brainflow_csv reads it with the SAP annotations
+        bf = Path(args.brainflow_file)
+        session.recorder.table_paths.append(bf.with_name(bf.stem + ".markers.json"))
+    return session
 
 
 def _stop_on_signals(stop) -> None:
@@ -440,11 +439,9 @@ def observe_command(args: argparse.Namespace) -> int:
             seed=args.seed,
             progress=not args.no_progress,
         )
-        _brainflow_sidecar(args, session)
         path = session.close()
     except RigError as error:
         session.abort()
-        _brainflow_sidecar(args, session)
         logger.error("%s", error)
         return 1
     except KeyboardInterrupt:

@@ -59,6 +59,10 @@ class MarkerCodebook:
                 code = self._codes[text] = len(self._codes) + 1
             return code
 
+    def __len__(self) -> int:
+        with self._lock:
+            return len(self._codes)
+
     def table(self) -> MarkerTable:
         """The :class:`eeg.markers.MarkerTable` of every code assigned so far."""
         with self._lock:

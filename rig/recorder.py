@@ -215,7 +215,7 @@ class SessionRecorder:
             raise RigError(f"folder {self.out.parent} does not exist")
         self.ch_names = list(ch_names)
         self.sfreq = float(sfreq)
-        self.codebook = codebook or MarkerCodebook()
+        self.codebook = codebook if codebook is not None else MarkerCodebook()
         self.flush_interval = float(flush_interval)
         self.safety = float(safety)
         self.description = description
@@ -229,6 +229,8 @@ class SessionRecorder:
         self._written = 0  # samples written to the CSV
         self._marker_written = 0  # markers written to the CSV
         self._table_size = 0
+        self.table_paths: list[Path] = [self.table_path]
+        """Side-cars rewritten whenever a new code appears (e.g. beside BrainFlow's own file)."""
         self._last_flush: float | None = None
         self._lock = threading.RLock()
         self._fd: int | None = None
@@ -310,9 +312,11 @@ class SessionRecorder:
             due = [(p, m) for p, m in pending if final or p < upto - 0.5]
             markers = sorted(due, key=lambda pm: pm[0])
             self._marker_written += len(due)
-            if len(self.codebook.table()) != self._table_size:
-                self.codebook.write(self.table_path)  # codes on disk before lines that use them
-                self._table_size = len(self.codebook.table())
+            size = len(self.codebook)
+            if size != self._table_size:
+                for table_path in self.table_paths:  # codes on disk before lines that use them
+                    self.codebook.write(table_path)
+                self._table_size = size
             lines = []
             by_row: dict[int, list[tuple[float, RecordedMarker]]] = {}
             for pos, marker in markers:

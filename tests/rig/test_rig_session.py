@@ -38,6 +38,7 @@ def recorded(tmp_path_factory):
         display=PygameDisplay(fullscreen=False, size=(640, 480), driver="dummy"),
         sinks=SinkSettings(lsl_name=marker_name, openvibe=f"127.0.0.1:{server.port}"),
     )
+    session.recorder.table_paths.append(folder / "board.markers.json")  # beside BrainFlow's file
     chunks, heard = [], []
     session.add_chunk_listener(lambda data, ts: chunks.append((data.copy(), ts.copy())))
     session.add_marker_listener(lambda sap, text, onset: heard.append((sap, text, onset)))
@@ -56,7 +57,6 @@ def recorded(tmp_path_factory):
         lsl_texts += texts
         lsl_stamps += stamps
     inlet.close_stream()
-    session.codebook.write(folder / "board.markers.json")
     path = session.close()
     tags = server.wait_for(N_ACTIONS, timeout=5)
     server.stop()
