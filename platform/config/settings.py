@@ -117,8 +117,11 @@ DATABASES = {
     )
 }
 if DATABASES["default"]["ENGINE"] == "django.db.backends.sqlite3":
-    # Web process and workers write concurrently: wait for the lock instead of failing.
-    DATABASES["default"]["OPTIONS"] = {"timeout": 20}
+    # Web process and workers write concurrently: wait for the lock instead of failing. A
+    # transaction takes the write lock when it begins (IMMEDIATE): a deferred one that reads,
+    # then writes, fails at once with "database is locked" when another holds the lock
+    # (SQLite cannot wait on a lock upgrade), which restarted long RL parts mid-run.
+    DATABASES["default"]["OPTIONS"] = {"timeout": 20, "transaction_mode": "IMMEDIATE"}
     # A file, not memory, so that workers and Daphne started by tests share the test database.
     DATABASES["default"]["TEST"] = {"NAME": str(VAR_DIR / "test-errp.sqlite3")}
 DEFAULT_AUTO_FIELD = "django.db.models.BigAutoField"

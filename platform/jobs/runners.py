@@ -7,9 +7,14 @@ adding a :class:`Runner` to :data:`RUNNERS` and a value to ``Job.Kind``.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+
+from django.db import InterfaceError, OperationalError
+
+logger = logging.getLogger(__name__)
 
 GAME_ORDER = ("maze", "catch", "wobble")
 
@@ -40,9 +45,14 @@ class Progress:
         self._last = now
         elapsed = now - self.started
         eta = elapsed * (1 - fraction) / fraction if fraction > 0 else None
-        job_report_progress(
-            job_id=self.job_id, fraction=fraction, message=message, log=log, eta_seconds=eta
-        )
+        try:
+            job_report_progress(
+                job_id=self.job_id, fraction=fraction, message=message, log=log, eta_seconds=eta
+            )
+        except (OperationalError, InterfaceError) as error:
+            # A busy or blinking database must not restart a long job for a progress line;
+            # the next report (or the result) is written when it answers again.
+            logger.warning("job %s: progress not stored (%s)", self.job_id, error)
 
 
 @dataclass(frozen=True)

@@ -160,3 +160,10 @@ def test_a_missing_django_storages_is_a_system_check_error(tmp_path):
         assert "errp.E001" in result.stderr and "pip install -e '.[s3]'" in result.stderr
     else:
         assert result.returncode == 0, result.stderr
+
+
+def test_sqlite_transactions_take_the_write_lock_when_they_begin(tmp_path):
+    options = _settings_in_subprocess(
+        {"ERRP_VAR_DIR": str(tmp_path)}, "s.DATABASES['default']['OPTIONS']"
+    )
+    assert options == {"timeout": 20, "transaction_mode": "IMMEDIATE"}
