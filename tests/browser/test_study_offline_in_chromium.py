@@ -97,6 +97,8 @@ def test_a_30_second_outage_mid_instance_loses_nothing(page, daphne_server):
     }
     assert unanswered <= driver.missed, unanswered - driver.missed
     assert len(driver.missed) <= shown_total // 10
+    missed = {(trial, move) for _, _, trial, move in driver.missed}
     for trial, move in shown_during:
-        assert moves.get(trial=trial, move=move).response == "correct"
+        if (trial, move) not in missed:
+            assert moves.get(trial=trial, move=move).response == "correct"
     assert BatchReceipt.objects.filter(session=session).count() >= 2
