@@ -508,6 +508,27 @@ def _transitions(
     return states, actions, next_states, terminated, labels.astype(np.float32)
 
 
+def _distinct(*columns: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distinct rows of the columns side by side (each column (N,) or (N, k)).
+
+    Returns
+    -------
+    first : ndarray of int64, shape (U,)
+        Index of each distinct row's first occurrence (in the rows' sorted order).
+    inverse : ndarray of int64, shape (N,)
+        Which distinct row each row is.
+    counts : ndarray of int64, shape (U,)
+    """
+    n = len(columns[0])
+    table = np.concatenate(
+        [np.asarray(c, dtype=np.float64).reshape(n, -1) for c in columns], axis=1
+    )
+    _, first, inverse, counts = np.unique(
+        table, axis=0, return_index=True, return_inverse=True, return_counts=True
+    )
+    return first, inverse.reshape(-1), counts
+
+
 def fit_robust(
     data: LabelledTrajectories,
     d_r: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
@@ -542,12 +563,16 @@ def fit_robust(
     """
     states, actions, next_states, terminated, errp = _transitions(data, terminal)
     q_h = StateMLP(nvec, settings.hidden, n_actions, seed, _STREAM_QH)
-    x = q_h.encode(states)
-    a = torch.from_numpy(actions)
-    y = torch.from_numpy(errp)
+    # J1 and J2 are means over pairs; equal pairs are summed once with their count (the same
+    # objectives, a small fraction of the arithmetic: a maze has ~150 distinct transitions).
+    first, _, counts = _distinct(states, actions, errp)
+    x = q_h.encode(states[first])
+    a = torch.from_numpy(actions[first])
+    y = torch.from_numpy(errp[first])
+    w1 = torch.from_numpy((counts / counts.sum()).astype(np.float32))
 
     def j1() -> torch.Tensor:
-        return -soft_q_log_likelihood(q_h(x), a, y, settings.alpha).mean()
+        return -(w1 * soft_q_log_likelihood(q_h(x), a, y, settings.alpha)).sum()
 
     j1_losses = _fit(q_h, j1, settings)
     for p in q_h.parameters():
@@ -556,11 +581,15 @@ def fit_robust(
     t_model = None
     if use_baseline:
         s_all = np.concatenate([states, d_r[0]])
-        a_all = torch.from_numpy(np.concatenate([actions, d_r[1]]))
+        a_np = np.concatenate([actions, d_r[1]])
         ns_all = np.concatenate([next_states, d_r[2]])
-        done_all = torch.from_numpy(np.concatenate([terminated, d_r[3]]).astype(np.float32))
+        done_np = np.concatenate([terminated, d_r[3]]).astype(np.float32)
+        first, _, counts = _distinct(s_all, a_np, ns_all, done_np)
+        a_all = torch.from_numpy(a_np[first])
+        done_all = torch.from_numpy(done_np[first])
+        w2 = torch.from_numpy((counts / counts.sum()).astype(np.float32))
         t_model = StateMLP(nvec, settings.hidden, 1, seed, _STREAM_T)
-        xs, xn = t_model.encode(s_all), t_model.encode(ns_all)
+        xs, xn = t_model.encode(s_all[first]), t_model.encode(ns_all[first])
         with torch.no_grad():
             qs = q_h(xs).gather(1, a_all[:, None])[:, 0]
             qn = q_h(xn)
@@ -569,7 +598,7 @@ def fit_robust(
             ts = t_model(xs)[:, 0]
             tn = t_model(xn)
             target = (qn + tn).max(dim=1).values
-            return (qs + ts - gamma * (1.0 - done_all) * target).abs().mean()
+            return (w2 * (qs + ts - gamma * (1.0 - done_all) * target).abs()).sum()
 
         j2_losses = _fit(t_model, j2, settings)
         for p in t_model.parameters():
@@ -600,14 +629,19 @@ class SimpleModel:
         weights = np.stack(
             [np.bincount(rng.integers(0, n, n), minlength=n) for _ in range(self.heads)], axis=1
         )
-        w = torch.from_numpy(weights.astype(np.float32))  # (N, heads)
-        x = self.net.encode(states)
-        a = torch.from_numpy(actions)
-        y = torch.from_numpy(errp)[:, None].expand(n, self.heads)
+        # Equal (state, action, label) pairs are summed once with their summed weights.
+        first, inverse, _ = _distinct(states, actions, errp)
+        summed = np.zeros((len(first), self.heads))
+        np.add.at(summed, inverse, weights)
+        u = len(first)
+        w = torch.from_numpy(summed.astype(np.float32))  # (U, heads)
+        x = self.net.encode(states[first])
+        a = torch.from_numpy(actions[first])
+        y = torch.from_numpy(errp[first])[:, None].expand(u, self.heads)
         bce = nn.BCEWithLogitsLoss(reduction="none")
 
         def loss() -> torch.Tensor:
-            chosen = self.logits(x).gather(2, a[:, None, None].expand(n, self.heads, 1))[..., 0]
+            chosen = self.logits(x).gather(2, a[:, None, None].expand(u, self.heads, 1))[..., 0]
             return (bce(chosen, y) * w).sum() / w.sum()
 
         losses = _fit(self.net, loss, self.settings)

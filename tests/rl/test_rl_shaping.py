@@ -15,6 +15,7 @@ from rl.shaping import (
     FullAccessShaper,
     LabelledTrajectories,
     SimpleModel,
+    _distinct,
     _transitions,
     beta,
     fit_robust,
@@ -172,3 +173,19 @@ def test_only_arrivals_at_the_target_are_terminal(tiny):
     assert terminal == {(3, 4)}
     _, _, _, done, _ = _transitions(data, terminal)
     np.testing.assert_array_equal(done, [1.0, 0.0, 0.0])
+
+
+def test_distinct_rows_weighted_by_their_counts_give_the_plain_mean():
+    """J1, J2 and the simple baseline's loss sum each distinct pair once, weighted by its
+    count: the same objective as the mean over every labelled pair."""
+    rng = np.random.default_rng(0)
+    states = rng.integers(0, 3, (500, 2))
+    actions = rng.integers(0, 2, 500)
+    errp = rng.integers(0, 2, 500).astype(np.float32)
+    first, inverse, counts = _distinct(states, actions, errp)
+    assert counts.sum() == 500 and len(first) <= 3 * 3 * 2 * 2
+    np.testing.assert_array_equal(states[first][inverse], states)
+    np.testing.assert_array_equal(actions[first][inverse], actions)
+    np.testing.assert_array_equal(errp[first][inverse], errp)
+    value = np.sin(states[:, 0] * 1.3 + states[:, 1]) + actions * 0.7 - errp
+    np.testing.assert_allclose((counts * value[first]).sum() / counts.sum(), value.mean())
