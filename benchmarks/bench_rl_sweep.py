@@ -58,6 +58,8 @@ def _load() -> dict:
 
 
 def _reference(experiments: list[dict]) -> dict:
+    import numpy as np
+
     from rl.settings import Settings
     from rl.sweep import run_sweep
 
@@ -71,6 +73,10 @@ def _reference(experiments: list[dict]) -> dict:
         "load_after": _load(),
         "episodes": sum(len(run.returns) for r in results for run in r.runs),
         "complete_episodes": [[run.complete_episode for run in r.runs] for r in results],
+        "queries": [[run.queries for run in r.runs] for r in results],
+        "success_rate_mean": [
+            np.round(r.curves()["success_rate"].mean(axis=0), 4).tolist() for r in results
+        ],
     }
 
 
@@ -115,6 +121,8 @@ def _platform_run(
             "load_before": before,
             "load_after": _load(),
             "complete_episodes": [e["complete_episodes"] for e in job.result["experiments"]],
+            "queries": [e["queries"] for e in job.result["experiments"]],
+            "success_rate_mean": [e["success_rate_mean"] for e in job.result["experiments"]],
             "job_status": job.status,
             "parts_status": sorted({p.status for p in parts}),
             "queue": job.queue,
@@ -207,9 +215,14 @@ def main(argv: list[str] | None = None) -> int:
         "parts_note": "the rl job splits a sweep into settings.parts parts (default 8, "
         "jobs.runners.RL_CHUNKS), each one batched computation; the first pair uses the "
         "default, the second as many parts as workers",
-        "same_runs_everywhere": one["complete_episodes"]
-        == two["complete_episodes"]
-        == reference["complete_episodes"],
+        "same_runs_everywhere": all(
+            entry[key] == reference[key]
+            for entry in measured.values()
+            for key in ("complete_episodes", "queries", "success_rate_mean")
+        ),
+        "same_runs_note": "every measurement's runs give the same complete episodes, queries "
+        "and mean success-rate curves as the reference (the split into parts does not "
+        "change a run)",
         "reference": reference,
         "celery": measured,
         "machine": {
