@@ -75,6 +75,9 @@ def validate(settings: dict) -> dict:
     from eeg.simulate import cohort
     from rl.reproduce import experiments
 
+    # "plan" and "experiments" are what validation adds; given back (a copy of a stored
+    # job's settings) they are recomputed from the rest, never trusted.
+    settings = {k: v for k, v in settings.items() if k not in ("plan", "experiments")}
     unknown = set(settings) - KNOWN
     if unknown:
         raise SettingsError(f"unknown settings field(s): {', '.join(sorted(unknown))}")

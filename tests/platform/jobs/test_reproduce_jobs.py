@@ -108,16 +108,24 @@ def test_bad_reproduction_settings_name_the_field():
     with pytest.raises(SettingsError, match="unknown settings field"):
         job_create(kind="reproduce", settings={"quickly": True})
     assert Job.objects.count() == 0
+    # a stored job's settings validate to the same: what validation added is recomputed
+    # (validated only: a queued quick reproduction would run on the session's worker)
+    from jobs.runners import validate_settings
+
+    first = validate_settings("reproduce", {"n_seeds": 2})
+    tampered = {**first, "experiments": [{"method": "no_feedback"}]}
+    assert validate_settings("reproduce", tampered) == first
 
 
 def test_the_runs_that_share_labels_are_trained_in_one_part():
     import json as json_
 
     from jobs.reproduce import reproduce_chunks
+    from jobs.runners import validate_settings
 
-    job = job_create(kind="reproduce", settings={"quick": True, "parts": 4})
-    experiments = job.settings["experiments"]
-    chunks = reproduce_chunks(job.settings)
+    settings = validate_settings("reproduce", {"quick": True, "parts": 4})
+    experiments = settings["experiments"]
+    chunks = reproduce_chunks(settings)
     runs = sorted(tuple(run) for chunk in chunks for run in chunk)
     assert runs == sorted((i, seed) for i, e in enumerate(experiments) for seed in e["seeds"])
     assert len(chunks) == 4  # one batch group (every experiment has the same agent settings)

@@ -88,14 +88,14 @@ def test_bad_rl_settings_name_the_experiment_and_field():
 
 
 def test_an_rl_experiment_is_split_into_the_parts_asked_for():
-    from jobs.runners import RL_CHUNKS, rl_plan
+    from jobs.runners import RL_CHUNKS, rl_plan, validate_settings
 
     experiments = [_experiment("no_feedback"), _experiment("simple", {"kind": "flip_oracle"})]
-    default = job_create(kind="rl", settings={"experiments": experiments})
-    assert default.settings["parts"] == RL_CHUNKS
-    assert len(rl_plan(default.settings)) == 6  # 6 runs: never more parts than runs
-    two = job_create(kind="rl", settings={"experiments": experiments, "parts": 2})
-    chunks = rl_plan(two.settings)
+    default = validate_settings("rl", {"experiments": experiments})
+    assert default["parts"] == RL_CHUNKS
+    assert len(rl_plan(default)) == 6  # 6 runs: never more parts than runs
+    two = validate_settings("rl", {"experiments": experiments, "parts": 2})
+    chunks = rl_plan(two)
     assert len(chunks) == 2 and sorted(r for c in chunks for r in map(tuple, c)) == [
         (i, seed) for i in (0, 1) for seed in (0, 1, 2)
     ]
