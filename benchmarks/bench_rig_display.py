@@ -13,7 +13,9 @@ has it, and no display). All times are :func:`rig.lsl.local_clock`, in ms:
   ``display.flip()``; the onset is stamped at that return;
 - ``stamp_after_flip``: from the flip's return to the moment every sink had taken the
   marker (``ShownMarker.stamped - onset``): the software display-to-marker offset;
-- ``sink_<name>``: the time each sink's ``send`` took;
+- ``sink_<name>``: the time each sink's ``send`` took; ``sinks_cpu``: the CPU time of all
+  sends of one marker on the showing thread (the work itself: on a loaded machine the
+  wall-clock tails are time spent waiting for a core);
 - ``openvibe_arrival``: the tag's arrival at the TCP tagging server - onset (what OpenViBE
   would stamp with timestamp 0);
 - ``lsl_receive``: an LSL inlet's receipt of the marker (a thread blocked in
@@ -75,14 +77,15 @@ def _stats(values_s) -> dict:
 
 class _TimedSink:
     def __init__(self, sink):
-        self.sink, self.name, self.times = sink, sink.name, []
+        self.sink, self.name, self.times, self.cpu = sink, sink.name, [], []
 
     def send(self, sap, text, code, timestamp):
         from rig.lsl import local_clock
 
-        t = local_clock()
+        t, c = local_clock(), time.thread_time()
         self.sink.send(sap, text, code, timestamp)
         self.times.append(local_clock() - t)
+        self.cpu.append(time.thread_time() - c)
 
     def close(self):
         self.sink.close()
@@ -115,6 +118,7 @@ def offsets(display_kind: str, n_actions: int, interval: float, folder: Path) ->
         display=display,
         sinks=SinkSettings(lsl_name=name, openvibe=f"127.0.0.1:{server.port}"),
     )
+    session.recorder.table_paths.append(board_csv.with_name(board_csv.stem + ".markers.json"))
     session.sinks = [_TimedSink(s) for s in session.sinks]
     inlet = pylsl.StreamInlet(rig.lsl.resolve_stream(name=name, timeout=10))
     inlet.open_stream(timeout=10)
@@ -147,7 +151,6 @@ def offsets(display_kind: str, n_actions: int, interval: float, folder: Path) ->
         session.show(sap)
     reader.join(10)
     inlet.close_stream()
-    session.codebook.write(board_csv.with_name(board_csv.stem + ".markers.json"))
     path = session.close()
     tags = server.wait_for(n_actions, timeout=5)
     server.stop()
@@ -164,6 +167,7 @@ def offsets(display_kind: str, n_actions: int, interval: float, folder: Path) ->
         "vsync_requested": bool(getattr(display, "vsync", False)),
         "present": _stats(present),
         "stamp_after_flip": _stats(session.stamp_offsets()),
+        "sinks_cpu": _stats(np.sum([s.cpu for s in session.sinks], axis=0)),
         "openvibe_arrival": _stats(np.array([t.arrival for t in tags]) - onsets),
         "lsl_receive": _stats(np.array(received) - onsets[: len(received)]),
         "lsl_timestamp_error_ms": float(np.abs(np.array(stamps) - onsets).max() * 1e3),
@@ -280,6 +284,17 @@ def cpu(seconds: float, folder: Path) -> dict:
     return res
 
 
+def _driver_available(kind: str) -> bool:
+    code = (
+        "import os; os.environ['PYGAME_HIDE_SUPPORT_PROMPT'] = '1'; import pygame; "
+        "pygame.display.init(); pygame.display.set_mode((64, 64))"
+    )
+    env = {**os.environ, "SDL_VIDEODRIVER": kind}
+    return (
+        subprocess.run([sys.executable, "-c", code], env=env, capture_output=True).returncode == 0
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer actions, shorter CPU runs")
@@ -303,10 +318,10 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench-rig-display-") as tmp:
         folder = Path(tmp)
         for kind in ("dummy", "offscreen", "none"):
-            try:
-                res["offsets"][kind] = offsets(kind, n_actions, args.interval, folder)
-            except Exception as error:  # noqa: BLE001 - a driver this SDL lacks
-                res["offsets"][kind] = {"error": str(error)}
+            if kind != "none" and not _driver_available(kind):
+                res["offsets"][kind] = {"error": f"SDL has no {kind!r} video driver here"}
+                continue
+            res["offsets"][kind] = offsets(kind, n_actions, args.interval, folder)
             print(kind, json.dumps(res["offsets"][kind].get("stamp_after_flip")), flush=True)
         res["cpu"] = cpu(cpu_seconds, folder)
     res["machine"] = {
