@@ -74,6 +74,8 @@ class EEGSource(abc.ABC):
     ch_names: list[str]
     sfreq: float
     description: str = ""
+    finished: bool = False
+    """True once a source with an end (a replayed file) has delivered all of it."""
 
     @abc.abstractmethod
     def start(self) -> None:
@@ -251,6 +253,9 @@ class BrainFlowSource(EEGSource):
                 raise RigError(f"unknown master board {master_board!r} for PLAYBACK_FILE")
             params.file = str(file)
             params.master_board = BoardIds[BOARDS[descr_board]].value
+            with open(file, "rb") as handle:
+                self._file_rows = sum(1 for line in handle if line.strip())
+            self._loop = bool(loop)
         self.board_id = BoardIds[BOARDS[board]].value
         self.descr_board_id = BoardIds[BOARDS[descr_board]].value
         descr = BoardShim.get_board_descr(self.descr_board_id)
@@ -265,6 +270,7 @@ class BrainFlowSource(EEGSource):
             + (f" replaying {file} (recorded by {descr_board})" if board == "PLAYBACK_FILE" else "")
             + f", {len(self.ch_names)} ch at {self.sfreq:g} Hz"
         )
+        self._delivered = 0
         self._ring = int(ring_buffer)
         self._stream_to = Path(stream_to) if stream_to is not None else None
         self._streaming = False
@@ -346,6 +352,9 @@ class BrainFlowSource(EEGSource):
         if not self._streaming or self.shim is None:
             return self._empty()
         raw = self.shim.get_board_data()
+        self._delivered += raw.shape[1]
+        if self.board == "PLAYBACK_FILE" and not self._loop:
+            self.finished = self._delivered >= self._file_rows
         if raw.shape[1] == 0:
             return self._empty()
         return raw[self.eeg_rows] * 1e-6, raw[self.timestamp_row] + self._offset

@@ -260,6 +260,10 @@ class ObservationSession:
                         except Exception:  # noqa: BLE001 - a listener never stops the recording
                             self.stats.listener_errors += 1
                             logger.exception("chunk listener %r failed", fn)
+                elif self.source.finished:
+                    logger.info("%s: the source has delivered everything", self.source.description)
+                    self.recorder.flush(now)
+                    return
                 elif now - last_data > self.stall_timeout:
                     raise RigError(
                         f"no EEG from {self.source.description} for {self.stall_timeout:g} s "

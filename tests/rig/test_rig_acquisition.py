@@ -158,13 +158,13 @@ def test_playback_file_replays_a_brainflow_recording_sample_for_sample(tmp_path)
     data, stamps = np.zeros((16, 0)), np.zeros(0)
     deadline = time.monotonic() + 10
     try:
-        while stamps.size < raw.n_times and time.monotonic() < deadline:
+        while not source.finished and time.monotonic() < deadline:
             d, s = source.read()
             data, stamps = np.concatenate([data, d], axis=1), np.concatenate([stamps, s])
             time.sleep(0.05)
     finally:
         source.stop()
-    assert data.shape[1] >= raw.n_times
+    assert data.shape[1] >= raw.n_times and source.finished  # the whole file, then the end
     # µV with 6 decimals in the CSV
     assert np.abs(data[:, : raw.n_times] - raw.get_data()).max() < 1e-11
     assert np.median(np.diff(stamps)) == pytest.approx(1 / 125, rel=0.05)  # replayed in real time
