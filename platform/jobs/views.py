@@ -109,15 +109,48 @@ def job_json(request, job_id: int):
     return JsonResponse({**job_event(job), "settings": job.settings, "result": job.result})
 
 
-@staff_required
-@require_GET
-def job_artifact(request, job_id: int, name: str):
+RIG_FILE_KINDS = (Job.Kind.DECODER,)
+RIG_FILE_SUFFIX = ".errp.npz"
+"""What a rig token may download: decoder models (``eeg.models`` files) of decoder jobs, for
+online decoding (``rig.online.load_online_model(URL, token=...)``); nothing else."""
+
+
+def _artifact_response(job_id: int, name: str):
     from django.http import FileResponse
 
     artifact = _job_or_404(job_id).artifacts.filter(name=name).first()
     if artifact is None:
         raise Http404(f"job {job_id} has no file {name!r}")
     return FileResponse(artifact.file.open("rb"), as_attachment=True, filename=artifact.name)
+
+
+@staff_required
+def _staff_artifact(request, job_id: int, name: str):
+    return _artifact_response(job_id, name)
+
+
+@require_GET
+def job_artifact(request, job_id: int, name: str):
+    """A job's file: for staff, any; for a rig (``Authorization: Token <rig token>``), a
+    decoder model of a decoder job. A bad token is 401, another file 403."""
+    if not request.headers.get("Authorization"):
+        return _staff_artifact(request, job_id, name)
+    from recordings.auth import api_caller
+
+    caller = api_caller(request)
+    if caller is None or caller.rig is None:
+        return JsonResponse({"error": "unauthorised", "detail": "invalid rig token"}, status=401)
+    job = _job_or_404(job_id)
+    if job.kind not in RIG_FILE_KINDS or not name.endswith(RIG_FILE_SUFFIX):
+        return JsonResponse(
+            {
+                "error": "forbidden",
+                "detail": f"a rig token opens decoder models ({RIG_FILE_SUFFIX}) of decoder "
+                "jobs only",
+            },
+            status=403,
+        )
+    return _artifact_response(job_id, name)
 
 
 @staff_required
