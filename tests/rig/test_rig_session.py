@@ -2,6 +2,7 @@
 listeners see what is recorded, and the final file carries one annotation per SAP."""
 
 import itertools
+import time
 import uuid
 
 import numpy as np
@@ -132,3 +133,27 @@ def test_stamping_follows_the_flip_within_a_few_milliseconds(recorded):
 def test_a_closed_session_refuses_to_show(recorded):
     with pytest.raises(RigError, match="closed"):
         recorded["session"].show(recorded["saps"][0])
+
+
+def test_an_amplifier_that_goes_silent_stops_the_session_with_a_clear_error(tmp_path):
+    from rig.acquisition import LSLSource
+    from rig.lsl import create_eeg_outlet
+
+    name = f"test-silent-{uuid.uuid4().hex[:8]}"
+    outlet = create_eeg_outlet(name, ["Cz", "Pz"], 100.0)
+    session = ObservationSession(
+        LSLSource(name=name, timeout=5), tmp_path / "silent.fif", game="maze",
+        sinks=SinkSettings(lsl_name=None), stall_timeout=0.5,
+    )  # fmt: skip
+    session.start()
+    assert outlet.wait_for_consumers(5)
+    outlet.push_chunk(np.zeros((50, 2), np.float32), local_clock())
+    sap = next(iter_observation("maze", seed=0))[0]
+    deadline = local_clock() + 10
+    while session.error is None and local_clock() < deadline:
+        time.sleep(0.05)  # nothing more arrives
+    with pytest.raises(RigError, match=r"no EEG from LSL stream .* for 0.5 s"):
+        session.show(sap)
+    with pytest.raises(RigError, match="what was recorded is in .*silent.openvibe.csv"):
+        session.close()
+    assert read_recording(session.recorder.csv_path).n_times == 50
