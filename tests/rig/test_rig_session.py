@@ -74,7 +74,9 @@ def test_the_final_file_has_one_annotation_per_sap_at_its_onset(recorded):
     _, stamps = recorded["session"].recorder.data()
     expected = [local_position(stamps, t) / raw.info["sfreq"] for t in recorded["onsets"]]
     assert np.abs(np.array([s.onset for s in saps]) - expected).max() < 1e-6
-    assert np.all(np.diff([s.onset for s in saps]) > INTERVAL - 0.02)
+    # the spacing of the annotations is the spacing of the flips (late flips included)
+    spacing = np.diff([s.onset for s in saps]) - np.diff(recorded["onsets"])
+    assert np.abs(spacing).max() < 1 / raw.info["sfreq"]
     assert raw.info["sfreq"] == 250.0 and raw.ch_names[0] == "Fz"
 
 
