@@ -37,7 +37,8 @@ def test_observe_a_virtual_subject_over_lsl_and_upload(daphne_server, tmp_path):
     env = {**os.environ, "SDL_VIDEODRIVER": "dummy"}
     subject = subprocess.Popen(
         [str(ERRP), "rig", "virtual-subject", "--subject", "S02", "--seed", "9", "--name", eeg,
-         "--markers", markers, "--truth", str(truth), "--record", str(published)],
+         "--markers", markers, "--truth", str(truth), "--record", str(published),
+         "--latency", "0.2"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
     )  # fmt: skip
     out = tmp_path / "S02_maze_raw.fif"

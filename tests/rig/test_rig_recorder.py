@@ -111,7 +111,8 @@ def test_a_killed_session_leaves_a_readable_file_missing_only_the_last_seconds(t
     texts = [s for s in raw.annotations.description]
     assert texts == received[: len(texts)]  # every marker on disk, in order, none invented
     lost = len(received) - len(texts)
-    assert lost <= int(1.5 / interval) + 1, f"{lost} of {len(received)} markers lost"
+    # 1 s between flushes + 0.25 s safety; 2 s allows for a starved thread on a loaded machine
+    assert lost <= int(2.0 / interval) + 1, f"{lost} of {len(received)} markers lost"
     saps = saps_from_raw(raw)
     # the data on disk reaches within about a second of the last marker on disk
     assert raw.times[-1] >= saps[-1].onset

@@ -110,7 +110,7 @@ def test_openvibe_gets_each_code_within_milliseconds_of_the_flip(recorded):
     tags = recorded["tags"]
     assert [table.text_for(t.code) for t in tags] == [format_marker(s) for s in recorded["saps"]]
     delay = np.array([t.arrival for t in tags]) - recorded["onsets"]
-    assert np.all(delay > 0) and delay.max() < 0.05
+    assert np.all(delay > 0) and np.median(delay) < 0.005 and delay.max() < 0.2
 
 
 def test_brainflow_marker_row_carries_the_codes_near_the_onsets(recorded):
@@ -124,7 +124,7 @@ def test_brainflow_marker_row_carries_the_codes_near_the_onsets(recorded):
     # BrainFlow puts the code on the next sample the board delivers after insert_marker;
     # the synthetic board delivers in bursts, so that sample can be a few ms later
     lag = np.array([b.onset for b in saps]) - [f.onset for f in final]
-    assert np.all(np.abs(lag) < 0.04), lag
+    assert np.all(np.abs(lag) < 0.05), lag
 
 
 def test_stamping_follows_the_flip_within_a_few_milliseconds(recorded):

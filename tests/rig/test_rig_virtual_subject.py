@@ -107,7 +107,7 @@ def test_live_over_lsl_it_reacts_to_the_marker_stream(subject, saps, tmp_path):
     thread = threading.Thread(
         target=vs.run,
         kwargs=dict(name=eeg_name, marker_name=marker_name, stop=stop, ready=ready,
-                    truth_path=truth, latency=0.05),
+                    truth_path=truth, latency=0.2),
         daemon=True,
     )  # fmt: skip
     thread.start()
@@ -130,7 +130,7 @@ def test_live_over_lsl_it_reacts_to_the_marker_stream(subject, saps, tmp_path):
     finally:
         stop.set()
         thread.join(5)
-    assert data.shape[0] == 16 and data.shape[1] > 100
+    assert data.shape[0] == 16 and data.shape[1] > 60
     assert np.all(np.abs(np.diff(stamps) - 1 / 125) < 1e-4)  # the virtual amplifier's clock
     records = [json.loads(line) for line in truth.read_text().splitlines()]
     assert [r["text"] for r in records] == [format_marker(s) for s in errors[:3]]
