@@ -30,6 +30,10 @@ the buffer swap, and the monitor's input lag (typically 1-2 refresh periods plus
 response) follows; no software can see it, a photodiode on the screen can. The dummy and
 offscreen drivers have no vertical blank, so their ``present`` is drawing time only.
 
+Part 1b, the alternative not chosen (:func:`browser_page`): a local browser page asked to
+draw each frame, with the delay from the request to the animation frame the page drew in
+and to its answer back at the rig.
+
 Part 2, CPU: ``errp rig observe`` (SYNTHETIC board, pygame on the dummy driver, the paper's
 1.5 s interval) runs for ``--cpu-seconds`` s in its own process; its CPU time (user + system,
 children included) over the wall time is reported as a share of one core, beside the same
@@ -179,6 +183,52 @@ def offsets(display_kind: str, n_actions: int, interval: float, folder: Path) ->
     return out
 
 
+_PAGE = """<html><body style="margin:0;background:#f6f7fb">
+<canvas id="c" width="640" height="640"></canvas><script>
+const g = document.getElementById("c").getContext("2d", {alpha: false});
+window.show = (k) => new Promise((resolve) => {
+  g.fillStyle = k % 2 ? "#2866e6" : "#1eaa50";
+  g.fillRect(0, 0, 640, 640);
+  requestAnimationFrame((t1) => requestAnimationFrame((t2) =>
+    resolve([performance.timeOrigin + t1, performance.timeOrigin + t2])));
+});
+</script></body></html>"""
+
+
+def browser_page(n: int) -> dict:
+    """The alternative not chosen: a local browser page that draws the frame on request.
+
+    The rig asks the page (headless Debian Chromium under Playwright, over its DevTools
+    connection, as a WebSocket would) to draw a frame; the page reports the time of the
+    animation frame after the one it drew in (the first a freshly drawn canvas can be
+    composited in: browsers have no "presented" event). In ms from the request: ``frame``
+    (that animation frame) and ``reply`` (the answer back at the rig, the earliest a marker
+    could be stamped with the page's own time).
+    """
+    from errp.testing import CHROMIUM, CHROMIUM_ARGS
+
+    if not Path(CHROMIUM).exists():
+        return {"error": f"no Chromium at {CHROMIUM}"}
+    from playwright.sync_api import sync_playwright
+
+    frame, reply = [], []
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        try:
+            page = browser.new_page()
+            page.set_content(_PAGE)
+            for k in range(n):
+                sent = time.time()
+                _, shown = page.evaluate("k => show(k)", k)
+                back = time.time()
+                frame.append(shown / 1e3 - sent)
+                reply.append(back - sent)
+                time.sleep(0.1)
+        finally:
+            browser.close()
+    return {"frame": _stats(frame), "reply": _stats(reply), "chromium": CHROMIUM}
+
+
 def _cpu_of(cmd: list[str], seconds: float, env: dict) -> dict:
     import psutil
 
@@ -323,6 +373,7 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             res["offsets"][kind] = offsets(kind, n_actions, args.interval, folder)
             print(kind, json.dumps(res["offsets"][kind].get("stamp_after_flip")), flush=True)
+        res["browser_page"] = browser_page(n_actions)
         res["cpu"] = cpu(cpu_seconds, folder)
     res["machine"] = {
         "cpus": os.cpu_count(),
