@@ -38,6 +38,7 @@ TEST_VAR_DIR = Path(tempfile.mkdtemp(prefix="errp-test-var-"))
 TEST_REDIS_PORT = free_port()
 os.environ["ERRP_VAR_DIR"] = str(TEST_VAR_DIR)
 os.environ["REDIS_URL"] = f"redis://127.0.0.1:{TEST_REDIS_PORT}/0"
+os.environ["ERRP_RIG_OUTBOX"] = str(TEST_VAR_DIR / "rig-outbox")  # never the user's own
 os.environ.setdefault("DJANGO_SETTINGS_MODULE", "config.settings")
 os.environ.pop("DJANGO_DEBUG", None)
 os.environ["ERRP_TEST_FAST_PASSWORD_HASHER"] = "1"  # processes started by tests inherit it

@@ -260,6 +260,12 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
         default=os.environ.get("ERRP_RIG_TOKEN"),
         help="the rig's API token (env ERRP_RIG_TOKEN)",
     )
+    g.add_argument(
+        "--outbox",
+        metavar="DIR",
+        help="where uploads wait until the server has them (default $ERRP_RIG_OUTBOX, else "
+        "~/.local/share/errp/outbox)",
+    )
 
 
 def source_from_args(args: argparse.Namespace):
@@ -331,24 +337,31 @@ def _stop_on_signals(stop) -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
-def _upload(args, path, game: str) -> int:
-    from rig.upload import UploadError, upload_file
+def upload_recording(args: argparse.Namespace, path, game: str, sfreq: float | None) -> int:
+    """Send ``path`` to ``args.upload`` through the rig's outbox; the exit status.
 
-    server = args.upload or os.environ.get("ERRP_SERVER")
-    if not args.token:
-        logger.error("no token for the upload: pass --token or set ERRP_RIG_TOKEN")
-        return 1
-    try:
-        result = upload_file(
-            path, server=server, token=args.token, subject=args.subject, game=game,
-            sfreq=None,
-        )  # fmt: skip
-    except UploadError as error:
-        logger.error("upload failed: %s (the recording stays in %s)", error, path)
-        return 1
-    verdict = "already on the server" if result.duplicate else "stored"
-    print(f"{path}: {verdict} as recording {result.recording_id}")
-    return 0
+    The file is first kept in the outbox (:mod:`rig.outbox`), so a network failure leaves it
+    waiting for the next ``errp rig`` start instead of losing it; a 409 answer (the server
+    holds it already) counts as sent, so a retry never duplicates it.
+    """
+    from rig.outbox import Outbox
+
+    entry = Outbox(args.outbox).send(
+        path, server=args.upload, token=args.token, subject=args.subject, game=game, sfreq=sfreq
+    )
+    if entry.status == "sent":
+        verdict = "already on the server" if entry.answer.get("status") == 409 else "stored"
+        print(f"{path}: {verdict} as recording {entry.answer.get('id')}")
+        return 0
+    if entry.status == "pending":
+        print(
+            f"{path}: not uploaded yet ({entry.last_error}); kept in the outbox, retried at "
+            "the next 'errp rig' start (or 'errp rig outbox --flush')",
+            file=sys.stderr,
+        )
+        return 0
+    logger.error("upload refused: %s", entry.last_error)
+    return 1
 
 
 # --------------------------------------------------------------------------- observe
@@ -402,6 +415,9 @@ def observe_command(args: argparse.Namespace) -> int:
     if args.upload is not None and not args.token:
         logger.error("--upload needs --token (or ERRP_RIG_TOKEN)")
         return 2
+    from rig.outbox import flush_at_start
+
+    flush_at_start(args.token, folder=args.outbox)  # what a past session left waiting
     try:
         session = session_from_args(
             args, game=args.game, description=f"errp rig observe {args.game} subject {args.subject}"
@@ -455,7 +471,7 @@ def observe_command(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     if args.upload is not None:
-        return _upload(args, path, args.game)
+        return upload_recording(args, path, args.game, session.sfreq)
     return 0
 
 

@@ -380,7 +380,6 @@ def add_train_parser(rig_subparsers: argparse._SubParsersAction) -> None:
         "--label-stream", default="errp-labels", metavar="NAME",
         help="LSL outlet of the decoded labels (default %(default)s); 'none' for none",
     )  # fmt: skip
-    g.add_argument("--outbox", metavar="DIR", help="outbox folder (default $ERRP_RIG_OUTBOX)")
     add_source_arguments(parser)
     add_marker_arguments(parser)
     add_display_arguments(parser)
@@ -413,12 +412,11 @@ def _settings(args):
 
 def train_command(args: argparse.Namespace) -> int:
     from eeg.models import ModelError
-    from rig.cli import session_from_args
+    from rig.cli import session_from_args, upload_recording
     from rig.errors import RigError
     from rig.online import OnlineDecoder, OnlineError, load_online_model
-    from rig.outbox import Outbox, flush_at_start
+    from rig.outbox import flush_at_start
 
-    server = args.upload
     if args.upload is not None and not args.token:
         logger.error("--upload needs --token (or ERRP_RIG_TOKEN)")
         return 2
@@ -506,22 +504,6 @@ def train_command(args: argparse.Namespace) -> int:
     print(f"{summary}\nrecording: {paths['recording']}\nlabels: {paths['labels']}", file=sys.stderr)
     if paths["training"] is not None:
         print(f"learning curve: {paths['training']}", file=sys.stderr)
-    status = 0
     if args.upload:
-        entry = Outbox(args.outbox).send(
-            path, server=server, token=args.token, subject=args.subject, game=args.game,
-            sfreq=session.sfreq,
-        )  # fmt: skip
-        if entry.status == "sent":
-            verdict = "already on the server" if entry.answer.get("status") == 409 else "stored"
-            print(f"{path}: {verdict} as recording {entry.answer.get('id')}")
-        elif entry.status == "pending":
-            print(
-                f"{path}: not uploaded yet ({entry.last_error}); kept in the outbox, retried at "
-                "the next 'errp rig' start",
-                file=sys.stderr,
-            )
-        else:
-            logger.error("upload refused: %s", entry.last_error)
-            status = 1
-    return status
+        return upload_recording(args, path, args.game, session.sfreq)
+    return 0

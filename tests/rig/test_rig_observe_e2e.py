@@ -56,6 +56,9 @@ def test_observe_a_virtual_subject_over_lsl_and_upload(daphne_server, tmp_path):
         subject.wait(20)
     assert observe.returncode == 0, observe.stderr
     assert "stored as recording" in observe.stdout
+    from rig.outbox import Outbox
+
+    assert not Outbox().pending()  # went through the outbox, and left it
     assert subject.returncode == 0, subject.stderr.read()
 
     raw = read_recording(out)
