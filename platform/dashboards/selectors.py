@@ -147,8 +147,15 @@ def reproduction_rows(result: dict) -> list[dict]:
         value = (entry or {}).get(key)
         return value if value is not None else None
 
+    from rl.report import METHOD_ORDER
+
     rows = []
-    for label, entry in (result.get("rl", {}).get("maze", {}) or {}).items():
+    methods = result.get("rl", {}).get("maze", {}) or {}
+    # A JSON column on PostgreSQL (jsonb) keeps no key order: order as the report does.
+    for label in sorted(
+        methods, key=lambda m: (METHOD_ORDER.index(m) if m in METHOD_ORDER else 99, m)
+    ):
+        entry = methods[label]
         rows.append(
             {
                 "method": label,
@@ -162,9 +169,9 @@ def reproduction_rows(result: dict) -> list[dict]:
                 "label_accuracy_mean": stat(entry.get("label_accuracy"), "mean"),
             }
         )
-    for key, entry in (result.get("calibration", {}) or {}).items():
-        if not key.startswith("oracle_"):
-            continue
+    calibration = result.get("calibration", {}) or {}
+    for key in sorted(k for k in calibration if k.startswith("oracle_")):
+        entry = calibration[key]
         rows.append(
             {
                 "method": "full_access",
