@@ -1,7 +1,8 @@
 """``errp serve``: run the whole platform on this machine (what ``make run`` calls).
 
 Starts, as separate supervised processes, a private Redis on a loopback non-default port
-(no persistence; pid and log under ``var/``), one Celery worker and Daphne serving the ASGI
+(no persistence; pid and log under ``var/``), a Celery worker per queue (``default``, ``rl``)
+and Daphne serving the ASGI
 app; migrates the database first and prints the URLs and a staff login. Ctrl-C (or SIGTERM)
 stops every process by pid; if any of them dies, the others are stopped too and the command
 exits non-zero, saying which one and where its log is.
@@ -37,7 +38,7 @@ DEFAULT_REDIS_PORT = 6390  # not Redis's 6379: the private instance must not mee
 def add_serve_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "serve",
-        help="run the platform: private Redis + Celery worker + Daphne (make run)",
+        help="run the platform: private Redis + Celery workers + Daphne (make run)",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -105,11 +106,21 @@ def serve(args: argparse.Namespace) -> int:
     try:
         processes.append(redis_process(args.redis_port, run_dir).start())
         if not args.no_worker:
-            # Two pool processes: a long job on one still leaves the other for short tasks
-            # (the health round trip); add workers on other machines for more.
+            # One worker per queue, so a long RL sweep or reproduction (queue rl) never
+            # starves decoder jobs (queue default). Two pool processes on default: a long
+            # decoder job still leaves one for short tasks (the health round trip). Add
+            # workers on other machines for more (README, "Lab jobs, workers and storage").
             concurrency = int(os.environ.get("ERRP_WORKER_CONCURRENCY", "2"))
+            rl_concurrency = int(os.environ.get("ERRP_RL_WORKER_CONCURRENCY", "1"))
             processes.append(
-                worker_process(run_dir, env, concurrency=concurrency).start(timeout=90)
+                worker_process(run_dir, env, queues="default", concurrency=concurrency).start(
+                    timeout=90
+                )
+            )
+            processes.append(
+                worker_process(
+                    run_dir, env, name="worker-rl", queues="rl", concurrency=rl_concurrency
+                ).start(timeout=90)
             )
         processes.append(web_process(args.port, run_dir, env).start(timeout=60))
         demo = (
@@ -125,7 +136,7 @@ def serve(args: argparse.Namespace) -> int:
             f"  health          {base}/healthz\n"
             f"  {login}\n"
             f"  {demo}\n"
-            f"  logs            {run_dir}/{{redis,worker,web}}.log\n"
+            f"  logs            {run_dir}/{{redis,worker,worker-rl,web}}.log\n"
             "Press Ctrl-C to stop.",
             flush=True,
         )

@@ -61,7 +61,7 @@ def test_serve_runs_the_platform_and_stops_cleanly_on_ctrl_c(tmp_path):
         assert (tmp_path / "errp.sqlite3").exists()
 
         pids = {p.stem: int(p.read_text()) for p in tmp_path.glob("*.pid")}
-        assert set(pids) == {"redis", "worker", "web"}
+        assert set(pids) == {"redis", "worker", "worker-rl", "web"}  # a worker per queue
         assert all(_pid_alive(pid) for pid in pids.values())
     finally:
         serve.send_signal(signal.SIGINT)
