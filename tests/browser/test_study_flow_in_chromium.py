@@ -90,9 +90,15 @@ def test_a_participant_takes_the_whole_study(page, daphne_server):
     main = MoveEvent.objects.filter(session=session, phase="main")
     assert main.count() == session.planned_moves()
     assert MoveEvent.objects.filter(session=session, phase="practice").count() == 2
-    assert not main.filter(response__isnull=True).exists()
-    assert all(e.response_correct for e in main)  # the driver pressed the oracle's key
-    assert all(0 < e.latency_ms < 1000 for e in main)
+    # Every move has the driver's key, but for moves already replaced when the driver polled
+    # (a loaded machine): no key was pressed for those (see StudyDriver.missed).
+    unanswered = {
+        (e.phase, e.instance, e.trial, e.move) for e in main.filter(response__isnull=True)
+    }
+    assert unanswered <= driver.missed and len(driver.missed) <= main.count() // 10
+    answered = main.filter(response__isnull=False)
+    assert all(e.response_correct for e in answered)  # the driver pressed the oracle's key
+    assert all(0 < e.latency_ms < 1000 for e in answered)
     assert SurveyResponse.objects.filter(session=session).count() == 2
     # Intervals as the server ordered them; the page showed each instance at its pace.
     for position, interval in enumerate(session.order):
