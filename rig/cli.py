@@ -417,7 +417,9 @@ def observe_command(args: argparse.Namespace) -> int:
         return 2
     from rig.outbox import flush_at_start
 
-    flush_at_start(args.token, folder=args.outbox)  # what a past session left waiting
+    flush_at_start(
+        args.token, server=args.upload, folder=args.outbox
+    )  # what a past session left waiting
     try:
         session = session_from_args(
             args, game=args.game, description=f"errp rig observe {args.game} subject {args.subject}"

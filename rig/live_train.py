@@ -420,7 +420,7 @@ def train_command(args: argparse.Namespace) -> int:
     if args.upload is not None and not args.token:
         logger.error("--upload needs --token (or ERRP_RIG_TOKEN)")
         return 2
-    flush_at_start(args.token, folder=args.outbox)
+    flush_at_start(args.token, server=args.upload, folder=args.outbox)
     try:
         settings = _settings(args)
         if args.game != "maze" and (args.start or args.target):

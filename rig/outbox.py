@@ -355,26 +355,39 @@ class Outbox:
         return self.find(entry.sha256) or entry
 
 
-def flush_at_start(token: str | None, *, folder=None, retries: int = 0) -> FlushReport | None:
+def flush_at_start(
+    token: str | None,
+    *,
+    server: str | None = None,
+    folder=None,
+    retries: int = 0,
+    timeout: float = 5.0,
+) -> FlushReport | None:
     """What every ``errp rig`` command does first: retry the uploads a past session left.
 
-    Quiet when the outbox is empty; never raises for a network failure. Without a token
-    (no ``--token`` / ``ERRP_RIG_TOKEN``) the waiting entries are only counted and logged.
+    Only the entries for ``server`` (this run's ``--upload``) are sent: the token goes to no
+    other server, whatever an older entry recorded. Quiet when the outbox is empty; never
+    raises for a network failure, and a short ``timeout`` keeps an unreachable server from
+    holding up the session. Without a token or a server the waiting entries are only
+    counted and logged.
     """
     outbox = Outbox(folder)
     waiting = outbox.pending()
     if not waiting:
         return None
-    if not token:
+    if not token or not server:
         logger.warning(
-            "%d session file(s) wait in the outbox %s: give a token (--token or "
-            "ERRP_RIG_TOKEN) to upload them",
+            "%d session file(s) wait in the outbox %s: send them with 'errp rig outbox "
+            "--flush --server URL --token TOKEN' (or pass --upload and --token)",
             len(waiting),
             outbox.folder,
         )
         return None
-    logger.info("retrying %d upload(s) left in the outbox %s", len(waiting), outbox.folder)
-    return outbox.flush(token, retries=retries)
+    mine = [e for e in waiting if e.server == server.rstrip("/")]
+    if not mine:
+        return None
+    logger.info("retrying %d upload(s) left in the outbox %s", len(mine), outbox.folder)
+    return outbox.flush(token, server=server, retries=retries, timeout=timeout)
 
 
 # --------------------------------------------------------------------------- CLI
@@ -398,6 +411,12 @@ def add_outbox_parser(rig_subparsers) -> None:
         default=os.environ.get("ERRP_RIG_TOKEN"),
         help="the rig's API token, for --flush (env ERRP_RIG_TOKEN)",
     )
+    parser.add_argument(
+        "--server",
+        default=os.environ.get("ERRP_SERVER"),
+        help="for --flush: send the entries recorded for this server URL, the only one that "
+        "gets the token (env ERRP_SERVER)",
+    )
     parser.add_argument("--json", action="store_true", help="print the entries as JSON")
     parser.set_defaults(func=outbox_command)
 
@@ -406,10 +425,13 @@ def outbox_command(args) -> int:
     outbox = Outbox(args.outbox)
     status = 0
     if args.flush:
-        if not args.token:
-            logger.error("--flush needs --token (or ERRP_RIG_TOKEN)")
+        if not args.token or not args.server:
+            logger.error(
+                "--flush needs --server URL and --token (or ERRP_SERVER, ERRP_RIG_TOKEN): the "
+                "token is sent to that server only"
+            )
             return 2
-        report = outbox.flush(args.token)
+        report = outbox.flush(args.token, server=args.server)
         print(f"{outbox.folder}: {report.summary()}")
         status = 1 if report.pending or report.refused else 0
     groups = {"pending": outbox.pending(), "refused": outbox.refused(), "sent": outbox.sent()}

@@ -132,9 +132,10 @@ def _staff_artifact(request, job_id: int, name: str):
 @require_GET
 def job_artifact(request, job_id: int, name: str):
     """A job's file: for staff, any; for a rig (``Authorization: Token <rig token>``), a
-    decoder model of a decoder job. A bad token is 401, another file 403."""
-    if not request.headers.get("Authorization"):
-        return _staff_artifact(request, job_id, name)
+    decoder model of a decoder job trained on sessions that rig uploaded (a token reaches
+    only what its rig owns). A bad token is 401, another file 403, another rig's model 404."""
+    if not request.headers.get("Authorization", "").lower().startswith("token "):
+        return _staff_artifact(request, job_id, name)  # e.g. a proxy's Basic auth: staff rules
     from recordings.auth import api_caller
 
     caller = api_caller(request)
@@ -150,6 +151,12 @@ def job_artifact(request, job_id: int, name: str):
             },
             status=403,
         )
+    from recordings.models import Recording
+
+    ids = job.settings.get("recordings") or []
+    if not ids or Recording.objects.filter(pk__in=ids).exclude(rig=caller.rig).exists():
+        # as for recordings: another rig's data does not exist for this token
+        raise Http404(f"job {job_id} has no model of this rig's sessions")
     return _artifact_response(job_id, name)
 
 

@@ -7,6 +7,7 @@ stored the file).
 """
 
 import contextlib
+import os
 import socket
 import subprocess
 import sys
@@ -133,7 +134,7 @@ def test_an_upload_made_while_the_server_is_down_is_sent_at_the_next_start(
     relay.up()  # the network is back; the rig is started again (a new process)
     run = subprocess.run(
         [str(ERRP), "rig", "outbox", "--outbox", str(tmp_path / "outbox"), "--flush",
-         f"--token={token}"],
+         f"--token={token}", "--server", relay.url],
         capture_output=True, text=True, timeout=60,
     )  # fmt: skip
     assert run.returncode == 0, run.stderr
@@ -145,7 +146,7 @@ def test_an_upload_made_while_the_server_is_down_is_sent_at_the_next_start(
     assert sent.status == "sent" and sent.answer["status"] == 201 and sent.attempts == 2
     assert sent.answer["n_markers"] == 12
     # nothing left to do; the file added again is recognised as sent, not uploaded again
-    assert flush_at_start(token, folder=tmp_path / "outbox") is None
+    assert flush_at_start(token, server=relay.url, folder=tmp_path / "outbox") is None
     assert outbox.send(session_file, token=token, **common).status == "sent"
     assert _count() == 1
 
@@ -188,3 +189,20 @@ def test_a_refused_file_is_set_aside_and_a_bad_token_keeps_it_waiting(
     assert (outbox.folder / "refused" / bad.sha256 / other.name).is_file()
     assert outbox.flush(token).summary().startswith("0 uploaded")  # not retried
     assert _count() == 1
+
+
+def test_the_token_goes_only_to_this_runs_server(relay, session_file, token, tmp_path):
+    """An entry left for another server (a typo, a staging host) never gets today's token."""
+    outbox = Outbox(tmp_path / "outbox")
+    elsewhere = "http://127.0.0.1:9"  # discard port: nothing of ours listens there
+    outbox.add(session_file, server=elsewhere, subject="S03", game="maze")
+    assert flush_at_start(token, folder=tmp_path / "outbox") is None  # no --upload: only logged
+    assert flush_at_start(token, server=relay.url, folder=tmp_path / "outbox") is None
+    (waiting,) = Outbox(tmp_path / "outbox").pending()
+    assert waiting.server == elsewhere and waiting.attempts == 0
+    run = subprocess.run(
+        [str(ERRP), "rig", "outbox", "--outbox", str(tmp_path / "outbox"), "--flush",
+         f"--token={token}"],
+        capture_output=True, text=True, timeout=60, env={**os.environ, "ERRP_SERVER": ""},
+    )  # fmt: skip
+    assert run.returncode == 2 and "--server" in run.stderr
