@@ -33,6 +33,45 @@ RIG_SUBCOMMANDS: tuple[tuple[str, str, str], ...] = (
 GAMES = ("wobble", "catch", "maze")
 
 
+# Option types: argparse then names the option and the value it refused, and exits with
+# status 2 before anything starts.
+def positive_float(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    value = float(text)
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text}")
+    return value
+
+
+def probability(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text}")
+    return value
+
+
+def http_url(text: str) -> str:
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(text)
+    if parts.scheme not in ("http", "https") or not parts.hostname:
+        raise argparse.ArgumentTypeError(f"must be an http:// or https:// URL, got {text!r}")
+    return text
+
+
 def add_rig_parser(subparsers: argparse._SubParsersAction) -> None:
     """``errp rig``: the live rig commands (see :data:`RIG_SUBCOMMANDS`)."""
     import importlib
@@ -172,7 +211,10 @@ def add_source_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--lsl-stream", metavar="NAME", help="LSL: the EEG stream's name")
     g.add_argument("--lsl-source-id", metavar="ID", help="LSL: the EEG stream's source id")
     g.add_argument(
-        "--lsl-timeout", type=float, default=5.0, help="LSL: seconds to look for the stream"
+        "--lsl-timeout",
+        type=positive_float,
+        default=5.0,
+        help="LSL: seconds to look for the stream",
     )
     g.add_argument(
         "--channels",
@@ -253,7 +295,8 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--upload",
         metavar="URL",
-        help="upload the recording to this ErrP Lab server at the end (env ERRP_SERVER)",
+        type=http_url,
+        help="upload the recording to this ErrP Lab server at the end (through the outbox)",
     )
     g.add_argument(
         "--token",
@@ -389,13 +432,24 @@ def add_observe_parser(rig_subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--game", required=True, choices=GAMES)
     g = parser.add_argument_group("protocol")
-    g.add_argument("--interval", type=float, default=1.5, help="s between actions (default 1.5)")
-    g.add_argument("--p-err", type=float, default=0.2, help="probability of a wrong action (0.2)")
-    g.add_argument("--pause", type=float, default=10.0, help="s of fixation first (default 10)")
     g.add_argument(
-        "--n-actions", type=int, default=300, help="actions in the session (default %(default)s)"
+        "--interval", type=positive_float, default=1.5, help="s between actions (default 1.5)"
     )
-    g.add_argument("--duration", type=float, help="or stop after this many seconds of actions")
+    g.add_argument(
+        "--p-err", type=probability, default=0.2, help="probability of a wrong action (0.2)"
+    )
+    g.add_argument(
+        "--pause", type=non_negative_float, default=10.0, help="s of fixation first (default 10)"
+    )
+    g.add_argument(
+        "--n-actions",
+        type=positive_int,
+        default=300,
+        help="actions in the session (default %(default)s)",
+    )
+    g.add_argument(
+        "--duration", type=positive_float, help="or stop after this many seconds of actions"
+    )
     g.add_argument("--seed", type=int, help="seeds the game and the agent")
     add_source_arguments(parser)
     add_marker_arguments(parser)
@@ -505,9 +559,12 @@ def add_virtual_subject_parser(rig_subparsers: argparse._SubParsersAction) -> No
     )
     parser.add_argument("--markers-source-id", help="only follow the marker stream with this id")
     parser.add_argument(
-        "--latency", type=float, default=0.05, help="s between a sample's stamp and its push"
+        "--latency",
+        type=non_negative_float,
+        default=0.05,
+        help="s between a sample's stamp and its push",
     )
-    parser.add_argument("--duration", type=float, help="stop after this many seconds")
+    parser.add_argument("--duration", type=positive_float, help="stop after this many seconds")
     parser.add_argument("--truth", metavar="JSONL", help="log each marker's hidden truth here")
     parser.add_argument(
         "--record", metavar="NPZ", help="save everything published to this .npz at the end"

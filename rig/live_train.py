@@ -331,6 +331,9 @@ def add_train_parser(rig_subparsers: argparse._SubParsersAction) -> None:
         add_marker_arguments,
         add_output_arguments,
         add_source_arguments,
+        non_negative_float,
+        positive_float,
+        positive_int,
     )
 
     parser = rig_subparsers.add_parser(
@@ -367,15 +370,23 @@ def add_train_parser(rig_subparsers: argparse._SubParsersAction) -> None:
         "--token)",
     )  # fmt: skip
     g = parser.add_argument_group("training")
-    g.add_argument("--interval", type=float, default=1.5, help="s between actions (default 1.5)")
-    g.add_argument("--pause", type=float, default=10.0, help="s of fixation first (default 10)")
-    g.add_argument("--max-episodes", type=int, default=200, help="episode cap (default 200)")
+    g.add_argument(
+        "--interval", type=positive_float, default=1.5, help="s between actions (default 1.5)"
+    )
+    g.add_argument(
+        "--pause", type=non_negative_float, default=10.0, help="s of fixation first (default 10)"
+    )
+    g.add_argument(
+        "--max-episodes", type=positive_int, default=200, help="episode cap (default 200)"
+    )
     g.add_argument("--seed", type=int, default=0, help="RL seed (default 0)")
     g.add_argument("--penalty", type=float, help="reward cost of a decoded ErrP (default 0.1)")
-    g.add_argument("--max-episode-steps", type=int, help="step limit of an episode")
+    g.add_argument("--max-episode-steps", type=positive_int, help="step limit of an episode")
     g.add_argument("--start", type=_cell, metavar="ROW,COL", help="maze: start cell")
     g.add_argument("--target", type=_cell, metavar="ROW,COL", help="maze: target cell")
-    g.add_argument("--success-window", type=int, help="episodes of the success rate (default 32)")
+    g.add_argument(
+        "--success-window", type=positive_int, help="episodes of the success rate (default 32)"
+    )
     g.add_argument(
         "--label-stream", default="errp-labels", metavar="NAME",
         help="LSL outlet of the decoded labels (default %(default)s); 'none' for none",
