@@ -21,7 +21,11 @@ def split_workers(process_env):
     from errp.testing import TEST_VAR_DIR
 
     with app.connection_for_write() as connection:
-        others = [n for r in app.control.ping(timeout=1.0, connection=connection) or [] for n in r]
+        others: set[str] = set()
+        for _ in range(3):  # a loaded machine answers late: ask more than once
+            replies = app.control.ping(timeout=2.0, connection=connection) or []
+            others |= {name for reply in replies for name in reply}
+        others = sorted(others)
         for queue in ("default", "rl"):
             if others:
                 app.control.cancel_consumer(
@@ -76,9 +80,10 @@ def test_a_decoder_job_runs_while_the_rl_queue_is_busy(split_workers, admin_clie
     from jobs.workers import workers_overview
 
     recording = _maze_session()
-    # A long task on the rl queue (a diagnostic job routed there) keeps the rl worker busy.
+    # A long task on the rl queue (a diagnostic job routed there) keeps the rl worker busy;
+    # long enough for a cold decoder job on a loaded machine, and cancelled at the end.
     busy = Job.objects.create(
-        kind="diagnostic", settings={"steps": 200, "seconds_per_step": 0.25}, queue="rl"
+        kind="diagnostic", settings={"steps": 100_000, "seconds_per_step": 0.25}, queue="rl"
     )
     job_enqueue(job=busy)
     _wait(busy, lambda j: j.status == "running")
