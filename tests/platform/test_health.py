@@ -51,3 +51,26 @@ def test_the_channel_layer_round_trips_through_redis(redis_server):
     from core.health import check_channel_layer
 
     assert check_channel_layer() == {"backend": "RedisChannelLayer"}
+
+
+@pytest.mark.integration
+@pytest.mark.django_db(transaction=True)
+def test_the_worker_check_names_a_queue_nobody_consumes(celery_worker):
+    """Workers split by queue (make run, or machines of their own): losing every ``rl``
+    worker is not healthy even while a ``default`` worker answers."""
+    from config.celery import app
+    from core.health import check_workers
+
+    assert check_workers()["queues"] == {"default": True, "rl": True}
+    with app.connection_for_write() as connection:
+        names = [n for r in app.control.ping(timeout=2.0, connection=connection) for n in r]
+        ours = [n for n in names if n.startswith(f"{celery_worker}-")]
+        app.control.cancel_consumer("rl", destination=names, reply=True, connection=connection)
+    try:
+        report = check_workers()
+        assert report["ok"] is False and report["queues"] == {"default": True, "rl": False}
+        assert report["error"] == "no worker consumes the queue rl"
+    finally:
+        with app.connection_for_write() as connection:
+            app.control.add_consumer("rl", destination=names, reply=True, connection=connection)
+    assert ours and check_workers()["queues"]["rl"] is True
