@@ -41,7 +41,10 @@ def test_upload_stores_once_and_a_second_upload_is_recognised(daphne_server, ses
     again = _errp_upload(str(session_file), *common)
     assert again.returncode == 0, again.stderr
     assert f"already on the server as recording {answer['id']}" in again.stdout
-    assert Recording.objects.count() == 1
+    from rig.outbox import sha256_file
+
+    # one recording of these bytes (whatever another test's server may have left behind)
+    assert Recording.objects.filter(sha256=sha256_file(session_file)).count() == 1
 
 
 def test_a_refused_file_gives_the_servers_reason_and_a_non_zero_exit(daphne_server, session_file):
