@@ -29,7 +29,7 @@ import json
 import logging
 import multiprocessing as mp
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -125,18 +125,38 @@ def experiments(plan: Plan, labels_cache: str | None = None) -> list[Settings]:
 
 
 # --------------------------------------------------------------------------- decoding
-def _decoding_worker(subject_id: str, n_actions: int, folds: int, seed: int) -> dict[str, Any]:
+DECODING_GAMES = ("maze", "catch", "wobble")
+
+
+def decoding_subject(
+    subject_id: str,
+    index: int,
+    n_actions: int,
+    folds: int,
+    progress: Callable[[float, str], None] | None = None,
+) -> dict[str, Any]:
+    """One subject's part of the decoding stage: an open-loop session of each game simulated,
+    10-fold CV per game and the zero-shot transfers (:mod:`eeg.evaluation`).
+
+    Subject ``index`` of the plan uses seed ``100 + index`` and game ``i`` of
+    :data:`DECODING_GAMES` the session seed ``100 + index + i``, so a part computed anywhere
+    (a process of :func:`decoding_stage`, a Celery worker) is the same. ``progress(fraction,
+    message)`` is told each step. Returns ``{"within": ..., "zero_shot": ...}``.
+    """
     from eeg.evaluation import within_game, zero_shot
     from eeg.preprocessing import epochs_from_raw
     from eeg.simulate import cohort, simulate_session
 
+    seed = 100 + index
     subject = next(s for s in cohort() if s.subject_id == subject_id)
-    sessions = {
-        subject_id: {
-            game: epochs_from_raw(simulate_session(subject, game, n_actions, seed=seed + i))
-            for i, game in enumerate(("maze", "catch", "wobble"))
-        }
-    }
+    games = {}
+    for i, game in enumerate(DECODING_GAMES):
+        if progress is not None:
+            progress(0.1 + 0.2 * i, f"{subject_id}: simulating the {game} session")
+        games[game] = epochs_from_raw(simulate_session(subject, game, n_actions, seed=seed + i))
+    if progress is not None:
+        progress(0.7, f"{subject_id}: {folds}-fold CV and zero-shot transfer")
+    sessions = {subject_id: games}
     within = within_game(sessions, n_splits=folds, seed=seed)
     zs = zero_shot(sessions, n_splits=folds, seed=seed, within=within)
     return {"within": within["per_subject"][subject_id], "zero_shot": zs["per_subject"][subject_id]}
@@ -172,9 +192,7 @@ def decoding_stage(plan: Plan, workers: int, show_progress: bool) -> dict[str, A
             mp_context=mp.get_context("spawn"),
         ) as pool:
             futures = {
-                s: pool.submit(
-                    _decoding_worker, s, plan.decoding_actions, plan.decoding_folds, 100 + i
-                )
+                s: pool.submit(decoding_subject, s, i, plan.decoding_actions, plan.decoding_folds)
                 for i, s in enumerate(plan.decoding_subjects)
             }
             for s, future in futures.items():
@@ -187,7 +205,18 @@ def decoding_stage(plan: Plan, workers: int, show_progress: bool) -> dict[str, A
     finally:
         if bar is not None:
             bar.close()
-    games = ("maze", "catch", "wobble")
+    return decoding_summary(
+        per_subject, plan.decoding_actions, plan.decoding_folds, time.perf_counter() - started
+    )
+
+
+def decoding_summary(
+    per_subject: dict[str, Any], n_actions: int, n_splits: int, wall_time_s: float
+) -> dict[str, Any]:
+    """The decoding stage's result (what :func:`rl.report.write_report` reads) from the
+    subjects' parts of :func:`decoding_subject`: mean +/- std over subjects of the CV
+    metrics per game and of each zero-shot transfer."""
+    games = DECODING_GAMES
     cv = {
         g: {
             m: _mean_std([per_subject[s]["within"][g][m] for s in per_subject])
@@ -204,13 +233,13 @@ def decoding_stage(plan: Plan, workers: int, show_progress: bool) -> dict[str, A
     return {
         "available": True,
         "n_subjects": len(per_subject),
-        "n_actions": plan.decoding_actions,
-        "n_splits": plan.decoding_folds,
+        "n_actions": n_actions,
+        "n_splits": n_splits,
         "cv": cv,
         "cv_auc": {g: cv[g]["auc"] for g in games},
         "zeroshot_auc": zs,
         "per_subject": per_subject,
-        "wall_time_s": time.perf_counter() - started,
+        "wall_time_s": wall_time_s,
     }
 
 

@@ -205,81 +205,30 @@ def validate_decoding(settings: dict) -> dict:
     return settings
 
 
-GAMES = ("maze", "catch", "wobble")
-
-
 def run_decoding(settings: dict, progress: Progress) -> dict:
-    """One subject's part of the reproduction's decoding stage: an open-loop session of each
-    game simulated, 10-fold CV per game and the zero-shot transfers (:mod:`eeg.evaluation`).
-
-    The same sessions, seeds and evaluation as :func:`rl.reproduce.decoding_stage` (subject
-    ``index`` of the plan uses seed ``100 + index``, game ``i`` of maze, catch, wobble
-    ``seed + i``), run in the worker itself: that function runs its subjects in a process
-    pool, which a Celery worker's (daemonic) process may not start.
-    """
-    from eeg.evaluation import within_game, zero_shot
-    from eeg.preprocessing import epochs_from_raw
-    from eeg.simulate import cohort, simulate_session
+    """One subject's part of the reproduction's decoding stage
+    (:func:`rl.reproduce.decoding_subject`), run in the worker itself: ``decoding_stage``
+    runs its subjects in a process pool, which a Celery worker's (daemonic) process may not
+    start."""
+    from rl.reproduce import decoding_subject
 
     plan = settings["plan"]
-    subject_id, seed = settings["subject"], 100 + settings["index"]
-    subject = next(s for s in cohort() if s.subject_id == subject_id)
-    games = {}
-    for i, game in enumerate(GAMES):
-        progress(0.1 + 0.2 * i, f"{subject_id}: simulating the {game} session")
-        raw = simulate_session(subject, game, plan["decoding_actions"], seed=seed + i)
-        games[game] = epochs_from_raw(raw)
-    progress(0.7, f"{subject_id}: {plan['decoding_folds']}-fold CV and zero-shot transfer")
-    sessions = {subject_id: games}
-    within = within_game(sessions, n_splits=plan["decoding_folds"], seed=seed)
-    zs = zero_shot(sessions, n_splits=plan["decoding_folds"], seed=seed, within=within)
-    return {
-        "subject": subject_id,
-        "within": within["per_subject"][subject_id],
-        "zero_shot": zs["per_subject"][subject_id],
-    }
-
-
-def _mean_std(values) -> dict:
-    import numpy as np
-
-    v = np.asarray([x for x in values if x is not None], dtype=float)
-    if len(v) == 0:
-        return {"mean": None, "std": None, "n": 0}
-    return {
-        "mean": float(v.mean()),
-        "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
-        "n": len(v),
-    }
+    part = decoding_subject(
+        settings["subject"],
+        settings["index"],
+        plan["decoding_actions"],
+        plan["decoding_folds"],
+        progress=progress,
+    )
+    return {"subject": settings["subject"], **part}
 
 
 def decoding_summary(plan: dict, per_subject: dict, wall_time_s: float) -> dict:
-    """The decoding stage's result (the shape :func:`rl.reproduce.decoding_stage` returns and
-    :func:`rl.report.write_report` reads) from the subjects' parts."""
-    cv = {
-        g: {
-            m: _mean_std([per_subject[s]["within"][g][m] for s in per_subject])
-            for m in ("auc", "sensitivity", "specificity")
-        }
-        for g in GAMES
-    }
-    zs = {
-        f"{a}->{b}": _mean_std([per_subject[s]["zero_shot"][a][b] for s in per_subject])
-        for a in GAMES
-        for b in GAMES
-        if a != b
-    }
-    return {
-        "available": True,
-        "n_subjects": len(per_subject),
-        "n_actions": plan["decoding_actions"],
-        "n_splits": plan["decoding_folds"],
-        "cv": cv,
-        "cv_auc": {g: cv[g]["auc"] for g in GAMES},
-        "zeroshot_auc": zs,
-        "per_subject": per_subject,
-        "wall_time_s": wall_time_s,
-    }
+    """The decoding stage's result from the subjects' parts (see
+    :func:`rl.reproduce.decoding_summary`)."""
+    from rl.reproduce import decoding_summary as summary
+
+    return summary(per_subject, plan["decoding_actions"], plan["decoding_folds"], wall_time_s)
 
 
 def gather(parent, children) -> tuple[dict, object]:
