@@ -463,9 +463,6 @@ def observe_command(args: argparse.Namespace) -> int:
     from rig.errors import RigError
     from rig.observe import run_observation
 
-    if args.interval <= 0 or args.pause < 0 or not 0.0 <= args.p_err <= 1.0:
-        logger.error("need --interval > 0, --pause >= 0 and --p-err in [0, 1]")
-        return 2
     if args.upload is not None and not args.token:
         logger.error("--upload needs --token (or ERRP_RIG_TOKEN)")
         return 2
