@@ -42,8 +42,21 @@ _REWARD_THRESHOLDS: dict[str, float] = {
 }
 
 
+AUTHORS_MAZE_ID = "errp/AuthorsMaze-v0"
+"""The authors' 8x8 RL testbed (:mod:`games.authors_maze`); its SAPs are ``"maze"`` SAPs. No
+time limit: their episodes end by winning or by the total reward falling below -32."""
+
+
 def register_envs() -> None:
-    """Register ``errp/Wobble-v0``, ``errp/Catch-v0`` and ``errp/Maze-v0`` (idempotent)."""
+    """Register ``errp/Wobble-v0``, ``errp/Catch-v0``, ``errp/Maze-v0`` and the authors'
+    ``errp/AuthorsMaze-v0`` (idempotent)."""
+    if AUTHORS_MAZE_ID not in gym.registry:
+        gym.register(
+            id=AUTHORS_MAZE_ID,
+            entry_point="games.authors_maze:AuthorsMazeEnv",
+            max_episode_steps=None,
+            reward_threshold=1.0,
+        )
     for game, env_id in ENV_IDS.items():
         if env_id in gym.registry:
             continue

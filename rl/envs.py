@@ -22,6 +22,8 @@ import numpy as np
 from gymnasium import spaces
 
 import games
+from games.authors_maze import AUTHORS_DEFAULT_START
+from games.registration import AUTHORS_MAZE_ID
 from rl.settings import Settings
 
 
@@ -122,7 +124,11 @@ class PixelObservation(gym.ObservationWrapper):
 
 
 def make_env(settings: Settings) -> gym.Env:
-    """The game of ``settings`` with its step limit and the agent's observation encoding."""
+    """The game of ``settings`` with its step limit and the agent's observation encoding.
+
+    The authors' protocol plays their testbed with its own observation (the 64-cell canvas)."""
+    if settings.protocol == "authors":
+        return gym.make(AUTHORS_MAZE_ID)
     kwargs: dict[str, Any] = dict(settings.env_kwargs)
     if settings.max_episode_steps is not None:
         kwargs["max_episode_steps"] = settings.max_episode_steps
@@ -141,10 +147,21 @@ def make_env(settings: Settings) -> gym.Env:
 
 def make_symbolic_env(settings: Settings) -> gym.Env:
     """The game of ``settings`` with its native symbolic observations (for MCTS and D_R)."""
+    if settings.protocol == "authors":
+        return gym.make(AUTHORS_MAZE_ID, observation="cell")
     kwargs: dict[str, Any] = dict(settings.env_kwargs)
     if settings.max_episode_steps is not None:
         kwargs["max_episode_steps"] = settings.max_episode_steps
     return games.make(settings.game, **kwargs)
+
+
+def make_mcts_env(settings: Settings) -> gym.Env:
+    """The env MCTS plays to generate the labelled trajectories: the symbolic env, on the
+    authors' protocol from ``Qmaze``'s default start (0, 0) (the paper's trajectories start
+    where the game does; their training episodes start anywhere)."""
+    if settings.protocol == "authors":
+        return gym.make(AUTHORS_MAZE_ID, observation="cell", start=AUTHORS_DEFAULT_START)
+    return make_symbolic_env(settings)
 
 
 def state_nvec(settings: Settings) -> np.ndarray:

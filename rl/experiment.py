@@ -249,6 +249,24 @@ def _seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
     )
 
 
+AUTHORS_ERRP_REWARD = -0.75
+"""Full access on the authors' protocol: the reward of a step whose label is an ErrP (their
+``reward = -0.75``, the value of their invalid move)."""
+
+
+_NO_RANDOM_TRANSITIONS = (
+    np.zeros((0, 2), np.int64),
+    np.zeros(0, np.int64),
+    np.zeros((0, 2), np.int64),
+    np.zeros(0, np.float32),
+)
+
+
+def _gamma(settings: Settings) -> float:
+    """The agent's discount under the settings' protocol (r_a and J2 use it)."""
+    return settings.authors.gamma if settings.protocol == "authors" else settings.bdqn.gamma
+
+
 def make_shaper(
     settings: Settings, seed: int, n_actions: int, feedback: FeedbackSource | None = None
 ) -> Shaper:
@@ -269,6 +287,10 @@ def make_shaper(
             fresh_epochs_per_pair=fresh,
         )
     if method == "full_access":
+        if settings.protocol == "authors":
+            return FullAccessShaper(
+                feedback, settings.shaping.full_access_penalty, replace_with=AUTHORS_ERRP_REWARD
+            )
         return FullAccessShaper(feedback, settings.shaping.full_access_penalty)
     assert method in TRAJECTORY_METHODS
     data = labelled_trajectories(settings, seed, feedback, streams["labels"])
@@ -286,6 +308,20 @@ def make_shaper(
         )
         info.update(model.info)
         shaper: Shaper = RewardModelShaper(model.aux_reward, settings.shaping, True, feedback)
+    elif method == "advantage":
+        robust = fit_robust(
+            data,
+            _NO_RANDOM_TRANSITIONS,  # t cancels in the advantage: J2 is not fitted
+            nvec,
+            n_actions,
+            settings.shaping,
+            _gamma(settings),
+            model_seed,
+            use_baseline=False,
+            terminal=terminal_states(settings),
+        )
+        info.update(robust.info)
+        shaper = RewardModelShaper(robust.advantage_reward, settings.shaping, True, feedback)
     else:
         d_r = random_transitions(
             settings,
@@ -298,7 +334,7 @@ def make_shaper(
             nvec,
             n_actions,
             settings.shaping,
-            settings.bdqn.gamma,
+            _gamma(settings),
             model_seed,
             use_baseline=method != "no_baseline",
             terminal=terminal_states(settings),

@@ -24,7 +24,16 @@ simple        r_e + beta(e) r_s, r_s from a 5-head bootstrap classifier  ``simpl
               of the same labels (FRESH)
 no_baseline   Algorithm 2 with t = 0                                     ``no_baseline_<K>``
 no_beta       Algorithm 2 with beta = 1                                  ``no_beta_<K>``
+advantage     r_e + beta(e) r_a with the advantage-only r_a =             ``advantage_<K>``
+              Q_h(s,a) - max_a' Q_h(s,a') (the baseline t cancels); the
+              pre-registered primary variant (:data:`PRIMARY_METHOD`)
 ============  =========================================================  ===================
+
+Protocols (``Settings.protocol``): ``"errp-lab"`` is ErrP Lab's own testbed (the paper's 10x10
+maze from a fixed start, sparse reward, :class:`BDQNSettings`); ``"authors"`` is the authors'
+published testbed (their 8x8 ``Qmaze`` with a random start and dense rewards, their agent,
+:class:`AuthorsAgentSettings`, :mod:`rl.authors_bdqn`), the only one with published baselines
+(:mod:`rl.published`).
 """
 
 from __future__ import annotations
@@ -36,12 +45,29 @@ from dataclasses import dataclass, field, fields
 from typing import Any, Literal, TypeVar
 
 GAMES = ("wobble", "catch", "maze")
-METHODS = ("no_feedback", "full_access", "robust", "simple", "no_baseline", "no_beta")
-TRAJECTORY_METHODS = ("robust", "simple", "no_baseline", "no_beta")
+METHODS = (
+    "no_feedback",
+    "full_access",
+    "robust",
+    "simple",
+    "no_baseline",
+    "no_beta",
+    "advantage",
+)
+TRAJECTORY_METHODS = ("robust", "simple", "no_baseline", "no_beta", "advantage")
 """Methods that query the observer only on the K MCTS trajectories given before training."""
 FEEDBACK_KINDS = ("none", "flip_oracle", "simulated_subject", "stored_session", "live")
 OBSERVATIONS = ("onehot", "onehot_joint", "normalised", "pixels")
+PROTOCOLS = ("errp-lab", "authors")
 
+PRIMARY_METHOD = "advantage"
+"""Pre-registered (17 Dec 2026, before the grid below was run) as the primary variant of "beyond
+the paper" shaping: the advantage-only auxiliary reward ``r_a = Q_h(s,a) - max_a' Q_h(s,a')``.
+Why this one: it keeps the paper's soft-Q model of the labels and its beta schedule, has the
+same optimal policy as the paper's r_a (it differs from ``A_B`` by nothing: ``t`` cancels),
+and removes what limits robust shaping on ErrP Lab's maze -- the J2 baseline acting as a
+pessimistic potential (``rl/README.md``). Its headline figure is reported as ``primary_<K>``
+beside every other method, win or lose; the grid is :data:`rl.reproduce.AUTHORS_FULL_PLAN`."""
 T = TypeVar("T")
 
 
@@ -153,6 +179,82 @@ class BDQNSettings:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> BDQNSettings:
+        return _from_dict(cls, data)
+
+
+@dataclass(frozen=True)
+class AuthorsAgentSettings:
+    """The agent of the authors' testbed (``rl_errp.py``), every value theirs.
+
+    A feature network Dense(64)-PReLU-Dense(64)-PReLU-Dense(8)-PReLU whose output ``phi`` (8
+    features) feeds a fixed random linear layer (the network's own Q, fitted by MSE after every
+    episode) and a Bayesian linear regression per action (what the agent acts with). See
+    :mod:`rl.authors_bdqn` for the algorithm and ``rl/README.md`` for the choices made where
+    their code is ambiguous. Used only when ``Settings.protocol == "authors"``.
+    """
+
+    hidden: tuple[int, ...] = (64, 64)
+    """Hidden widths (their ``Dense(maze.size)`` twice)."""
+    n_features: int = 8
+    """Feature dimension d (their ``num_lastlayer = 2 * num_actions``)."""
+    gamma: float = 0.95
+    """Discount of the TD targets (their ``Experience.discount``)."""
+    learning_rate: float = 1e-3
+    """Adam step size (Keras' default for ``optimizer='adam'``)."""
+    replay_size: int = 1000
+    """Replay capacity (their ``max_memory``)."""
+    posterior_batch: int = 64
+    """Transitions sampled every step for the posterior update (their ``update_batch_size``);
+    no update until the replay holds this many."""
+    forgetting: float = 0.95
+    """Their ``update_alpha``: ``phiphiT`` and ``phiY`` are multiplied by ``1 - forgetting``
+    before each step's batch is added."""
+    sigma_ep: float = 0.1
+    """Observation noise of the Bayesian regression (their ``sigma_ep``)."""
+    sigma: float = 1.0
+    """Prior variance of the head weights (their ``sigma``)."""
+    fit_samples: int = 1000
+    """Transitions drawn (without replacement) for the network fit after each episode."""
+    fit_epochs: int = 30
+    """Epochs of that fit (their ``model.fit(epochs=30)``)."""
+    fit_batch: int = 32
+    """Minibatch size of that fit."""
+    fit_min_memory: int = 64
+    """No fit until the replay holds this many transitions (their ``data_size``)."""
+    optimism_win_rate: float = 0.5
+    """Once the win rate exceeds this, the exploration noise is 1 instead of N(0, 1)."""
+    exploration_covariance: Literal["per_action", "first_action"] = "per_action"
+    """Whose covariance scales action a's exploration term. Their ``phi_s.dot(Cov_W)`` on the
+    stacked (4, 8, 8) covariances takes action 0's for every action (``"first_action"``, kept
+    as an option); we use each action's own (``"per_action"``), what a posterior per action
+    is for (see rl/README.md)."""
+    completion_policy: Literal["network", "posterior_mean"] = "network"
+    """Which greedy policy the completion check plays from every free cell: their
+    ``completion_check`` plays the network's own Q (features times the fixed random last
+    layer), not the posterior the agent acts with; ``"posterior_mean"`` plays ``phi . E_W``."""
+
+    def __post_init__(self) -> None:
+        if not self.hidden or any(h < 1 for h in self.hidden) or self.n_features < 1:
+            raise ValueError("hidden widths and n_features must be >= 1")
+        if not 0.0 <= self.gamma < 1.0 or not 0.0 <= self.forgetting <= 1.0:
+            raise ValueError("gamma must be in [0, 1) and forgetting in [0, 1]")
+        for name in ("replay_size", "posterior_batch", "fit_samples", "fit_epochs", "fit_batch"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1")
+        if self.posterior_batch > self.replay_size:
+            raise ValueError("posterior_batch must not exceed replay_size")
+        if self.sigma_ep <= 0 or self.sigma <= 0:
+            raise ValueError("sigma_ep and sigma must be > 0")
+        if self.exploration_covariance not in ("per_action", "first_action"):
+            raise ValueError("exploration_covariance must be 'per_action' or 'first_action'")
+        if self.completion_policy not in ("network", "posterior_mean"):
+            raise ValueError("completion_policy must be 'network' or 'posterior_mean'")
+
+    def to_dict(self) -> dict[str, Any]:
+        return _to_json(dataclasses.asdict(self))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> AuthorsAgentSettings:
         return _from_dict(cls, data)
 
 
@@ -294,6 +396,9 @@ class Settings:
 
     game: str = "maze"
     """``"maze"``, ``"catch"`` or ``"wobble"``."""
+    protocol: str = "errp-lab"
+    """``"errp-lab"`` (ErrP Lab's testbed, :attr:`bdqn`) or ``"authors"`` (the authors' 8x8
+    testbed and agent, :attr:`authors`; maze only). See the module docstring."""
     method: str = "no_feedback"
     """One of :data:`METHODS` (see the module docstring)."""
     n_trajectories: int = 20
@@ -303,7 +408,9 @@ class Settings:
     shaping: ShapingSettings = field(default_factory=ShapingSettings)
     """Reward shaping hyperparameters."""
     bdqn: BDQNSettings = field(default_factory=BDQNSettings)
-    """Agent hyperparameters."""
+    """Agent hyperparameters (protocol ``"errp-lab"``)."""
+    authors: AuthorsAgentSettings = field(default_factory=AuthorsAgentSettings)
+    """Agent hyperparameters (protocol ``"authors"``)."""
     observation: str = "onehot"
     """``onehot`` (one-hot of each symbolic component, concatenated), ``normalised`` (each
     component scaled to [0, 1]) or ``pixels`` (the rendered frame, via a wrapper)."""
@@ -333,6 +440,12 @@ class Settings:
             raise ValueError(f"game must be one of {GAMES}, got {self.game!r}")
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"protocol must be one of {PROTOCOLS}, got {self.protocol!r}")
+        if self.protocol == "authors" and self.game != "maze":
+            raise ValueError("the authors' protocol is their maze: game must be 'maze'")
+        if self.protocol == "authors" and self.env_kwargs:
+            raise ValueError("the authors' protocol plays their maze as it is: no env_kwargs")
         if self.observation not in OBSERVATIONS:
             raise ValueError(f"observation must be one of {OBSERVATIONS}")
         if self.method != "no_feedback" and self.feedback.kind == "none":
@@ -367,7 +480,9 @@ class Settings:
         and agent hyperparameters; the observer and the shaping may differ)."""
         data = {
             "game": self.game,
-            "bdqn": self.bdqn.to_dict(),
+            "protocol": self.protocol,
+            "bdqn": self.bdqn.to_dict() if self.protocol == "errp-lab" else None,
+            "authors": self.authors.to_dict() if self.protocol == "authors" else None,
             "observation": self.observation,
             "pixel_cell_px": self.pixel_cell_px,
             "env_kwargs": _to_json(self.env_kwargs),
@@ -387,6 +502,7 @@ class Settings:
             "feedback": FeedbackSettings,
             "shaping": ShapingSettings,
             "bdqn": BDQNSettings,
+            "authors": AuthorsAgentSettings,
         }
         for key, sub in nested.items():
             if key in data and isinstance(data[key], dict):

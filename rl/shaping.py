@@ -29,7 +29,11 @@ Algorithm 2), before the agent learns:
 ``Q_h`` and ``t`` are MLPs with two 64-unit ReLU layers on the one-hot symbolic state.
 Ablations: **no-baseline** (``t = 0``), **no-beta** (``beta = 1``).
 
-**Simple** (:func:`fit_simple`, FRESH, Xiao et al. 2020): a 64-64 MLP trunk with 5 bootstrap
+**Advantage** (:meth:`RobustModel.advantage_reward`, beyond the paper, the pre-registered
+primary variant :data:`rl.settings.PRIMARY_METHOD`): the same ``Q_h``, and
+``r_a = Q_h(s,a) - max_a' Q_h(s,a')``, in which ``t`` cancels (so J2 is not fitted).
+
+**Simple** (:class:`SimpleModel`, FRESH, Xiao et al. 2020): a 64-64 MLP trunk with 5 bootstrap
 heads, each a logistic classifier of ``P(ErrP | s, a)`` trained (binary cross-entropy) on
 its own bootstrap resample of the same labelled pairs. The auxiliary reward is
 ``r_s = c mean_k (1 - 2 P_k(ErrP | s, a))`` (``c = simple_reward_scale``) where every head
@@ -56,7 +60,7 @@ import torch
 from torch import nn
 
 from games.sap import SAP
-from rl.envs import make_symbolic_env, one_hot_states
+from rl.envs import make_mcts_env, make_symbolic_env, one_hot_states
 from rl.feedback import FeedbackSource
 from rl.networks import Adam, BatchedMLP, member_generators
 from rl.settings import Settings, ShapingSettings
@@ -105,17 +109,28 @@ class NoShaping(Shaper):
 
 
 class FullAccessShaper(Shaper):
-    """Query every visited SAP; ``r_env - penalty`` when the decoded label is an ErrP."""
+    """Query every visited SAP; ``r_env - penalty`` when the decoded label is an ErrP.
 
-    def __init__(self, feedback: FeedbackSource, penalty: float) -> None:
+    ``replace_with`` (the authors' protocol): an ErrP *replaces* the reward by this value
+    (their -0.75), and only steps that do not end the episode are shown and queried, as in
+    their script (the ErrP check sits in the "game not over" branch)."""
+
+    def __init__(
+        self, feedback: FeedbackSource, penalty: float, replace_with: float | None = None
+    ) -> None:
         super().__init__()
         self.feedback = feedback
         self.penalty = float(penalty)
+        self.replace_with = replace_with
         self.n_errp = 0
 
     def reward(self, sap: SAP, r_env: float, terminated: bool, episode: int) -> float:
+        if self.replace_with is not None and terminated:
+            return r_env
         errp = int(self.feedback.label([sap])[0])  # type: ignore[union-attr]
         self.n_errp += errp
+        if self.replace_with is not None:
+            return self.replace_with if errp else r_env
         return r_env - self.penalty * errp
 
 
@@ -248,6 +263,7 @@ class LabelledTrajectories:
 def _labels_key(settings: Settings, seed: int) -> str:
     data = {
         "game": settings.game,
+        **({"protocol": settings.protocol} if settings.protocol != "errp-lab" else {}),
         "env_kwargs": settings.env_kwargs,
         "max_episode_steps": settings.max_episode_steps,
         "mcts_c": settings.shaping.mcts_c,
@@ -295,7 +311,7 @@ def labelled_trajectories(
     from games.mcts import MCTSSettings, generate_trajectories
 
     mcts_seed, label_seed = rng_seed.spawn(2)
-    env = make_symbolic_env(settings)
+    env = make_mcts_env(settings)
     try:
         limit = env.spec.max_episode_steps if env.spec and env.spec.max_episode_steps else 200
         mcts = generate_trajectories(
@@ -446,6 +462,22 @@ class RobustModel:
     t: StateMLP | None
     gamma: float
     info: dict[str, Any]
+
+    @torch.no_grad()
+    def advantage_reward(
+        self,
+        states: np.ndarray,
+        actions: np.ndarray,
+        next_states: np.ndarray,
+        terminated: np.ndarray,
+    ) -> np.ndarray:
+        """The advantage-only ``r_a = Q_B(s,a) - max_a' Q_B(s,a') = Q_h(s,a) - max_a' Q_h(s,a')``
+        (``t(s)`` cancels), shape (N,); <= 0, and 0 exactly for the action the model of the
+        labels prefers. The same optimal policy as the paper's r_a for any beta: it is the
+        paper's r_a minus the potential difference ``V_B(s) - gamma V_B(s')``."""
+        q = self.q_h(self.q_h.encode(states))
+        a = torch.from_numpy(np.asarray(actions, dtype=np.int64))[:, None]
+        return (q.gather(1, a)[:, 0] - q.max(dim=1).values).numpy()
 
     @torch.no_grad()
     def q_b(self, states: np.ndarray) -> torch.Tensor:
