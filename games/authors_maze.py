@@ -192,6 +192,15 @@ class AuthorsMazeEnv(MazeEnv):
         return self._observe(), reward, terminated, False, info
 
     # ------------------------------------------------------------------ observations
+    @property
+    def cell(self) -> int:
+        """The agent's cell, ``row * 8 + col``."""
+        return self._cell
+
+    def next_cell(self, cell: int, action: int) -> int:
+        """Where ``action`` leads from ``cell`` (the same cell for a bump)."""
+        return self._next_cell[cell][action]
+
     def canvas(self, cell: int | None = None) -> np.ndarray:
         """The 64-cell observation of the agent on ``cell`` (default: where it is)."""
         return self._canvases[self._cell if cell is None else cell].copy()

@@ -24,7 +24,7 @@ import logging
 
 import numpy as np
 
-from rl.experiment import _seed_streams
+from rl.experiment import seed_streams
 from rl.feedback import make_feedback
 from rl.settings import FeedbackSettings, Settings
 from rl.shaping import (
@@ -114,7 +114,7 @@ def main() -> None:
     settings = Settings(method="robust", n_trajectories=args.k, feedback=fb, seeds=(args.seed,))
     if args.alpha is not None:
         settings = settings.replace(shaping=settings.shaping.__class__(alpha=args.alpha))
-    streams = _seed_streams(args.seed)
+    streams = seed_streams(args.seed)
     feedback = make_feedback(fb, np.random.default_rng(streams["feedback"]))
     data = labelled_trajectories(settings, args.seed, feedback, streams["labels"])
     saps, labels = data.flat()

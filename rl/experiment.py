@@ -242,7 +242,7 @@ class _Run:
     started: float = 0.0
 
 
-def _seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
+def seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
     names = ("env", "buffer", "feedback", "labels", "random_transitions", "reward_model", "simple")
     return dict(
         zip(names, np.random.SeedSequence([int(seed), 20210]).spawn(len(names)), strict=True)
@@ -275,7 +275,7 @@ def make_shaper(
 
     ``feedback``, when given, is the observer instead of the one ``settings.feedback``
     describes (a live rig source: :mod:`rig.live_train`)."""
-    streams = _seed_streams(seed)
+    streams = seed_streams(seed)
     method = settings.method
     if method == "no_feedback":
         return NoShaping()
@@ -377,6 +377,10 @@ def train_runs(
         raise ValueError("runs trained together must share the agent settings (batch_key)")
     if feedback is not None and len(specs) != 1:
         raise ValueError("an explicit feedback source observes one run, not a batch")
+    if specs[0][0].protocol == "authors":
+        from rl.authors_bdqn import train_runs_authors
+
+        return train_runs_authors(specs, progress, feedback)
     torch.set_num_threads(1)
     base = specs[0][0]
     bdqn_settings = base.bdqn
@@ -391,7 +395,7 @@ def train_runs(
         result = RunResult(seed=int(seed))
         result.queries_before_training = shaper.n_queries
         result.info = dict(shaper.info)
-        streams = _seed_streams(seed)
+        streams = seed_streams(seed)
         obs, _ = env.reset(seed=int(streams["env"].generate_state(1)[0]))
         run = _Run(settings, int(seed), env, shaper, result, rounds_to_win(env))
         run.started = time.perf_counter() - started
@@ -407,7 +411,7 @@ def train_runs(
         n,
         bdqn_settings.buffer_size,
         obs_shape,
-        [np.random.default_rng(_seed_streams(r.seed)["buffer"]) for r in runs],
+        [np.random.default_rng(seed_streams(r.seed)["buffer"]) for r in runs],
         obs_dtype=obs_dtype,
     )
     obs = np.stack(obs_list)

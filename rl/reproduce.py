@@ -67,6 +67,31 @@ PAPER = {
 }
 
 
+# --------------------------------------------------------------------------- authors' protocol
+AUTHORS_CALIBRATION_SEEDS = tuple(range(20))
+"""Pre-registered (17 Dec 2026, before any run): seeds 0-19 for each calibration condition
+of the authors' protocol (no feedback, and full access with the flip oracle at each
+accuracy of their published runs, :data:`rl.published.AUTHORS_ACCURACIES`)."""
+AUTHORS_CAP = 1000
+"""Pre-registered episode cap of the authors' protocol: above their longest published run
+(931 episodes, p = 0.5); runs not complete by then are censored, never dropped."""
+
+
+def authors_calibration_experiments(
+    seeds: Sequence[int] = AUTHORS_CALIBRATION_SEEDS, max_episodes: int = AUTHORS_CAP
+) -> list[Settings]:
+    """No feedback and full access by flip-oracle accuracy on the authors' protocol, each
+    beside their published runs of the same condition (:data:`rl.published.AUTHORS_RUNS`)."""
+    from rl.published import AUTHORS_ACCURACIES
+
+    base = Settings(protocol="authors", seeds=tuple(seeds), max_episodes=max_episodes)
+    out = [base.replace(method="no_feedback", name="authors no feedback")]
+    for p in AUTHORS_ACCURACIES:
+        fb = FeedbackSettings(kind="flip_oracle", accuracy=p)
+        out.append(base.replace(method="full_access", feedback=fb, name=f"authors p={p:.2f}"))
+    return out
+
+
 @dataclass(frozen=True)
 class Plan:
     """What one reproduction runs."""
@@ -247,7 +272,7 @@ def decoding_summary(
 def _labels_worker(settings_dicts: list[dict[str, Any]]) -> list[dict[str, Any]]:
     import torch
 
-    from rl.experiment import _seed_streams
+    from rl.experiment import seed_streams
     from rl.feedback import make_feedback
     from rl.shaping import labelled_trajectories
 
@@ -256,7 +281,7 @@ def _labels_worker(settings_dicts: list[dict[str, Any]]) -> list[dict[str, Any]]
     for data in settings_dicts:
         settings = Settings.from_dict(data)
         seed = settings.seeds[0]
-        streams = _seed_streams(seed)
+        streams = seed_streams(seed)
         import numpy as np
 
         feedback = make_feedback(settings.feedback, np.random.default_rng(streams["feedback"]))
