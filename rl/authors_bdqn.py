@@ -148,7 +148,9 @@ class PReLUNetwork:
         n = flat.shape[0]
         return [
             flat[:, lo:hi].reshape(n, *shape)
-            for lo, hi, shape in zip(self._offsets[:-1], self._offsets[1:], self._layout, strict=True)
+            for lo, hi, shape in zip(
+                self._offsets[:-1], self._offsets[1:], self._layout, strict=True
+            )
         ]
 
     def keep_members(self, keep: Sequence[int]) -> None:

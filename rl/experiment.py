@@ -49,6 +49,7 @@ from rl.shaping import (
     random_transitions,
     terminal_states,
 )
+from rl.survival import complete_episode_summary
 
 logger = logging.getLogger(__name__)
 
@@ -105,6 +106,11 @@ class RunResult:
     def n_episodes(self) -> int:
         return len(self.returns)
 
+    @property
+    def first_win_episode(self) -> int | None:
+        """First episode (1-based) that was a success; None if none was."""
+        return next((e + 1 for e, won in enumerate(self.successes) if won), None)
+
     def to_dict(self) -> dict[str, Any]:
         data = dataclasses.asdict(self)
         data["completed"] = self.completed
@@ -132,24 +138,41 @@ class Result:
     wall_time_s: float = 0.0
 
     def summary(self) -> dict[str, Any]:
-        """Mean and std over seeds (population std, ``ddof=0``).
+        """The complete episode as survival data, and means over seeds (``ddof=0``).
 
-        ``complete_episode``: runs that did not complete count at the cap
-        (``max_episodes``) so none is dropped; that mean is then a lower bound, flagged by
-        ``n_censored``. ``complete_episode_completed`` averages the completed runs only.
+        ``complete_episode``: ``median`` is the Kaplan-Meier median (runs not complete by the
+        cap are censored there, :mod:`rl.survival`), ``median_low`` / ``median_high`` its
+        bootstrap 95 % interval (None: beyond the cap); ``mean`` / ``std`` count censored runs
+        at the cap (a lower bound, flagged by ``n_censored``). ``completion_rate``: share of
+        runs complete within the cap. ``complete_episode_completed`` averages the completed
+        runs only. ``first_win_episode``: the first won episode (runs that never won count
+        at the cap).
         """
         cap = self.settings.max_episodes
         complete = [r.complete_episode if r.completed else cap for r in self.runs]
         done = [r.complete_episode for r in self.runs if r.completed]
+        survival = complete_episode_summary([r.complete_episode for r in self.runs], cap)
+        first_wins = [r.first_win_episode or cap for r in self.runs]
         return {
             "label": self.settings.label,
+            "protocol": self.settings.protocol,
             "feedback": self.settings.feedback.label,
             "n_runs": len(self.runs),
             "n_completed": len(done),
             "n_censored": len(self.runs) - len(done),
             "cap": cap,
-            "complete_episode": _stats(complete),
+            "completion_rate": survival["completion_rate"],
+            "complete_episode": {
+                **_stats(complete),
+                "median": survival["median"],
+                "median_low": survival["median_low"],
+                "median_high": survival["median_high"],
+            },
             "complete_episode_completed": _stats(done),
+            "first_win_episode": {
+                **_stats(first_wins),
+                "median": float(np.median(first_wins)) if first_wins else None,
+            },
             "queries": _stats([r.queries for r in self.runs]),
             "queries_before_training": _stats([r.queries_before_training for r in self.runs]),
             "env_steps": _stats([r.env_steps for r in self.runs]),

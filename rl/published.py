@@ -32,9 +32,7 @@ AUTHORS_RUNS: dict[str, tuple[int, ...]] = {
 """Complete episode of each published run, by condition: ``"no_feedback"`` or the flip-oracle
 accuracy ``p`` of full access as ``"0.XX"``. Every published run completed."""
 
-AUTHORS_ACCURACIES: tuple[float, ...] = tuple(
-    float(k) for k in AUTHORS_RUNS if k != "no_feedback"
-)
+AUTHORS_ACCURACIES: tuple[float, ...] = tuple(float(k) for k in AUTHORS_RUNS if k != "no_feedback")
 """The flip-oracle accuracies of their full-access runs, ascending."""
 
 
