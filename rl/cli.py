@@ -7,7 +7,9 @@ Examples::
     errp rl --method full_access --feedback oracle --accuracy 0.8 --out runs/fa
     errp rl --method robust,simple --trajectories 20 --feedback subject --subject S02,S04
     errp rl --settings my_settings.json --out runs/x
-    errp reproduce --quick --out reproduce-quick
+    errp rl --protocol authors --method full_access --feedback oracle --accuracy 0.8 --seeds 5
+    errp reproduce --quick --out reproduce-quick            # the authors' protocol
+    errp reproduce --quick --protocol errp-lab --out q-lab  # ErrP Lab's own testbed
 
 Heavy modules (torch, the EEG stack) are imported inside the handlers, so ``errp --help``
 answers at once.
@@ -50,6 +52,14 @@ def add_rl_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPa
         ),
     )
     parser.add_argument("--game", default="maze", choices=("maze", "catch", "wobble"))
+    parser.add_argument(
+        "--protocol",
+        default="errp-lab",
+        choices=("errp-lab", "authors"),
+        help="errp-lab: ErrP Lab's testbed (the paper's 10x10 maze, fixed start, sparse reward); "
+        "authors: the authors' published testbed (their 8x8 maze, random start, dense reward, "
+        "their agent; maze only)",
+    )
     parser.add_argument(
         "--method",
         default="no_feedback",
@@ -115,6 +125,7 @@ def build_settings(args: argparse.Namespace) -> list:
         for feedback in feedbacks:
             kwargs = {
                 "game": args.game,
+                "protocol": args.protocol,
                 "method": method,
                 "n_trajectories": args.trajectories,
                 "feedback": feedback,
@@ -162,11 +173,21 @@ def rl_command(args: argparse.Namespace) -> int:
             ce = s["complete_episode"]
             q = s["queries"]
             print(
-                f"{s['label']:<16} {s['feedback']:<14} complete episode "
-                f"{ce['mean']:.1f} +/- {ce['std']:.1f} ({s['n_completed']}/{s['n_runs']} "
-                f"completed, cap {s['cap']})  queries {q['mean']:.0f}"
+                f"{s['label']:<16} {s['feedback']:<14} median complete episode "
+                f"{_median_text(ce, s['cap'])} ({s['n_completed']}/{s['n_runs']} completed, "
+                f"cap {s['cap']}; mean {ce['mean']:.1f} +/- {ce['std']:.1f} with censored runs "
+                f"at the cap)  queries {q['mean']:.0f}"
             )
     return 0
+
+
+def _median_text(ce: dict, cap: int) -> str:
+    def one(value: float | None) -> str:
+        return f">{cap}" if value is None else f"{value:.0f}"
+
+    return (
+        f"{one(ce.get('median'))} [95% CI {one(ce.get('median_low'))}-{one(ce.get('median_high'))}]"
+    )
 
 
 def add_reproduce_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -175,12 +196,24 @@ def add_reproduce_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
         help="reproduce the paper's results end to end",
         description=(
             "Run the paper's RL evaluation on the simulated cohort (no feedback, full access, "
-            "robust shaping with 10 and 20 trajectories, simple / no-baseline / no-beta, and "
-            "the flip-oracle calibration), plus the decoding table when the EEG evaluation is "
-            "available, and write OUT/report.md, OUT/results.json and the figures."
+            "robust shaping with 10 and 20 trajectories, the pre-registered primary variant, "
+            "simple / no-baseline / no-beta, and the flip-oracle calibration beside the "
+            "authors' published runs), plus the decoding table, and write OUT/report.md, "
+            "OUT/results.json and the figures. Every plan is fixed in rl.reproduce "
+            "(AUTHORS_FULL_PLAN, AUTHORS_QUICK_PLAN, FULL_PLAN, QUICK_PLAN)."
         ),
     )
-    parser.add_argument("--quick", action="store_true", help="3 seeds, 2 subjects (< 15 min)")
+    parser.add_argument(
+        "--protocol",
+        default="authors",
+        choices=("authors", "errp-lab"),
+        help="authors (default): the authors' testbed, the only one with published baselines; "
+        "errp-lab: ErrP Lab's own 10x10 maze",
+    )
+    parser.add_argument("--quick", action="store_true", help="3 seeds, 2 subjects, cap 300")
+    parser.add_argument(
+        "--seed-list", default=None, help="explicit seeds for every experiment, e.g. 0,1,2"
+    )
     parser.add_argument("--out", required=True, help="output folder")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: CPUs)")
     parser.add_argument("--seeds", type=int, default=None, help="override the number of seeds")
@@ -192,16 +225,27 @@ def add_reproduce_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
 def reproduce_command(args: argparse.Namespace) -> int:
     from rl.reproduce import reproduce
 
+    try:
+        seed_list = [int(s) for s in _csv(args.seed_list)] if args.seed_list else None
+    except ValueError:
+        logger.error("--seed-list must be comma-separated integers, got %r", args.seed_list)
+        return 2
     results = reproduce(
         Path(args.out),
         quick=args.quick,
         workers=args.workers,
         n_seeds=args.seeds,
         show_progress=not args.no_progress,
+        protocol=args.protocol,
+        seed_list=seed_list,
     )
     print(f"wrote {Path(args.out) / 'report.md'} and {Path(args.out) / 'results.json'}")
     rl = results.get("rl", {}).get("maze", {})
     for method in itertools.islice(rl, 20):
-        ce = rl[method]["complete_episode"]
-        print(f"  {method:<16} complete episode {ce['mean']:.1f} +/- {ce['std']:.1f}")
+        entry = rl[method]
+        print(
+            f"  {method:<16} median complete episode "
+            f"{_median_text(entry['complete_episode'], entry['cap'])}, "
+            f"{entry['n_completed']}/{entry['n_runs']} completed"
+        )
     return 0

@@ -1,8 +1,13 @@
 """The reproduction's outputs: ``results.json``, ``report.md`` and figures (PNG + SVG).
 
-Curves are mean success rate over runs with a shaded band of one standard deviation, as in
-the paper's plots. A run that stopped at its complete episode counts with success rate 1
-afterwards; a run capped without completing keeps its last value.
+Curves are mean success rate over runs with a shaded band of one standard deviation (clipped
+to [0, 1]), as in the paper's plots. A run that stopped at its complete episode counts with
+success rate 1 afterwards; a run capped without completing keeps its last value.
+
+Episodes to complete are survival data (:mod:`rl.survival`): every method's headline is its
+Kaplan-Meier median with a bootstrap 95 % interval and its completion rate within the cap;
+speed-ups are ratios of those medians. Means (runs at the cap counted at the cap, a lower
+bound) are kept beside them.
 """
 
 from __future__ import annotations
@@ -17,6 +22,9 @@ from typing import Any
 import numpy as np
 
 from rl.experiment import Result, RunResult
+from rl.published import AUTHORS_RUNS, PAPER_RL, authors_summary
+from rl.settings import PRIMARY_METHOD
+from rl.survival import complete_episode_summary, speed_up
 
 logger = logging.getLogger(__name__)
 
@@ -25,6 +33,8 @@ METHOD_ORDER = (
     "full_access",
     "robust_10",
     "robust_20",
+    f"{PRIMARY_METHOD}_10",
+    f"{PRIMARY_METHOD}_20",
     "simple_20",
     "no_baseline_20",
     "no_beta_20",
@@ -40,8 +50,15 @@ def _stats(values: Sequence[float]) -> dict[str, float | None]:
 
 def _summarise_runs(runs: Sequence[RunResult], cap: int) -> dict[str, Any]:
     complete = [r.complete_episode if r.completed else cap for r in runs]
+    survival = complete_episode_summary([r.complete_episode for r in runs], cap)
     return {
-        "complete_episode": _stats(complete),
+        "complete_episode": {
+            **_stats(complete),
+            "median": survival["median"],
+            "median_low": survival["median_low"],
+            "median_high": survival["median_high"],
+        },
+        "completion_rate": survival["completion_rate"],
         "complete_episode_completed_only": _stats(
             [r.complete_episode for r in runs if r.completed]
         ),
@@ -56,18 +73,31 @@ def _summarise_runs(runs: Sequence[RunResult], cap: int) -> dict[str, Any]:
 
 
 def _is_calibration(result: Result) -> bool:
-    return result.settings.feedback.kind == "flip_oracle"
+    return result.settings.feedback.kind == "flip_oracle" and result.settings.method in (
+        "full_access",
+        "no_feedback",
+    )
 
 
 def aggregate(results: Sequence[Result]) -> dict[str, Any]:
     """``rl.maze.<method>`` over subjects and seeds (simulated subjects only), with a
-    per-subject breakdown, and the flip-oracle calibration separately."""
+    per-subject breakdown; the pre-registered primary variant also as ``primary_<K>``; the
+    flip-oracle calibration (full access) and the trajectory methods on flip-oracle labels
+    (``oracle_shaping``) separately."""
     by_method: dict[str, dict[str, list[Result]]] = {}
     calibration: dict[str, Any] = {}
+    oracle_shaping: dict[str, Any] = {}
     for result in results:
         s = result.settings
         if _is_calibration(result):
             calibration[s.feedback.label] = {
+                "accuracy": s.feedback.accuracy,
+                **_summarise_runs(result.runs, s.max_episodes),
+            }
+            continue
+        if s.feedback.kind == "flip_oracle":
+            oracle_shaping[f"{s.label}-{s.feedback.label}"] = {
+                "method": s.label,
                 "accuracy": s.feedback.accuracy,
                 **_summarise_runs(result.runs, s.max_episodes),
             }
@@ -99,42 +129,71 @@ def aggregate(results: Sequence[Result]) -> dict[str, Any]:
             entry["first_win_episode"] = _stats([w for w in first_wins if w is not None])
             entry["n_never_won"] = sum(w is None for w in first_wins)
             rl[game][label] = entry
+        for label in list(rl[game]):
+            if label.startswith(f"{PRIMARY_METHOD}_"):
+                k = label.rsplit("_", 1)[1]
+                rl[game][f"primary_{k}"] = {**rl[game][label], "variant": label}
     nf = rl.get("maze", {}).get("no_feedback")
     if nf is not None:
         calibration = {
-            "no_feedback": {k: nf[k] for k in ("complete_episode", "n_runs", "n_censored", "cap")},
+            "no_feedback": {
+                k: nf[k]
+                for k in ("complete_episode", "completion_rate", "n_runs", "n_censored", "cap")
+            },
             **calibration,
         }
-    return {"rl": rl, "calibration": calibration}
+    return {"rl": rl, "calibration": calibration, "oracle_shaping": oracle_shaping}
+
+
+def authors_reference() -> dict[str, Any]:
+    """The authors' published runs per condition (:data:`rl.published.AUTHORS_RUNS`), with
+    the same Kaplan-Meier figures as ours (every published run completed)."""
+    out: dict[str, Any] = {}
+    for condition, runs in AUTHORS_RUNS.items():
+        km = complete_episode_summary(list(runs), cap=max(runs))
+        out[condition] = {
+            **authors_summary(condition),
+            "km_median": km["median"],
+            "median_low": km["median_low"],
+            "median_high": km["median_high"],
+            "runs": list(runs),
+        }
+    return out
 
 
 def headline(rl: dict[str, Any]) -> dict[str, Any]:
-    """Speed-up of robust_20 over no feedback (complete episodes) and its query reduction
-    against full access, overall and per subject."""
+    """Speed-ups over no feedback (ratios of Kaplan-Meier median complete episodes; None when
+    a median lies beyond the cap) and query reductions against full access (mean queries),
+    overall and per subject, for Algorithm 2 and the primary variant."""
     maze = rl.get("maze", {})
     out: dict[str, Any] = {}
-    nf = maze.get("no_feedback", {}).get("complete_episode", {}).get("mean")
-    for label in ("robust_20", "robust_10", "full_access"):
-        m = maze.get(label, {}).get("complete_episode", {}).get("mean")
-        if nf and m:
-            out[f"speed_up_{label}"] = nf / m
+    nf = maze.get("no_feedback", {}).get("complete_episode", {}).get("median")
+    for label in ("robust_20", "robust_10", "primary_20", "primary_10", "full_access"):
+        entry = maze.get(label)
+        if entry is None:
+            continue
+        out[f"speed_up_{label}"] = speed_up(nf, entry["complete_episode"].get("median"))
     fa = maze.get("full_access", {})
-    rb = maze.get("robust_20", {})
-    if fa and rb and fa["queries"]["mean"]:
-        out["query_reduction_robust_20"] = 1.0 - rb["queries"]["mean"] / fa["queries"]["mean"]
+    for label in ("robust_20", "primary_20", "robust_10", "primary_10"):
+        rb = maze.get(label, {})
+        if not (fa and rb and fa["queries"]["mean"]):
+            continue
+        out[f"query_reduction_{label}"] = 1.0 - rb["queries"]["mean"] / fa["queries"]["mean"]
         per = {}
         for subject, fa_s in fa.get("per_subject", {}).items():
             rb_s = rb.get("per_subject", {}).get(subject)
             if rb_s and fa_s["queries"]["mean"]:
                 per[subject] = {
                     "full_access": fa_s["queries"]["mean"],
-                    "robust_20": rb_s["queries"]["mean"],
+                    label: rb_s["queries"]["mean"],
                     "reduction": 1.0 - rb_s["queries"]["mean"] / fa_s["queries"]["mean"],
                 }
-        out["queries_per_subject"] = per
+        out[f"queries_per_subject_{label}"] = per
+    if "queries_per_subject_robust_20" in out:
+        out["queries_per_subject"] = out["queries_per_subject_robust_20"]
     out["censoring_note"] = (
-        "complete-episode means count runs that never completed at the cap, so a method with "
-        "censored runs has its mean (and a speed-up over it) understated"
+        "speed-ups are ratios of Kaplan-Meier medians (runs not complete by the cap censored "
+        "there); None means a median lies beyond the cap"
     )
     return out
 
@@ -201,7 +260,11 @@ def make_figures(
         ("full_access", "Full access vs no feedback"),
         ("robust_10", "Robust shaping, 10 trajectories"),
         ("robust_20", "Robust shaping, 20 trajectories"),
+        (f"{PRIMARY_METHOD}_10", "Primary variant (advantage-only), 10 trajectories"),
+        (f"{PRIMARY_METHOD}_20", "Primary variant (advantage-only), 20 trajectories"),
     ):
+        if not any(r.settings.label == label for r in maze):
+            continue
         fig, ax = plt.subplots(figsize=(6, 4))
         series = [("no feedback", nf, "black")] + [(s, pick(label, s), None) for s in subjects]
         _plot_curves(ax, series, length)
@@ -224,67 +287,80 @@ def make_figures(
         figs += _save(fig, out, "fig_robustness")
         plt.close(fig)
 
-    # Complete episodes per method (over subjects and seeds).
+    # Complete episodes per method (over subjects and seeds): Kaplan-Meier medians.
     agg = aggregate(results)["rl"].get("maze", {})
     if agg:
         fig, ax = plt.subplots(figsize=(7, 3.5))
         labels = [m for m in METHOD_ORDER if m in agg]
-        means = [agg[m]["complete_episode"]["mean"] for m in labels]
-        stds = [agg[m]["complete_episode"]["std"] for m in labels]
-        ax.bar(range(len(labels)), means, yerr=stds, capsize=3, color="#4c72b0")
+        cap = max(agg[m]["cap"] for m in labels)
         for i, m in enumerate(labels):
-            if agg[m]["n_censored"]:
-                ax.text(
-                    i,
-                    means[i],
-                    f"{agg[m]['n_censored']} capped",
-                    ha="center",
-                    va="bottom",
-                    fontsize=7,
-                )
+            ce = agg[m]["complete_episode"]
+            median = ce["median"] if ce["median"] is not None else cap
+            low = ce["median_low"] if ce["median_low"] is not None else cap
+            high = ce["median_high"] if ce["median_high"] is not None else cap
+            ax.bar(i, median, color="#4c72b0" if ce["median"] is not None else "#bbbbbb")
+            ax.errorbar(i, median, yerr=[[median - low], [high - median]], color="black", capsize=3)
+            ax.text(
+                i,
+                median,
+                f"{100 * agg[m]['completion_rate']:.0f} %",
+                ha="center",
+                va="bottom",
+                fontsize=7,
+            )
+        ax.axhline(cap, color="grey", lw=0.8, ls=":")
         ax.set_xticks(range(len(labels)), labels, rotation=30, ha="right", fontsize=8)
         ax.set_ylabel("complete episode")
-        ax.set_title("Episodes to complete (mean +/- std; capped runs at the cap)")
+        ax.set_title("Kaplan-Meier median episodes to complete (95 % CI; % completed)", fontsize=9)
         ax.grid(axis="y", alpha=0.3)
         figs += _save(fig, out, "fig_complete_episodes")
         plt.close(fig)
 
     if calib:
-        fig, ax = plt.subplots(figsize=(5.5, 3.5))
+        fig, ax = plt.subplots(figsize=(6, 3.8))
         ps = sorted(v["accuracy"] for k, v in calib.items() if k.startswith("oracle_"))
+        cap = max(v["cap"] for v in calib.values())
+
+        def points(entries):
+            med = [e["median"] if e["median"] is not None else cap for e in entries]
+            lo = [
+                m - (e["median_low"] if e["median_low"] is not None else cap)
+                for m, e in zip(med, entries, strict=True)
+            ]
+            hi = [
+                (e["median_high"] if e["median_high"] is not None else cap) - m
+                for m, e in zip(med, entries, strict=True)
+            ]
+            return med, [lo, hi]
+
         ours = [calib[f"oracle_p{p:.2f}"]["complete_episode"] for p in ps]
+        med, err = points(ours)
         ax.errorbar(
-            ps,
-            [o["mean"] for o in ours],
-            yerr=[o["std"] for o in ours],
-            marker="o",
-            capsize=3,
-            label="ours: full access, flip oracle",
+            ps, med, yerr=err, marker="o", capsize=3, label="ours: full access, flip oracle"
         )
         if "no_feedback" in calib:
             m = calib["no_feedback"]["complete_episode"]
-            ax.axhline(m["mean"], color="black", lw=1, label="ours: no feedback")
-            ax.axhspan(m["mean"] - m["std"], m["mean"] + m["std"], color="black", alpha=0.08)
+            if m.get("median") is not None:
+                ax.axhline(m["median"], color="black", lw=1, label="ours: no feedback")
+                if m.get("median_low") is not None and m.get("median_high") is not None:
+                    ax.axhspan(m["median_low"], m["median_high"], color="black", alpha=0.08)
+        their_ps = sorted(float(k) for k in authors if k != "no_feedback")
         ax.errorbar(
-            [0.8, 0.9],
-            [authors["0.8"]["mean"], authors["0.9"]["mean"]],
-            yerr=[authors["0.8"]["std"], authors["0.9"]["std"]],
-            marker="s",
-            ls="--",
-            color="tab:red",
-            capsize=3,
-            label="authors: full access",
-        )
+            [p + 0.004 for p in their_ps],
+            [authors[f"{p:.2f}"]["km_median"] for p in their_ps],
+            yerr=[
+                [authors[f"{p:.2f}"]["km_median"] - authors[f"{p:.2f}"]["median_low"] for p in their_ps],
+                [authors[f"{p:.2f}"]["median_high"] - authors[f"{p:.2f}"]["km_median"] for p in their_ps],
+            ],
+            marker="s", ls="--", color="tab:red", capsize=3, label="authors' runs: full access",
+        )  # fmt: skip
         ax.axhline(
-            authors["no_feedback"]["mean"],
-            color="tab:red",
-            lw=1,
-            ls=":",
-            label="authors: no feedback",
-        )
+            authors["no_feedback"]["km_median"], color="tab:red", lw=1, ls=":",
+            label="authors' runs: no feedback",
+        )  # fmt: skip
         ax.set_xlabel("label accuracy p")
-        ax.set_ylabel("complete episode")
-        ax.set_title("Calibration with the label-flip oracle")
+        ax.set_ylabel("complete episode (median, 95 % CI)")
+        ax.set_title("Full access by label accuracy, beside the authors' runs", fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
         figs += _save(fig, out, "fig_calibration")
@@ -299,6 +375,15 @@ def _fmt(stats: dict[str, Any] | None, digits: int = 1) -> str:
     return f"{stats['mean']:.{digits}f} ± {stats['std']:.{digits}f}"
 
 
+def _median(ce: dict[str, Any], cap: int) -> str:
+    """``120 [105, 140]``, with ``> cap`` for what lies beyond the cap."""
+
+    def one(v: float | None) -> str:
+        return f"> {cap}" if v is None else f"{v:.0f}"
+
+    return f"{one(ce.get('median'))} [{one(ce.get('median_low'))}, {one(ce.get('median_high'))}]"
+
+
 def _json_default(o: Any) -> Any:
     if isinstance(o, (np.floating, np.integer)):
         return o.item()
@@ -311,16 +396,20 @@ def write_report(
     out: Path, results: Sequence[Result], decoding: dict[str, Any], meta: dict[str, Any]
 ) -> dict[str, Any]:
     """Write ``results.json``, ``report.md`` and the figures into ``out``; returns the JSON."""
-    from rl.reproduce import AUTHORS_CALIBRATION, PAPER
+    from rl.reproduce import PAPER_DECODING
 
     agg = aggregate(results)
     head = headline(agg["rl"])
-    figures = make_figures(out, results, agg["calibration"], AUTHORS_CALIBRATION)
+    reference = authors_reference()
+    figures = make_figures(out, results, agg["calibration"], reference)
+    protocols = sorted({r.settings.protocol for r in results})
     data: dict[str, Any] = {
+        "protocol": protocols[0] if len(protocols) == 1 else protocols,
         "rl": agg["rl"],
-        "calibration": {**agg["calibration"], "authors": AUTHORS_CALIBRATION},
+        "calibration": {**agg["calibration"], "authors": reference},
+        "oracle_shaping": agg["oracle_shaping"],
         "headline": head,
-        "paper": PAPER,
+        "paper": {**PAPER_RL, **PAPER_DECODING},
         "decoding": decoding,
         "meta": {**meta, "figures": figures},
     }
@@ -351,18 +440,23 @@ def render_markdown(data: dict[str, Any], results: Sequence[Result]) -> str:
         "",
         "## Episodes to complete and queries (maze, over subjects and seeds)",
         "",
-        "| method | complete episode | completed | queries | label accuracy |",
-        "|---|---|---|---|---|",
+        f"Protocol: **{data.get('protocol')}**. Complete episode: Kaplan-Meier median [bootstrap "
+        "95 % interval] with runs not complete by the cap censored there; the mean counts them "
+        f"at the cap (a lower bound). The primary variant, pre-registered: `{PRIMARY_METHOD}`.",
+        "",
+        "| method | median complete episode | completed | mean (censored at cap) | mean of completed | queries | label accuracy |",
+        "|---|---|---|---|---|---|---|",
     ]
     for label, entry in rl.items():
         acc = entry.get("label_accuracy")
         lines.append(
-            f"| {label} | {_fmt(entry['complete_episode'])} | {entry['n_completed']}/{entry['n_runs']} "
+            f"| {label} | {_median(entry['complete_episode'], entry['cap'])} "
+            f"| {entry['n_completed']}/{entry['n_runs']} | {_fmt(entry['complete_episode'])} "
+            f"| {_fmt(entry['complete_episode_completed_only'])} "
             f"| {_fmt(entry['queries'], 0)} | {_fmt(acc, 3) if acc else '—'} |"
         )
     lines += [
         "",
-        "Runs that did not complete within the cap count at the cap (a lower bound on their mean).",
         "",
         "| method | first win (episode) | never won | auxiliary reward > 0 (share of steps) | mean auxiliary reward |",
         "|---|---|---|---|---|",
@@ -377,14 +471,23 @@ def render_markdown(data: dict[str, Any], results: Sequence[Result]) -> str:
         "## Headline figures (measured)",
         "",
     ]
-    for key in ("speed_up_robust_20", "speed_up_robust_10", "speed_up_full_access"):
+    for key in (
+        "speed_up_robust_20",
+        "speed_up_robust_10",
+        "speed_up_primary_20",
+        "speed_up_primary_10",
+        "speed_up_full_access",
+    ):
         if key in head:
-            lines.append(f"- {key.replace('_', ' ')}: **{head[key]:.2f}x** (paper, robust: 2.25x)")
-    if "query_reduction_robust_20" in head:
-        lines.append(
-            f"- query reduction of robust_20 vs full access: **{100 * head['query_reduction_robust_20']:.1f} %** "
-            "(paper: 75.56 %)"
-        )
+            value = "beyond the cap (undefined)" if head[key] is None else f"**{head[key]:.2f}x**"
+            lines.append(
+                f"- {key.replace('_', ' ')} (ratio of medians): {value} (paper, robust: 2.25x)"
+            )
+    for key in ("query_reduction_robust_20", "query_reduction_primary_20"):
+        if key in head:
+            lines.append(
+                f"- {key.replace('_', ' ')} vs full access: **{100 * head[key]:.1f} %** (paper: 75.56 %)"
+            )
     per = head.get("queries_per_subject", {})
     if per:
         lines += [
@@ -410,31 +513,55 @@ def render_markdown(data: dict[str, Any], results: Sequence[Result]) -> str:
     for label, entry in rl.items():
         for subject, sub in entry.get("per_subject", {}).items():
             lines.append(
-                f"| {label} | {subject} | {_fmt(sub['complete_episode'])} | {sub['n_completed']}/{sub['n_runs']} | {_fmt(sub['queries'], 0)} |"
+                f"| {label} | {subject} | {_median(sub['complete_episode'], sub['cap'])} | {sub['n_completed']}/{sub['n_runs']} | {_fmt(sub['queries'], 0)} |"
+            )
+    oracle = data.get("oracle_shaping", {})
+    if oracle:
+        lines += [
+            "",
+            "### Trajectory methods on flip-oracle labels",
+            "",
+            "| method | p | median complete episode | completed | queries |",
+            "|---|---|---|---|---|",
+        ]
+        for entry in oracle.values():
+            lines.append(
+                f"| {entry['method']} | {entry['accuracy']:.2f} | {_median(entry['complete_episode'], entry['cap'])} "
+                f"| {entry['n_completed']}/{entry['n_runs']} | {_fmt(entry['queries'], 0)} |"
             )
     calib = data["calibration"]
     authors = calib.get("authors", {})
     lines += [
         "",
-        "## Calibration: full access with the label-flip oracle",
+        "## Calibration: full access with the label-flip oracle, beside the authors' runs",
         "",
-        "| feedback | complete episode (ours) | authors' earlier runs |",
-        "|---|---|---|",
+        "Ours: median [95 % interval], completed/runs, mean of the completed runs. Theirs: the "
+        "published runs of the same condition (`rl.published.AUTHORS_RUNS`; all completed), "
+        "median [interval] and mean ± std.",
+        "",
+        "| feedback | ours: median | completed | ours: mean of completed | theirs: median | theirs: mean ± std (n) |",
+        "|---|---|---|---|---|---|",
     ]
+
+    def theirs(condition: str) -> str:
+        ref = authors.get(condition)
+        if not ref:
+            return "— | —"
+        interval = f"{ref['km_median']:.0f} [{ref['median_low']:.0f}, {ref['median_high']:.0f}]"
+        return f"{interval} | {ref['mean']:.1f} ± {ref['std']:.1f} ({ref['n']})"
+
+    rows = []
     if "no_feedback" in calib:
-        lines.append(
-            f"| no feedback | {_fmt(calib['no_feedback']['complete_episode'])} | {authors['no_feedback']['mean']:.0f} ± {authors['no_feedback']['std']:.0f} |"
-        )
+        rows.append(("no feedback", "no_feedback", calib["no_feedback"]))
     for key in sorted(k for k in calib if k.startswith("oracle_")):
         p = calib[key]["accuracy"]
-        ref = authors.get(f"{p:.1f}")
-        ref_text = (
-            f"{ref['mean']:.0f} ± {ref['std']:.0f}"
-            if ref
-            else ("worse than no feedback" if p <= 0.6 else "—")
-        )
+        rows.append((f"flip oracle p = {p:.2f}", f"{p:.2f}", calib[key]))
+    for name, condition, entry in rows:
+        completed = entry.get("complete_episode_completed_only")
         lines.append(
-            f"| flip oracle p = {p:.1f} | {_fmt(calib[key]['complete_episode'])} ({calib[key]['n_completed']}/{calib[key]['n_runs']}) | {ref_text} |"
+            f"| {name} | {_median(entry['complete_episode'], entry['cap'])} "
+            f"| {entry.get('n_runs', 0) - entry.get('n_censored', 0)}/{entry.get('n_runs', 0)} "
+            f"| {_fmt(completed)} | {theirs(condition)} |"
         )
     dec = data["decoding"]
     lines += ["", "## Decoding (EEG package)", ""]

@@ -45,18 +45,7 @@ ROBUSTNESS_SUBJECTS = ("S02", "S04")
 """The two subjects of the robustness and ablation comparison (the paper used two of its
 subjects, 02 and 07). Fixed before any run, not chosen by outcome."""
 CALIBRATION_ACCURACIES = (0.6, 0.7, 0.8, 0.9)
-AUTHORS_CALIBRATION = {
-    "no_feedback": {"mean": 171.0, "std": 38.0},
-    "0.8": {"mean": 102.0, "std": 16.0},
-    "0.9": {"mean": 85.0, "std": 13.0},
-    "note": "the authors' earlier public full-access runs on the same maze with a simulated "
-    "label accuracy p; worse than no feedback at p <= 0.6 (no figure given)",
-}
-PAPER = {
-    "speed_up": 2.25,
-    "query_reduction": 0.7556,
-    "queries_full_access": [1879.4, 2072.1, 2293.7, 1975.4, 2130.1],
-    "queries_proposed": [505.7, 394.7, 587.1, 681.4, 361.3],
+PAPER_DECODING = {
     "cv_auc": {"maze": (0.89, 0.05), "catch": (0.83, 0.08), "wobble": (0.77, 0.09)},
     "zeroshot_auc": {
         "catch->maze": (0.81, 0.02),
@@ -90,13 +79,15 @@ AUTHORS_CAP = 1000
 
 
 def authors_calibration_experiments(
-    seeds: Sequence[int] = AUTHORS_CALIBRATION_SEEDS, max_episodes: int = AUTHORS_CAP
+    seeds: Sequence[int] = AUTHORS_CALIBRATION_SEEDS,
+    max_episodes: int = AUTHORS_CAP,
+    accuracies: Sequence[float] = AUTHORS_CALIBRATION_ACCURACIES,
 ) -> list[Settings]:
     """No feedback and full access by flip-oracle accuracy on the authors' protocol, each
     beside their published runs of the same condition (:data:`rl.published.AUTHORS_RUNS`)."""
     base = Settings(protocol="authors", seeds=tuple(seeds), max_episodes=max_episodes)
     out = [base.replace(method="no_feedback", name="authors no feedback")]
-    for p in AUTHORS_CALIBRATION_ACCURACIES:
+    for p in accuracies:
         fb = FeedbackSettings(kind="flip_oracle", accuracy=p)
         out.append(base.replace(method="full_access", feedback=fb, name=f"authors p={p:.2f}"))
     return out
@@ -164,6 +155,13 @@ class Plan:
     decoding_folds: int = 10
     max_episodes: int = 500
     quick: bool = False
+    protocol: str = "errp-lab"
+    """``"errp-lab"`` or ``"authors"`` (:data:`rl.settings.PROTOCOLS`)."""
+    calibration_seeds: int | None = None
+    """Authors' protocol: seeds of the calibration conditions (None: ``n_seeds``)."""
+    oracle_accuracy: float | None = None
+    """Authors' protocol: also run robust and the primary variant (K = 20) on flip-oracle
+    labels of this accuracy (None: not)."""
 
 
 FULL_PLAN = Plan()
@@ -179,8 +177,56 @@ QUICK_PLAN = Plan(
 never complete set the wall time: 300 x 200 steps), a lighter decoding evaluation."""
 
 
+AUTHORS_FULL_PLAN = Plan(
+    protocol="authors",
+    n_seeds=len(AUTHORS_SHAPING_SEEDS),
+    subjects=AUTHORS_SHAPING_SUBJECTS,
+    calibration=AUTHORS_CALIBRATION_ACCURACIES,
+    calibration_seeds=len(AUTHORS_CALIBRATION_SEEDS),
+    max_episodes=AUTHORS_CAP,
+    oracle_accuracy=0.8,
+)
+"""The pre-registered grid of the authors' protocol (``errp reproduce``'s default)."""
+AUTHORS_QUICK_PLAN = Plan(
+    protocol="authors",
+    n_seeds=3,
+    subjects=ROBUSTNESS_SUBJECTS,
+    robustness_subjects=(),
+    calibration=(0.8,),
+    decoding_actions=300,
+    decoding_folds=5,
+    max_episodes=300,
+    quick=True,
+)
+"""``errp reproduce --quick``: 3 seeds x S02, S04 (full access, robust and the primary
+variant at K = 10 and 20), no feedback and full access at p = 0.8 beside the authors' runs,
+a 300-episode cap."""
+
+
+def plan_for(protocol: str, quick: bool) -> Plan:
+    """The pre-registered plan of a protocol, quick or full."""
+    if protocol == "authors":
+        return AUTHORS_QUICK_PLAN if quick else AUTHORS_FULL_PLAN
+    if protocol == "errp-lab":
+        return QUICK_PLAN if quick else FULL_PLAN
+    raise ValueError(f"unknown protocol {protocol!r}; expected 'authors' or 'errp-lab'")
+
+
 def experiments(plan: Plan, labels_cache: str | None = None) -> list[Settings]:
     """The RL experiments of ``plan`` (every method, the same agent settings)."""
+    if plan.protocol == "authors":
+        return authors_calibration_experiments(
+            seeds=range(plan.calibration_seeds or plan.n_seeds),
+            max_episodes=plan.max_episodes,
+            accuracies=plan.calibration,
+        ) + authors_shaping_experiments(
+            seeds=range(plan.n_seeds),
+            subjects=plan.subjects,
+            robustness_subjects=plan.robustness_subjects,
+            max_episodes=plan.max_episodes,
+            labels_cache=labels_cache,
+            oracle_accuracy=plan.oracle_accuracy,
+        )
     seeds = tuple(range(plan.n_seeds))
     shaping = ShapingSettings(labels_cache=labels_cache)
     base = Settings(seeds=seeds, shaping=shaping, max_episodes=plan.max_episodes)
@@ -415,13 +461,19 @@ def reproduce(
     show_progress: bool = True,
     plan: Plan | None = None,
     skip_decoding: bool = False,
+    protocol: str = "authors",
+    seed_list: Sequence[int] | None = None,
 ) -> dict[str, Any]:
-    """Run the reproduction into ``out``; returns the ``results.json`` content."""
+    """Run the reproduction into ``out``; returns the ``results.json`` content.
+
+    ``protocol`` picks the pre-registered plan (:func:`plan_for`): the authors' testbed (the
+    default: the only one with published baselines) or ErrP Lab's own; ``plan`` overrides it.
+    ``seed_list`` replaces the plan's seeds 0..n-1 by these (every experiment)."""
     from rl.report import write_report
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    plan = plan or (QUICK_PLAN if quick else FULL_PLAN)
+    plan = plan or plan_for(protocol, quick)
     if n_seeds is not None:
         plan = dataclasses.replace(plan, n_seeds=n_seeds)
     workers = workers or default_workers()
@@ -437,6 +489,8 @@ def reproduce(
     timings["decoding"] = time.perf_counter() - t
 
     settings_list = experiments(plan, labels_cache=str(out / "labels-cache"))
+    if seed_list is not None:
+        settings_list = [s.with_seeds(tuple(seed_list)) for s in settings_list]
     t = time.perf_counter()
     labels = labels_stage(settings_list, workers, show_progress)
     timings["labels"] = time.perf_counter() - t
@@ -452,6 +506,7 @@ def reproduce(
     timings["total"] = time.perf_counter() - started
     meta = {
         "plan": dataclasses.asdict(plan),
+        "seed_list": list(seed_list) if seed_list is not None else None,
         "workers": workers,
         "timings_s": timings,
         "labels": labels,

@@ -113,3 +113,85 @@ def test_report_writes_the_required_keys(tmp_path):
     assert (tmp_path / "fig_full_access.png").exists() and (
         tmp_path / "fig_calibration.svg"
     ).exists()
+
+
+def test_authors_plans_are_the_pre_registered_grids():
+    from rl.reproduce import AUTHORS_FULL_PLAN, AUTHORS_QUICK_PLAN, plan_for
+    from rl.settings import PRIMARY_METHOD
+
+    assert plan_for("authors", quick=False) is AUTHORS_FULL_PLAN
+    assert plan_for("errp-lab", quick=True) is QUICK_PLAN
+    full = experiments(AUTHORS_FULL_PLAN)
+    assert {s.protocol for s in full} == {"authors"}
+    assert len({json.dumps(s.authors.to_dict(), sort_keys=True) for s in full}) == 1
+    calibration = [
+        s for s in full if s.feedback.kind == "flip_oracle" and s.method == "full_access"
+    ]
+    assert sorted(s.feedback.accuracy for s in calibration) == [0.5, 0.6, 0.7, 0.8, 0.9]
+    assert all(len(s.seeds) == 20 for s in calibration)
+    labels = {(s.label, s.feedback.label) for s in full}
+    for subject in ("S01", "S02", "S03", "S04", "S05"):
+        for label in (
+            "full_access",
+            "robust_10",
+            "robust_20",
+            f"{PRIMARY_METHOD}_10",
+            f"{PRIMARY_METHOD}_20",
+        ):
+            assert (label, subject) in labels
+    shaping = [s for s in full if s.feedback.kind == "simulated_subject"]
+    assert all(s.seeds == tuple(range(10)) for s in shaping)
+    quick = experiments(AUTHORS_QUICK_PLAN)
+    assert {s.max_episodes for s in quick} == {300}
+    import pytest
+
+    with pytest.raises(ValueError, match="unknown protocol"):
+        plan_for("mine", quick=True)
+
+
+def test_report_of_the_authors_protocol_has_medians_primary_and_their_runs(tmp_path):
+    from rl.reproduce import AUTHORS_QUICK_PLAN
+
+    results = []
+    for s in experiments(AUTHORS_QUICK_PLAN):
+        if s.method == "no_feedback":
+            results.append(_fake(s, [150, None, 170], [0, 0, 0]))
+        elif s.method == "full_access":
+            results.append(_fake(s, [100, 120, 90], [2000, 2100, 1900]))
+        else:
+            results.append(_fake(s, [50, 60, 55], [500, 600, 550]))
+    data = write_report(
+        tmp_path, results, {"available": False, "reason": "test"}, {"plan": {"quick": True}}
+    )
+    saved = json.loads((tmp_path / "results.json").read_text())
+    assert saved["protocol"] == "authors"
+    nf = saved["rl"]["maze"]["no_feedback"]
+    assert nf["complete_episode"]["median"] == 170  # the capped run is censored, not averaged
+    assert nf["completion_rate"] == 2 / 3
+    primary = saved["rl"]["maze"]["primary_20"]
+    assert primary["variant"] == "advantage_20" and primary["complete_episode"]["median"] == 55
+    assert data["headline"]["speed_up_primary_20"] == 170 / 55
+    assert saved["calibration"]["authors"]["no_feedback"]["runs"] == [135, 178, 139, 240, 162]
+    report = (tmp_path / "report.md").read_text()
+    assert "primary_20" in report and "theirs" in report
+    assert (tmp_path / "fig_calibration.png").exists()
+
+
+def test_a_tiny_reproduction_on_the_authors_protocol_runs_end_to_end(tmp_path):
+    from rl.reproduce import Plan, reproduce
+
+    plan = Plan(
+        protocol="authors",
+        n_seeds=1,
+        subjects=(),
+        robustness_subjects=(),
+        calibration=(0.8,),
+        calibration_seeds=1,
+        max_episodes=2,
+        oracle_accuracy=0.8,
+    )
+    data = reproduce(tmp_path, plan=plan, workers=1, show_progress=False, skip_decoding=True)
+    assert data["protocol"] == "authors"
+    assert set(data["oracle_shaping"]) == {"robust_20-oracle_p0.80", "advantage_20-oracle_p0.80"}
+    assert data["calibration"]["oracle_p0.80"]["n_runs"] == 1
+    assert (tmp_path / "report.md").exists()
