@@ -71,8 +71,9 @@ AUTHORS_SHAPING_SEEDS = tuple(range(10))
 seeds 0-9 x S01-S05, K = 10 and 20 (methods: full access, robust, advantage; simple,
 no-baseline and no-beta at K = 20 for the robustness subjects; robust and advantage with the
 flip oracle at p = 0.8). ``AUTHORS_SHAPING_RUN_SEEDS`` is the part of it run for the report
-of 17 Dec 2026 (the first five seeds: the whole grid did not fit the session's CPU time)."""
-AUTHORS_SHAPING_RUN_SEEDS = tuple(range(5))
+of 17 Dec 2026 (the first three seeds: the whole grid, ~35,000 run-episodes of 30-epoch fits,
+did not fit the session's CPU time on 2 cores beside the 20-seed calibration)."""
+AUTHORS_SHAPING_RUN_SEEDS = tuple(range(3))
 AUTHORS_CAP = 1000
 """Pre-registered episode cap of the authors' protocol: above their longest published run
 (931 episodes, p = 0.5); runs not complete by then are censored, never dropped."""

@@ -132,6 +132,7 @@ def reproduction() -> dict | None:
     order = {"report.md": 0, "results.json": 1}
     return {
         "job": job,
+        "protocol": (job.result or {}).get("protocol", "errp-lab"),
         "headline": (job.result or {}).get("headline", {}),
         "rows": reproduction_rows(job.result or {}),
         "figures": [n for n in names if n.endswith(".svg")],
@@ -144,8 +145,17 @@ def reproduction_rows(result: dict) -> list[dict]:
     completed, queries, decoded label accuracy; then the flip-oracle calibration rows."""
 
     def stat(entry: dict | None, key: str):
-        value = (entry or {}).get(key)
-        return value if value is not None else None
+        return (entry or {}).get(key)
+
+    def survival(entry: dict) -> dict:
+        ce = entry.get("complete_episode") or {}
+        return {
+            "complete_episode_median": ce.get("median"),
+            "complete_episode_median_low": ce.get("median_low"),
+            "complete_episode_median_high": ce.get("median_high"),
+            "completion_rate": entry.get("completion_rate"),
+            "cap": entry.get("cap"),
+        }
 
     from rl.report import METHOD_ORDER
 
@@ -167,6 +177,22 @@ def reproduction_rows(result: dict) -> list[dict]:
                 "queries_mean": stat(entry.get("queries"), "mean"),
                 "queries_std": stat(entry.get("queries"), "std"),
                 "label_accuracy_mean": stat(entry.get("label_accuracy"), "mean"),
+                **survival(entry),
+            }
+        )
+    for entry in (result.get("oracle_shaping", {}) or {}).values():
+        rows.append(
+            {
+                "method": entry.get("method"),
+                "observer": f"flip oracle p = {entry.get('accuracy')}",
+                "runs": entry.get("n_runs"),
+                "completed": entry.get("n_completed"),
+                "complete_episode_mean": stat(entry.get("complete_episode"), "mean"),
+                "complete_episode_std": stat(entry.get("complete_episode"), "std"),
+                "queries_mean": stat(entry.get("queries"), "mean"),
+                "queries_std": stat(entry.get("queries"), "std"),
+                "label_accuracy_mean": entry.get("accuracy"),
+                **survival(entry),
             }
         )
     calibration = result.get("calibration", {}) or {}
@@ -183,6 +209,7 @@ def reproduction_rows(result: dict) -> list[dict]:
                 "queries_mean": stat(entry.get("queries"), "mean"),
                 "queries_std": stat(entry.get("queries"), "std"),
                 "label_accuracy_mean": entry.get("accuracy"),
+                **survival(entry),
             }
         )
     return rows
@@ -212,6 +239,8 @@ def rl_rows(experiments: list[dict]) -> list[dict]:
                 "completed": s["n_completed"],
                 "complete_episode_mean": mean,
                 "complete_episode_std": s["complete_episode"]["std"],
+                "complete_episode_median": s["complete_episode"].get("median"),
+                "completion_rate": s.get("completion_rate"),
                 "queries_mean": queries,
                 "speed_up_vs_no_feedback": (base / mean) if base and mean else None,
                 "query_reduction_vs_full_access": (1 - queries / full_queries)

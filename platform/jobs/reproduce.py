@@ -22,7 +22,8 @@ and the runs that use the same labels are put in the same child.
 
 Settings (all optional)::
 
-    {"quick": true,              # start from QUICK_PLAN (else FULL_PLAN)
+    {"protocol": "authors",      # or "errp-lab" (rl.reproduce.plan_for); default "authors"
+     "quick": true,              # start from the protocol's quick plan (else its full plan)
      "n_seeds": 3, "max_episodes": 300,
      "subjects": ["S02", "S04"], "robustness_subjects": ["S02", "S04"],
      "calibration": [0.6, 0.7, 0.8, 0.9],
@@ -47,7 +48,17 @@ PLAN_FIELDS = {
     "decoding_folds": (2, 20),
 }
 SUBJECT_FIELDS = ("subjects", "robustness_subjects", "decoding_subjects")
-KNOWN = {"quick", "calibration", "decoding", "overrides", "parts", *PLAN_FIELDS, *SUBJECT_FIELDS}
+KNOWN = {
+    "protocol",
+    "quick",
+    "calibration",
+    "decoding",
+    "overrides",
+    "parts",
+    *PLAN_FIELDS,
+    *SUBJECT_FIELDS,
+}
+PROTOCOLS = ("authors", "errp-lab")
 
 
 def _merge(base: dict, changes: dict) -> dict:
@@ -61,9 +72,9 @@ def _merge(base: dict, changes: dict) -> dict:
 
 def plan_from_settings(settings: dict):
     """The :class:`rl.reproduce.Plan` a reproduce job's settings describe."""
-    from rl.reproduce import FULL_PLAN, QUICK_PLAN
+    from rl.reproduce import plan_for
 
-    plan = QUICK_PLAN if settings.get("quick", True) else FULL_PLAN
+    plan = plan_for(settings.get("protocol", "authors"), settings.get("quick", True))
     changes = {k: settings[k] for k in PLAN_FIELDS if k in settings}
     changes.update({k: tuple(settings[k]) for k in SUBJECT_FIELDS if k in settings})
     if "calibration" in settings:
@@ -84,6 +95,10 @@ def validate(settings: dict) -> dict:
     from jobs.runners import RL_CHUNKS
 
     clean: dict = {"parts": _int_field(settings, "parts", RL_CHUNKS, 1, 256)}
+    protocol = settings.get("protocol", "authors")
+    if protocol not in PROTOCOLS:
+        raise SettingsError(f"settings.protocol must be one of {', '.join(PROTOCOLS)}, got {protocol!r}")
+    clean["protocol"] = protocol
     for name in ("quick", "decoding"):
         value = settings.get(name, True)
         if not isinstance(value, bool):

@@ -13,6 +13,7 @@ from jobs.services import job_create
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 
 TINY = {
+    "protocol": "errp-lab",
     "quick": True,
     "n_seeds": 2,
     "max_episodes": 20,
@@ -113,6 +114,10 @@ def test_bad_reproduction_settings_name_the_field():
     from jobs.runners import validate_settings
 
     first = validate_settings("reproduce", {"n_seeds": 2})
+    assert first["protocol"] == "authors" and first["plan"]["protocol"] == "authors"
+    assert {e["protocol"] for e in first["experiments"]} == {"authors"}
+    with pytest.raises(SettingsError, match="settings.protocol"):
+        validate_settings("reproduce", {"protocol": "mine"})
     tampered = {**first, "experiments": [{"method": "no_feedback"}]}
     assert validate_settings("reproduce", tampered) == first
 
@@ -123,7 +128,7 @@ def test_the_runs_that_share_labels_are_trained_in_one_part():
     from jobs.reproduce import reproduce_chunks
     from jobs.runners import validate_settings
 
-    settings = validate_settings("reproduce", {"quick": True, "parts": 4})
+    settings = validate_settings("reproduce", {"protocol": "errp-lab", "quick": True, "parts": 4})
     experiments = settings["experiments"]
     chunks = reproduce_chunks(settings)
     runs = sorted(tuple(run) for chunk in chunks for run in chunk)
