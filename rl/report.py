@@ -35,6 +35,7 @@ METHOD_ORDER = (
     "robust_20",
     f"{PRIMARY_METHOD}_10",
     f"{PRIMARY_METHOD}_20",
+    f"{PRIMARY_METHOD}_20_coverage",
     "simple_20",
     "no_baseline_20",
     "no_beta_20",
@@ -131,8 +132,8 @@ def aggregate(results: Sequence[Result]) -> dict[str, Any]:
             rl[game][label] = entry
         for label in list(rl[game]):
             if label.startswith(f"{PRIMARY_METHOD}_"):
-                k = label.rsplit("_", 1)[1]
-                rl[game][f"primary_{k}"] = {**rl[game][label], "variant": label}
+                rest = label[len(PRIMARY_METHOD) + 1 :]
+                rl[game][f"primary_{rest}"] = {**rl[game][label], "variant": label}
     nf = rl.get("maze", {}).get("no_feedback")
     if nf is not None:
         calibration = {
@@ -168,13 +169,20 @@ def headline(rl: dict[str, Any]) -> dict[str, Any]:
     maze = rl.get("maze", {})
     out: dict[str, Any] = {}
     nf = maze.get("no_feedback", {}).get("complete_episode", {}).get("median")
-    for label in ("robust_20", "robust_10", "primary_20", "primary_10", "full_access"):
+    for label in (
+        "robust_20",
+        "robust_10",
+        "primary_20",
+        "primary_10",
+        "primary_20_coverage",
+        "full_access",
+    ):
         entry = maze.get(label)
         if entry is None:
             continue
         out[f"speed_up_{label}"] = speed_up(nf, entry["complete_episode"].get("median"))
     fa = maze.get("full_access", {})
-    for label in ("robust_20", "primary_20", "robust_10", "primary_10"):
+    for label in ("robust_20", "primary_20", "robust_10", "primary_10", "primary_20_coverage"):
         rb = maze.get(label, {})
         if not (fa and rb and fa["queries"]["mean"]):
             continue
@@ -476,6 +484,7 @@ def render_markdown(data: dict[str, Any], results: Sequence[Result]) -> str:
         "speed_up_robust_10",
         "speed_up_primary_20",
         "speed_up_primary_10",
+        "speed_up_primary_20_coverage",
         "speed_up_full_access",
     ):
         if key in head:
@@ -483,7 +492,11 @@ def render_markdown(data: dict[str, Any], results: Sequence[Result]) -> str:
             lines.append(
                 f"- {key.replace('_', ' ')} (ratio of medians): {value} (paper, robust: 2.25x)"
             )
-    for key in ("query_reduction_robust_20", "query_reduction_primary_20"):
+    for key in (
+        "query_reduction_robust_20",
+        "query_reduction_primary_20",
+        "query_reduction_primary_20_coverage",
+    ):
         if key in head:
             lines.append(
                 f"- {key.replace('_', ' ')} vs full access: **{100 * head[key]:.1f} %** (paper: 75.56 %)"

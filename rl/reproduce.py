@@ -121,6 +121,17 @@ def authors_shaping_experiments(
                         method=method, n_trajectories=k, feedback=fb, name=f"{method} {subject}"
                     )
                 )
+        # Fewer queries (beyond the paper): the primary variant shown K = 20 trajectories
+        # chosen by coverage from a pool of 60 won ones.
+        out.append(
+            base.replace(
+                method=PRIMARY_METHOD,
+                n_trajectories=20,
+                feedback=fb,
+                shaping=dataclasses.replace(shaping, trajectory_selection="coverage"),
+                name=f"{PRIMARY_METHOD} coverage {subject}",
+            )
+        )
     for subject in robustness_subjects:
         fb = FeedbackSettings(kind="simulated_subject", subject=subject)
         for method in ("simple", "no_baseline", "no_beta"):
@@ -200,8 +211,8 @@ AUTHORS_QUICK_PLAN = Plan(
     quick=True,
 )
 """``errp reproduce --quick``: 3 seeds x S02, S04 (full access, robust and the primary
-variant at K = 10 and 20), no feedback and full access at p = 0.8 beside the authors' runs,
-a 300-episode cap."""
+variant at K = 10 and 20, the primary with trajectories chosen by coverage), no feedback and
+full access at p = 0.8 beside the authors' runs, a 300-episode cap."""
 
 
 def plan_for(protocol: str, quick: bool) -> Plan:

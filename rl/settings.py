@@ -333,6 +333,14 @@ class ShapingSettings:
     """UCB weight of the MCTS that generates the labelled trajectories (the paper: 0.5)."""
     mcts_max_trajectories: int = 10_000
     """MCTS budget of attempted trajectories (an error if fewer than K are won)."""
+    trajectory_selection: Literal["first", "coverage"] = "first"
+    """Which won MCTS trajectories the observer is shown: ``"first"``, the first K (the
+    paper); ``"coverage"`` (beyond the paper), from a pool of :attr:`mcts_pool` won
+    trajectories (generating them asks no label), greedily the one that adds the most new
+    distinct state-action pairs per pair shown, until K are chosen or none adds any (coverage
+    saturated: fewer than K are shown). Every pair shown is a query, as the paper counts."""
+    mcts_pool: int = 60
+    """``coverage`` only: won MCTS trajectories to choose from."""
     alpha: float = 0.1
     """Temperature of the soft-Q model of the observer, pi_h = softmax(Q_h / alpha). Q_h
     differences are alpha times the labels' log-odds, so alpha sets the scale of r_a: 0.1
@@ -381,6 +389,10 @@ class ShapingSettings:
             raise ValueError(f"alpha must be > 0, got {self.alpha}")
         if self.epochs < 1 or self.simple_heads < 1 or self.n_random_transitions < 0:
             raise ValueError("epochs and simple_heads must be >= 1, n_random_transitions >= 0")
+        if self.trajectory_selection not in ("first", "coverage"):
+            raise ValueError("trajectory_selection must be 'first' or 'coverage'")
+        if self.mcts_pool < 1:
+            raise ValueError("mcts_pool must be >= 1")
 
     def to_dict(self) -> dict[str, Any]:
         return _to_json(dataclasses.asdict(self))
@@ -464,8 +476,11 @@ class Settings:
 
     @property
     def label(self) -> str:
-        """The method's name in results: ``no_feedback``, ``full_access``, ``robust_20``, ..."""
+        """The method's name in results: ``no_feedback``, ``full_access``, ``robust_20``, ...,
+        ``advantage_20_coverage`` (trajectories chosen by coverage)."""
         if self.method in TRAJECTORY_METHODS:
+            if self.shaping.trajectory_selection == "coverage":
+                return f"{self.method}_{self.n_trajectories}_coverage"
             return f"{self.method}_{self.n_trajectories}"
         return self.method
 

@@ -268,6 +268,11 @@ def _labels_key(settings: Settings, seed: int) -> str:
         "max_episode_steps": settings.max_episode_steps,
         "mcts_c": settings.shaping.mcts_c,
         "mcts_max_trajectories": settings.shaping.mcts_max_trajectories,
+        **(
+            {"selection": "coverage", "pool": settings.shaping.mcts_pool}
+            if settings.shaping.trajectory_selection == "coverage"
+            else {}
+        ),
         "gamma": settings.bdqn.gamma,
         "feedback": settings.feedback.to_dict(),
         "seed": int(seed),
@@ -311,13 +316,14 @@ def labelled_trajectories(
     from games.mcts import MCTSSettings, generate_trajectories
 
     mcts_seed, label_seed = rng_seed.spawn(2)
+    coverage = settings.shaping.trajectory_selection == "coverage"
     env = make_mcts_env(settings)
     try:
         limit = env.spec.max_episode_steps if env.spec and env.spec.max_episode_steps else 200
         mcts = generate_trajectories(
             MCTSSettings(
                 game=settings.game,
-                k=k,
+                k=max(k, settings.shaping.mcts_pool) if coverage else k,
                 c=settings.shaping.mcts_c,
                 gamma=settings.bdqn.gamma,
                 max_steps=int(limit),
@@ -328,22 +334,55 @@ def labelled_trajectories(
         )
     finally:
         env.close()
+    shown = mcts.trajectories
+    if coverage:
+        shown = [mcts.trajectories[i] for i in select_by_coverage(mcts.trajectories, k)]
     if hasattr(feedback, "rng"):
         # The labelling randomness of this seed, independent of everything else in the run.
         saved_rng = feedback.rng
         feedback.rng = np.random.default_rng(label_seed)
-    saps = [s for t in mcts.trajectories for s in t]
+    saps = [s for t in shown for s in t]
     flat = feedback.label(saps)
     if hasattr(feedback, "rng"):
         feedback.rng = saved_rng
     labels, start = [], 0
-    for t in mcts.trajectories:
+    for t in shown:
         labels.append(flat[start : start + len(t)])
         start += len(t)
-    result = LabelledTrajectories(mcts.trajectories, labels, mcts.n_attempted)
+    result = LabelledTrajectories(shown, labels, mcts.n_attempted)
     if path is not None:
         _atomic_write(path, json.dumps(result.to_dict()))
     return result
+
+
+def select_by_coverage(trajectories: Sequence[Sequence[SAP]], k: int) -> list[int]:
+    """Greedy choice of at most ``k`` trajectories to show, by new coverage per pair shown.
+
+    Each pick is the trajectory whose pairs add the most distinct ``(state, action)`` pairs
+    not yet covered, per pair it shows (ties: the earlier one); picking stops after ``k`` or
+    when no trajectory adds a new pair. The first K of a choice of K' > K are the choice of K.
+
+    Returns
+    -------
+    indices : list of int
+        Into ``trajectories``, in the order chosen.
+    """
+    pairs = [{(s.state, s.action) for s in t} for t in trajectories]
+    covered: set = set()
+    chosen: list[int] = []
+    while len(chosen) < k:
+        best, best_gain = -1, 0.0
+        for i, t in enumerate(trajectories):
+            if i in chosen or not t:
+                continue
+            gain = len(pairs[i] - covered) / len(t)
+            if gain > best_gain:
+                best, best_gain = i, gain
+        if best < 0:
+            break
+        chosen.append(best)
+        covered |= pairs[best]
+    return chosen
 
 
 def _atomic_write(path: Path, text: str) -> None:

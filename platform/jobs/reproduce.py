@@ -97,7 +97,9 @@ def validate(settings: dict) -> dict:
     clean: dict = {"parts": _int_field(settings, "parts", RL_CHUNKS, 1, 256)}
     protocol = settings.get("protocol", "authors")
     if protocol not in PROTOCOLS:
-        raise SettingsError(f"settings.protocol must be one of {', '.join(PROTOCOLS)}, got {protocol!r}")
+        raise SettingsError(
+            f"settings.protocol must be one of {', '.join(PROTOCOLS)}, got {protocol!r}"
+        )
     clean["protocol"] = protocol
     for name in ("quick", "decoding"):
         value = settings.get(name, True)

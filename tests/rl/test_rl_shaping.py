@@ -189,3 +189,41 @@ def test_distinct_rows_weighted_by_their_counts_give_the_plain_mean():
     np.testing.assert_array_equal(errp[first][inverse], errp)
     value = np.sin(states[:, 0] * 1.3 + states[:, 1]) + actions * 0.7 - errp
     np.testing.assert_allclose((counts * value[first]).sum() / counts.sum(), value.mean())
+
+
+def test_coverage_selection_picks_new_pairs_per_pair_shown_and_stops_when_saturated():
+    from games.sap import SAP
+    from rl.shaping import select_by_coverage
+
+    def traj(*pairs):
+        return [SAP("maze", 0, i, s, a, s, "correct") for i, (s, a) in enumerate(pairs)]
+
+    long_loop = traj(((0, 0), 1), ((0, 1), 2), ((0, 0), 1), ((0, 1), 2), ((0, 0), 3))  # 3 new / 5
+    short = traj(((0, 0), 3), ((1, 0), 1))  # 2 new / 2
+    other = traj(((2, 2), 0), ((1, 2), 0), ((0, 2), 2))  # 3 new / 3
+    repeat = traj(((0, 0), 3), ((1, 0), 1))  # nothing new once `short` is shown
+    pool = [long_loop, short, other, repeat]
+    assert select_by_coverage(pool, 4) == [1, 2, 0]  # saturated after three
+    assert select_by_coverage(pool, 2) == [1, 2]  # the first K of a longer choice
+
+
+def test_coverage_selection_shows_fewer_pairs_than_the_first_k(tiny):
+    from rl.experiment import seed_streams
+    from rl.feedback import FlipOracle
+    from rl.settings import FeedbackSettings, ShapingSettings
+    from rl.shaping import labelled_trajectories
+
+    fb = FeedbackSettings(kind="flip_oracle", accuracy=0.8)
+    first = tiny(method="advantage", n_trajectories=5, feedback=fb)
+    coverage = first.replace(shaping=ShapingSettings(trajectory_selection="coverage", mcts_pool=20))
+    assert coverage.label == "advantage_5_coverage"
+    streams = seed_streams(0)
+    a = labelled_trajectories(
+        first, 0, FlipOracle(0.8, np.random.default_rng(0)), streams["labels"]
+    )
+    b = labelled_trajectories(
+        coverage, 0, FlipOracle(0.8, np.random.default_rng(0)), streams["labels"]
+    )
+    pairs = lambda data: {(s.state, s.action) for t in data.trajectories for s in t}  # noqa: E731
+    assert len(b.trajectories) <= 5 and b.n_saps <= a.n_saps
+    assert len(pairs(b)) / b.n_saps >= len(pairs(a)) / a.n_saps
