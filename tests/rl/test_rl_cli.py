@@ -57,3 +57,24 @@ def test_rl_command_runs_a_settings_file(tiny, tmp_path, capsys):
 def test_reproduce_parser():
     args = build_parser().parse_args(["reproduce", "--quick", "--out", "x"])
     assert isinstance(args, argparse.Namespace) and args.quick and args.out == "x"
+
+
+def test_rl_on_the_authors_protocol_prints_medians_and_completion_rate(capsys):
+    args = _args(
+        "--protocol", "authors", "--method", "no_feedback", "--seeds", "1",
+        "--max-episodes", "2", "--json", "--workers", "1",
+    )  # fmt: skip
+    assert args.func(args) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["protocol"] == "authors" and summary["n_runs"] == 1
+    assert summary["completion_rate"] == 0.0
+    assert {"median", "median_low", "median_high"} <= set(summary["complete_episode"])
+    assert summary["first_win_episode"]["mean"] is not None
+
+
+def test_reproduce_defaults_to_the_authors_protocol_and_checks_the_seed_list():
+    parser = build_parser()
+    args = parser.parse_args(["reproduce", "--out", "x", "--quick"])
+    assert args.protocol == "authors"
+    bad = parser.parse_args(["reproduce", "--out", "x", "--seed-list", "1,b"])
+    assert bad.func(bad) == 2
