@@ -101,6 +101,7 @@ def authors_shaping_experiments(
     max_episodes: int = AUTHORS_CAP,
     labels_cache: str | None = None,
     oracle_accuracy: float | None = 0.8,
+    trajectory_counts: Sequence[int] = (10, 20),
 ) -> list[Settings]:
     """Algorithm 2 (robust, K = 10 and 20), the primary variant (advantage, K = 10 and 20) and
     full access on the authors' protocol, every simulated subject; the ablations at K = 20
@@ -115,7 +116,7 @@ def authors_shaping_experiments(
         fb = FeedbackSettings(kind="simulated_subject", subject=subject)
         out.append(base.replace(method="full_access", feedback=fb, name=f"full access {subject}"))
         for method in ("robust", PRIMARY_METHOD):
-            for k in (10, 20):
+            for k in trajectory_counts:
                 out.append(
                     base.replace(
                         method=method, n_trajectories=k, feedback=fb, name=f"{method} {subject}"
@@ -174,6 +175,8 @@ class Plan:
     oracle_accuracy: float | None = None
     """Authors' protocol: also run robust and the primary variant (K = 20) on flip-oracle
     labels of this accuracy (None: not)."""
+    trajectory_counts: tuple[int, ...] = (10, 20)
+    """Authors' protocol: the K of robust and the primary variant."""
 
 
 FULL_PLAN = Plan()
@@ -205,14 +208,17 @@ AUTHORS_QUICK_PLAN = Plan(
     subjects=ROBUSTNESS_SUBJECTS,
     robustness_subjects=(),
     calibration=(0.8,),
+    decoding_subjects=ROBUSTNESS_SUBJECTS,
     decoding_actions=300,
     decoding_folds=5,
     max_episodes=300,
     quick=True,
+    trajectory_counts=(20,),
 )
 """``errp reproduce --quick``: 3 seeds x S02, S04 (full access, robust and the primary
-variant at K = 10 and 20, the primary with trajectories chosen by coverage), no feedback and
-full access at p = 0.8 beside the authors' runs, a 300-episode cap."""
+variant at K = 20, the primary with trajectories chosen by coverage), no feedback and full
+access at p = 0.8 beside the authors' runs, a 300-episode cap, the decoding table of the
+same two subjects."""
 
 
 def plan_for(protocol: str, quick: bool) -> Plan:
@@ -238,6 +244,7 @@ def experiments(plan: Plan, labels_cache: str | None = None) -> list[Settings]:
             max_episodes=plan.max_episodes,
             labels_cache=labels_cache,
             oracle_accuracy=plan.oracle_accuracy,
+            trajectory_counts=plan.trajectory_counts,
         )
     seeds = tuple(range(plan.n_seeds))
     shaping = ShapingSettings(labels_cache=labels_cache)
