@@ -367,6 +367,11 @@ class ShapingSettings:
     weight_decay: float = 1e-4
     """L2 penalty on the reward models' weights: the likelihood alone would drive Q_h to
     infinity on pairs whose labels all agree."""
+    baseline_fit: Literal["paper", "anchored"] = "paper"
+    """How Algorithm 2's baseline t is fitted: ``"paper"``, J2 over every transition of D and
+    D_R; ``"anchored"`` (beyond the paper), J2 without self-loop transitions (s' = s, wall
+    bumps) and t then shifted so that max V_B = 0 over the states seen (the terminal's
+    potential is 0: no bootstrap there). See rl/README.md, "What limits robust shaping"."""
     n_random_transitions: int = 2000
     """Size of D_R: reward-free transitions of a uniformly random policy from the start state
     (ten 200-step maze episodes), which give t(s) the state dynamics away from the labels."""
@@ -389,6 +394,8 @@ class ShapingSettings:
             raise ValueError(f"alpha must be > 0, got {self.alpha}")
         if self.epochs < 1 or self.simple_heads < 1 or self.n_random_transitions < 0:
             raise ValueError("epochs and simple_heads must be >= 1, n_random_transitions >= 0")
+        if self.baseline_fit not in ("paper", "anchored"):
+            raise ValueError("baseline_fit must be 'paper' or 'anchored'")
         if self.trajectory_selection not in ("first", "coverage"):
             raise ValueError("trajectory_selection must be 'first' or 'coverage'")
         if self.mcts_pool < 1:
@@ -479,9 +486,12 @@ class Settings:
         """The method's name in results: ``no_feedback``, ``full_access``, ``robust_20``, ...,
         ``advantage_20_coverage`` (trajectories chosen by coverage)."""
         if self.method in TRAJECTORY_METHODS:
+            label = f"{self.method}_{self.n_trajectories}"
+            if self.method in ("robust", "no_beta") and self.shaping.baseline_fit == "anchored":
+                label += "_anchored"
             if self.shaping.trajectory_selection == "coverage":
-                return f"{self.method}_{self.n_trajectories}_coverage"
-            return f"{self.method}_{self.n_trajectories}"
+                label += "_coverage"
+            return label
         return self.method
 
     def with_seeds(self, seeds: tuple[int, ...] | list[int]) -> Settings:

@@ -501,6 +501,8 @@ class RobustModel:
     t: StateMLP | None
     gamma: float
     info: dict[str, Any]
+    t_offset: float = 0.0
+    """Added to ``t`` everywhere (the anchored baseline's level, see :func:`fit_robust`)."""
 
     @torch.no_grad()
     def advantage_reward(
@@ -524,7 +526,7 @@ class RobustModel:
         x = self.q_h.encode(states)
         q = self.q_h(x)
         if self.t is not None:
-            q = q + self.t(x)
+            q = q + self.t(x) + self.t_offset
         return q
 
     @torch.no_grad()
@@ -655,6 +657,11 @@ def fit_robust(
         a_np = np.concatenate([actions, d_r[1]])
         ns_all = np.concatenate([next_states, d_r[2]])
         done_np = np.concatenate([terminated, d_r[3]]).astype(np.float32)
+        if settings.baseline_fit == "anchored":
+            # A self-loop (a wall bump, s' = s) asks (1 - gamma)(V_h + t) = -A_h of the
+            # residual, which drives t to ~|A_h| / (1 - gamma): fit J2 on moves only.
+            moves = np.any(s_all != ns_all, axis=1)
+            s_all, a_np, ns_all, done_np = s_all[moves], a_np[moves], ns_all[moves], done_np[moves]
         first, _, counts = _distinct(s_all, a_np, ns_all, done_np)
         a_all = torch.from_numpy(a_np[first])
         done_all = torch.from_numpy(done_np[first])
@@ -676,7 +683,21 @@ def fit_robust(
             p.requires_grad_(False)
         info["j2_l1"] = j2_losses[-1]
         info["n_random"] = int(len(d_r[1]))
-    return RobustModel(q_h, t_model, gamma, info)
+    model = RobustModel(q_h, t_model, gamma, info)
+    if t_model is not None and settings.baseline_fit == "anchored":
+        # The level of t is free in J2's optimum only up to the residuals; anchor it so the
+        # potential -V_B is 0 at its best state (max V_B = 0) and 0 at the terminal (no
+        # bootstrap there), so it can only pay for progress, not start everything ~V_B low.
+        seen = [
+            s
+            for s in {tuple(r) for r in np.concatenate([states, d_r[0]])}
+            if s not in (terminal or ())
+        ]
+        if seen:
+            v_b = model.q_b(np.asarray(seen, dtype=np.int64)).max(dim=1).values
+            model.t_offset = -float(v_b.max())
+            info["t_offset"] = model.t_offset
+    return model
 
 
 class SimpleModel:

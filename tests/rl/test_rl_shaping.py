@@ -227,3 +227,28 @@ def test_coverage_selection_shows_fewer_pairs_than_the_first_k(tiny):
     pairs = lambda data: {(s.state, s.action) for t in data.trajectories for s in t}  # noqa: E731
     assert len(b.trajectories) <= 5 and b.n_saps <= a.n_saps
     assert len(pairs(b)) / b.n_saps >= len(pairs(a)) / a.n_saps
+
+
+def test_anchored_baseline_skips_self_loops_and_puts_the_best_state_at_zero(tiny):
+    from rl.envs import state_nvec
+    from rl.experiment import seed_streams
+    from rl.shaping import fit_robust, labelled_trajectories, random_transitions, terminal_states
+
+    fb = FeedbackSettings(kind="flip_oracle", accuracy=1.0)
+    settings = tiny(method="robust", n_trajectories=3, feedback=fb)
+    anchored = settings.replace(shaping=ShapingSettings(baseline_fit="anchored", epochs=100))
+    assert anchored.label == "robust_3_anchored"
+    streams = seed_streams(0)
+    data = labelled_trajectories(
+        settings, 0, FlipOracle(1.0, np.random.default_rng(0)), streams["labels"]
+    )
+    d_r = random_transitions(settings, 300, np.random.default_rng(1))
+    model = fit_robust(
+        data, d_r, state_nvec(settings), 4, anchored.shaping, 0.95, 0,
+        terminal=terminal_states(settings),
+    )  # fmt: skip
+    states = np.unique(np.concatenate([s.reshape(-1, 2) for s in (d_r[0],)]), axis=0)
+    states = np.asarray([s for s in map(tuple, states) if s != (3, 4)])
+    v_b = model.q_b(states).max(dim=1).values
+    assert float(v_b.max()) == pytest.approx(0.0, abs=1e-5)
+    assert "t_offset" in model.info
