@@ -324,6 +324,21 @@ def make_figures(
         figs += _save(fig, out, "fig_complete_episodes")
         plt.close(fig)
 
+    oracle_runs = sorted(
+        (r for r in maze if _is_calibration(r)), key=lambda r: r.settings.feedback.accuracy
+    )
+    if oracle_runs:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        series = [("no feedback", nf, "black")] + [
+            (f"full access, p = {r.settings.feedback.accuracy:.2f}", [r], None) for r in oracle_runs
+        ]
+        _plot_curves(ax, series, length)
+        ax.set_title(
+            "Learning curves: full access by flip-oracle accuracy (mean, 1 sd)", fontsize=9
+        )
+        figs += _save(fig, out, "fig_calibration_curves")
+        plt.close(fig)
+
     if calib:
         fig, ax = plt.subplots(figsize=(6, 3.8))
         ps = sorted(v["accuracy"] for k, v in calib.items() if k.startswith("oracle_"))
