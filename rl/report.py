@@ -139,7 +139,14 @@ def aggregate(results: Sequence[Result]) -> dict[str, Any]:
         calibration = {
             "no_feedback": {
                 k: nf[k]
-                for k in ("complete_episode", "completion_rate", "n_runs", "n_censored", "cap")
+                for k in (
+                    "complete_episode",
+                    "complete_episode_completed_only",
+                    "completion_rate",
+                    "n_runs",
+                    "n_censored",
+                    "cap",
+                )
             },
             **calibration,
         }
