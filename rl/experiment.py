@@ -312,7 +312,10 @@ def make_shaper(
     if method == "full_access":
         if settings.protocol == "authors":
             return FullAccessShaper(
-                feedback, settings.shaping.full_access_penalty, replace_with=AUTHORS_ERRP_REWARD
+                feedback,
+                settings.shaping.full_access_penalty,
+                replace_with=AUTHORS_ERRP_REWARD,
+                label_terminal=settings.shaping.full_access_terminal,
             )
         return FullAccessShaper(feedback, settings.shaping.full_access_penalty)
     assert method in TRAJECTORY_METHODS

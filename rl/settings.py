@@ -329,6 +329,12 @@ class ShapingSettings:
     """Full access: reward added (negated) for each decoded ErrP. A tenth of the win reward,
     below the win's discounted value at the maze start (0.95**29 = 0.23), so penalties shape
     the path without making the target look worse than wandering."""
+    full_access_terminal: bool = False
+    """Full access on the authors' protocol: also show, and so label, the step that ends the
+    game (the win or the loss). False (default): only steps that do not end it, the reading
+    of their commented-out simulation block the issue prescribes; True: the block as it sits
+    in their loop, after the game-over branch, where an ErrP can replace the win's +1 (kept to
+    measure that reading, see rl/README.md)."""
     mcts_c: float = 0.5
     """UCB weight of the MCTS that generates the labelled trajectories (the paper: 0.5)."""
     mcts_max_trajectories: int = 10_000

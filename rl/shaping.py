@@ -116,16 +116,21 @@ class FullAccessShaper(Shaper):
     their script (the ErrP check sits in the "game not over" branch)."""
 
     def __init__(
-        self, feedback: FeedbackSource, penalty: float, replace_with: float | None = None
+        self,
+        feedback: FeedbackSource,
+        penalty: float,
+        replace_with: float | None = None,
+        label_terminal: bool = False,
     ) -> None:
         super().__init__()
         self.feedback = feedback
         self.penalty = float(penalty)
         self.replace_with = replace_with
+        self.label_terminal = label_terminal
         self.n_errp = 0
 
     def reward(self, sap: SAP, r_env: float, terminated: bool, episode: int) -> float:
-        if self.replace_with is not None and terminated:
+        if self.replace_with is not None and terminated and not self.label_terminal:
             return r_env
         errp = int(self.feedback.label([sap])[0])  # type: ignore[union-attr]
         self.n_errp += errp

@@ -163,6 +163,8 @@ def test_full_access_on_their_protocol_replaces_the_reward_on_steps_that_do_not_
     assert shaper.reward(sap, -0.04, False, 0) == -0.75
     assert shaper.reward(sap, 1.0, True, 0) == 1.0  # the winning step is not shown
     assert shaper.n_queries == 1 and shaper.n_errp == 1
+    literal = FullAccessShaper(Always(), penalty=0.1, replace_with=-0.75, label_terminal=True)
+    assert literal.reward(sap, 1.0, True, 0) == -0.75  # their block as placed: the win too
     lab = FullAccessShaper(Always(), penalty=0.1)
     assert lab.reward(sap, 0.0, True, 0) == pytest.approx(-0.1)
 
