@@ -79,11 +79,19 @@ def km_median_interval(
     if t.size == 0:
         return None, None
     rng = np.random.default_rng(seed)
-    medians = np.empty(n_resamples)
-    for b in range(n_resamples):
-        pick = rng.integers(t.size, size=t.size)
-        m = km_median(t[pick], e[pick])
-        medians[b] = np.inf if m is None else m
+    picks = rng.integers(t.size, size=(n_resamples, t.size))  # one resample per row
+    counts = np.zeros((n_resamples, t.size))
+    np.add.at(counts, (np.arange(n_resamples)[:, None], picks), 1.0)
+    # Kaplan-Meier of every resample at once: events and risk sets at each event time.
+    event_times = np.unique(t[e])
+    if event_times.size == 0:
+        return None, None
+    events = counts @ ((t[:, None] == event_times[None, :]) & e[:, None]).astype(float)
+    at_risk = counts @ (t[:, None] >= event_times[None, :]).astype(float)
+    factor = np.where(at_risk > 0, 1.0 - events / np.maximum(at_risk, 1.0), 1.0)
+    survival = np.cumprod(factor, axis=1)
+    below = survival <= 0.5
+    medians = np.where(below.any(axis=1), event_times[below.argmax(axis=1)], np.inf)
     alpha = (1.0 - level) / 2.0
     lo, hi = np.quantile(medians, [alpha, 1.0 - alpha], method="lower")
     return (None if np.isinf(lo) else float(lo)), (None if np.isinf(hi) else float(hi))
