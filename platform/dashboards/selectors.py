@@ -147,14 +147,23 @@ def reproduction_rows(result: dict) -> list[dict]:
     def stat(entry: dict | None, key: str):
         return (entry or {}).get(key)
 
-    def survival(entry: dict) -> dict:
+    def row(method: str, observer: str, entry: dict, label_accuracy) -> dict:
         ce = entry.get("complete_episode") or {}
         return {
+            "method": method,
+            "observer": observer,
+            "runs": entry.get("n_runs"),
+            "completed": entry.get("n_completed"),
+            "complete_episode_mean": ce.get("mean"),
+            "complete_episode_std": ce.get("std"),
             "complete_episode_median": ce.get("median"),
             "complete_episode_median_low": ce.get("median_low"),
             "complete_episode_median_high": ce.get("median_high"),
             "completion_rate": entry.get("completion_rate"),
             "cap": entry.get("cap"),
+            "queries_mean": stat(entry.get("queries"), "mean"),
+            "queries_std": stat(entry.get("queries"), "std"),
+            "label_accuracy_mean": label_accuracy,
         }
 
     from rl.report import METHOD_ORDER
@@ -166,52 +175,16 @@ def reproduction_rows(result: dict) -> list[dict]:
         methods, key=lambda m: (METHOD_ORDER.index(m) if m in METHOD_ORDER else 99, m)
     ):
         entry = methods[label]
-        rows.append(
-            {
-                "method": label,
-                "observer": "simulated subjects",
-                "runs": entry.get("n_runs"),
-                "completed": entry.get("n_completed"),
-                "complete_episode_mean": stat(entry.get("complete_episode"), "mean"),
-                "complete_episode_std": stat(entry.get("complete_episode"), "std"),
-                "queries_mean": stat(entry.get("queries"), "mean"),
-                "queries_std": stat(entry.get("queries"), "std"),
-                "label_accuracy_mean": stat(entry.get("label_accuracy"), "mean"),
-                **survival(entry),
-            }
-        )
+        accuracy = stat(entry.get("label_accuracy"), "mean")
+        rows.append(row(label, "simulated subjects", entry, accuracy))
     for entry in (result.get("oracle_shaping", {}) or {}).values():
-        rows.append(
-            {
-                "method": entry.get("method"),
-                "observer": f"flip oracle p = {entry.get('accuracy')}",
-                "runs": entry.get("n_runs"),
-                "completed": entry.get("n_completed"),
-                "complete_episode_mean": stat(entry.get("complete_episode"), "mean"),
-                "complete_episode_std": stat(entry.get("complete_episode"), "std"),
-                "queries_mean": stat(entry.get("queries"), "mean"),
-                "queries_std": stat(entry.get("queries"), "std"),
-                "label_accuracy_mean": entry.get("accuracy"),
-                **survival(entry),
-            }
-        )
+        observer = f"flip oracle p = {entry.get('accuracy')}"
+        rows.append(row(entry.get("method"), observer, entry, entry.get("accuracy")))
     calibration = result.get("calibration", {}) or {}
     for key in sorted(k for k in calibration if k.startswith("oracle_")):
         entry = calibration[key]
-        rows.append(
-            {
-                "method": "full_access",
-                "observer": f"flip oracle p = {entry.get('accuracy')}",
-                "runs": entry.get("n_runs"),
-                "completed": entry.get("n_completed"),
-                "complete_episode_mean": stat(entry.get("complete_episode"), "mean"),
-                "complete_episode_std": stat(entry.get("complete_episode"), "std"),
-                "queries_mean": stat(entry.get("queries"), "mean"),
-                "queries_std": stat(entry.get("queries"), "std"),
-                "label_accuracy_mean": entry.get("accuracy"),
-                **survival(entry),
-            }
-        )
+        observer = f"flip oracle p = {entry.get('accuracy')}"
+        rows.append(row("full_access", observer, entry, entry.get("accuracy")))
     return rows
 
 

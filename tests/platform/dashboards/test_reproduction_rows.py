@@ -1,0 +1,25 @@
+"""The RL dashboard's reproduction table is read from a reproduction's results.json."""
+
+import json
+from pathlib import Path
+
+from dashboards.selectors import reproduction_rows
+
+RESULTS = Path(__file__).resolve().parents[3] / "rl" / "results" / "authors-quick" / "results.json"
+
+
+def test_rows_carry_medians_intervals_and_completion_from_the_stored_results():
+    result = json.loads(RESULTS.read_text())
+    rows = {(r["method"], r["observer"]): r for r in reproduction_rows(result)}
+    primary = rows[("primary_20", "simulated subjects")]
+    entry = result["rl"]["maze"]["primary_20"]
+    assert primary["complete_episode_median"] == entry["complete_episode"]["median"]
+    assert primary["complete_episode_median_low"] == entry["complete_episode"]["median_low"]
+    assert primary["completion_rate"] == entry["completion_rate"] == 1.0
+    robust = rows[("robust_20", "simulated subjects")]
+    assert robust["complete_episode_median"] is None  # beyond the cap: shown as "> cap"
+    assert robust["cap"] == 300
+    calibration = rows[("full_access", "flip oracle p = 0.8")]
+    assert calibration["runs"] == 3
+    order = [r["method"] for r in reproduction_rows(result)]
+    assert order.index("no_feedback") < order.index("full_access") < order.index("robust_20")
