@@ -63,9 +63,9 @@ PROTOCOLS = ("errp-lab", "authors")
 PRIMARY_METHOD = "advantage"
 """Pre-registered (17 Dec 2026, before the grid below was run) as the primary variant of "beyond
 the paper" shaping: the advantage-only auxiliary reward ``r_a = Q_h(s,a) - max_a' Q_h(s,a')``.
-Why this one: it keeps the paper's soft-Q model of the labels and its beta schedule, has the
-same optimal policy as the paper's r_a (it differs from ``A_B`` by nothing: ``t`` cancels),
-and removes what limits robust shaping on ErrP Lab's maze -- the J2 baseline acting as a
+Why this one: it keeps the paper's soft-Q model of the labels and its beta schedule, has, for a
+fixed beta, the same optimal policy as the paper's r_a (it is ``A_B``, in which ``t``
+cancels, and differs from the paper's r_a by a potential difference), and removes what limits robust shaping on ErrP Lab's maze -- the J2 baseline acting as a
 pessimistic potential (``rl/README.md``). Its headline figure is reported as ``primary_<K>``
 beside every other method, win or lose; the grid is :data:`rl.reproduce.AUTHORS_FULL_PLAN`."""
 T = TypeVar("T")

@@ -519,7 +519,7 @@ class RobustModel:
     ) -> np.ndarray:
         """The advantage-only ``r_a = Q_B(s,a) - max_a' Q_B(s,a') = Q_h(s,a) - max_a' Q_h(s,a')``
         (``t(s)`` cancels), shape (N,); <= 0, and 0 exactly for the action the model of the
-        labels prefers. The same optimal policy as the paper's r_a for any beta: it is the
+        labels prefers. For a fixed beta the same optimal policy as the paper's r_a: it is the
         paper's r_a minus the potential difference ``V_B(s) - gamma V_B(s')``."""
         q = self.q_h(self.q_h.encode(states))
         a = torch.from_numpy(np.asarray(actions, dtype=np.int64))[:, None]
