@@ -54,7 +54,7 @@ def mturk_page(browser):
 @pytest.mark.django_db(transaction=True)
 def test_mturk_external_question_in_its_iframe(mturk_page, daphne_server):
     from studies.models import StudySession
-    from studies.testing import StudyDriver
+    from tests.browser.study_driver import StudyDriver
 
     page = mturk_page
     study = short_study("mturk")

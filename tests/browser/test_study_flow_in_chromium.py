@@ -55,7 +55,7 @@ def truth_key(study_session):
 @pytest.mark.django_db(transaction=True)
 def test_a_participant_takes_the_whole_study(page, daphne_server):
     from studies.models import MoveEvent, StudySession, SurveyResponse
-    from studies.testing import StudyDriver
+    from tests.browser.study_driver import StudyDriver
 
     study = short_study()
     driver = StudyDriver(page, daphne_server, study.slug)
@@ -91,13 +91,24 @@ def test_a_participant_takes_the_whole_study(page, daphne_server):
     assert main.count() == session.planned_moves()
     assert MoveEvent.objects.filter(session=session, phase="practice").count() == 2
     # Every move has the driver's key, but for moves already replaced when the driver polled
-    # (a loaded machine): no key was pressed for those (see StudyDriver.missed).
+    # (no key pressed) or when its key reached the page (a loaded machine; see
+    # StudyDriver.missed and .misdirected).
     unanswered = {
         (e.phase, e.instance, e.trial, e.move) for e in main.filter(response__isnull=True)
     }
-    assert unanswered <= driver.missed and len(driver.missed) <= main.count() // 10
+    # The move on screen when the tab was hidden is closed as interrupted: a key the driver
+    # sent for it after the page went hidden reached no trial (a hidden tab takes no keys).
+    interrupted = {(e.phase, e.instance, e.trial, e.move) for e in main.filter(interrupted=True)}
+    assert len(interrupted) == 1
+    assert unanswered - interrupted <= driver.missed | set(driver.misdirected)
+    assert len(driver.missed) + len(driver.misdirected) <= main.count() // 10
     answered = main.filter(response__isnull=False)
-    assert all(e.response_correct for e in answered)  # the driver pressed the oracle's key
+    unreliable = driver.unreliable()
+    assert all(  # the driver pressed the oracle's key
+        e.response_correct
+        for e in answered
+        if (e.phase, e.instance, e.trial, e.move) not in unreliable
+    )
     assert all(0 < e.latency_ms < 1000 for e in answered)
     assert SurveyResponse.objects.filter(session=session).count() == 2
     # Intervals as the server ordered them; the page showed each instance at its pace.

@@ -17,7 +17,7 @@ OUTAGE_S = 30.0
 @pytest.mark.django_db(transaction=True)
 def test_a_30_second_outage_mid_instance_loses_nothing(page, daphne_server):
     from studies.models import BatchReceipt, MoveEvent, Study, StudySession
-    from studies.testing import StudyDriver
+    from tests.browser.study_driver import StudyDriver
 
     study = Study.objects.create(
         slug="offline",
@@ -91,13 +91,14 @@ def test_a_30_second_outage_mid_instance_loses_nothing(page, daphne_server):
     moves = MoveEvent.objects.filter(session=session, phase="main")
     assert moves.count() == session.planned_moves() == shown_total
     # Every key pressed arrived, even offline: a move without a response is one the driver
-    # never pressed for (it was off the screen before the driver polled, on a loaded machine).
+    # never pressed for, or pressed for after it had gone (a loaded machine).
     unanswered = {
         (m.phase, m.instance, m.trial, m.move) for m in moves.filter(response__isnull=True)
     }
-    assert unanswered <= driver.missed, unanswered - driver.missed
-    assert len(driver.missed) <= shown_total // 10
-    missed = {(trial, move) for _, _, trial, move in driver.missed}
+    late = driver.missed | set(driver.misdirected)
+    assert unanswered <= late, unanswered - late
+    assert len(late) <= shown_total // 10
+    missed = {(trial, move) for _, _, trial, move in driver.unreliable()}
     for trial, move in shown_during:
         if (trial, move) not in missed:
             assert moves.get(trial=trial, move=move).response == "correct"

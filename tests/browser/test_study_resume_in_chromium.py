@@ -13,7 +13,7 @@ PROLIFIC = "PROLIFIC_PID=60c0ffee0000000000000042&STUDY_ID=resume&SESSION_ID=s1"
 @pytest.mark.django_db(transaction=True)
 def test_reload_mid_trial_and_second_device_resume(browser, daphne_server):
     from studies.models import MoveEvent, Participant, Study, StudySession
-    from studies.testing import StudyDriver
+    from tests.browser.study_driver import StudyDriver
 
     study = Study.objects.create(
         slug="resume",

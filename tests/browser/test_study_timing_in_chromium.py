@@ -4,7 +4,7 @@ with what the server stored.
 Ground truth comes from outside the study's code:
 
 - the onset of each move is found by an independent observer that samples the rendered
-  canvas after every frame (``studies.testing.OBSERVER_JS``) - the first frame whose pixels
+  canvas after every frame (``tests.browser.study_driver.OBSERVER_JS``) - the first frame whose pixels
   show the move;
 - each key is sent through the DevTools protocol with its ``timestamp`` set to that onset
   plus a known delay, so the browser's keydown ``event.timeStamp`` is the intended press time
@@ -31,7 +31,7 @@ pytestmark = [pytest.mark.browser, pytest.mark.integration, pytest.mark.slow]
 def test_stored_latencies_match_known_key_delays(page, daphne_server):
     from studies.maze import maze_spec
     from studies.models import MoveEvent, Study, StudySession
-    from studies.testing import StudyDriver, press_at
+    from tests.browser.study_driver import StudyDriver, press_at
 
     study = Study.objects.create(
         slug="timing",
@@ -49,7 +49,8 @@ def test_stored_latencies_match_known_key_delays(page, daphne_server):
     origin = page.evaluate("performance.timeOrigin")
     rng = random.Random(20200)
     planned: dict[tuple, float] = {}  # move -> delay (ms)
-    pressed: set[tuple] = set()
+    pressed: dict[tuple, float] = {}  # move -> the keydown's timeStamp (page ms)
+    intervals: dict[tuple, float] = {}  # move -> its interval (ms)
 
     def press_due_keys() -> None:
         observed = page.evaluate("window.__studyTest.observed")
@@ -61,9 +62,10 @@ def test_stored_latencies_match_known_key_delays(page, daphne_server):
                     d for d in driver.shown() if (d["instance"], d["trial"], d["move"]) == ident
                 )
                 planned[ident] = rng.uniform(150.0, shown["interval"] - 150.0)
+                intervals[ident] = shown["interval"]
             target = item["observed"] + planned[ident]
             if ident not in pressed and now_page >= target:
-                pressed.add(ident)
+                pressed[ident] = target
                 key = "j" if len(pressed) % 2 else "f"
                 press_at(cdp, key=key, epoch_ms=origin + target)
 
@@ -81,10 +83,29 @@ def test_stored_latencies_match_known_key_delays(page, daphne_server):
     keys = page.evaluate("window.__studyTest.keys")
     assert len(events) == session.planned_moves() == len(observed) == len(pressed)
 
-    errors, onset_errors, naive_errors = [], [], []
+    # A key the page handled after the move's window and its 100 ms grace had closed cannot
+    # be assigned (trial.js): on a loaded machine the harness can send a press that late.
+    # Such presses are told apart by when the page handled them, counted, and left out.
     handled = {round(k["ts"], 1): k["handled"] for k in keys}
+
+    def handled_at(ts: float) -> float:
+        """When the page's capture listener saw the key stamped ``ts`` (nearest, within 1 ms)."""
+        nearest = min(keys, key=lambda k: abs(k["ts"] - ts))
+        assert abs(nearest["ts"] - ts) < 1.0, (ts, nearest)
+        return nearest["handled"]
+
+    grace_ms = 100.0
+    late = {
+        ident
+        for ident, ts in pressed.items()
+        if handled_at(ts) > observed[ident]["observed"] + intervals[ident] + grace_ms
+    }
+    assert len(late) <= len(events) // 10, late
+    errors, onset_errors, naive_errors = [], [], []
     for ident, event in events.items():
         delay = planned[ident]
+        if ident in late:
+            continue
         assert event.response is not None, ident
         errors.append(float(event.latency_ms) - delay)
         onset_errors.append(event.onset_ms - observed[ident]["observed"])
@@ -94,6 +115,7 @@ def test_stored_latencies_match_known_key_delays(page, daphne_server):
     frame = 1000.0 / session.refresh_hz
     figures = {
         "moves": len(errors),
+        "late_presses_left_out": len(late),
         "error_mean_ms": statistics.fmean(errors),
         "error_sd_ms": statistics.stdev(errors),
         "error_max_abs_ms": max(abs(e) for e in errors),

@@ -1,5 +1,4 @@
-"""Drive the study page in a real browser (Playwright, sync API): for browser tests, demos and
-timing checks. Nothing here is imported by the app itself.
+"""Drive the study page in a real browser (Playwright, sync API), for the browser tests.
 
 :data:`OBSERVER_JS` is an init script that follows the study from outside, as a tool would:
 it logs every ``study:move-shown`` event and every keydown, and - independently of the
@@ -111,6 +110,12 @@ class StudyDriver:
         # machine can keep the driver from polling within one move interval): no key is
         # pressed for them, since a press would land on the move shown now.
         self.missed: set[tuple] = set()
+        # Presses that reached the page after the move they were meant for had gone (the
+        # harness was slower than one move interval between polling and pressing): the
+        # intended move -> the move whose window the key went down in (None: no move).
+        # Checked from the keydown's own timeStamp, so a test can tell harness delay from a
+        # study that lost or misassigned a key.
+        self.misdirected: dict[tuple, tuple | None] = {}
         page.add_init_script(OBSERVER_JS)
 
     @property
@@ -154,6 +159,24 @@ class StudyDriver:
 
     def wait_view_not(self, name: str, timeout: float = 30.0) -> None:
         self.wait_for(f"({VIEW_JS} || null) !== null && {VIEW_JS} !== {json.dumps(name)}", timeout)
+
+    def unreliable(self) -> set[tuple]:
+        """Moves whose stored response says nothing about the study: missed, or pressed late."""
+        landed = {m for m in self.misdirected.values() if m is not None}
+        return self.missed | set(self.misdirected) | landed
+
+    def _check_landing(self, ident: tuple) -> None:
+        """Find the move on screen when the last key went down (its ``event.timeStamp``); if it
+        is not ``ident``, record the press in :attr:`misdirected`."""
+        ts, shown = self.target.evaluate(
+            "[(window.__studyTest.keys.at(-1) || {}).ts, window.__studyTest.shown]"
+        )
+        landed = None
+        for detail in shown:
+            if ts is not None and detail["onset"] <= ts < detail["onset"] + detail["interval"]:
+                landed = (detail["phase"], detail["instance"], detail["trial"], detail["move"])
+        if landed != ident:
+            self.misdirected[ident] = landed
 
     def shown(self) -> list[dict]:
         return self.target.evaluate("window.__studyTest.shown")
@@ -226,6 +249,7 @@ class StudyDriver:
                     key = respond(detail)
                     if key:
                         page.keyboard.press(key)
+                        self._check_landing(ident)
             if on_tick is not None:
                 on_tick()
             page.wait_for_timeout(15)
