@@ -34,14 +34,25 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from eeg.published import PAPER_CV_AUC, PAPER_SUBJECTIVITY, PAPER_ZERO_SHOT  # noqa: E402
+
 PAPER = {
-    "cv_auc": {"maze": (0.89, 0.05), "catch": (0.83, 0.08), "wobble": (0.77, 0.09)},
-    "zero_shot": {("catch", "maze"): (0.8078, 0.022), ("wobble", "maze"): (0.693, 0.034),
-                  ("maze", "catch"): (0.790, 0.018), ("maze", "wobble"): (0.680, 0.018)},
-    "subjectivity": {"errp_mean": 0.73, "errp_std": 0.28, "non_errp_mean": 0.70, "non_errp_std": 0.14,
-                     "sap_errp": (0.75, 0.13), "sap_non_errp": (0.75, 0.07), "levene_p": 0.023,
-                     "omission_acc": 0.72, "commission_acc": 0.77, "top5_commission": 5, "top10_commission": 9},
-}  # fmt: skip
+    "cv_auc": PAPER_CV_AUC,
+    "zero_shot": PAPER_ZERO_SHOT,
+    "subjectivity": {
+        "errp_mean": PAPER_SUBJECTIVITY["per_user_mean"]["errp"],
+        "errp_std": PAPER_SUBJECTIVITY["per_user_std"]["errp"],
+        "non_errp_mean": PAPER_SUBJECTIVITY["per_user_mean"]["non_errp"],
+        "non_errp_std": PAPER_SUBJECTIVITY["per_user_std"]["non_errp"],
+        "sap_errp": PAPER_SUBJECTIVITY["per_sap"]["errp"],
+        "sap_non_errp": PAPER_SUBJECTIVITY["per_sap"]["non_errp"],
+        "levene_p": PAPER_SUBJECTIVITY["per_sap"]["levene_p"],
+        "omission_acc": PAPER_SUBJECTIVITY["accuracy"]["omission"],
+        "commission_acc": PAPER_SUBJECTIVITY["accuracy"]["commission"],
+        "top5_commission": PAPER_SUBJECTIVITY["top_commission"]["top5"],
+        "top10_commission": PAPER_SUBJECTIVITY["top_commission"]["top10"],
+    },
+}
 
 
 def _timeit(fn, repeat: int) -> list[float]:

@@ -213,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
             ),
         },
         "parts_note": "the rl job splits a sweep into settings.parts parts (default 8, "
-        "jobs.runners.RL_CHUNKS), each one batched computation; the first pair uses the "
+        "jobs.kinds.rl.RL_CHUNKS), each one batched computation; the first pair uses the "
         "default, the second as many parts as workers",
         "same_runs_everywhere": all(
             entry[key] == reference[key]

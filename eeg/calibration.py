@@ -39,12 +39,11 @@ from pathlib import Path
 
 import numpy as np
 
+from eeg.published import PAPER_CV_AUC
+
 __all__ = ["PAPER_CV_AUC", "CalibrationSettings", "calibrate_game", "main", "measure_level"]
 
 logger = logging.getLogger(__name__)
-
-PAPER_CV_AUC = {"maze": (0.89, 0.05), "catch": (0.83, 0.08), "wobble": (0.77, 0.09)}
-"""The paper's 10-fold within-game AUC, (mean, SD over its 5 subjects)."""
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from eeg.preprocessing import EpochSet
+from games.sap import paper_order
 
 __all__ = [
     "compare_pipelines",
@@ -40,7 +41,6 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 Sessions = Mapping[str, Mapping[str, EpochSet]]
-GAME_ORDER = ("maze", "catch", "wobble")
 
 
 def _known(ep: EpochSet) -> EpochSet:
@@ -162,7 +162,7 @@ def within_game(
             k: r[k]
             for k in ("auc", "auc_pooled", "sensitivity", "specificity", "n_epochs", "n_errors")
         }
-    games = sorted({g for s in per_subject.values() for g in s}, key=_game_key)
+    games = sorted({g for s in per_subject.values() for g in s}, key=paper_order)
     summary = {
         g: {
             m: _mean_std(per_subject[s][g][m] for s in per_subject if g in per_subject[s])
@@ -171,10 +171,6 @@ def within_game(
         for g in games
     }
     return {"n_splits": n_splits, "per_subject": per_subject, "summary": summary}
-
-
-def _game_key(g: str) -> tuple[int, str]:
-    return (GAME_ORDER.index(g) if g in GAME_ORDER else len(GAME_ORDER), g)
 
 
 def zero_shot(
@@ -222,7 +218,7 @@ def zero_shot(
                 te = _known(games[test_game])
                 auc = float(roc_auc_score(te.y, model.decision_function(te.X)))
             per_subject.setdefault(subject, {}).setdefault(train_game, {})[test_game] = auc
-    games = sorted({g for s in sessions.values() for g in s}, key=_game_key)
+    games = sorted({g for s in sessions.values() for g in s}, key=paper_order)
     matrix = {
         a: {
             b: _mean_std(
@@ -270,7 +266,7 @@ def grand_average(sessions: Sessions, *, channels: tuple[str, ...] = ("Fz", "Cz"
                 continue
             diff = ep.X[ep.y == 1][:, idx].mean(0) - ep.X[ep.y == 0][:, idx].mean(0)
             by_game.setdefault(game, {})[subject] = diff * 1e6
-    for game in sorted(by_game, key=_game_key):
+    for game in sorted(by_game, key=paper_order):
         subj = by_game[game]
         ga = np.mean(list(subj.values()), axis=0)
         neg = {c: _peak(times, ga[i], np.argmin, (0.15, 0.35)) for i, c in enumerate(present)}

@@ -200,16 +200,29 @@ def redis_process(port: int, run_dir: Path) -> ManagedProcess:
     return ManagedProcess("redis", argv, run_dir, ready=lambda: _redis_ping(port))
 
 
+def job_queues() -> tuple[str, ...]:
+    """The platform's job queues, from the module that owns them (``jobs.broker``)."""
+    if str(PLATFORM_DIR) not in sys.path:
+        sys.path.append(str(PLATFORM_DIR))  # appended: never ahead of the standard library
+    from jobs.broker import JOB_QUEUES
+
+    return JOB_QUEUES
+
+
 def worker_process(
     run_dir: Path,
     env: dict[str, str],
     *,
     name: str = "worker",
-    queues: str = "default,rl",
+    queues: str | None = None,
     concurrency: int = 1,
     ready_timeout: float = 60.0,
 ) -> ManagedProcess:
-    """A Celery worker of the platform's app, ready once it answers a control ping."""
+    """A Celery worker of the platform's app, ready once it answers a control ping.
+
+    ``queues``: comma-separated queue names (default: every job queue).
+    """
+    queues = queues or ",".join(job_queues())
     hostname = f"{name}-{os.getpid()}@%h"
     argv = [
         sys.executable, "-m", "celery", "-A", "config", "worker",

@@ -22,6 +22,7 @@ from errp.paths import REPO_ROOT, var_dir
 from errp.processes import (
     ManagedProcess,
     ProcessError,
+    job_queues,
     platform_env,
     port_is_open,
     redis_process,
@@ -110,16 +111,17 @@ def serve(args: argparse.Namespace) -> int:
             # starves decoder jobs (queue default). Two pool processes on default: a long
             # decoder job still leaves one for short tasks (the health round trip). Add
             # workers on other machines for more (README, "Lab jobs, workers and storage").
+            default_queue, rl_queue = job_queues()
             concurrency = int(os.environ.get("ERRP_WORKER_CONCURRENCY", "2"))
             rl_concurrency = int(os.environ.get("ERRP_RL_WORKER_CONCURRENCY", "1"))
             processes.append(
-                worker_process(run_dir, env, queues="default", concurrency=concurrency).start(
+                worker_process(run_dir, env, queues=default_queue, concurrency=concurrency).start(
                     timeout=90
                 )
             )
             processes.append(
                 worker_process(
-                    run_dir, env, name="worker-rl", queues="rl", concurrency=rl_concurrency
+                    run_dir, env, name="worker-rl", queues=rl_queue, concurrency=rl_concurrency
                 ).start(timeout=90)
             )
         processes.append(web_process(args.port, run_dir, env).start(timeout=60))

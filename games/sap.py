@@ -13,6 +13,15 @@ from typing import Literal
 Outcome = Literal["correct", "commission", "omission", "unknown"]
 OUTCOMES: tuple[str, ...] = ("correct", "commission", "omission", "unknown")
 GAMES: tuple[str, ...] = ("wobble", "catch", "maze")
+"""The games, in the order that fixes their marker codes (do not reorder)."""
+PAPER_GAME_ORDER: tuple[str, ...] = ("maze", "catch", "wobble")
+"""The games in the order the paper's tables and figures list them."""
+
+
+def paper_order(game: str) -> tuple[int, str]:
+    """Sort key putting games in :data:`PAPER_GAME_ORDER` (unknown names last, by name)."""
+    known = PAPER_GAME_ORDER.index(game) if game in PAPER_GAME_ORDER else len(PAPER_GAME_ORDER)
+    return (known, game)
 
 
 @dataclass(frozen=True)

@@ -344,7 +344,8 @@ def train_runs_authors(
     results : list of rl.experiment.RunResult, in the order of ``specs``
     """
     from rl.envs import make_env
-    from rl.experiment import RunResult, make_shaper, seed_streams
+    from rl.methods import make_shaper, seed_streams
+    from rl.result import RunResult
 
     if feedback is not None and len(specs) != 1:
         raise ValueError("an explicit feedback source observes one run, not a batch")

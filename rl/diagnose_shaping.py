@@ -24,8 +24,8 @@ import logging
 
 import numpy as np
 
-from rl.experiment import seed_streams
 from rl.feedback import make_feedback
+from rl.methods import seed_streams
 from rl.settings import FeedbackSettings, Settings
 from rl.shaping import (
     SimpleModel,

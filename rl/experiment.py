@@ -19,9 +19,6 @@ run that has not completed after ``max_episodes`` is reported as not completed.
 
 from __future__ import annotations
 
-import csv
-import dataclasses
-import json
 import logging
 import time
 from collections.abc import Callable, Sequence
@@ -35,218 +32,34 @@ import torch
 from games.sap import SAP
 from rl.bdqn import BDQN
 from rl.buffers import BatchedReplayBuffer
-from rl.envs import make_env, rounds_to_win, state_nvec
-from rl.feedback import FeedbackSource, make_feedback
-from rl.settings import TRAJECTORY_METHODS, Settings
-from rl.shaping import (
-    FullAccessShaper,
-    NoShaping,
-    RewardModelShaper,
-    Shaper,
-    SimpleModel,
-    fit_robust,
-    labelled_trajectories,
-    random_transitions,
-    terminal_states,
-)
-from rl.survival import complete_episode_summary
+from rl.envs import make_env, rounds_to_win
+from rl.feedback import FeedbackSource
+from rl.methods import FULL_ACCESS_FRESH_EPOCHS, make_shaper, seed_streams
+from rl.result import RESULT_FORMAT, Result, RunResult, write_episodes_csv
+from rl.settings import Settings
+from rl.shaping import Shaper
+
+# Re-exported: what callers of rl.experiment have always found here (one definition each,
+# in rl.result and rl.methods).
+__all__ = [
+    "FULL_ACCESS_FRESH_EPOCHS",
+    "RESULT_FORMAT",
+    "Result",
+    "RunResult",
+    "make_shaper",
+    "seed_streams",
+    "train",
+    "train_json",
+    "train_runs",
+    "write_episodes_csv",
+]
 
 logger = logging.getLogger(__name__)
 
-RESULT_FORMAT = "errp-rl-result/v1"
-FULL_ACCESS_FRESH_EPOCHS = 16
-"""Full access with a simulated subject: fresh EEG epochs per distinct pair before its
-decoded labels are re-drawn (see :class:`rl.feedback.SimulatedSubjectFeedback`)."""
 
 ProgressFn = Callable[[int], None]
 
 
-# --------------------------------------------------------------------------- results
-@dataclass
-class RunResult:
-    """What one seed of one experiment measured.
-
-    Attributes
-    ----------
-    seed : int
-    returns, successes, steps, success_rate, queries : list
-        Per episode: environment return, success (bool), steps, success rate after it,
-        cumulative queries after it (before-training queries included).
-    complete_episode : int or None
-        First episode (1-based) with success rate 1; None when the run did not complete.
-    queries : int
-        Every label asked of the observer (trajectory labels + queries during training).
-    queries_before_training : int
-        Labels of the trajectories given before training (trajectory methods).
-    env_steps : int
-    wall_time_s : float
-        Wall time of this run's share (labelling + reward fitting + its training steps).
-    info : dict
-        Method details: label accuracy, reward model losses, MCTS attempts, ...
-    """
-
-    seed: int
-    returns: list[float] = field(default_factory=list)
-    successes: list[bool] = field(default_factory=list)
-    steps: list[int] = field(default_factory=list)
-    success_rate: list[float] = field(default_factory=list)
-    queries_per_episode: list[int] = field(default_factory=list)
-    complete_episode: int | None = None
-    queries: int = 0
-    queries_before_training: int = 0
-    env_steps: int = 0
-    wall_time_s: float = 0.0
-    info: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def completed(self) -> bool:
-        return self.complete_episode is not None
-
-    @property
-    def n_episodes(self) -> int:
-        return len(self.returns)
-
-    @property
-    def first_win_episode(self) -> int | None:
-        """First episode (1-based) that was a success; None if none was."""
-        return next((e + 1 for e, won in enumerate(self.successes) if won), None)
-
-    def to_dict(self) -> dict[str, Any]:
-        data = dataclasses.asdict(self)
-        data["completed"] = self.completed
-        return data
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> RunResult:
-        data = {k: v for k, v in data.items() if k != "completed"}
-        return cls(**data)
-
-
-def _stats(values: Sequence[float]) -> dict[str, float | None]:
-    if not values:
-        return {"mean": None, "std": None}
-    arr = np.asarray(values, dtype=float)
-    return {"mean": float(arr.mean()), "std": float(arr.std())}
-
-
-@dataclass
-class Result:
-    """The runs of one :class:`~rl.settings.Settings` (one per seed) and their summary."""
-
-    settings: Settings
-    runs: list[RunResult]
-    wall_time_s: float = 0.0
-
-    def summary(self) -> dict[str, Any]:
-        """The complete episode as survival data, and means over seeds (``ddof=0``).
-
-        ``complete_episode``: ``median`` is the Kaplan-Meier median (runs not complete by the
-        cap are censored there, :mod:`rl.survival`), ``median_low`` / ``median_high`` its
-        bootstrap 95 % interval (None: beyond the cap); ``mean`` / ``std`` count censored runs
-        at the cap (a lower bound, flagged by ``n_censored``). ``completion_rate``: share of
-        runs complete within the cap. ``complete_episode_completed`` averages the completed
-        runs only. ``first_win_episode``: the first won episode (runs that never won count
-        at the cap).
-        """
-        cap = self.settings.max_episodes
-        complete = [r.complete_episode if r.completed else cap for r in self.runs]
-        done = [r.complete_episode for r in self.runs if r.completed]
-        survival = complete_episode_summary([r.complete_episode for r in self.runs], cap)
-        first_wins = [r.first_win_episode or cap for r in self.runs]
-        return {
-            "label": self.settings.label,
-            "protocol": self.settings.protocol,
-            "feedback": self.settings.feedback.label,
-            "n_runs": len(self.runs),
-            "n_completed": len(done),
-            "n_censored": len(self.runs) - len(done),
-            "cap": cap,
-            "completion_rate": survival["completion_rate"],
-            "complete_episode": {
-                **_stats(complete),
-                "median": survival["median"],
-                "median_low": survival["median_low"],
-                "median_high": survival["median_high"],
-            },
-            "complete_episode_completed": _stats(done),
-            "first_win_episode": {
-                **_stats(first_wins),
-                "median": float(np.median(first_wins)) if first_wins else None,
-            },
-            "queries": _stats([r.queries for r in self.runs]),
-            "queries_before_training": _stats([r.queries_before_training for r in self.runs]),
-            "env_steps": _stats([r.env_steps for r in self.runs]),
-            "final_success_rate": _stats(
-                [r.success_rate[-1] if r.success_rate else 0.0 for r in self.runs]
-            ),
-            "wall_time_s": self.wall_time_s,
-        }
-
-    def curves(self, length: int | None = None) -> dict[str, np.ndarray]:
-        """Success-rate curves (n_runs, length); a run that stopped at its complete
-        episode keeps its final success rate (1) afterwards, a censored run its last value."""
-        length = length or max((r.n_episodes for r in self.runs), default=0)
-        out = np.zeros((len(self.runs), length))
-        for i, r in enumerate(self.runs):
-            sr = np.asarray(r.success_rate[:length], dtype=float)
-            out[i, : len(sr)] = sr
-            if len(sr) < length:
-                out[i, len(sr) :] = sr[-1] if len(sr) else 0.0
-        return {"success_rate": out}
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "format": RESULT_FORMAT,
-            "settings": self.settings.to_dict(),
-            "summary": self.summary(),
-            "runs": [r.to_dict() for r in self.runs],
-            "wall_time_s": self.wall_time_s,
-        }
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> Result:
-        if data.get("format") != RESULT_FORMAT:
-            raise ValueError(f"not an RL result (format={data.get('format')!r})")
-        return cls(
-            Settings.from_dict(data["settings"]),
-            [RunResult.from_dict(r) for r in data["runs"]],
-            float(data.get("wall_time_s", 0.0)),
-        )
-
-    def write(self, out_dir: str | Path) -> Path:
-        """Write ``settings.json``, ``result.json`` (summary + every run) and
-        ``episodes.csv`` (one row per seed and episode) into ``out_dir``."""
-        out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "settings.json").write_text(self.settings.to_json())
-        (out / "result.json").write_text(json.dumps(self.to_dict()))
-        write_episodes_csv(self.runs, out / "episodes.csv", self.settings.label)
-        return out
-
-
-def write_episodes_csv(runs: Sequence[RunResult], path: Path, label: str) -> None:
-    with open(path, "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(
-            ["method", "seed", "episode", "return", "success", "steps", "success_rate", "queries"]
-        )
-        for r in runs:
-            for e in range(r.n_episodes):
-                writer.writerow(
-                    [
-                        label,
-                        r.seed,
-                        e + 1,
-                        f"{r.returns[e]:.6g}",
-                        int(r.successes[e]),
-                        r.steps[e],
-                        f"{r.success_rate[e]:.6g}",
-                        r.queries_per_episode[e],
-                    ]
-                )
-
-
-# --------------------------------------------------------------------------- set-up
 @dataclass
 class _Run:
     settings: Settings
@@ -263,114 +76,6 @@ class _Run:
     steps_since_sample: int = 0
     done: bool = False
     started: float = 0.0
-
-
-def seed_streams(seed: int) -> dict[str, np.random.SeedSequence]:
-    names = ("env", "buffer", "feedback", "labels", "random_transitions", "reward_model", "simple")
-    return dict(
-        zip(names, np.random.SeedSequence([int(seed), 20210]).spawn(len(names)), strict=True)
-    )
-
-
-AUTHORS_ERRP_REWARD = -0.75
-"""Full access on the authors' protocol: the reward of a step whose label is an ErrP (their
-``reward = -0.75``, the value of their invalid move)."""
-
-
-_NO_RANDOM_TRANSITIONS = (
-    np.zeros((0, 2), np.int64),
-    np.zeros(0, np.int64),
-    np.zeros((0, 2), np.int64),
-    np.zeros(0, np.float32),
-)
-
-
-def _gamma(settings: Settings) -> float:
-    """The agent's discount under the settings' protocol (r_a and J2 use it)."""
-    return settings.authors.gamma if settings.protocol == "authors" else settings.bdqn.gamma
-
-
-def make_shaper(
-    settings: Settings, seed: int, n_actions: int, feedback: FeedbackSource | None = None
-) -> Shaper:
-    """The shaping of ``settings.method`` for one seed (labelling and reward fitting
-    included, for the trajectory methods).
-
-    ``feedback``, when given, is the observer instead of the one ``settings.feedback``
-    describes (a live rig source: :mod:`rig.live_train`)."""
-    streams = seed_streams(seed)
-    method = settings.method
-    if method == "no_feedback":
-        return NoShaping()
-    fresh = FULL_ACCESS_FRESH_EPOCHS if method == "full_access" else None
-    if feedback is None:
-        feedback = make_feedback(
-            settings.feedback,
-            np.random.default_rng(streams["feedback"]),
-            fresh_epochs_per_pair=fresh,
-        )
-    if method == "full_access":
-        if settings.protocol == "authors":
-            return FullAccessShaper(
-                feedback,
-                settings.shaping.full_access_penalty,
-                replace_with=AUTHORS_ERRP_REWARD,
-                label_terminal=settings.shaping.full_access_terminal,
-            )
-        return FullAccessShaper(feedback, settings.shaping.full_access_penalty)
-    assert method in TRAJECTORY_METHODS
-    data = labelled_trajectories(settings, seed, feedback, streams["labels"])
-    nvec = state_nvec(settings)
-    model_seed = int(streams["reward_model"].generate_state(1)[0])
-    info: dict[str, Any] = {
-        "n_trajectories": len(data.trajectories),
-        "n_labelled": data.n_saps,
-        "label_accuracy": data.label_accuracy(),
-        "mcts_attempted": data.n_attempted,
-    }
-    if method == "simple":
-        model = SimpleModel(nvec, n_actions, settings.shaping, model_seed).fit(
-            data, np.random.default_rng(streams["simple"])
-        )
-        info.update(model.info)
-        shaper: Shaper = RewardModelShaper(model.aux_reward, settings.shaping, True, feedback)
-    elif method == "advantage":
-        robust = fit_robust(
-            data,
-            _NO_RANDOM_TRANSITIONS,  # t cancels in the advantage: J2 is not fitted
-            nvec,
-            n_actions,
-            settings.shaping,
-            _gamma(settings),
-            model_seed,
-            use_baseline=False,
-            terminal=terminal_states(settings),
-        )
-        info.update(robust.info)
-        shaper = RewardModelShaper(robust.advantage_reward, settings.shaping, True, feedback)
-    else:
-        d_r = random_transitions(
-            settings,
-            settings.shaping.n_random_transitions,
-            np.random.default_rng(streams["random_transitions"]),
-        )
-        robust = fit_robust(
-            data,
-            d_r,
-            nvec,
-            n_actions,
-            settings.shaping,
-            _gamma(settings),
-            model_seed,
-            use_baseline=method != "no_baseline",
-            terminal=terminal_states(settings),
-        )
-        info.update(robust.info)
-        shaper = RewardModelShaper(
-            robust.aux_reward, settings.shaping, method != "no_beta", feedback
-        )
-    shaper.info = info
-    return shaper
 
 
 # --------------------------------------------------------------------------- training

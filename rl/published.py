@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from eeg.published import PAPER_CV_AUC, zero_shot_arrow_keys
+
 AUTHORS_RUNS: dict[str, tuple[int, ...]] = {
     "no_feedback": (135, 178, 139, 240, 162),
     "0.50": (931, 623, 332, 313, 540),
@@ -64,3 +66,8 @@ PAPER_RL: dict[str, object] = {
 """The paper's RL claims: robust shaping completes 2.25x faster than no feedback with 75.56 %
 fewer queries than full access; its queries table per subject (full access vs the proposed
 method)."""
+
+
+PAPER_DECODING: dict[str, dict] = {"cv_auc": PAPER_CV_AUC, "zeroshot_auc": zero_shot_arrow_keys()}
+"""The paper's decoding figures as the reproduction's ``results.json`` carries them (from
+:mod:`eeg.published`)."""

@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from rl.experiment import Result, RunResult
-from rl.published import AUTHORS_RUNS, PAPER_RL, authors_summary
+from rl.published import AUTHORS_RUNS, PAPER_DECODING, PAPER_RL, authors_summary
+from rl.result import Result, RunResult
 from rl.settings import PRIMARY_METHOD
 from rl.survival import complete_episode_summary, speed_up
 
@@ -426,7 +426,6 @@ def write_report(
     out: Path, results: Sequence[Result], decoding: dict[str, Any], meta: dict[str, Any]
 ) -> dict[str, Any]:
     """Write ``results.json``, ``report.md`` and the figures into ``out``; returns the JSON."""
-    from rl.reproduce import PAPER_DECODING
 
     agg = aggregate(results)
     head = headline(agg["rl"])

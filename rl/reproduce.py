@@ -45,17 +45,6 @@ ROBUSTNESS_SUBJECTS = ("S02", "S04")
 """The two subjects of the robustness and ablation comparison (the paper used two of its
 subjects, 02 and 07). Fixed before any run, not chosen by outcome."""
 CALIBRATION_ACCURACIES = (0.6, 0.7, 0.8, 0.9)
-PAPER_DECODING = {
-    "cv_auc": {"maze": (0.89, 0.05), "catch": (0.83, 0.08), "wobble": (0.77, 0.09)},
-    "zeroshot_auc": {
-        "catch->maze": (0.81, 0.02),
-        "wobble->maze": (0.69, 0.03),
-        "maze->catch": (0.79, 0.02),
-        "maze->wobble": (0.68, 0.02),
-    },
-}
-
-
 # --------------------------------------------------------------------------- authors' protocol
 AUTHORS_CALIBRATION_SEEDS = tuple(range(20))
 """Pre-registered (17 Dec 2026, before any run): seeds 0-19 for each calibration condition
@@ -396,8 +385,8 @@ def decoding_summary(
 def _labels_worker(settings_dicts: list[dict[str, Any]]) -> list[dict[str, Any]]:
     import torch
 
-    from rl.experiment import seed_streams
     from rl.feedback import make_feedback
+    from rl.methods import seed_streams
     from rl.shaping import labelled_trajectories
 
     torch.set_num_threads(1)

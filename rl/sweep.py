@@ -15,6 +15,7 @@ parent, which shows a tqdm bar with an ETA, or calls ``progress`` for a custom d
 
 from __future__ import annotations
 
+import json
 import logging
 import multiprocessing as mp
 import os
@@ -61,19 +62,52 @@ def _worker(
 
 
 def plan_chunks(
-    settings_list: Sequence[Settings], workers: int, max_members: int = MAX_MEMBERS
+    settings_list: Sequence[Settings],
+    workers: int,
+    max_members: int = MAX_MEMBERS,
+    *,
+    share_labels: bool = False,
 ) -> list[list[tuple[int, int]]]:
     """Chunks of ``(settings index, seed)``: one batched computation each.
 
-    Runs are grouped by ``batch_key``; each group is dealt round-robin (longest expected
-    first: no-feedback runs before feedback ones) into at least ``workers`` chunks, so every
-    process gets a similar mix, and into chunks of at most ``max_members`` runs.
+    Runs are grouped by ``batch_key`` (runs that can share a batched computation).
+
+    - Without ``share_labels``, each group is dealt round-robin (longest expected first:
+      no-feedback runs before feedback ones) into at least ``workers`` chunks, so every
+      process gets a similar mix, and into chunks of at most ``max_members`` runs.
+    - With ``share_labels``, the runs of the trajectory methods that label the same MCTS
+      trajectories (one observer and seed: robust_10, robust_20, simple, no-baseline, ...)
+      stay in one chunk, so a process (or a platform job's part) that shares no folder with
+      the others labels them once. Label groups are dealt greedily, largest first, into the
+      chunk with the fewest runs; at most ``workers`` chunks per batch group, more only
+      where ``max_members`` needs them, never more than there are label groups.
     """
+    from rl.settings import TRAJECTORY_METHODS
+
+    if share_labels:
+        by_batch: dict[str, dict[tuple, list[tuple[int, int]]]] = {}
+        for index, s in enumerate(settings_list):
+            for seed in s.seeds:
+                if s.method in TRAJECTORY_METHODS:
+                    key = ("labels", json.dumps(s.feedback.to_dict(), sort_keys=True), seed)
+                else:
+                    key = ("own", index, seed)
+                by_batch.setdefault(s.batch_key(), {}).setdefault(key, []).append((index, seed))
+        chunks: list[list[tuple[int, int]]] = []
+        for by_labels in by_batch.values():
+            total = sum(len(runs) for runs in by_labels.values())
+            n = min(max(workers, -(-total // max_members)), len(by_labels))
+            bins: list[list[tuple[int, int]]] = [[] for _ in range(n)]
+            for _key, runs in sorted(by_labels.items(), key=lambda kv: (-len(kv[1]), str(kv[0]))):
+                min(bins, key=len).extend(runs)
+            chunks.extend(sorted(b) for b in bins if b)
+        return chunks
+
     groups: dict[str, list[tuple[int, int]]] = {}
     for i, s in enumerate(settings_list):
         for seed in s.seeds:
             groups.setdefault(s.batch_key(), []).append((i, seed))
-    chunks: list[list[tuple[int, int]]] = []
+    chunks = []
     for runs in groups.values():
         runs.sort(key=lambda r: (settings_list[r[0]].method != "no_feedback", r[0], r[1]))
         n_chunks = max(workers, -(-len(runs) // max_members))
@@ -108,7 +142,8 @@ def run_sweep(
     description : str
         Label of the bar.
     """
-    from rl.experiment import Result, RunResult, train_runs
+    from rl.experiment import train_runs
+    from rl.result import Result, RunResult
 
     settings_list = list(settings_list)
     workers = workers or default_workers()
@@ -170,9 +205,6 @@ def run_sweep(
     if bar is not None:
         bar.close()
     wall = time.perf_counter() - started
-    results = []
-    for i, s in enumerate(settings_list):
-        runs = [outputs[(i, seed)] for seed in s.seeds]
-        results.append(Result(s, runs, sum(r.wall_time_s for r in runs)))
+    results = Result.gather(settings_list, ((i, run) for (i, _), run in outputs.items()))
     logger.info("sweep of %d experiments (%d runs) in %.1f s", len(results), len(outputs), wall)
     return results

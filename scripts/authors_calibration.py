@@ -29,9 +29,9 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=None, help="processes (default: CPUs)")
     args = parser.parse_args()
 
-    from rl.experiment import Result
     from rl.report import write_report
     from rl.reproduce import authors_calibration_experiments
+    from rl.result import Result
     from rl.sweep import run_sweep
 
     out = Path(args.out)

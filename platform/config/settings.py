@@ -34,6 +34,7 @@ if str(REPO_ROOT) not in sys.path:  # the science packages (games, eeg, rl) live
     sys.path.insert(0, str(REPO_ROOT))
 
 from errp.paths import var_dir  # noqa: E402
+from jobs.broker import DEFAULT_QUEUE  # noqa: E402
 
 VAR_DIR = var_dir()
 
@@ -222,9 +223,10 @@ CELERY_RESULT_ACCEPT_CONTENT = ["json"]
 CELERY_TASK_ACKS_LATE = True  # a task is acknowledged after it ran, so a dead worker's is redone
 CELERY_TASK_REJECT_ON_WORKER_LOST = True
 CELERY_WORKER_PREFETCH_MULTIPLIER = 1  # long jobs: do not hoard tasks another worker could run
-CELERY_TASK_DEFAULT_QUEUE = "default"
-# Queues: each job is sent to "default" or "rl" by its kind (jobs.services.QUEUE_OF_KIND), so
-# a long RL sweep waits in its own queue and decoder jobs are not stuck behind it.
+# Queues (jobs.broker owns their names): each job is sent to its kind's queue
+# (jobs.kinds.JobKind.queue), so a long RL sweep waits in its own queue and decoder jobs are
+# not stuck behind it.
+CELERY_TASK_DEFAULT_QUEUE = DEFAULT_QUEUE
 CELERY_TASK_TRACK_STARTED = True
 CELERY_RESULT_EXPIRES = 24 * 3600
 CELERY_BROKER_CONNECTION_RETRY_ON_STARTUP = True

@@ -44,25 +44,17 @@ def check_redis() -> dict:
     return {"version": info.get("redis_version"), "port": info.get("tcp_port")}
 
 
-JOB_QUEUES = ("default", "rl")
-"""The queues jobs are sent to (``jobs.models.Job.queue``); each needs a consumer."""
-
-
 def check_workers() -> dict:
-    from config.celery import app
+    from jobs.broker import JOB_QUEUES, inspect_workers
 
-    # A fresh connection, not the pool's: a pooled one may be dead after a Redis restart.
-    with app.connection_for_write() as connection:
-        replies = app.control.ping(timeout=1.0, connection=connection) or []
-        names = sorted(name for reply in replies for name in reply)
-        if not names:
-            return {"ok": False, "error": "no Celery worker answered within 1 s", "workers": []}
-        inspect = app.control.inspect(destination=names, timeout=1.0, connection=connection)
-        active = inspect.active_queues() or {}
-    consumed = {queue["name"] for queues in active.values() for queue in queues or []}
+    replies = inspect_workers(timeout=1.0, details=False)
+    names = replies["names"]
+    if not names:
+        return {"ok": False, "error": "no Celery worker answered within 1 s", "workers": []}
+    consumed = {queue for queues in replies["queues"].values() for queue in queues}
     report = {"workers": names, "queues": {q: q in consumed for q in JOB_QUEUES}}
     missing = [q for q in JOB_QUEUES if q not in consumed]
-    if missing and active:  # workers that did not answer the inspect are not counted out
+    if missing and replies["queues"]:  # workers that did not answer the inspect are not counted
         report.update(ok=False, error=f"no worker consumes the queue {', '.join(missing)}")
     return report
 

@@ -7,16 +7,9 @@ as CSV alike.
 
 from __future__ import annotations
 
+from eeg.published import PAPER_CV_AUC, PAPER_ZERO_SHOT
+from games.sap import paper_order
 from jobs.models import Job
-
-GAME_ORDER = ("maze", "catch", "wobble")
-PAPER_CV_AUC = {"maze": (0.89, 0.05), "catch": (0.83, 0.08), "wobble": (0.77, 0.09)}
-PAPER_ZERO_SHOT = {
-    ("catch", "maze"): (0.81, 0.02),
-    ("wobble", "maze"): (0.69, 0.03),
-    ("maze", "catch"): (0.79, 0.02),
-    ("maze", "wobble"): (0.68, 0.02),
-}
 
 
 def latest_job(kind: str) -> Job | None:
@@ -35,7 +28,7 @@ def decoding_results() -> tuple[Job | None, dict | None]:
 
 
 def _ordered(games) -> list[str]:
-    return sorted(games, key=lambda g: (GAME_ORDER.index(g) if g in GAME_ORDER else 99, g))
+    return sorted(games, key=paper_order)
 
 
 def decoding_summary_rows(result: dict) -> list[dict]:
@@ -225,17 +218,6 @@ def rl_rows(experiments: list[dict]) -> list[dict]:
 
 
 # --------------------------------------------------------------------------- subjectivity
-PAPER_SUBJECTIVITY = {
-    "per_user_std": {"errp": 0.28, "non_errp": 0.14},
-    "per_sap": {"errp": (0.75, 0.13), "non_errp": (0.75, 0.07), "levene_p": 0.023},
-    "accuracy": {"commission": 0.77, "omission": 0.72},
-    "top_commission": {"top5": 5, "top10": 9},
-    "saps": {"commission": 37, "omission": 34},
-}
-"""The paper's Maze subjectivity figures (12 subjects; section "Analysis of the dependence
-and subjectivity of errors"), printed beside ours, never in their place."""
-
-
 def subjectivity_results() -> tuple[Job | None, dict | None]:
     """The newest finished subjectivity job and its result."""
     job = latest_job(Job.Kind.SUBJECTIVITY)

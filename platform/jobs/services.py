@@ -10,27 +10,31 @@ again, and a job never stays "running" forever (:func:`job_reap_stale`).
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
+import mimetypes
 import secrets
+import shutil
 import time
+from collections.abc import Sequence
 from datetime import timedelta
+from pathlib import Path
 
+import redis
 from asgiref.sync import async_to_sync
+from channels.layers import get_channel_layer
+from django.conf import settings as django_settings
 from django.db import transaction
+from django.db.models import Avg, Count, Q
 from django.utils import timezone
 
-from jobs.models import Job
+from core import media
+from jobs import broker
+from jobs.kinds import FinishedPart, FollowUp, GatherContext, get_kind, validate_settings
+from jobs.models import Job, JobArtifact
 
 logger = logging.getLogger(__name__)
 
-QUEUE_OF_KIND = {
-    Job.Kind.RL: "rl",
-    Job.Kind.RL_RUN: "rl",
-    Job.Kind.REPRODUCE: "rl",
-    Job.Kind.REPRODUCE_DECODING: "rl",
-}
-FAN_OUT_KINDS = (Job.Kind.RL, Job.Kind.REPRODUCE)
-"""Kinds whose job becomes child jobs (gathered by the last to finish) instead of running."""
 LOG_TAIL_CHARS = 4000
 STALE_AFTER = timedelta(minutes=10)  # no heartbeat for this long: the worker is gone
 
@@ -41,18 +45,14 @@ class JobCancelled(Exception):
 
 def job_create(*, kind: str, settings: dict, user=None, parent: Job | None = None) -> Job:
     """Record a job and queue its task once the surrounding transaction commits."""
-    if kind not in Job.Kind.values:
-        raise ValueError(f"unknown job kind {kind!r}; expected one of {sorted(Job.Kind.values)}")
-    from jobs.runners import validate_settings
-
-    clean = validate_settings(kind, settings)
+    clean = validate_settings(kind, settings)  # an unknown kind is a SettingsError too
     with transaction.atomic():
         job = Job.objects.create(
             kind=kind,
             settings=clean,
             created_by=user if getattr(user, "is_authenticated", False) else None,
             parent=parent,
-            queue=QUEUE_OF_KIND.get(kind, "default"),
+            queue=get_kind(kind).queue,
         )
         if parent is None:
             transaction.on_commit(lambda: job_enqueue(job=job))
@@ -128,8 +128,6 @@ def job_report_progress(
 
 def _update_parent_progress(parent_id: int) -> None:
     """A fanned-out job's progress is its children's mean; their beat is its heartbeat."""
-    from django.db.models import Avg, Count, Q
-
     stats = Job.objects.filter(parent_id=parent_id).aggregate(
         mean=Avg("progress"), total=Count("id"), done=Count("id", filter=Q(status__in=Job.FINISHED))
     )
@@ -143,36 +141,17 @@ def _update_parent_progress(parent_id: int) -> None:
         _broadcast(parent)
 
 
-def _fan_out_specs(job: Job) -> list[tuple[str, dict]]:
-    """The children of a fanned-out job: ``(kind, settings)`` each."""
-    if job.kind == Job.Kind.REPRODUCE:
-        from jobs.reproduce import fan_out_specs
-
-        return fan_out_specs(job.settings)
-    from jobs.runners import rl_plan
-
-    experiments = job.settings["experiments"]
-    return [
-        (
-            Job.Kind.RL_RUN,
-            {
-                "runs": [[experiments[i], seed] for i, seed in chunk],
-                "indices": [i for i, _ in chunk],
-            },
-        )
-        for chunk in rl_plan(job.settings)
-    ]
-
-
 def job_fan_out(*, job: Job) -> list[Job]:
-    """Split a running RL experiment or reproduction into child jobs (once) and queue the
-    unfinished ones."""
+    """Split a running fanned-out job (an RL experiment, a reproduction) into the parts its
+    kind plans (once) and queue the unfinished ones."""
     with transaction.atomic():
         Job.objects.select_for_update().get(pk=job.pk)
         children = list(job.children.order_by("pk"))
         if not children:
-            for kind, settings in _fan_out_specs(job):
-                children.append(job_create(kind=kind, settings=settings, parent=job))
+            for part in get_kind(job.kind).plan(job.settings):
+                if not get_kind(part.kind).is_part:
+                    raise ValueError(f"job kind {job.kind!r} planned a {part.kind!r}, not a part")
+                children.append(job_create(kind=part.kind, settings=part.settings, parent=job))
         pending = [child for child in children if child.status == Job.Status.QUEUED]
         transaction.on_commit(lambda: [job_enqueue(job=child) for child in pending])
     # A cancelled parent: job_cancel has cancelled the queued children; their end gathers it.
@@ -189,7 +168,8 @@ def job_fan_out(*, job: Job) -> list[Job]:
 def _queue_gather(parent_id: int) -> None:
     from jobs.tasks import gather_job
 
-    gather_job.apply_async(args=[parent_id], queue="rl")
+    queue = Job.objects.filter(pk=parent_id).values_list("queue", flat=True).first()
+    gather_job.apply_async(args=[parent_id], queue=queue or broker.DEFAULT_QUEUE)
 
 
 def _child_finished(job: Job) -> None:
@@ -203,9 +183,7 @@ def _child_finished(job: Job) -> None:
 
 
 def job_gather(*, parent_id: int) -> Job:
-    """Finish a fanned-out job from its children (idempotent)."""
-    from jobs.runners import rl_gather
-
+    """Finish a fanned-out job from its children with its kind's gather (idempotent)."""
     parent = Job.objects.get(pk=parent_id)
     if parent.finished:
         return parent
@@ -223,49 +201,56 @@ def job_gather(*, parent_id: int) -> Job:
         )
     if any(child.status == Job.Status.CANCELLED for child in children):
         return job_mark_cancelled(job_id=parent_id)
-    if parent.kind == Job.Kind.REPRODUCE:
-        from jobs.reproduce import gather
-
-        result, artifact_dir = gather(parent, children)
-        return job_succeed(job_id=parent_id, result=result, artifact_dir=artifact_dir)
-    return job_succeed(
-        job_id=parent_id, result=rl_gather(parent.settings, [c.result for c in children])
+    parts = [
+        FinishedPart(
+            kind=child.kind,
+            result=child.result,
+            worker=child.worker,
+            wall_s=(child.finished_at - child.started_at).total_seconds()
+            if child.finished_at and child.started_at
+            else 0.0,
+        )
+        for child in children
+    ]
+    artifact_dir = job_artifact_dir(job=parent)
+    context = GatherContext(
+        job_id=parent.pk,
+        started_at=(parent.started_at or parent.created_at).timestamp(),
+        artifact_dir=artifact_dir,
     )
+    result = get_kind(parent.kind).gather(parent.settings, parts, context)
+    return job_succeed(job_id=parent_id, result=result, artifact_dir=artifact_dir)
 
 
 def job_artifact_dir(*, job: Job):
     """A fresh folder for the files of this attempt (a retried job starts from scratch)."""
-    import shutil
-    from pathlib import Path
-
-    from django.conf import settings
-
-    from core import media
-
     # On a filesystem storage the files are written in place; elsewhere (S3) into a local
     # folder, saved to the storage when the job succeeds (job_succeed).
-    root = Path(settings.MEDIA_ROOT) if media.is_local() else Path(settings.FILE_UPLOAD_TEMP_DIR)
+    root = (
+        Path(django_settings.MEDIA_ROOT)
+        if media.is_local()
+        else Path(django_settings.FILE_UPLOAD_TEMP_DIR)
+    )
     folder = root / "jobs" / str(job.pk) / f"attempt-{job.attempts}"
     shutil.rmtree(folder, ignore_errors=True)
     folder.mkdir(parents=True)
     return folder
 
 
-def job_succeed(*, job_id: int, result: dict, artifact_dir=None) -> Job:
-    """Store the result and register the files the run wrote, once."""
-    import mimetypes
-    import shutil
-    from pathlib import Path
+def job_succeed(
+    *, job_id: int, result: dict, artifact_dir=None, follow_ups: Sequence[FollowUp] = ()
+) -> Job:
+    """Store the result, register the files the run wrote and queue its follow-up jobs, once.
 
-    from django.conf import settings
-
-    from core import media
-    from jobs.models import JobArtifact
-
+    The follow-ups' ids land in ``result["queued_jobs"]`` (kind -> id).
+    """
     with transaction.atomic():
         job = Job.objects.select_for_update().get(pk=job_id)
         if job.finished:  # a duplicate delivery finished it already: results are written once
             return job
+        if follow_ups:
+            queued = {f.kind: job_create(kind=f.kind, settings=f.settings).pk for f in follow_ups}
+            result = {**result, "queued_jobs": queued}
         job.result = result
         job.progress = 1.0
         _finish(job, Job.Status.SUCCEEDED)
@@ -273,7 +258,7 @@ def job_succeed(*, job_id: int, result: dict, artifact_dir=None) -> Job:
             artifact_dir = Path(artifact_dir)
             paths = sorted(p for p in artifact_dir.iterdir() if p.is_file())
             if media.is_local():
-                names = [p.relative_to(settings.MEDIA_ROOT).as_posix() for p in paths]
+                names = [p.relative_to(django_settings.MEDIA_ROOT).as_posix() for p in paths]
             else:
                 names = media.store_folder(
                     artifact_dir, f"jobs/{job.pk}/{artifact_dir.name}"
@@ -308,8 +293,6 @@ def job_mark_cancelled(*, job_id: int) -> Job:
 def job_cancel(*, job: Job) -> Job:
     """Ask a job (and its children) to stop: queued ones never start, running ones stop at
     their next progress report."""
-    from config.celery import app
-
     with transaction.atomic():
         ids = [job.pk, *job.children.values_list("pk", flat=True)]
         Job.objects.filter(pk__in=ids).exclude(status__in=Job.FINISHED).update(
@@ -319,39 +302,9 @@ def job_cancel(*, job: Job) -> Job:
         task_ids = [t for t in queued.values_list("task_id", flat=True) if t]
         for queued_job in queued:
             _finish(queued_job, Job.Status.CANCELLED, error="cancelled before it started")
-    for task_id in task_ids:
-        app.control.revoke(task_id)
+    broker.revoke(task_ids)
     job.refresh_from_db()
     return job
-
-
-def _task_ids_in_broker(queues: set[str]) -> set[str] | None:
-    """Ids of the task messages Redis holds for ``queues``: waiting in the queue lists, or
-    delivered to a worker and not yet acknowledged (kombu's ``unacked`` hash). None when
-    Redis cannot be read (then nothing is known to be lost)."""
-    import json
-
-    import redis
-    from django.conf import settings
-
-    client = redis.Redis.from_url(settings.REDIS_URL, socket_timeout=2, socket_connect_timeout=2)
-    ids: set[str] = set()
-    try:
-        for queue in queues:
-            # kombu keeps priority levels in lists named "<queue>\x06\x16<priority>"
-            for name in (queue, *(f"{queue}\x06\x16{p}" for p in (3, 6, 9))):
-                for raw in client.lrange(name, 0, -1):
-                    ids.add(json.loads(raw).get("headers", {}).get("id", ""))
-        for raw in client.hvals("unacked"):
-            payload = json.loads(raw)
-            message = payload[0] if isinstance(payload, list) and payload else {}
-            ids.add(message.get("headers", {}).get("id", ""))
-    except Exception:  # noqa: BLE001 - unknown broker state: send nothing again
-        logger.warning("could not read the broker's queues", exc_info=True)
-        return None
-    finally:
-        client.close()
-    return ids
 
 
 def job_requeue_lost(*, older_than: timedelta = timedelta(minutes=2)) -> int:
@@ -366,7 +319,7 @@ def job_requeue_lost(*, older_than: timedelta = timedelta(minutes=2)) -> int:
     lost = list(Job.objects.filter(status=Job.Status.QUEUED, created_at__lt=cutoff))
     if not lost:
         return 0
-    present = _task_ids_in_broker({job.queue for job in lost})
+    present = broker.task_ids_held({job.queue for job in lost})
     if present is None:
         return 0
     count = 0
@@ -428,8 +381,6 @@ def job_event(job: Job) -> dict:
 def _broadcast(job: Job) -> None:
     """Send the job's state to its Channels group; progress must never fail the job."""
     try:
-        from channels.layers import get_channel_layer
-
         layer = get_channel_layer()
         if layer is not None:
             async_to_sync(layer.group_send)(
@@ -448,17 +399,12 @@ def job_roundtrip(*, timeout: float = 5.0) -> dict:
         ``ok``, ``ms`` (round-trip wall time in milliseconds), ``worker`` (host name) and,
         on failure, ``error``.
     """
-    import json
-
-    import redis
-    from django.conf import settings
-
     from jobs.tasks import ping
 
     nonce = secrets.token_hex(8)
     reply_to = f"errp:ping:{nonce}"
     started = time.perf_counter()
-    client = redis.Redis.from_url(settings.REDIS_URL, socket_timeout=timeout + 1)
+    client = redis.Redis.from_url(django_settings.REDIS_URL, socket_timeout=timeout + 1)
     try:
         ping.apply_async(args=[nonce, reply_to], ignore_result=True)
         reply = client.blpop([reply_to], timeout=max(int(round(timeout)), 1))

@@ -1,7 +1,9 @@
 """Celery tasks. Each is a thin adapter: it takes ids or plain JSON values and calls services.
 
 All tasks are JSON-serialised, acknowledged late (settings) and idempotent: ``run_job`` reads
-everything from the job row and does nothing for a job that is already finished.
+everything from the job row and does nothing for a job that is already finished. What a job
+does is its kind's (:mod:`jobs.kinds`); the task hands the kind a :class:`Progress` and a
+fresh artifact folder, and the services store what comes back.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import os
 import platform
 import socket
 import sys
+import time
 import traceback
 
 from celery import shared_task
@@ -23,6 +26,39 @@ logger = logging.getLogger(__name__)
 
 # Errors worth a retry: the database or broker blinked. Anything else is the job's own failure.
 TRANSIENT_ERRORS = (OperationalError, InterfaceError, BrokerOperationalError, ConnectionError)
+
+
+class Progress:
+    """The progress callable a running kind gets: stores progress through
+    :func:`jobs.services.job_report_progress`, at most one write per ``every`` seconds (and
+    every log line), with an estimate of the time left from the rate so far.
+
+    Calling it raises :class:`jobs.services.JobCancelled` when staff cancelled the job.
+    """
+
+    def __init__(self, job_id: int, *, every: float = 0.5) -> None:
+        self.job_id = job_id
+        self.every = every
+        self.started = time.monotonic()
+        self._last = 0.0
+
+    def __call__(self, fraction: float, message: str = "", log: str = "") -> None:
+        from jobs.services import job_report_progress
+
+        now = time.monotonic()
+        if not log and fraction < 1.0 and now - self._last < self.every:
+            return
+        self._last = now
+        elapsed = now - self.started
+        eta = elapsed * (1 - fraction) / fraction if fraction > 0 else None
+        try:
+            job_report_progress(
+                job_id=self.job_id, fraction=fraction, message=message, log=log, eta_seconds=eta
+            )
+        except (OperationalError, InterfaceError) as error:
+            # A busy or blinking database must not restart a long job for a progress line;
+            # the next report (or the result) is written when it answers again.
+            logger.warning("job %s: progress not stored (%s)", self.job_id, error)
 
 
 def runtime_info() -> dict:
@@ -84,13 +120,14 @@ def ping(nonce: str, reply_to: str | None = None) -> dict:
     ignore_result=True,
 )
 def run_job(self, job_id: int) -> None:
-    """Run the job ``job_id`` with the runner of its kind and store the outcome."""
-    from jobs.runners import RUNNERS, Progress
+    """Run the job ``job_id`` as its kind says and store the outcome."""
+    from jobs.kinds import Outcome, RunContext, get_kind
     from jobs.services import (
         JobCancelled,
         job_artifact_dir,
         job_claim,
         job_fail,
+        job_fan_out,
         job_mark_cancelled,
         job_succeed,
     )
@@ -99,17 +136,22 @@ def run_job(self, job_id: int) -> None:
     job = job_claim(job_id=job_id, task_id=self.request.id or "", worker=worker)
     if job is None:
         return
-    from jobs.services import FAN_OUT_KINDS
-
-    if job.kind in FAN_OUT_KINDS:
-        from jobs.services import job_fan_out
-
-        job_fan_out(job=job)  # the children do the work; the last one to finish gathers
+    kind = get_kind(job.kind)
+    if kind.fans_out:
+        try:
+            job_fan_out(job=job)  # the parts do the work; the last one to finish gathers
+        except TRANSIENT_ERRORS:
+            raise
+        except Exception as error:  # noqa: BLE001 - a plan that fails fails the job
+            logger.exception("job %s could not be split into parts", job.pk)
+            job_fail(
+                job_id=job.pk, error=f"splitting into parts failed: {type(error).__name__}: {error}"
+            )
         return
-    runner = RUNNERS[job.kind]
     artifact_dir = job_artifact_dir(job=job)
+    context = RunContext(job_id=job.pk, progress=Progress(job.pk), artifact_dir=artifact_dir)
     try:
-        result = runner.run(job.settings, Progress(job.pk, artifact_dir=artifact_dir))
+        outcome = Outcome.of(kind.run(job.settings, context))
     except JobCancelled:
         job_mark_cancelled(job_id=job.pk)
     except SoftTimeLimitExceeded:
@@ -123,7 +165,12 @@ def run_job(self, job_id: int) -> None:
             error=f"{type(error).__name__}: {error}\n\n{traceback.format_exc(limit=8)}",
         )
     else:
-        job_succeed(job_id=job.pk, result=result, artifact_dir=artifact_dir)
+        job_succeed(
+            job_id=job.pk,
+            result=outcome.result,
+            artifact_dir=artifact_dir,
+            follow_ups=outcome.follow_ups,
+        )
 
 
 @shared_task(
@@ -138,7 +185,7 @@ def run_job(self, job_id: int) -> None:
     time_limit=1260,
 )
 def gather_job(parent_id: int) -> None:
-    """Finish a fanned-out job (an RL experiment) from its children's results."""
+    """Finish a fanned-out job from its parts' results (its kind's gather)."""
     from jobs.services import job_fail, job_gather
 
     try:

@@ -10,10 +10,12 @@ from django.http import Http404, JsonResponse
 from django.shortcuts import redirect, render
 from django.views.decorators.http import require_GET, require_POST
 
+from jobs.broker import queue_lengths
+from jobs.kinds import KINDS, SettingsError
 from jobs.models import Job
-from jobs.runners import RUNNERS, SettingsError
 from jobs.selectors import job_get, job_list
 from jobs.services import job_cancel, job_create, job_event, job_reap_stale, job_requeue_lost
+from jobs.workers import workers_overview
 
 staff_required = staff_member_required(login_url="login")
 
@@ -23,11 +25,10 @@ staff_required = staff_member_required(login_url="login")
 def job_index(request):
     job_reap_stale()
     job_requeue_lost()
-    parts = {Job.Kind.RL_RUN, Job.Kind.REPRODUCE_DECODING}  # created by their parent only
-    kinds = [
+    kinds = [  # parts are created by their parent only
         (value, label)
         for value, label in Job.Kind.choices
-        if value in RUNNERS and value not in parts
+        if value in KINDS and not KINDS[value].is_part
     ]
     return render(request, "jobs/index.html", {"jobs": job_list(), "kinds": kinds})
 
@@ -48,10 +49,6 @@ def job_start(request):
     return redirect("jobs:detail", job_id=job.pk)
 
 
-SESSION_KINDS = (Job.Kind.DECODER, Job.Kind.ZEROSHOT, Job.Kind.SUBJECTIVITY)
-"""Jobs the sessions page starts on the sessions ticked there."""
-
-
 @staff_required
 @require_POST
 def job_start_on_sessions(request):
@@ -60,10 +57,9 @@ def job_start_on_sessions(request):
     from django.http import HttpResponseBadRequest
 
     kind = request.POST.get("kind", "")
-    if kind not in SESSION_KINDS:
-        return HttpResponseBadRequest(
-            f"kind must be one of {', '.join(SESSION_KINDS)}, got {kind!r}"
-        )
+    on_sessions = sorted(name for name, k in KINDS.items() if k.on_sessions)
+    if kind not in on_sessions:
+        return HttpResponseBadRequest(f"kind must be one of {', '.join(on_sessions)}, got {kind!r}")
     try:
         ids = [int(value) for value in request.POST.getlist("recording")]
     except ValueError:
@@ -109,12 +105,6 @@ def job_json(request, job_id: int):
     return JsonResponse({**job_event(job), "settings": job.settings, "result": job.result})
 
 
-RIG_FILE_KINDS = (Job.Kind.DECODER,)
-RIG_FILE_SUFFIX = ".errp.npz"
-"""What a rig token may download: decoder models (``eeg.models`` files) of decoder jobs, for
-online decoding (``rig.online.load_online_model(URL, token=...)``); nothing else."""
-
-
 def _artifact_response(job_id: int, name: str):
     from django.http import FileResponse
 
@@ -142,13 +132,18 @@ def job_artifact(request, job_id: int, name: str):
     if caller is None or caller.rig is None:
         return JsonResponse({"error": "unauthorised", "detail": "invalid rig token"}, status=401)
     job = _job_or_404(job_id)
-    if job.kind not in RIG_FILE_KINDS or not name.endswith(RIG_FILE_SUFFIX):
+    # What a rig token may download is its kind's rig_files (decoder models of decoder jobs,
+    # for online decoding: rig.online.load_online_model(URL, token=...)); nothing else.
+    kind = KINDS.get(job.kind)
+    allowed = kind.rig_files if kind is not None else ()
+    if not any(name.endswith(suffix) for suffix in allowed):
+        openable = sorted(
+            f"{', '.join(k.rig_files)} files of {k.name} jobs"
+            for k in KINDS.values()
+            if k.rig_files
+        )
         return JsonResponse(
-            {
-                "error": "forbidden",
-                "detail": f"a rig token opens decoder models ({RIG_FILE_SUFFIX}) of decoder "
-                "jobs only",
-            },
+            {"error": "forbidden", "detail": f"a rig token opens {'; '.join(openable)} only"},
             status=403,
         )
     from recordings.models import Recording
@@ -171,8 +166,6 @@ def job_cancel_view(request, job_id: int):
 @staff_required
 @require_GET
 def workers(request):
-    from jobs.workers import queue_lengths, workers_overview
-
     overview = workers_overview()
     return render(
         request,
@@ -184,7 +177,5 @@ def workers(request):
 @staff_required
 @require_GET
 def workers_json(request):
-    from jobs.workers import queue_lengths, workers_overview
-
     overview = workers_overview()
     return JsonResponse({**overview, "queues": queue_lengths() if overview["ok"] else {}})

@@ -1,13 +1,18 @@
 """What the Celery workers are doing (a reader, Flower-style): who is online, which queues each
 consumes, its pool, the tasks it runs and holds, and how many jobs each has finished.
 
-Asked over a fresh broker connection with a short timeout, as :mod:`core.health` does: a
-pooled connection may be dead after a Redis restart, and a page must never hang on a worker.
+The workers are asked through :func:`jobs.broker.inspect_workers` (a fresh connection, a
+short timeout: a page must never hang on a worker).
 """
 
 from __future__ import annotations
 
 import time
+
+from django.db.models import Count
+
+from jobs.broker import inspect_workers
+from jobs.models import Job
 
 TIMEOUT_S = 1.0
 
@@ -44,28 +49,9 @@ def workers_overview(*, timeout: float = TIMEOUT_S) -> dict:
         processes ran, from the job records)}``, and ``by_process``: finished jobs per
         ``host:pid`` that ran them (every process, past ones included).
     """
-    from django.db.models import Count
-
-    from config.celery import app
-    from jobs.models import Job
-
     started = time.perf_counter()
-    workers: list[dict] = []
     try:
-        with app.connection_for_write() as connection:
-            names = sorted(
-                name
-                for reply in app.control.ping(timeout=timeout, connection=connection) or []
-                for name in reply
-            )
-            if names:
-                inspect = app.control.inspect(
-                    destination=names, timeout=timeout, connection=connection, limit=len(names)
-                )
-                stats = inspect.stats() or {}
-                queues = inspect.active_queues() or {}
-                active = inspect.active() or {}
-                reserved = inspect.reserved() or {}
+        replies = inspect_workers(timeout=timeout)
     except Exception as error:  # noqa: BLE001 - a status page reports, it never raises
         return {
             "ok": False,
@@ -74,6 +60,9 @@ def workers_overview(*, timeout: float = TIMEOUT_S) -> dict:
             "by_process": [],
             "ms": round((time.perf_counter() - started) * 1000, 1),
         }
+    names, stats = replies["names"], replies["stats"]
+    active, reserved = replies["active"], replies["reserved"]
+    workers: list[dict] = []
     by_process = list(
         Job.objects.filter(status__in=Job.FINISHED)
         .exclude(worker="")
@@ -98,7 +87,7 @@ def workers_overview(*, timeout: float = TIMEOUT_S) -> dict:
                 "name": name,
                 "host": host,
                 "pid": info.get("pid"),
-                "queues": sorted(q["name"] for q in queues.get(name, []) if "name" in q),
+                "queues": replies["queues"].get(name, []),
                 "pool": {
                     "implementation": str(pool.get("implementation", "")).rsplit(":", 1)[-1],
                     "size": pool.get("max-concurrency"),
@@ -118,17 +107,3 @@ def workers_overview(*, timeout: float = TIMEOUT_S) -> dict:
         "by_process": by_process,
         "ms": round((time.perf_counter() - started) * 1000, 1),
     }
-
-
-def queue_lengths() -> dict[str, int | None]:
-    """Messages waiting in each platform queue (Redis lists of the same names)."""
-    import redis
-    from django.conf import settings
-
-    client = redis.Redis.from_url(settings.REDIS_URL, socket_timeout=1, socket_connect_timeout=1)
-    try:
-        return {queue: int(client.llen(queue)) for queue in ("default", "rl")}
-    except Exception:  # noqa: BLE001 - unknown, shown as such
-        return {"default": None, "rl": None}
-    finally:
-        client.close()

@@ -7,8 +7,8 @@ import io
 import pytest
 from django.core.files.uploadedfile import SimpleUploadedFile
 
+from jobs.kinds import SettingsError
 from jobs.models import Job
-from jobs.runners import SettingsError
 from jobs.services import job_create
 
 pytestmark = pytest.mark.django_db

@@ -5,8 +5,8 @@ import time
 import pytest
 from django.core.files.uploadedfile import SimpleUploadedFile
 
+from jobs.kinds import SettingsError
 from jobs.models import Job
-from jobs.runners import SettingsError
 from jobs.services import job_create
 
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]

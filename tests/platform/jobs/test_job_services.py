@@ -6,8 +6,8 @@ from datetime import timedelta
 import pytest
 from django.utils import timezone
 
+from jobs.kinds import SettingsError
 from jobs.models import Job
-from jobs.runners import SettingsError
 from jobs.services import (
     JobCancelled,
     job_cancel,

@@ -6,8 +6,8 @@ import time
 
 import pytest
 
+from jobs.kinds import SettingsError
 from jobs.models import Job
-from jobs.runners import SettingsError
 from jobs.services import job_create
 
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
@@ -111,7 +111,7 @@ def test_bad_reproduction_settings_name_the_field():
     assert Job.objects.count() == 0
     # a stored job's settings validate to the same: what validation added is recomputed
     # (validated only: a queued quick reproduction would run on the session's worker)
-    from jobs.runners import validate_settings
+    from jobs.kinds import validate_settings
 
     first = validate_settings("reproduce", {"n_seeds": 2})
     assert first["protocol"] == "authors" and first["plan"]["protocol"] == "authors"
@@ -125,12 +125,18 @@ def test_bad_reproduction_settings_name_the_field():
 def test_the_runs_that_share_labels_are_trained_in_one_part():
     import json as json_
 
-    from jobs.reproduce import reproduce_chunks
-    from jobs.runners import validate_settings
+    from jobs.kinds import KINDS, validate_settings
 
-    settings = validate_settings("reproduce", {"protocol": "errp-lab", "quick": True, "parts": 4})
+    settings = validate_settings(
+        "reproduce", {"protocol": "errp-lab", "quick": True, "parts": 4, "decoding": False}
+    )
     experiments = settings["experiments"]
-    chunks = reproduce_chunks(settings)
+    parts = KINDS["reproduce"].plan(settings)
+    assert {p.kind for p in parts} == {"rl_run"} and all(p.settings["share_labels"] for p in parts)
+    chunks = [
+        [[i, seed] for i, (_, seed) in zip(p.settings["indices"], p.settings["runs"], strict=True)]
+        for p in parts
+    ]
     runs = sorted(tuple(run) for chunk in chunks for run in chunk)
     assert runs == sorted((i, seed) for i, e in enumerate(experiments) for seed in e["seeds"])
     assert len(chunks) == 4  # one batch group (every experiment has the same agent settings)

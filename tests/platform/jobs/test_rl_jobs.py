@@ -4,8 +4,8 @@ import time
 
 import pytest
 
+from jobs.kinds import SettingsError
 from jobs.models import Job
-from jobs.runners import SettingsError
 from jobs.services import job_create
 
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
@@ -88,16 +88,20 @@ def test_bad_rl_settings_name_the_experiment_and_field():
 
 
 def test_an_rl_experiment_is_split_into_the_parts_asked_for():
-    from jobs.runners import RL_CHUNKS, rl_plan, validate_settings
+    from jobs.kinds import KINDS, validate_settings
+    from jobs.kinds.rl import RL_CHUNKS
 
     experiments = [_experiment("no_feedback"), _experiment("simple", {"kind": "flip_oracle"})]
     default = validate_settings("rl", {"experiments": experiments})
     assert default["parts"] == RL_CHUNKS
-    assert len(rl_plan(default)) == 6  # 6 runs: never more parts than runs
+    assert len(KINDS["rl"].plan(default)) == 6  # 6 runs: never more parts than runs
     two = validate_settings("rl", {"experiments": experiments, "parts": 2})
-    chunks = rl_plan(two)
-    assert len(chunks) == 2 and sorted(r for c in chunks for r in map(tuple, c)) == [
-        (i, seed) for i in (0, 1) for seed in (0, 1, 2)
-    ]
+    parts = KINDS["rl"].plan(two)
+    assert {p.kind for p in parts} == {"rl_run"}
+    assert len(parts) == 2 and sorted(
+        (i, seed)
+        for p in parts
+        for i, (_, seed) in zip(p.settings["indices"], p.settings["runs"], strict=True)
+    ) == [(i, seed) for i in (0, 1) for seed in (0, 1, 2)]
     with pytest.raises(SettingsError, match=r"settings.parts must be an integer in \[1, 256\]"):
         job_create(kind="rl", settings={"experiments": experiments, "parts": 0})

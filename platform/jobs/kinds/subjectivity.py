@@ -1,4 +1,4 @@
-"""The subjectivity job: :func:`eeg.evaluation.subjectivity` on stored sessions of one game.
+"""Kind ``subjectivity``: :func:`eeg.evaluation.subjectivity` on stored sessions of one game.
 
 Settings: ``{"recordings": [ids...], "n_splits": 10, "seed": 0}`` (sessions of one game, at
 least two subjects; several sessions of a subject are pooled). The result holds the four
@@ -14,16 +14,16 @@ EEG package, plus what the dashboard draws that the analyses do not return:
 
 from __future__ import annotations
 
-from jobs.runners import Progress, SettingsError, _int_field, _load_sessions, _recording_ids
+from jobs.kinds.base import JobKind, RunContext, SettingsError
+from jobs.kinds.fields import int_field, recording_ids, reject_unknown
+from jobs.kinds.sessions import load_sessions
 
 
 def validate(settings: dict) -> dict:
     from recordings.models import Recording
 
-    unknown = set(settings) - {"recordings", "n_splits", "seed"}
-    if unknown:
-        raise SettingsError(f"unknown settings field(s): {', '.join(sorted(unknown))}")
-    ids = _recording_ids(settings)
+    reject_unknown(settings, {"recordings", "n_splits", "seed"})
+    ids = recording_ids(settings)
     rows = Recording.objects.filter(pk__in=ids).values_list("game", "subject__code")
     games = sorted({game for game, _ in rows})
     if len(games) != 1:
@@ -39,8 +39,8 @@ def validate(settings: dict) -> dict:
         )
     return {
         "recordings": ids,
-        "n_splits": _int_field(settings, "n_splits", 10, 2, 20),
-        "seed": _int_field(settings, "seed", 0, 0, 2**31 - 1),
+        "n_splits": int_field(settings, "n_splits", 10, 2, 20),
+        "seed": int_field(settings, "seed", 0, 0, 2**31 - 1),
     }
 
 
@@ -52,14 +52,15 @@ def _grid_shape(game: str) -> tuple[int, int] | None:
     return (len(LAYOUT), len(LAYOUT[0]))
 
 
-def run(settings: dict, progress: Progress) -> dict:
+def run(settings: dict, context: RunContext) -> dict:
     import numpy as np
 
     from eeg.decoding import ErrPDecoder
     from eeg.evaluation import cross_validate, subjectivity
     from jobs.decoded import decode_time_ms, errp_figure, session_source
 
-    sessions, loaded = _load_sessions(settings["recordings"], progress, 0.2)
+    progress = context.progress
+    sessions, loaded = load_sessions(settings["recordings"], progress, 0.2)
     game = loaded[0]["game"]
     per_subject = {subject: games[game] for subject, games in sessions.items()}
     n_splits, seed = settings["n_splits"], settings["seed"]
@@ -122,3 +123,6 @@ def run(settings: dict, progress: Progress) -> dict:
         "trials": [{"state": list(state), **counts} for state, counts in sorted(states.items())],
         "errp_figures": [figure],
     }
+
+
+KIND = JobKind("subjectivity", validate, run, on_sessions=True)

@@ -1,0 +1,36 @@
+"""Kind ``diagnostic``: counts through steps, sleeping between them.
+
+Exercises the queue, progress, cancellation, failure and worker-loss handling without any
+science in the way. Settings: ``{"steps": 10, "seconds_per_step": 0.1, "fail_at_step": n}``.
+"""
+
+from __future__ import annotations
+
+import time
+
+from jobs.kinds.base import JobKind, RunContext
+from jobs.kinds.fields import float_field, int_field, reject_unknown
+
+
+def validate(settings: dict) -> dict:
+    reject_unknown(settings, {"steps", "seconds_per_step", "fail_at_step"})
+    clean = {
+        "steps": int_field(settings, "steps", 10, 1, 100_000),
+        "seconds_per_step": float_field(settings, "seconds_per_step", 0.1, 0.0, 60.0),
+    }
+    if settings.get("fail_at_step") is not None:
+        clean["fail_at_step"] = int_field(settings, "fail_at_step", 0, 1, clean["steps"])
+    return clean
+
+
+def run(settings: dict, context: RunContext) -> dict:
+    started = time.monotonic()
+    for step in range(1, settings["steps"] + 1):
+        time.sleep(settings["seconds_per_step"])
+        if settings.get("fail_at_step") == step:
+            raise RuntimeError(f"diagnostic job asked to fail at step {step}")
+        context.progress(step / settings["steps"], f"step {step}/{settings['steps']}")
+    return {"steps": settings["steps"], "seconds": round(time.monotonic() - started, 3)}
+
+
+KIND = JobKind("diagnostic", validate, run)

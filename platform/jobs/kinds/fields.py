@@ -1,0 +1,53 @@
+"""Validation helpers shared by the kinds' ``validate`` functions."""
+
+from __future__ import annotations
+
+from jobs.kinds.base import SettingsError
+
+
+def reject_unknown(settings: dict, allowed: set[str] | frozenset[str]) -> None:
+    """Raise :class:`SettingsError` naming any field of ``settings`` not in ``allowed``."""
+    unknown = set(settings) - set(allowed)
+    if unknown:
+        raise SettingsError(f"unknown settings field(s): {', '.join(sorted(unknown))}")
+
+
+def int_field(settings: dict, name: str, default: int, low: int, high: int) -> int:
+    """``settings[name]`` (or ``default``) as an integer in ``[low, high]``."""
+    value = settings.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise SettingsError(f"settings.{name} must be an integer in [{low}, {high}], got {value!r}")
+    return value
+
+
+def float_field(settings: dict, name: str, default: float, low: float, high: float) -> float:
+    """``settings[name]`` (or ``default``) as a number in ``[low, high]``."""
+    value = settings.get(name, default)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not low <= value <= high:
+        raise SettingsError(f"settings.{name} must be a number in [{low}, {high}], got {value!r}")
+    return float(value)
+
+
+def bool_field(settings: dict, name: str, default: bool) -> bool:
+    value = settings.get(name, default)
+    if not isinstance(value, bool):
+        raise SettingsError(f"settings.{name} must be true or false, got {value!r}")
+    return value
+
+
+def recording_ids(settings: dict) -> list[int]:
+    """``settings.recordings``: a non-empty list of ids of stored recordings, sorted."""
+    from recordings.models import Recording
+
+    ids = settings.get("recordings")
+    if (
+        not isinstance(ids, list)
+        or not ids
+        or not all(isinstance(i, int) and not isinstance(i, bool) for i in ids)
+    ):
+        raise SettingsError("settings.recordings must be a non-empty list of recording ids")
+    found = set(Recording.objects.filter(pk__in=ids).values_list("pk", flat=True))
+    missing = sorted(set(ids) - found)
+    if missing:
+        raise SettingsError(f"settings.recordings: no recording {', '.join(map(str, missing))}")
+    return sorted(set(ids))

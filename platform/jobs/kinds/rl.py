@@ -1,0 +1,177 @@
+"""Kinds ``rl`` and ``rl_run``: an RL experiment fans out into parts of batched runs.
+
+``rl`` settings: ``{"experiments": [rl.settings.Settings as JSON, ...], "parts": 8}``. Its
+plan is :func:`rl.sweep.plan_chunks` (the same chunks ``errp rl`` trains in its processes);
+each ``rl_run`` part trains its runs in one batched computation
+(:func:`rl.experiment.train_runs`); the gather rebuilds each experiment's
+:class:`rl.experiment.Result` (:meth:`~rl.experiment.Result.gather`).
+"""
+
+from __future__ import annotations
+
+import tempfile
+
+from jobs.broker import RL_QUEUE
+from jobs.kinds.base import FinishedPart, GatherContext, JobKind, Part, RunContext, SettingsError
+from jobs.kinds.fields import bool_field, int_field, reject_unknown
+
+RL_CHUNKS = 8
+"""Default number of parts an RL experiment is split into (``settings.parts``): enough to
+keep several workers busy. Each part trains its runs in one batched computation, and a batch
+of many runs costs little more per step than a batch of few, so fewer parts are faster on one
+worker and more parts on many (benchmarks/bench_rl_sweep.py)."""
+
+
+def experiments_field(settings: dict) -> list[dict]:
+    """``settings.experiments`` validated as :class:`rl.settings.Settings`, as clean JSON."""
+    from rl.settings import Settings
+
+    experiments = settings.get("experiments")
+    if not isinstance(experiments, list) or not experiments:
+        raise SettingsError("settings.experiments must be a non-empty list of RL settings")
+    clean = []
+    for index, data in enumerate(experiments):
+        try:
+            clean.append(Settings.from_dict(data).to_dict())
+        except (TypeError, ValueError, KeyError) as error:
+            raise SettingsError(f"settings.experiments[{index}]: {error}") from None
+    return clean
+
+
+def validate(settings: dict) -> dict:
+    reject_unknown(settings, {"experiments", "parts"})
+    parts = int_field(settings, "parts", RL_CHUNKS, 1, 256)
+    return {"experiments": experiments_field(settings), "parts": parts}
+
+
+def run_parts(experiments: list[dict], parts: int, *, share_labels: bool = False) -> list[Part]:
+    """``rl_run`` parts for the runs of ``experiments`` (Settings as JSON), as
+    :func:`rl.sweep.plan_chunks` chunks them."""
+    from rl.settings import Settings
+    from rl.sweep import plan_chunks
+
+    typed = [Settings.from_dict(d) for d in experiments]
+    out = []
+    for chunk in plan_chunks(typed, parts, share_labels=share_labels):
+        settings = {
+            "runs": [[experiments[i], seed] for i, seed in chunk],
+            "indices": [i for i, _ in chunk],
+        }
+        if share_labels:
+            settings["share_labels"] = True
+        out.append(Part("rl_run", settings))
+    return out
+
+
+def plan(settings: dict) -> list[Part]:
+    return run_parts(settings["experiments"], settings["parts"])
+
+
+def gathered_results(experiments: list[dict], parts: list[FinishedPart]) -> list:
+    """Each experiment's :class:`rl.experiment.Result` from the ``rl_run`` parts' runs."""
+    from rl.result import Result, RunResult
+    from rl.settings import Settings
+
+    runs = (
+        (index, RunResult.from_dict(run))
+        for part in parts
+        if part.kind == "rl_run"
+        for index, run in part.result["runs"]
+    )
+    return Result.gather([Settings.from_dict(d) for d in experiments], runs)
+
+
+def gather(settings: dict, parts: list[FinishedPart], context: GatherContext) -> dict:
+    """Per experiment: the summary and the per-episode success-rate curve (mean and std over
+    seeds)."""
+    import numpy as np
+
+    out = []
+    for result in gathered_results(settings["experiments"], parts):
+        curves = result.curves()["success_rate"]
+        out.append(
+            {
+                "settings": result.settings.to_dict(),
+                "summary": result.summary(),
+                "success_rate_mean": np.round(curves.mean(axis=0), 4).tolist()
+                if curves.size
+                else [],
+                "success_rate_std": np.round(curves.std(axis=0), 4).tolist() if curves.size else [],
+                "complete_episodes": [r.complete_episode for r in result.runs],
+                "queries": [r.queries for r in result.runs],
+            }
+        )
+    return {"experiments": out}
+
+
+# --- the part ------------------------------------------------------------------------------
+
+
+def validate_part(settings: dict) -> dict:
+    """Parts are made by :func:`run_parts`; checked again, since settings are stored JSON."""
+    from rl.settings import Settings
+
+    reject_unknown(settings, {"runs", "indices", "share_labels"})
+    runs, indices = settings.get("runs"), settings.get("indices")
+    if not isinstance(runs, list) or not runs:
+        raise SettingsError("settings.runs must list [settings, seed] pairs")
+    if not isinstance(indices, list) or len(indices) != len(runs):
+        raise SettingsError("settings.indices must give one experiment index per run")
+    clean_runs = []
+    for position, pair in enumerate(runs):
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise SettingsError(f"settings.runs[{position}] must be [settings, seed]")
+        data, seed = pair
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise SettingsError(f"settings.runs[{position}]: the seed must be an integer >= 0")
+        try:
+            clean_runs.append([Settings.from_dict(data).to_dict(), seed])
+        except (TypeError, ValueError, KeyError) as error:
+            raise SettingsError(f"settings.runs[{position}]: {error}") from None
+    if not all(isinstance(i, int) and not isinstance(i, bool) and i >= 0 for i in indices):
+        raise SettingsError("settings.indices must be integers >= 0")
+    clean = {"runs": clean_runs, "indices": list(indices)}
+    if bool_field(settings, "share_labels", False):
+        clean["share_labels"] = True
+    return clean
+
+
+def run_part(settings: dict, context: RunContext) -> dict:
+    """Train one chunk of runs (batched, as ``rl.sweep`` does in a process) and return them."""
+    import dataclasses
+
+    import torch
+
+    from rl.experiment import train_runs
+    from rl.settings import Settings
+
+    torch.set_num_threads(1)
+    runs = [(Settings.from_dict(data), int(seed)) for data, seed in settings["runs"]]
+    total = sum(s.max_episodes for s, _ in runs)
+    done = 0
+
+    def on_episodes(units: int) -> None:
+        nonlocal done
+        done += units
+        context.progress(min(done / total, 0.99), f"{done} episodes of at most {total}")
+
+    if settings.get("share_labels"):
+        # The runs of this part share their labelled trajectories (a reproduction's robust_10
+        # is the first 10 of robust_20's); the labels are the same without the cache.
+        with tempfile.TemporaryDirectory(prefix="errp-labels-") as cache:
+            runs = [
+                (s.replace(shaping=dataclasses.replace(s.shaping, labels_cache=cache)), seed)
+                for s, seed in runs
+            ]
+            results = train_runs(runs, on_episodes)
+    else:
+        results = train_runs(runs, on_episodes)
+    return {
+        "runs": [
+            [index, r.to_dict()] for index, r in zip(settings["indices"], results, strict=True)
+        ]
+    }
+
+
+KIND = JobKind("rl", validate, plan=plan, gather=gather, queue=RL_QUEUE)
+PART = JobKind("rl_run", validate_part, run_part, queue=RL_QUEUE, is_part=True)

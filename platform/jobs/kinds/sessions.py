@@ -1,0 +1,54 @@
+"""Stored recordings as the EEG package's sessions: what the decoding kinds analyse."""
+
+from __future__ import annotations
+
+from jobs.kinds.base import ProgressFn, SettingsError
+
+
+def load_sessions(ids: list[int], progress: ProgressFn, share: float) -> tuple[dict, list[dict]]:
+    """``sessions[subject][game] -> EpochSet`` of the stored recordings ``ids`` (several
+    recordings of one subject and game are pooled), and a description of what was loaded.
+
+    Progress goes from 0 to ``share`` as the recordings are read.
+    """
+    import mne
+    import numpy as np
+
+    from core import media
+    from eeg.preprocessing import EpochSet, epochs_from_raw
+    from recordings.models import Recording
+
+    sessions: dict = {}
+    loaded = []
+    recordings = list(
+        Recording.objects.filter(pk__in=ids)
+        .select_related("subject")
+        .order_by("subject__code", "game", "pk")
+    )
+    for index, recording in enumerate(recordings, 1):
+        with media.local_copy(recording.normalised.name) as path:  # a download on S3
+            raw = mne.io.read_raw_fif(path, preload=True, verbose="error")
+        epochs = epochs_from_raw(raw)
+        subject, game = recording.subject.code, recording.game
+        previous = sessions.setdefault(subject, {}).get(game)
+        if previous is not None:
+            if previous.ch_names != epochs.ch_names or previous.sfreq != epochs.sfreq:
+                raise SettingsError(
+                    f"recordings of {subject}/{game} differ in channels or sampling rate; decode them separately"
+                )
+            epochs = EpochSet(
+                np.concatenate([previous.X, epochs.X]), np.concatenate([previous.y, epochs.y]),
+                previous.saps + epochs.saps, epochs.times, epochs.ch_names, epochs.sfreq,
+            )  # fmt: skip
+        sessions[subject][game] = epochs
+        loaded.append(
+            {
+                "recording": recording.pk,
+                "subject": subject,
+                "game": game,
+                "epochs": len(epochs.saps),
+                "description": raw.info.get("description") or "",
+            }
+        )
+        progress(share * index / len(recordings), f"loaded recording {index}/{len(recordings)}")
+    return sessions, loaded
