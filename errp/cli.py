@@ -1,24 +1,22 @@
 """The ``errp`` command line.
 
 Each subcommand lives beside the code it drives (``eeg.cli``, ``rl.cli``, ``rig.cli``,
-``errp.serve``); this module only assembles them. A package that provides a subcommand
-exposes ``add_<name>_parser(subparsers)`` which adds its parser and sets
-``func(args) -> int`` as the default. Heavy imports happen inside the handlers so that
+``errp.serve``); this module only lists them (:data:`SUBCOMMANDS`), and
+:func:`errp.subcommands.add_subcommands` calls each module's ``add_<name>_parser``. Heavy imports happen inside the handlers so that
 ``errp --help`` answers at once.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import logging
 import sys
 from collections.abc import Sequence
 
 from errp import __version__
+from errp.subcommands import Subcommand, add_subcommands
 
-# (subcommand, module providing it, one-line help used while that module is not there yet)
-SUBCOMMANDS: tuple[tuple[str, str, str], ...] = (
+SUBCOMMANDS: tuple[Subcommand, ...] = (
     ("serve", "errp.serve", "run the platform: private Redis + Celery worker + Daphne"),
     ("simulate", "eeg.cli", "simulate observation sessions of a cohort of virtual subjects"),
     ("decode", "eeg.cli", "train, cross-validate and apply the ErrP decoder"),
@@ -27,18 +25,6 @@ SUBCOMMANDS: tuple[tuple[str, str, str], ...] = (
     ("rig", "rig.cli", "live sessions on an EEG rig: observe, virtual-subject, train"),
     ("upload", "rig.cli", "upload session files to an ErrP Lab server"),
 )
-
-
-def _not_available(name: str, module: str):
-    def handler(args: argparse.Namespace) -> int:
-        logging.getLogger("errp").error(
-            "'errp %s' is not part of this version of ErrP Lab yet (it will live in %s).",
-            name,
-            module,
-        )
-        return 2
-
-    return handler
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -54,22 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
         "-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)"
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, module_name, help_text in SUBCOMMANDS:
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as error:
-            # Only a module that does not exist yet is tolerated; a broken one must fail loudly.
-            if error.name is None or not module_name.startswith(error.name):
-                raise
-            module = None
-        adder = getattr(module, f"add_{name}_parser", None)
-        if adder is not None:
-            adder(subparsers)
-        else:
-            sub = subparsers.add_parser(
-                name, help=f"{help_text} (not in this version yet)", description=help_text
-            )
-            sub.set_defaults(func=_not_available(name, module_name))
+    add_subcommands(subparsers, SUBCOMMANDS)
     return parser
 
 

@@ -325,8 +325,8 @@ def _cell(text: str) -> tuple[int, int]:
 
 def add_train_parser(rig_subparsers: argparse._SubParsersAction) -> None:
     """``errp rig train`` (listed in :data:`rig.cli.RIG_SUBCOMMANDS`)."""
-    from rig.cli import (
-        GAMES,
+    from games.sap import GAMES
+    from rig.cli_options import (
         add_display_arguments,
         add_marker_arguments,
         add_output_arguments,
@@ -423,7 +423,7 @@ def _settings(args):
 
 def train_command(args: argparse.Namespace) -> int:
     from eeg.models import ModelError
-    from rig.cli import session_from_args, upload_recording
+    from rig.cli_options import session_from_args, upload_recording
     from rig.errors import RigError
     from rig.online import OnlineDecoder, OnlineError, load_online_model
     from rig.outbox import flush_at_start

@@ -353,7 +353,7 @@ class ShapingSettings:
     puts a confidently labelled pair (log-odds ~ +-1.5) at ~0.15, the scale of the
     full-access penalty (0.1). (The paper tunes alpha empirically and gives no value; with
     alpha = 1 the auxiliary reward summed along the 30-step path is ~50 win rewards.)
-    Measured since (``python -m rl.diagnose_shaping``), not changed: the baseline t of J2
+    Measured since (``scripts/diagnose_shaping.py``), not changed: the baseline t of J2
     scales with alpha / (1 - gamma), not alpha -- on a wall bump s' = s, so a zero residual
     needs (1 - gamma) (V_h(s) + t(s)) = -A_h(s, a) -- and puts V_B = max_a Q_B at ~2 (S02's
     labels) to ~10 (perfect labels) on the maze; see rl/README.md, "What limits robust

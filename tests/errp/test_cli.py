@@ -41,17 +41,22 @@ def test_no_command_prints_help_and_succeeds(capsys):
     assert "usage: errp" in capsys.readouterr().out
 
 
-def test_a_subcommand_not_built_yet_says_so_and_fails(caplog):
-    import importlib
+def test_every_listed_subcommand_is_provided_by_its_module():
+    from errp.cli import build_parser
+    from rig.cli import RIG_SUBCOMMANDS
 
-    def provided(name: str, module: str) -> bool:
-        try:
-            return hasattr(importlib.import_module(module), f"add_{name}_parser")
-        except ModuleNotFoundError:
-            return False
+    parser = build_parser()
+    commands = parser._subparsers._group_actions[0].choices
+    assert set(commands) == {name for name, _, _ in SUBCOMMANDS}
+    rig_commands = commands["rig"]._subparsers._group_actions[0].choices
+    assert set(rig_commands) == {name for name, _, _ in RIG_SUBCOMMANDS}
 
-    missing = [name for name, module, _ in SUBCOMMANDS if not provided(name, module)]
-    if not missing:
-        pytest.skip("every subcommand is implemented")
-    assert main([missing[0]]) == 2
-    assert "not part of this version" in caplog.text
+
+def test_a_listed_subcommand_without_its_adder_fails_at_once():
+    import argparse
+
+    from errp.subcommands import add_subcommands
+
+    subparsers = argparse.ArgumentParser().add_subparsers()
+    with pytest.raises(ImportError, match=r"errp.paths has no add_nothing_parser\(\)"):
+        add_subcommands(subparsers, [("nothing", "errp.paths", "a throwaway")])

@@ -1,6 +1,6 @@
 """Diagnostics of the learned auxiliary reward on the maze (a script, not a test).
 
-``python -m rl.diagnose_shaping [--observer oracle|flip0.8|S02] [--k 20] [--seed 0]``
+``.venv/bin/python scripts/diagnose_shaping.py [--observer oracle|flip0.8|S02] [--k 20] [--seed 0]``
 
 For one seed and observer it labels the K MCTS trajectories, fits Algorithm 2 (robust and
 no-baseline) and the simple baseline, and compares the auxiliary reward of every free cell
@@ -18,6 +18,11 @@ It prints a table; nothing here is used by the experiments.
 """
 
 from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the science packages
 
 import argparse
 import logging

@@ -1,7 +1,7 @@
 """Diagnostic (a script, not a test): is the constant part of Algorithm 2's baseline what
 slows robust shaping down?
 
-``python -m rl.diagnose_offset [S02|oracle] [--seeds 0,1,2]``
+``.venv/bin/python scripts/diagnose_offset.py [S02|oracle] [--seeds 0,1,2]``
 
 Trains robust_20 (the reproduction's settings, cap 300, labels cached in
 ``/tmp/labels-cache``) with t shifted by ``-c``, ``c`` = the mean of V_B = max_a Q_B over
@@ -13,12 +13,18 @@ potential -beta V_B). Nothing here is used by the experiments.
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the science packages
+
 import argparse
 import time
 
 import torch
 
-import rl.experiment as ex
+import rl.experiment as ex  # noqa: E402
+import rl.methods as methods  # noqa: E402
 import rl.shaping as sh
 from rl.settings import FeedbackSettings, Settings, ShapingSettings
 
@@ -52,7 +58,7 @@ def main() -> None:
         seeds=seeds,
         shaping=ShapingSettings(labels_cache="/tmp/labels-cache"),
     )
-    ex.fit_robust = shifted
+    methods.fit_robust = shifted  # make_shaper looks fit_robust up in rl.methods
     started = time.perf_counter()
     runs = ex.train_runs([(settings, s) for s in seeds])
     print(
