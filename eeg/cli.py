@@ -29,17 +29,11 @@ import logging
 import sys
 from pathlib import Path
 
+from eeg.io.suffixes import WRITE_SUFFIXES
+
 __all__ = ["add_decode_parser", "add_simulate_parser", "main"]
 
 logger = logging.getLogger(__name__)
-
-_EXT = {
-    "fif": "_eeg.fif",
-    "edf": "_eeg.edf",
-    "brainvision": "_eeg.vhdr",
-    "openvibe": "_eeg.csv",
-    "brainflow": "_eeg.csv",
-}
 
 
 class CLIError(Exception):
@@ -139,7 +133,7 @@ def add_simulate_parser(subparsers) -> argparse.ArgumentParser:
         help="actions per session (default 500, about 12.5 min)",
     )
     p.add_argument("--montage", choices=["cyton_daisy", "cyton"], default="cyton_daisy")
-    p.add_argument("--format", choices=sorted(_EXT), default="fif", dest="fmt")
+    p.add_argument("--format", choices=sorted(WRITE_SUFFIXES), default="fif", dest="fmt")
     p.add_argument(
         "--seed", type=int, default=0, help="session seed (combined with subject and game)"
     )
@@ -190,7 +184,9 @@ def simulate_handler(args) -> int:
         raw = simulate.simulate_session(
             subject, game, args.n_actions, montage=args.montage, seed=seed
         )
-        path = folder / f"sub-{subject.subject_id}_game-{game}{_EXT[args.fmt]}"
+        path = (
+            folder / f"sub-{subject.subject_id}_game-{game}_eeg{WRITE_SUFFIXES[args.fmt]}"
+        )  # BIDS
         kw = {"board": _board_for(args.montage)} if args.fmt == "brainflow" else {}
         out = write_recording(path, raw, args.fmt, overwrite=args.overwrite, **kw)
         written.append({"subject": subject.subject_id, "game": game, "path": str(out), "params": str(params),

@@ -7,39 +7,61 @@ toy-text games.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
 
 from games import catch, maze, wobble
 
-ENV_IDS: dict[str, str] = {
-    "wobble": "errp/Wobble-v0",
-    "catch": "errp/Catch-v0",
-    "maze": "errp/Maze-v0",
-}
-"""Gymnasium id of each game name used in SAPs (``SAP.game``)."""
 
-MAX_EPISODE_STEPS: dict[str, int | None] = {
-    "wobble": wobble.MAX_EPISODE_STEPS,
+@dataclass(frozen=True)
+class GameSpec:
+    """How one game is registered with Gymnasium."""
+
+    env_id: str
+    """Its Gymnasium id, e.g. ``"errp/Maze-v0"``."""
+    entry_point: str | Callable[..., gym.Env]
+    """``"module:EnvClass"`` (or a callable that makes the env)."""
+    max_episode_steps: int | None
+    """Gymnasium's ``TimeLimit`` (None: the env ends its episodes itself)."""
+    reward_threshold: float
+    """The best return an episode can have, reached by always following the oracle."""
+
+
+GAME_SPECS: dict[str, GameSpec] = {
+    "wobble": GameSpec(
+        "errp/Wobble-v0",
+        "games.wobble:WobbleEnv",
+        wobble.MAX_EPISODE_STEPS,
+        wobble.N_TARGETS * wobble.TARGET_REWARD,
+    ),
     # Catch episodes last exactly n_eggs * 9 steps, so a TimeLimit would only ever fire at the
     # same step as termination; none is registered.
-    "catch": None,
-    "maze": maze.MAX_EPISODE_STEPS,
+    "catch": GameSpec(
+        "errp/Catch-v0", "games.catch:CatchEnv", None, catch.N_EGGS * catch.CATCH_REWARD
+    ),
+    "maze": GameSpec("errp/Maze-v0", "games.maze:MazeEnv", maze.MAX_EPISODE_STEPS, maze.WIN_REWARD),
 }
+"""Every game by the name its SAPs carry (``SAP.game``): the one table a new game joins."""
 
-_ENTRY_POINTS: dict[str, str] = {
-    "wobble": "games.wobble:WobbleEnv",
-    "catch": "games.catch:CatchEnv",
-    "maze": "games.maze:MazeEnv",
+ENV_IDS: dict[str, str] = {game: spec.env_id for game, spec in GAME_SPECS.items()}
+"""Gymnasium id of each game name (derived from :data:`GAME_SPECS`)."""
+MAX_EPISODE_STEPS: dict[str, int | None] = {
+    game: spec.max_episode_steps for game, spec in GAME_SPECS.items()
 }
+"""Time limit of each game (derived from :data:`GAME_SPECS`)."""
 
-# The best return an episode can have, reached by always following the oracle.
-_REWARD_THRESHOLDS: dict[str, float] = {
-    "wobble": wobble.N_TARGETS * wobble.TARGET_REWARD,
-    "catch": catch.N_EGGS * catch.CATCH_REWARD,
-    "maze": maze.WIN_REWARD,
-}
+
+def register_game(name: str, spec: GameSpec) -> None:
+    """Add a game (a plug-in, or a test's throwaway one) and register it with Gymnasium."""
+    if name in GAME_SPECS:
+        raise ValueError(f"a game {name!r} is registered already")
+    GAME_SPECS[name] = spec
+    ENV_IDS[name] = spec.env_id
+    MAX_EPISODE_STEPS[name] = spec.max_episode_steps
+    register_envs()
 
 
 AUTHORS_MAZE_ID = "errp/AuthorsMaze-v0"
@@ -57,14 +79,14 @@ def register_envs() -> None:
             max_episode_steps=None,
             reward_threshold=1.0,
         )
-    for game, env_id in ENV_IDS.items():
-        if env_id in gym.registry:
+    for spec in GAME_SPECS.values():
+        if spec.env_id in gym.registry:
             continue
         gym.register(
-            id=env_id,
-            entry_point=_ENTRY_POINTS[game],
-            max_episode_steps=MAX_EPISODE_STEPS[game],
-            reward_threshold=_REWARD_THRESHOLDS[game],
+            id=spec.env_id,
+            entry_point=spec.entry_point,
+            max_episode_steps=spec.max_episode_steps,
+            reward_threshold=spec.reward_threshold,
         )
 
 

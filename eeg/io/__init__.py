@@ -22,7 +22,9 @@ starts with ``Time:``, else BrainFlow) and :func:`write_recording` the writer by
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from eeg.io.base import RecordingError, annotation_onsets, saps_from_raw, validate_raw
 from eeg.io.brainflow_csv import read_brainflow_csv, write_brainflow_csv
@@ -30,10 +32,12 @@ from eeg.io.brainvision import read_brainvision, write_brainvision
 from eeg.io.edf import read_edf, write_edf
 from eeg.io.fif import read_fif, write_fif
 from eeg.io.openvibe_csv import read_openvibe_csv, write_openvibe_csv
+from eeg.io.suffixes import READ_SUFFIXES, WRITE_SUFFIXES, recording_suffix
 from eeg.io.xdf import read_xdf
 
 __all__ = [
     "FORMATS",
+    "READERS",
     "RecordingError",
     "annotation_onsets",
     "read_brainflow_csv",
@@ -43,6 +47,7 @@ __all__ = [
     "read_openvibe_csv",
     "read_recording",
     "read_xdf",
+    "recording_suffix",
     "saps_from_raw",
     "validate_raw",
     "write_brainflow_csv",
@@ -53,14 +58,38 @@ __all__ = [
     "write_recording",
 ]
 
-FORMATS = {
-    "fif": ("_raw.fif", write_fif),
-    "edf": (".edf", write_edf),
-    "brainvision": (".vhdr", write_brainvision),
-    "openvibe": (".csv", write_openvibe_csv),
-    "brainflow": (".csv", write_brainflow_csv),
+_WRITERS = {
+    "fif": write_fif,
+    "edf": write_edf,
+    "brainvision": write_brainvision,
+    "openvibe": write_openvibe_csv,
+    "brainflow": write_brainflow_csv,
 }
-"""Writable formats: ``name -> (file ending, writer)``."""
+FORMATS: dict[str, tuple[str, Callable[..., Any]]] = {
+    name: (WRITE_SUFFIXES[name], writer) for name, writer in _WRITERS.items()
+}
+"""Writable formats: ``name -> (suffix, writer)`` (suffixes from :mod:`eeg.io.suffixes`)."""
+
+
+def _read_csv(path: Path, **kwargs):
+    """OpenViBE when the header starts with ``Time:``, else BrainFlow."""
+    with open(path, encoding="utf-8", errors="replace") as f:
+        first = f.readline()
+    if first.startswith("Time:"):
+        return read_openvibe_csv(path, **kwargs)
+    return read_brainflow_csv(path, **kwargs)
+
+
+READERS: dict[str, Callable[..., Any]] = {
+    "fif": read_fif,
+    "edf": read_edf,
+    "bdf": read_edf,
+    "brainvision": read_brainvision,
+    "xdf": read_xdf,
+    "csv": _read_csv,
+}
+"""Readers by format; :func:`read_recording` finds the format of a file's suffix in
+:data:`eeg.io.suffixes.READ_SUFFIXES`. A new format: its suffix there, its reader here."""
 
 
 def read_recording(path: str | Path, **kwargs):
@@ -84,26 +113,14 @@ def read_recording(path: str | Path, **kwargs):
         Unknown extension, missing file, or any problem the reader finds.
     """
     path = Path(path)
-    suffix = path.suffix.lower()
+    suffix = recording_suffix(path)
     if not path.exists():
         raise RecordingError(path, "no such file")
-    if suffix == ".fif" or path.name.endswith(".fif.gz"):
-        return read_fif(path, **kwargs)
-    if suffix in (".edf", ".bdf"):
-        return read_edf(path, **kwargs)
-    if suffix == ".vhdr":
-        return read_brainvision(path, **kwargs)
-    if suffix == ".xdf":
-        return read_xdf(path, **kwargs)
-    if suffix == ".csv":
-        with open(path, encoding="utf-8", errors="replace") as f:
-            first = f.readline()
-        if first.startswith("Time:"):
-            return read_openvibe_csv(path, **kwargs)
-        return read_brainflow_csv(path, **kwargs)
-    raise RecordingError(
-        path, f"unknown recording format {suffix!r} (known: .fif .edf .bdf .vhdr .csv .xdf)"
-    )
+    if suffix not in READ_SUFFIXES:
+        raise RecordingError(
+            path, f"unknown recording format {suffix!r} (known: {' '.join(READ_SUFFIXES)})"
+        )
+    return READERS[READ_SUFFIXES[suffix]](path, **kwargs)
 
 
 def write_recording(
@@ -116,7 +133,9 @@ def write_recording(
     path = Path(path)
     if fmt is None:
         suffix = path.suffix.lower()
-        fmt = {".fif": "fif", ".edf": "edf", ".vhdr": "brainvision"}.get(suffix)
+        # a suffix one writable format owns (.csv is two: OpenViBE and BrainFlow)
+        owners = [name for name, (ending, _) in FORMATS.items() if ending == suffix]
+        fmt = owners[0] if len(owners) == 1 else None
         if fmt is None:
             raise RecordingError(
                 path, f"cannot infer the format from {suffix!r}; pass fmt= ({', '.join(FORMATS)})"

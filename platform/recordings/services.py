@@ -20,21 +20,21 @@ from pathlib import Path
 from django.db import IntegrityError, transaction
 from django.utils import timezone
 
+from eeg.io.suffixes import READ_SUFFIXES, recording_suffix
 from recordings.models import GAMES, Recording, Rig, Subject, hash_token
 
 logger = logging.getLogger(__name__)
 
+
 # Client file name suffix -> format name. The suffix is the only thing taken from the name.
-SUFFIX_FORMATS = {
-    ".fif": "fif",
-    ".fif.gz": "fif",
-    ".edf": "edf",
-    ".bdf": "bdf",
-    ".xdf": "xdf",
-    ".xdfz": "xdf",
-    ".csv": "csv",
-    ".zip": "brainvision",  # .vhdr + .vmrk + .eeg in one archive
-}
+def upload_suffixes() -> dict[str, str]:
+    """The endings an upload may have -> format: every single-file recording ErrP Lab reads
+    (:data:`eeg.io.suffixes.READ_SUFFIXES`), and BrainVision as a ``.zip`` of its three files
+    (a ``.vhdr`` alone lacks its data)."""
+    single = {s: f for s, f in READ_SUFFIXES.items() if f != "brainvision"}
+    return {**single, ".zip": "brainvision"}
+
+
 MAX_ZIP_MEMBERS = 8
 MAX_ZIP_RATIO = 50  # uncompressed / compressed: refuse zip bombs
 
@@ -74,14 +74,6 @@ def rig_authenticate(*, token: str) -> Rig | None:
     if rig is not None:
         Rig.objects.filter(pk=rig.pk).update(last_used_at=timezone.now())
     return rig
-
-
-def _suffix(name: str) -> str:
-    lower = name.lower()
-    for suffix in sorted(SUFFIX_FORMATS, key=len, reverse=True):
-        if lower.endswith(suffix):
-            return suffix
-    return Path(lower).suffix
 
 
 def _clean_display_name(name: str) -> str:
@@ -248,8 +240,8 @@ def recording_upload(
             field="subject",
         ) from None
     display_name = _clean_display_name(upload.name or "")
-    suffix = _suffix(display_name)
-    file_format = SUFFIX_FORMATS.get(suffix)
+    suffix = recording_suffix(display_name)
+    file_format = upload_suffixes().get(suffix)
     if file_format is None:
         raise UploadRejected(
             "unsupported_format",
@@ -282,7 +274,7 @@ def recording_upload(
             read_path = _extract_brainvision(original, unpacked)
         table_path = None
         if marker_table is not None:
-            table_suffix = _suffix(_clean_display_name(marker_table.name or ""))
+            table_suffix = recording_suffix(_clean_display_name(marker_table.name or ""))
             if table_suffix not in (".json", ".tsv"):
                 raise UploadRejected(
                     "bad_field", "the marker table must be a .json or .tsv file", field="markers"
