@@ -20,13 +20,13 @@ about the game the decoder is trained on); predictions always come from decoding
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Mapping
 
 import numpy as np
 
 from eeg.preprocessing import EpochSet
+from eeg.stats import mean_std
 from games.sap import paper_order
 
 __all__ = [
@@ -54,15 +54,7 @@ def _rates(y: np.ndarray, pred: np.ndarray) -> tuple[float, float]:
     return sens, spec
 
 
-def _mean_std(values) -> dict:
-    v = np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=float)
-    if len(v) == 0:
-        return {"mean": None, "std": None, "n": 0}
-    return {
-        "mean": float(v.mean()),
-        "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
-        "n": len(v),
-    }
+_mean_std = mean_std  # sample SD, None and NaN left out
 
 
 def _make_decoder(decoder):

@@ -76,16 +76,28 @@ __all__ = [
     "COHORT5_SEED",
     "COHORT12_IDS",
     "COHORT12_SEED",
+    "SIMULATED_DESCRIPTION_PREFIX",
     "SessionEffects",
     "SimulatedSubject",
     "cohort",
     "cohort12",
+    "is_simulated",
     "simulate_recording",
     "simulate_session",
     "snr_levels",
 ]
 
 logger = logging.getLogger(__name__)
+
+SIMULATED_DESCRIPTION_PREFIX = "errp-lab simulated observer"
+"""Start of ``raw.info["description"]`` in every session this module writes: how a stored
+recording is known to be simulated (:func:`is_simulated`), wherever it came from."""
+
+
+def is_simulated(description: str | None) -> bool:
+    """Whether a recording's description says :mod:`eeg.simulate` wrote it."""
+    return (description or "").startswith(SIMULATED_DESCRIPTION_PREFIX)
+
 
 UV = 1e-6
 COHORT5_SEED = 2021
@@ -611,7 +623,7 @@ def simulate_recording(
         verbose="error",
     )
     raw.info["description"] = (
-        f"errp-lab simulated observer {subject.subject_id} (seed {subject.params.seed}), "
+        f"{SIMULATED_DESCRIPTION_PREFIX} {subject.subject_id} (seed {subject.params.seed}), "
         f"montage {m.name}"
     )
     if return_truth:

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from eeg.stats import mean_std
 from rl.published import AUTHORS_RUNS, PAPER_DECODING, PAPER_RL, authors_summary
 from rl.result import Result, RunResult
 from rl.settings import PRIMARY_METHOD
@@ -43,10 +44,9 @@ METHOD_ORDER = (
 
 
 def _stats(values: Sequence[float]) -> dict[str, float | None]:
-    if not len(values):
-        return {"mean": None, "std": None}
-    arr = np.asarray(values, dtype=float)
-    return {"mean": float(arr.mean()), "std": float(arr.std())}
+    """Mean and SD over runs (population SD, ``ddof=0``)."""
+    summary = mean_std(values, ddof=0)
+    return {"mean": summary["mean"], "std": summary["std"]}
 
 
 def _summarise_runs(runs: Sequence[RunResult], cap: int) -> dict[str, Any]:

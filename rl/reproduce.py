@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from eeg.stats import mean_std
 from rl.settings import PRIMARY_METHOD, FeedbackSettings, Settings, ShapingSettings
 from rl.sweep import default_workers, run_sweep
 
@@ -300,17 +301,7 @@ def decoding_subject(
     return {"within": within["per_subject"][subject_id], "zero_shot": zs["per_subject"][subject_id]}
 
 
-def _mean_std(values: Sequence[float]) -> dict[str, float | None]:
-    import numpy as np
-
-    v = np.asarray([x for x in values if x is not None], dtype=float)
-    if len(v) == 0:
-        return {"mean": None, "std": None, "n": 0}
-    return {
-        "mean": float(v.mean()),
-        "std": float(v.std(ddof=1)) if len(v) > 1 else 0.0,
-        "n": len(v),
-    }
+_mean_std = mean_std  # sample SD over subjects, None left out
 
 
 def decoding_stage(plan: Plan, workers: int, show_progress: bool) -> dict[str, Any]:

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from eeg.stats import mean_std
 from rl.settings import Settings
 from rl.survival import complete_episode_summary
 
@@ -84,10 +85,9 @@ class RunResult:
 
 
 def _stats(values: Sequence[float]) -> dict[str, float | None]:
-    if not values:
-        return {"mean": None, "std": None}
-    arr = np.asarray(values, dtype=float)
-    return {"mean": float(arr.mean()), "std": float(arr.std())}
+    """Mean and SD over runs (population SD, ``ddof=0``)."""
+    summary = mean_std(values, ddof=0)
+    return {"mean": summary["mean"], "std": summary["std"]}
 
 
 @dataclass

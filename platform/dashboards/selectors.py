@@ -8,6 +8,7 @@ as CSV alike.
 from __future__ import annotations
 
 from eeg.published import PAPER_CV_AUC, PAPER_ZERO_SHOT
+from eeg.stats import mean_of
 from games.sap import paper_order
 from jobs.models import Job
 
@@ -104,10 +105,6 @@ def table_to_csv(rows: list[dict]) -> str:
         writer.writeheader()
         writer.writerows(rows)
     return out.getvalue()
-
-
-PAPER_QUERIES = {"full_access": (1879.4, 2293.7), "robust_20": (361.3, 681.4)}
-"""The paper's query table (min and max over its 5 subjects), for the caption only."""
 
 
 def rl_results() -> tuple[Job | None, list[dict]]:
@@ -268,9 +265,7 @@ def subjectivity_subject_rows(result: dict) -> list[dict]:
     return rows
 
 
-def _mean_of(values) -> float | None:
-    values = [v for v in values if v is not None]
-    return sum(values) / len(values) if values else None
+_mean_of = mean_of
 
 
 def _test_columns(test: dict | None, prefix: str) -> dict:

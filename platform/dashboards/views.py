@@ -9,6 +9,7 @@ from django.shortcuts import render
 from core import svg
 from core.health import platform_health
 from dashboards import selectors
+from eeg.published import PAPER_SUBJECTIVITY
 
 staff_required = staff_member_required(login_url="login")
 
@@ -133,7 +134,7 @@ def _subjectivity_figures(result: dict) -> dict:
 @staff_required
 def subjectivity(request):
     job, result = selectors.subjectivity_results()
-    context = {"job": job, "paper": selectors.PAPER_SUBJECTIVITY}
+    context = {"job": job, "paper": PAPER_SUBJECTIVITY}
     if result:
         context.update(
             result=result,

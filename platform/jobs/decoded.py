@@ -10,20 +10,20 @@ from __future__ import annotations
 import statistics
 import time
 
-SIMULATED_PREFIX = "errp-lab simulated observer"
-"""Start of ``raw.info["description"]`` in sessions written by :mod:`eeg.simulate`."""
+from eeg.stats import mean_of
 
 DECODE_TIMING_REPEATS = 25
 """Single-epoch decisions timed per model (the median is kept)."""
 
 
-def session_source(descriptions: list[str]) -> str:
-    """``"simulated cohort"`` when every session says it was simulated, else ``"lab sessions"``.
+def session_source(loaded: list[dict]) -> str:
+    """``"simulated cohort"`` when every loaded session is simulated, else ``"lab sessions"``.
 
-    Taken from the recordings themselves (the simulator writes its name into the file's
-    description), not from how they reached the platform.
+    ``loaded``: the records of :func:`jobs.kinds.sessions.load_sessions`, whose ``simulated``
+    field comes from the recordings themselves (:func:`eeg.simulate.is_simulated`), not from
+    how they reached the platform.
     """
-    if descriptions and all((d or "").startswith(SIMULATED_PREFIX) for d in descriptions):
+    if loaded and all(entry["simulated"] for entry in loaded):
         return "simulated cohort"
     return "lab sessions"
 
@@ -68,9 +68,7 @@ def errp_figure(
         Measured single-epoch decoding times (ms), one per fitted model.
     """
 
-    def mean(values):
-        values = [v for v in values if v is not None and v == v]
-        return float(statistics.fmean(values)) if values else None
+    mean = mean_of
 
     decode = float(statistics.median(decode_ms)) if decode_ms else None
     epoch_end_ms = 1000.0 * float(epoch_end_s)

@@ -20,6 +20,7 @@ import statistics
 from collections import defaultdict
 from dataclasses import asdict, dataclass
 
+from eeg.stats import mean_of
 from studies.models import MoveEvent, Study, StudySession, SurveyResponse
 
 PAPER_TABLE = [
@@ -109,8 +110,7 @@ def _pct(numerator: int, denominator: int) -> float | None:
     return 100.0 * numerator / denominator if denominator else None
 
 
-def _mean(values: list[float]) -> float | None:
-    return statistics.fmean(values) if values else None
+_mean = mean_of
 
 
 def _median(values: list[float]) -> float | None:

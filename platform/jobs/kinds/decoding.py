@@ -60,7 +60,7 @@ def run_decoder(settings: dict, context: RunContext) -> dict:
             )
             for s in subjects
         ]
-        source = session_source([e["description"] for e in loaded if e["game"] == game])
+        source = session_source([e for e in loaded if e["game"] == game])
         epochs = next(sessions[s][game] for s in subjects)
         figures.append(
             errp_figure(

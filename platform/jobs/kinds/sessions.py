@@ -16,6 +16,7 @@ def load_sessions(ids: list[int], progress: ProgressFn, share: float) -> tuple[d
 
     from core import media
     from eeg.preprocessing import EpochSet, epochs_from_raw
+    from eeg.simulate import is_simulated
     from recordings.models import Recording
 
     sessions: dict = {}
@@ -48,6 +49,7 @@ def load_sessions(ids: list[int], progress: ProgressFn, share: float) -> tuple[d
                 "game": game,
                 "epochs": len(epochs.saps),
                 "description": raw.info.get("description") or "",
+                "simulated": is_simulated(raw.info.get("description")),
             }
         )
         progress(share * index / len(recordings), f"loaded recording {index}/{len(recordings)}")

@@ -104,7 +104,7 @@ def run(settings: dict, context: RunContext) -> dict:
                 cell[sap.outcome] += 1
         decode_ms.append(decode_time_ms(ErrPDecoder().fit(X, y), X))
 
-    source = session_source([entry.get("description", "") for entry in loaded])
+    source = session_source(loaded)
     figure = errp_figure(
         game=game,
         label=f"subjectivity job, {n_splits}-fold CV, {len(per_subject)} subjects ({source})",

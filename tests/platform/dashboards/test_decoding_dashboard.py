@@ -58,7 +58,7 @@ def test_every_table_downloads_as_csv(admin_client, finished_zero_shot_job):
     lines = response.content.decode().strip().splitlines()
     assert lines[0] == "train,test,auc_mean,auc_std,subjects,paper_auc_mean"
     assert len(lines) == 1 + 4
-    assert any(line.startswith("catch,maze,") and line.endswith(",0.81") for line in lines)
+    assert any(line.startswith("catch,maze,") and line.endswith(",0.8078") for line in lines)
     assert admin_client.get("/dashboards/tables/nope.csv").status_code == 404
 
 
