@@ -35,6 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from eeg.published import PAPER_CV_AUC, PAPER_SUBJECTIVITY, PAPER_ZERO_SHOT  # noqa: E402
+from games.sap import PAPER_GAME_ORDER  # noqa: E402
 
 PAPER = {
     "cv_auc": PAPER_CV_AUC,
@@ -165,7 +166,7 @@ def bench_paper(quick: bool) -> dict:
     subjects = cohort()[: 2 if quick else 5]
     sessions = {}
     for s in subjects:
-        for gi, game in enumerate(("maze", "catch", "wobble")):
+        for gi, game in enumerate(PAPER_GAME_ORDER):
             seed = int(
                 np.random.SeedSequence([s.params.seed, GAMES.index(game), 99]).generate_state(1)[0]
             )
@@ -223,11 +224,11 @@ def _table(res: dict) -> str:
             f"== paper evaluation (simulated, {len(p['subjects'])} subjects, {p['n_actions']} actions/session)"
         )
         lines.append(f"  {'10-fold AUC':<14} {'simulated':>15} {'paper':>15}")
-        for g in ("maze", "catch", "wobble"):
+        for g in PAPER_GAME_ORDER:
             a = p["within_game"]["summary"][g]["auc"]
             m, sd = PAPER["cv_auc"][g]
             lines.append(f"  {g:<14} {a['mean']:7.3f} ± {a['std']:.3f} {m:7.2f} ± {sd:.2f}")
-        for g in ("maze", "catch", "wobble"):
+        for g in PAPER_GAME_ORDER:
             ss = p["within_game"]["summary"][g]
             lines.append(
                 f"  {g:<14} sensitivity {ss['sensitivity']['mean']:.3f}, specificity {ss['specificity']['mean']:.3f}"

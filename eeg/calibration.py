@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from eeg.published import PAPER_CV_AUC
+from games.sap import PAPER_GAME_ORDER
 
 __all__ = ["PAPER_CV_AUC", "CalibrationSettings", "calibrate_game", "main", "measure_level"]
 
@@ -60,7 +61,7 @@ class CalibrationSettings:
     refine_steps: int = 2
     min_level: float = 0.3
     max_level: float = 8.0
-    games: tuple[str, ...] = ("maze", "catch", "wobble")
+    games: tuple[str, ...] = PAPER_GAME_ORDER
 
 
 def measure_level(subjects: list, game: str, level: float, settings: CalibrationSettings) -> dict:

@@ -284,7 +284,8 @@ def _peak(times: np.ndarray, wave: np.ndarray, fn, window: tuple[float, float]) 
     return {"latency": float(times[i]), "amplitude_uv": float(wave[i])}
 
 
-def _sap_key(sap) -> tuple:
+def _state_action(sap) -> tuple:
+    """The (state, action) pair a SAP shows: what the subjectivity analyses group by."""
     return (tuple(sap.state), int(sap.action))
 
 
@@ -329,7 +330,7 @@ def subjectivity(
         r = cross_validate(ep.X, ep.y, n_splits=n_splits, seed=seed, decoder=decoder)
         acc = np.asarray(r["predicted"]) == ep.y
         for sap, a in zip(ep.saps, acc, strict=True):
-            trials.append((subject, _sap_key(sap), tuple(sap.state), sap.outcome, bool(a)))
+            trials.append((subject, _state_action(sap), tuple(sap.state), sap.outcome, bool(a)))
 
     def is_err(outcome: str) -> bool:
         return outcome in ("commission", "omission")

@@ -90,7 +90,7 @@ def add_upload_parser(subparsers: argparse._SubParsersAction) -> None:
         help="the rig's API token (env ERRP_RIG_TOKEN)",
     )
     parser.add_argument("--subject", required=True, help="pseudonymous subject code, e.g. S01")
-    parser.add_argument("--game", required=True, choices=("wobble", "catch", "maze"))
+    parser.add_argument("--game", required=True, choices=GAMES)
     parser.add_argument("--sfreq", type=float, help="refuse files not sampled at this rate (Hz)")
     parser.add_argument(
         "--retries", type=int, default=5, help="retries on network errors (default %(default)s)"

@@ -423,7 +423,7 @@ def train_runs_authors(
             # Posterior update of every run that just stored a transition (their BayesReg).
             updating = [j for j in playing if active[j].replay.size >= agent.posterior_batch]
             if updating:
-                _update_posterior(
+                update_posterior(
                     active, updating, phi_cells, best_next, agent, phiphi, phiy, mean_w, cov_w, eye
                 )
             playing = still
@@ -444,7 +444,7 @@ def train_runs_authors(
                     greedy = q_cells[j].argmax(axis=1)
                 else:
                     greedy = np.einsum("cd,ad->ca", phi_cells[j], mean_w[j]).argmax(axis=1)
-                complete = _wins_from_every_cell(run.env.unwrapped, greedy[slot_of_cell])
+                complete = wins_from_every_cell(run.env.unwrapped, greedy[slot_of_cell])
             _end_episode(run, complete, progress)
         share = (time.perf_counter() - tick) / len(active)
         for run in active:
@@ -502,7 +502,7 @@ def _step(run: _Run, action: int) -> bool:
     return True
 
 
-def _update_posterior(
+def update_posterior(
     runs: list[_Run],
     members: list[int],
     phi_cells: np.ndarray,
@@ -588,7 +588,7 @@ def _fit(
             net.fit_step(x_cells[rows, sel], y[rows, sel], weight, active)
 
 
-def _wins_from_every_cell(env: Any, greedy: np.ndarray) -> bool:
+def wins_from_every_cell(env: Any, greedy: np.ndarray) -> bool:
     """Does the deterministic policy ``greedy`` (an action per cell) win from every free cell?
 
     From a cell it wins iff its path reaches the target before visiting a cell twice: a

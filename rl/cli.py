@@ -24,6 +24,8 @@ import logging
 import sys
 from pathlib import Path
 
+from games.sap import PAPER_GAME_ORDER
+
 logger = logging.getLogger(__name__)
 
 _FEEDBACK_ALIASES = {
@@ -51,7 +53,7 @@ def add_rl_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPa
             "settings.json, result.json and episodes.csv per experiment under --out."
         ),
     )
-    parser.add_argument("--game", default="maze", choices=("maze", "catch", "wobble"))
+    parser.add_argument("--game", default="maze", choices=PAPER_GAME_ORDER)
     parser.add_argument(
         "--protocol",
         default="errp-lab",

@@ -118,7 +118,9 @@ class FlipOracle(FeedbackSource):
         return np.where(flip, 1 - truth, truth)
 
 
-def _sap_key(sap: SAP) -> tuple:
+def _shown_pair(sap: SAP) -> tuple:
+    """Everything the observer sees of a SAP (game, state, action, next state, outcome): two
+    SAPs with the same key are the same stimulus and share their fresh EEG epochs."""
     return (sap.game, sap.state, sap.action, sap.next_state, sap.outcome)
 
 
@@ -178,7 +180,7 @@ class SimulatedSubjectFeedback(FeedbackSource):
             return self._decode(self._epochs(saps))
         out = np.empty(len(saps), dtype=np.int64)
         for i, sap in enumerate(saps):
-            key = _sap_key(sap)
+            key = _shown_pair(sap)
             entry = self._bank.get(key)
             if entry is None:
                 entry = (self._decode(self._epochs([sap] * m)), 0)

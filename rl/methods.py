@@ -13,6 +13,7 @@ import numpy as np
 
 from rl.envs import state_nvec
 from rl.feedback import FeedbackSource, make_feedback
+from rl.labels import labelled_trajectories
 from rl.settings import TRAJECTORY_METHODS, Settings
 from rl.shaping import (
     FullAccessShaper,
@@ -21,7 +22,6 @@ from rl.shaping import (
     Shaper,
     SimpleModel,
     fit_robust,
-    labelled_trajectories,
     random_transitions,
     terminal_states,
 )

@@ -36,6 +36,8 @@ from pathlib import Path
 from typing import Any
 
 from eeg.stats import mean_std
+from games.sap import PAPER_GAME_ORDER
+from rl.labels import shared_labels
 from rl.settings import PRIMARY_METHOD, FeedbackSettings, Settings, ShapingSettings
 from rl.sweep import default_workers, run_sweep
 
@@ -89,7 +91,6 @@ def authors_shaping_experiments(
     subjects: Sequence[str] = AUTHORS_SHAPING_SUBJECTS,
     robustness_subjects: Sequence[str] = ROBUSTNESS_SUBJECTS,
     max_episodes: int = AUTHORS_CAP,
-    labels_cache: str | None = None,
     oracle_accuracy: float | None = 0.8,
     trajectory_counts: Sequence[int] = (10, 20),
 ) -> list[Settings]:
@@ -97,7 +98,7 @@ def authors_shaping_experiments(
     full access on the authors' protocol, every simulated subject; the ablations at K = 20
     for the robustness subjects; robust and advantage from the flip oracle. The agent and
     shaping settings are the defaults for every method (fixed before any result)."""
-    shaping = ShapingSettings(labels_cache=labels_cache)
+    shaping = ShapingSettings()
     base = Settings(
         protocol="authors", seeds=tuple(seeds), max_episodes=max_episodes, shaping=shaping
     )
@@ -220,7 +221,7 @@ def plan_for(protocol: str, quick: bool) -> Plan:
     raise ValueError(f"unknown protocol {protocol!r}; expected 'authors' or 'errp-lab'")
 
 
-def experiments(plan: Plan, labels_cache: str | None = None) -> list[Settings]:
+def experiments(plan: Plan) -> list[Settings]:
     """The RL experiments of ``plan`` (every method, the same agent settings)."""
     if plan.protocol == "authors":
         return authors_calibration_experiments(
@@ -232,12 +233,11 @@ def experiments(plan: Plan, labels_cache: str | None = None) -> list[Settings]:
             subjects=plan.subjects,
             robustness_subjects=plan.robustness_subjects,
             max_episodes=plan.max_episodes,
-            labels_cache=labels_cache,
             oracle_accuracy=plan.oracle_accuracy,
             trajectory_counts=plan.trajectory_counts,
         )
     seeds = tuple(range(plan.n_seeds))
-    shaping = ShapingSettings(labels_cache=labels_cache)
+    shaping = ShapingSettings()
     base = Settings(seeds=seeds, shaping=shaping, max_episodes=plan.max_episodes)
     out = [base.replace(method="no_feedback", name="no feedback")]
     for subject in plan.subjects:
@@ -264,7 +264,7 @@ def experiments(plan: Plan, labels_cache: str | None = None) -> list[Settings]:
 
 
 # --------------------------------------------------------------------------- decoding
-DECODING_GAMES = ("maze", "catch", "wobble")
+DECODING_GAMES = PAPER_GAME_ORDER
 
 
 def decoding_subject(
@@ -377,8 +377,8 @@ def _labels_worker(settings_dicts: list[dict[str, Any]]) -> list[dict[str, Any]]
     import torch
 
     from rl.feedback import make_feedback
+    from rl.labels import labelled_trajectories
     from rl.methods import seed_streams
-    from rl.shaping import labelled_trajectories
 
     torch.set_num_threads(1)
     out = []
@@ -406,10 +406,17 @@ def _labels_worker(settings_dicts: list[dict[str, Any]]) -> list[dict[str, Any]]
 def labels_stage(
     settings_list: Sequence[Settings], workers: int, show_progress: bool
 ) -> list[dict[str, Any]]:
-    """Label the MCTS trajectories of every (observer, seed) once, into the labels cache."""
+    """Label the MCTS trajectories of every (observer, seed) once, into the shared labels
+    folder (call it inside :func:`rl.labels.shared_labels`)."""
+    from rl.labels import cache_folder
+
+    if cache_folder() is None:
+        raise RuntimeError(
+            "labels_stage writes into a shared labels folder: call it inside rl.labels.shared_labels"
+        )
     jobs: dict[tuple[str, int], Settings] = {}
     for s in settings_list:
-        if s.method in ("no_feedback", "full_access") or not s.shaping.labels_cache:
+        if s.method in ("no_feedback", "full_access"):
             continue
         for seed in s.seeds:
             key = (json.dumps(s.feedback.to_dict(), sort_keys=True), seed)
@@ -487,16 +494,18 @@ def reproduce(
     )
     timings["decoding"] = time.perf_counter() - t
 
-    settings_list = experiments(plan, labels_cache=str(out / "labels-cache"))
+    settings_list = experiments(plan)
     if seed_list is not None:
         settings_list = [s.with_seeds(tuple(seed_list)) for s in settings_list]
-    t = time.perf_counter()
-    labels = labels_stage(settings_list, workers, show_progress)
-    timings["labels"] = time.perf_counter() - t
+    # Every observer labels its trajectories once; the RL runs read them from the folder.
+    with shared_labels(out / "labels-cache"):
+        t = time.perf_counter()
+        labels = labels_stage(settings_list, workers, show_progress)
+        timings["labels"] = time.perf_counter() - t
 
-    t = time.perf_counter()
-    results = run_sweep(settings_list, workers, show_progress=show_progress, description="rl")
-    timings["rl"] = time.perf_counter() - t
+        t = time.perf_counter()
+        results = run_sweep(settings_list, workers, show_progress=show_progress, description="rl")
+        timings["rl"] = time.perf_counter() - t
 
     runs_dir = out / "runs"
     for result in results:

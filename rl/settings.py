@@ -44,7 +44,8 @@ import json
 from dataclasses import dataclass, field, fields
 from typing import Any, Literal, TypeVar
 
-GAMES = ("wobble", "catch", "maze")
+from games.sap import GAMES
+
 METHODS = (
     "no_feedback",
     "full_access",
@@ -389,11 +390,6 @@ class ShapingSettings:
     simple_agreement: bool = True
     """Simple baseline: shape only where every head agrees on the sign (FRESH's confidence
     gate); elsewhere the pair gets no auxiliary reward."""
-    labels_cache: str | None = None
-    """Folder to cache labelled trajectories (MCTS + the observer's labels) in, keyed by a
-    hash of everything they depend on; sharing one cache lets robust_10, robust_20 and the
-    ablations of a seed and subject use the same labels, as the paper's methods do. None:
-    no cache (the labels are recomputed, with the same result)."""
 
     def __post_init__(self) -> None:
         if self.alpha <= 0:
@@ -412,7 +408,9 @@ class ShapingSettings:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ShapingSettings:
-        return _from_dict(cls, data)
+        # "labels_cache" (a folder) was a field of saved results before the folder became
+        # process configuration (rl.labels.shared_labels); it never changed a result.
+        return _from_dict(cls, {k: v for k, v in data.items() if k != "labels_cache"})
 
 
 @dataclass(frozen=True)

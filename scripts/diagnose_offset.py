@@ -26,7 +26,8 @@ import torch
 import rl.experiment as ex  # noqa: E402
 import rl.methods as methods  # noqa: E402
 import rl.shaping as sh
-from rl.settings import FeedbackSettings, Settings, ShapingSettings
+from rl.labels import shared_labels  # noqa: E402
+from rl.settings import FeedbackSettings, Settings
 
 
 def main() -> None:
@@ -56,11 +57,11 @@ def main() -> None:
         feedback=fb,
         max_episodes=300,
         seeds=seeds,
-        shaping=ShapingSettings(labels_cache="/tmp/labels-cache"),
     )
     methods.fit_robust = shifted  # make_shaper looks fit_robust up in rl.methods
     started = time.perf_counter()
-    runs = ex.train_runs([(settings, s) for s in seeds])
+    with shared_labels("/tmp/labels-cache"):
+        runs = ex.train_runs([(settings, s) for s in seeds])
     print(
         f"{fb.label} robust_20 with t - mean V_B: complete episodes "
         f"{[r.complete_episode for r in runs]} (None = not by 300), shifts "

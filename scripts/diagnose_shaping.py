@@ -30,12 +30,12 @@ import logging
 import numpy as np
 
 from rl.feedback import make_feedback
+from rl.labels import labelled_trajectories  # noqa: E402
 from rl.methods import seed_streams
 from rl.settings import FeedbackSettings, Settings
 from rl.shaping import (
     SimpleModel,
     fit_robust,
-    labelled_trajectories,
     random_transitions,
 )
 

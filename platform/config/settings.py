@@ -251,7 +251,7 @@ LOGGING = {
 # ERRP_STUDY_ENTRY_RATE        entry/consent requests per client address (default 60/60).
 # ERRP_STUDY_MTURK_SUBMIT_HOSTS comma-separated origins allowed as turkSubmitTo.
 # ERRP_STUDY_DB_CONCURRENCY    participant requests that use the database at once, per web
-#                              process (default 16; the rest wait, see studies/throttle.py).
+#                              process (default 16; the rest wait, see studies/db_gate.py).
 
 
 def _rate(value: str) -> tuple[int, int]:

@@ -8,7 +8,9 @@ from django.conf import settings as django_settings
 from django.core.validators import RegexValidator
 from django.db import models
 
-GAMES = [("wobble", "Wobble"), ("catch", "Catch"), ("maze", "Maze")]
+from games.sap import GAMES as SAP_GAMES
+
+GAMES = [(game, game.title()) for game in SAP_GAMES]  # choices, in marker-code order
 
 subject_code_validator = RegexValidator(
     r"^[A-Za-z0-9][A-Za-z0-9_-]{0,31}$",

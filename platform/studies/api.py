@@ -23,9 +23,9 @@ from django.views.decorators.csrf import csrf_exempt
 from django.views.decorators.http import require_GET, require_POST
 
 from studies import ratelimit, selectors, services
+from studies.db_gate import db_gate
 from studies.keys import token_hash
 from studies.models import StudySession
-from studies.throttle import db_gate
 from studies.validation import PayloadError, parse_batch
 
 

@@ -123,7 +123,7 @@ def default_intervals() -> list[float]:
 
 def default_maze() -> dict:
     """The maze of the paper's experiments, as the study stores it: layout, start, target."""
-    from studies.maze import maze_spec
+    from studies.move_plans import maze_spec
 
     spec = maze_spec()
     return {

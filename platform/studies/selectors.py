@@ -12,7 +12,6 @@ from django.db.models import Count, Max, Q
 from django.utils import timezone
 
 from studies.keys import token_hash
-from studies.maze import maze_spec
 from studies.models import (
     BatchReceipt,
     ConsentRefusal,
@@ -23,6 +22,7 @@ from studies.models import (
     SurveyResponse,
     TimingReport,
 )
+from studies.move_plans import maze_spec
 
 ACTIVE_WITHIN = timedelta(minutes=2)
 """A session whose browser was in touch this recently counts as "active now"."""

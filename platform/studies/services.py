@@ -16,13 +16,17 @@ from dataclasses import dataclass, field
 from datetime import timedelta
 from decimal import ROUND_HALF_EVEN, Decimal
 
-from django.conf import settings
 from django.db import IntegrityError, transaction
 from django.db.models import Count, F, Q
 from django.utils import timezone
 
+from studies.browser_timing import (
+    browser_from_user_agent,
+    os_from_user_agent,
+    pooled_frame_intervals,
+    timing_problems,
+)
 from studies.keys import new_token, participant_key
-from studies.maze import session_plan
 from studies.models import (
     BatchReceipt,
     ConsentRefusal,
@@ -33,6 +37,7 @@ from studies.models import (
     SurveyResponse,
     TimingReport,
 )
+from studies.move_plans import session_plan
 from studies.validation import (
     MoveRecord,
     PayloadError,
@@ -100,7 +105,7 @@ def _least_used_order(study: Study) -> int:
     Abandoned sessions do not count, so drop-outs do not unbalance the design (the "balanced
     randomiser" researchers know from Gorilla / JATOS).
     """
-    from studies.maze import counterbalanced_order
+    from studies.move_plans import counterbalanced_order
 
     n_orders = math.factorial(len(study.intervals_s))
     used = dict(
@@ -143,7 +148,7 @@ def session_start(
     AlreadyParticipated
         When this worker already has a session in the study (completed or not).
     """
-    from studies.maze import counterbalanced_order
+    from studies.move_plans import counterbalanced_order
 
     if source not in Participant.Source.values:
         raise ValueError(f"unknown source {source!r}")
@@ -438,21 +443,6 @@ def records_ingest(*, session: StudySession, batch: int, records: list) -> Inges
     )
 
 
-def _pooled(parts: list[dict]) -> tuple[float, float]:
-    """Grand mean and pooled SD of frame intervals from per-trial summaries."""
-    n_total = sum(p["frames"] for p in parts)
-    if n_total == 0:
-        return 0.0, 0.0
-    mean = sum(p["frames"] * p["mean"] for p in parts) / n_total
-    if n_total < 2:
-        return mean, 0.0
-    ss = sum(
-        max(p["frames"] - 1, 0) * p["sd"] ** 2 + p["frames"] * (p["mean"] - mean) ** 2
-        for p in parts
-    )
-    return mean, math.sqrt(ss / (n_total - 1))
-
-
 def _session_timing_update(*, session: StudySession) -> None:
     """Recompute the session's environment and frame statistics, and the poor-timing flag."""
     reports = list(TimingReport.objects.filter(session=session).order_by("seq"))
@@ -462,14 +452,14 @@ def _session_timing_update(*, session: StudySession) -> None:
     if envs:
         env = envs[-1]
         session.user_agent = env["user_agent"]
-        session.browser = env["browser"] or _browser_from_ua(env["user_agent"])
-        session.os = env["os"] or _os_from_ua(env["user_agent"])
+        session.browser = env["browser"] or browser_from_user_agent(env["user_agent"])
+        session.os = env["os"] or os_from_user_agent(env["user_agent"])
         session.cross_origin_isolated = env["coi"]
         session.timer_resolution_ms = max(e["timer_res_ms"] for e in envs)
         fields += ["user_agent", "browser", "os", "cross_origin_isolated", "timer_resolution_ms"]
     main = [f for f in frames if f["scope"] == "instance" and f["frames"] > 0]
     if main:
-        mean, sd = _pooled(main)
+        mean, sd = pooled_frame_intervals(main)
         n_frames = sum(f["frames"] for f in main)
         medians = sorted(f["median"] for f in main)
         median = medians[len(medians) // 2]
@@ -500,69 +490,6 @@ def _session_timing_update(*, session: StudySession) -> None:
     session.timing_notes = notes
     fields += ["poor_timing", "timing_notes"]
     session.save(update_fields=fields)
-
-
-def timing_problems(session: StudySession) -> list[str]:
-    """Why a session's timing is poor (empty when it is fine), by ``STUDIES_POOR_TIMING``."""
-    limits = settings.STUDIES_POOR_TIMING
-    notes = []
-    if session.refresh_hz is not None and session.refresh_hz < limits["min_refresh_hz"]:
-        notes.append(f"refresh rate {session.refresh_hz:.0f} Hz < {limits['min_refresh_hz']:g} Hz")
-    if (
-        session.frame_interval_sd_ms is not None
-        and session.frame_interval_sd_ms > limits["max_frame_sd_ms"]
-    ):
-        notes.append(
-            f"frame-interval SD {session.frame_interval_sd_ms:.1f} ms > "
-            f"{limits['max_frame_sd_ms']:g} ms"
-        )
-    if session.frames and session.dropped_frames / session.frames > limits["max_dropped_fraction"]:
-        notes.append(
-            f"{session.dropped_frames} of {session.frames} frames dropped "
-            f"(> {limits['max_dropped_fraction']:.0%})"
-        )
-    planned = session.planned_moves()
-    if planned and session.late_onsets / planned > limits["max_late_onset_fraction"]:
-        notes.append(f"{session.late_onsets} moves painted a frame or more late")
-    if (
-        session.timer_resolution_ms is not None
-        and session.timer_resolution_ms > limits["max_timer_resolution_ms"]
-    ):
-        notes.append(f"timer resolution {session.timer_resolution_ms:g} ms")
-    if session.hidden_count:
-        notes.append(f"page hidden {session.hidden_count} times during trials")
-    return notes
-
-
-def _browser_from_ua(ua: str) -> str:
-    for token, name in (
-        ("Edg/", "Edge"),
-        ("OPR/", "Opera"),
-        ("Firefox/", "Firefox"),
-        ("Chromium/", "Chromium"),
-        ("HeadlessChrome/", "Chrome (headless)"),
-        ("Chrome/", "Chrome"),
-        ("Safari/", "Safari"),
-    ):
-        if token in ua:
-            version = ua.split(token, 1)[1].split(" ", 1)[0].split(".", 1)[0]
-            return f"{name} {version}".strip()
-    return "unknown"
-
-
-def _os_from_ua(ua: str) -> str:
-    for token, name in (
-        ("Windows", "Windows"),
-        ("Android", "Android"),
-        ("iPhone", "iOS"),
-        ("iPad", "iPadOS"),
-        ("Mac OS X", "macOS"),
-        ("CrOS", "ChromeOS"),
-        ("Linux", "Linux"),
-    ):
-        if token in ua:
-            return name
-    return "unknown"
 
 
 # ------------------------------------------------------------------ completion

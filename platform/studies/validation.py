@@ -308,7 +308,7 @@ def validate_study_config(
     survey_items: Any,
 ) -> dict[str, list[str]]:
     """Problems of a study's configuration, by field name (empty when it is fine)."""
-    from studies.maze import validate_maze
+    from studies.move_plans import validate_maze
 
     errors: dict[str, list[str]] = {}
 

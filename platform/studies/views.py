@@ -29,8 +29,8 @@ from django.views.decorators.http import require_GET, require_POST
 
 from studies import ratelimit, selectors, services
 from studies.crowd import Entry, EntryError, parse_entry
+from studies.db_gate import db_gate
 from studies.models import StudySession
-from studies.throttle import db_gate
 
 ENTRY_SALT = "studies.entry"
 ENTRY_MAX_AGE = 24 * 3600

@@ -29,8 +29,8 @@ pytestmark = [pytest.mark.browser, pytest.mark.integration, pytest.mark.slow]
 
 @pytest.mark.django_db(transaction=True)
 def test_stored_latencies_match_known_key_delays(page, daphne_server):
-    from studies.maze import maze_spec
     from studies.models import MoveEvent, Study, StudySession
+    from studies.move_plans import maze_spec
     from tests.browser.study_driver import StudyDriver, press_at
 
     study = Study.objects.create(

@@ -16,29 +16,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from eeg.decoding import ErrPDecoder
-from eeg.models import save_model
-from eeg.preprocessing import epochs_from_raw
-from eeg.simulate import cohort, simulate_session
+from eeg.simulate import cohort
 
 ERRP = Path(sys.executable).parent / "errp"
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 INTERVAL = 0.85
-
-
-@pytest.fixture(scope="module")
-def model_path(tmp_path_factory):
-    raw = simulate_session(cohort(5)[1], "catch", 240, seed=0)
-    epochs = epochs_from_raw(raw)
-    known = epochs.y >= 0
-    path = tmp_path_factory.mktemp("model") / "decoder-S02-catch.errp.npz"
-    save_model(
-        path,
-        ErrPDecoder().fit(epochs.X[known], epochs.y[known]),
-        ch_names=epochs.ch_names,
-        sfreq=epochs.sfreq,
-    )
-    return path
 
 
 def _train_args(model, out, eeg, markers, *extra):

@@ -8,9 +8,7 @@ import uuid
 import numpy as np
 import pytest
 
-from eeg.decoding import ErrPDecoder
 from eeg.models import ModelError, load_model, save_model
-from eeg.preprocessing import epochs_from_raw
 from eeg.simulate import cohort, simulate_session
 from games.sap import SAP
 from rig.online import (
@@ -37,23 +35,6 @@ def _lsl():
     import pylsl
 
     return pylsl
-
-
-@pytest.fixture(scope="module")
-def model_path(tmp_path_factory):
-    """S02's decoder, trained on a simulated Catch session (the zero-shot set-up)."""
-    raw = simulate_session(cohort(5)[1], "catch", 240, seed=0)
-    epochs = epochs_from_raw(raw)
-    known = epochs.y >= 0
-    model = ErrPDecoder().fit(epochs.X[known], epochs.y[known])
-    path = tmp_path_factory.mktemp("model") / "S02-catch.errp.npz"
-    save_model(path, model, ch_names=epochs.ch_names, sfreq=epochs.sfreq)
-    return path
-
-
-@pytest.fixture(scope="module")
-def model(model_path):
-    return load_online_model(model_path)
 
 
 @pytest.fixture(scope="module")

@@ -10,34 +10,16 @@ import numpy as np
 import pytest
 
 import rig.lsl  # noqa: F401  (LSLAPICFG before pylsl)
-from eeg.decoding import ErrPDecoder
 from eeg.io import read_recording, saps_from_raw
-from eeg.models import save_model
-from eeg.preprocessing import epochs_from_raw
-from eeg.simulate import cohort, simulate_session
+from eeg.simulate import cohort
 from games.observed_agent import iter_observation
 from rig.acquisition import LSLSource
-from rig.online import OnlineDecoder, decode_recording, load_online_model
+from rig.online import OnlineDecoder, decode_recording
 from rig.session import ObservationSession, SinkSettings
 from rig.virtual_subject import VirtualSubject
 
 pytestmark = pytest.mark.integration
 N_ACTIONS, INTERVAL = 40, 0.3
-
-
-@pytest.fixture(scope="module")
-def model(tmp_path_factory):
-    raw = simulate_session(cohort(5)[1], "catch", 240, seed=0)
-    epochs = epochs_from_raw(raw)
-    known = epochs.y >= 0
-    path = tmp_path_factory.mktemp("model") / "S02-catch.errp.npz"
-    save_model(
-        path,
-        ErrPDecoder().fit(epochs.X[known], epochs.y[known]),
-        ch_names=epochs.ch_names,
-        sfreq=epochs.sfreq,
-    )
-    return load_online_model(path)
 
 
 def test_every_sap_of_a_live_session_is_labelled_as_offline_decoding_labels_it(model, tmp_path):

@@ -13,29 +13,11 @@ import time
 import numpy as np
 import pytest
 
-from eeg.decoding import ErrPDecoder
 from eeg.io import read_brainflow_csv, write_brainflow_csv
-from eeg.models import save_model
-from eeg.preprocessing import epochs_from_raw
 from eeg.simulate import cohort, simulate_session
-from rig.online import OnlineDecoder, decode_recording, load_online_model
+from rig.online import OnlineDecoder, decode_recording
 
 pytestmark = pytest.mark.integration
-
-
-@pytest.fixture(scope="module")
-def model(tmp_path_factory):
-    raw = simulate_session(cohort(5)[1], "catch", 240, seed=0)
-    epochs = epochs_from_raw(raw)
-    known = epochs.y >= 0
-    path = tmp_path_factory.mktemp("model") / "S02-catch.errp.npz"
-    save_model(
-        path,
-        ErrPDecoder().fit(epochs.X[known], epochs.y[known]),
-        ch_names=epochs.ch_names,
-        sfreq=epochs.sfreq,
-    )
-    return load_online_model(path)
 
 
 def test_playback_replay_gives_the_offline_labels(model, tmp_path):

@@ -8,7 +8,7 @@ import torch
 
 from games.authors_maze import AuthorsMazeEnv
 from games.sap import SAP
-from rl.authors_bdqn import PReLUNetwork, _update_posterior, _wins_from_every_cell
+from rl.authors_bdqn import PReLUNetwork, update_posterior, wins_from_every_cell
 from rl.experiment import train, train_runs
 from rl.feedback import FeedbackSource
 from rl.settings import AuthorsAgentSettings, FeedbackSettings, Settings
@@ -98,7 +98,7 @@ def test_posterior_is_their_forgetting_bayesian_regression():
     phiy = rng.standard_normal((1, 4, 8))
     start_pp, start_py = phiphi.copy(), phiy.copy()
     mean_w, cov_w = np.zeros((1, 4, 8)), np.zeros((1, 4, 8, 8))
-    _update_posterior([Run()], [0], phi, best_next, agent, phiphi, phiy, mean_w, cov_w, np.eye(8))
+    update_posterior([Run()], [0], phi, best_next, agent, phiphi, phiy, mean_w, cov_w, np.eye(8))
     y = Replay.reward + np.where(Replay.done, 0.0, 0.95 * best_next[0, Replay.next_cell])
     for a in range(4):
         rows = Replay.action == a  # a batch of the whole replay, in any order
@@ -118,10 +118,10 @@ def test_completion_check_plays_the_greedy_policy_from_every_free_cell():
     for cell in env.free_cells:
         env.set_state(divmod(cell, 8))
         (optimal[cell],) = env.correct_actions()
-    assert _wins_from_every_cell(env, optimal)
+    assert wins_from_every_cell(env, optimal)
     looping = optimal.copy()
     looping[2] = 2  # (0, 2) left: a wall bump, the walk from there stays forever
-    assert not _wins_from_every_cell(env, looping)
+    assert not wins_from_every_cell(env, looping)
 
 
 def test_same_seed_same_run_and_a_run_does_not_depend_on_its_batch():

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from rl.experiment import Result, RunResult
 from rl.report import write_report
 from rl.reproduce import FULL_PLAN, QUICK_PLAN, experiments, labels_stage
@@ -54,12 +56,17 @@ def test_labels_stage_fills_the_shared_cache(tiny, tmp_path):
     from rl.settings import ShapingSettings
 
     fb = FeedbackSettings(kind="flip_oracle", accuracy=0.8)
-    shaping = ShapingSettings(labels_cache=str(tmp_path), epochs=10, n_random_transitions=20)
+    from rl.labels import shared_labels
+
+    shaping = ShapingSettings(epochs=10, n_random_transitions=20)
     settings = [
         tiny(method="robust", n_trajectories=3, feedback=fb, shaping=shaping, seeds=(0, 1)),
         tiny(method="simple", n_trajectories=5, feedback=fb, shaping=shaping, seeds=(0, 1)),
     ]
-    done = labels_stage(settings, workers=1, show_progress=False)
+    with pytest.raises(RuntimeError, match="shared labels folder"):
+        labels_stage(settings, workers=1, show_progress=False)
+    with shared_labels(tmp_path):
+        done = labels_stage(settings, workers=1, show_progress=False)
     assert sorted(d["seed"] for d in done) == [0, 1]
     assert len(list(tmp_path.glob("labels-*.json"))) == 2
 

@@ -10,16 +10,15 @@ import torch
 
 from games.sap import SAP
 from rl.feedback import FlipOracle
+from rl.labels import LabelledTrajectories, labelled_trajectories, shared_labels
 from rl.settings import FeedbackSettings, ShapingSettings
 from rl.shaping import (
     FullAccessShaper,
-    LabelledTrajectories,
     SimpleModel,
     _distinct,
     _transitions,
     beta,
     fit_robust,
-    labelled_trajectories,
     random_transitions,
     soft_q_log_likelihood,
     terminal_states,
@@ -80,21 +79,18 @@ def test_labelled_trajectories_query_every_sap(labelled):
 
 def test_labels_are_shared_through_the_cache_and_prefix_consistent(tiny, tmp_path):
     fb = FeedbackSettings(kind="flip_oracle", accuracy=0.8)
-    shaping = ShapingSettings(labels_cache=str(tmp_path))
-    big = tiny(method="robust", n_trajectories=6, feedback=fb, shaping=shaping)
+    big = tiny(method="robust", n_trajectories=6, feedback=fb)
     small = big.replace(n_trajectories=3)
     fresh = labelled_trajectories(
-        small.replace(shaping=ShapingSettings()),
-        0,
-        FlipOracle(0.8, np.random.default_rng(5)),
-        np.random.SeedSequence(9),
+        small, 0, FlipOracle(0.8, np.random.default_rng(5)), np.random.SeedSequence(9)
     )
-    labelled_trajectories(
-        big, 0, FlipOracle(0.8, np.random.default_rng(5)), np.random.SeedSequence(9)
-    )
-    assert len(list(tmp_path.glob("labels-*.json"))) == 1
-    oracle = FlipOracle(0.8, np.random.default_rng(5))
-    cached = labelled_trajectories(small, 0, oracle, np.random.SeedSequence(9))
+    with shared_labels(tmp_path):
+        labelled_trajectories(
+            big, 0, FlipOracle(0.8, np.random.default_rng(5)), np.random.SeedSequence(9)
+        )
+        assert len(list(tmp_path.glob("labels-*.json"))) == 1
+        oracle = FlipOracle(0.8, np.random.default_rng(5))
+        cached = labelled_trajectories(small, 0, oracle, np.random.SeedSequence(9))
     assert oracle.n_queries == cached.n_saps  # cached labels still count as queries
     assert cached.trajectories == fresh.trajectories
     assert all((a == b).all() for a, b in zip(cached.labels, fresh.labels, strict=True))
@@ -193,7 +189,7 @@ def test_distinct_rows_weighted_by_their_counts_give_the_plain_mean():
 
 def test_coverage_selection_picks_new_pairs_per_pair_shown_and_stops_when_saturated():
     from games.sap import SAP
-    from rl.shaping import select_by_coverage
+    from rl.labels import select_by_coverage
 
     def traj(*pairs):
         return [SAP("maze", 0, i, s, a, s, "correct") for i, (s, a) in enumerate(pairs)]
@@ -211,7 +207,6 @@ def test_coverage_selection_shows_fewer_pairs_than_the_first_k(tiny):
     from rl.experiment import seed_streams
     from rl.feedback import FlipOracle
     from rl.settings import FeedbackSettings, ShapingSettings
-    from rl.shaping import labelled_trajectories
 
     fb = FeedbackSettings(kind="flip_oracle", accuracy=0.8)
     first = tiny(method="advantage", n_trajectories=5, feedback=fb)
@@ -232,7 +227,6 @@ def test_coverage_selection_shows_fewer_pairs_than_the_first_k(tiny):
 def test_anchored_baseline_skips_self_loops_and_puts_the_best_state_at_zero(tiny):
     from rl.envs import state_nvec
     from rl.experiment import seed_streams
-    from rl.shaping import fit_robust, labelled_trajectories, random_transitions, terminal_states
 
     fb = FeedbackSettings(kind="flip_oracle", accuracy=1.0)
     settings = tiny(method="robust", n_trajectories=3, feedback=fb)

@@ -17,7 +17,7 @@ Celery workers instead, so adding workers (on any machine) makes it faster:
 The labels stage of the CLI (every observer labels its MCTS trajectories once, into a shared
 cache) has no counterpart here: workers on other machines share no folder, so each ``rl_run``
 child labels its runs' trajectories itself, in a cache shared by the runs it trains
-(``rl.settings.ShapingSettings.labels_cache``: "None: ... recomputed, with the same result"),
+(``rl.labels.shared_labels``: without it the labels are recomputed, with the same result),
 and the runs that use the same labels are put in the same child.
 
 Settings (all optional)::
@@ -131,7 +131,7 @@ def validate(settings: dict) -> dict:
     clean["overrides"] = overrides
     plan = plan_from_settings(clean)
     clean_experiments = []
-    for experiment in experiments(plan, labels_cache=None):
+    for experiment in experiments(plan):
         try:
             merged = Settings.from_dict(_merge(experiment.to_dict(), overrides))
         except (TypeError, ValueError, KeyError) as error:

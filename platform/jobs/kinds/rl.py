@@ -138,11 +138,10 @@ def validate_part(settings: dict) -> dict:
 
 def run_part(settings: dict, context: RunContext) -> dict:
     """Train one chunk of runs (batched, as ``rl.sweep`` does in a process) and return them."""
-    import dataclasses
-
     import torch
 
     from rl.experiment import train_runs
+    from rl.labels import shared_labels
     from rl.settings import Settings
 
     torch.set_num_threads(1)
@@ -157,12 +156,8 @@ def run_part(settings: dict, context: RunContext) -> dict:
 
     if settings.get("share_labels"):
         # The runs of this part share their labelled trajectories (a reproduction's robust_10
-        # is the first 10 of robust_20's); the labels are the same without the cache.
-        with tempfile.TemporaryDirectory(prefix="errp-labels-") as cache:
-            runs = [
-                (s.replace(shaping=dataclasses.replace(s.shaping, labels_cache=cache)), seed)
-                for s, seed in runs
-            ]
+        # is the first 10 of robust_20's); the labels are the same without the folder.
+        with tempfile.TemporaryDirectory(prefix="errp-labels-") as cache, shared_labels(cache):
             results = train_runs(runs, on_episodes)
     else:
         results = train_runs(runs, on_episodes)

@@ -273,12 +273,12 @@ def test_a_busy_database_answers_503_to_retry_not_500(client, started, monkeypat
 
 
 def test_participant_requests_wait_at_the_database_gate(client, started, settings):
-    from studies.throttle import _gate
+    from studies.db_gate import participant_gate
 
     _, token = started
     settings.STUDIES_DB_CONCURRENCY = 2
     settings.STUDIES_DB_WAIT_S = 0.05
-    gate = _gate()
+    gate = participant_gate()
     assert gate.acquire() and gate.acquire()  # two requests at work
     try:
         response = client.get("/study/small/api/session", **auth(token))

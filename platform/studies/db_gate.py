@@ -24,7 +24,7 @@ _gates: dict[int, threading.BoundedSemaphore] = {}
 _lock = threading.Lock()
 
 
-def _gate() -> threading.BoundedSemaphore:
+def participant_gate() -> threading.BoundedSemaphore:
     size = int(settings.STUDIES_DB_CONCURRENCY)
     with _lock:
         if size not in _gates:
@@ -52,7 +52,7 @@ def db_gate(*, json: bool):
     def decorate(view):
         @wraps(view)
         def wrapped(request, *args, **kwargs):
-            gate = _gate()
+            gate = participant_gate()
             if not gate.acquire(timeout=float(settings.STUDIES_DB_WAIT_S)):
                 return _busy(request, json, "too many requests at once; retry shortly")
             try:
