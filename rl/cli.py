@@ -25,6 +25,7 @@ import sys
 from pathlib import Path
 
 from games.sap import PAPER_GAME_ORDER
+from rl.settings import PROTOCOLS
 
 logger = logging.getLogger(__name__)
 
@@ -37,6 +38,26 @@ _FEEDBACK_ALIASES = {
     "session": "stored_session",
     "stored_session": "stored_session",
 }
+
+
+PROTOCOL_HELP = {
+    "errp-lab": "ErrP Lab's testbed (the paper's 10x10 maze, fixed start, sparse reward)",
+    "authors": "the authors' published testbed (their 8x8 maze, random start, dense reward, "
+    "their agent; maze only), the only one with published baselines",
+}
+
+
+def add_protocol_argument(parser: argparse.ArgumentParser, *, default: str) -> None:
+    """``--protocol`` (one of :data:`rl.settings.PROTOCOLS`), the same for every command."""
+    parser.add_argument(
+        "--protocol",
+        default=default,
+        choices=PROTOCOLS,
+        help="; ".join(
+            f"{name}{' (default)' if name == default else ''}: {PROTOCOL_HELP[name]}"
+            for name in PROTOCOLS
+        ),
+    )
 
 
 def _csv(text: str) -> list[str]:
@@ -54,14 +75,7 @@ def add_rl_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPa
         ),
     )
     parser.add_argument("--game", default="maze", choices=PAPER_GAME_ORDER)
-    parser.add_argument(
-        "--protocol",
-        default="errp-lab",
-        choices=("errp-lab", "authors"),
-        help="errp-lab: ErrP Lab's testbed (the paper's 10x10 maze, fixed start, sparse reward); "
-        "authors: the authors' published testbed (their 8x8 maze, random start, dense reward, "
-        "their agent; maze only)",
-    )
+    add_protocol_argument(parser, default="errp-lab")
     parser.add_argument(
         "--method",
         default="no_feedback",
@@ -205,13 +219,7 @@ def add_reproduce_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
             "(AUTHORS_FULL_PLAN, AUTHORS_QUICK_PLAN, FULL_PLAN, QUICK_PLAN)."
         ),
     )
-    parser.add_argument(
-        "--protocol",
-        default="authors",
-        choices=("authors", "errp-lab"),
-        help="authors (default): the authors' testbed, the only one with published baselines; "
-        "errp-lab: ErrP Lab's own 10x10 maze",
-    )
+    add_protocol_argument(parser, default="authors")
     parser.add_argument("--quick", action="store_true", help="3 seeds, 2 subjects, cap 300")
     parser.add_argument(
         "--seed-list", default=None, help="explicit seeds for every experiment, e.g. 0,1,2"

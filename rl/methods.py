@@ -20,8 +20,8 @@ from rl.shaping import (
     NoShaping,
     RewardModelShaper,
     Shaper,
-    SimpleModel,
     fit_robust,
+    fit_simple,
     random_transitions,
     terminal_states,
 )
@@ -95,8 +95,13 @@ def make_shaper(
         "mcts_attempted": data.n_attempted,
     }
     if method == "simple":
-        model = SimpleModel(nvec, n_actions, settings.shaping, model_seed).fit(
-            data, np.random.default_rng(streams["simple"])
+        model = fit_simple(
+            data,
+            nvec,
+            n_actions,
+            settings.shaping,
+            model_seed,
+            np.random.default_rng(streams["simple"]),
         )
         info.update(model.info)
         shaper: Shaper = RewardModelShaper(model.aux_reward, settings.shaping, True, feedback)

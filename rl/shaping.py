@@ -33,7 +33,7 @@ Ablations: **no-baseline** (``t = 0``), **no-beta** (``beta = 1``).
 primary variant :data:`rl.settings.PRIMARY_METHOD`): the same ``Q_h``, and
 ``r_a = Q_h(s,a) - max_a' Q_h(s,a')``, in which ``t`` cancels (so J2 is not fitted).
 
-**Simple** (:class:`SimpleModel`, FRESH, Xiao et al. 2020): a 64-64 MLP trunk with 5 bootstrap
+**Simple** (:func:`fit_simple` -> :class:`SimpleModel`, FRESH, Xiao et al. 2020): a 64-64 MLP trunk with 5 bootstrap
 heads, each a logistic classifier of ``P(ErrP | s, a)`` trained (binary cross-entropy) on
 its own bootstrap resample of the same labelled pairs. The auxiliary reward is
 ``r_s = c mean_k (1 - 2 P_k(ErrP | s, a))`` (``c = simple_reward_scale``) where every head
@@ -566,3 +566,24 @@ class SimpleModel:
             agree = ((p_a > 0.5).all(dim=1)) | ((p_a < 0.5).all(dim=1))
             value = torch.where(agree, value, torch.zeros_like(value))
         return value.numpy()
+
+
+def fit_simple(
+    data: LabelledTrajectories,
+    nvec: np.ndarray,
+    n_actions: int,
+    settings: ShapingSettings,
+    seed: int,
+    rng: np.random.Generator,
+) -> SimpleModel:
+    """The simple (FRESH) baseline fitted on the labels: the counterpart of :func:`fit_robust`
+    (same data, sizes and settings in; a model with ``info`` and a reward out).
+
+    Parameters
+    ----------
+    seed : int
+        Initial weights of the trunk and heads.
+    rng : numpy.random.Generator
+        The bootstrap resamples of the heads.
+    """
+    return SimpleModel(nvec, n_actions, settings, seed).fit(data, rng)

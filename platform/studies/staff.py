@@ -13,7 +13,8 @@ from django.http import Http404, JsonResponse, StreamingHttpResponse
 from django.shortcuts import render
 from django.views.decorators.http import require_GET
 
-from studies import analysis, charts, selectors
+from core import svg as charts
+from studies import analysis, selectors
 from studies.models import Study
 
 staff_only = staff_member_required(login_url="login")
