@@ -27,7 +27,7 @@ Figures (seconds, reported in ms):
 - references, same run: ``arrival_delay`` (the epoch's last sample received - its
   timestamp: the part of the latency that is transport, not decoding), ``offline_batched``
   (the same SAPs decoded from the recording in one batch, per epoch) and ``offline_per_sap``
-  (:func:`rig.online.decode_recording`, the same path one SAP at a time, no streaming).
+  (:func:`rig.replay.decode_recording`, the same path one SAP at a time, no streaming).
 - ``cpu``: CPU time of the rig process over the streaming, as a share of one core.
 - ``filters``: why the online path band-passes a window (:func:`compare_filters`): AUC and
   agreement with offline labels of the window, of a causal filter along the stream, and of
@@ -95,8 +95,10 @@ def run(quick: bool, chunk: int) -> dict:
     from eeg.models import load_model, save_model
     from eeg.preprocessing import epochs_from_raw
     from eeg.simulate import cohort, simulate_session
+    from rig.label_text import format_label
     from rig.lsl import pylsl  # rig.lsl sets the loopback LSLAPICFG before pylsl loads
-    from rig.online import OnlineDecoder, decode_recording, format_label
+    from rig.online import OnlineDecoder
+    from rig.replay import decode_recording
 
     subject = cohort(5)[1]
     train = simulate_session(subject, "catch", 300, seed=0)
@@ -244,7 +246,7 @@ def compare_filters(n_actions: int = 400) -> dict:
 
     - ``offline_zero_phase``: the whole recording band-passed zero-phase (the offline
       pipeline, the reference);
-    - ``online_window``: the online path (:func:`rig.online.decode_recording`: the raw
+    - ``online_window``: the online path (:func:`rig.replay.decode_recording`: the raw
       window up to the epoch's last sample, band-passed zero-phase);
     - ``causal_stream``: a causal IIR run along the whole stream (the usual online filter),
       with the same model, and with a model retrained on causal epochs.
@@ -257,7 +259,7 @@ def compare_filters(n_actions: int = 400) -> dict:
     from eeg.models import load_model, save_model
     from eeg.preprocessing import PreprocessingSettings, bandpass_sos, epoch_array, epochs_from_raw
     from eeg.simulate import cohort, simulate_session
-    from rig.online import decode_recording
+    from rig.replay import decode_recording
 
     settings = PreprocessingSettings()
     subject = cohort(5)[1]

@@ -22,13 +22,16 @@ of silently decoding differently.
 from __future__ import annotations
 
 import json
+import math
 import platform
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from eeg.decoding import DecoderSettings, ErrPDecoder
+from eeg.preprocessing import PreprocessingSettings
 
 __all__ = [
     "FORMAT",
@@ -46,6 +49,10 @@ _PROBES = 8
 
 class ModelError(ValueError):
     """A model file that cannot be loaded (the message names the file and the problem)."""
+
+
+class ModelMismatch(ModelError):
+    """A model that cannot decode this data: other channels, rate or epoch length."""
 
 
 def library_versions() -> dict[str, str]:
@@ -282,3 +289,72 @@ def load_model(path: str | Path) -> ErrPDecoder:
             f"{library_versions()}"
         )
     return model
+
+
+# --------------------------------------------------------------------------- fitting a stream
+def model_preprocessing(model) -> PreprocessingSettings:
+    """The preprocessing a model was fitted with (its metadata; the defaults if absent)."""
+    meta = getattr(model, "metadata_", {}) or {}
+    pre = meta.get("preprocessing")
+    return PreprocessingSettings.from_dict(pre) if pre else PreprocessingSettings()
+
+
+def check_model_fits(model, ch_names: Sequence[str], sfreq: float) -> list[int]:
+    """Check that ``model`` can decode a stream; return the stream rows it reads.
+
+    Parameters
+    ----------
+    model : ErrPDecoder
+        Loaded with :func:`eeg.models.load_model` (its ``metadata_`` names its channels
+        and sampling rate).
+    ch_names : sequence of str
+        The stream's channel names.
+    sfreq : float
+        The stream's nominal sampling rate, Hz.
+
+    Returns
+    -------
+    picks : list of int
+        Rows of the stream, in the model's channel order.
+
+    Raises
+    ------
+    ModelMismatch
+        The model has no channel names / rate, trained on channels the stream lacks, on
+        another sampling rate, or on epochs of another length.
+    """
+    meta = getattr(model, "metadata_", None) or {}
+    where = meta.get("source") or "the model"
+    if not hasattr(model, "pipeline_"):
+        raise ModelMismatch(f"{where}: the model is not fitted")
+    names, rate = meta.get("ch_names"), meta.get("sfreq")
+    if not names or rate is None:
+        raise ModelMismatch(
+            f"{where}: the model file does not record its channel names and sampling rate "
+            "(save it with eeg.models.save_model(..., ch_names=..., sfreq=...))"
+        )
+    if not math.isclose(float(rate), float(sfreq), rel_tol=1e-6):
+        raise ModelMismatch(
+            f"{where}: the model was trained at {float(rate):g} Hz, the stream is at "
+            f"{float(sfreq):g} Hz"
+        )
+    stream = list(ch_names)
+    missing = [c for c in names if c not in stream]
+    if missing:
+        raise ModelMismatch(
+            f"{where}: the model was trained on channels the stream lacks: {', '.join(missing)} "
+            f"(stream: {', '.join(stream)})"
+        )
+    classes = [c.item() if hasattr(c, "item") else c for c in model.classes_]
+    if classes != [0, 1]:
+        raise ModelMismatch(
+            f"{where}: the model's classes are {classes}, expected [0, 1] (1 = ErrP)"
+        )
+    settings = model_preprocessing(model)
+    n_times = int(round(settings.tmax * sfreq)) - int(round(settings.tmin * sfreq)) + 1
+    if n_times != model.n_times_ or len(names) != model.n_channels_:
+        raise ModelMismatch(
+            f"{where}: epochs here would be {len(names)} x {n_times}; the model was fitted on "
+            f"{model.n_channels_} x {model.n_times_}"
+        )
+    return [stream.index(c) for c in names]

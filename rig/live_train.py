@@ -13,7 +13,7 @@ What a session leaves (``--out FILE``, FIF by default):
 
 - ``FILE``: the EEG with one ``sap/v1`` annotation per action (part of the rig's recorder)
   and, for FIF, one ``errp/v1`` annotation per decoded label at the same onset
-  (:func:`rig.online.format_label`);
+  (:func:`rig.label_text.format_label`);
 - ``FILE_STEM.labels.json``: the decoded labels (``errp-decoded-labels/v1``, readable by
   :class:`rl.feedback.StoredSessionFeedback`) with each label's probability, decision
   value, onset and latency;
@@ -271,7 +271,7 @@ def save_training_outputs(out: str | Path, live: LiveTrainingResult, *, subject:
     paths : dict
         ``{"recording", "labels", "training"}`` (``training`` is None without a result).
     """
-    from rig.online import LABEL_PREFIX
+    from rig.label_text import LABEL_PREFIX
 
     out = Path(out)
     labels_path = out.with_name(out.name.split(".")[0] + ".labels.json")
@@ -425,7 +425,8 @@ def train_command(args: argparse.Namespace) -> int:
     from eeg.models import ModelError
     from rig.cli_options import session_from_args, upload_recording
     from rig.errors import RigError
-    from rig.online import OnlineDecoder, OnlineError, load_online_model
+    from rig.model_source import OnlineError, load_online_model
+    from rig.online import OnlineDecoder
     from rig.outbox import flush_at_start
 
     if args.upload is not None and not args.token:
@@ -455,7 +456,7 @@ def train_command(args: argparse.Namespace) -> int:
         decoder = OnlineDecoder(
             model, session.ch_names, session.sfreq, lsl_outlet=label_stream or False
         )
-    except OnlineError as error:
+    except (OnlineError, ModelError) as error:  # ModelMismatch: the model does not fit
         session.abort()
         logger.error("%s", error)
         return 2

@@ -15,7 +15,7 @@ as the sample at ``onset + tmax`` (0.8 s) has arrived, the decoder
    pipeline, run on the window);
 3. decodes it with the stored model (:class:`eeg.decoding.ErrPDecoder`, Algorithm 1);
 4. publishes an :class:`OnlineLabel` to every callback and, optionally, on an LSL marker
-   outlet (:data:`LABEL_PREFIX` text, see :func:`format_label`).
+   outlet (:data:`rig.label_text.LABEL_PREFIX` text, see :func:`rig.label_text.format_label`).
 
 Why the window and not a causal filter: on simulated sessions a model trained offline on
 zero-phase epochs (what the platform's decoder jobs store) keeps its AUC on these windows
@@ -23,298 +23,38 @@ zero-phase epochs (what the platform's decoder jobs store) keeps its AUC on thes
 IIR run along the stream loses 0.04 AUC unless the model is retrained on causal epochs
 (``benchmarks/bench_rig_latency.py``, section ``filters``).
 
-Offline == online: :func:`decode_recording` decodes a recorded file by the very same code
+Offline == online: :func:`rig.replay.decode_recording` decodes a recorded file by the very same code
 path (same window, same filter, same model), so replaying a session (BrainFlow's
 PLAYBACK_FILE board) gives the labels offline decoding of the file gives (tested).
 
 A model that does not fit the stream (channels missing, another sampling rate, another
-epoch length) is refused when the decoder is built (:class:`OnlineError`), before any
-session starts.
+epoch length) is refused when the decoder is built (:class:`eeg.models.ModelMismatch`, from
+:func:`eeg.models.check_model_fits`), before any session starts. Where the model comes from
+is :mod:`rig.model_source`; the label text, :mod:`rig.label_text`; offline replay,
+:mod:`rig.replay`.
 """
 
 from __future__ import annotations
 
 import contextlib
-import hashlib
-import http.client
 import logging
 import math
-import os
-import re
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
-from pathlib import Path
-from urllib.parse import urlsplit
 
 import numpy as np
 
-from eeg.markers import format_marker, parse_marker
+from eeg.markers import format_marker
+from eeg.models import check_model_fits, model_preprocessing
 from eeg.preprocessing import PreprocessingSettings, epoch_window
 from games.sap import SAP
+from rig.label_text import LABEL_PREFIX, OnlineLabel, format_label
+from rig.model_source import load_online_model
 
-__all__ = [
-    "LABEL_PREFIX",
-    "OnlineDecoder",
-    "OnlineError",
-    "OnlineLabel",
-    "decode_recording",
-    "fetch_model",
-    "format_label",
-    "load_online_model",
-    "parse_label",
-]
+__all__ = ["OnlineDecoder", "decode_window"]
 
 logger = logging.getLogger(__name__)
-
-LABEL_PREFIX = "errp/v1"
-"""First token of the text of a decoded label on the LSL label stream."""
-
-_LABEL_RE = re.compile(
-    r"^errp/v1 errp=(?P<errp>[01]) p=(?P<p>[0-9.eE+-]+) d=(?P<d>[0-9.eE+-]+|nan) "
-    r"latency_ms=(?P<lat>[0-9.eE+-]+|nan) (?P<sap>sap/v1 .*)$"
-)
-
-
-class OnlineError(ValueError):
-    """A model that cannot decode this stream, or a bad model source (names the problem)."""
-
-
-# --------------------------------------------------------------------------- labels
-@dataclass(frozen=True)
-class OnlineLabel:
-    """The decoded label of one SAP.
-
-    Attributes
-    ----------
-    sap : SAP
-        The SAP as given to :meth:`OnlineDecoder.push_marker`.
-    ticket : int
-        The number :meth:`OnlineDecoder.push_marker` returned for it (0, 1, ...).
-    onset : float
-        Stream-clock time the SAP was shown, s (the marker's; for a marker given by sample,
-        that sample's timestamp).
-    onset_sample : int
-        Index of the onset sample in the stream (0 = the first sample pushed).
-    errp : int
-        1 = the decoder saw an ErrP (the observer saw an error), 0 = correct.
-    decision : float
-        The model's decision value (> 0 means ErrP).
-    probability : float
-        Platt-scaled probability of an ErrP.
-    window_end : float
-        Stream-clock timestamp of the last sample of the epoch (onset + tmax), s.
-    published : float
-        Clock time the label was published, s (same clock as the stream).
-    decode_s : float
-        Seconds (wall clock) spent filtering, epoching and decoding this SAP.
-    decode_cpu_s : float
-        CPU time of the decoding thread for it (the work itself, without the time the thread
-        waited for a core).
-    """
-
-    sap: SAP
-    ticket: int
-    onset: float
-    onset_sample: int
-    errp: int
-    decision: float
-    probability: float
-    window_end: float
-    published: float
-    decode_s: float
-    decode_cpu_s: float = float("nan")
-
-    @property
-    def latency(self) -> float:
-        """Seconds from the end of the epoch window (its last sample) to publication."""
-        return self.published - self.window_end
-
-    def to_dict(self) -> dict:
-        data = asdict(self)
-        data["sap"] = self.sap.to_dict()
-        data["marker"] = format_marker(self.sap)
-        data["latency"] = self.latency
-        return data
-
-
-def format_label(label: OnlineLabel) -> str:
-    """The text of a label on the LSL stream.
-
-    ``errp/v1 errp=<0|1> p=<probability> d=<decision> latency_ms=<ms> <SAP marker text>``,
-    e.g. ``errp/v1 errp=1 p=0.8731 d=0.04121 latency_ms=3.2 sap/v1 game=maze ep=0 step=3
-    s=1:1 a=1 s2=1:2 o=commission``. The LSL timestamp of the sample is the SAP's onset (the
-    stream clock), so in a LabRecorder file the label lines up with the stimulus it labels.
-    """
-    return (
-        f"{LABEL_PREFIX} errp={label.errp} p={label.probability:.4f} d={label.decision:.6g} "
-        f"latency_ms={1000 * label.latency:.2f} {format_marker(label.sap)}"
-    )
-
-
-def parse_label(text: str) -> tuple[SAP, int, float]:
-    """``(sap, errp, probability)`` from a label text of :func:`format_label`."""
-    match = _LABEL_RE.match(text)
-    if not match:
-        raise ValueError(f"not an {LABEL_PREFIX} label: {text!r}")
-    return parse_marker(match["sap"]), int(match["errp"]), float(match["p"])
-
-
-# --------------------------------------------------------------------------- models
-def fetch_model(
-    url: str, *, token: str | None, cache_dir: str | Path, timeout: float = 60.0
-) -> Path:
-    """Download a model file from the platform (a decoder job's artefact URL) into a cache.
-
-    Parameters
-    ----------
-    url : str
-        ``http(s)://HOST/jobs/<id>/files/<name>.errp.npz``.
-    token : str or None
-        The rig's API token, sent as ``Authorization: Token <token>``.
-    cache_dir : path
-        Where the file is kept (``<sha256(url)[:16]>-<name>``); written to a temporary name
-        and renamed, so an interrupted download never leaves a half file in place.
-
-    Returns
-    -------
-    path : Path
-        The downloaded (or already cached) file.
-
-    Raises
-    ------
-    OnlineError
-        Unreachable server, an answer other than 200 (the status and reason are named).
-    """
-    parts = urlsplit(url)
-    if parts.scheme not in ("http", "https") or not parts.hostname:
-        raise OnlineError(f"model URL must be http(s)://..., got {url!r}")
-    name = os.path.basename(parts.path) or "model.errp.npz"
-    cache_dir = Path(cache_dir)
-    cache_dir.mkdir(parents=True, exist_ok=True)
-    target = cache_dir / f"{hashlib.sha256(url.encode()).hexdigest()[:16]}-{name}"
-    if target.is_file():
-        return target
-    cls = http.client.HTTPSConnection if parts.scheme == "https" else http.client.HTTPConnection
-    conn = cls(parts.hostname, parts.port, timeout=timeout)
-    path = parts.path + (f"?{parts.query}" if parts.query else "")
-    tmp = target.with_name(target.name + ".part")
-    try:
-        conn.putrequest("GET", path)
-        if token:
-            conn.putheader("Authorization", f"Token {token}")
-        conn.endheaders()
-        response = conn.getresponse()
-        if response.status != 200:
-            where = response.getheader("Location")
-            raise OnlineError(
-                f"{url}: the server answered {response.status} {response.reason}"
-                + (f" (redirect to {where}: the rig token is not accepted there)" if where else "")
-            )
-        with open(tmp, "wb") as out:
-            while chunk := response.read(1 << 16):
-                out.write(chunk)
-        os.replace(tmp, target)
-    except (OSError, http.client.HTTPException) as exc:
-        raise OnlineError(
-            f"{url}: cannot download the model ({type(exc).__name__}: {exc})"
-        ) from None
-    finally:
-        conn.close()
-        tmp.unlink(missing_ok=True)
-    return target
-
-
-def load_online_model(source: str | Path, *, token: str | None = None, cache_dir=None):
-    """A fitted decoder from a file path or a platform URL (see :func:`fetch_model`).
-
-    Returns
-    -------
-    model : eeg.decoding.ErrPDecoder
-        With ``metadata_`` (channel names, sampling rate, preprocessing).
-
-    Raises
-    ------
-    OnlineError
-        Bad URL or download; :class:`eeg.models.ModelError` for a bad model file.
-    """
-    from eeg.models import load_model
-
-    text = str(source)
-    if text.startswith(("http://", "https://")):
-        cache_dir = cache_dir or Path(
-            os.environ.get("ERRP_RIG_CACHE", Path.home() / ".cache" / "errp" / "models")
-        )
-        source = fetch_model(text, token=token, cache_dir=cache_dir)
-    model = load_model(source)
-    model.metadata_.setdefault("source", text)
-    return model
-
-
-def _model_settings(model) -> PreprocessingSettings:
-    meta = getattr(model, "metadata_", {}) or {}
-    pre = meta.get("preprocessing")
-    return PreprocessingSettings.from_dict(pre) if pre else PreprocessingSettings()
-
-
-def check_model(model, ch_names: Sequence[str], sfreq: float) -> list[int]:
-    """Check that ``model`` can decode a stream; return the stream rows it reads.
-
-    Parameters
-    ----------
-    model : ErrPDecoder
-        Loaded with :func:`eeg.models.load_model` (its ``metadata_`` names its channels
-        and sampling rate).
-    ch_names : sequence of str
-        The stream's channel names.
-    sfreq : float
-        The stream's nominal sampling rate, Hz.
-
-    Returns
-    -------
-    picks : list of int
-        Rows of the stream, in the model's channel order.
-
-    Raises
-    ------
-    OnlineError
-        The model has no channel names / rate, trained on channels the stream lacks, on
-        another sampling rate, or on epochs of another length.
-    """
-    meta = getattr(model, "metadata_", None) or {}
-    where = meta.get("source") or "the model"
-    if not hasattr(model, "pipeline_"):
-        raise OnlineError(f"{where}: the model is not fitted")
-    names, rate = meta.get("ch_names"), meta.get("sfreq")
-    if not names or rate is None:
-        raise OnlineError(
-            f"{where}: the model file does not record its channel names and sampling rate "
-            "(save it with eeg.models.save_model(..., ch_names=..., sfreq=...))"
-        )
-    if not math.isclose(float(rate), float(sfreq), rel_tol=1e-6):
-        raise OnlineError(
-            f"{where}: the model was trained at {float(rate):g} Hz, the stream is at "
-            f"{float(sfreq):g} Hz"
-        )
-    stream = list(ch_names)
-    missing = [c for c in names if c not in stream]
-    if missing:
-        raise OnlineError(
-            f"{where}: the model was trained on channels the stream lacks: {', '.join(missing)} "
-            f"(stream: {', '.join(stream)})"
-        )
-    classes = [c.item() if hasattr(c, "item") else c for c in model.classes_]
-    if classes != [0, 1]:
-        raise OnlineError(f"{where}: the model's classes are {classes}, expected [0, 1] (1 = ErrP)")
-    settings = _model_settings(model)
-    n_times = int(round(settings.tmax * sfreq)) - int(round(settings.tmin * sfreq)) + 1
-    if n_times != model.n_times_ or len(names) != model.n_channels_:
-        raise OnlineError(
-            f"{where}: epochs here would be {len(names)} x {n_times}; the model was fitted on "
-            f"{model.n_channels_} x {model.n_times_}"
-        )
-    return [stream.index(c) for c in names]
 
 
 # --------------------------------------------------------------------------- the decoder
@@ -390,10 +130,10 @@ class OnlineDecoder:
         onset_clock: str = "fit",
     ) -> None:
         self.model = model
-        self.picks = check_model(model, ch_names, sfreq)
+        self.picks = check_model_fits(model, ch_names, sfreq)
         self.ch_names = list(ch_names)
         self.sfreq = float(sfreq)
-        self.settings = _model_settings(model)
+        self.settings = model_preprocessing(model)
         self.pre_pad = self.settings.online_pad if pre_pad is None else float(pre_pad)
         fs = self.sfreq
         self._i_start = int(round(self.settings.window_start * fs)) - int(round(self.pre_pad * fs))
@@ -717,65 +457,3 @@ def decode_window(
     decision = float(model.decision_function(epoch[None])[0])
     platt = float(model.pipeline_[-1].platt_)
     return decision, float(1.0 / (1.0 + math.exp(-platt * decision)))
-
-
-def decode_recording(raw, model, *, pre_pad: float | None = None) -> list[OnlineLabel]:
-    """Offline decoding of a recorded session by the online decoder's own path.
-
-    Each SAP annotation at sample ``round(onset * sfreq)`` gets the window, filter and model
-    :class:`OnlineDecoder` would use on the live stream, so replaying the recording gives
-    the same labels.
-
-    Parameters
-    ----------
-    raw : mne.io.BaseRaw
-        A recording with SAP annotations (any reader of :mod:`eeg.io`).
-    model : ErrPDecoder
-        With metadata (checked against the recording's channels and rate).
-    pre_pad : float or None
-        As in :class:`OnlineDecoder`.
-
-    Returns
-    -------
-    labels : list of OnlineLabel
-        One per SAP whose window lies inside the recording (``window_end`` and
-        ``published`` are seconds from the first sample; ``decode_s`` is measured).
-    """
-    from eeg.io.base import saps_from_raw
-
-    sfreq = float(raw.info["sfreq"])
-    picks = check_model(model, raw.ch_names, sfreq)
-    settings = _model_settings(model)
-    pad = settings.online_pad if pre_pad is None else float(pre_pad)
-    i_start = int(round(settings.window_start * sfreq)) - int(round(pad * sfreq))
-    i_end = int(round(settings.tmax * sfreq))
-    data = raw.get_data(picks=picks)
-    out = []
-    for ticket, sap in enumerate(saps_from_raw(raw)):
-        onset = int(round(sap.onset * sfreq))
-        if onset + i_end >= data.shape[1]:
-            logger.warning("SAP %s: epoch window outside the data", format_marker(sap))
-            continue
-        start = max(0, onset + i_start)
-        t0, c0 = time.perf_counter(), time.thread_time()
-        decision, probability = decode_window(
-            model, data[:, start : onset + i_end + 1], sfreq, onset - start, settings
-        )
-        took, cpu = time.perf_counter() - t0, time.thread_time() - c0
-        end_t = (onset + i_end) / sfreq
-        out.append(
-            OnlineLabel(
-                sap,
-                ticket,
-                float(sap.onset),
-                onset,
-                int(decision > 0),
-                decision,
-                probability,
-                end_t,
-                end_t,
-                took,
-                cpu,
-            )  # fmt: skip
-        )
-    return out

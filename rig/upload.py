@@ -20,6 +20,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlsplit
 
+from rig.platform_http import open_connection
+
 logger = logging.getLogger(__name__)
 
 CHUNK = 256 * 1024
@@ -133,10 +135,7 @@ def upload_file(
             if progress:
                 progress(sent, length)
 
-        connection_class = (
-            http.client.HTTPSConnection if url.scheme == "https" else http.client.HTTPConnection
-        )
-        connection = connection_class(url.hostname, url.port, timeout=timeout)
+        connection = open_connection(url, timeout=timeout)
         try:
             connection.putrequest("POST", f"{url.path}/api/recordings/")
             connection.putheader("Authorization", f"Token {token}")

@@ -133,7 +133,7 @@ def job_artifact(request, job_id: int, name: str):
         return JsonResponse({"error": "unauthorised", "detail": "invalid rig token"}, status=401)
     job = _job_or_404(job_id)
     # What a rig token may download is its kind's rig_files (decoder models of decoder jobs,
-    # for online decoding: rig.online.load_online_model(URL, token=...)); nothing else.
+    # for online decoding: rig.model_source.load_online_model(URL, token=...)); nothing else.
     kind = KINDS.get(job.kind)
     allowed = kind.rig_files if kind is not None else ()
     if not any(name.endswith(suffix) for suffix in allowed):

@@ -30,6 +30,6 @@ def model_path(tmp_path_factory):
 @pytest.fixture(scope="session")
 def model(model_path):
     """:data:`model_path` loaded for online decoding."""
-    from rig.online import load_online_model
+    from rig.model_source import load_online_model
 
     return load_online_model(model_path)

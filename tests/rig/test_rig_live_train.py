@@ -84,7 +84,8 @@ def test_live_full_access_training_with_a_virtual_subject(daphne_server, model_p
         x["sap"] | {"onset": None} for x in labels["labels"]
     ]
     # online labels == offline decoding of the recorded file by the same path
-    from rig.online import decode_recording, load_online_model
+    from rig.model_source import load_online_model
+    from rig.replay import decode_recording
 
     offline = decode_recording(raw.load_data(), load_online_model(model_path))
     assert [lab.errp for lab in offline] == [x["errp"] for x in labels["labels"]]

@@ -8,17 +8,13 @@ import uuid
 import numpy as np
 import pytest
 
-from eeg.models import ModelError, load_model, save_model
+from eeg.models import ModelError, ModelMismatch, load_model, save_model
 from eeg.simulate import cohort, simulate_session
 from games.sap import SAP
-from rig.online import (
-    OnlineDecoder,
-    OnlineError,
-    decode_recording,
-    format_label,
-    load_online_model,
-    parse_label,
-)
+from rig.label_text import format_label, parse_label
+from rig.model_source import OnlineError, load_online_model
+from rig.online import OnlineDecoder
+from rig.replay import decode_recording
 
 
 def _lsl():
@@ -137,9 +133,9 @@ def test_a_model_that_does_not_fit_the_stream_is_refused_before_the_session(
     model, model_path, tmp_path
 ):
     names = list(model.metadata_["ch_names"])
-    with pytest.raises(OnlineError, match=r"trained at 125 Hz, the stream is at 250 Hz"):
+    with pytest.raises(ModelMismatch, match=r"trained at 125 Hz, the stream is at 250 Hz"):
         OnlineDecoder(model, names, 250.0)
-    with pytest.raises(OnlineError, match=r"channels the stream lacks: Cz"):
+    with pytest.raises(ModelMismatch, match=r"channels the stream lacks: Cz"):
         OnlineDecoder(model, [c for c in names if c != "Cz"] + ["X1"], 125.0)
     # extra stream channels are fine: the model's are picked by name, in its order
     decoder = OnlineDecoder(model, ["AUX"] + names[::-1], 125.0)
@@ -147,7 +143,7 @@ def test_a_model_that_does_not_fit_the_stream_is_refused_before_the_session(
     # a model file without channel names / rate cannot be checked: refused
     bare = tmp_path / "bare.errp.npz"
     save_model(bare, load_model(model_path))
-    with pytest.raises(OnlineError, match="does not record its channel names"):
+    with pytest.raises(ModelMismatch, match="does not record its channel names"):
         OnlineDecoder(load_online_model(bare), names, 125.0)
     with pytest.raises(ModelError, match="no such file"):
         load_online_model(tmp_path / "missing.errp.npz")

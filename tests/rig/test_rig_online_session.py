@@ -14,7 +14,8 @@ from eeg.io import read_recording, saps_from_raw
 from eeg.simulate import cohort
 from games.observed_agent import iter_observation
 from rig.acquisition import LSLSource
-from rig.online import OnlineDecoder, decode_recording
+from rig.online import OnlineDecoder
+from rig.replay import decode_recording
 from rig.session import ObservationSession, SinkSettings
 from rig.virtual_subject import VirtualSubject
 

@@ -15,7 +15,8 @@ import pytest
 
 from eeg.io import read_brainflow_csv, write_brainflow_csv
 from eeg.simulate import cohort, simulate_session
-from rig.online import OnlineDecoder, decode_recording
+from rig.online import OnlineDecoder
+from rig.replay import decode_recording
 
 pytestmark = pytest.mark.integration
 
