@@ -11,21 +11,15 @@ from eeg.published import PAPER_CV_AUC, PAPER_ZERO_SHOT
 from eeg.stats import mean_of
 from games.sap import paper_order
 from jobs.models import Job
+from jobs.results import latest_finished, latest_result
 
-
-def latest_job(kind: str) -> Job | None:
-    return (
-        Job.objects.filter(kind=kind, status=Job.Status.SUCCEEDED)
-        .order_by("-finished_at", "-id")
-        .first()
-    )
+latest_job = latest_finished
 
 
 def decoding_results() -> tuple[Job | None, dict | None]:
     """The newest zero-shot job (it carries the within-game CV too), else the newest decoder
     job; and its result."""
-    job = latest_job(Job.Kind.ZEROSHOT) or latest_job(Job.Kind.DECODER)
-    return job, (job.result if job else None)
+    return latest_result(Job.Kind.ZEROSHOT, Job.Kind.DECODER)
 
 
 def _ordered(games) -> list[str]:
@@ -179,8 +173,7 @@ def reproduction_rows(result: dict) -> list[dict]:
 
 
 def reproduction_results() -> tuple[Job | None, dict | None]:
-    job = latest_job(Job.Kind.REPRODUCE)
-    return job, (job.result if job else None)
+    return latest_result(Job.Kind.REPRODUCE)
 
 
 def rl_rows(experiments: list[dict]) -> list[dict]:
@@ -217,8 +210,7 @@ def rl_rows(experiments: list[dict]) -> list[dict]:
 # --------------------------------------------------------------------------- subjectivity
 def subjectivity_results() -> tuple[Job | None, dict | None]:
     """The newest finished subjectivity job and its result."""
-    job = latest_job(Job.Kind.SUBJECTIVITY)
-    return job, (job.result if job else None)
+    return latest_result(Job.Kind.SUBJECTIVITY)
 
 
 def subjectivity_subject_rows(result: dict) -> list[dict]:

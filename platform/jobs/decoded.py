@@ -11,6 +11,7 @@ import statistics
 import time
 
 from eeg.stats import mean_of
+from jobs.results import ErrpFigure
 
 DECODE_TIMING_REPEATS = 25
 """Single-epoch decisions timed per model (the median is kept)."""
@@ -54,7 +55,7 @@ def errp_figure(
     per_subject_rates: list[tuple[float, float]],
     epoch_end_s: float,
     decode_ms: list[float],
-) -> dict:
+) -> ErrpFigure:
     """One comparison row: mean over subjects of the decoded TPRs and the label latency.
 
     Parameters

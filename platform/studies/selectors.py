@@ -321,13 +321,14 @@ def errp_decoding_figures(*, game: str = "maze") -> list[dict]:
     in their place.
     """
     from jobs.models import Job
+    from jobs.results import errp_figures
 
     jobs = Job.objects.filter(
         kind__in=[Job.Kind.DECODER, Job.Kind.SUBJECTIVITY], status=Job.Status.SUCCEEDED
     ).order_by("-finished_at", "-id")[:20]
     figures = []
     for job in jobs:
-        for figure in (job.result or {}).get("errp_figures", []):
+        for figure in errp_figures(job):
             if figure.get("game") != game:
                 continue
             figures.append(

@@ -9,6 +9,7 @@ from games.sap import paper_order
 from jobs.kinds.base import JobKind, RunContext
 from jobs.kinds.fields import int_field, recording_ids, reject_unknown
 from jobs.kinds.sessions import load_sessions
+from jobs.results import DecoderResult, ZeroShotResult
 
 MODEL_SUFFIX = ".errp.npz"
 """The decoder models a decoder job writes (``eeg.models`` files): what a rig may fetch."""
@@ -23,7 +24,7 @@ def validate(settings: dict) -> dict:
     }
 
 
-def run_decoder(settings: dict, context: RunContext) -> dict:
+def run_decoder(settings: dict, context: RunContext) -> DecoderResult:
     """10-fold CV of the decoder per subject and game (AUC, sensitivity, specificity), the
     final models, and per game the figures the manual-vs-ErrP comparison shows."""
     from eeg.decoding import ErrPDecoder
@@ -75,7 +76,7 @@ def run_decoder(settings: dict, context: RunContext) -> dict:
     return {"recordings": loaded, "within_game": within, "models": models, "errp_figures": figures}
 
 
-def run_zeroshot(settings: dict, context: RunContext) -> dict:
+def run_zeroshot(settings: dict, context: RunContext) -> ZeroShotResult:
     """The zero-shot matrix (train on one game, test on another), with the within-game CV on
     its diagonal, and the grand-average error-minus-correct waveforms per game."""
     from eeg.evaluation import grand_average, within_game, zero_shot

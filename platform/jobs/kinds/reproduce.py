@@ -42,6 +42,7 @@ from jobs.broker import RL_QUEUE
 from jobs.kinds.base import FinishedPart, GatherContext, JobKind, Part, RunContext, SettingsError
 from jobs.kinds.fields import bool_field, int_field, reject_unknown
 from jobs.kinds.rl import RL_CHUNKS, gathered_results, run_parts
+from jobs.results import ReproductionResult
 
 PLAN_FIELDS = {
     "n_seeds": (1, 50),
@@ -157,7 +158,7 @@ def plan(settings: dict) -> list[Part]:
     return parts + run_parts(settings["experiments"], settings["parts"], share_labels=True)
 
 
-def gather(settings: dict, parts: list[FinishedPart], context: GatherContext) -> dict:
+def gather(settings: dict, parts: list[FinishedPart], context: GatherContext) -> ReproductionResult:
     """Write the reproduction's report (``report.md``, ``results.json``, figures, one
     ``episodes-*.csv`` per experiment) into the job's files; the result is ``results.json``."""
     import time

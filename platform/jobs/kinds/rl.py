@@ -14,6 +14,7 @@ import tempfile
 from jobs.broker import RL_QUEUE
 from jobs.kinds.base import FinishedPart, GatherContext, JobKind, Part, RunContext, SettingsError
 from jobs.kinds.fields import bool_field, int_field, reject_unknown
+from jobs.results import RlResult
 
 RL_CHUNKS = 8
 """Default number of parts an RL experiment is split into (``settings.parts``): enough to
@@ -81,7 +82,7 @@ def gathered_results(experiments: list[dict], parts: list[FinishedPart]) -> list
     return Result.gather([Settings.from_dict(d) for d in experiments], runs)
 
 
-def gather(settings: dict, parts: list[FinishedPart], context: GatherContext) -> dict:
+def gather(settings: dict, parts: list[FinishedPart], context: GatherContext) -> RlResult:
     """Per experiment: the summary and the per-episode success-rate curve (mean and std over
     seeds)."""
     import numpy as np

@@ -17,6 +17,7 @@ from __future__ import annotations
 from jobs.kinds.base import JobKind, RunContext, SettingsError
 from jobs.kinds.fields import int_field, recording_ids, reject_unknown
 from jobs.kinds.sessions import load_sessions
+from jobs.results import SubjectivityResult
 
 
 def validate(settings: dict) -> dict:
@@ -52,7 +53,7 @@ def _grid_shape(game: str) -> tuple[int, int] | None:
     return (len(LAYOUT), len(LAYOUT[0]))
 
 
-def run(settings: dict, context: RunContext) -> dict:
+def run(settings: dict, context: RunContext) -> SubjectivityResult:
     import numpy as np
 
     from eeg.decoding import ErrPDecoder
