@@ -59,6 +59,49 @@ def check_workers() -> dict:
     return report
 
 
+def check_job_roundtrip(*, timeout: float = 5.0) -> dict:
+    """Queue the ``ping`` job and wait for a worker's answer.
+
+    Returns
+    -------
+    dict
+        ``ok``, ``ms`` (round-trip wall time in milliseconds), ``worker`` (host name) and,
+        on failure, ``error``.
+    """
+    import json
+
+    import redis
+
+    from jobs.tasks import ping
+
+    nonce = secrets.token_hex(8)
+    reply_to = f"errp:ping:{nonce}"
+    started = time.perf_counter()
+    client = redis.Redis.from_url(settings.REDIS_URL, socket_timeout=timeout + 1)
+    try:
+        ping.apply_async(args=[nonce, reply_to], ignore_result=True)
+        reply = client.blpop([reply_to], timeout=max(int(round(timeout)), 1))
+    except Exception as error:  # noqa: BLE001 - reported, not raised: this is a health probe
+        return {"ok": False, "error": f"{type(error).__name__}: {error}"}
+    finally:
+        client.close()
+    if reply is None:
+        return {
+            "ok": False,
+            "error": f"no worker ran the ping job within {timeout:g} s (all busy, or none)",
+        }
+    result = json.loads(reply[1])
+    elapsed_ms = (time.perf_counter() - started) * 1000
+    if result.get("nonce") != nonce:
+        return {"ok": False, "error": "the worker answered with another job's nonce"}
+    return {
+        "ok": True,
+        "ms": round(elapsed_ms, 1),
+        "worker": result["hostname"],
+        "worker_platform_system": result["platform_system"],
+    }
+
+
 def check_channel_layer() -> dict:
     from channels.layers import get_channel_layer
 
@@ -96,7 +139,6 @@ def platform_health(*, roundtrip: bool = True) -> dict:
     dict
         ``{"status": "ok" | "degraded", "checks": {...}, "runtime": {...}}``.
     """
-    from jobs.services import job_roundtrip
 
     checks = {"database": _timed(check_database), "redis": _timed(check_redis)}
     down = {"ok": False, "error": "Redis is down", "ms": 0.0}
@@ -108,7 +150,7 @@ def platform_health(*, roundtrip: bool = True) -> dict:
         checks["channel_layer"] = dict(down)
     if roundtrip:
         if checks["worker"]["ok"]:
-            checks["job_roundtrip"] = _timed(lambda: job_roundtrip(timeout=5.0))
+            checks["job_roundtrip"] = _timed(lambda: check_job_roundtrip(timeout=5.0))
         else:
             checks["job_roundtrip"] = {"ok": False, "error": "no worker is up", "ms": 0.0}
     status = "ok" if all(check["ok"] for check in checks.values()) else "degraded"

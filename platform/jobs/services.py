@@ -10,17 +10,13 @@ again, and a job never stays "running" forever (:func:`job_reap_stale`).
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
 import mimetypes
-import secrets
 import shutil
-import time
 from collections.abc import Sequence
 from datetime import timedelta
 from pathlib import Path
 
-import redis
 from asgiref.sync import async_to_sync
 from channels.layers import get_channel_layer
 from django.conf import settings as django_settings
@@ -388,42 +384,3 @@ def _broadcast(job: Job) -> None:
             )
     except Exception:  # noqa: BLE001 - a missing viewer or a Redis hiccup is not a job error
         logger.debug("could not broadcast progress of job %s", job.pk, exc_info=True)
-
-
-def job_roundtrip(*, timeout: float = 5.0) -> dict:
-    """Queue the ``ping`` job and wait for a worker's answer.
-
-    Returns
-    -------
-    dict
-        ``ok``, ``ms`` (round-trip wall time in milliseconds), ``worker`` (host name) and,
-        on failure, ``error``.
-    """
-    from jobs.tasks import ping
-
-    nonce = secrets.token_hex(8)
-    reply_to = f"errp:ping:{nonce}"
-    started = time.perf_counter()
-    client = redis.Redis.from_url(django_settings.REDIS_URL, socket_timeout=timeout + 1)
-    try:
-        ping.apply_async(args=[nonce, reply_to], ignore_result=True)
-        reply = client.blpop([reply_to], timeout=max(int(round(timeout)), 1))
-    except Exception as error:  # noqa: BLE001 - reported, not raised: this is a health probe
-        return {"ok": False, "error": f"{type(error).__name__}: {error}"}
-    finally:
-        client.close()
-    if reply is None:
-        return {
-            "ok": False,
-            "error": f"no worker ran the ping job within {timeout:g} s (all busy, or none)",
-        }
-    result = json.loads(reply[1])
-    elapsed_ms = (time.perf_counter() - started) * 1000
-    if result.get("nonce") != nonce:
-        return {"ok": False, "error": "the worker answered with another job's nonce"}
-    return {
-        "ok": True,
-        "ms": round(elapsed_ms, 1),
-        "worker": result["hostname"],
-        "worker_platform_system": result["platform_system"],
-    }
