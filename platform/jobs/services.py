@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import mimetypes
 import shutil
 from collections.abc import Sequence
@@ -21,7 +22,7 @@ from asgiref.sync import async_to_sync
 from channels.layers import get_channel_layer
 from django.conf import settings as django_settings
 from django.db import transaction
-from django.db.models import Avg, Count, Q
+from django.db.models import Avg, Count, Exists, OuterRef, Q
 from django.utils import timezone
 
 from core import media
@@ -247,7 +248,7 @@ def job_succeed(
         if follow_ups:
             queued = {f.kind: job_create(kind=f.kind, settings=f.settings).pk for f in follow_ups}
             result = {**result, "queued_jobs": queued}
-        job.result = result
+        job.result = json_safe(result)
         job.progress = 1.0
         _finish(job, Job.Status.SUCCEEDED)
         if artifact_dir is not None:
@@ -268,6 +269,23 @@ def job_succeed(
                     content_type=mimetypes.guess_type(path.name)[0] or "application/octet-stream",
                 )
     return job
+
+
+def json_safe(value):
+    """``value`` with every NaN or infinity replaced by None (JSON has no NaN: PostgreSQL
+    refuses it, and a browser's JSON.parse fails on it), tuples as lists; raises TypeError
+    for anything JSON cannot hold."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if value is None or isinstance(value, str | int | bool):
+        return value
+    if hasattr(value, "item") and callable(value.item):  # a numpy scalar
+        return json_safe(value.item())
+    raise TypeError(f"a job result holds a {type(value).__name__}, which JSON cannot store")
 
 
 def job_fail(*, job_id: int, error: str) -> Job:
@@ -335,9 +353,17 @@ def job_requeue_lost(*, older_than: timedelta = timedelta(minutes=2)) -> int:
 
 
 def job_reap_stale(*, older_than: timedelta = STALE_AFTER) -> int:
-    """Fail running jobs whose worker stopped sending heartbeats; returns how many."""
+    """Fail running jobs whose worker stopped sending heartbeats; returns how many.
+
+    A fanned-out job is alive while any of its parts is queued or running (parts can wait
+    in a long queue without a beat); a part that is lost is reaped itself, and its parent
+    then fails through the gather with the part's reason.
+    """
     cutoff = timezone.now() - older_than
-    stale = Job.objects.filter(status=Job.Status.RUNNING, heartbeat_at__lt=cutoff)
+    unfinished_parts = Job.objects.filter(parent=OuterRef("pk")).exclude(status__in=Job.FINISHED)
+    stale = Job.objects.filter(status=Job.Status.RUNNING, heartbeat_at__lt=cutoff).exclude(
+        Exists(unfinished_parts)
+    )
     count = 0
     for job in stale:
         job_fail(

@@ -165,12 +165,21 @@ def run_job(self, job_id: int) -> None:
             error=f"{type(error).__name__}: {error}\n\n{traceback.format_exc(limit=8)}",
         )
     else:
-        job_succeed(
-            job_id=job.pk,
-            result=outcome.result,
-            artifact_dir=artifact_dir,
-            follow_ups=outcome.follow_ups,
-        )
+        try:
+            job_succeed(
+                job_id=job.pk,
+                result=outcome.result,
+                artifact_dir=artifact_dir,
+                follow_ups=outcome.follow_ups,
+            )
+        except TRANSIENT_ERRORS:
+            raise
+        except Exception as error:  # noqa: BLE001 - never leave a job "running" for the reaper
+            logger.exception("job %s: its result could not be stored", job.pk)
+            job_fail(
+                job_id=job.pk,
+                error=f"the result could not be stored: {type(error).__name__}: {error}",
+            )
 
 
 @shared_task(

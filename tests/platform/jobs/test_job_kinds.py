@@ -137,3 +137,27 @@ def test_every_kind_says_where_it_runs_and_what_it_is():
         "reproduce_decoding",
     }
     assert {k.name for k in KINDS.values() if k.rig_files} == {"decoder"}
+
+
+def test_a_result_with_nan_is_stored_with_null_and_the_job_succeeds():
+    def run(settings, context):
+        return {"auc": float("nan"), "per_fold": [0.5, float("inf")], "n": 2}
+
+    with registered(JobKind("throwaway", _validate_n, run)):
+        job = job_create(kind="throwaway", settings={"n": 1})
+        run_job.run(job.pk)
+    job.refresh_from_db()
+    assert job.status == "succeeded", job.error
+    assert job.result == {"auc": None, "per_fold": [0.5, None], "n": 2}
+
+
+def test_a_result_that_cannot_be_stored_fails_the_job_with_the_reason():
+    def run(settings, context):
+        return {"subjects": {"S01", "S02"}}  # a set: not JSON
+
+    with registered(JobKind("throwaway", _validate_n, run)):
+        job = job_create(kind="throwaway", settings={"n": 1})
+        run_job.run(job.pk)
+    job.refresh_from_db()
+    assert job.status == "failed"
+    assert "the result could not be stored" in job.error and "set" in job.error

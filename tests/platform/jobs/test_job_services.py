@@ -153,3 +153,17 @@ def test_seed_demo_lab_queues_once():
     call_command("seed_demo_lab")
     call_command("seed_demo_lab")
     assert Job.objects.filter(kind="demo_lab").count() == 1
+
+
+def test_a_fanned_out_job_is_alive_while_a_part_waits_in_the_queue():
+    old = timezone.now() - timedelta(hours=1)
+    parent = Job.objects.create(kind="rl", settings={}, status="running", heartbeat_at=old)
+    part = Job.objects.create(kind="rl_run", settings={}, parent=parent)  # queued, no beat
+    assert job_reap_stale() == 0
+    parent.refresh_from_db()
+    assert parent.status == "running"
+    # once no part is waiting or running, a parent without a beat is reaped like any job
+    Job.objects.filter(pk=part.pk).update(status="succeeded")
+    assert job_reap_stale() == 1
+    parent.refresh_from_db()
+    assert parent.status == "failed" and "worker lost" in parent.error
