@@ -7,6 +7,7 @@ as CSV alike.
 
 from __future__ import annotations
 
+from core.csv_cells import spreadsheet_safe
 from eeg.published import PAPER_CV_AUC, PAPER_ZERO_SHOT
 from eeg.stats import mean_of
 from games.sap import paper_order
@@ -97,7 +98,7 @@ def table_to_csv(rows: list[dict]) -> str:
     if rows:
         writer = csv.DictWriter(out, fieldnames=list(rows[0]))
         writer.writeheader()
-        writer.writerows(rows)
+        writer.writerows({k: spreadsheet_safe(v) for k, v in row.items()} for row in rows)
     return out.getvalue()
 
 

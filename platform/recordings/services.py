@@ -48,15 +48,34 @@ class UploadRejected(Exception):
     status: int = 400
     field: str = "file"
     existing: Recording | None = None
+    """The stored recording a duplicate matches (for the server's own use)."""
+    existing_visible: bool = False
+    """Whether the caller may see ``existing`` (its own rig's, or staff): only then does the
+    answer name it; another rig's recording is as absent as a missing one."""
 
     def __str__(self) -> str:
         return self.message
 
     def as_json(self) -> dict:
         body = {"error": self.code, "field": self.field, "message": self.message}
-        if self.existing is not None:
+        if self.existing is not None and self.existing_visible:
             body["recording"] = self.existing.pk
         return body
+
+
+def _duplicate(existing: Recording | None, rig: Rig | None, user, when: str) -> UploadRejected:
+    """The 409 for a file stored before; names the recording only to a caller who may see it."""
+    visible = existing is not None and (
+        bool(getattr(user, "is_staff", False)) or (rig is not None and existing.rig_id == rig.pk)
+    )
+    where = f"recording {existing.pk}" if visible else "by another rig"
+    return UploadRejected(
+        "duplicate",
+        f"this file was uploaded {when} ({where})",
+        status=409,
+        existing=existing,
+        existing_visible=visible,
+    )
 
 
 def rig_create_token(*, name: str) -> tuple[Rig, str]:
@@ -250,12 +269,7 @@ def recording_upload(
     sha256 = getattr(upload, "sha256", None) or _sha256_of(upload)
     existing = Recording.objects.filter(sha256=sha256).first()
     if existing is not None:
-        raise UploadRejected(
-            "duplicate",
-            f"this file was uploaded before (recording {existing.pk})",
-            status=409,
-            existing=existing,
-        )
+        raise _duplicate(existing, rig, user, "before")
 
     from core import media
 
@@ -332,12 +346,7 @@ def recording_upload(
             transaction.on_commit(lambda: logger.info("stored recording %s", recording.pk))
     except IntegrityError:
         existing = Recording.objects.filter(sha256=sha256).first()
-        raise UploadRejected(
-            "duplicate",
-            "this file was uploaded at the same time by another request",
-            status=409,
-            existing=existing,
-        ) from None
+        raise _duplicate(existing, rig, user, "at the same time by another request") from None
     except OSError as error:
         if not Recording.objects.filter(sha256=sha256).exists():
             media.delete_prefix(relative_dir.as_posix())

@@ -14,6 +14,7 @@ from django.shortcuts import render
 from django.views.decorators.http import require_GET
 
 from core import svg as charts
+from core.csv_cells import spreadsheet_safe
 from studies import analysis, selectors
 from studies.models import Study
 
@@ -147,8 +148,8 @@ def _cell(value):
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, dict | list):
-        return json.dumps(value)
-    return value
+        return spreadsheet_safe(json.dumps(value))
+    return spreadsheet_safe(value)
 
 
 def _json_default(value):

@@ -74,6 +74,20 @@ def test_the_same_file_twice_is_recognised_not_duplicated(client, maze_fif):
     assert Recording.objects.count() == 1
 
 
+def test_another_rigs_file_is_a_duplicate_that_names_no_recording(client, maze_fif):
+    first = _post(client, maze_fif, _token("bench-1")).json()
+    again = _post(client, maze_fif, _token("bench-2"))
+    assert again.status_code == 409
+    body = again.json()
+    assert body == {
+        "error": "duplicate",
+        "field": "file",
+        "message": "this file was uploaded before (by another rig)",
+    }
+    assert str(first["id"]) not in again.content.decode()
+    assert Recording.objects.count() == 1
+
+
 def test_stored_names_never_come_from_the_client(client, maze_fif, settings):
     response = _post(client, maze_fif, _token(), name="../../../etc/evil_raw.fif")
     assert response.status_code == 201

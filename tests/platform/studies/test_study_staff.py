@@ -124,6 +124,18 @@ def test_the_sessions_export_has_the_timing_quality(admin_client, with_data):
     assert float(row["frame_interval_mean_ms"]) == pytest.approx(16.67)
 
 
+def test_participant_text_cannot_become_a_spreadsheet_formula(admin_client, with_data):
+    # what a hostile page could report as its browser, stored as sent
+    type(with_data).objects.filter(pk=with_data.pk).update(
+        browser="=HYPERLINK(\"http://evil.example\",\"x\")", os="@SUM(1+1)"
+    )
+    response = admin_client.get("/staff/studies/small/sessions.csv")
+    (row,) = list(csv.DictReader(io.StringIO(b"".join(response.streaming_content).decode())))
+    assert row["browser"] == "'=HYPERLINK(\"http://evil.example\",\"x\")"
+    assert row["os"] == "'@SUM(1+1)"
+    assert float(row["frame_interval_mean_ms"]) == pytest.approx(16.67)  # numbers stay numbers
+
+
 def test_the_comparison_says_honestly_that_no_errp_evaluations_are_stored(admin_client, with_data):
     html = admin_client.get("/staff/studies/small/comparison/").content.decode()
     assert "No ErrP evaluations stored yet" in html
