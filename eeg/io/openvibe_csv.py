@@ -74,6 +74,8 @@ def read_openvibe_csv(
             f"Event Date,Event Duration', got {','.join(header[:4])}...",
         )
     sfreq = float(m.group(1))
+    if not 0 < sfreq <= 100_000:
+        raise RecordingError(path, f"the header's sampling rate {m.group(1)} Hz is not a rate")
     ch_names = header[2:-3]
     n_ch = len(ch_names)
     times, values, events = [], [], []

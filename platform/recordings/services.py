@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 
+from django.conf import settings
 from django.db import IntegrityError, transaction
 from django.utils import timezone
 
@@ -115,19 +116,72 @@ def _extract_brainvision(archive: Path, into: Path) -> Path:
                 raise UploadRejected(
                     "bad_archive", "the zip expands implausibly (more than 50x): refused"
                 )
+            limit = settings.RECORDINGS_MAX_UPLOAD_BYTES
+            if total > limit:
+                raise UploadRejected(
+                    "too_large",
+                    f"the zip expands to more than the {limit / 1024**2:.0f} MiB upload limit",
+                    status=413,
+                )
+            budget = limit  # what the members really expand to, whatever their headers say
             for member in members:
                 # Flatten: names from the archive never choose where files go.
-                target = into / _clean_display_name(member.filename)
+                name = _clean_display_name(member.filename)
+                if name in (".", "..") or name.startswith("."):
+                    raise UploadRejected(
+                        "bad_archive", f"the zip holds a member named {name!r}: refused"
+                    )
+                target = into / name
                 with zf.open(member) as source, open(target, "wb") as out:
-                    shutil.copyfileobj(source, out, 1024 * 1024)
-    except zipfile.BadZipFile:
+                    while chunk := source.read(1024 * 1024):
+                        budget -= len(chunk)
+                        if budget < 0:
+                            raise UploadRejected(
+                                "too_large",
+                                f"the zip expands to more than the {limit / 1024**2:.0f} MiB "
+                                "upload limit",
+                                status=413,
+                            )
+                        out.write(chunk)
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, EOFError):
         raise UploadRejected("not_eeg", "the .zip file is not a valid zip archive") from None
+    except (OSError, RuntimeError) as error:  # e.g. an encrypted member, a CRC error
+        logger.info("zip upload refused: %s", error)
+        raise UploadRejected("bad_archive", "the zip could not be unpacked") from None
     headers = sorted(into.glob("*.vhdr"))
     if len(headers) != 1:
         raise UploadRejected(
             "bad_archive", f"the zip must hold exactly one .vhdr header, found {len(headers)}"
         )
+    _check_brainvision_references(headers[0])
     return headers[0]
+
+
+_REFERENCE_KEYS = ("datafile", "markerfile")
+
+
+def _check_brainvision_references(header: Path) -> None:
+    """The files a BrainVision header (and its marker file) names must be files of the
+    archive, by base name: a header naming ``/etc/passwd``, ``../x`` or ``/dev/zero`` is
+    refused by name, never opened."""
+    folder = header.parent
+    present = {p.name for p in folder.iterdir() if p.is_file()}
+    texts = [header]
+    for path in texts:
+        for line in path.read_text(encoding="latin-1", errors="replace").splitlines():
+            key, sep, value = line.partition("=")
+            if not sep or key.strip().lower() not in _REFERENCE_KEYS:
+                continue
+            value = value.strip()
+            plain = value and "/" not in value and "\\" not in value and value not in (".", "..")
+            if not plain or ":" in value or value not in present:
+                raise UploadRejected(
+                    "bad_archive",
+                    f"{header.name} names {key.strip()}={_clean_display_name(value)!r}, which "
+                    "is not a file of the archive (only files inside the zip are read)",
+                )
+            if key.strip().lower() == "markerfile" and (folder / value) not in texts:
+                texts.append(folder / value)
 
 
 def _read(
@@ -155,12 +209,18 @@ def _read(
         kwargs["board"] = board  # BrainFlow CSVs (not OpenViBE's) do not say which board wrote them
     try:
         return read_recording(path, **kwargs)
-    except RecordingError as error:
+    except RecordingError as error:  # our readers' own messages, written for the client
         raise UploadRejected("invalid_recording", public(error.problem)) from None
-    except (ValueError, OSError, KeyError, IndexError) as error:
-        # A reader choking on bytes that are not what the suffix says.
+    except MemoryError:
         raise UploadRejected(
-            "not_eeg", public(f"not a readable {file_format.upper()} recording ({error})")
+            "too_large", f"{display_name}: the recording is too large to read", status=413
+        ) from None
+    except Exception as error:  # noqa: BLE001 - a third-party reader choking on hostile bytes
+        # Its text may hold server paths or file contents: logged here, never sent back.
+        logger.info("upload %s: the %s reader failed: %r", display_name, file_format, error)
+        raise UploadRejected(
+            "not_eeg",
+            f"not a readable {file_format.upper()} recording: the file could not be parsed",
         ) from None
 
 

@@ -127,11 +127,11 @@ def test_the_sessions_export_has_the_timing_quality(admin_client, with_data):
 def test_participant_text_cannot_become_a_spreadsheet_formula(admin_client, with_data):
     # what a hostile page could report as its browser, stored as sent
     type(with_data).objects.filter(pk=with_data.pk).update(
-        browser="=HYPERLINK(\"http://evil.example\",\"x\")", os="@SUM(1+1)"
+        browser='=HYPERLINK("http://evil.example","x")', os="@SUM(1+1)"
     )
     response = admin_client.get("/staff/studies/small/sessions.csv")
     (row,) = list(csv.DictReader(io.StringIO(b"".join(response.streaming_content).decode())))
-    assert row["browser"] == "'=HYPERLINK(\"http://evil.example\",\"x\")"
+    assert row["browser"] == '\'=HYPERLINK("http://evil.example","x")'
     assert row["os"] == "'@SUM(1+1)"
     assert float(row["frame_interval_mean_ms"]) == pytest.approx(16.67)  # numbers stay numbers
 
