@@ -89,11 +89,13 @@ def recording_original(request, recording_id: int):
 @staff_required
 @require_POST
 def recording_export_bids(request):
-    from recordings.bids import export_bids_zip
+    from recordings.bids import discard, export_bids_zip
 
     ids = [int(i) for i in request.POST.getlist("recording") if i.isdigit()]
     recordings = list(Recording.objects.filter(pk__in=ids).select_related("subject"))
     if not recordings:
         return HttpResponseBadRequest("select at least one recording to export")
     archive = export_bids_zip(recordings)
-    return FileResponse(open(archive, "rb"), as_attachment=True, filename="errp-lab-bids.zip")
+    handle = open(archive, "rb")  # noqa: SIM115 - FileResponse closes it
+    discard(archive)  # nothing stays under var/tmp: the open handle still reads the zip
+    return FileResponse(handle, as_attachment=True, filename="errp-lab-bids.zip")

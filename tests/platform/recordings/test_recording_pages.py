@@ -61,6 +61,41 @@ def test_selected_sessions_export_as_an_eeg_bids_dataset(admin_client, stored):
     assert events.count("sap/v1") == 24
 
 
+def test_two_codes_that_bids_would_merge_stay_two_subjects_and_no_file_is_left(
+    admin_client, client, stored, maze_fif, settings
+):
+    import json
+    from pathlib import Path
+
+    import mne
+
+    raw = mne.io.read_raw_fif(maze_fif, preload=True, verbose="error")
+    raw.info["description"] = "another person"  # other bytes: not a duplicate
+    other = Path(settings.FILE_UPLOAD_TEMP_DIR) / "S-01_maze_raw.fif"
+    raw.save(other, verbose="error", overwrite=True)
+    token = rig_create_token(name="bench")[1]
+    response = client.post(
+        "/api/recordings/",
+        {
+            "file": SimpleUploadedFile(other.name, other.read_bytes()),
+            "subject": "S-01",
+            "game": "maze",
+        },
+        HTTP_AUTHORIZATION=f"Token {token}",
+    )
+    assert response.status_code == 201, response.content
+    other.unlink()
+    before = set(Path(settings.FILE_UPLOAD_TEMP_DIR).rglob("*"))
+    ids = [stored.pk, response.json()["id"]]
+    response = admin_client.post("/recordings/export-bids/", {"recording": ids})
+    archive = zipfile.ZipFile(io.BytesIO(b"".join(response.streaming_content)))
+    subjects = {n.split("/")[1] for n in archive.namelist() if n.count("/") >= 2}
+    assert len(subjects) == 2 and "sub-S01" in subjects  # S01 and S-01 stay two people
+    mapping = json.loads(archive.read("errp-lab-bids/errp-lab.json"))["subjects"]
+    assert mapping["S01"] == "sub-S01" and mapping["S-01"] in subjects - {"sub-S01"}
+    assert set(Path(settings.FILE_UPLOAD_TEMP_DIR).rglob("*")) == before  # nothing left
+
+
 def test_exporting_nothing_is_a_clear_400(admin_client):
     response = admin_client.post("/recordings/export-bids/", {})
     assert response.status_code == 400 and b"select at least one" in response.content
