@@ -260,10 +260,10 @@ def web_process(
     port: int, run_dir: Path, env: dict[str, str], *, name: str = "web"
 ) -> ManagedProcess:
     """Daphne serving the platform's ASGI app on ``127.0.0.1:port``."""
-    # No access log: study URLs carry crowd-worker ids (PROLIFIC_PID, workerId) in their query
-    # strings, which must never be stored in the clear.
+    # errp.web_server: Daphne with an access log that keeps no query-string values (study
+    # URLs carry crowd-worker ids, PROLIFIC_PID and workerId, never stored in the clear).
     argv = [
-        sys.executable, "-m", "daphne",
+        sys.executable, "-m", "errp.web_server",
         "-b", "127.0.0.1", "-p", str(port),
         "config.asgi:application",
     ]  # fmt: skip
