@@ -161,3 +161,20 @@ def page(browser):
         yield tab
     finally:
         context.close()
+
+
+def staff_session_cookie(username: str = "health-staff") -> str:
+    """A ``Cookie`` header value logging a (new) staff user in, for requests to a real
+    server (Daphne) that the Django test client cannot make."""
+    from django.contrib.auth import get_user_model
+    from django.contrib.sessions.backends.db import SessionStore
+
+    user, _ = get_user_model().objects.get_or_create(
+        username=username, defaults={"is_staff": True, "is_superuser": True}
+    )
+    session = SessionStore()
+    session["_auth_user_id"] = str(user.pk)
+    session["_auth_user_backend"] = "django.contrib.auth.backends.ModelBackend"
+    session["_auth_user_hash"] = user.get_session_auth_hash()
+    session.create()
+    return f"sessionid={session.session_key}"

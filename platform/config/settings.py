@@ -263,7 +263,12 @@ STUDIES_KEY_SECRET = _secret("ERRP_PARTICIPANT_KEY_SECRET", "participant_key_sec
 STUDIES_RATE_LIMITS = {
     "api": _rate(os.environ.get("ERRP_STUDY_API_RATE", "240/60")),
     "entry": _rate(os.environ.get("ERRP_STUDY_ENTRY_RATE", "60/60")),
+    # anonymous /healthz (monitoring probes): a minimal status, a few per second per address
+    "health": _rate(os.environ.get("ERRP_HEALTH_RATE", "60/60")),
 }
+HEALTH_ROUNDTRIP_CACHE_S = float(os.environ.get("ERRP_HEALTH_ROUNDTRIP_CACHE_S", "5"))
+"""The job round trip of /healthz is made at most this often per web process (one queued
+ping, not one per caller); callers in between get the last answer."""
 STUDIES_MTURK_SUBMIT_HOSTS = [
     h.strip().rstrip("/")
     for h in os.environ.get(

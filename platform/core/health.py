@@ -10,6 +10,7 @@ from __future__ import annotations
 import platform
 import secrets
 import sys
+import threading
 import time
 from collections.abc import Callable
 
@@ -131,6 +132,26 @@ def runtime() -> dict:
     }
 
 
+_roundtrip_lock = threading.Lock()
+_roundtrip_last: tuple[float, dict] | None = None
+
+
+def _cached_roundtrip() -> dict:
+    """The job round trip, made at most every ``HEALTH_ROUNDTRIP_CACHE_S`` in this process
+    (concurrent callers wait for the one in flight instead of queueing their own ping)."""
+    global _roundtrip_last
+    with _roundtrip_lock:
+        now = time.monotonic()
+        if (
+            _roundtrip_last is not None
+            and now - _roundtrip_last[0] < settings.HEALTH_ROUNDTRIP_CACHE_S
+        ):
+            return {**_roundtrip_last[1], "cached": True}
+        result = _timed(lambda: check_job_roundtrip(timeout=5.0))
+        _roundtrip_last = (time.monotonic(), result)
+        return result
+
+
 def platform_health(*, roundtrip: bool = True) -> dict:
     """Status of database, Redis, workers, channel layer and (optionally) a job round trip.
 
@@ -150,7 +171,7 @@ def platform_health(*, roundtrip: bool = True) -> dict:
         checks["channel_layer"] = dict(down)
     if roundtrip:
         if checks["worker"]["ok"]:
-            checks["job_roundtrip"] = _timed(lambda: check_job_roundtrip(timeout=5.0))
+            checks["job_roundtrip"] = _cached_roundtrip()
         else:
             checks["job_roundtrip"] = {"ok": False, "error": "no worker is up", "ms": 0.0}
     status = "ok" if all(check["ok"] for check in checks.values()) else "degraded"

@@ -18,7 +18,25 @@ def landing(request):
 @never_cache
 @require_GET
 def healthz(request):
-    """``/healthz``: 200 when every part is up, 503 otherwise; ``?roundtrip=0`` skips the job."""
+    """``/healthz``: 200 when every part is up, 503 otherwise; ``?roundtrip=0`` skips the job.
+
+    Anonymous callers (load balancers, uptime probes) get ``{"status": ...}`` only, a few
+    times a second per address (429 beyond); the report of every part (workers, queues,
+    versions) is for staff. The job round trip is cached (``HEALTH_ROUNDTRIP_CACHE_S``), so
+    no caller can queue a ping per request.
+    """
+    staff = request.user.is_authenticated and request.user.is_staff
+    if not staff:
+        from studies import ratelimit
+
+        verdict = ratelimit.hit("health", request.META.get("REMOTE_ADDR", "") or "unknown")
+        if not verdict.allowed:
+            response = JsonResponse({"status": "rate_limited"}, status=429)
+            response["Retry-After"] = str(verdict.retry_after)
+            return response
     report = platform_health(roundtrip=request.GET.get("roundtrip", "1") != "0")
+    status = 200 if report["status"] == "ok" else 503
+    if not staff:
+        return JsonResponse({"status": report["status"]}, status=status)
     report["runtime"]["server"] = "asgi" if hasattr(request, "scope") else "wsgi"
-    return JsonResponse(report, status=200 if report["status"] == "ok" else 503)
+    return JsonResponse(report, status=status)

@@ -55,10 +55,9 @@ def test_serve_runs_the_platform_and_stops_cleanly_on_ctrl_c(tmp_path):
 
         with urllib.request.urlopen(f"http://127.0.0.1:{web_port}/healthz", timeout=30) as reply:
             report = json.load(reply)
-        assert report["status"] == "ok", report
-        assert report["checks"]["redis"]["port"] == redis_port
-        assert report["checks"]["database"]["vendor"] == "sqlite"
-        assert (tmp_path / "errp.sqlite3").exists()
+        assert report == {"status": "ok"}, report  # anonymous: the status only
+        assert port_is_open(redis_port)  # its private Redis
+        assert (tmp_path / "errp.sqlite3").exists()  # and SQLite by default
 
         pids = {p.stem: int(p.read_text()) for p in tmp_path.glob("*.pid")}
         assert set(pids) == {"redis", "worker", "worker-rl", "web"}  # a worker per queue

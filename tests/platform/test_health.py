@@ -18,9 +18,12 @@ def _get_json(url: str) -> tuple[int, dict]:
 @pytest.mark.integration
 @pytest.mark.django_db(transaction=True)
 def test_healthz_is_green_when_every_part_runs(celery_worker, daphne_server):
-    status, report = _get_json(f"{daphne_server}/healthz")
+    from core.health import platform_health
+
+    status, public = _get_json(f"{daphne_server}/healthz")
+    report = platform_health()  # the details staff see, from the same checks
     down = {name: check for name, check in report["checks"].items() if not check["ok"]}
-    assert status == 200, down
+    assert status == 200 and public == {"status": "ok"}, down
     assert report["status"] == "ok"
     checks = report["checks"]
     assert set(checks) == {"database", "redis", "worker", "channel_layer", "job_roundtrip"}
@@ -30,11 +33,11 @@ def test_healthz_is_green_when_every_part_runs(celery_worker, daphne_server):
 
 
 @pytest.mark.django_db
-def test_healthz_says_which_part_is_down_when_redis_is_unreachable(client, settings):
+def test_healthz_says_which_part_is_down_when_redis_is_unreachable(admin_client, settings):
     from errp.processes import free_port
 
     settings.REDIS_URL = f"redis://127.0.0.1:{free_port()}/0"  # nothing listens there
-    response = client.get("/healthz")
+    response = admin_client.get("/healthz")
     assert response.status_code == 503
     report = response.json()
     assert report["status"] == "degraded"
@@ -74,3 +77,50 @@ def test_the_worker_check_names_a_queue_nobody_consumes(celery_worker):
         with app.connection_for_write() as connection:
             app.control.add_consumer("rl", destination=names, reply=True, connection=connection)
     assert ours and check_workers()["queues"]["rl"] is True
+
+
+@pytest.mark.django_db
+def test_anonymous_callers_get_the_status_and_nothing_else(client, admin_client, settings):
+    from errp.processes import free_port
+
+    settings.REDIS_URL = f"redis://127.0.0.1:{free_port()}/0"  # degraded: details would say why
+    anonymous = client.get("/healthz")
+    assert anonymous.status_code == 503 and anonymous.json() == {"status": "degraded"}
+    detailed = admin_client.get("/healthz").json()
+    assert {"checks", "runtime"} <= set(detailed)
+
+
+@pytest.mark.integration
+@pytest.mark.django_db(transaction=True)
+def test_anonymous_probes_are_rate_limited(client, redis_server, settings):
+    from studies import ratelimit
+
+    ratelimit.reset()
+    settings.STUDIES_RATE_LIMITS = {**settings.STUDIES_RATE_LIMITS, "health": (3, 60)}
+    codes = [client.get("/healthz?roundtrip=0").status_code for _ in range(5)]
+    assert codes[3:] == [429, 429] and 429 not in codes[:3]
+    ratelimit.reset()
+
+
+@pytest.mark.integration
+@pytest.mark.django_db(transaction=True)
+def test_forty_concurrent_probes_queue_one_ping(celery_worker, daphne_server):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from config.celery import app
+    from studies import ratelimit
+
+    ratelimit.reset()
+
+    def pings() -> int:
+        with app.connection_for_write() as connection:
+            stats = app.control.inspect(timeout=2.0, connection=connection).stats() or {}
+        return sum(s.get("total", {}).get("jobs.tasks.ping", 0) for s in stats.values())
+
+    _get_json(f"{daphne_server}/healthz")  # warm: one round trip, cached for a few seconds
+    before = pings()
+    with ThreadPoolExecutor(8) as pool:
+        answers = list(pool.map(lambda _: _get_json(f"{daphne_server}/healthz"), range(40)))
+    assert all(status == 200 and body == {"status": "ok"} for status, body in answers)
+    assert pings() - before <= 2  # one per cache period, not one per caller
+    ratelimit.reset()

@@ -45,7 +45,12 @@ def test_platform_system_works_inside_the_asgi_server(daphne_server):
     import json
     import urllib.request
 
-    with urllib.request.urlopen(f"{daphne_server}/healthz?roundtrip=0", timeout=20) as response:
+    from errp.testing import staff_session_cookie
+
+    request = urllib.request.Request(
+        f"{daphne_server}/healthz?roundtrip=0", headers={"Cookie": staff_session_cookie()}
+    )
+    with urllib.request.urlopen(request, timeout=20) as response:  # the details are staff's
         runtime = json.load(response)["runtime"]
     assert runtime["server"] == "asgi"
     assert runtime["platform_system"] == platform.system()
