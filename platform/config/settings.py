@@ -227,6 +227,9 @@ CELERY_WORKER_PREFETCH_MULTIPLIER = 1  # long jobs: do not hoard tasks another w
 # (jobs.kinds.JobKind.queue), so a long RL sweep waits in its own queue and decoder jobs are
 # not stuck behind it.
 CELERY_TASK_DEFAULT_QUEUE = DEFAULT_QUEUE
+JOBS_RECONCILE_EVERY_S = float(os.environ.get("ERRP_JOBS_RECONCILE_EVERY_S", "60"))
+"""Every worker checks this often (one at a time, by a lease in Redis) for jobs whose worker
+was lost and queued jobs whose broker message vanished (jobs.tasks.reconcile_once)."""
 CELERY_TASK_TRACK_STARTED = True
 CELERY_RESULT_EXPIRES = 24 * 3600
 CELERY_BROKER_CONNECTION_RETRY_ON_STARTUP = True

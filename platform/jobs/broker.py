@@ -109,6 +109,28 @@ def inspect_workers(*, timeout: float = 1.0, details: bool = True) -> dict:
     return out
 
 
+def lease(name: str, seconds: float, *, redis_url: str | None = None) -> bool:
+    """Take the lease ``name`` for ``seconds`` if nobody holds it (Redis ``SET NX EX``): True
+    when taken. Unreachable Redis: False (nothing to coordinate with, nothing done)."""
+    client = _client(redis_url, 2)
+    try:
+        return bool(client.set(f"errp:lease:{name}", "1", nx=True, ex=max(int(seconds), 1)))
+    except Exception:  # noqa: BLE001 - no broker, no lease
+        logger.warning("could not take the lease %s", name, exc_info=True)
+        return False
+    finally:
+        client.close()
+
+
+def release(name: str, *, redis_url: str | None = None) -> None:
+    """Give the lease ``name`` back (tests; an operator forcing a run)."""
+    client = _client(redis_url, 2)
+    try:
+        client.delete(f"errp:lease:{name}")
+    finally:
+        client.close()
+
+
 def revoke(task_ids: Iterable[str]) -> None:
     """Tell the workers not to run these tasks (queued jobs that were cancelled)."""
     from config.celery import app

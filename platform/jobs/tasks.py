@@ -13,6 +13,7 @@ import os
 import platform
 import socket
 import sys
+import threading
 import time
 import traceback
 
@@ -71,17 +72,65 @@ def runtime_info() -> dict:
     }
 
 
+def reconcile_once() -> bool:
+    """Fail jobs whose worker vanished and re-send tasks the broker lost, unless another
+    process did so within the last period (a lease in Redis: two workers never re-send the
+    same job twice). True when this call did the work."""
+    from django.conf import settings
+
+    from jobs import broker
+    from jobs.services import job_reap_stale, job_requeue_lost
+
+    if not broker.lease("jobs-reconcile", settings.JOBS_RECONCILE_EVERY_S):
+        return False
+    job_reap_stale()
+    job_requeue_lost()
+    return True
+
+
+def _reconcile_forever(stop: threading.Event, every: float) -> None:
+    from django.db import connections
+
+    while not stop.wait(every):
+        try:
+            reconcile_once()
+        except Exception:  # noqa: BLE001 - a database or broker blink; try next period
+            logger.warning("periodic job reconciliation failed", exc_info=True)
+        finally:
+            connections.close_all()  # this thread's connections, not the pool processes'
+
+
+RECONCILER_THREAD = "errp-job-reconciler"
+_reconciler_stop = threading.Event()
+
+
+def stop_reconciler(timeout: float = 5.0) -> None:
+    """Stop this process's reconciler thread (tests; a worker's ends with its process)."""
+    _reconciler_stop.set()
+    for thread in threading.enumerate():
+        if thread.name == RECONCILER_THREAD:
+            thread.join(timeout)
+    _reconciler_stop.clear()
+
+
 @worker_ready.connect
 def reconcile_jobs_at_start(**_kwargs) -> None:
     """A worker that starts (e.g. after a broker restart) fails jobs whose worker vanished
-    and re-sends tasks that the broker lost."""
-    from jobs.services import job_reap_stale, job_requeue_lost
+    and re-sends tasks that the broker lost, then keeps doing so every
+    ``JOBS_RECONCILE_EVERY_S`` (a lost message is found without anyone opening /jobs/)."""
+    from django.conf import settings
 
     try:
-        job_reap_stale()
-        job_requeue_lost()
+        reconcile_once()
     except Exception:  # noqa: BLE001 - never keep a worker from starting
         logger.exception("could not reconcile jobs at worker start")
+    if not any(t.name == RECONCILER_THREAD for t in threading.enumerate()):
+        threading.Thread(
+            target=_reconcile_forever,
+            args=(_reconciler_stop, settings.JOBS_RECONCILE_EVERY_S),
+            name=RECONCILER_THREAD,
+            daemon=True,
+        ).start()
 
 
 @shared_task(name="jobs.tasks.ping", ignore_result=False, time_limit=30)
