@@ -120,6 +120,7 @@ class ManagedProcess:
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,  # own process group: stop() reaches its children too
+            preexec_fn=_die_with_parent,  # noqa: PLW1509 - only prctl, before exec
         )
         log.close()
         self.pid_path.write_text(f"{self.popen.pid}\n")
@@ -168,6 +169,70 @@ class ManagedProcess:
         except FileNotFoundError:
             return "(no log)"
         return "\n".join(text.splitlines()[-lines:])
+
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: get SIGTERM when the process that started it dies, however
+    it dies (``kill -9``, a closed terminal), so nothing outlives its supervisor (Linux)."""
+    if sys.platform != "linux":
+        return
+    import ctypes
+
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+_OUR_COMMANDS = ("redis-server", "celery", "errp.web_server", "daphne", "errp serve", "errp.cli")
+
+
+def process_is_ours(pid: int, cwd_choices: tuple[Path, ...] | None = None) -> bool:
+    """Whether ``pid`` is alive and one of ErrP Lab's processes (by its command line), working
+    in one of ``cwd_choices`` (a run folder, the platform folder) when they are given."""
+    try:
+        cmdline = (
+            Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        )
+        cwd = Path(os.readlink(f"/proc/{pid}/cwd"))
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, PermissionError, ProcessLookupError, IndexError):
+        return False
+    if state == "Z":
+        return False
+    if not any(marker in cmdline for marker in _OUR_COMMANDS):
+        return False
+    return cwd_choices is None or any(cwd == choice.resolve() for choice in cwd_choices)
+
+
+def stop_stale(run_dir: Path, names: tuple[str, ...]) -> list[str]:
+    """Stop the processes an earlier run left behind in ``run_dir`` (their ``<name>.pid``
+    names a live process of ours, by pid, command line and folder); remove stale pid files.
+
+    Returns
+    -------
+    list of str
+        One line per process stopped, e.g. ``"redis (pid 4242)"``.
+    """
+    stopped = []
+    for name in names:
+        pid_path = run_dir / f"{name}.pid"
+        try:
+            pid = int(pid_path.read_text().strip())
+        except (FileNotFoundError, ValueError):
+            continue
+        if process_is_ours(pid, (run_dir, PLATFORM_DIR)):
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(pid, signal.SIGTERM)
+            deadline = time.monotonic() + 10
+            while process_is_ours(pid, (run_dir, PLATFORM_DIR)) and time.monotonic() < deadline:
+                time.sleep(0.1)
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(pid, signal.SIGKILL)
+            stopped.append(f"{name} (pid {pid})")
+        pid_path.unlink(missing_ok=True)
+    return stopped
 
 
 def _redis_ping(port: int) -> bool:

@@ -17,6 +17,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 from errp.paths import REPO_ROOT, var_dir
 from errp.processes import (
@@ -25,7 +26,9 @@ from errp.processes import (
     job_queues,
     platform_env,
     port_is_open,
+    process_is_ours,
     redis_process,
+    stop_stale,
     web_process,
     worker_process,
 )
@@ -75,8 +78,36 @@ def _manage(*args: str, env: dict[str, str]) -> str:
     return result.stdout
 
 
+MANAGED = ("redis", "worker", "worker-rl", "web")
+"""The processes ``errp serve`` starts (their pid files are ``var/<name>.pid``)."""
+
+
+def _take_over_run_dir(run_dir: Path) -> int | None:
+    """Refuse (1) while another live ``errp serve`` owns ``run_dir``; otherwise stop what an
+    earlier one left behind (a ``kill -9``, a closed terminal) and record this supervisor."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    supervisor = run_dir / "serve.pid"
+    try:
+        other = int(supervisor.read_text().strip())
+    except (FileNotFoundError, ValueError):
+        other = None
+    if other is not None and other != os.getpid() and process_is_ours(other):
+        logger.error(
+            "another 'errp serve' (pid %d) is running with %s: stop it first (Ctrl-C in its "
+            "terminal, or kill %d)", other, run_dir, other,
+        )  # fmt: skip
+        return 1
+    for line in stop_stale(run_dir, MANAGED):
+        print(f"Stopped {line}, left running by an earlier 'errp serve'.", flush=True)
+    supervisor.write_text(f"{os.getpid()}\n")
+    return None
+
+
 def serve(args: argparse.Namespace) -> int:
     run_dir = var_dir()
+    refused = _take_over_run_dir(run_dir)
+    if refused is not None:
+        return refused
     for port, what in ((args.port, "web server"), (args.redis_port, "private Redis")):
         if port_is_open(port):
             logger.error(
@@ -103,7 +134,10 @@ def serve(args: argparse.Namespace) -> int:
     def on_signal(signum: int, _frame: object) -> None:
         raise KeyboardInterrupt
 
-    signal.signal(signal.SIGTERM, on_signal)
+    # Explicitly, all three: a closed terminal (SIGHUP) or a 'kill' (SIGTERM) stops every
+    # part as Ctrl-C does, and SIGINT works even where a shell started us with it ignored.
+    for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
+        signal.signal(signum, on_signal)
     try:
         processes.append(redis_process(args.redis_port, run_dir).start())
         if not args.no_worker:
@@ -161,5 +195,8 @@ def serve(args: argparse.Namespace) -> int:
         logger.error("%s", error)
         return 1
     finally:
+        for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
+            signal.signal(signum, signal.SIG_IGN)  # a second signal must not cut the stop short
         stop_all()
+        (run_dir / "serve.pid").unlink(missing_ok=True)
         print("All ErrP Lab processes stopped.", flush=True)

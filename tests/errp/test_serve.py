@@ -60,6 +60,7 @@ def test_serve_runs_the_platform_and_stops_cleanly_on_ctrl_c(tmp_path):
         assert (tmp_path / "errp.sqlite3").exists()  # and SQLite by default
 
         pids = {p.stem: int(p.read_text()) for p in tmp_path.glob("*.pid")}
+        assert pids.pop("serve") == serve.pid  # the supervisor records itself
         assert set(pids) == {"redis", "worker", "worker-rl", "web"}  # a worker per queue
         assert all(_pid_alive(pid) for pid in pids.values())
     finally:
