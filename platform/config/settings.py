@@ -9,6 +9,9 @@ DATABASE_URL        e.g. ``postgres://user@127.0.0.1:5432/errp``; default SQLite
 REDIS_URL           broker, results and channel layer (default the private Redis of ``make run``,
                     ``redis://127.0.0.1:6390/0``).
 ERRP_VAR_DIR        run-time state folder (default ``<repo>/var``).
+ERRP_BEHIND_TLS_PROXY ``1`` behind a TLS-terminating reverse proxy: secure cookies, HSTS
+                    (``ERRP_HSTS_SECONDS``, default a year), HTTPS redirect, the proxy's
+                    ``X-Forwarded-Proto`` trusted; ``manage.py check --deploy`` is then clean.
 ERRP_MEDIA_STORAGE  where uploaded sessions and job files are kept: ``filesystem`` (default,
                     ``var/media``) or ``s3`` (any S3-compatible store, through django-storages,
                     an optional extra: ``pip install -e '.[s3]'``). With ``s3``:
@@ -90,6 +93,7 @@ MIDDLEWARE = [
     "django.contrib.auth.middleware.AuthenticationMiddleware",
     "django.contrib.messages.middleware.MessageMiddleware",
     "django.middleware.clickjacking.XFrameOptionsMiddleware",
+    "core.security.ContentSecurityPolicyMiddleware",
 ]
 
 ROOT_URLCONF = "config.urls"
@@ -202,6 +206,23 @@ CSRF_COOKIE_HTTPONLY = False
 X_FRAME_OPTIONS = "DENY"
 SECURE_CONTENT_TYPE_NOSNIFF = True
 SECURE_REFERRER_POLICY = "same-origin"
+
+# Behind a TLS-terminating proxy (deploy/, the README's "one machine -> several"): trust its
+# X-Forwarded-Proto, redirect plain HTTP, send cookies over HTTPS only and ask browsers for
+# HTTPS for a year (HSTS). Off by default: `make run` serves plain HTTP on loopback.
+BEHIND_TLS_PROXY = os.environ.get("ERRP_BEHIND_TLS_PROXY", "") == "1"
+if BEHIND_TLS_PROXY:
+    SECURE_PROXY_SSL_HEADER = ("HTTP_X_FORWARDED_PROTO", "https")
+    SECURE_SSL_REDIRECT = True
+    SECURE_REDIRECT_EXEMPT = [r"^healthz$"]  # a load balancer probes the backends over HTTP
+    SESSION_COOKIE_SECURE = True
+    CSRF_COOKIE_SECURE = True
+    SECURE_HSTS_SECONDS = int(os.environ.get("ERRP_HSTS_SECONDS", str(365 * 24 * 3600)))
+    SECURE_HSTS_INCLUDE_SUBDOMAINS = os.environ.get("ERRP_HSTS_SUBDOMAINS", "1") == "1"
+    # Preloading is the deployer's decision (hard to undo; hstspreload.org): not by default.
+    SECURE_HSTS_PRELOAD = os.environ.get("ERRP_HSTS_PRELOAD", "") == "1"
+    if not SECURE_HSTS_PRELOAD:
+        SILENCED_SYSTEM_CHECKS = ["security.W021"]
 
 # --- Redis: broker, results, channel layer ------------------------------------------------
 REDIS_URL = os.environ.get("REDIS_URL", "redis://127.0.0.1:6390/0")
