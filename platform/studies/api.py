@@ -152,4 +152,13 @@ def complete_view(request, slug: str):
         )
     except services.SessionClosed as exc:
         return error(409, "session_closed", str(exc), status=exc.status)
+    except services.Implausible as exc:
+        # No completion code; the reasons are for staff (a bot learns nothing from them).
+        services.session_flag_implausible(session=session, reasons=exc.reasons)
+        return error(
+            422,
+            "implausible",
+            "these moves cannot have been watched on their schedule; the study team will "
+            "review the session",
+        )
     return _ok({"status": session.status, "completion": selectors.completion_target(session)})

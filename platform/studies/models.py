@@ -172,6 +172,11 @@ class StudySession(models.Model):
     )
     poor_timing = models.BooleanField(default=False, db_index=True)
     timing_notes = models.JSONField(default=list, blank=True)
+    implausible = models.JSONField(
+        default=list,
+        blank=True,
+        help_text="why a completion was refused: moves faster than their schedule, no frames",
+    )
 
     class Meta:
         ordering = ["-started_at"]

@@ -38,6 +38,7 @@ from studies.models import (
     TimingReport,
 )
 from studies.move_plans import session_plan
+from studies.plausibility import implausible_reasons
 from studies.validation import (
     MoveRecord,
     PayloadError,
@@ -67,6 +68,14 @@ class SessionClosed(Exception):
     def __init__(self, status: str) -> None:
         super().__init__(f"the session is {status}")
         self.status = status
+
+
+class Implausible(Exception):
+    """Completion was asked for moves no person can have watched (a bot); flagged for staff."""
+
+    def __init__(self, reasons: list[str]) -> None:
+        super().__init__("; ".join(reasons))
+        self.reasons = reasons
 
 
 @dataclass
@@ -406,6 +415,8 @@ def records_ingest(*, session: StudySession, batch: int, records: list) -> Inges
             new_timings.append(
                 TimingReport(session=session, seq=record.seq, kind=record.kind, data=record.data)
             )
+    if new_timings:
+        _check_timing_budget(session, len(new_timings))
     stored = len(new_moves) + len(new_surveys) + len(new_timings)
     # A lapsed (abandoned) session still takes what its browser had not sent yet: data is
     # never thrown away. A completed one already holds every move and survey.
@@ -441,6 +452,25 @@ def records_ingest(*, session: StudySession, batch: int, records: list) -> Inges
         duplicates=len(records) - stored,
         acked=[record.seq for record in records],
     )
+
+
+def timing_report_budget(session: StudySession) -> int:
+    """Most timing reports a session may store: an environment report per page load and a
+    frame report per trial and part of a trial (a pause splits one), generously; a page
+    that sends more is not the study's page (a flood would slow every participant)."""
+    trials = sum(len(instance["trials"]) for instance in session.plan["instances"])
+    return 4 * (trials + 2) + 32
+
+
+def _check_timing_budget(session: StudySession, adding: int) -> None:
+    held = TimingReport.objects.filter(session=session).count()
+    budget = timing_report_budget(session)
+    if held + adding > budget:
+        raise PayloadError(
+            "records",
+            f"too many timing reports for this session ({held} stored, {adding} more sent; "
+            f"at most {budget})",
+        )
 
 
 def _session_timing_update(*, session: StudySession) -> None:
@@ -518,12 +548,22 @@ def session_complete(*, session: StudySession) -> StudySession:
     missing_moves = session.planned_moves() - held
     if missing_moves or missing_surveys:
         raise Incomplete(missing_moves=missing_moves, missing_surveys=missing_surveys)
+    reasons = implausible_reasons(session)
+    if reasons:
+        raise Implausible(reasons)  # the caller flags it (session_flag_implausible)
     now = timezone.now()
     session.status = StudySession.Status.COMPLETED
     session.completed_at = now
     session.last_seen_at = now
     session.save(update_fields=["status", "completed_at", "last_seen_at"])
     return session
+
+
+def session_flag_implausible(*, session: StudySession, reasons: list[str]) -> None:
+    """Record why a completion was refused, for the staff page (its own write: the refused
+    completion's transaction is rolled back)."""
+    StudySession.objects.filter(pk=session.pk).update(implausible=reasons)
+    logger.warning("session %s: completion refused as implausible: %s", session.pk, reasons)
 
 
 @transaction.atomic

@@ -1,0 +1,79 @@
+"""A participant token in hostile hands: a bot that posts every planned move at once gets no
+completion code (and is flagged for staff), and a flood of timing reports is refused."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from studies.models import StudySession, TimingReport
+
+pytestmark = pytest.mark.django_db
+
+
+def _post(client, slug, path, body, token):
+    return client.post(
+        f"/study/{slug}/api/{path}",
+        data=json.dumps(body),
+        content_type="application/json",
+        HTTP_AUTHORIZATION=f"Bearer {token}",
+    )
+
+
+def test_a_bot_that_posts_every_move_at_once_gets_no_completion_code(
+    client, admin_client, started, browser_records
+):
+    session, token = started
+    records = browser_records(session)
+    for record in records:
+        if record["type"] == "move":  # every move at the same instant, as a script posts them
+            record["onset"] = record["scheduled"] = 0.0
+            if record["response_ts"] is not None:
+                record["response_ts"] = 300.0
+    assert (
+        _post(client, "small", "records", {"batch": 1, "records": records}, token).status_code
+        == 200
+    )
+    answer = _post(client, "small", "complete", {}, token)
+    assert answer.status_code == 422 and answer.json()["error"] == "implausible"
+    assert "prolific" not in answer.content.decode().lower()  # no completion code or link
+    session.refresh_from_db()
+    assert session.status == StudySession.Status.IN_PROGRESS
+    assert any("faster than half their schedule" in r for r in session.implausible), session.implausible
+    page = admin_client.get("/staff/studies/small/").content.decode()
+    assert "suspicious (completion refused)" in page
+
+
+def test_a_person_on_the_schedule_completes(client, started, browser_records):
+    session, token = started
+    records = browser_records(session)
+    assert (
+        _post(client, "small", "records", {"batch": 1, "records": records}, token).status_code
+        == 200
+    )
+    answer = _post(client, "small", "complete", {}, token)
+    assert answer.status_code == 200, answer.content
+    session.refresh_from_db()
+    assert session.status == StudySession.Status.COMPLETED and session.implausible == []
+
+
+def test_a_flood_of_timing_reports_is_refused_and_stores_nothing_more(client, started):
+    from studies.services import timing_report_budget
+
+    session, token = started
+    budget = timing_report_budget(session)
+
+    def frames(seq):
+        return {
+            "type": "frames", "seq": seq, "scope": "instance", "instance": 0, "trial": 0,
+            "frames": 60, "mean": 16.7, "sd": 0.3, "median": 16.7, "p95": 17.0, "max": 18.0,
+            "dropped": 0, "late_onsets": 0, "hidden": 0,
+        }  # fmt: skip
+
+    first = [frames(seq) for seq in range(1, budget + 1)]
+    ok = _post(client, "small", "records", {"batch": 1, "records": first}, token)
+    assert ok.status_code == 200, ok.content
+    more = _post(client, "small", "records", {"batch": 2, "records": [frames(budget + 1)]}, token)
+    assert more.status_code == 400 and "too many timing reports" in more.content.decode()
+    assert TimingReport.objects.filter(session=session).count() == budget
