@@ -32,3 +32,23 @@ def new_token() -> tuple[str, str]:
 
 def token_hash(token: str) -> str:
     return hashlib.sha256(token.encode()).hexdigest()
+
+
+_CODE_ALPHABET = "ABCDEFGHJKLMNPQRSTUVWXYZ23456789"  # no 0/O, 1/I: read off a screen
+
+
+def resume_code(session_public_id) -> str:
+    """The code that lets a participant continue their session on another device, e.g.
+    ``K7QH-2M9D``: shown on their study page, derived (HMAC under the server's secret) from
+    the session, so it is stored nowhere and cannot be guessed from a worker id."""
+    digest = hmac.new(
+        settings.STUDIES_KEY_SECRET.encode(), f"resume:{session_public_id}".encode(), hashlib.sha256
+    ).digest()
+    letters = "".join(_CODE_ALPHABET[b % len(_CODE_ALPHABET)] for b in digest[:8])
+    return f"{letters[:4]}-{letters[4:]}"
+
+
+def resume_code_matches(session_public_id, typed: str) -> bool:
+    """Whether ``typed`` is the session's resume code (case, spaces and dashes ignored)."""
+    clean = "".join(ch for ch in (typed or "").upper() if ch.isalnum())
+    return hmac.compare_digest(clean, resume_code(session_public_id).replace("-", ""))

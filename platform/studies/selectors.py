@@ -11,7 +11,7 @@ from django.conf import settings
 from django.db.models import Count, Max, Q
 from django.utils import timezone
 
-from studies.keys import token_hash
+from studies.keys import resume_code, token_hash
 from studies.models import (
     BatchReceipt,
     ConsentRefusal,
@@ -114,6 +114,7 @@ def session_state(session: StudySession) -> dict:
     spec = maze_spec()
     return {
         "session": str(session.public_id),
+        "resume_code": resume_code(session.public_id),
         "status": session.status,
         "study": {
             "slug": study.slug,

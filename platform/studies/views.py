@@ -30,6 +30,7 @@ from django.views.decorators.http import require_GET, require_POST
 from studies import ratelimit, selectors, services
 from studies.crowd import Entry, EntryError, parse_entry
 from studies.db_gate import db_gate
+from studies.keys import resume_code_matches, token_hash
 from studies.models import StudySession
 
 ENTRY_SALT = "studies.entry"
@@ -286,6 +287,21 @@ def resume(request, slug: str):
     session = selectors.session_of_participant(study=study, key=entry_data.key)
     if session is None:
         return _stale_form(request)
+    # The worker id alone (anyone can type it into a link) never moves a session: the
+    # browser that holds its token, or the participant's resume code, must come with it.
+    held = request.POST.get("token", "")
+    same_browser = bool(held) and token_hash(held) == session.token_hash
+    if not same_browser and not resume_code_matches(
+        session.public_id, request.POST.get("code", "")
+    ):
+        blob = request.POST.get("entry", "")
+        wrong = bool(request.POST.get("code", "").strip())
+        return _page(
+            request,
+            "resume.html",
+            {"study": study, "entry": blob, "code_error": wrong, "code_needed": True},
+            status=403 if wrong else 400,
+        )
     try:
         token = services.session_resume(session=session)
     except services.SessionClosed:

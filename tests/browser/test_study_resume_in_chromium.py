@@ -59,6 +59,8 @@ def test_reload_mid_trial_and_second_device_resume(browser, daphne_server):
 
     with pytest.raises(StopIteration):
         driver.drive(respond=lambda d: "j", on_tick=leave_in_second_instance, timeout=60)
+    code = page.locator("#view-welcome-back .resume-code").inner_text()  # what they noted
+    assert len(code) == 9 and code[4] == "-"
     first_device.close()
 
     second_device = browser.new_context()
@@ -66,6 +68,7 @@ def test_reload_mid_trial_and_second_device_resume(browser, daphne_server):
     driver2 = StudyDriver(page2, daphne_server, study.slug)
     page2.goto(driver2.url() + "?" + PROLIFIC)
     assert "already started" in page2.locator("#resume").inner_text()
+    page2.get_by_label("Resume code").fill(code)
     page2.get_by_role("button", name="Continue the study").click()
     driver2.wait_for("location.pathname.endsWith('/run/')")
     driver2.wait_view("welcome-back")

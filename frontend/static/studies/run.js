@@ -390,6 +390,9 @@ async function main() {
   }
   pointer.session = data.session;
   writePointer(slug, pointer);
+  for (const element of document.querySelectorAll(".resume-code")) {
+    element.textContent = data.resume_code || "";
+  }
   if (data.status === "completed") {
     showDone(data.completion, data.study.completion_text, pointer);
     return;

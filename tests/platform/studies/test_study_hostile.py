@@ -40,7 +40,9 @@ def test_a_bot_that_posts_every_move_at_once_gets_no_completion_code(
     assert "prolific" not in answer.content.decode().lower()  # no completion code or link
     session.refresh_from_db()
     assert session.status == StudySession.Status.IN_PROGRESS
-    assert any("faster than half their schedule" in r for r in session.implausible), session.implausible
+    assert any("faster than half their schedule" in r for r in session.implausible), (
+        session.implausible
+    )
     page = admin_client.get("/staff/studies/small/").content.decode()
     assert "suspicious (completion refused)" in page
 

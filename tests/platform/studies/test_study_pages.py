@@ -148,10 +148,13 @@ def test_prolific_ids_are_stored_only_as_hmacs_and_a_second_take_is_refused(clie
 
 def test_a_returning_worker_resumes_with_a_new_token_on_any_device(client):
     first = fragment(consent(client, "demo", PROLIFIC))["t"]
+    state = client.get("/study/demo/api/session", HTTP_AUTHORIZATION=f"Bearer {first}").json()
+    code = state["resume_code"]  # shown on the participant's study page
     other_device = Client()
     page = other_device.get("/study/demo/", PROLIFIC)
     assert b"Continue the study" in page.content
-    resumed = other_device.post("/study/demo/resume/", {"entry": entry_blob(page.content.decode())})
+    blob = entry_blob(page.content.decode())
+    resumed = other_device.post("/study/demo/resume/", {"entry": blob, "code": code.lower()})
     assert resumed.status_code == 303
     second = fragment(resumed)["t"]
     assert second != first
@@ -159,6 +162,29 @@ def test_a_returning_worker_resumes_with_a_new_token_on_any_device(client):
     new = other_device.get("/study/demo/api/session", HTTP_AUTHORIZATION=f"Bearer {second}")
     assert old.status_code == 401 and new.status_code == 200
     assert StudySession.objects.get().resumes >= 1
+
+
+def test_a_worker_id_alone_cannot_take_over_someone_elses_session(client):
+    victim = fragment(consent(client, "demo", PROLIFIC))["t"]
+    attacker = Client()
+    page = attacker.get("/study/demo/", PROLIFIC)  # the victim's PROLIFIC_PID, typed in
+    blob = entry_blob(page.content.decode())
+    without = attacker.post("/study/demo/resume/", {"entry": blob})
+    assert without.status_code == 400 and b"open in another browser" in without.content
+    wrong = attacker.post("/study/demo/resume/", {"entry": blob, "code": "AAAA-AAAA"})
+    assert wrong.status_code == 403 and b"not the resume code" in wrong.content
+    still = client.get("/study/demo/api/session", HTTP_AUTHORIZATION=f"Bearer {victim}")
+    assert still.status_code == 200  # the victim is not locked out
+    assert StudySession.objects.get().resumes == 0
+
+
+def test_the_browser_that_holds_the_token_resumes_without_a_code(client):
+    token = fragment(consent(client, "demo", PROLIFIC))["t"]
+    page = client.get("/study/demo/", PROLIFIC)
+    resumed = client.post(
+        "/study/demo/resume/", {"entry": entry_blob(page.content.decode()), "token": token}
+    )
+    assert resumed.status_code == 303
 
 
 def test_mturk_preview_collects_nothing(client):
