@@ -30,9 +30,94 @@ from eeg.io._common import (
 from eeg.io.base import RecordingError, validate_raw
 from eeg.markers import MarkerTable
 
-__all__ = ["read_xdf"]
+__all__ = ["check_declared_sizes", "read_xdf"]
 
 logger = logging.getLogger(__name__)
+
+MAX_CHANNELS = 4096
+"""Most channels a stream may declare (an EEG cap has at most a few hundred)."""
+MAX_DECOMPRESSED_BYTES = 8 * 1024**3
+"""Most bytes an ``.xdfz`` may expand to (a gzip bomb is refused while scanning)."""
+
+
+def _varlen(f) -> int:
+    width = f.read(1)
+    if not width:
+        raise EOFError
+    size = {1: 1, 4: 4, 8: 8}.get(width[0])
+    if size is None:
+        raise ValueError(f"a length field of {width[0]} bytes")
+    raw = f.read(size)
+    if len(raw) != size:
+        raise EOFError
+    return int.from_bytes(raw, "little")
+
+
+def check_declared_sizes(path: Path, *, max_decompressed: int = MAX_DECOMPRESSED_BYTES) -> None:
+    """Refuse an XDF whose chunks declare more than they hold, before anything is allocated.
+
+    pyxdf allocates what a ``Samples`` chunk declares (``numpy.zeros(nsamples)``, a list of
+    ``nsamples x channels`` strings) before reading it: a 282-byte file declaring 60 million
+    samples takes gigabytes. Every sample takes at least one byte of its chunk, every channel
+    at least one byte of a sample, so a chunk declaring more samples than it has bytes, a
+    stream of more than :data:`MAX_CHANNELS` channels, a chunk longer than the file, or an
+    ``.xdfz`` expanding past ``max_decompressed`` is refused here.
+
+    Raises
+    ------
+    RecordingError
+        Naming what the file declares and what it holds.
+    """
+    import gzip
+    import re
+    import struct
+
+    compressed = path.suffix.lower() == ".xdfz" or path.name.lower().endswith(".xdf.gz")
+    size = None if compressed else path.stat().st_size
+    channels: dict[int, int] = {}
+    with gzip.open(path, "rb") if compressed else open(path, "rb") as f:
+        try:
+            if f.read(4) != b"XDF:":
+                raise RecordingError(path, "not an XDF file (no 'XDF:' magic)")
+            while True:
+                try:
+                    length = _varlen(f)
+                except EOFError:
+                    return
+                start = f.tell()
+                if size is not None and start + length > size:
+                    raise RecordingError(
+                        path, f"a chunk declares {length} bytes; the file has {size - start} left"
+                    )
+                if compressed and start + length > max_decompressed:
+                    raise RecordingError(path, "the .xdfz expands past the size ErrP Lab reads")
+                if length < 2:
+                    raise RecordingError(path, f"a chunk of {length} bytes has no tag")
+                tag = struct.unpack("<H", f.read(2))[0]
+                if tag == 2 and length >= 6:
+                    stream = struct.unpack("<I", f.read(4))[0]
+                    xml = f.read(min(length - 6, 1 << 20)).decode("utf-8", "replace")
+                    found = re.search(r"<channel_count>\s*(\d+)\s*</channel_count>", xml)
+                    count = int(found.group(1)) if found else 1
+                    if count > MAX_CHANNELS:
+                        raise RecordingError(
+                            path, f"a stream declares {count} channels (at most {MAX_CHANNELS})"
+                        )
+                    channels[stream] = max(count, 1)
+                elif tag == 3 and length >= 6:
+                    stream = struct.unpack("<I", f.read(4))[0]
+                    declared = _varlen(f)
+                    if declared * channels.get(stream, 1) > length:
+                        raise RecordingError(
+                            path,
+                            f"a Samples chunk declares {declared} samples x "
+                            f"{channels.get(stream, 1)} channels in {length} bytes",
+                        )
+                f.seek(start + length)
+        except (EOFError, ValueError, OSError, struct.error) as error:
+            if isinstance(error, RecordingError):
+                raise
+            return  # a truncated tail: pyxdf reads what is there and says what it lost
 
 
 def _first(info: dict, key: str, default=None):
@@ -102,10 +187,14 @@ def read_xdf(
     import pyxdf
 
     path = check_exists(path)
+    check_declared_sizes(path)
     try:
         streams, _ = pyxdf.load_xdf(str(path), synchronize_clocks=synchronize_clocks, verbose=False)
     except Exception as exc:  # pyxdf raises bare Exceptions on malformed files
-        raise RecordingError(path, f"cannot read XDF: {type(exc).__name__}: {exc}") from exc
+        logger.info("%s: pyxdf failed: %r", path, exc)  # its text may quote file contents
+        raise RecordingError(
+            path, f"cannot read XDF: the file is malformed ({type(exc).__name__})"
+        ) from exc
     by_name = {_first(s["info"], "name"): s for s in streams}
     if eeg_stream is None:
         eeg = [s for s in streams if str(_first(s["info"], "type", "")).upper() == "EEG"]

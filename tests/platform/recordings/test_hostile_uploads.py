@@ -142,3 +142,52 @@ def test_an_xdfz_is_read_like_the_xdf_it_compresses(client, tmp_path, settings):
     as_xdf = _upload(client, plain).json()
     as_xdfz = _assert_refused_cleanly(_upload(client, packed), settings)
     assert as_xdfz["error"] == as_xdf["error"] and as_xdfz["error"] != "not_eeg"
+
+
+def _xdf_chunk(tag: int, content: bytes) -> bytes:
+    import struct
+
+    body = struct.pack("<H", tag) + content
+    return bytes([4]) + struct.pack("<I", len(body)) + body
+
+
+def _xdf_declaring(samples: int) -> bytes:
+    import struct
+
+    header = b"<?xml version='1.0'?><info><version>1.0</version></info>"
+    stream = (
+        b"<?xml version='1.0'?><info><name>m</name><type>Markers</type>"
+        b"<channel_count>1</channel_count><nominal_srate>0</nominal_srate>"
+        b"<channel_format>string</channel_format></info>"
+    )
+    sid = struct.pack("<I", 1)
+    declared = bytes([4]) + struct.pack("<I", samples)
+    return (
+        b"XDF:" + _xdf_chunk(1, header) + _xdf_chunk(2, sid + stream)
+        + _xdf_chunk(3, sid + declared + b"\x00\x01a")
+    )  # fmt: skip
+
+
+def test_a_tiny_xdf_declaring_millions_of_samples_is_refused_before_allocating(
+    client, tmp_path, settings
+):
+    import time
+
+    path = tmp_path / "bomb.xdf"
+    path.write_bytes(_xdf_declaring(60_000_000))
+    assert path.stat().st_size < 400
+    started = time.perf_counter()
+    body = _assert_refused_cleanly(_upload(client, path), settings, code="invalid_recording")
+    assert time.perf_counter() - started < 5  # not the 24 s (and 3.3 GB) of allocating it
+    assert "declares 60000000 samples" in body["message"]
+
+
+def test_an_xdfz_that_expands_past_the_limit_is_refused_while_scanning(tmp_path):
+    from eeg.io.base import RecordingError
+    from eeg.io.xdf import check_declared_sizes
+
+    path = tmp_path / "bomb.xdfz"
+    filler = _xdf_chunk(1, b"<info/>" + b" " * (4 * 1024 * 1024))
+    path.write_bytes(gzip.compress(b"XDF:" + filler))
+    with pytest.raises(RecordingError, match="expands past"):
+        check_declared_sizes(path, max_decompressed=1024 * 1024)
