@@ -87,9 +87,15 @@ def check_job_roundtrip(*, timeout: float = 5.0) -> dict:
     finally:
         client.close()
     if reply is None:
+        busy = _every_default_worker_busy()
+        if busy:
+            # Workers that answer the control channel with every pool process at work are a
+            # busy platform (the demo lab seeding, a long decoder job), not a broken one: the
+            # ping waits its turn in the queue.
+            return {"ok": True, "busy": True, "note": busy}
         return {
             "ok": False,
-            "error": f"no worker ran the ping job within {timeout:g} s (all busy, or none)",
+            "error": f"no worker ran the ping job within {timeout:g} s",
         }
     result = json.loads(reply[1])
     elapsed_ms = (time.perf_counter() - started) * 1000
@@ -101,6 +107,26 @@ def check_job_roundtrip(*, timeout: float = 5.0) -> dict:
         "worker": result["hostname"],
         "worker_platform_system": result["platform_system"],
     }
+
+
+def _every_default_worker_busy() -> str | None:
+    """A note when every worker that consumes the ping's queue is running as many tasks as
+    it has pool processes (they answer the control channel, so they are alive); else None."""
+    from jobs.broker import DEFAULT_QUEUE, inspect_workers
+
+    try:
+        replies = inspect_workers(timeout=1.0)
+    except Exception:  # noqa: BLE001 - cannot tell: not "busy"
+        return None
+    consumers = [n for n, queues in replies["queues"].items() if DEFAULT_QUEUE in queues]
+    if not consumers:
+        return None
+    for name in consumers:
+        size = (replies["stats"].get(name, {}).get("pool", {}) or {}).get("max-concurrency")
+        running = len(replies["active"].get(name, []))
+        if not size or running < size:
+            return None
+    return f"every worker of the {DEFAULT_QUEUE} queue is busy ({len(consumers)} answered)"
 
 
 def check_channel_layer() -> dict:

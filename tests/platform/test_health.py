@@ -124,3 +124,27 @@ def test_forty_concurrent_probes_queue_one_ping(celery_worker, daphne_server):
     assert all(status == 200 and body == {"status": "ok"} for status, body in answers)
     assert pings() - before <= 2  # one per cache period, not one per caller
     ratelimit.reset()
+
+
+@pytest.mark.integration
+@pytest.mark.django_db(transaction=True)
+def test_a_busy_platform_is_reported_busy_not_broken(celery_worker):
+    import time
+
+    from core.health import check_job_roundtrip
+    from jobs.models import Job
+    from jobs.services import job_cancel, job_create
+
+    job = job_create(kind="diagnostic", settings={"steps": 40, "seconds_per_step": 0.25})
+    deadline = time.monotonic() + 30
+    while Job.objects.get(pk=job.pk).status != "running":  # the worker's one slot is taken
+        assert time.monotonic() < deadline
+        time.sleep(0.1)
+    try:
+        answer = check_job_roundtrip(timeout=2.0)
+        assert answer["ok"] is True and answer["busy"] is True, answer
+        assert "busy" in answer["note"]
+    finally:
+        job_cancel(job=job)
+        while not Job.objects.get(pk=job.pk).finished and time.monotonic() < deadline + 30:
+            time.sleep(0.2)
