@@ -197,31 +197,44 @@ def _read(
 
     Messages name the client's file, never the server's staging path.
     """
-    from eeg.io import RecordingError, read_recording
 
     def public(text: str) -> str:
         for private in (str(path), repr(path), str(staging)):
             text = text.replace(private, display_name)
         return text
 
+    import mne
+
+    from recordings.sandbox import read_timeout_s, read_to_fif
+
     kwargs = {"markers": marker_table} if marker_table is not None else {}
     if board and path.suffix == ".csv" and not _starts_with(path, b"Time:"):
         kwargs["board"] = board  # BrainFlow CSVs (not OpenViBE's) do not say which board wrote them
-    try:
-        return read_recording(path, **kwargs)
-    except RecordingError as error:  # our readers' own messages, written for the client
-        raise UploadRejected("invalid_recording", public(error.problem)) from None
-    except MemoryError:
+    # Read in a child with a memory and a time limit (recordings.sandbox): a hostile file
+    # costs that child, not this web process.
+    out = staging / "normalised_raw.fif"
+    outcome = read_to_fif(path, kwargs, out)
+    if outcome.kind == "recording_error":  # our readers' own messages, written for the client
+        raise UploadRejected("invalid_recording", public(outcome.message))
+    if outcome.kind == "memory":
         raise UploadRejected(
-            "too_large", f"{display_name}: the recording is too large to read", status=413
-        ) from None
-    except Exception as error:  # noqa: BLE001 - a third-party reader choking on hostile bytes
-        # Its text may hold server paths or file contents: logged here, never sent back.
-        logger.info("upload %s: the %s reader failed: %r", display_name, file_format, error)
+            "too_large", f"{display_name}: reading it needs more memory than allowed", status=413
+        )
+    if outcome.kind == "timeout":
+        raise UploadRejected(
+            "too_large",
+            f"{display_name}: reading it takes longer than {read_timeout_s():g} s",
+            status=413,
+        )
+    if outcome.kind != "ok":
+        # A third-party reader choking on hostile bytes; its text may hold server paths or
+        # file contents: logged here, never sent back.
+        logger.info("upload %s: the %s reader failed: %s", display_name, file_format, outcome)
         raise UploadRejected(
             "not_eeg",
             f"not a readable {file_format.upper()} recording: the file could not be parsed",
-        ) from None
+        )
+    return mne.io.read_raw_fif(out, preload=True, verbose="error")
 
 
 def _starts_with(path: Path, prefix: bytes) -> bool:
@@ -364,7 +377,7 @@ def recording_upload(
             staging=staging,
         )
         saps = _check_content(raw, game=game, expected_sfreq=expected_sfreq)
-        raw.save(staging / "normalised_raw.fif", verbose="error")
+        raw.save(staging / "normalised_raw.fif", verbose="error", overwrite=True)
         if file_format == "brainvision":
             shutil.rmtree(staging / "unpacked")  # the zip is the original; the FIF is the copy
         report = {

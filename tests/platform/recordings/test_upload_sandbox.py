@@ -1,0 +1,92 @@
+"""Uploads are read in a child process with a memory and a time limit: a reader that would
+take gigabytes or minutes costs that child, and the client gets a 413 with the reason."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+from django.core.files.uploadedfile import SimpleUploadedFile
+
+from recordings.models import Recording
+from recordings.sandbox import read_to_fif
+from recordings.services import rig_create_token
+
+pytestmark = pytest.mark.django_db
+
+READERS = "tests.platform.recordings.hostile_readers"
+
+
+@pytest.fixture
+def any_file(tmp_path):
+    path = tmp_path / "input.bin"
+    path.write_bytes(b"x" * 100)
+    return path
+
+
+def _rss_mb() -> float:
+    for line in Path(f"/proc/{os.getpid()}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return 0.0
+
+
+def test_a_reader_that_allocates_gigabytes_is_stopped_in_its_child(any_file, tmp_path):
+    before = _rss_mb()
+    outcome = read_to_fif(any_file, {}, tmp_path / "out.fif", reader=f"{READERS}:hungry")
+    assert outcome.kind == "memory"
+    assert _rss_mb() - before < 100  # this process never held it
+
+
+def test_a_reader_that_takes_too_long_is_killed(any_file, tmp_path):
+    started = time.perf_counter()
+    outcome = read_to_fif(any_file, {}, tmp_path / "out.fif", timeout=1.0, reader=f"{READERS}:slow")
+    assert outcome.kind == "timeout" and time.perf_counter() - started < 15
+
+
+def test_a_reader_that_dies_or_talks_too_much_is_reported_not_echoed(any_file, tmp_path):
+    assert read_to_fif(any_file, {}, tmp_path / "o.fif", reader=f"{READERS}:crashing").kind in (
+        "crashed",
+        "error",
+    )
+    leaked = read_to_fif(any_file, {}, tmp_path / "o.fif", reader=f"{READERS}:leaky")
+    assert leaked.kind == "error"  # the service logs it and answers with its own words
+
+
+def test_an_upload_whose_read_passes_the_time_limit_is_a_413(client, maze_fif, monkeypatch):
+    monkeypatch.setenv("ERRP_UPLOAD_READ_TIMEOUT_S", "0.001")
+    token = rig_create_token(name="bench")[1]
+    response = client.post(
+        "/api/recordings/",
+        {
+            "file": SimpleUploadedFile(maze_fif.name, maze_fif.read_bytes()),
+            "subject": "S01",
+            "game": "maze",
+        },
+        HTTP_AUTHORIZATION=f"Token {token}",
+    )
+    assert response.status_code == 413 and "takes longer than" in response.json()["message"]
+    assert Recording.objects.count() == 0
+
+
+@pytest.mark.integration
+@pytest.mark.django_db(transaction=True)
+def test_a_celery_worker_stores_sessions_through_the_same_reader(celery_worker):
+    """The demo lab stores its simulated sessions through the upload service inside a Celery
+    pool process: the sandboxed read works there too."""
+    from jobs.models import Job
+    from jobs.services import job_cancel, job_create
+
+    job = job_create(
+        kind="demo_lab", settings={"subjects": 1, "actions": 30, "subjectivity_subjects": 0}
+    )
+    deadline = time.monotonic() + 240
+    while not Job.objects.get(pk=job.pk).finished:
+        assert time.monotonic() < deadline, Job.objects.get(pk=job.pk).message
+        time.sleep(0.5)
+    job.refresh_from_db()
+    assert job.status == "succeeded", job.error
+    assert Recording.objects.filter(pk__in=job.result["recordings"]).count() == 3
+    job_cancel(job=Job.objects.get(pk=job.result["queued_jobs"]["zeroshot"]))  # not needed here
