@@ -9,19 +9,57 @@ import math
 from django.conf import settings
 
 
-def pooled_frame_intervals(parts: list[dict]) -> tuple[float, float]:
-    """Grand mean and pooled SD of frame intervals from per-trial summaries."""
-    n_total = sum(p["frames"] for p in parts)
-    if n_total == 0:
-        return 0.0, 0.0
-    mean = sum(p["frames"] * p["mean"] for p in parts) / n_total
-    if n_total < 2:
-        return mean, 0.0
-    ss = sum(
-        max(p["frames"] - 1, 0) * p["sd"] ** 2 + p["frames"] * (p["mean"] - mean) ** 2
-        for p in parts
-    )
-    return mean, math.sqrt(ss / (n_total - 1))
+def add_frame_reports(sums: dict, parts: list[dict]) -> dict:
+    """``sums`` (a session's ``frame_sums``) with the trial frame reports ``parts`` added.
+
+    Kept: frames ``n``, ``sum_f_mean`` (sum of frames x mean), ``sum_f_mean_sq``,
+    ``sum_within`` (sum of (frames - 1) x sd^2), ``sum_f_p95``, ``max``, the counts, and the
+    per-report medians (bounded: a session stores at most its timing budget of reports).
+    """
+    out = {
+        "n": 0, "sum_f_mean": 0.0, "sum_f_mean_sq": 0.0, "sum_within": 0.0, "sum_f_p95": 0.0,
+        "max": None, "dropped": 0, "late_onsets": 0, "hidden": 0, "medians": [],
+        **sums,
+    }  # fmt: skip
+    out["medians"] = list(out["medians"])
+    for p in parts:
+        f = p["frames"]
+        out["n"] += f
+        out["sum_f_mean"] += f * p["mean"]
+        out["sum_f_mean_sq"] += f * p["mean"] ** 2
+        out["sum_within"] += max(f - 1, 0) * p["sd"] ** 2
+        out["sum_f_p95"] += f * p["p95"]
+        out["max"] = p["max"] if out["max"] is None else max(out["max"], p["max"])
+        out["dropped"] += p["dropped"]
+        out["late_onsets"] += p["late_onsets"]
+        out["hidden"] += p["hidden"]
+        out["medians"].append(p["median"])
+    return out
+
+
+def frame_statistics(sums: dict) -> dict | None:
+    """The session's frame statistics from its running sums (None before any frame):
+    grand mean and pooled SD of frame intervals (within-trial and between-trial variance,
+    from sums), frames-weighted p95, max, median of the medians, and the counts."""
+    n = sums.get("n", 0)
+    if not n:
+        return None
+    mean = sums["sum_f_mean"] / n
+    between = max(sums["sum_f_mean_sq"] - n * mean**2, 0.0)
+    sd = math.sqrt((sums["sum_within"] + between) / (n - 1)) if n > 1 else 0.0
+    medians = sorted(sums["medians"])
+    median = medians[len(medians) // 2]
+    return {
+        "frames": n,
+        "mean": mean,
+        "sd": sd,
+        "p95": sums["sum_f_p95"] / n,
+        "max": sums["max"],
+        "refresh_hz": round(1000.0 / median, 1) if median > 0 else None,
+        "dropped": sums["dropped"],
+        "late_onsets": sums["late_onsets"],
+        "hidden": sums["hidden"],
+    }
 
 
 def timing_problems(session) -> list[str]:

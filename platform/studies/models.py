@@ -172,6 +172,12 @@ class StudySession(models.Model):
     )
     poor_timing = models.BooleanField(default=False, db_index=True)
     timing_notes = models.JSONField(default=list, blank=True)
+    frame_sums = models.JSONField(
+        default=dict,
+        blank=True,
+        help_text="running sums of the frame reports, so each batch updates the statistics "
+        "from its own reports (studies.browser_timing.add_frame_reports)",
+    )
     implausible = models.JSONField(
         default=list,
         blank=True,

@@ -21,9 +21,10 @@ from django.db.models import Count, F, Q
 from django.utils import timezone
 
 from studies.browser_timing import (
+    add_frame_reports,
     browser_from_user_agent,
+    frame_statistics,
     os_from_user_agent,
-    pooled_frame_intervals,
     timing_problems,
 )
 from studies.keys import new_token, participant_key
@@ -429,7 +430,7 @@ def records_ingest(*, session: StudySession, batch: int, records: list) -> Inges
         SurveyResponse.objects.bulk_create(new_surveys, ignore_conflicts=True)
     if new_timings:
         TimingReport.objects.bulk_create(new_timings, ignore_conflicts=True)
-        _session_timing_update(session=session)
+        _session_timing_update(session=session, new=new_timings)
     redelivered = BatchReceipt.objects.filter(session=session, batch=batch).update(
         deliveries=F("deliveries") + 1, stored=F("stored") + stored, last_received_at=timezone.now()
     )
@@ -473,37 +474,38 @@ def _check_timing_budget(session: StudySession, adding: int) -> None:
         )
 
 
-def _session_timing_update(*, session: StudySession) -> None:
-    """Recompute the session's environment and frame statistics, and the poor-timing flag."""
-    reports = list(TimingReport.objects.filter(session=session).order_by("seq"))
-    envs = [r.data for r in reports if r.kind == TimingReport.Kind.ENV]
-    frames = [r.data for r in reports if r.kind == TimingReport.Kind.FRAMES]
+def _session_timing_update(*, session: StudySession, new: list[TimingReport]) -> None:
+    """Update the session's environment and frame statistics and the poor-timing flag from
+    the batch's ``new`` reports only (running sums in ``frame_sums``): a batch costs the same
+    whatever the session stored before it."""
+    session = StudySession.objects.get(pk=session.pk)  # under the session lock: current sums
+    envs = sorted((r for r in new if r.kind == TimingReport.Kind.ENV), key=lambda r: r.seq)
+    frames = [r.data for r in new if r.kind == TimingReport.Kind.FRAMES]
     fields = []
     if envs:
-        env = envs[-1]
-        session.user_agent = env["user_agent"]
-        session.browser = env["browser"] or browser_from_user_agent(env["user_agent"])
-        session.os = env["os"] or os_from_user_agent(env["user_agent"])
-        session.cross_origin_isolated = env["coi"]
-        session.timer_resolution_ms = max(e["timer_res_ms"] for e in envs)
+        env = envs[-1].data
+        if envs[-1].seq >= session.frame_sums.get("env_seq", -1):
+            session.user_agent = env["user_agent"]
+            session.browser = env["browser"] or browser_from_user_agent(env["user_agent"])
+            session.os = env["os"] or os_from_user_agent(env["user_agent"])
+            session.cross_origin_isolated = env["coi"]
+            session.frame_sums = {**session.frame_sums, "env_seq": envs[-1].seq}
+        resolution = max(e.data["timer_res_ms"] for e in envs)
+        session.timer_resolution_ms = max(session.timer_resolution_ms or 0.0, resolution)
         fields += ["user_agent", "browser", "os", "cross_origin_isolated", "timer_resolution_ms"]
     main = [f for f in frames if f["scope"] == "instance" and f["frames"] > 0]
     if main:
-        mean, sd = pooled_frame_intervals(main)
-        n_frames = sum(f["frames"] for f in main)
-        medians = sorted(f["median"] for f in main)
-        median = medians[len(medians) // 2]
-        session.frames = n_frames
-        session.frame_interval_mean_ms = round(mean, 3)
-        session.frame_interval_sd_ms = round(sd, 3)
-        session.frame_interval_p95_ms = round(
-            sum(f["frames"] * f["p95"] for f in main) / n_frames, 3
-        )
-        session.frame_interval_max_ms = max(f["max"] for f in main)
-        session.refresh_hz = round(1000.0 / median, 1) if median > 0 else None
-        session.dropped_frames = sum(f["dropped"] for f in main)
-        session.late_onsets = sum(f["late_onsets"] for f in main)
-        session.hidden_count = sum(f["hidden"] for f in main)
+        session.frame_sums = add_frame_reports(session.frame_sums, main)
+        stats = frame_statistics(session.frame_sums)
+        session.frames = stats["frames"]
+        session.frame_interval_mean_ms = round(stats["mean"], 3)
+        session.frame_interval_sd_ms = round(stats["sd"], 3)
+        session.frame_interval_p95_ms = round(stats["p95"], 3)
+        session.frame_interval_max_ms = stats["max"]
+        session.refresh_hz = stats["refresh_hz"]
+        session.dropped_frames = stats["dropped"]
+        session.late_onsets = stats["late_onsets"]
+        session.hidden_count = stats["hidden"]
         fields += [
             "frames",
             "frame_interval_mean_ms",
@@ -518,7 +520,7 @@ def _session_timing_update(*, session: StudySession) -> None:
     notes = timing_problems(session)
     session.poor_timing = bool(notes)
     session.timing_notes = notes
-    fields += ["poor_timing", "timing_notes"]
+    fields += ["poor_timing", "timing_notes", "frame_sums"]
     session.save(update_fields=fields)
 
 

@@ -79,3 +79,30 @@ def test_a_flood_of_timing_reports_is_refused_and_stores_nothing_more(client, st
     more = _post(client, "small", "records", {"batch": 2, "records": [frames(budget + 1)]}, token)
     assert more.status_code == 400 and "too many timing reports" in more.content.decode()
     assert TimingReport.objects.filter(session=session).count() == budget
+
+
+def test_timing_statistics_are_the_same_whether_sent_in_one_batch_or_many(
+    started, browser_records, small_study
+):
+    from studies import services
+    from studies.validation import parse_batch
+
+    session, _ = started
+    records = browser_records(session)
+    _, parsed = parse_batch({"batch": 1, "records": records})
+    services.records_ingest(session=session, batch=1, records=parsed)
+    whole = StudySession.objects.get(pk=session.pk)
+
+    other, _ = services.session_start(study=small_study, source="anonymous")
+    records = browser_records(other)
+    thirds = [records[i::3] for i in range(3)]  # interleaved: reports arrive out of order
+    for batch, part in enumerate(thirds, 1):
+        _, parsed = parse_batch({"batch": batch, "records": part})
+        services.records_ingest(session=other, batch=batch, records=parsed)
+    pieces = StudySession.objects.get(pk=other.pk)
+    for field in (
+        "frames", "frame_interval_mean_ms", "frame_interval_sd_ms", "frame_interval_p95_ms",
+        "frame_interval_max_ms", "refresh_hz", "dropped_frames", "late_onsets", "hidden_count",
+        "browser", "os", "timer_resolution_ms", "poor_timing",
+    ):  # fmt: skip
+        assert getattr(pieces, field) == getattr(whole, field), field
