@@ -188,9 +188,14 @@ def _die_with_parent() -> None:
 _OUR_COMMANDS = ("redis-server", "celery", "errp.web_server", "daphne", "errp serve", "errp.cli")
 
 
-def process_is_ours(pid: int, cwd_choices: tuple[Path, ...] | None = None) -> bool:
-    """Whether ``pid`` is alive and one of ErrP Lab's processes (by its command line), working
-    in one of ``cwd_choices`` (a run folder, the platform folder) when they are given."""
+def process_is_ours(
+    pid: int,
+    cwd_choices: tuple[Path, ...] | None = None,
+    markers: tuple[str, ...] = _OUR_COMMANDS,
+) -> bool:
+    """Whether ``pid`` is alive and one of ErrP Lab's processes (its command line holds one of
+    ``markers``), working in one of ``cwd_choices`` (a run folder, the platform folder) when
+    they are given."""
     try:
         cmdline = (
             Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
@@ -201,7 +206,7 @@ def process_is_ours(pid: int, cwd_choices: tuple[Path, ...] | None = None) -> bo
         return False
     if state == "Z":
         return False
-    if not any(marker in cmdline for marker in _OUR_COMMANDS):
+    if not any(marker in cmdline for marker in markers):
         return False
     return cwd_choices is None or any(cwd == choice.resolve() for choice in cwd_choices)
 

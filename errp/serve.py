@@ -91,7 +91,10 @@ def _take_over_run_dir(run_dir: Path) -> int | None:
         other = int(supervisor.read_text().strip())
     except (FileNotFoundError, ValueError):
         other = None
-    if other is not None and other != os.getpid() and process_is_ours(other):
+    supervising = other is not None and process_is_ours(
+        other, markers=("errp serve", "errp.cli serve")
+    )
+    if supervising and other != os.getpid():
         logger.error(
             "another 'errp serve' (pid %d) is running with %s: stop it first (Ctrl-C in its "
             "terminal, or kill %d)", other, run_dir, other,
