@@ -9,6 +9,8 @@ DATABASE_URL        e.g. ``postgres://user@127.0.0.1:5432/errp``; default SQLite
 REDIS_URL           broker, results and channel layer (default the private Redis of ``make run``,
                     ``redis://127.0.0.1:6390/0``).
 ERRP_VAR_DIR        run-time state folder (default ``<repo>/var``).
+ERRP_TRUSTED_PROXIES comma-separated proxy addresses / networks whose ``X-Forwarded-For`` names
+                    the client for the rate limits (default none: the header is ignored).
 ERRP_BEHIND_TLS_PROXY ``1`` behind a TLS-terminating reverse proxy: secure cookies, HSTS
                     (``ERRP_HSTS_SECONDS``, default a year), HTTPS redirect, the proxy's
                     ``X-Forwarded-Proto`` trusted; ``manage.py check --deploy`` is then clean.
@@ -211,6 +213,10 @@ SECURE_REFERRER_POLICY = "same-origin"
 # X-Forwarded-Proto, redirect plain HTTP, send cookies over HTTPS only and ask browsers for
 # HTTPS for a year (HSTS). Off by default: `make run` serves plain HTTP on loopback.
 BEHIND_TLS_PROXY = os.environ.get("ERRP_BEHIND_TLS_PROXY", "") == "1"
+TRUSTED_PROXIES = [
+    item.strip() for item in os.environ.get("ERRP_TRUSTED_PROXIES", "").split(",") if item.strip()
+]
+"""Reverse proxies whose X-Forwarded-For names the client (core.clients.client_address)."""
 if BEHIND_TLS_PROXY:
     SECURE_PROXY_SSL_HEADER = ("HTTP_X_FORWARDED_PROTO", "https")
     SECURE_SSL_REDIRECT = True

@@ -7,6 +7,7 @@ from django.shortcuts import render
 from django.views.decorators.cache import never_cache
 from django.views.decorators.http import require_GET
 
+from core.clients import client_address
 from core.health import platform_health
 
 
@@ -29,7 +30,7 @@ def healthz(request):
     if not staff:
         from studies import ratelimit
 
-        verdict = ratelimit.hit("health", request.META.get("REMOTE_ADDR", "") or "unknown")
+        verdict = ratelimit.hit("health", client_address(request))
         if not verdict.allowed:
             response = JsonResponse({"status": "rate_limited"}, status=429)
             response["Retry-After"] = str(verdict.retry_after)
