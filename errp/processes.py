@@ -327,16 +327,18 @@ def _worker_answers(env: dict[str, str], name_prefix: str) -> bool:
 
 
 def web_process(
-    port: int, run_dir: Path, env: dict[str, str], *, name: str = "web"
+    port: int, run_dir: Path, env: dict[str, str], *, name: str = "web", host: str = "127.0.0.1"
 ) -> ManagedProcess:
-    """Daphne serving the platform's ASGI app on ``127.0.0.1:port``."""
+    """Daphne serving the platform's ASGI app on ``host:port`` (loopback by default; a reverse
+    proxy on another machine needs the web process on an address it can reach)."""
     # errp.web_server: Daphne with an access log that keeps no query-string values (study
     # URLs carry crowd-worker ids, PROLIFIC_PID and workerId, never stored in the clear).
     argv = [
         sys.executable, "-m", "errp.web_server",
-        "-b", "127.0.0.1", "-p", str(port),
+        "-b", host, "-p", str(port),
         "config.asgi:application",
     ]  # fmt: skip
     return ManagedProcess(
-        name, argv, run_dir, env=env, cwd=PLATFORM_DIR, ready=lambda: port_is_open(port)
-    )
+        name, argv, run_dir, env=env, cwd=PLATFORM_DIR,
+        ready=lambda: port_is_open(port, "127.0.0.1" if host in ("0.0.0.0", "::") else host),
+    )  # fmt: skip

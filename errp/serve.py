@@ -48,7 +48,13 @@ def add_serve_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--port", type=int, default=int(os.environ.get("ERRP_PORT", DEFAULT_WEB_PORT)),
-        help="HTTP port of the web server on 127.0.0.1 (default %(default)s, env ERRP_PORT)",
+        help="HTTP port of the web server (default %(default)s, env ERRP_PORT)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--host", default=os.environ.get("ERRP_HOST", "127.0.0.1"),
+        help="address the web server listens on (default %(default)s, env ERRP_HOST): keep "
+        "loopback unless a reverse proxy on another machine forwards to it "
+        "(then set ERRP_TRUSTED_PROXIES and DJANGO_ALLOWED_HOSTS)",
     )  # fmt: skip
     parser.add_argument(
         "--redis-port", type=int,
@@ -161,7 +167,7 @@ def serve(args: argparse.Namespace) -> int:
                     run_dir, env, name="worker-rl", queues=rl_queue, concurrency=rl_concurrency
                 ).start(timeout=90)
             )
-        processes.append(web_process(args.port, run_dir, env).start(timeout=60))
+        processes.append(web_process(args.port, run_dir, env, host=args.host).start(timeout=60))
         demo = (
             _manage("seed_demo_lab", env=env).strip() if not args.no_demo else "demo lab      off"
         )
