@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import urllib.error
 import urllib.request
+from pathlib import Path
 
 import pytest
 
@@ -40,3 +41,15 @@ def test_a_study_link_with_a_worker_id_leaves_no_trace_of_it_in_the_log(process_
     log = process.log_path.read_text(errors="replace")
     assert "PROLIFIC_PID=-" in log  # the access log is on, and redacted
     assert victim not in log
+
+
+def test_the_web_server_can_listen_on_every_address_for_a_proxy(process_env, tmp_path):
+    port = free_port()
+    process = web_process(port, tmp_path, process_env, host="0.0.0.0").start(timeout=60)
+    try:
+        cmdline = Path(f"/proc/{process.pid}/cmdline").read_bytes().split(b"\0")
+        assert b"0.0.0.0" in cmdline
+        with contextlib.suppress(urllib.error.HTTPError):
+            urllib.request.urlopen(f"http://127.0.0.1:{port}/healthz?roundtrip=0", timeout=20)
+    finally:
+        process.stop()
