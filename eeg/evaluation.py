@@ -54,9 +54,6 @@ def _rates(y: np.ndarray, pred: np.ndarray) -> tuple[float, float]:
     return sens, spec
 
 
-_mean_std = mean_std  # sample SD, None and NaN left out
-
-
 def _make_decoder(decoder):
     from sklearn.base import clone
 
@@ -157,7 +154,7 @@ def within_game(
     games = sorted({g for s in per_subject.values() for g in s}, key=paper_order)
     summary = {
         g: {
-            m: _mean_std(per_subject[s][g][m] for s in per_subject if g in per_subject[s])
+            m: mean_std(per_subject[s][g][m] for s in per_subject if g in per_subject[s])
             for m in ("auc", "sensitivity", "specificity")
         }
         for g in games
@@ -213,7 +210,7 @@ def zero_shot(
     games = sorted({g for s in sessions.values() for g in s}, key=paper_order)
     matrix = {
         a: {
-            b: _mean_std(
+            b: mean_std(
                 per_subject[s][a][b]
                 for s in per_subject
                 if a in per_subject[s] and b in per_subject[s][a]

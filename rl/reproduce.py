@@ -301,9 +301,6 @@ def decoding_subject(
     return {"within": within["per_subject"][subject_id], "zero_shot": zs["per_subject"][subject_id]}
 
 
-_mean_std = mean_std  # sample SD over subjects, None left out
-
-
 def decoding_stage(plan: Plan, workers: int, show_progress: bool) -> dict[str, Any]:
     """10-fold CV AUC per game and the zero-shot AUC matrix over the cohort (EEG package).
 
@@ -348,13 +345,13 @@ def decoding_summary(
     games = DECODING_GAMES
     cv = {
         g: {
-            m: _mean_std([per_subject[s]["within"][g][m] for s in per_subject])
+            m: mean_std([per_subject[s]["within"][g][m] for s in per_subject])
             for m in ("auc", "sensitivity", "specificity")
         }
         for g in games
     }
     zs = {
-        f"{a}->{b}": _mean_std([per_subject[s]["zero_shot"][a][b] for s in per_subject])
+        f"{a}->{b}": mean_std([per_subject[s]["zero_shot"][a][b] for s in per_subject])
         for a in games
         for b in games
         if a != b

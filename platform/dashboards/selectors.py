@@ -14,8 +14,6 @@ from games.sap import paper_order
 from jobs.models import Job
 from jobs.results import latest_finished, latest_result
 
-latest_job = latest_finished
-
 
 def decoding_results() -> tuple[Job | None, dict | None]:
     """The newest zero-shot job (it carries the within-game CV too), else the newest decoder
@@ -104,13 +102,13 @@ def table_to_csv(rows: list[dict]) -> str:
 
 def rl_results() -> tuple[Job | None, list[dict]]:
     """The newest finished RL experiment job and its experiments (summary + curves)."""
-    job = latest_job(Job.Kind.RL)
+    job = latest_finished(Job.Kind.RL)
     return job, (job.result or {}).get("experiments", []) if job else []
 
 
 def reproduction() -> dict | None:
     """The newest finished paper reproduction: its job, headline figures and stored files."""
-    job = latest_job(Job.Kind.REPRODUCE)
+    job = latest_finished(Job.Kind.REPRODUCE)
     if job is None:
         return None
     names = list(job.artifacts.order_by("name").values_list("name", flat=True))
@@ -251,14 +249,11 @@ def subjectivity_subject_rows(result: dict) -> list[dict]:
                 "non_errp_accuracy_std": average["non_errp_std"],
                 "non_errp_saps": None,
                 "non_errp_trials": sum(r["non_errp_trials"] or 0 for r in rows),
-                "tpr_correct": _mean_of(r["tpr_correct"] for r in rows),
-                "tpr_incorrect": _mean_of(r["tpr_incorrect"] for r in rows),
+                "tpr_correct": mean_of(r["tpr_correct"] for r in rows),
+                "tpr_incorrect": mean_of(r["tpr_incorrect"] for r in rows),
             }
         )
     return rows
-
-
-_mean_of = mean_of
 
 
 def _test_columns(test: dict | None, prefix: str) -> dict:

@@ -69,8 +69,6 @@ def errp_figure(
         Measured single-epoch decoding times (ms), one per fitted model.
     """
 
-    mean = mean_of
-
     decode = float(statistics.median(decode_ms)) if decode_ms else None
     epoch_end_ms = 1000.0 * float(epoch_end_s)
     return {
@@ -78,8 +76,8 @@ def errp_figure(
         "source": source,
         "label": label,
         "n_subjects": len(per_subject_rates),
-        "tpr_correct": mean(r[0] for r in per_subject_rates),
-        "tpr_incorrect": mean(r[1] for r in per_subject_rates),
+        "tpr_correct": mean_of(r[0] for r in per_subject_rates),
+        "tpr_incorrect": mean_of(r[1] for r in per_subject_rates),
         "epoch_end_ms": epoch_end_ms,
         "decode_ms": decode,
         "latency_ms": None if decode is None else epoch_end_ms + decode,

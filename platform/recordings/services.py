@@ -377,7 +377,7 @@ def recording_upload(
             staging=staging,
         )
         saps = _check_content(raw, game=game, expected_sfreq=expected_sfreq)
-        raw.save(staging / "normalised_raw.fif", verbose="error", overwrite=True)
+        # normalised_raw.fif is the file the sandboxed read wrote and `raw` was loaded from
         if file_format == "brainvision":
             shutil.rmtree(staging / "unpacked")  # the zip is the original; the FIF is the copy
         report = {

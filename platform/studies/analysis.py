@@ -110,9 +110,6 @@ def _pct(numerator: int, denominator: int) -> float | None:
     return 100.0 * numerator / denominator if denominator else None
 
 
-_mean = mean_of
-
-
 def _median(values: list[float]) -> float | None:
     return statistics.median(values) if values else None
 
@@ -163,9 +160,9 @@ def interval_table(
                 incorrect_moves=len(incorrect),
                 tpr_correct=_pct(sum(m.response == "correct" for m in correct), len(correct)),
                 tpr_incorrect=_pct(sum(m.response == "wrong" for m in incorrect), len(incorrect)),
-                latency_correct_mean=_mean(lat_c),
+                latency_correct_mean=mean_of(lat_c),
                 latency_correct_median=_median(lat_c),
-                latency_incorrect_mean=_mean(lat_i),
+                latency_incorrect_mean=mean_of(lat_i),
                 latency_incorrect_median=_median(lat_i),
                 feedback_rate=_pct(sum(m.response is not None for m in kept), len(kept)),
             )
@@ -317,7 +314,7 @@ def manual_vs_errp(study: Study) -> dict:
             "source": f"this study ({row.subjects} participant-instances)",
             "tpr_correct": row.tpr_correct,
             "tpr_incorrect": row.tpr_incorrect,
-            "latency_ms": _mean(
+            "latency_ms": mean_of(
                 [v for v in (row.latency_correct_mean, row.latency_incorrect_mean) if v is not None]
             ),
         }

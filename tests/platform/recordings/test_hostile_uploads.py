@@ -9,24 +9,18 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from django.core.files.uploadedfile import SimpleUploadedFile
 
 from recordings.models import Recording
 from recordings.services import rig_create_token
+from tests.platform.recordings.uploading import post_recording
 
 pytestmark = pytest.mark.django_db
 
 XDF_EXAMPLES = Path(__file__).resolve().parents[2] / "data" / "xdf"
 
 
-def _upload(client, path: Path, name: str | None = None):
-    token = rig_create_token(name="bench")[1]
-    data = {
-        "subject": "S01",
-        "game": "maze",
-        "file": SimpleUploadedFile(name or path.name, path.read_bytes()),
-    }
-    return client.post("/api/recordings/", data, HTTP_AUTHORIZATION=f"Token {token}")
+def _upload(client, path: Path):
+    return post_recording(client, path, rig_create_token(name="bench")[1])
 
 
 def _assert_refused_cleanly(response, settings, *, status=400, code=None):

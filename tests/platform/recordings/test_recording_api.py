@@ -8,6 +8,7 @@ from django.core.management import call_command
 from django.test import Client
 
 from recordings.models import Recording, Rig
+from tests.platform.recordings.uploading import post_recording
 
 pytestmark = pytest.mark.django_db
 
@@ -16,16 +17,6 @@ def _token(name: str = "bench-1", capsys=None) -> str:
     from recordings.services import rig_create_token
 
     return rig_create_token(name=name)[1]
-
-
-def _post(client: Client, path: Path, token: str | None, name: str | None = None, **fields):
-    data = {"subject": "S01", "game": "maze", **fields}
-    headers = {"HTTP_AUTHORIZATION": f"Token {token}"} if token else {}
-    with open(path, "rb") as handle:
-        from django.core.files.uploadedfile import SimpleUploadedFile
-
-        upload = SimpleUploadedFile(name or path.name, handle.read())
-    return client.post("/api/recordings/", {"file": upload, **data}, **headers)
 
 
 def _stored_files(settings) -> list[Path]:
@@ -42,7 +33,7 @@ def test_rig_token_command_prints_a_token_stored_only_as_a_hash(capsys):
 
 
 def test_a_rig_uploads_a_session_and_its_original_bytes_are_kept(client, maze_fif, settings):
-    response = _post(client, maze_fif, _token())
+    response = post_recording(client, maze_fif, _token())
     assert response.status_code == 201, response.content
     body = response.json()
     assert body["subject"] == "S01" and body["game"] == "maze" and body["rig"] == "bench-1"
@@ -62,8 +53,8 @@ def test_a_rig_uploads_a_session_and_its_original_bytes_are_kept(client, maze_fi
 
 def test_the_same_file_twice_is_recognised_not_duplicated(client, maze_fif):
     token = _token()
-    first = _post(client, maze_fif, token).json()
-    again = _post(client, maze_fif, token, name="renamed.fif")
+    first = post_recording(client, maze_fif, token).json()
+    again = post_recording(client, maze_fif, token, name="renamed.fif")
     assert again.status_code == 409
     assert again.json() == {
         "error": "duplicate",
@@ -75,8 +66,8 @@ def test_the_same_file_twice_is_recognised_not_duplicated(client, maze_fif):
 
 
 def test_another_rigs_file_is_a_duplicate_that_names_no_recording(client, maze_fif):
-    first = _post(client, maze_fif, _token("bench-1")).json()
-    again = _post(client, maze_fif, _token("bench-2"))
+    first = post_recording(client, maze_fif, _token("bench-1")).json()
+    again = post_recording(client, maze_fif, _token("bench-2"))
     assert again.status_code == 409
     body = again.json()
     assert body == {
@@ -89,7 +80,7 @@ def test_another_rigs_file_is_a_duplicate_that_names_no_recording(client, maze_f
 
 
 def test_stored_names_never_come_from_the_client(client, maze_fif, settings):
-    response = _post(client, maze_fif, _token(), name="../../../etc/evil_raw.fif")
+    response = post_recording(client, maze_fif, _token(), name="../../../etc/evil_raw.fif")
     assert response.status_code == 201
     recording = Recording.objects.get()
     assert recording.original_name == "evil_raw.fif"
@@ -98,14 +89,14 @@ def test_stored_names_never_come_from_the_client(client, maze_fif, settings):
 
 
 def test_callers_without_a_valid_token_are_refused(client, maze_fif):
-    assert _post(client, maze_fif, None).status_code == 401
-    assert _post(client, maze_fif, "not-a-token").status_code == 401
+    assert post_recording(client, maze_fif, None).status_code == 401
+    assert post_recording(client, maze_fif, "not-a-token").status_code == 401
     assert Recording.objects.count() == 0
 
 
 def test_a_rig_reads_only_its_own_recordings(client, maze_fif):
     mine, other = _token("bench-1"), _token("bench-9")
-    recording_id = _post(client, maze_fif, mine).json()["id"]
+    recording_id = post_recording(client, maze_fif, mine).json()["id"]
     own = client.get(f"/api/recordings/{recording_id}/", HTTP_AUTHORIZATION=f"Token {mine}")
     assert own.status_code == 200
     theirs = client.get(f"/api/recordings/{recording_id}/", HTTP_AUTHORIZATION=f"Token {other}")
@@ -117,7 +108,7 @@ def test_a_rig_reads_only_its_own_recordings(client, maze_fif):
 def test_staff_sessions_must_send_the_csrf_token(maze_fif, admin_user):
     client = Client(enforce_csrf_checks=True)
     client.force_login(admin_user)
-    assert _post(client, maze_fif, None).status_code == 403
+    assert post_recording(client, maze_fif, None).status_code == 403
     assert Recording.objects.count() == 0
 
 
@@ -190,7 +181,7 @@ def test_bad_uploads_get_a_clear_4xx_and_nothing_is_stored(
         if isinstance(make, str)
         else make(tmp_path, maze_fif, maze_raw)
     )
-    response = _post(client, path, _token(), **fields)
+    response = post_recording(client, path, _token(), **fields)
     assert response.status_code == status, response.content
     body = response.json()
     assert set(body) >= {"error", "field", "message"}
@@ -206,7 +197,7 @@ def test_bad_uploads_get_a_clear_4xx_and_nothing_is_stored(
 
 def test_a_file_over_the_size_limit_is_refused_while_streaming(client, maze_fif, settings):
     settings.RECORDINGS_MAX_UPLOAD_BYTES = 10_000
-    response = _post(client, maze_fif, _token())
+    response = post_recording(client, maze_fif, _token())
     assert response.status_code == 413
     assert response.json()["error"] == "too_large"
     assert Recording.objects.count() == 0

@@ -4,26 +4,14 @@ import zipfile
 from pathlib import Path
 
 import pytest
-from django.core.files.uploadedfile import SimpleUploadedFile
 
 from recordings.models import Recording
 from recordings.services import rig_create_token
+from tests.platform.recordings.uploading import post_recording
 
 pytestmark = pytest.mark.django_db
 
 XDF_EXAMPLES = Path(__file__).resolve().parents[2] / "data" / "xdf"
-
-
-def _upload(client, token, main: Path, *, markers: Path | None = None, **fields):
-    data = {
-        "subject": "S01",
-        "game": "maze",
-        **fields,
-        "file": SimpleUploadedFile(main.name, main.read_bytes()),
-    }
-    if markers is not None:
-        data["markers"] = SimpleUploadedFile(markers.name, markers.read_bytes())
-    return client.post("/api/recordings/", data, HTTP_AUTHORIZATION=f"Token {token}")
 
 
 def _edf(tmp, raw):
@@ -65,10 +53,10 @@ def _openvibe(tmp, raw):
 )
 def test_a_session_in_each_format_is_stored_with_every_marker(client, tmp_path, maze_raw, writer):
     main, table = writer(tmp_path, maze_raw)
-    response = _upload(
+    response = post_recording(
         client,
-        rig_create_token(name="bench")[1],
         Path(main),
+        rig_create_token(name="bench")[1],
         markers=Path(table) if table else None,
     )
     assert response.status_code == 201, response.json()
@@ -81,7 +69,7 @@ def test_a_session_in_each_format_is_stored_with_every_marker(client, tmp_path, 
 
 def test_a_numeric_marker_csv_without_its_table_is_refused(client, tmp_path, maze_raw):
     main, _table = _brainflow(tmp_path, maze_raw)
-    response = _upload(client, rig_create_token(name="bench")[1], Path(main))
+    response = post_recording(client, Path(main), rig_create_token(name="bench")[1])
     assert response.status_code == 400
     assert Recording.objects.count() == 0
 
@@ -90,6 +78,6 @@ def test_a_labrecorder_xdf_without_sap_markers_is_read_and_refused_for_that(clie
     example = XDF_EXAMPLES / "minimal.xdf"
     if not example.exists():
         pytest.skip("the XDF test files are not in tests/data/xdf yet")
-    response = _upload(client, rig_create_token(name="bench")[1], example)
+    response = post_recording(client, example, rig_create_token(name="bench")[1])
     assert response.status_code == 400
     assert response.json()["error"] in {"no_markers", "invalid_recording", "unknown_channels"}

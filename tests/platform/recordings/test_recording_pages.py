@@ -8,6 +8,7 @@ from django.core.files.uploadedfile import SimpleUploadedFile
 
 from recordings.models import Recording
 from recordings.services import rig_create_token
+from tests.platform.recordings.uploading import post_recording
 
 pytestmark = pytest.mark.django_db
 
@@ -73,16 +74,7 @@ def test_two_codes_that_bids_would_merge_stay_two_subjects_and_no_file_is_left(
     raw.info["description"] = "another person"  # other bytes: not a duplicate
     other = Path(settings.FILE_UPLOAD_TEMP_DIR) / "S-01_maze_raw.fif"
     raw.save(other, verbose="error", overwrite=True)
-    token = rig_create_token(name="bench")[1]
-    response = client.post(
-        "/api/recordings/",
-        {
-            "file": SimpleUploadedFile(other.name, other.read_bytes()),
-            "subject": "S-01",
-            "game": "maze",
-        },
-        HTTP_AUTHORIZATION=f"Token {token}",
-    )
+    response = post_recording(client, other, rig_create_token(name="bench")[1], subject="S-01")
     assert response.status_code == 201, response.content
     other.unlink()
     before = set(Path(settings.FILE_UPLOAD_TEMP_DIR).rglob("*"))

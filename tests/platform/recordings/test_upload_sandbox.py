@@ -8,11 +8,11 @@ import time
 from pathlib import Path
 
 import pytest
-from django.core.files.uploadedfile import SimpleUploadedFile
 
 from recordings.models import Recording
 from recordings.sandbox import read_to_fif
 from recordings.services import rig_create_token
+from tests.platform.recordings.uploading import post_recording
 
 pytestmark = pytest.mark.django_db
 
@@ -57,16 +57,7 @@ def test_a_reader_that_dies_or_talks_too_much_is_reported_not_echoed(any_file, t
 
 def test_an_upload_whose_read_passes_the_time_limit_is_a_413(client, maze_fif, monkeypatch):
     monkeypatch.setenv("ERRP_UPLOAD_READ_TIMEOUT_S", "0.001")
-    token = rig_create_token(name="bench")[1]
-    response = client.post(
-        "/api/recordings/",
-        {
-            "file": SimpleUploadedFile(maze_fif.name, maze_fif.read_bytes()),
-            "subject": "S01",
-            "game": "maze",
-        },
-        HTTP_AUTHORIZATION=f"Token {token}",
-    )
+    response = post_recording(client, maze_fif, rig_create_token(name="bench")[1])
     assert response.status_code == 413 and "takes longer than" in response.json()["message"]
     assert Recording.objects.count() == 0
 
