@@ -38,5 +38,5 @@ def test_staff_pages_carry_a_content_security_policy(admin_client):
         assert response.status_code == 200, path
         assert response["Content-Security-Policy"] == STAFF_CSP, path
     study = admin_client.get("/study/demo/")  # the study sets its own, stricter one
-    if study.status_code == 200:
-        assert study["Content-Security-Policy"] != STAFF_CSP
+    assert study.status_code == 200
+    assert study["Content-Security-Policy"] != STAFF_CSP

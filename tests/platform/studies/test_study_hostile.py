@@ -37,7 +37,7 @@ def test_a_bot_that_posts_every_move_at_once_gets_no_completion_code(
     )
     answer = _post(client, "small", "complete", {}, token)
     assert answer.status_code == 422 and answer.json()["error"] == "implausible"
-    assert "prolific" not in answer.content.decode().lower()  # no completion code or link
+    assert "completion" not in answer.json()  # no completion code or link
     session.refresh_from_db()
     assert session.status == StudySession.Status.IN_PROGRESS
     assert any("faster than half their schedule" in r for r in session.implausible), (
