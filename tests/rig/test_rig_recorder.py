@@ -114,6 +114,7 @@ def test_a_killed_session_leaves_a_readable_file_missing_only_the_last_seconds(t
     # 1 s between flushes + 0.25 s safety; 2 s allows for a starved thread on a loaded machine
     assert lost <= int(2.0 / interval) + 1, f"{lost} of {len(received)} markers lost"
     saps = saps_from_raw(raw)
-    # the data on disk reaches within about a second of the last marker on disk
-    assert raw.times[-1] >= saps[-1].onset
+    # the data on disk reaches the last marker on disk: it falls within the last sample's
+    # period (a marker's onset lies between two samples)
+    assert raw.times[-1] + 1.0 / raw.info["sfreq"] >= saps[-1].onset
     assert json.loads(table.read_text())["format"] == "errp-marker-table/v1"
