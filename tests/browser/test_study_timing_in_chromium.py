@@ -8,10 +8,14 @@ Ground truth comes from outside the study's code:
   show the move;
 - each key is sent through the DevTools protocol with its ``timestamp`` set to that onset
   plus a known delay, so the browser's keydown ``event.timeStamp`` is the intended press time
-  whatever the delivery delay of the test harness.
+  whatever the delivery delay of the test harness;
+- the press time the test holds the study to is that ``event.timeStamp`` as the test's own
+  capture listener saw it. Chromium maps CDP's wall-clock ``timestamp`` onto its monotonic
+  clock with the offset of the moment it dispatches, so a wall-clock step on the machine (NTP)
+  moves the stamp off the intended time by the step; the offset is reported, never assumed.
 
-The error of a stored latency is ``latency_ms - delay``: everything the study adds (onset
-capture, key assignment, rounding, storage). The goal from the issue (after Bridges et al.
+The error of a stored latency is ``latency_ms - (keydown timeStamp - observed onset)``:
+everything the study adds (onset capture, key assignment, rounding, storage). The goal from the issue (after Bridges et al.
 2020, PsychoJS < 3.5 ms SD): SD below 3.5 ms and no error above one frame. The same presses
 timed the naive way (``performance.now()`` in the key handler) are reported beside it.
 """
@@ -83,39 +87,38 @@ def test_stored_latencies_match_known_key_delays(page, daphne_server):
     keys = page.evaluate("window.__studyTest.keys")
     assert len(events) == session.planned_moves() == len(observed) == len(pressed)
 
+    # The test's capture listener saw every letter key it sent, in the order it sent them
+    # (the driver's Space presses on other screens are not letters): pair them up in order.
+    letters = [k for k in keys if k["key"] in ("f", "j")]
+    assert len(letters) == len(pressed), (len(letters), len(pressed))
+    keydown = dict(zip(pressed, letters, strict=True))
+    clock_offsets = [keydown[ident]["ts"] - target for ident, target in pressed.items()]
+
     # A key the page handled after the move's window and its 100 ms grace had closed cannot
     # be assigned (trial.js): on a loaded machine the harness can send a press that late.
     # Such presses are told apart by when the page handled them, counted, and left out.
-    handled = {round(k["ts"], 1): k["handled"] for k in keys}
-
-    def handled_at(ts: float) -> float:
-        """When the page's capture listener saw the key stamped ``ts`` (nearest, within 1 ms)."""
-        nearest = min(keys, key=lambda k: abs(k["ts"] - ts))
-        assert abs(nearest["ts"] - ts) < 1.0, (ts, nearest)
-        return nearest["handled"]
-
     grace_ms = 100.0
     late = {
         ident
-        for ident, ts in pressed.items()
-        if handled_at(ts) > observed[ident]["observed"] + intervals[ident] + grace_ms
+        for ident, key in keydown.items()
+        if key["handled"] > observed[ident]["observed"] + intervals[ident] + grace_ms
     }
     assert len(late) <= len(events) // 10, late
     errors, onset_errors, naive_errors = [], [], []
     for ident, event in events.items():
-        delay = planned[ident]
         if ident in late:
             continue
+        key = keydown[ident]
+        delay = key["ts"] - observed[ident]["observed"]
         assert event.response is not None, ident
         errors.append(float(event.latency_ms) - delay)
         onset_errors.append(event.onset_ms - observed[ident]["observed"])
-        handler_time = handled.get(round(event.response_ts_ms, 1))
-        if handler_time is not None:
-            naive_errors.append(handler_time - observed[ident]["observed"] - delay)
+        naive_errors.append(key["handled"] - observed[ident]["observed"] - delay)
     frame = 1000.0 / session.refresh_hz
     figures = {
         "moves": len(errors),
         "late_presses_left_out": len(late),
+        "cdp_clock_offset_max_abs_ms": max(abs(o) for o in clock_offsets),
         "error_mean_ms": statistics.fmean(errors),
         "error_sd_ms": statistics.stdev(errors),
         "error_max_abs_ms": max(abs(e) for e in errors),
