@@ -78,6 +78,8 @@ class ManagedProcess:
         Working directory of the child.
     ready : callable or None
         ``ready() -> bool``; :meth:`start` waits until it returns True.
+    pass_fds : tuple of int
+        File descriptors the child inherits (a listening socket made by the supervisor).
     """
 
     name: str
@@ -86,6 +88,7 @@ class ManagedProcess:
     env: dict[str, str] | None = None
     cwd: Path | None = None
     ready: Callable[[], bool] | None = None
+    pass_fds: tuple[int, ...] = ()
     popen: subprocess.Popen | None = field(default=None, init=False, repr=False)
 
     @property
@@ -120,6 +123,7 @@ class ManagedProcess:
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             start_new_session=True,  # own process group: stop() reaches its children too
+            pass_fds=self.pass_fds,
             preexec_fn=_die_with_parent,  # noqa: PLW1509 - only prctl, before exec
         )
         log.close()
@@ -326,19 +330,72 @@ def _worker_answers(env: dict[str, str], name_prefix: str) -> bool:
     return any(next(iter(r)).startswith(f"{name_prefix}-") for r in replies)
 
 
+def listening_sockets(host: str, port: int, count: int) -> list[socket.socket]:
+    """``count`` sockets listening on the same ``host:port`` (``SO_REUSEPORT``), one per web
+    process: the kernel spreads new connections evenly over them, where processes accepting
+    from one shared socket would take them in bursts. The supervisor keeps them open, so a
+    web process that is restarted finds the connections that queued meanwhile.
+
+    Raises
+    ------
+    OSError
+        The address is in use by something that is not ours, or cannot be bound.
+    """
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sockets = []
+    try:
+        for _ in range(count):
+            sock = socket.socket(family, socket.SOCK_STREAM)
+            sockets.append(sock)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+            sock.bind((host, port))
+            sock.listen(1024)
+            sock.set_inheritable(True)
+    except OSError:
+        for sock in sockets:
+            sock.close()
+        raise
+    return sockets
+
+
 def web_process(
-    port: int, run_dir: Path, env: dict[str, str], *, name: str = "web", host: str = "127.0.0.1"
+    port: int,
+    run_dir: Path,
+    env: dict[str, str],
+    *,
+    name: str = "web",
+    host: str = "127.0.0.1",
+    listening: socket.socket | None = None,
 ) -> ManagedProcess:
     """Daphne serving the platform's ASGI app on ``host:port`` (loopback by default; a reverse
-    proxy on another machine needs the web process on an address it can reach)."""
+    proxy on another machine needs the web process on an address it can reach).
+
+    With ``listening`` (from :func:`listening_sockets`) the process serves that socket
+    (``--fd``) and is ready once it beats in Redis (``errp.web_registry``): with several
+    processes on one port, a connection to the port says nothing about this one.
+    """
     # errp.web_server: Daphne with an access log that keeps no query-string values (study
     # URLs carry crowd-worker ids, PROLIFIC_PID and workerId, never stored in the clear).
-    argv = [
-        sys.executable, "-m", "errp.web_server",
-        "-b", host, "-p", str(port),
-        "config.asgi:application",
-    ]  # fmt: skip
-    return ManagedProcess(
+    if listening is None:
+        where = ["-b", host, "-p", str(port)]
+        listen = f"{host}:{port}"
+    else:
+        where = ["--fd", str(listening.fileno())]
+        listen = f"{host}:{port} (shared)"
+    argv = [sys.executable, "-m", "errp.web_server", *where, "config.asgi:application"]
+    env = {**env, "ERRP_WEB_NAME": name, "ERRP_WEB_LISTEN": listen}
+    process = ManagedProcess(
         name, argv, run_dir, env=env, cwd=PLATFORM_DIR,
-        ready=lambda: port_is_open(port, "127.0.0.1" if host in ("0.0.0.0", "::") else host),
+        pass_fds=() if listening is None else (listening.fileno(),),
     )  # fmt: skip
+    if listening is None:
+        probe = "127.0.0.1" if host in ("0.0.0.0", "::") else host
+        process.ready = lambda: port_is_open(port, probe)
+    else:
+        from errp.web_registry import is_beating
+
+        process.ready = lambda: (
+            process.pid is not None and is_beating(env["REDIS_URL"], process.pid)
+        )
+    return process

@@ -2,10 +2,12 @@
 
 Starts, as separate supervised processes, a private Redis on a loopback non-default port
 (no persistence; pid and log under ``var/``), a Celery worker per queue (``default``, ``rl``)
-and Daphne serving the ASGI
-app; migrates the database first and prints the URLs and a staff login. Ctrl-C (or SIGTERM)
-stops every process by pid; if any of them dies, the others are stopped too and the command
-exits non-zero, saying which one and where its log is.
+and ``--web-workers`` Daphne processes serving the ASGI app on one port (each on its own
+``SO_REUSEPORT`` socket, so the kernel spreads participants over every core); migrates the
+database first and prints the URLs and a staff login. Ctrl-C (or SIGTERM) stops every process
+by pid. A web process that dies is started again on its socket (connections wait in the
+socket meanwhile); if it keeps dying, or any other process dies, the others are stopped too
+and the command exits non-zero, saying which one and where its log is.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from errp.processes import (
     ManagedProcess,
     ProcessError,
     job_queues,
+    listening_sockets,
     platform_env,
     port_is_open,
     process_is_ours,
@@ -62,6 +65,13 @@ def add_serve_parser(subparsers: argparse._SubParsersAction) -> None:
         help="port of the private Redis on 127.0.0.1 (default %(default)s, env ERRP_REDIS_PORT)",
     )  # fmt: skip
     parser.add_argument(
+        "--web-workers", type=int,
+        default=int(os.environ.get("ERRP_WEB_WORKERS", default_web_workers())),
+        help="web (Daphne) processes sharing the port (default %(default)s: one per CPU core, "
+        "env ERRP_WEB_WORKERS); each serves requests on one thread, so this is what lets a "
+        "crowd study use every core",
+    )  # fmt: skip
+    parser.add_argument(
         "--no-worker", action="store_true", help="do not start a Celery worker on this machine"
     )
     parser.add_argument(
@@ -84,8 +94,26 @@ def _manage(*args: str, env: dict[str, str]) -> str:
     return result.stdout
 
 
-MANAGED = ("redis", "worker", "worker-rl", "web")
-"""The processes ``errp serve`` starts (their pid files are ``var/<name>.pid``)."""
+MANAGED = ("redis", "worker", "worker-rl")
+"""The fixed processes ``errp serve`` starts (pid files ``var/<name>.pid``); the web
+processes are ``web-1`` ... ``web-N`` (:func:`web_names`)."""
+WEB_RESTARTS = 5
+"""A web process may die and be started again this often in :data:`WEB_RESTART_WINDOW_S`
+seconds before ``errp serve`` gives up (a crash loop is a bug to read about, not to hide)."""
+WEB_RESTART_WINDOW_S = 60.0
+
+
+def default_web_workers() -> int:
+    """One web process per CPU core this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def web_names(run_dir: Path) -> tuple[str, ...]:
+    """The web processes an earlier run left pid files for (``web.pid``, ``web-<n>.pid``)."""
+    return tuple(sorted(p.stem for p in run_dir.glob("web*.pid")))
 
 
 def _take_over_run_dir(run_dir: Path) -> int | None:
@@ -106,13 +134,16 @@ def _take_over_run_dir(run_dir: Path) -> int | None:
             "terminal, or kill %d)", other, run_dir, other,
         )  # fmt: skip
         return 1
-    for line in stop_stale(run_dir, MANAGED):
+    for line in stop_stale(run_dir, MANAGED + web_names(run_dir)):
         print(f"Stopped {line}, left running by an earlier 'errp serve'.", flush=True)
     supervisor.write_text(f"{os.getpid()}\n")
     return None
 
 
 def serve(args: argparse.Namespace) -> int:
+    if args.web_workers < 1:
+        logger.error("--web-workers must be at least 1 (got %d)", args.web_workers)
+        return 2
     run_dir = var_dir()
     refused = _take_over_run_dir(run_dir)
     if refused is not None:
@@ -135,10 +166,14 @@ def serve(args: argparse.Namespace) -> int:
     login = _manage("ensure_staff", env=env).strip()
 
     processes: list[ManagedProcess] = []
+    sockets: list = []
+    web_deaths: list[float] = []
 
     def stop_all(*_: object) -> None:
         for process in reversed(processes):
             process.stop()
+        for sock in sockets:
+            sock.close()
 
     def on_signal(signum: int, _frame: object) -> None:
         raise KeyboardInterrupt
@@ -167,7 +202,12 @@ def serve(args: argparse.Namespace) -> int:
                     run_dir, env, name="worker-rl", queues=rl_queue, concurrency=rl_concurrency
                 ).start(timeout=90)
             )
-        processes.append(web_process(args.port, run_dir, env, host=args.host).start(timeout=60))
+        sockets.extend(listening_sockets(args.host, args.port, args.web_workers))
+        for number, sock in enumerate(sockets, start=1):
+            web = web_process(
+                args.port, run_dir, env, name=f"web-{number}", host=args.host, listening=sock
+            )
+            processes.append(web.start(timeout=60))
         demo = (
             _manage("seed_demo_lab", env=env).strip() if not args.no_demo else "demo lab      off"
         )
@@ -181,12 +221,25 @@ def serve(args: argparse.Namespace) -> int:
             f"  health          {base}/healthz\n"
             f"  {login}\n"
             f"  {demo}\n"
-            f"  logs            {run_dir}/{{redis,worker,worker-rl,web}}.log\n"
+            f"  web processes   {args.web_workers} on port {args.port}\n"
+            f"  logs            {run_dir}/{{redis,worker,worker-rl,web-N}}.log\n"
             "Press Ctrl-C to stop.",
             flush=True,
         )
         while True:
             for process in processes:
+                if not process.alive() and process.name.startswith("web-"):
+                    now = time.monotonic()
+                    web_deaths[:] = [t for t in web_deaths if now - t < WEB_RESTART_WINDOW_S]
+                    web_deaths.append(now)
+                    if len(web_deaths) <= WEB_RESTARTS:
+                        logger.warning(
+                            "%s stopped (code %s); starting it again. Log %s:\n%s",
+                            process.name, process.popen.returncode, process.log_path,
+                            process.log_tail(5),
+                        )  # fmt: skip
+                        process.start(timeout=60)
+                        continue
                 if not process.alive():
                     logger.error(
                         "%s stopped unexpectedly (code %s); log %s:\n%s",

@@ -13,7 +13,12 @@ changes that must hold whoever connects.
   (``PROLIFIC_PID``, ``workerId``, ...), never stored in the clear; every access-log line has
   its query values replaced by ``-`` (the names stay, so a log still says which link was used).
 
+Once its reactor runs (the app imported, the socket listening), the process beats in Redis
+(``errp.web_registry``, when ``REDIS_URL`` is set): that is how ``errp serve`` knows a new
+web process can answer and how ``/healthz`` and the workers page list every web process.
+
     python -m errp.web_server -b 127.0.0.1 -p 8000 config.asgi:application
+    python -m errp.web_server --fd 5 config.asgi:application   # a socket made by errp serve
 """
 
 from __future__ import annotations
@@ -152,6 +157,15 @@ def install() -> None:
 
 def main() -> None:
     install()
+    redis_url = os.environ.get("REDIS_URL")
+    if redis_url:
+        from twisted.internet import reactor  # Daphne's asyncio reactor, installed by cli
+
+        from errp.web_registry import start_heartbeat
+
+        name = os.environ.get("ERRP_WEB_NAME", "web")
+        listen = os.environ.get("ERRP_WEB_LISTEN", "")
+        reactor.callWhenRunning(start_heartbeat, redis_url, name=name, listen=listen)
     cli.CommandLineInterface.entrypoint()
 
 

@@ -60,6 +60,22 @@ def check_workers() -> dict:
     return report
 
 
+def check_web_processes() -> dict:
+    """The web processes that beat in Redis (``errp.web_registry``), every host's.
+
+    Informational: the process answering is up whatever the list says (a Django test client
+    beats nowhere), so this check fails only when Redis cannot be read.
+    """
+    from errp.web_registry import web_processes
+
+    found = web_processes(settings.REDIS_URL)
+    return {
+        "count": len(found),
+        "hosts": sorted({p["host"] for p in found}),
+        "processes": [{k: p.get(k) for k in ("host", "pid", "name", "listen")} for p in found],
+    }
+
+
 def check_job_roundtrip(*, timeout: float = 5.0) -> dict:
     """Queue the ``ping`` job and wait for a worker's answer.
 
@@ -192,9 +208,11 @@ def platform_health(*, roundtrip: bool = True) -> dict:
     if checks["redis"]["ok"]:
         checks["worker"] = _timed(check_workers)
         checks["channel_layer"] = _timed(check_channel_layer)
+        checks["web"] = _timed(check_web_processes)
     else:
         checks["worker"] = dict(down)
         checks["channel_layer"] = dict(down)
+        checks["web"] = dict(down)
     if roundtrip:
         if checks["worker"]["ok"]:
             checks["job_roundtrip"] = _cached_roundtrip()

@@ -15,7 +15,7 @@ from jobs.kinds import KINDS, SettingsError
 from jobs.models import Job
 from jobs.selectors import job_get, job_list
 from jobs.services import job_cancel, job_create, job_event, job_reap_stale, job_requeue_lost
-from jobs.workers import workers_overview
+from jobs.workers import web_overview, workers_overview
 
 staff_required = staff_member_required(login_url="login")
 
@@ -170,7 +170,11 @@ def workers(request):
     return render(
         request,
         "jobs/workers.html",
-        {"overview": overview, "queues": queue_lengths() if overview["ok"] else {}},
+        {
+            "overview": overview,
+            "queues": queue_lengths() if overview["ok"] else {},
+            "web": web_overview(),
+        },
     )
 
 
@@ -178,4 +182,10 @@ def workers(request):
 @require_GET
 def workers_json(request):
     overview = workers_overview()
-    return JsonResponse({**overview, "queues": queue_lengths() if overview["ok"] else {}})
+    return JsonResponse(
+        {
+            **overview,
+            "queues": queue_lengths() if overview["ok"] else {},
+            "web": web_overview(),
+        }
+    )

@@ -107,3 +107,23 @@ def workers_overview(*, timeout: float = TIMEOUT_S) -> dict:
         "by_process": by_process,
         "ms": round((time.perf_counter() - started) * 1000, 1),
     }
+
+
+def web_overview() -> dict:
+    """The web processes serving the platform, every host's (their heartbeats in Redis,
+    ``errp.web_registry``): ``ok``, ``processes`` (``host``, ``pid``, ``name``, ``listen``,
+    ``up_s``) or ``error``."""
+    import redis
+    from django.conf import settings
+
+    from errp.web_registry import web_processes
+
+    try:
+        found = web_processes(settings.REDIS_URL)
+    except redis.RedisError as error:
+        return {"ok": False, "error": f"{type(error).__name__}: {error}", "processes": []}
+    now = time.time()
+    for process in found:
+        started = process.get("started_at")
+        process["up_s"] = round(now - started) if isinstance(started, int | float) else None
+    return {"ok": True, "processes": found}

@@ -36,7 +36,16 @@ def test_serve_runs_the_platform_and_stops_cleanly_on_ctrl_c(tmp_path):
     env["ERRP_VAR_DIR"] = str(tmp_path)
     output = open(tmp_path / "serve.out", "w+")  # noqa: SIM115
     serve = subprocess.Popen(
-        [str(ERRP), "serve", "--port", str(web_port), "--redis-port", str(redis_port)],
+        [
+            str(ERRP),
+            "serve",
+            "--port",
+            str(web_port),
+            "--redis-port",
+            str(redis_port),
+            "--web-workers",
+            "2",
+        ],
         env=env,
         stdout=output,
         stderr=subprocess.STDOUT,
@@ -61,7 +70,8 @@ def test_serve_runs_the_platform_and_stops_cleanly_on_ctrl_c(tmp_path):
 
         pids = {p.stem: int(p.read_text()) for p in tmp_path.glob("*.pid")}
         assert pids.pop("serve") == serve.pid  # the supervisor records itself
-        assert set(pids) == {"redis", "worker", "worker-rl", "web"}  # a worker per queue
+        # A worker per queue, and the web processes asked for.
+        assert set(pids) == {"redis", "worker", "worker-rl", "web-1", "web-2"}
         assert all(_pid_alive(pid) for pid in pids.values())
     finally:
         serve.send_signal(signal.SIGINT)

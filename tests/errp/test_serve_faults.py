@@ -33,7 +33,7 @@ def _start(tmp_path: Path, web_port: int, redis_port: int) -> subprocess.Popen:
     out = open(tmp_path / "serve.out", "a")  # noqa: SIM115 - the child writes it
     serve = subprocess.Popen(
         [str(ERRP), "serve", "--no-worker", "--no-demo", "--port", str(web_port),
-         "--redis-port", str(redis_port)],
+         "--redis-port", str(redis_port), "--web-workers", "2"],
         env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
     )  # fmt: skip
     deadline = time.monotonic() + 120
@@ -61,7 +61,7 @@ def test_a_closed_terminal_stops_every_part(tmp_path):
     web_port, redis_port = free_port(), free_port()
     serve = _start(tmp_path, web_port, redis_port)
     children = _children(tmp_path)
-    assert set(children) == {"redis", "web"}
+    assert set(children) == {"redis", "web-1", "web-2"}
     serve.send_signal(signal.SIGHUP)
     assert serve.wait(60) == 0, (tmp_path / "serve.out").read_text()
     _wait_gone(children.values(), (web_port, redis_port))

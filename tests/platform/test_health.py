@@ -26,10 +26,15 @@ def test_healthz_is_green_when_every_part_runs(celery_worker, daphne_server):
     assert status == 200 and public == {"status": "ok"}, down
     assert report["status"] == "ok"
     checks = report["checks"]
-    assert set(checks) == {"database", "redis", "worker", "channel_layer", "job_roundtrip"}
+    assert set(checks) == {
+        "database", "redis", "worker", "channel_layer", "web", "job_roundtrip"
+    }  # fmt: skip
     assert all(check["ok"] for check in checks.values()), checks
     assert any(name.startswith(f"{celery_worker}-") for name in checks["worker"]["workers"])
     assert checks["job_roundtrip"]["ms"] > 0
+    # The web process serving daphne_server beats in Redis, so it is listed.
+    port = daphne_server.rsplit(":", 1)[1]
+    assert any(p["listen"].endswith(f":{port}") for p in checks["web"]["processes"]), checks
 
 
 @pytest.mark.django_db
