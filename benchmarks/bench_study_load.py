@@ -15,6 +15,16 @@ the server's own time per request (the API's ``Server-Timing`` header), p50/p95/
 
     .venv/bin/python benchmarks/bench_study_load.py            # 200 participants, 2 minutes
     .venv/bin/python benchmarks/bench_study_load.py --quick    # 40 participants, 20 s
+    .venv/bin/python benchmarks/bench_study_load.py --participants 500 --duration 120 \
+        --databases postgresql                                   # the issue's goal
+    .venv/bin/python benchmarks/bench_study_load.py --sweep 100,250,500,1000 \
+        --databases postgresql --duration 60                     # saturation
+
+The web tier is started as ``errp serve`` starts it: ``--web-workers`` Daphne processes (one
+per core by default) sharing the port; ``--web-workers 1`` gives the single process of old.
+The CPU share of the load generator (its own process, user + system time over the elapsed
+time and the cores) is reported beside the figures: on one machine it competes with the
+server.
 
 Writes ``benchmarks/results/study_load.json``.
 """
@@ -42,7 +52,14 @@ from urllib.parse import parse_qs, urlencode, urlsplit
 REPO = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(REPO)]
 
-from errp.processes import free_port, platform_env, redis_process, web_process  # noqa: E402
+from errp.processes import (  # noqa: E402
+    free_port,
+    listening_sockets,
+    platform_env,
+    redis_process,
+    web_process,
+)
+from errp.serve import default_web_workers  # noqa: E402
 
 FLUSH_COUNT = 10  # frontend/static/studies/store.js
 FLUSH_S = 5.0
@@ -439,6 +456,13 @@ async def _load(port: int, n: int, duration: float, pace: float, ramp: float, se
     return participants, stats, elapsed, errors
 
 
+def _own_cpu_s() -> float:
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
 def run_one(label: str, database_url: str, args) -> dict:
     work = Path(tempfile.mkdtemp(prefix=f"errp-bench-{label}-"))
     redis_port, web_port = free_port(), free_port()
@@ -455,25 +479,35 @@ def run_one(label: str, database_url: str, args) -> dict:
     (work / "var").mkdir(parents=True)
     if database_url.startswith("sqlite"):
         env["DATABASE_URL"] = database_url = f"sqlite:///{work / 'var' / 'bench.sqlite3'}"
-    wal = label == "sqlite-wal"
     redis = redis_process(redis_port, work / "redis").start(timeout=20)
-    web = None
+    webs, sockets = [], []
     try:
         _manage(env, "migrate", "--verbosity", "0")
         _manage(env, "shell", code=CREATE_STUDY)
-        if wal:  # persistent in the file: every connection of the server then uses WAL
+        if label == "sqlite-rollback":  # the journal of old, for comparison (persistent)
             with sqlite3.connect(database_url[len("sqlite:///") :]) as connection:
-                connection.execute("PRAGMA journal_mode=WAL")
-        web = web_process(web_port, work / "web", env).start(timeout=60)
+                connection.execute("PRAGMA journal_mode=DELETE")
+            env["ERRP_SQLITE_JOURNAL"] = "DELETE"
+        sockets = listening_sockets("127.0.0.1", web_port, args.web_workers)
+        for number, sock in enumerate(sockets, start=1):
+            web = web_process(
+                web_port, work / "web", env, name=f"web-{number}", listening=sock
+            ).start(timeout=60)
+            webs.append(web)
         print(
-            f"== {label}: {args.participants} participants, {args.duration:.0f} s at {args.pace} s"
+            f"== {label}: {args.participants} participants, {args.duration:.0f} s at "
+            f"{args.pace} s, {args.web_workers} web processes"
         )
+        cpu_before = _own_cpu_s()
         participants, stats, elapsed, errors = asyncio.run(
             _load(web_port, args.participants, args.duration, args.pace, args.ramp, args.seed)
         )
+        load_generator_cpu = (_own_cpu_s() - cpu_before) / elapsed / (os.cpu_count() or 1)
     finally:
-        if web is not None:
+        for web in webs:
             web.stop()
+        for sock in sockets:
+            sock.close()
         redis.stop()
     counts, held = _database_rows(database_url)
     lost = duplicated = unacked = 0
@@ -487,6 +521,7 @@ def run_one(label: str, database_url: str, args) -> dict:
     moves_sent = sum(len(p.sent_moves) for p in participants)
     result = {
         "database": label,
+        "web_workers": args.web_workers,
         "participants": args.participants,
         "duration_s": args.duration,
         "pace_s": args.pace,
@@ -510,6 +545,8 @@ def run_one(label: str, database_url: str, args) -> dict:
         "records_steady_client_ms": percentiles(stats.steady_client),
         "records_steady_server_ms": percentiles(stats.steady_server),
         "requests_per_s": round(sum(len(v) for v in stats.client.values()) / elapsed, 1),
+        "records_requests_per_s": round(len(stats.client.get("records", [])) / elapsed, 1),
+        "load_generator_cpu_share": round(load_generator_cpu, 3),
     }
     if args.keep:
         print(f"   kept {work}")
@@ -533,10 +570,19 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--databases",
-        default="sqlite,sqlite-wal,postgresql",
-        help="sqlite (as shipped: rollback journal), sqlite-wal (the same file in WAL mode), "
-        "postgresql",
+        default="sqlite,postgresql",
+        help="sqlite (as shipped: WAL), sqlite-rollback (the rollback journal of old), "
+        "postgresql (with the web processes' connection pool)",
     )
+    parser.add_argument(
+        "--web-workers", type=int, default=default_web_workers(),
+        help="web processes sharing the port (default %(default)s: one per core, as errp serve)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--sweep", default="",
+        help="comma-separated participant counts, run one after another on each database "
+        "(a saturation sweep; replaces --participants)",
+    )  # fmt: skip
     parser.add_argument("--keep", action="store_true", help="keep the work folder (logs)")
     parser.add_argument("--output", default=str(REPO / "benchmarks/results/study_load.json"))
     args = parser.parse_args(argv)
@@ -544,27 +590,34 @@ def main(argv: list[str] | None = None) -> int:
         args.participants, args.duration, args.ramp = 40, 20.0, 3.0
     results = []
     load_at_start = [round(v, 2) for v in os.getloadavg()]
+    counts = [int(n) for n in args.sweep.split(",") if n] or [args.participants]
     for label in args.databases.split(","):
-        if label in ("sqlite", "sqlite-wal"):
-            results.append(run_one(label, "sqlite:///placeholder", args))
-        elif label == "postgresql" and args.postgres:
-            url = _postgres_database(args.postgres, "errp_bench")
-            if url is None:
-                continue
-            try:
-                results.append(run_one("postgresql", url, args))
-            finally:
-                _postgres_database(args.postgres, "errp_bench", drop_only=True)
+        for participants in counts:
+            args.participants = participants
+            if label in ("sqlite", "sqlite-rollback"):
+                results.append(run_one(label, "sqlite:///placeholder", args))
+            elif label == "postgresql" and args.postgres:
+                url = _postgres_database(args.postgres, "errp_bench")
+                if url is None:
+                    continue
+                try:
+                    results.append(run_one("postgresql", url, args))
+                finally:
+                    _postgres_database(args.postgres, "errp_bench", drop_only=True)
     for result in results:
         batches = result["server_ms"].get("records", {})
         client = result["client_ms"].get("records", {})
         steady = result["records_steady_server_ms"]
         print(
-            f"   {result['database']}: {result['moves_in_database']} moves stored, "
+            f"   {result['database']} x{result['participants']} "
+            f"({result['web_workers']} web): {result['moves_in_database']} moves stored, "
             f"lost {result['lost']}, duplicated {result['duplicated_in_database']}, "
             f"unacknowledged {result['unacknowledged']}; batches: server p99 "
             f"{batches.get('p99')} ms (after the arrivals {steady.get('p99')} ms), client p99 "
-            f"{client.get('p99')} ms, {result['requests_per_s']} requests/s"
+            f"{client.get('p99')} ms, {result['requests_per_s']} requests/s "
+            f"({result['records_requests_per_s']} records/s), late moves "
+            f"{result['moves_late_by_the_load_generator']}, load generator CPU "
+            f"{result['load_generator_cpu_share']:.0%}"
         )
     output = {
         "benchmark": "study_load",

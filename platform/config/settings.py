@@ -9,6 +9,11 @@ DATABASE_URL        e.g. ``postgres://user@127.0.0.1:5432/errp``; default SQLite
 REDIS_URL           broker, results and channel layer (default the private Redis of ``make run``,
                     ``redis://127.0.0.1:6390/0``).
 ERRP_VAR_DIR        run-time state folder (default ``<repo>/var``).
+ERRP_DB_POOL_SIZE   PostgreSQL: connections each web process keeps in its pool (Django's native
+                    psycopg pool; default 8; ``0`` opens a connection per request instead).
+                    The participant gate of each web process is sized to it. Celery workers
+                    and commands connect per use (a pool's threads do not survive a fork).
+ERRP_SQLITE_JOURNAL SQLite's journal mode (default ``WAL``; ``DELETE`` is SQLite's own default).
 ERRP_TRUSTED_PROXIES comma-separated proxy addresses / networks whose ``X-Forwarded-For`` names
                     the client for the rate limits (default none: the header is ignored).
 ERRP_BEHIND_TLS_PROXY ``1`` behind a TLS-terminating reverse proxy: secure cookies, HSTS
@@ -123,14 +128,38 @@ DATABASES = {
         conn_max_age=0,
     )
 }
+DB_POOL_SIZE = int(os.environ.get("ERRP_DB_POOL_SIZE", "8"))
+SQLITE_JOURNAL = os.environ.get("ERRP_SQLITE_JOURNAL", "WAL").upper()
+if SQLITE_JOURNAL not in ("WAL", "DELETE", "TRUNCATE", "PERSIST"):
+    raise ValueError(f"ERRP_SQLITE_JOURNAL={SQLITE_JOURNAL!r}: use WAL, DELETE, TRUNCATE, PERSIST")
 if DATABASES["default"]["ENGINE"] == "django.db.backends.sqlite3":
     # Web process and workers write concurrently: wait for the lock instead of failing. A
     # transaction takes the write lock when it begins (IMMEDIATE): a deferred one that reads,
     # then writes, fails at once with "database is locked" when another holds the lock
     # (SQLite cannot wait on a lock upgrade), which restarted long RL parts mid-run.
-    DATABASES["default"]["OPTIONS"] = {"timeout": 20, "transaction_mode": "IMMEDIATE"}
+    # WAL: readers never wait for the writer and a commit appends instead of rewriting the
+    # journal (the load benchmark's SQLite rows). synchronous stays FULL: an acknowledged
+    # participant record survives a power cut.
+    DATABASES["default"]["OPTIONS"] = {
+        "timeout": 20,
+        "transaction_mode": "IMMEDIATE",
+        "init_command": f"PRAGMA journal_mode={SQLITE_JOURNAL};",
+    }
     # A file, not memory, so that workers and Daphne started by tests share the test database.
     DATABASES["default"]["TEST"] = {"NAME": str(VAR_DIR / "test-errp.sqlite3")}
+elif (
+    DATABASES["default"]["ENGINE"] == "django.db.backends.postgresql"
+    and DB_POOL_SIZE > 0
+    and os.environ.get("ERRP_WEB_NAME")  # set by errp.processes.web_process
+):
+    # A request borrows an open connection instead of opening one (a new PostgreSQL backend
+    # per request cost more than the participant API's whole batch). The pool needs
+    # CONN_MAX_AGE 0; a request waits at most 10 s for a connection, then fails as busy.
+    DATABASES["default"].setdefault("OPTIONS", {})["pool"] = {
+        "min_size": 1,
+        "max_size": DB_POOL_SIZE,
+        "timeout": 10,
+    }
 DEFAULT_AUTO_FIELD = "django.db.models.BigAutoField"
 
 AUTH_PASSWORD_VALIDATORS = [
@@ -315,5 +344,10 @@ STUDIES_POOR_TIMING = {
     "max_late_onset_fraction": 0.02,  # moves painted a frame or more late
     "max_timer_resolution_ms": 1.0,  # coarse timers (no cross-origin isolation and clamping)
 }
-STUDIES_DB_CONCURRENCY = int(os.environ.get("ERRP_STUDY_DB_CONCURRENCY", "16"))
+# At most as many participant requests work at once as the pool has connections, so none of
+# them waits inside the pool (the gate answers 503 + Retry-After instead, which the page
+# handles); SQLite has one writer at a time whatever the number.
+STUDIES_DB_CONCURRENCY = int(
+    os.environ.get("ERRP_STUDY_DB_CONCURRENCY", str(DB_POOL_SIZE if DB_POOL_SIZE > 0 else 16))
+)
 STUDIES_DB_WAIT_S = 20.0

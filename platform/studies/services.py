@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from datetime import timedelta
 from decimal import ROUND_HALF_EVEN, Decimal
 
-from django.db import IntegrityError, transaction
+from django.db import IntegrityError, connection, transaction
 from django.db.models import Count, F, Q
 from django.utils import timezone
 
@@ -91,16 +91,48 @@ class Incomplete(Exception):
 
 
 def _lock_session(session_id: int) -> str:
-    """Lock a session row for this transaction and return its status.
+    """Lock a session row for this transaction and return its status, in one statement.
 
-    The lock is taken by a write (touching ``last_seen_at``), not ``SELECT ... FOR UPDATE``:
-    on PostgreSQL both lock the row, and on SQLite (which has no row locks) a transaction
-    that starts with a write takes the database's write lock at once and so waits its turn,
-    where one that read first would fail with "database is locked" when it tried to write
-    while another writer was committing.
+    The lock is taken by a write (touching ``last_seen_at``, ``RETURNING`` the status), not
+    ``SELECT ... FOR UPDATE``: on PostgreSQL both lock the row, and on SQLite (which has no
+    row locks) a transaction that starts with a write takes the database's write lock at once
+    and so waits its turn, where one that read first would fail with "database is locked"
+    when it tried to write while another writer was committing.
+
+    Raises
+    ------
+    StudySession.DoesNotExist
+        No session has this id.
     """
-    StudySession.objects.filter(pk=session_id).update(last_seen_at=timezone.now())
-    return StudySession.objects.filter(pk=session_id).values_list("status", flat=True).get()
+    table = StudySession._meta.db_table
+    seen = connection.ops.adapt_datetimefield_value(timezone.now())
+    with connection.cursor() as cursor:
+        cursor.execute(
+            f'UPDATE "{table}" SET "last_seen_at" = %s WHERE "id" = %s RETURNING "status"',
+            [seen, session_id],
+        )
+        row = cursor.fetchone()
+    if row is None:
+        raise StudySession.DoesNotExist(f"study session {session_id}")
+    return row[0]
+
+
+def _receipt_record(*, session_id: int, batch: int, records: int, stored: int) -> None:
+    """Log one delivery of a batch in one statement: a new :class:`BatchReceipt`, or a
+    re-delivery counted on the one held (``deliveries + 1``, what it newly stored added)."""
+    table = BatchReceipt._meta.db_table
+    now = connection.ops.adapt_datetimefield_value(timezone.now())
+    with connection.cursor() as cursor:
+        cursor.execute(
+            f'INSERT INTO "{table}" ("session_id", "batch", "records", "stored", "duplicates", '
+            '"deliveries", "first_received_at", "last_received_at") '
+            "VALUES (%s, %s, %s, %s, %s, 1, %s, %s) "
+            'ON CONFLICT ("session_id", "batch") DO UPDATE SET '
+            f'"deliveries" = "{table}"."deliveries" + 1, '
+            f'"stored" = "{table}"."stored" + excluded."stored", '
+            '"last_received_at" = excluded."last_received_at"',
+            [session_id, batch, records, stored, records - stored, now, now],
+        )
 
 
 # ------------------------------------------------------------------ consent and sessions
@@ -431,22 +463,7 @@ def records_ingest(*, session: StudySession, batch: int, records: list) -> Inges
     if new_timings:
         TimingReport.objects.bulk_create(new_timings, ignore_conflicts=True)
         _session_timing_update(session=session, new=new_timings)
-    redelivered = BatchReceipt.objects.filter(session=session, batch=batch).update(
-        deliveries=F("deliveries") + 1, stored=F("stored") + stored, last_received_at=timezone.now()
-    )
-    if not redelivered:
-        BatchReceipt.objects.bulk_create(
-            [
-                BatchReceipt(
-                    session=session,
-                    batch=batch,
-                    records=len(records),
-                    stored=stored,
-                    duplicates=len(records) - stored,
-                )
-            ],
-            ignore_conflicts=True,
-        )
+    _receipt_record(session_id=session.pk, batch=batch, records=len(records), stored=stored)
     return IngestResult(
         batch=batch,
         stored=stored,
