@@ -25,7 +25,7 @@ system-run:
 	@scripts/ensure-system-packages.sh redis-server:redis-server
 
 system-test:
-	@scripts/ensure-system-packages.sh redis-server:redis-server chromium:chromium
+	@scripts/ensure-system-packages.sh redis-server:redis-server chromium:chromium /usr/sbin/nginx:nginx openssl:openssl
 
 # --- the two commands ---------------------------------------------------------------------
 run: system-run $(STAMP)

@@ -80,12 +80,12 @@ SURVEY = {
 class Connection:
     """One keep-alive HTTP/1.1 connection (what a browser tab mostly uses for one origin)."""
 
-    def __init__(self, host: str, port: int) -> None:
-        self.host, self.port = host, port
+    def __init__(self, host: str, port: int, tls=None) -> None:
+        self.host, self.port, self.tls = host, port, tls
         self.reader = self.writer = None
 
     async def open(self) -> None:
-        self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
+        self.reader, self.writer = await asyncio.open_connection(self.host, self.port, ssl=self.tls)
 
     async def close(self) -> None:
         if self.writer is not None:
@@ -187,10 +187,12 @@ def percentiles(values: list[float]) -> dict:
 
 # ------------------------------------------------------------------ one participant
 class Participant:
-    def __init__(self, index: int, host: str, port: int, stats: Stats, rng: random.Random):
+    def __init__(
+        self, index: int, host: str, port: int, stats: Stats, rng: random.Random, tls=None
+    ) -> None:
         self.index, self.stats, self.rng = index, stats, rng
-        self.conn = Connection(host, port)
-        self.origin = f"http://{host}:{port}"
+        self.conn = Connection(host, port, tls)
+        self.origin = f"{'https' if tls else 'http'}://{host}:{port}"
         self.token = ""
         self.session = ""
         self.seq = 0
@@ -439,12 +441,14 @@ def _postgres_database(admin_url: str, name: str, *, drop_only: bool = False) ->
     return f"{base}/{name}"
 
 
-async def _load(port: int, n: int, duration: float, pace: float, ramp: float, seed: int):
+async def _load(port: int, n: int, duration: float, pace: float, ramp: float, seed: int, tls=None):
+    """Play ``n`` participants against ``127.0.0.1:port`` (over TLS with the ``ssl.SSLContext``
+    ``tls``: a reverse proxy in front); returns ``(participants, stats, elapsed_s, errors)``."""
     stats = Stats()
     stats.steady_after = ramp + 20.0  # every participant admitted and loaded a while ago
     rng = random.Random(seed)
     participants = [
-        Participant(i, "127.0.0.1", port, stats, random.Random(rng.random())) for i in range(n)
+        Participant(i, "127.0.0.1", port, stats, random.Random(rng.random()), tls) for i in range(n)
     ]
     started = time.monotonic()
     results = await asyncio.gather(

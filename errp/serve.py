@@ -8,6 +8,11 @@ database first and prints the URLs and a staff login. Ctrl-C (or SIGTERM) stops 
 by pid. A web process that dies is started again on its socket (connections wait in the
 socket meanwhile); if it keeps dying, or any other process dies, the others are stopped too
 and the command exits non-zero, saying which one and where its log is.
+
+On several machines (``deploy/README.md``), each host runs one role against the shared
+PostgreSQL and Redis named by ``DATABASE_URL`` and ``REDIS_URL``: ``--role web`` (the web
+processes only) behind the reverse proxy, ``--role worker`` (Celery workers only, ``--queues``)
+on compute hosts; the database is migrated once per release (``python manage.py migrate``).
 """
 
 from __future__ import annotations
@@ -72,6 +77,17 @@ def add_serve_parser(subparsers: argparse._SubParsersAction) -> None:
         "crowd study use every core",
     )  # fmt: skip
     parser.add_argument(
+        "--role", choices=("all", "web", "worker"), default="all",
+        help="all (default): everything on this machine, with a private Redis; web: only the "
+        "web processes, worker: only Celery workers, both against the REDIS_URL and "
+        "DATABASE_URL of the environment (several machines, deploy/README.md)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--queues", default=None,
+        help="--role worker: comma-separated queues, a worker for each (default every job "
+        "queue: default,rl)",
+    )  # fmt: skip
+    parser.add_argument(
         "--no-worker", action="store_true", help="do not start a Celery worker on this machine"
     )
     parser.add_argument(
@@ -96,7 +112,7 @@ def _manage(*args: str, env: dict[str, str]) -> str:
 
 MANAGED = ("redis", "worker", "worker-rl")
 """The fixed processes ``errp serve`` starts (pid files ``var/<name>.pid``); the web
-processes are ``web-1`` ... ``web-N`` (:func:`web_names`)."""
+processes are ``web-1`` ... ``web-N`` (:func:`left_behind`)."""
 WEB_RESTARTS = 5
 """A web process may die and be started again this often in :data:`WEB_RESTART_WINDOW_S`
 seconds before ``errp serve`` gives up (a crash loop is a bug to read about, not to hide)."""
@@ -111,9 +127,11 @@ def default_web_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def web_names(run_dir: Path) -> tuple[str, ...]:
-    """The web processes an earlier run left pid files for (``web.pid``, ``web-<n>.pid``)."""
-    return tuple(sorted(p.stem for p in run_dir.glob("web*.pid")))
+def left_behind(run_dir: Path) -> tuple[str, ...]:
+    """The web processes and workers an earlier run left pid files for (``web-<n>.pid``,
+    ``worker-<queue>.pid``, ...): their number depends on the options of that run."""
+    names = {p.stem for pattern in ("web*.pid", "worker*.pid") for p in run_dir.glob(pattern)}
+    return tuple(sorted(names - set(MANAGED)))
 
 
 def _take_over_run_dir(run_dir: Path) -> int | None:
@@ -134,7 +152,7 @@ def _take_over_run_dir(run_dir: Path) -> int | None:
             "terminal, or kill %d)", other, run_dir, other,
         )  # fmt: skip
         return 1
-    for line in stop_stale(run_dir, MANAGED + web_names(run_dir)):
+    for line in stop_stale(run_dir, MANAGED + left_behind(run_dir)):
         print(f"Stopped {line}, left running by an earlier 'errp serve'.", flush=True)
     supervisor.write_text(f"{os.getpid()}\n")
     return None
@@ -144,11 +162,23 @@ def serve(args: argparse.Namespace) -> int:
     if args.web_workers < 1:
         logger.error("--web-workers must be at least 1 (got %d)", args.web_workers)
         return 2
+    shared = args.role != "all"
+    if shared and not (os.environ.get("REDIS_URL") and os.environ.get("DATABASE_URL")):
+        logger.error(
+            "--role %s needs the shared REDIS_URL and DATABASE_URL in the environment "
+            "(every host of the platform uses the same two)", args.role,
+        )  # fmt: skip
+        return 2
     run_dir = var_dir()
     refused = _take_over_run_dir(run_dir)
     if refused is not None:
         return refused
-    for port, what in ((args.port, "web server"), (args.redis_port, "private Redis")):
+    ports = []
+    if args.role in ("all", "web"):
+        ports.append((args.port, "web server"))
+    if args.role == "all":
+        ports.append((args.redis_port, "private Redis"))
+    for port, what in ports:
         if port_is_open(port):
             logger.error(
                 "port %d (for the %s) is already in use on 127.0.0.1: is another 'make run' "
@@ -158,12 +188,15 @@ def serve(args: argparse.Namespace) -> int:
             )
             return 1
 
-    env = platform_env({"REDIS_URL": f"redis://127.0.0.1:{args.redis_port}/0"})
+    env = platform_env(None if shared else {"REDIS_URL": f"redis://127.0.0.1:{args.redis_port}/0"})
     database = env.get("DATABASE_URL") or f"sqlite:///{run_dir / 'errp.sqlite3'}"
     print(f"ErrP Lab: database {database.split('@')[-1]}, state in {run_dir}", flush=True)
-    print("Migrating the database ...", flush=True)
-    _manage("migrate", "--noinput", env=env)
-    login = _manage("ensure_staff", env=env).strip()
+    if shared:
+        login = "staff login     (as set up on the shared database)"
+    else:
+        print("Migrating the database ...", flush=True)
+        _manage("migrate", "--noinput", env=env)
+        login = _manage("ensure_staff", env=env).strip()
 
     processes: list[ManagedProcess] = []
     sockets: list = []
@@ -183,8 +216,17 @@ def serve(args: argparse.Namespace) -> int:
     for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
         signal.signal(signum, on_signal)
     try:
-        processes.append(redis_process(args.redis_port, run_dir).start())
-        if not args.no_worker:
+        if not shared:
+            processes.append(redis_process(args.redis_port, run_dir).start())
+        if args.role == "worker" and args.queues:
+            for queue in args.queues.split(","):
+                processes.append(
+                    worker_process(
+                        run_dir, env, name=f"worker-{queue}", queues=queue,
+                        concurrency=int(os.environ.get("ERRP_WORKER_CONCURRENCY", "2")),
+                    ).start(timeout=90)
+                )  # fmt: skip
+        elif args.role in ("all", "worker") and not args.no_worker:
             # One worker per queue, so a long RL sweep or reproduction (queue rl) never
             # starves decoder jobs (queue default). Two pool processes on default: a long
             # decoder job still leaves one for short tasks (the health round trip). Add
@@ -202,30 +244,41 @@ def serve(args: argparse.Namespace) -> int:
                     run_dir, env, name="worker-rl", queues=rl_queue, concurrency=rl_concurrency
                 ).start(timeout=90)
             )
-        sockets.extend(listening_sockets(args.host, args.port, args.web_workers))
+        if args.role in ("all", "web"):
+            sockets.extend(listening_sockets(args.host, args.port, args.web_workers))
         for number, sock in enumerate(sockets, start=1):
             web = web_process(
                 args.port, run_dir, env, name=f"web-{number}", host=args.host, listening=sock
             )
             processes.append(web.start(timeout=60))
         demo = (
-            _manage("seed_demo_lab", env=env).strip() if not args.no_demo else "demo lab      off"
+            _manage("seed_demo_lab", env=env).strip()
+            if not (args.no_demo or shared)
+            else "demo lab      off"
         )
         base = f"http://127.0.0.1:{args.port}"
-        print(
-            "\nErrP Lab is running:\n"
-            f"  home            {base}/\n"
-            f"  study demo      {base}/study/demo/\n"
-            f"  dashboards      {base}/dashboards/  (staff)\n"
-            f"  admin           {base}/admin/\n"
-            f"  health          {base}/healthz\n"
-            f"  {login}\n"
-            f"  {demo}\n"
-            f"  web processes   {args.web_workers} on port {args.port}\n"
-            f"  logs            {run_dir}/{{redis,worker,worker-rl,web-N}}.log\n"
-            "Press Ctrl-C to stop.",
-            flush=True,
-        )
+        if args.role == "worker":
+            names = ", ".join(p.name for p in processes)
+            print(
+                f"\nErrP Lab workers are running: {names}\n  logs            {run_dir}\n"
+                "Press Ctrl-C to stop.",
+                flush=True,
+            )
+        else:
+            print(
+                "\nErrP Lab is running:\n"
+                f"  home            {base}/\n"
+                f"  study demo      {base}/study/demo/\n"
+                f"  dashboards      {base}/dashboards/  (staff)\n"
+                f"  admin           {base}/admin/\n"
+                f"  health          {base}/healthz\n"
+                f"  {login}\n"
+                f"  {demo}\n"
+                f"  web processes   {args.web_workers} on port {args.port}\n"
+                f"  logs            {run_dir}/{{redis,worker,worker-rl,web-N}}.log\n"
+                "Press Ctrl-C to stop.",
+                flush=True,
+            )
         while True:
             for process in processes:
                 if not process.alive() and process.name.startswith("web-"):

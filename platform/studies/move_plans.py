@@ -75,8 +75,20 @@ def validate_maze(maze: dict) -> dict:
     return {"layout": list(layout), "start": list(cells[0]), "target": list(cells[1])}
 
 
+def _maze_env(maze: dict, max_moves: int):
+    import games
+
+    return games.make(
+        "maze",
+        layout=tuple(maze["layout"]),
+        start=tuple(maze["start"]),
+        target=tuple(maze["target"]),
+        max_episode_steps=int(max_moves),
+    )
+
+
 def trial_moves(
-    maze: dict, *, p_correct: float, max_moves: int, seed: Sequence[int] | int
+    maze: dict, *, p_correct: float, max_moves: int, seed: Sequence[int] | int, env=None
 ) -> list[dict]:
     """The agent's moves in one trial: one episode of the maze from the start cell.
 
@@ -94,22 +106,20 @@ def trial_moves(
     seed : int or sequence of int
         Entropy for :class:`numpy.random.SeedSequence` (e.g. ``[session_seed, instance,
         trial]``).
+    env : gymnasium.Env or None
+        A maze env made for ``maze`` and ``max_moves`` to reuse (it is reset with the trial's
+        seed; building one costs more than the episode); a new one when None.
 
     Returns
     -------
     moves : list of dict
         ``{"action", "from": [r, c], "to": [r, c], "outcome"}``; ``from == to`` is a wall bump.
     """
-    import games
     from games.observed_agent import iter_observation
 
-    env = games.make(
-        "maze",
-        layout=tuple(maze["layout"]),
-        start=tuple(maze["start"]),
-        target=tuple(maze["target"]),
-        max_episode_steps=int(max_moves),
-    )
+    own_env = env is None
+    if own_env:
+        env = _maze_env(maze, max_moves)
     entropy = [int(seed)] if isinstance(seed, int) else [int(v) for v in seed]
     agent_seed = int(np.random.SeedSequence(entropy).generate_state(1, dtype=np.uint64)[0] >> 1)
     moves: list[dict] = []
@@ -127,7 +137,8 @@ def trial_moves(
                 }
             )
     finally:
-        env.close()
+        if own_env:
+            env.close()
     return moves
 
 
@@ -156,14 +167,22 @@ def session_plan(
         else []
     )
     instances = []
-    for position, interval_index in enumerate(order):
-        trials = [
-            trial_moves(
-                maze, p_correct=p_correct, max_moves=max_moves, seed=[seed, position, trial]
-            )
-            for trial in range(int(trials_per_instance))
-        ]
-        instances.append({"interval_s": float(intervals_s[interval_index]), "trials": trials})
+    env = _maze_env(maze, max_moves)  # one for every trial: a plan per consent, on the hot path
+    try:
+        for position, interval_index in enumerate(order):
+            trials = [
+                trial_moves(
+                    maze,
+                    p_correct=p_correct,
+                    max_moves=max_moves,
+                    seed=[seed, position, trial],
+                    env=env,
+                )  # fmt: skip
+                for trial in range(int(trials_per_instance))
+            ]
+            instances.append({"interval_s": float(intervals_s[interval_index]), "trials": trials})
+    finally:
+        env.close()
     return {"practice": practice, "instances": instances}
 
 
