@@ -65,6 +65,15 @@ FLUSH_COUNT = 10  # frontend/static/studies/store.js
 FLUSH_S = 5.0
 RESEND_FRACTION = 0.05
 SLUG = "load"
+ENV_REPORT = {
+    "type": "env", "user_agent": "Mozilla/5.0 (X11; Linux x86_64) Chrome/131.0 bench",
+    "browser": "Chrome 131", "os": "Linux", "coi": True, "timer_res_ms": 0.005,
+    "refresh_hz": 60.0, "screen_w": 1920, "screen_h": 1080, "dpr": 1,
+}  # fmt: skip
+FRAME_FIGURES = {
+    "mean": 16.67, "sd": 0.4, "median": 16.67, "p95": 17.1, "max": 20.0, "dropped": 0,
+    "late_onsets": 0, "hidden": 0,
+}  # fmt: skip
 SURVEY = {
     "comfort": 4,
     "able_all": False,
@@ -318,6 +327,7 @@ class Participant:
             ]
             shown = 0
             finished_plan = True
+            self.record(dict(ENV_REPORT))  # what the page sends once loaded
             for instance, trial, n_moves in units:
                 for move in range(n_moves):
                     due = start + shown * pace
@@ -349,6 +359,10 @@ class Participant:
                             "interrupted": False,
                         }
                     )
+                # The page's frame report at the end of each trial (60 Hz, clean).
+                frames = max(1, int(n_moves * pace * 60))
+                self.record({"type": "frames", "scope": "instance", "instance": instance,
+                             "trial": trial, "frames": frames, **FRAME_FIGURES})  # fmt: skip
                 if not finished_plan:
                     break
             if finished_plan:
@@ -460,6 +474,17 @@ async def _load(port: int, n: int, duration: float, pace: float, ramp: float, se
     return participants, stats, elapsed, errors
 
 
+def _process_cpu_s(pids: list[int]) -> float:
+    """User + system CPU seconds the processes ``pids`` used so far (Linux /proc)."""
+    ticks = os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    for pid in pids:
+        with contextlib.suppress(FileNotFoundError, IndexError, ValueError):
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / ticks
+    return total
+
+
 def _own_cpu_s() -> float:
     import resource
 
@@ -502,11 +527,12 @@ def run_one(label: str, database_url: str, args) -> dict:
             f"== {label}: {args.participants} participants, {args.duration:.0f} s at "
             f"{args.pace} s, {args.web_workers} web processes"
         )
-        cpu_before = _own_cpu_s()
+        cpu_before, web_cpu_before = _own_cpu_s(), _process_cpu_s([w.pid for w in webs])
         participants, stats, elapsed, errors = asyncio.run(
             _load(web_port, args.participants, args.duration, args.pace, args.ramp, args.seed)
         )
         load_generator_cpu = (_own_cpu_s() - cpu_before) / elapsed / (os.cpu_count() or 1)
+        web_cpu = _process_cpu_s([w.pid for w in webs]) - web_cpu_before
     finally:
         for web in webs:
             web.stop()
@@ -551,6 +577,10 @@ def run_one(label: str, database_url: str, args) -> dict:
         "requests_per_s": round(sum(len(v) for v in stats.client.values()) / elapsed, 1),
         "records_requests_per_s": round(len(stats.client.get("records", [])) / elapsed, 1),
         "load_generator_cpu_share": round(load_generator_cpu, 3),
+        "web_cpu_share": round(web_cpu / elapsed / (os.cpu_count() or 1), 3),
+        "web_cpu_ms_per_request": round(
+            1000 * web_cpu / max(1, sum(len(v) for v in stats.client.values())), 2
+        ),
     }
     if args.keep:
         print(f"   kept {work}")
@@ -621,7 +651,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{client.get('p99')} ms, {result['requests_per_s']} requests/s "
             f"({result['records_requests_per_s']} records/s), late moves "
             f"{result['moves_late_by_the_load_generator']}, load generator CPU "
-            f"{result['load_generator_cpu_share']:.0%}"
+            f"{result['load_generator_cpu_share']:.0%}, web CPU {result['web_cpu_share']:.0%} "
+            f"({result['web_cpu_ms_per_request']} ms a request)"
         )
     output = {
         "benchmark": "study_load",

@@ -107,7 +107,7 @@ def _render(conf: str, values: dict[str, str]) -> str:
     for name, value in values.items():
         conf = conf.replace(f"@@{name}@@", value)
     left = re.findall(r"@@[A-Z_]+@@", conf)
-    assert not left, f"deploy/nginx/errp-lab.conf has placeholders the README does not list: {left}"
+    assert not left, f"deploy/nginx/errp-lab.conf has placeholders this test does not fill: {left}"
     return conf
 
 
@@ -236,17 +236,19 @@ def test_static_files_are_served_by_nginx_not_the_web_processes(deployment):
 def test_a_websocket_upgrades_through_the_proxy(deployment):
     key = base64.b64encode(os.urandom(16)).decode()
     port = deployment["https_port"]
-    with socket.create_connection(("127.0.0.1", port), timeout=10) as raw:
-        with deployment["tls"].wrap_socket(raw, server_hostname="127.0.0.1") as sock:
-            sock.sendall(
-                (
-                    f"GET /ws/clock/ HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
-                    f"Origin: https://127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
-                    f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
-                    "Sec-WebSocket-Version: 13\r\n\r\n"
-                ).encode()
-            )
-            head = sock.recv(4096).decode("latin-1")
+    with (
+        socket.create_connection(("127.0.0.1", port), timeout=10) as raw,
+        deployment["tls"].wrap_socket(raw, server_hostname="127.0.0.1") as sock,
+    ):
+        sock.sendall(
+            (
+                f"GET /ws/clock/ HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
+                f"Origin: https://127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+                f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+                "Sec-WebSocket-Version: 13\r\n\r\n"
+            ).encode()
+        )
+        head = sock.recv(4096).decode("latin-1")
     assert head.startswith("HTTP/1.1 101"), head
 
 
