@@ -55,7 +55,7 @@ def _bearer(request) -> str:
     return token.strip() if scheme.lower() == "bearer" else ""
 
 
-def _authorise(request, slug: str) -> StudySession | JsonResponse:
+def _authorise(request, slug: str, *, with_plan: bool = True) -> StudySession | JsonResponse:
     token = _bearer(request)
     if not token:
         return error(401, "no_token", "send the session token as 'Authorization: Bearer ...'")
@@ -66,7 +66,7 @@ def _authorise(request, slug: str) -> StudySession | JsonResponse:
         )
         response["Retry-After"] = str(verdict.retry_after)
         return response
-    session = selectors.session_for_token_in(slug=slug, token=token)
+    session = selectors.session_for_token_in(slug=slug, token=token, with_plan=with_plan)
     if session is None:
         return error(401, "unknown_token", "this token opens no session of this study")
     return session
@@ -102,7 +102,7 @@ def session_view(request, slug: str):
 @server_timing
 @db_gate(json=True)
 def records_view(request, slug: str):
-    session = _authorise(request, slug)
+    session = _authorise(request, slug, with_plan=False)  # the plan: selectors.plan_index
     if isinstance(session, JsonResponse):
         return session
     length = int(request.headers.get("Content-Length") or 0)

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from collections import defaultdict
+import threading
+from collections import OrderedDict, defaultdict
 from collections.abc import Iterator
+from dataclasses import dataclass
 from datetime import timedelta
 from urllib.parse import quote
 
@@ -46,15 +48,87 @@ def session_for_token(*, study: Study, token: str) -> StudySession | None:
     )
 
 
-def session_for_token_in(*, slug: str, token: str) -> StudySession | None:
-    """:func:`session_for_token` by the study's slug, in one query (the API's hot path)."""
+def session_for_token_in(*, slug: str, token: str, with_plan: bool = True) -> StudySession | None:
+    """:func:`session_for_token` by the study's slug, in one query (the API's hot path).
+
+    ``with_plan=False`` leaves the plan (every move, the session's largest field) unread:
+    the records path reads it through :func:`plan_index` instead, decoded once per process.
+    """
     if not token or len(token) > 200:
         return None
-    return (
-        StudySession.objects.select_related("study", "participant")
-        .filter(study__slug=slug, token_hash=token_hash(token))
-        .first()
-    )
+    sessions = StudySession.objects.select_related("study", "participant")
+    if not with_plan:
+        sessions = sessions.defer("plan")
+    return sessions.filter(study__slug=slug, token_hash=token_hash(token)).first()
+
+
+Move = tuple[int, str]
+"""A planned move as the records path needs it: ``(action, outcome)``."""
+
+
+@dataclass(frozen=True)
+class PlanIndex:
+    """A session's plan as the records path reads it: per move only its action and outcome,
+    as tuples (a tenth of the decoded plan's memory), with the intervals.
+
+    Attributes
+    ----------
+    practice : tuple of Move
+    practice_interval_s : float
+    instances : tuple of (interval_s, tuple of trials, each a tuple of Move)
+    """
+
+    practice: tuple[Move, ...]
+    practice_interval_s: float
+    instances: tuple[tuple[float, tuple[tuple[Move, ...], ...]], ...]
+
+    @classmethod
+    def of(cls, plan: dict, practice_interval_s: float) -> PlanIndex:
+        def moves(items: list[dict]) -> tuple[Move, ...]:
+            return tuple((int(m["action"]), str(m["outcome"])) for m in items)
+
+        return cls(
+            practice=moves(plan["practice"]),
+            practice_interval_s=float(practice_interval_s),
+            instances=tuple(
+                (float(i["interval_s"]), tuple(moves(t) for t in i["trials"]))
+                for i in plan["instances"]
+            ),
+        )
+
+    @property
+    def trials(self) -> int:
+        return sum(len(trials) for _, trials in self.instances)
+
+
+PLAN_CACHE_SIZE = 4096
+"""Sessions whose plan index a process keeps (about 20 kB each for 240 moves)."""
+_plans: OrderedDict = OrderedDict()
+_plans_lock = threading.Lock()
+
+
+def plan_index(session: StudySession) -> PlanIndex:
+    """The :class:`PlanIndex` of ``session``, from this process's cache when it holds it.
+
+    A plan never changes once the session is created, so the cache (by the session's random
+    ``public_id``, least recently used out first) is never stale.
+    """
+    key = session.public_id
+    with _plans_lock:
+        index = _plans.get(key)
+        if index is not None:
+            _plans.move_to_end(key)
+            return index
+    if "plan" in session.get_deferred_fields():
+        plan = StudySession.objects.filter(pk=session.pk).values_list("plan", flat=True).get()
+    else:
+        plan = session.plan
+    index = PlanIndex.of(plan, session.study.practice_interval_s)
+    with _plans_lock:
+        _plans[key] = index
+        while len(_plans) > PLAN_CACHE_SIZE:
+            _plans.popitem(last=False)
+    return index
 
 
 def session_of_participant(*, study: Study, key: str) -> StudySession | None:

@@ -40,6 +40,7 @@ from studies.models import (
 )
 from studies.move_plans import session_plan
 from studies.plausibility import implausible_reasons
+from studies.selectors import PlanIndex, plan_index
 from studies.validation import (
     MoveRecord,
     PayloadError,
@@ -313,15 +314,15 @@ def _latency(onset: float, response_ts: float | None) -> Decimal | None:
     return Decimal(repr(response_ts - onset)).quantize(LATENCY_STEP, rounding=ROUND_HALF_EVEN)
 
 
-def _planned_move(session: StudySession, record: MoveRecord, field_name: str) -> tuple:
-    plan = session.plan
+def _planned_move(plan: PlanIndex, record: MoveRecord, field_name: str) -> tuple:
+    """``(action, outcome, interval_s)`` of the planned move ``record`` reports."""
     try:
         if record.phase == MoveEvent.Phase.PRACTICE:
             if record.instance != 0 or record.trial != 0:
                 raise PayloadError(f"{field_name}.trial", "practice has one trial, instance 0")
-            return plan["practice"][record.move], session.study.practice_interval_s
-        instance = plan["instances"][record.instance]
-        return instance["trials"][record.trial][record.move], instance["interval_s"]
+            return (*plan.practice[record.move], plan.practice_interval_s)
+        interval, trials = plan.instances[record.instance]
+        return (*trials[record.trial][record.move], interval)
     except IndexError:
         raise PayloadError(f"{field_name}.move", "is not a move of this session's plan") from None
 
@@ -394,13 +395,14 @@ def records_ingest(*, session: StudySession, batch: int, records: list) -> Inges
         New moves or surveys for a completed session.
     """
     status = _lock_session(session.pk)
+    plan = plan_index(session)
     held_seqs, held_moves, held_surveys = _held(session, records)
     new_moves, new_surveys, new_timings = [], [], []
     for index, record in enumerate(records):
         f = f"records[{index}]"
         if isinstance(record, MoveRecord):
             natural = (record.phase, record.instance, record.trial, record.move)
-            planned, interval = _planned_move(session, record, f)
+            action, outcome, interval = _planned_move(plan, record, f)
             if record.seq in held_seqs or natural in held_moves:
                 continue
             held_moves.add(natural)
@@ -413,9 +415,9 @@ def records_ingest(*, session: StudySession, batch: int, records: list) -> Inges
                     interval_s=interval,
                     trial=record.trial,
                     move=record.move,
-                    action=planned["action"],
-                    outcome=planned["outcome"],
-                    correct=planned["outcome"] == "correct",
+                    action=action,
+                    outcome=outcome,
+                    correct=outcome == "correct",
                     onset_ms=record.onset,
                     scheduled_ms=record.scheduled,
                     time_origin_ms=record.origin,
@@ -440,7 +442,7 @@ def records_ingest(*, session: StudySession, batch: int, records: list) -> Inges
                     session=session,
                     seq=record.seq,
                     instance=record.instance,
-                    interval_s=session.plan["instances"][record.instance]["interval_s"],
+                    interval_s=plan.instances[record.instance][0],
                     answers=answers,
                 )
             )
@@ -476,8 +478,7 @@ def timing_report_budget(session: StudySession) -> int:
     """Most timing reports a session may store: an environment report per page load and a
     frame report per trial and part of a trial (a pause splits one), generously; a page
     that sends more is not the study's page (a flood would slow every participant)."""
-    trials = sum(len(instance["trials"]) for instance in session.plan["instances"])
-    return 4 * (trials + 2) + 32
+    return 4 * (plan_index(session).trials + 2) + 32
 
 
 def _check_timing_budget(session: StudySession, adding: int) -> None:
