@@ -26,7 +26,9 @@ The CPU share of the load generator (its own process, user + system time over th
 time and the cores) is reported beside the figures: on one machine it competes with the
 server.
 
-Writes ``benchmarks/results/study_load.json``.
+Writes ``benchmarks/results/study_load.json`` (or ``--output``). Each result carries the web
+processes' CPU (share of the machine, and milliseconds per request) beside the load
+generator's, from ``/proc``.
 """
 
 from __future__ import annotations

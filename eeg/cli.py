@@ -24,6 +24,7 @@ Examples::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import sys
@@ -36,16 +37,21 @@ __all__ = ["add_decode_parser", "add_simulate_parser", "main"]
 logger = logging.getLogger(__name__)
 
 
+JSON_HELP = "print the result as JSON on stdout (and nothing else there)"
+QUIET_HELP = "no progress bar"
+
+
 class CLIError(Exception):
     """Bad input; the message is printed and the exit code is 2."""
 
 
 def _emit(args, payload, text: str) -> None:
+    out = getattr(args, "result_stream", None) or sys.stdout
     if getattr(args, "json", False):
-        json.dump(payload, sys.stdout, indent=1, allow_nan=False, default=_json_default)
-        sys.stdout.write("\n")
+        json.dump(payload, out, indent=1, allow_nan=False, default=_json_default)
+        out.write("\n")
     else:
-        sys.stdout.write(text.rstrip("\n") + "\n")
+        out.write(text.rstrip("\n") + "\n")
 
 
 def _json_default(o):
@@ -69,9 +75,17 @@ def _run(handler):
         from eeg.models import ModelError
         from eeg.preprocessing import PreprocessingError
 
+        # With --json, stdout carries the JSON and nothing else: whatever a reader prints
+        # there (MNE's "Finding 'sfreq' from header file", for one) goes to stderr.
+        args.result_stream = sys.stdout
+        quiet_stdout = (
+            contextlib.redirect_stdout(sys.stderr)
+            if getattr(args, "json", False)
+            else contextlib.nullcontext()
+        )
         try:
             # many tiny matrices: BLAS threads only add overhead (measured 4x on 2 cores)
-            with threadpool_limits(limits=1, user_api="blas"):
+            with threadpool_limits(limits=1, user_api="blas"), quiet_stdout:
                 return handler(args)
         except (CLIError, RecordingError, MarkerError, PreprocessingError, ModelError) as exc:
             sys.stderr.write(f"errp: error: {exc}\n")
@@ -236,11 +250,13 @@ def add_decode_parser(subparsers) -> argparse.ArgumentParser:
     p.set_defaults(func=_run(_decode_usage(p)))
 
     cv = sub.add_parser("cv", help="k-fold cross-validation within each file")
-    cv.add_argument("files", nargs="+", type=Path)
-    cv.add_argument("--folds", type=int, default=10)
-    cv.add_argument("--seed", type=int, default=0)
-    cv.add_argument("--json", action="store_true")
-    cv.add_argument("--quiet", action="store_true")
+    cv.add_argument("files", nargs="+", type=Path, help="session files, each one subject x game")
+    cv.add_argument(
+        "--folds", type=int, default=10, help="folds of the cross-validation (default 10)"
+    )
+    cv.add_argument("--seed", type=int, default=0, help="seed of the fold split (default 0)")
+    cv.add_argument("--json", action="store_true", help=JSON_HELP)
+    cv.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     _reader_args(cv)
     _decoder_args(cv)
     cv.set_defaults(func=_run(decode_cv_handler))
@@ -248,28 +264,33 @@ def add_decode_parser(subparsers) -> argparse.ArgumentParser:
     zs = sub.add_parser(
         "zeroshot", help="train on some files (one game), test on others (another game)"
     )
-    zs.add_argument("--train", nargs="+", type=Path, required=True)
-    zs.add_argument("--test", nargs="+", type=Path, required=True)
-    zs.add_argument("--json", action="store_true")
-    zs.add_argument("--quiet", action="store_true")
+    zs.add_argument(
+        "--train", nargs="+", type=Path, required=True, help="session files to train on"
+    )
+    zs.add_argument(
+        "--test", nargs="+", type=Path, required=True,
+        help="session files to test on (the same subject in another game: zero-shot)",
+    )  # fmt: skip
+    zs.add_argument("--json", action="store_true", help=JSON_HELP)
+    zs.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     _reader_args(zs)
     _decoder_args(zs)
     zs.set_defaults(func=_run(decode_zeroshot_handler))
 
     fit = sub.add_parser("fit", help="fit a decoder on files and save it")
-    fit.add_argument("files", nargs="+", type=Path)
+    fit.add_argument("files", nargs="+", type=Path, help="session files to fit on")
     fit.add_argument("--out", type=Path, required=True, help="model file (e.g. s01.errp.npz)")
-    fit.add_argument("--json", action="store_true")
-    fit.add_argument("--quiet", action="store_true")
+    fit.add_argument("--json", action="store_true", help=JSON_HELP)
+    fit.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     _reader_args(fit)
     _decoder_args(fit)
     fit.set_defaults(func=_run(decode_fit_handler))
 
     ap = sub.add_parser("apply", help="label the SAPs of files with a saved decoder")
-    ap.add_argument("model", type=Path)
-    ap.add_argument("files", nargs="+", type=Path)
-    ap.add_argument("--json", action="store_true")
-    ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("model", type=Path, help="a model file written by 'errp decode fit'")
+    ap.add_argument("files", nargs="+", type=Path, help="session files to label")
+    ap.add_argument("--json", action="store_true", help=JSON_HELP)
+    ap.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     _reader_args(ap)
     ap.set_defaults(func=_run(decode_apply_handler))
     return p

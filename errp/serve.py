@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 from errp.paths import REPO_ROOT, var_dir
+from errp.subcommands import plain_text
 from errp.processes import (
     ManagedProcess,
     ProcessError,
@@ -51,7 +52,7 @@ def add_serve_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "serve",
         help="run the platform: private Redis + Celery workers + Daphne (make run)",
-        description=__doc__,
+        description=plain_text(__doc__),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument(

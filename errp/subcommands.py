@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 from collections.abc import Sequence
 
 Subcommand = tuple[str, str, str]
@@ -24,3 +25,10 @@ def add_subcommands(subparsers: argparse._SubParsersAction, table: Sequence[Subc
         if adder is None:
             raise ImportError(f"{module_name} has no {adder_name}() for the subcommand {name!r}")
         adder(subparsers)
+
+
+def plain_text(docstring: str) -> str:
+    """A module docstring as ``--help`` shows it: reStructuredText's ````literal```` and
+    ``:role:`name``` markup written as plain text (``'literal'``, ``name``)."""
+    text = re.sub(r":[a-z]+:`~?([^`]+)`", r"\1", docstring)
+    return re.sub(r"``([^`]+)``", r"'\1'", text).strip()

@@ -140,6 +140,9 @@ if DATABASES["default"]["ENGINE"] == "django.db.backends.sqlite3":
     # WAL: readers never wait for the writer and a commit appends instead of rewriting the
     # journal (the load benchmark's SQLite rows). synchronous stays FULL: an acknowledged
     # participant record survives a power cut.
+    # core.sqlite_backend: Django's, with transactions taking turns through a flock (one
+    # writer across every process of this machine, without the busy handler's sleeps).
+    DATABASES["default"]["ENGINE"] = "core.sqlite_backend"
     DATABASES["default"]["OPTIONS"] = {
         "timeout": 20,
         "transaction_mode": "IMMEDIATE",

@@ -7,19 +7,10 @@ participant pages and API therefore pass through one gate per web process: at mo
 ``settings.STUDIES_DB_CONCURRENCY`` of them work at a time, the rest wait their turn (up to
 ``STUDIES_DB_WAIT_S``). A database that is still overloaded answers 503 with ``Retry-After``,
 which the study page treats like an outage: it keeps the records and sends them again.
-
-On SQLite every participant request writes (a touch of the session at least), and SQLite has
-one writer at a time. Web processes that meet at its lock wait in SQLite's busy handler,
-which polls with sleeps of up to 100 ms: at a crowd's pace that, not the work, made the
-latency (seconds at 200 participants over two processes). So on SQLite the gate is also one
-writer across the processes of this machine: an exclusive ``flock`` on a file beside the
-database, which the kernel hands to the next waiter the moment it is released.
 """
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
 import logging
 import threading
 from functools import wraps
@@ -39,33 +30,6 @@ def participant_gate() -> threading.BoundedSemaphore:
         if size not in _gates:
             _gates[size] = threading.BoundedSemaphore(size)
         return _gates[size]
-
-
-_writer_lock = threading.Lock()
-_writer_files: dict[str, object] = {}
-
-
-@contextlib.contextmanager
-def sqlite_writer_turn():
-    """On SQLite: hold the machine-wide writer turn (this process's lock, then the ``flock``
-    shared by every process on the database file); elsewhere nothing."""
-    from django.db import connection
-
-    if connection.vendor != "sqlite" or str(connection.settings_dict["NAME"]).startswith(
-        (":memory:", "file:")
-    ):
-        yield
-        return
-    path = f"{connection.settings_dict['NAME']}.writer-turn"
-    with _writer_lock:
-        handle = _writer_files.get(path)
-        if handle is None:
-            handle = _writer_files[path] = open(path, "a+b")  # noqa: SIM115 - kept open
-        fcntl.flock(handle.fileno(), fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
 
 
 def _busy(request, json: bool, detail: str):
@@ -92,8 +56,7 @@ def db_gate(*, json: bool):
             if not gate.acquire(timeout=float(settings.STUDIES_DB_WAIT_S)):
                 return _busy(request, json, "too many requests at once; retry shortly")
             try:
-                with sqlite_writer_turn():
-                    return view(request, *args, **kwargs)
+                return view(request, *args, **kwargs)
             except (OperationalError, InterfaceError) as error:
                 logger.warning("database busy in %s: %s", request.path, error)
                 return _busy(request, json, "the database is busy; retry shortly")

@@ -98,3 +98,44 @@ def test_bad_input_says_file_and_problem(tmp_path, simulated, capsys):
     assert code == 2 and "choose one of" in err
     code, _, err = run(["decode", "cv", str(simulated[0]), "--folds", "1"], capsys)
     assert code == 2 and "--folds" in err
+
+
+def test_json_output_is_json_only_whatever_a_reader_prints(tmp_path, capsys):
+    """MNE's BrainVision reader prints to stdout; with --json that goes to stderr."""
+    import mne
+
+    code, out, _ = run(["simulate", "--out", str(tmp_path), "--games", "maze", "--subjects", "1",
+                        "--n-actions", "120", "--format", "brainvision", "--json", "--quiet"],
+                       capsys)  # fmt: skip
+    assert code == 0
+    vhdr = json.loads(out)["files"][0]["path"]
+    previous = mne.set_log_level("INFO", return_old_level=True)  # the reader then talks
+    try:
+        code, out, err = run(["decode", "cv", vhdr, "--folds", "3", "--json", "--quiet"], capsys)
+    finally:
+        mne.set_log_level(previous)
+    assert code == 0
+    assert json.loads(out)["results"][0]["n_epochs"] > 0  # stdout parses, whole
+    assert "vhdr" in err or "sfreq" in err  # what MNE said went to stderr
+
+
+def test_python_dash_m_errp_runs_the_command():
+    import subprocess
+    import sys
+
+    from errp import __version__
+
+    result = subprocess.run(
+        [sys.executable, "-m", "errp", "--version"], capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 0 and result.stdout.strip() == f"errp {__version__}"
+
+
+def test_every_decode_option_says_what_it_does():
+    parser = argparse.ArgumentParser(prog="errp")
+    add_decode_parser(parser.add_subparsers(dest="command"))
+    decode = parser._subparsers._group_actions[0].choices["decode"]
+    for name, sub in decode._subparsers._group_actions[0].choices.items():
+        for action in sub._actions:
+            if action.dest != "help":
+                assert action.help, f"errp decode {name}: {action.option_strings or action.dest}"

@@ -1,0 +1,1 @@
+"""Django's SQLite backend with machine-wide writer turns (``base.DatabaseWrapper``)."""
