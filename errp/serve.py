@@ -27,7 +27,6 @@ import time
 from pathlib import Path
 
 from errp.paths import REPO_ROOT, var_dir
-from errp.subcommands import plain_text
 from errp.processes import (
     ManagedProcess,
     ProcessError,
@@ -41,6 +40,7 @@ from errp.processes import (
     web_process,
     worker_process,
 )
+from errp.subcommands import plain_text
 
 logger = logging.getLogger(__name__)
 

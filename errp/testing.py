@@ -70,9 +70,8 @@ def _test_database_url() -> str:
     from django.db import connection
 
     settings_dict = connection.settings_dict
-    engine = settings_dict["ENGINE"]
     name = settings_dict["NAME"]
-    if engine.endswith("sqlite3"):
+    if connection.vendor == "sqlite":  # Django's backend or core.sqlite_backend
         if not name or str(name).startswith(("file:memorydb", ":memory:")):
             raise RuntimeError(
                 "the test database is in memory: processes started by tests cannot share it. "

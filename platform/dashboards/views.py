@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 from django.contrib.admin.views.decorators import staff_member_required
 from django.http import Http404, HttpResponse
 from django.shortcuts import render
@@ -135,6 +137,11 @@ def _subjectivity_figures(result: dict) -> dict:
 def subjectivity(request):
     job, result = selectors.subjectivity_results()
     context = {"job": job, "paper": PAPER_SUBJECTIVITY}
+    if not job:  # settings that work on the sessions stored here (the kind's own example)
+        from jobs.kinds import KINDS
+
+        example = KINDS["subjectivity"].example()
+        context["example"] = json.dumps(example) if "recordings" in example else None
     if result:
         context.update(
             result=result,

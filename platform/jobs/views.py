@@ -20,33 +20,65 @@ from jobs.workers import web_overview, workers_overview
 staff_required = staff_member_required(login_url="login")
 
 
+def _start_form(kind: str = "", settings_text: str | None = None) -> dict:
+    """The start form's kinds (parts are created by their parent only), each with its
+    settings described and an example that works, and what the form shows now."""
+    forms = []
+    for value, label in Job.Kind.choices:
+        if value not in KINDS or KINDS[value].is_part:
+            continue
+        job_kind = KINDS[value]
+        forms.append(
+            {
+                "value": value,
+                "label": label,
+                "example": json.dumps(job_kind.example(), indent=1),
+                "settings": [_described(s) for s in job_kind.settings],
+            }
+        )
+    chosen = next((f for f in forms if f["value"] == kind), forms[0])
+    return {
+        "kind_forms": forms,
+        "kind": chosen["value"],
+        "settings_text": chosen["example"] if settings_text is None else settings_text,
+        "examples": {f["value"]: f["example"] for f in forms},
+    }
+
+
+def _described(setting) -> dict:
+    return {
+        "name": setting.name,
+        "default": "—" if setting.default is None else json.dumps(setting.default),
+        "description": setting.description,
+        "nested": [_described(s) for s in setting.nested],
+    }
+
+
 @staff_required
 @require_GET
 def job_index(request):
     job_reap_stale()
     job_requeue_lost()
-    kinds = [  # parts are created by their parent only
-        (value, label)
-        for value, label in Job.Kind.choices
-        if value in KINDS and not KINDS[value].is_part
-    ]
-    return render(request, "jobs/index.html", {"jobs": job_list(), "kinds": kinds})
+    return render(request, "jobs/index.html", {"jobs": job_list(), **_start_form()})
 
 
 @staff_required
 @require_POST
 def job_start(request):
+    """Start a job; a refusal shows the form again with what was typed and why (400)."""
     kind = request.POST.get("kind", "")
+    text = request.POST.get("settings") or "{}"
     try:
-        settings = json.loads(request.POST.get("settings") or "{}")
+        settings = json.loads(text)
         job = job_create(kind=kind, settings=settings, user=request.user)
     except json.JSONDecodeError as error:
-        messages.error(request, f"settings is not valid JSON: {error}")
-        return redirect("jobs:index")
+        problem = f"settings is not valid JSON: {error}"
     except (SettingsError, ValueError) as error:
-        messages.error(request, str(error))
-        return redirect("jobs:index")
-    return redirect("jobs:detail", job_id=job.pk)
+        problem = str(error)
+    else:
+        return redirect("jobs:detail", job_id=job.pk)
+    context = {"jobs": job_list(), "problem": problem, **_start_form(kind, text)}
+    return render(request, "jobs/index.html", context, status=400)
 
 
 @staff_required

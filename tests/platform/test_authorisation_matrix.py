@@ -56,7 +56,7 @@ MATRIX = [
     ("get", "/jobs/{job}/", PAGE),
     ("get", "/jobs/{job}.json", PAGE),
     ("post", "/jobs/{job}/cancel/", {**PAGE, "staff": 302, "admin": 302}),
-    ("post", "/jobs/start/", {**PAGE, "staff": 302, "admin": 302}),
+    ("post", "/jobs/start/", {**PAGE, "staff": 400, "admin": 400}),  # no kind: the form again
     ("post", "/jobs/start-on-sessions/", {**PAGE, "staff": 400, "admin": 400}),
     ("get", "/recordings/", PAGE),
     ("get", "/recordings/upload/", PAGE),

@@ -55,7 +55,7 @@ def test_defaults_are_safe(tmp_path):
     assert out == (
         False,
         ["127.0.0.1", "localhost"],
-        "django.db.backends.sqlite3",
+        "core.sqlite_backend",  # Django's SQLite backend with writer turns
         "redis://127.0.0.1:6390/0",
     )
 
@@ -166,4 +166,36 @@ def test_sqlite_transactions_take_the_write_lock_when_they_begin(tmp_path):
     options = _settings_in_subprocess(
         {"ERRP_VAR_DIR": str(tmp_path)}, "s.DATABASES['default']['OPTIONS']"
     )
-    assert options == {"timeout": 20, "transaction_mode": "IMMEDIATE"}
+    assert options == {
+        "timeout": 20,
+        "transaction_mode": "IMMEDIATE",
+        "init_command": "PRAGMA journal_mode=WAL;",  # readers never wait for the writer
+    }
+
+
+def test_sqlite_journal_is_wal_unless_asked_and_a_bad_mode_is_refused(tmp_path):
+    options = _settings_in_subprocess(
+        {"ERRP_VAR_DIR": str(tmp_path), "ERRP_SQLITE_JOURNAL": "delete"},
+        "s.DATABASES['default']['OPTIONS']['init_command']",
+    )
+    assert options == "PRAGMA journal_mode=DELETE;"
+    with pytest.raises(subprocess.CalledProcessError) as refused:
+        _settings_in_subprocess(
+            {"ERRP_VAR_DIR": str(tmp_path), "ERRP_SQLITE_JOURNAL": "bogus"}, "s.DEBUG"
+        )
+    assert "ERRP_SQLITE_JOURNAL='BOGUS'" in refused.value.stderr
+
+
+def test_web_processes_borrow_postgresql_connections_from_a_pool_the_gate_matches(tmp_path):
+    url = "postgres://lab@127.0.0.1:5432/errp"
+    web = _settings_in_subprocess(
+        {"ERRP_VAR_DIR": str(tmp_path), "DATABASE_URL": url, "ERRP_WEB_NAME": "web-1",
+         "ERRP_DB_POOL_SIZE": "6"},
+        "s.DATABASES['default']['OPTIONS'].get('pool'), s.STUDIES_DB_CONCURRENCY",
+    )  # fmt: skip
+    assert web == ({"min_size": 1, "max_size": 6, "timeout": 10}, 6)
+    worker = _settings_in_subprocess(
+        {"ERRP_VAR_DIR": str(tmp_path), "DATABASE_URL": url},
+        "'pool' in s.DATABASES['default'].get('OPTIONS', {})",
+    )
+    assert worker is False  # a Celery worker forks: no pool threads to lose

@@ -112,6 +112,9 @@ class JobKind:
     """The sessions page starts it on the sessions ticked there (``{"recordings": [...]}``)."""
     rig_files: tuple[str, ...] = ()
     """Suffixes of its files a rig token may download (files of its own rig's sessions)."""
+    settings: tuple = ()
+    """Its settings described for the start form (``jobs.kinds.fields.Setting``); a test
+    holds them to ``validate``."""
 
     def __post_init__(self) -> None:
         if len(self.name) > 20:
@@ -125,3 +128,9 @@ class JobKind:
     @property
     def fans_out(self) -> bool:
         return self.plan is not None
+
+    def example(self) -> dict:
+        """Settings that work, for the start form (from the stored data where they must)."""
+        from jobs.kinds.fields import example_settings
+
+        return example_settings(self.settings)

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 from games.sap import paper_order
 from jobs.kinds.base import JobKind, RunContext
-from jobs.kinds.fields import int_field, recording_ids, reject_unknown
-from jobs.kinds.sessions import load_sessions
+from jobs.kinds.fields import Setting, int_field, recording_ids, reject_unknown
+from jobs.kinds.sessions import example_recordings, load_sessions
 from jobs.results import DecoderResult, ZeroShotResult
 
 MODEL_SUFFIX = ".errp.npz"
@@ -98,5 +98,16 @@ def run_zeroshot(settings: dict, context: RunContext) -> ZeroShotResult:
     }
 
 
-DECODER = JobKind("decoder", validate, run_decoder, on_sessions=True, rig_files=(MODEL_SUFFIX,))
-ZEROSHOT = JobKind("zeroshot", validate, run_zeroshot, on_sessions=True)
+SETTINGS = (
+    Setting(
+        "recordings", "ids of stored sessions (required; the sessions page ticks them): "
+        "a model per subject and game", example=lambda: example_recordings(kind="one_subject"),
+    ),
+    Setting("n_splits", "folds of the cross-validation (2-20)", default=10),
+    Setting("seed", "seed of the fold split", default=0),
+)  # fmt: skip
+DECODER = JobKind(
+    "decoder", validate, run_decoder, on_sessions=True, rig_files=(MODEL_SUFFIX,),
+    settings=SETTINGS,
+)  # fmt: skip
+ZEROSHOT = JobKind("zeroshot", validate, run_zeroshot, on_sessions=True, settings=SETTINGS)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from games.sap import PAPER_GAME_ORDER
 from jobs.kinds.base import FollowUp, JobKind, Outcome, RunContext
-from jobs.kinds.fields import int_field, reject_unknown
+from jobs.kinds.fields import Setting, int_field, reject_unknown
 
 SUBJECTIVITY_COHORT_PREFIX = "c12-"
 """Subject codes of the 12-subject cohort's Maze sessions (``c12-S01``...): other simulated
@@ -79,4 +79,12 @@ def run(settings: dict, context: RunContext) -> Outcome:
     return Outcome({"recordings": ids, "subjectivity_recordings": ids12}, follow_ups)
 
 
-KIND = JobKind("demo_lab", validate, run)
+SETTINGS = (
+    Setting("subjects", "simulated subjects of the cohort whose three games are stored (1-12)",
+            default=5),
+    Setting("actions", "SAPs (agent moves) per simulated session (20-2000)", default=150),
+    Setting("seed", "seed of the simulations", default=0),
+    Setting("subjectivity_subjects", "subjects of the 12-subject Maze cohort for the "
+            "subjectivity analyses (0: none)", default=12),
+)  # fmt: skip
+KIND = JobKind("demo_lab", validate, run, settings=SETTINGS)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 
 from jobs.kinds.base import JobKind, RunContext
-from jobs.kinds.fields import float_field, int_field, reject_unknown
+from jobs.kinds.fields import Setting, float_field, int_field, reject_unknown
 
 
 def validate(settings: dict) -> dict:
@@ -33,4 +33,9 @@ def run(settings: dict, context: RunContext) -> dict:
     return {"steps": settings["steps"], "seconds": round(time.monotonic() - started, 3)}
 
 
-KIND = JobKind("diagnostic", validate, run)
+SETTINGS = (
+    Setting("steps", "steps to count through (1 to 100000)", default=10),
+    Setting("seconds_per_step", "seconds slept at each step (0 to 60)", default=0.1),
+    Setting("fail_at_step", "fail on purpose at this step (to see a failure handled)"),
+)
+KIND = JobKind("diagnostic", validate, run, settings=SETTINGS)

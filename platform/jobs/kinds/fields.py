@@ -1,7 +1,16 @@
-"""Validation helpers shared by the kinds' ``validate`` functions."""
+"""Validation helpers shared by the kinds' ``validate`` functions, and the description of
+each kind's settings that the start form shows (:class:`Setting`)."""
 
 from __future__ import annotations
 
+import ast
+import dataclasses
+import inspect
+import textwrap
+from dataclasses import dataclass
+from typing import Any
+
+from errp.subcommands import plain_text
 from jobs.kinds.base import SettingsError
 
 
@@ -51,3 +60,67 @@ def recording_ids(settings: dict) -> list[int]:
     if missing:
         raise SettingsError(f"settings.recordings: no recording {', '.join(map(str, missing))}")
     return sorted(set(ids))
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One field of a kind's settings, as the start form describes it.
+
+    The kind's ``validate`` is the rule; a test holds every ``Setting`` to it (its default is
+    what ``validate`` fills in, its example passes).
+    """
+
+    name: str
+    description: str
+    default: Any = None
+    """What ``validate`` uses when the field is left out (None: no default)."""
+    example: Any = None
+    """A value that works: shown in the form's example (a callable reads it from the stored
+    data, e.g. recording ids; it returns None when there is nothing to show)."""
+    nested: tuple[Setting, ...] = ()
+    """The fields of each item, for a list of typed settings (``rl.settings.Settings``)."""
+
+    def example_value(self) -> Any:
+        value = self.example() if callable(self.example) else self.example
+        return self.default if value is None else value
+
+
+def example_settings(settings: tuple[Setting, ...]) -> dict:
+    """The settings a kind's form starts from: each field's example (or default)."""
+    example = {}
+    for setting in settings:
+        value = setting.example_value()
+        if value is not None:
+            example[setting.name] = value
+    return example
+
+
+def dataclass_settings(cls: type) -> tuple[Setting, ...]:
+    """A typed settings dataclass's fields as :class:`Setting` s: each field's default and
+    the docstring written under it (the one place they are described)."""
+    source = textwrap.dedent(inspect.getsource(cls))
+    body = ast.parse(source).body[0].body
+    docs: dict[str, str] = {}
+    for node, following in zip(body, body[1:], strict=False):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(node.target, ast.Name)
+            and isinstance(following, ast.Expr)
+            and isinstance(following.value, ast.Constant)
+            and isinstance(following.value.value, str)
+        ):
+            docs[node.target.id] = plain_text(" ".join(following.value.value.split()))
+    found = []
+    for item in dataclasses.fields(cls):
+        if item.default is not dataclasses.MISSING:
+            default = item.default
+        elif item.default_factory is not dataclasses.MISSING:
+            default = item.default_factory()
+        else:
+            default = None
+        if dataclasses.is_dataclass(default):
+            default = dataclasses.asdict(default)
+        if isinstance(default, tuple):
+            default = list(default)
+        found.append(Setting(item.name, docs.get(item.name, ""), default=default))
+    return tuple(found)

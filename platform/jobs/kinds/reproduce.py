@@ -40,7 +40,7 @@ import json
 
 from jobs.broker import RL_QUEUE
 from jobs.kinds.base import FinishedPart, GatherContext, JobKind, Part, RunContext, SettingsError
-from jobs.kinds.fields import bool_field, int_field, reject_unknown
+from jobs.kinds.fields import Setting, bool_field, int_field, reject_unknown
 from jobs.kinds.rl import RL_CHUNKS, gathered_results, run_parts
 from jobs.results import ReproductionResult
 
@@ -246,7 +246,27 @@ def run_decoding(settings: dict, context: RunContext) -> dict:
     return {"subject": settings["subject"], **part}
 
 
-KIND = JobKind("reproduce", validate, plan=plan, gather=gather, queue=RL_QUEUE)
+SETTINGS = (
+    Setting("protocol", "'authors' (the authors' 8x8 testbed and agent) or 'errp-lab'",
+            default="authors"),
+    Setting("quick", "start from the protocol's quick plan (minutes) instead of its full plan "
+            "(hours)", default=True, example=True),
+    Setting("n_seeds", "RL seeds per method and subject (1-50; default: the plan's)"),
+    Setting("max_episodes", "episode cap of a run (1-5000; default: the plan's)"),
+    Setting("subjects", "simulated subjects whose decoded labels train the agents "
+            "(e.g. ['S02', 'S04']; default: the plan's)"),
+    Setting("robustness_subjects", "subjects of the robustness comparison (default: the plan's)"),
+    Setting("calibration", "label accuracies of the calibration curve, each in [0.5, 1]"),
+    Setting("decoding", "reproduce the decoding results too (simulated sessions, 10-fold CV "
+            "and zero-shot)", default=True),
+    Setting("decoding_subjects", "subjects of the decoding part (default: the plan's)"),
+    Setting("decoding_actions", "SAPs per simulated session of the decoding part (40-2000)"),
+    Setting("decoding_folds", "folds of the decoding cross-validation (2-20)"),
+    Setting("overrides", "rl.settings.Settings fields applied to every experiment (e.g. a "
+            "small maze for a test)", default={}),
+    Setting("parts", "RL parts, for several workers (1-256)", default=RL_CHUNKS),
+)  # fmt: skip
+KIND = JobKind("reproduce", validate, plan=plan, gather=gather, queue=RL_QUEUE, settings=SETTINGS)
 DECODING_PART = JobKind(
     "reproduce_decoding", validate_decoding, run_decoding, queue=RL_QUEUE, is_part=True
 )

@@ -13,7 +13,7 @@ import tempfile
 
 from jobs.broker import RL_QUEUE
 from jobs.kinds.base import FinishedPart, GatherContext, JobKind, Part, RunContext, SettingsError
-from jobs.kinds.fields import bool_field, int_field, reject_unknown
+from jobs.kinds.fields import Setting, bool_field, dataclass_settings, int_field, reject_unknown
 from jobs.results import RlResult
 
 RL_CHUNKS = 8
@@ -169,5 +169,23 @@ def run_part(settings: dict, context: RunContext) -> dict:
     }
 
 
-KIND = JobKind("rl", validate, plan=plan, gather=gather, queue=RL_QUEUE)
+def _settings() -> tuple[Setting, ...]:
+    from rl.settings import Settings
+
+    return (
+        Setting(
+            "experiments", "a list of experiments, each rl.settings.Settings (fields below; "
+            "left-out fields take their defaults)",
+            example=[
+                {"protocol": "authors", "method": "full_access", "seeds": [0, 1],
+                 "max_episodes": 150, "feedback": {"kind": "flip_oracle", "accuracy": 0.8}},
+            ],
+            nested=dataclass_settings(Settings),
+        ),
+        Setting("parts", "parts the runs are split into, for several workers (1-256)",
+                default=RL_CHUNKS),
+    )  # fmt: skip
+
+
+KIND = JobKind("rl", validate, plan=plan, gather=gather, queue=RL_QUEUE, settings=_settings())
 PART = JobKind("rl_run", validate_part, run_part, queue=RL_QUEUE, is_part=True)

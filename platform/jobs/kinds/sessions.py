@@ -54,3 +54,35 @@ def load_sessions(ids: list[int], progress: ProgressFn, share: float) -> tuple[d
         )
         progress(share * index / len(recordings), f"loaded recording {index}/{len(recordings)}")
     return sessions, loaded
+
+
+def example_recordings(*, kind: str) -> list[int] | None:
+    """Ids of stored recordings a start-form example can use (None when there are none):
+
+    - ``"one_subject"``: every game of the subject with the most games (a decoder, a
+      zero-shot matrix: train on one game, test on the others);
+    - ``"one_game"``: up to 12 subjects' sessions of the game most subjects played (the
+      subjectivity analyses compare subjects on one game; they need two at least).
+    """
+    from collections import defaultdict
+
+    from recordings.models import Recording
+
+    rows = Recording.objects.order_by("pk").values_list("pk", "subject__code", "game")
+    if kind == "one_subject":
+        by_subject: dict = defaultdict(dict)
+        for pk, subject, game in rows:
+            by_subject[subject].setdefault(game, pk)
+        if not by_subject:
+            return None
+        best = max(by_subject.values(), key=len)
+        return sorted(best.values())
+    by_game: dict = defaultdict(dict)
+    for pk, subject, game in rows:
+        by_game[game].setdefault(subject, pk)
+    if not by_game:
+        return None
+    subjects = max(by_game.values(), key=len)
+    if len(subjects) < 2:
+        return None
+    return sorted(list(subjects.values())[:12])

@@ -15,8 +15,8 @@ EEG package, plus what the dashboard draws that the analyses do not return:
 from __future__ import annotations
 
 from jobs.kinds.base import JobKind, RunContext, SettingsError
-from jobs.kinds.fields import int_field, recording_ids, reject_unknown
-from jobs.kinds.sessions import load_sessions
+from jobs.kinds.fields import Setting, int_field, recording_ids, reject_unknown
+from jobs.kinds.sessions import example_recordings, load_sessions
 from jobs.results import SubjectivityResult
 
 
@@ -126,4 +126,13 @@ def run(settings: dict, context: RunContext) -> SubjectivityResult:
     }
 
 
-KIND = JobKind("subjectivity", validate, run, on_sessions=True)
+SETTINGS = (
+    Setting(
+        "recordings",
+        "ids of stored sessions of ONE game, of two subjects or more (required)",
+        example=lambda: example_recordings(kind="one_game"),
+    ),
+    Setting("n_splits", "folds of the per-subject cross-validation (2-20)", default=10),
+    Setting("seed", "seed of the fold split", default=0),
+)
+KIND = JobKind("subjectivity", validate, run, on_sessions=True, settings=SETTINGS)
