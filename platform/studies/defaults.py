@@ -36,7 +36,7 @@ artificial agent. You will watch an agent walk through a small maze and press a 
 move it makes: one key when the move brings it closer to the goal, another when it does not.
 After each of three parts you answer a few questions about how it felt.
 
-The study takes about 15 minutes. Taking part is voluntary: you may stop at any time.
+Taking part is voluntary: you may stop at any time.
 We record your key presses, their timing, your answers to the questions, and technical
 details of your browser and screen (browser name, operating system, refresh rate). We do not
 record your name, e-mail or any other personal data; a crowd-platform worker id is replaced by
@@ -52,7 +52,7 @@ Press the CORRECT key as soon as you see a correct move, and the WRONG key as so
 a wrong move. Try to label every move, as quickly and as accurately as you can.
 """
 
-COMPLETION_TEXT = "Thank you! Your answers have been saved."
+COMPLETION_TEXT = "Your answers have been saved. You may close this page."
 
 LIKERT_EFFECT_LABELS = ("decrease a lot", "decrease", "no change", "increase", "increase a lot")
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import threading
 from collections import OrderedDict, defaultdict
 from collections.abc import Iterator
@@ -35,6 +36,61 @@ def study_get(*, slug: str, active_only: bool = True) -> Study | None:
     if active_only:
         queryset = queryset.filter(is_active=True)
     return queryset.first()
+
+
+SURVEY_S_PER_ITEM = 8.0
+"""Seconds a participant takes for one survey item, for the duration a consent page quotes."""
+INSTRUCTIONS_S = 60.0
+"""Reading the instructions, for the same estimate."""
+_durations: dict[tuple, dict] = {}
+
+
+def study_duration(study: Study) -> dict:
+    """How long the study takes, from a plan drawn as a session's is (seed 0): its moves at
+    their paces, each trial's lead-in, the practice, the instructions and the surveys.
+
+    Returns
+    -------
+    dict
+        ``minutes`` (rounded up, at least 1), ``parts``, ``moves_per_part`` (the mean,
+        rounded) and ``paces`` (``"1 s or 0.5 s"``). Cached per study configuration.
+    """
+    from studies.move_plans import session_plan
+
+    key = (
+        study.pk, tuple(study.intervals_s), study.trials_per_instance, study.max_moves_per_trial,
+        study.practice_moves, study.p_correct, study.lead_in_s, study.practice_interval_s,
+        len(study.survey_items), _json_key(study.maze),
+    )  # fmt: skip
+    if key in _durations:
+        return _durations[key]
+    plan = session_plan(
+        maze=study.maze, intervals_s=study.intervals_s, order=range(len(study.intervals_s)),
+        trials_per_instance=study.trials_per_instance, p_correct=study.p_correct,
+        max_moves=study.max_moves_per_trial, practice_moves=study.practice_moves, seed=0,
+    )  # fmt: skip
+    seconds = INSTRUCTIONS_S + len(plan["practice"]) * study.practice_interval_s
+    moves = []
+    for instance in plan["instances"]:
+        n_moves = sum(len(trial) for trial in instance["trials"])
+        moves.append(n_moves)
+        seconds += n_moves * instance["interval_s"] + len(instance["trials"]) * study.lead_in_s
+        seconds += SURVEY_S_PER_ITEM * len(study.survey_items)
+    paces = sorted({float(i) for i in study.intervals_s}, reverse=True)
+    result = {
+        "minutes": max(1, math.ceil(seconds / 60.0)),
+        "parts": len(plan["instances"]),
+        "moves_per_part": round(sum(moves) / max(1, len(moves))),
+        "paces": " or ".join(f"{p:g} s" for p in paces),
+    }
+    _durations[key] = result
+    return result
+
+
+def _json_key(value) -> str:
+    import json
+
+    return json.dumps(value, sort_keys=True)
 
 
 def session_for_token(*, study: Study, token: str) -> StudySession | None:

@@ -205,7 +205,8 @@ def entry(request, slug: str):
         if session is not None:
             return _existing_session_page(request, study, session, parsed)
     blob = signing.dumps(parsed.as_signed_payload(), salt=ENTRY_SALT, compress=True)
-    return _page(request, "consent.html", {"study": study, "entry": blob, "source": parsed.source})
+    context = {"study": study, "entry": blob, "source": parsed.source}
+    return _page(request, "consent.html", {**context, **selectors.study_duration(study)})
 
 
 def _signed_entry(request) -> Entry | None:

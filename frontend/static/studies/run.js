@@ -30,6 +30,9 @@ function paragraphs(container, text) {
   );
 }
 
+// "1 second", "0.5 seconds", "1.5 seconds"
+const secondsText = (s) => `${s} second${s === 1 ? "" : "s"}`;
+
 const sleep = (ms) => new Promise((resolve) => setTimeout(resolve, ms));
 
 function fail(title, message, { link = true } = {}) {
@@ -189,7 +192,7 @@ class Study {
         if (this.firstUndone("main", i, k, instance.trials[k]) === null) continue;
         await this.ready(
           `Part ${i + 1} of ${n} - trial ${k + 1} of ${instance.trials.length}`,
-          `The agent makes a move every ${instance.interval_s} seconds.`,
+          `The agent makes a move every ${secondsText(instance.interval_s)}.`,
         );
         await this.trial("main", i, k, instance.trials[k], instance.interval_s);
       }
@@ -311,7 +314,7 @@ class Study {
 }
 
 function showDone(completion, text, pointer) {
-  paragraphs($("done-text"), text || "Thank you!");
+  paragraphs($("done-text"), text || "Your answers have been saved. You may close this page.");
   const extra = $("done-extra");
   extra.replaceChildren();
   show("done");

@@ -234,3 +234,32 @@ def test_entry_and_consent_are_rate_limited_per_address(client, settings):
     codes = [client.get("/study/demo/").status_code for _ in range(4)]
     assert codes == [200, 200, 200, 429]
     assert int(client.get("/study/demo/")["Retry-After"]) >= 1
+
+
+def test_the_consent_page_shows_paragraphs_and_the_duration_of_this_study(client, small_study):
+    from studies import selectors
+
+    small_study.consent_text = "One line\nwrapped by an editor.\n\nA second paragraph."
+    small_study.save()
+    page = client.get("/study/small/").content.decode()
+    assert "<p>One line wrapped by an editor.</p>" in page and "<br" not in page
+    duration = selectors.study_duration(small_study)
+    # 2 parts x 2 trials of at most 6 moves, instructions and two surveys: minutes, not fifteen
+    assert duration["parts"] == 2 and 2 <= duration["minutes"] <= 5
+    assert duration["paces"] == "1 s or 0.5 s"
+    assert f"It takes about {duration['minutes']} minute" in page
+    assert f"{duration['moves_per_part']} moves each, at one move every 1 s or 0.5 s" in page
+
+
+def test_the_duration_grows_with_the_moves_and_paces_of_the_study(small_study):
+    from studies import selectors
+    from studies.models import Study
+
+    longer = Study.objects.create(
+        slug="longer", title="Longer", intervals_s=[2.0, 1.5], trials_per_instance=6,
+        max_moves_per_trial=40, practice_moves=2, lead_in_s=3.0,
+    )  # fmt: skip
+    assert (
+        selectors.study_duration(longer)["minutes"]
+        > selectors.study_duration(small_study)["minutes"]
+    )

@@ -1,0 +1,18 @@
+"""How a study's texts (consent, instructions) are shown: paragraphs, never line breaks.
+
+Researchers write texts in the admin with their editor's line wrapping; a single newline
+is part of a paragraph (a space), a blank line ends one, as in Markdown.
+"""
+
+from django import template
+from django.utils.html import format_html_join
+
+register = template.Library()
+
+
+@register.filter
+def paragraphs(text: str):
+    """``text`` as ``<p>`` elements, escaped: blank lines part paragraphs, single newlines
+    are spaces."""
+    blocks = [" ".join(block.split()) for block in str(text or "").split("\n\n")]
+    return format_html_join("\n", "<p>{}</p>", ((block,) for block in blocks if block))
