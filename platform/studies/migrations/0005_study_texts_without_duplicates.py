@@ -4,20 +4,23 @@ from django.db import migrations, models
 
 
 class Migration(migrations.Migration):
-
     dependencies = [
-        ('studies', '0004_session_frame_sums'),
+        ("studies", "0004_session_frame_sums"),
     ]
 
     operations = [
         migrations.AlterField(
-            model_name='study',
-            name='completion_text',
-            field=models.TextField(default='Your answers have been saved. You may close this page.'),
+            model_name="study",
+            name="completion_text",
+            field=models.TextField(
+                default="Your answers have been saved. You may close this page."
+            ),
         ),
         migrations.AlterField(
-            model_name='study',
-            name='consent_text',
-            field=models.TextField(default='You are invited to take part in a research study on how people judge the actions of an\nartificial agent. You will watch an agent walk through a small maze and press a key for every\nmove it makes: one key when the move brings it closer to the goal, another when it does not.\nAfter each of three parts you answer a few questions about how it felt.\n\nTaking part is voluntary: you may stop at any time.\nWe record your key presses, their timing, your answers to the questions, and technical\ndetails of your browser and screen (browser name, operating system, refresh rate). We do not\nrecord your name, e-mail or any other personal data; a crowd-platform worker id is replaced by\na one-way code before anything is stored.\n'),
+            model_name="study",
+            name="consent_text",
+            field=models.TextField(
+                default="You are invited to take part in a research study on how people judge the actions of an\nartificial agent. You will watch an agent walk through a small maze and press a key for every\nmove it makes: one key when the move brings it closer to the goal, another when it does not.\nAfter each of three parts you answer a few questions about how it felt.\n\nTaking part is voluntary: you may stop at any time.\nWe record your key presses, their timing, your answers to the questions, and technical\ndetails of your browser and screen (browser name, operating system, refresh rate). We do not\nrecord your name, e-mail or any other personal data; a crowd-platform worker id is replaced by\na one-way code before anything is stored.\n"
+            ),
         ),
     ]
