@@ -95,9 +95,12 @@ def job_claim(*, job_id: int, task_id: str, worker: str = "") -> Job | None:
         job.worker = worker[:200]
         job.started_at = job.started_at or now
         job.heartbeat_at = now
-        job.save(
-            update_fields=["status", "attempts", "task_id", "worker", "started_at", "heartbeat_at"]
-        )
+        fields = ["status", "attempts", "task_id", "worker", "started_at", "heartbeat_at"]
+        if job.attempts > 1:  # run again from the start: say so, never show the old progress
+            job.progress, job.eta_seconds = 0.0, None
+            job.message = f"started again (attempt {job.attempts}): its worker was lost"
+            fields += ["progress", "eta_seconds", "message"]
+        job.save(update_fields=fields)
     _broadcast(job)
     return job
 
@@ -105,13 +108,16 @@ def job_claim(*, job_id: int, task_id: str, worker: str = "") -> Job | None:
 def job_report_progress(
     *, job_id: int, fraction: float, message: str = "", log: str = "", eta_seconds=None
 ) -> None:
-    """Store progress, append to the log tail, tell watching browsers; raise if cancelled."""
+    """Store progress, append to the log tail, tell watching browsers; raise if cancelled.
+
+    Progress never goes back within an attempt: a report below the stored fraction keeps it.
+    """
     fraction = min(max(float(fraction), 0.0), 1.0)
     with transaction.atomic():
         job = Job.objects.select_for_update().get(pk=job_id)
         if job.cancel_requested:
             raise JobCancelled(f"job {job_id} was cancelled")
-        job.progress = fraction
+        job.progress = max(job.progress, fraction)
         job.message = message[:200]
         job.eta_seconds = eta_seconds
         job.heartbeat_at = timezone.now()
@@ -123,19 +129,37 @@ def job_report_progress(
         _update_parent_progress(job.parent_id)
 
 
+ETA_AFTER_FRACTION = 0.02
+"""No estimate of the time left before this much of a job is done (a guess, not a measure)."""
+ETA_AFTER_S = 5.0
+"""... nor before it has run this long."""
+
+
+def eta_from(fraction: float, elapsed_s: float) -> float | None:
+    """Seconds left at the rate measured so far, or None while too little is measured."""
+    if fraction < ETA_AFTER_FRACTION or elapsed_s < ETA_AFTER_S or fraction >= 1.0:
+        return None
+    return elapsed_s * (1.0 - fraction) / fraction
+
+
 def _update_parent_progress(parent_id: int) -> None:
-    """A fanned-out job's progress is its children's mean; their beat is its heartbeat."""
+    """A fanned-out job's progress is its children's mean (never going back), with the time
+    left at the rate it has measured since it started; their beat is its heartbeat."""
     stats = Job.objects.filter(parent_id=parent_id).aggregate(
         mean=Avg("progress"), total=Count("id"), done=Count("id", filter=Q(status__in=Job.FINISHED))
     )
+    parent = Job.objects.filter(pk=parent_id).only("progress", "started_at").first()
+    if parent is None:
+        return
+    progress = max(parent.progress, min(stats["mean"] or 0.0, 0.99))
+    elapsed = (timezone.now() - parent.started_at).total_seconds() if parent.started_at else 0.0
     Job.objects.filter(pk=parent_id, status=Job.Status.RUNNING).update(
-        progress=min(stats["mean"] or 0.0, 0.99),
+        progress=progress,
+        eta_seconds=eta_from(progress, elapsed),
         message=f"{stats['done']}/{stats['total']} parts done",
         heartbeat_at=timezone.now(),
     )
-    parent = Job.objects.filter(pk=parent_id).first()
-    if parent is not None:
-        _broadcast(parent)
+    _broadcast(Job.objects.get(pk=parent_id))
 
 
 def job_fan_out(*, job: Job) -> list[Job]:
@@ -249,7 +273,7 @@ def job_succeed(
             queued = {f.kind: job_create(kind=f.kind, settings=f.settings).pk for f in follow_ups}
             result = {**result, "queued_jobs": queued}
         job.result = json_safe(result)
-        job.progress = 1.0
+        job.progress, job.eta_seconds, job.message = 1.0, None, "done"
         _finish(job, Job.Status.SUCCEEDED)
         if artifact_dir is not None:
             artifact_dir = Path(artifact_dir)

@@ -8,6 +8,7 @@ fresh artifact folder, and the services store what comes back.
 
 from __future__ import annotations
 
+import collections
 import logging
 import os
 import platform
@@ -32,16 +33,34 @@ TRANSIENT_ERRORS = (OperationalError, InterfaceError, BrokerOperationalError, Co
 class Progress:
     """The progress callable a running kind gets: stores progress through
     :func:`jobs.services.job_report_progress`, at most one write per ``every`` seconds (and
-    every log line), with an estimate of the time left from the rate so far.
+    every log line), with an estimate of the time left from the rate measured over the last
+    :attr:`window` seconds (a job's phases run at different rates: the recent rate is the
+    one that says how long the rest takes), and none before a little is measured.
 
     Calling it raises :class:`jobs.services.JobCancelled` when staff cancelled the job.
     """
+
+    window = 60.0
 
     def __init__(self, job_id: int, *, every: float = 0.5) -> None:
         self.job_id = job_id
         self.every = every
         self.started = time.monotonic()
         self._last = 0.0
+        self._seen: collections.deque = collections.deque()  # (monotonic s, fraction)
+
+    def eta(self, now: float, fraction: float) -> float | None:
+        from jobs.services import eta_from
+
+        self._seen.append((now, fraction))
+        while len(self._seen) > 2 and now - self._seen[0][0] > self.window:
+            self._seen.popleft()
+        then, earlier = self._seen[0]
+        if eta_from(fraction, now - self.started) is None:  # too little measured yet
+            return None
+        if now - then < 3.0 or fraction <= earlier:
+            return eta_from(fraction, now - self.started)  # the whole run's rate
+        return (1.0 - fraction) * (now - then) / (fraction - earlier)
 
     def __call__(self, fraction: float, message: str = "", log: str = "") -> None:
         from jobs.services import job_report_progress
@@ -50,8 +69,7 @@ class Progress:
         if not log and fraction < 1.0 and now - self._last < self.every:
             return
         self._last = now
-        elapsed = now - self.started
-        eta = elapsed * (1 - fraction) / fraction if fraction > 0 else None
+        eta = self.eta(now, fraction)
         try:
             job_report_progress(
                 job_id=self.job_id, fraction=fraction, message=message, log=log, eta_seconds=eta

@@ -3,8 +3,9 @@ const root = document.getElementById("job");
 const jobId = root.dataset.jobId;
 const $ = (id) => document.getElementById(id);
 
-function formatEta(seconds) {
-  if (seconds == null || !isFinite(seconds)) return "";
+function formatEta(seconds, status) {
+  // No estimate until the job has measured its rate (jobs.services.eta_from): say so.
+  if (seconds == null || !isFinite(seconds)) return status === "running" ? "(time left: measuring)" : "";
   if (seconds < 90) return `about ${Math.round(seconds)} s left`;
   return `about ${Math.round(seconds / 60)} min left`;
 }
@@ -12,7 +13,7 @@ function formatEta(seconds) {
 function show(job) {
   $("job-status").textContent = job.status;
   $("job-message").textContent = job.message || "";
-  $("job-eta").textContent = job.finished ? "" : formatEta(job.eta_seconds);
+  $("job-eta").textContent = job.finished ? "" : formatEta(job.eta_seconds, job.status);
   $("job-progress").value = job.progress;
   $("job-percent").textContent = `${Math.round(job.progress * 100)} %`;
   $("job-log").textContent = job.log_tail || "";
