@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 from jobs.broker import DEFAULT_QUEUE, JOB_QUEUES
 
@@ -88,6 +88,39 @@ class GatherContext:
 
 
 @dataclass(frozen=True)
+class Setting:
+    """One field of a kind's settings, as the start form describes it.
+
+    The kind's ``validate`` is the rule; a test holds every ``Setting`` to it (its default is
+    what ``validate`` fills in, its example passes).
+    """
+
+    name: str
+    description: str
+    default: Any = None
+    """What ``validate`` uses when the field is left out (None: no default)."""
+    example: Any = None
+    """A value that works: shown in the form's example (a callable reads it from the stored
+    data, e.g. recording ids; it returns None when there is nothing to show)."""
+    nested: tuple[Setting, ...] = ()
+    """The fields of each item, for a list of typed settings (``rl.settings.Settings``)."""
+
+    def example_value(self) -> Any:
+        value = self.example() if callable(self.example) else self.example
+        return self.default if value is None else value
+
+
+def example_settings(settings: tuple[Setting, ...]) -> dict:
+    """The settings a kind's form starts from: each field's example (or default)."""
+    example = {}
+    for setting in settings:
+        value = setting.example_value()
+        if value is not None:
+            example[setting.name] = value
+    return example
+
+
+@dataclass(frozen=True)
 class JobKind:
     """Everything the platform needs to know about one kind of job.
 
@@ -112,9 +145,9 @@ class JobKind:
     """The sessions page starts it on the sessions ticked there (``{"recordings": [...]}``)."""
     rig_files: tuple[str, ...] = ()
     """Suffixes of its files a rig token may download (files of its own rig's sessions)."""
-    settings: tuple = ()
-    """Its settings described for the start form (``jobs.kinds.fields.Setting``); a test
-    holds them to ``validate``."""
+    settings: tuple[Setting, ...] = ()
+    """Its settings described for the start form (:class:`Setting`); a test holds them to
+    ``validate``."""
 
     def __post_init__(self) -> None:
         if len(self.name) > 20:
@@ -131,6 +164,4 @@ class JobKind:
 
     def example(self) -> dict:
         """Settings that work, for the start form (from the stored data where they must)."""
-        from jobs.kinds.fields import example_settings
-
         return example_settings(self.settings)

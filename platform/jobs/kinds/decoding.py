@@ -6,8 +6,8 @@ Settings of both: ``{"recordings": [ids...], "n_splits": 10, "seed": 0}``.
 from __future__ import annotations
 
 from games.sap import paper_order
-from jobs.kinds.base import JobKind, RunContext
-from jobs.kinds.fields import Setting, int_field, recording_ids, reject_unknown
+from jobs.kinds.base import JobKind, RunContext, Setting
+from jobs.kinds.fields import int_field, recording_ids, reject_unknown
 from jobs.kinds.sessions import example_recordings, load_sessions
 from jobs.results import DecoderResult, ZeroShotResult
 

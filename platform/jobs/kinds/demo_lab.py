@@ -10,8 +10,8 @@ Settings: ``{"subjects": 5, "actions": 150, "seed": 0, "subjectivity_subjects": 
 from __future__ import annotations
 
 from games.sap import PAPER_GAME_ORDER
-from jobs.kinds.base import FollowUp, JobKind, Outcome, RunContext
-from jobs.kinds.fields import Setting, int_field, reject_unknown
+from jobs.kinds.base import FollowUp, JobKind, Outcome, RunContext, Setting
+from jobs.kinds.fields import int_field, reject_unknown
 
 SUBJECTIVITY_COHORT_PREFIX = "c12-"
 """Subject codes of the 12-subject cohort's Maze sessions (``c12-S01``...): other simulated

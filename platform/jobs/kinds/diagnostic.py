@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import time
 
-from jobs.kinds.base import JobKind, RunContext
-from jobs.kinds.fields import Setting, float_field, int_field, reject_unknown
+from jobs.kinds.base import JobKind, RunContext, Setting
+from jobs.kinds.fields import float_field, int_field, reject_unknown
 
 
 def validate(settings: dict) -> dict:

@@ -7,11 +7,9 @@ import ast
 import dataclasses
 import inspect
 import textwrap
-from dataclasses import dataclass
-from typing import Any
 
 from errp.subcommands import plain_text
-from jobs.kinds.base import SettingsError
+from jobs.kinds.base import Setting, SettingsError
 
 
 def reject_unknown(settings: dict, allowed: set[str] | frozenset[str]) -> None:
@@ -60,39 +58,6 @@ def recording_ids(settings: dict) -> list[int]:
     if missing:
         raise SettingsError(f"settings.recordings: no recording {', '.join(map(str, missing))}")
     return sorted(set(ids))
-
-
-@dataclass(frozen=True)
-class Setting:
-    """One field of a kind's settings, as the start form describes it.
-
-    The kind's ``validate`` is the rule; a test holds every ``Setting`` to it (its default is
-    what ``validate`` fills in, its example passes).
-    """
-
-    name: str
-    description: str
-    default: Any = None
-    """What ``validate`` uses when the field is left out (None: no default)."""
-    example: Any = None
-    """A value that works: shown in the form's example (a callable reads it from the stored
-    data, e.g. recording ids; it returns None when there is nothing to show)."""
-    nested: tuple[Setting, ...] = ()
-    """The fields of each item, for a list of typed settings (``rl.settings.Settings``)."""
-
-    def example_value(self) -> Any:
-        value = self.example() if callable(self.example) else self.example
-        return self.default if value is None else value
-
-
-def example_settings(settings: tuple[Setting, ...]) -> dict:
-    """The settings a kind's form starts from: each field's example (or default)."""
-    example = {}
-    for setting in settings:
-        value = setting.example_value()
-        if value is not None:
-            example[setting.name] = value
-    return example
 
 
 def dataclass_settings(cls: type) -> tuple[Setting, ...]:

@@ -39,8 +39,16 @@ import dataclasses
 import json
 
 from jobs.broker import RL_QUEUE
-from jobs.kinds.base import FinishedPart, GatherContext, JobKind, Part, RunContext, SettingsError
-from jobs.kinds.fields import Setting, bool_field, int_field, reject_unknown
+from jobs.kinds.base import (
+    FinishedPart,
+    GatherContext,
+    JobKind,
+    Part,
+    RunContext,
+    Setting,
+    SettingsError,
+)
+from jobs.kinds.fields import bool_field, int_field, reject_unknown
 from jobs.kinds.rl import RL_CHUNKS, gathered_results, run_parts
 from jobs.results import ReproductionResult
 

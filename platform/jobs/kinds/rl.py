@@ -12,8 +12,16 @@ from __future__ import annotations
 import tempfile
 
 from jobs.broker import RL_QUEUE
-from jobs.kinds.base import FinishedPart, GatherContext, JobKind, Part, RunContext, SettingsError
-from jobs.kinds.fields import Setting, bool_field, dataclass_settings, int_field, reject_unknown
+from jobs.kinds.base import (
+    FinishedPart,
+    GatherContext,
+    JobKind,
+    Part,
+    RunContext,
+    Setting,
+    SettingsError,
+)
+from jobs.kinds.fields import bool_field, dataclass_settings, int_field, reject_unknown
 from jobs.results import RlResult
 
 RL_CHUNKS = 8

@@ -14,8 +14,8 @@ EEG package, plus what the dashboard draws that the analyses do not return:
 
 from __future__ import annotations
 
-from jobs.kinds.base import JobKind, RunContext, SettingsError
-from jobs.kinds.fields import Setting, int_field, recording_ids, reject_unknown
+from jobs.kinds.base import JobKind, RunContext, Setting, SettingsError
+from jobs.kinds.fields import int_field, recording_ids, reject_unknown
 from jobs.kinds.sessions import example_recordings, load_sessions
 from jobs.results import SubjectivityResult
 
