@@ -30,5 +30,18 @@ def test_dropped_files_show_progress_and_the_validation_result(page, daphne_serv
     assert "accepted: 16 markers, 16 channels" in accepted
     assert rejected.startswith("rejected (400)")
     assert page.locator("li.accepted progress").get_attribute("value") is not None
-    page.locator("li.accepted a").click()
+    # The subject field's pattern is a valid expression for the browser's own check (the v
+    # flag, which refuses an unescaped '-' at the end of a class), and it runs.
+    pattern = page.locator("input[name=subject]").get_attribute("pattern")
+    assert page.evaluate("(p) => { new RegExp(p, 'v'); return true; }", pattern)
+    assert page.evaluate("document.querySelector('input[name=subject]').checkValidity()")
+    # The same file again: a 409 that links the recording it duplicates.
+    page.set_input_files("#file-input", [str(good)])
+    page.wait_for_selector("#upload-list li.rejected[data-status='409']")
+    duplicate = page.locator("li.rejected[data-status='409'] .verdict")
+    assert "this file was uploaded before" in duplicate.inner_text()
+    assert duplicate.locator("a").get_attribute("href").startswith("/recordings/")
+    page.locator("li.accepted a").first.click()
     assert "S03 · Wobble" in page.locator("h1").inner_text()
+    nav = page.locator("header nav").inner_text()
+    assert "Sessions" in nav and "Studies" in nav

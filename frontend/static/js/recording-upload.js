@@ -37,6 +37,13 @@ function upload(file) {
     } else {
       item.className = "rejected";
       verdict.textContent = `rejected (${xhr.status}): ${body.message || body.error}`;
+      if (Number.isInteger(body.recording)) {  // a duplicate the caller may see: link it
+        const link = Object.assign(document.createElement("a"), {
+          href: `/recordings/${body.recording}/`,
+          textContent: `open recording ${body.recording}`,
+        });
+        verdict.append(" — ", link);
+      }
     }
     item.dataset.status = String(xhr.status);
   };
