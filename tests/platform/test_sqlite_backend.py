@@ -96,3 +96,29 @@ def test_a_transaction_that_waits_past_the_timeout_is_told_the_database_is_locke
     assert "database is locked" in message
     assert 0.25 < waited < 5
     assert not Study.objects.filter(slug="late").exists()
+
+
+def test_the_turn_is_the_flock_beside_the_database_held_from_begin_to_commit():
+    import fcntl
+
+    path = f"{connection.settings_dict['NAME']}.writer-turn"
+    with open(path, "a+b") as other:  # another open file: as another process would hold it
+
+        def turn_is_free() -> bool:
+            try:
+                fcntl.flock(other.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return False
+            fcntl.flock(other.fileno(), fcntl.LOCK_UN)
+            return True
+
+        assert turn_is_free()
+        with transaction.atomic():
+            assert not turn_is_free()  # taken at BEGIN ...
+            with transaction.atomic():  # a savepoint takes nothing more
+                assert not turn_is_free()
+        assert turn_is_free()  # ... given back at COMMIT
+        with pytest.raises(ZeroDivisionError), transaction.atomic():
+            assert not turn_is_free()
+            _ = 1 / 0
+        assert turn_is_free()  # and at ROLLBACK
