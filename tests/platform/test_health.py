@@ -101,7 +101,9 @@ def test_anonymous_probes_are_rate_limited(client, redis_server, settings):
     from studies import ratelimit
 
     ratelimit.reset()
-    settings.STUDIES_RATE_LIMITS = {**settings.STUDIES_RATE_LIMITS, "health": (3, 60)}
+    # A day's window: the limiter's windows are fixed (aligned to the epoch), and five probes
+    # of about a second each crossed a minute's edge now and then, starting a fresh count.
+    settings.STUDIES_RATE_LIMITS = {**settings.STUDIES_RATE_LIMITS, "health": (3, 86400)}
     codes = [client.get("/healthz?roundtrip=0").status_code for _ in range(5)]
     assert codes[3:] == [429, 429] and 429 not in codes[:3]
     ratelimit.reset()

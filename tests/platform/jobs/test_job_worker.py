@@ -27,7 +27,7 @@ def test_a_job_runs_on_the_worker_and_stores_its_result(celery_worker):
     job = _wait(job, lambda j: j.finished)
     assert job.status == "succeeded", job.error
     assert job.result["steps"] == 5 and job.progress == 1.0 and job.attempts == 1
-    assert job.message == "step 5/5" and job.started_at <= job.finished_at
+    assert job.message == "done" and job.started_at <= job.finished_at
 
 
 def test_a_failing_job_is_marked_failed_with_the_reason_and_not_retried(celery_worker):
