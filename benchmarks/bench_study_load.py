@@ -607,8 +607,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--databases",
         default="sqlite,postgresql",
-        help="sqlite (as shipped: WAL), sqlite-rollback (the rollback journal of old), "
-        "postgresql (with the web processes' connection pool)",
+        help="sqlite (as shipped: WAL; 'sqlite-wal' is the same), sqlite-rollback (the "
+        "rollback journal of old), postgresql (with the web processes' connection pool)",
     )
     parser.add_argument(
         "--web-workers", type=int, default=default_web_workers(),
@@ -630,7 +630,7 @@ def main(argv: list[str] | None = None) -> int:
     for label in args.databases.split(","):
         for participants in counts:
             args.participants = participants
-            if label in ("sqlite", "sqlite-rollback"):
+            if label in ("sqlite", "sqlite-wal", "sqlite-rollback"):  # sqlite-wal = sqlite now
                 results.append(run_one(label, "sqlite:///placeholder", args))
             elif label == "postgresql" and args.postgres:
                 url = _postgres_database(args.postgres, "errp_bench")
