@@ -30,10 +30,10 @@ import pytest
 
 from errp.paths import REPO_ROOT
 from errp.processes import ManagedProcess, free_port, platform_env, port_is_open, redis_process
+from tests.errp.serving import start_serve
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
-ERRP = Path(sys.executable).parent / "errp"
 NGINX = shutil.which("nginx") or "/usr/sbin/nginx"
 POSTGRES = os.environ.get("ERRP_TEST_POSTGRES", "postgres://127.0.0.1:5432/test")
 STAFF = ("lab", "deploy-test-password-7")
@@ -75,21 +75,6 @@ def _manage(env: dict, *args: str) -> str:
     )  # fmt: skip
     assert result.returncode == 0, result.stdout + result.stderr
     return result.stdout
-
-
-def _serve(env: dict, var: Path, *args: str) -> subprocess.Popen:
-    var.mkdir(parents=True, exist_ok=True)
-    out = open(var / "serve.out", "a")  # noqa: SIM115 - the child writes it
-    process = subprocess.Popen(
-        [str(ERRP), "serve", *args], env={**env, "ERRP_VAR_DIR": str(var)},
-        stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
-    )  # fmt: skip
-    deadline = time.monotonic() + 150
-    while "Press Ctrl-C" not in (var / "serve.out").read_text():
-        assert process.poll() is None, (var / "serve.out").read_text()
-        assert time.monotonic() < deadline, (var / "serve.out").read_text()
-        time.sleep(0.3)
-    return process
 
 
 def _certificate(folder: Path) -> tuple[Path, Path]:
@@ -141,9 +126,10 @@ def deployment(tmp_path_factory):
         _manage(release, "migrate", "--noinput", "--verbosity", "0")
         _manage(release, "collectstatic", "--noinput", "--verbosity", "0")
         _manage(release, "shell", "-c", SETUP.format(user=STAFF[0], password=STAFF[1]))
-        servers.append(_serve(env, root / "host-a", "--role", "web", "--port", str(port_a)))
-        servers.append(_serve(env, root / "host-b", "--role", "web", "--port", str(port_b)))
-        servers.append(_serve(env, root / "compute", "--role", "worker"))
+        web = ("--role", "web", "--web-workers", "1", "--port")
+        servers.append(start_serve(root / "host-a", *web, str(port_a), env=env))
+        servers.append(start_serve(root / "host-b", *web, str(port_b), env=env))
+        servers.append(start_serve(root / "compute", "--role", "worker", env=env))
 
         cert, key = _certificate(root)
         conf = _render(

@@ -7,41 +7,22 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
 from errp.processes import free_port, port_is_open, redis_process
+from tests.errp.serving import ERRP, alive, start_serve
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
-ERRP = Path(sys.executable).parent / "errp"
-
-
-def _alive(pid: int) -> bool:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except FileNotFoundError:
-        return False
-
 
 def _start(tmp_path: Path, web_port: int, redis_port: int) -> subprocess.Popen:
-    env = {k: v for k, v in os.environ.items() if k not in ("DATABASE_URL", "REDIS_URL")}
-    env["ERRP_VAR_DIR"] = str(tmp_path)
-    out = open(tmp_path / "serve.out", "a")  # noqa: SIM115 - the child writes it
-    serve = subprocess.Popen(
-        [str(ERRP), "serve", "--no-worker", "--no-demo", "--port", str(web_port),
-         "--redis-port", str(redis_port), "--web-workers", "2"],
-        env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
+    return start_serve(
+        tmp_path, "--no-worker", "--no-demo", "--port", str(web_port),
+        "--redis-port", str(redis_port), "--web-workers", "2", timeout=120,
     )  # fmt: skip
-    deadline = time.monotonic() + 120
-    while "Press Ctrl-C" not in (tmp_path / "serve.out").read_text():
-        assert serve.poll() is None, (tmp_path / "serve.out").read_text()
-        assert time.monotonic() < deadline, (tmp_path / "serve.out").read_text()
-        time.sleep(0.3)
-    return serve
 
 
 def _children(tmp_path: Path) -> dict[str, int]:
@@ -51,10 +32,10 @@ def _children(tmp_path: Path) -> dict[str, int]:
 def _wait_gone(pids, ports, timeout=20.0) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if not any(_alive(p) for p in pids) and not any(port_is_open(p) for p in ports):
+        if not any(alive(p) for p in pids) and not any(port_is_open(p) for p in ports):
             return
         time.sleep(0.2)
-    raise AssertionError(f"still alive: {[p for p in pids if _alive(p)]}")
+    raise AssertionError(f"still alive: {[p for p in pids if alive(p)]}")
 
 
 def test_a_closed_terminal_stops_every_part(tmp_path):

@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 import time
 import urllib.request
 from concurrent.futures import ThreadPoolExecutor
@@ -17,17 +15,9 @@ import pytest
 
 from errp.processes import free_port
 from errp.web_registry import web_processes
+from tests.errp.serving import alive, start_serve
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
-
-ERRP = Path(sys.executable).parent / "errp"
-
-
-def _alive(pid: int) -> bool:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except FileNotFoundError:
-        return False
 
 
 def _get(url: str) -> int:
@@ -43,23 +33,13 @@ def _access_lines(log: Path) -> int:
 @pytest.fixture
 def served(tmp_path):
     web_port, redis_port = free_port(), free_port()
-    env = {k: v for k, v in os.environ.items() if k not in ("DATABASE_URL", "REDIS_URL")}
-    env["ERRP_VAR_DIR"] = str(tmp_path)
-    out = open(tmp_path / "serve.out", "a")  # noqa: SIM115 - the child writes it
-    serve = subprocess.Popen(
-        [str(ERRP), "serve", "--no-worker", "--no-demo", "--port", str(web_port),
-         "--redis-port", str(redis_port), "--web-workers", "3"],
-        env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True,
+    serve = start_serve(
+        tmp_path, "--no-worker", "--no-demo", "--port", str(web_port),
+        "--redis-port", str(redis_port), "--web-workers", "3",
     )  # fmt: skip
-    deadline = time.monotonic() + 150
-    while "Press Ctrl-C" not in (tmp_path / "serve.out").read_text():
-        assert serve.poll() is None, (tmp_path / "serve.out").read_text()
-        assert time.monotonic() < deadline, (tmp_path / "serve.out").read_text()
-        time.sleep(0.3)
     yield serve, tmp_path, web_port, f"redis://127.0.0.1:{redis_port}/0"
     serve.send_signal(signal.SIGINT)
     assert serve.wait(60) == 0, (tmp_path / "serve.out").read_text()
-    out.close()
 
 
 def test_every_web_process_beats_and_answers_on_the_one_port(served):
@@ -93,6 +73,6 @@ def test_a_killed_web_process_is_started_again_and_the_port_keeps_answering(serv
             break
         assert time.monotonic() < deadline, (run_dir / "serve.out").read_text()
         time.sleep(0.3)
-    assert _alive(new) and not _alive(old)
+    assert alive(new) and not alive(old)
     assert serve.poll() is None  # the supervisor carried on
     assert "web-2 stopped (code -9); starting it again" in (run_dir / "serve.out").read_text()
