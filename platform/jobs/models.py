@@ -79,6 +79,16 @@ class Job(models.Model):
         return self.status in self.FINISHED
 
     @property
+    def duration_s(self) -> float | None:
+        """Seconds from start to finish (to now while it runs); None before it starts."""
+        if self.started_at is None:
+            return None
+        from django.utils import timezone
+
+        end = self.finished_at or timezone.now()
+        return max(0.0, (end - self.started_at).total_seconds())
+
+    @property
     def group_name(self) -> str:
         """The Channels group that receives this job's progress events."""
         return f"job-{self.pk}"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from jobs.models import Job
 
 
@@ -9,11 +11,65 @@ def job_get(*, job_id: int) -> Job | None:
     return Job.objects.filter(pk=job_id).first()
 
 
-def job_list(*, kind: str | None = None, limit: int = 100):
+@dataclass(frozen=True)
+class JobFilters:
+    """What the jobs list is narrowed to (each empty: any). Built from a query string by
+    :meth:`from_query`, which ignores values that are not choices (a hand-edited URL shows
+    every job rather than an error page)."""
+
+    kind: str = ""
+    status: str = ""
+    by: str = ""
+    """Username of whoever started the job."""
+
+    @classmethod
+    def from_query(cls, query) -> JobFilters:
+        kind = query.get("kind", "")
+        status = query.get("status", "")
+        return cls(
+            kind=kind if kind in Job.Kind.values else "",
+            status=status if status in Job.Status.values else "",
+            by=str(query.get("by", ""))[:150],
+        )
+
+    @property
+    def active(self) -> bool:
+        return bool(self.kind or self.status or self.by)
+
+
+def job_list(*, kind: str | None = None, filters: JobFilters | None = None, limit: int = 100):
+    """Top-level jobs (parts are shown on their parent's page), newest first."""
     jobs = Job.objects.filter(parent__isnull=True).select_related("created_by")
-    if kind:
-        jobs = jobs.filter(kind=kind)
+    filters = filters or JobFilters(kind=kind or "")
+    if filters.kind:
+        jobs = jobs.filter(kind=filters.kind)
+    if filters.status:
+        jobs = jobs.filter(status=filters.status)
+    if filters.by:
+        jobs = jobs.filter(created_by__username=filters.by)
     return jobs[:limit]
+
+
+def job_starters() -> list[str]:
+    """Usernames that started a top-level job (the jobs list's "by" filter)."""
+    return list(
+        Job.objects.filter(parent__isnull=True, created_by__isnull=False)
+        .values_list("created_by__username", flat=True)
+        .distinct()
+        .order_by("created_by__username")
+    )
+
+
+def rerun_settings(job: Job) -> dict:
+    """The settings to start ``job`` again with: what was given, without what validation
+    added (a reproduction's expanded plan), so the form shows what a person would type."""
+    from jobs.kinds import KINDS
+
+    kind = KINDS.get(job.kind)
+    if kind is None or not kind.settings:
+        return dict(job.settings)
+    documented = {s.name for s in kind.settings}
+    return {k: v for k, v in job.settings.items() if k in documented}
 
 
 def job_status_counts() -> dict[str, int]:

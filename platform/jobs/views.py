@@ -13,7 +13,8 @@ from django.views.decorators.http import require_GET, require_POST
 from jobs.broker import queue_lengths
 from jobs.kinds import KINDS, SettingsError
 from jobs.models import Job
-from jobs.selectors import job_get, job_list
+from jobs.result_view import file_rows, result_blocks
+from jobs.selectors import JobFilters, job_get, job_list, job_starters, rerun_settings
 from jobs.services import job_cancel, job_create, job_event, job_reap_stale, job_requeue_lost
 from jobs.workers import web_overview, workers_overview
 
@@ -54,12 +55,36 @@ def _described(setting) -> dict:
     }
 
 
+def _list_context(request) -> dict:
+    filters = JobFilters.from_query(request.GET)
+    return {
+        "jobs": job_list(filters=filters),
+        "filters": filters,
+        "kinds": Job.Kind.choices,
+        "statuses": Job.Status.values,
+        "starters": job_starters(),
+    }
+
+
 @staff_required
 @require_GET
 def job_index(request):
+    """The jobs list (``?kind=&status=&by=`` narrow it) and the start form, which
+    ``?rerun=<id>`` fills with that job's kind and settings."""
     job_reap_stale()
     job_requeue_lost()
-    return render(request, "jobs/index.html", {"jobs": job_list(), **_start_form()})
+    form = _start_form()
+    rerun = request.GET.get("rerun", "")
+    if rerun:
+        job = job_get(job_id=int(rerun)) if rerun.isdigit() else None
+        if job is None:
+            raise Http404(f"no job {rerun!r} to run again")
+        offered = {f["value"] for f in form["kind_forms"]}
+        if job.kind not in offered:
+            raise Http404(f"job {job.pk} is a part; run its parent again")
+        form = _start_form(job.kind, json.dumps(rerun_settings(job), indent=1))
+        form["rerun_of"] = job
+    return render(request, "jobs/index.html", {**_list_context(request), **form})
 
 
 @staff_required
@@ -77,7 +102,7 @@ def job_start(request):
         problem = str(error)
     else:
         return redirect("jobs:detail", job_id=job.pk)
-    context = {"jobs": job_list(), "problem": problem, **_start_form(kind, text)}
+    context = {**_list_context(request), "problem": problem, **_start_form(kind, text)}
     return render(request, "jobs/index.html", context, status=400)
 
 
@@ -126,6 +151,9 @@ def job_detail(request, job_id: int):
             "event": job_event(job),
             "settings_json": json.dumps(job.settings, indent=2),
             "result_json": json.dumps(job.result, indent=2) if job.result is not None else "",
+            "result_blocks": result_blocks(job.result),
+            "files": file_rows(job.artifacts.order_by("name")),
+            "can_rerun": job.parent_id is None and job.kind in KINDS,
         },
     )
 

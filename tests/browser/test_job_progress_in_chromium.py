@@ -27,9 +27,11 @@ def test_progress_bar_moves_live_and_the_result_appears(page, daphne_server, cel
         timeout=30_000,
     )
     assert "step" in page.locator("#job-message").inner_text()
-    page.wait_for_selector("#job-result", timeout=30_000)
+    page.wait_for_selector("#job-result-view", timeout=30_000)  # the result, rendered
     assert page.locator("#job-status").inner_text() == "succeeded"
-    assert '"steps": 40' in page.locator("#job-result").inner_text()
+    summary = page.locator("#job-result-view table").first.inner_text()
+    assert "steps" in summary and "40" in summary
+    assert '"steps": 40' in page.locator("#job-result").text_content()  # the raw JSON, folded
 
 
 def test_the_job_socket_refuses_anonymous_visitors(page, daphne_server, celery_worker):
