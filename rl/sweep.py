@@ -126,6 +126,7 @@ def run_sweep(
     show_progress: bool = True,
     progress: Callable[[int, int], None] | None = None,
     description: str = "rl runs",
+    max_members: int = MAX_MEMBERS,
 ) -> list:
     """Train every experiment of ``settings_list``; returns their :class:`~rl.experiment.Result`
     in order.
@@ -141,13 +142,16 @@ def run_sweep(
         ``progress(done, total)`` in episode units, called from a helper thread.
     description : str
         Label of the bar.
+    max_members : int
+        Most runs per batched computation (:data:`MAX_MEMBERS`); a long sweep on few
+        processes may raise it so that every process gets one chunk and none waits alone.
     """
     from rl.experiment import train_runs
     from rl.result import Result, RunResult
 
     settings_list = list(settings_list)
     workers = workers or default_workers()
-    chunks = plan_chunks(settings_list, workers)
+    chunks = plan_chunks(settings_list, workers, max_members)
     total = sum(s.max_episodes * len(s.seeds) for s in settings_list)
     bar = None
     if show_progress:

@@ -71,14 +71,22 @@ def run_stage(stage: str, out: Path, workers: int | None) -> Path:
     """Label and train one stage; save its runs as ``out/runs-<stage>.json``."""
     from rl.labels import shared_labels
     from rl.reproduce import labels_stage
-    from rl.sweep import default_workers, run_sweep
+    from rl.sweep import MAX_MEMBERS, default_workers, run_sweep
 
     settings_list = stage_experiments(stage)
     workers = workers or default_workers()
     started = time.perf_counter()
     with shared_labels(out / "labels-cache"):
         labels = labels_stage(settings_list, workers, show_progress=True)
-        results = run_sweep(settings_list, workers, description=f"grid: {stage}")
+        # One chunk per process: with the default chunk size the 210 runs of "primary" would
+        # make 3 chunks for 2 processes, and the third would train alone at the end.
+        runs = sum(len(s.seeds) for s in settings_list)
+        results = run_sweep(
+            settings_list,
+            workers,
+            description=f"grid: {stage}",
+            max_members=max(MAX_MEMBERS, -(-runs // workers)),
+        )
     path = out / f"runs-{stage}.json"
     partial = path.with_suffix(".json.partial")
     partial.write_text(

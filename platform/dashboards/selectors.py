@@ -12,13 +12,57 @@ from eeg.published import PAPER_CV_AUC, PAPER_ZERO_SHOT
 from eeg.stats import mean_of
 from games.sap import paper_order
 from jobs.models import Job
-from jobs.results import latest_finished, latest_result
+from jobs.results import chosen_result, finished_jobs
+
+DECODING_KINDS = (Job.Kind.ZEROSHOT, Job.Kind.DECODER)
+RL_KINDS = (Job.Kind.RL,)
+REPRODUCTION_KINDS = (Job.Kind.REPRODUCE,)
+SUBJECTIVITY_KINDS = (Job.Kind.SUBJECTIVITY,)
 
 
-def decoding_results() -> tuple[Job | None, dict | None]:
-    """The newest zero-shot job (it carries the within-game CV too), else the newest decoder
-    job; and its result."""
-    return latest_result(Job.Kind.ZEROSHOT, Job.Kind.DECODER)
+def decoding_results(job_id: str | None = None) -> tuple[Job | None, dict | None]:
+    """Job ``job_id`` (a zero-shot or decoder job) when given, else the newest zero-shot job
+    (it carries the within-game CV too), else the newest decoder job; and its result."""
+    return chosen_result(DECODING_KINDS, job_id)
+
+
+def job_choices(kinds: tuple[str, ...]) -> list[dict]:
+    """The picker of a dashboard: every succeeded job of ``kinds``, newest first."""
+    return [
+        {
+            "id": job.pk,
+            "label": f"job {job.pk}: {job.get_kind_display()}, "
+            f"{job.finished_at:%Y-%m-%d %H:%M}" + (f", {job.created_by}" if job.created_by else ""),
+        }
+        for job in finished_jobs(*kinds)
+    ]
+
+
+def compare_rows(
+    rows_a: list[dict], rows_b: list[dict], keys: tuple[str, ...], values: tuple[str, ...]
+) -> dict:
+    """Two jobs' rows side by side: one row per key present in either, each value of job A,
+    of job B and B - A (None where a side lacks it or it is not a number).
+
+    Returns ``{"columns": [...], "rows": [[...], ...]}`` for display and CSV alike."""
+
+    def by_key(rows):
+        return {tuple(r.get(k) for k in keys): r for r in rows}
+
+    a, b = by_key(rows_a), by_key(rows_b)
+    order = list(a) + [k for k in b if k not in a]
+    columns = list(keys)
+    for v in values:
+        columns += [f"{v} (A)", f"{v} (B)", f"{v} (B − A)"]
+    out = []
+    for key in order:
+        row = list(key)
+        for v in values:
+            va, vb = (a.get(key) or {}).get(v), (b.get(key) or {}).get(v)
+            numbers = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (va, vb))
+            row += [va, vb, (vb - va) if numbers else None]
+        out.append(row)
+    return {"columns": columns, "rows": out}
 
 
 def _ordered(games) -> list[str]:
@@ -100,15 +144,17 @@ def table_to_csv(rows: list[dict]) -> str:
     return out.getvalue()
 
 
-def rl_results() -> tuple[Job | None, list[dict]]:
-    """The newest finished RL experiment job and its experiments (summary + curves)."""
-    job = latest_finished(Job.Kind.RL)
-    return job, (job.result or {}).get("experiments", []) if job else []
+def rl_results(job_id: str | None = None) -> tuple[Job | None, list[dict]]:
+    """RL experiment job ``job_id`` when given, else the newest finished one, and its
+    experiments (summary + curves)."""
+    job, result = chosen_result(RL_KINDS, job_id)
+    return job, (result or {}).get("experiments", []) if job else []
 
 
-def reproduction() -> dict | None:
-    """The newest finished paper reproduction: its job, headline figures and stored files."""
-    job = latest_finished(Job.Kind.REPRODUCE)
+def reproduction(job_id: str | None = None) -> dict | None:
+    """Paper reproduction ``job_id`` when given, else the newest finished one: its job,
+    headline figures and stored files."""
+    job, _result = chosen_result(REPRODUCTION_KINDS, job_id)
     if job is None:
         return None
     names = list(job.artifacts.order_by("name").values_list("name", flat=True))
@@ -171,8 +217,8 @@ def reproduction_rows(result: dict) -> list[dict]:
     return rows
 
 
-def reproduction_results() -> tuple[Job | None, dict | None]:
-    return latest_result(Job.Kind.REPRODUCE)
+def reproduction_results(job_id: str | None = None) -> tuple[Job | None, dict | None]:
+    return chosen_result(REPRODUCTION_KINDS, job_id)
 
 
 def rl_rows(experiments: list[dict]) -> list[dict]:
@@ -207,9 +253,9 @@ def rl_rows(experiments: list[dict]) -> list[dict]:
 
 
 # --------------------------------------------------------------------------- subjectivity
-def subjectivity_results() -> tuple[Job | None, dict | None]:
-    """The newest finished subjectivity job and its result."""
-    return latest_result(Job.Kind.SUBJECTIVITY)
+def subjectivity_results(job_id: str | None = None) -> tuple[Job | None, dict | None]:
+    """Subjectivity job ``job_id`` when given, else the newest finished one; and its result."""
+    return chosen_result(SUBJECTIVITY_KINDS, job_id)
 
 
 def subjectivity_subject_rows(result: dict) -> list[dict]:

@@ -12,8 +12,27 @@ from core import svg
 from core.health import platform_health
 from dashboards import selectors
 from eeg.published import PAPER_SUBJECTIVITY
+from jobs.results import NoSuchResult
 
 staff_required = staff_member_required(login_url="login")
+
+
+def _picked(results_of, request, name: str = "job"):
+    """``results_of(request.GET[name])``; a value that is not a finished job of the page's
+    kinds is a 404 that says so (never the newest job shown under another's id)."""
+    try:
+        return results_of(request.GET.get(name) or None)
+    except NoSuchResult as error:
+        raise Http404(str(error)) from None
+
+
+def _picker(request, kinds, job, compare_job) -> dict:
+    """The picker's choices and what is chosen; ``compare`` is a second job shown beside."""
+    return {
+        "choices": selectors.job_choices(kinds),
+        "picked": job.pk if job else None,
+        "compared": compare_job.pk if compare_job else None,
+    }
 
 
 @staff_required
@@ -50,14 +69,27 @@ def _decoding_figures(result: dict) -> dict:
     return figures
 
 
+RL_COMPARED = ("complete_episode_median", "completion_rate", "queries_mean")
+
+
 @staff_required
 def rl(request):
-    job, experiments = selectors.rl_results()
+    """RL experiments: ``?job=`` picks one (default: the newest), ``?compare=`` puts a second
+    beside it; ``?reproduction=`` picks the paper reproduction shown below."""
+    job, experiments = _picked(selectors.rl_results, request)
+    compare_job, compare_experiments = _picked(selectors.rl_results, request, "compare")
+    rows = selectors.rl_rows(experiments) if experiments else []
     context = {
         "job": job,
-        "rows": selectors.rl_rows(experiments) if experiments else [],
-        "reproduction": selectors.reproduction(),
+        "rows": rows,
+        "reproduction": _picked(selectors.reproduction, request, "reproduction"),
+        "reproductions": selectors.job_choices(selectors.REPRODUCTION_KINDS),
+        "picker": _picker(request, selectors.RL_KINDS, job, compare_job),
     }
+    if compare_job is not None:
+        context["comparison"] = selectors.compare_rows(
+            rows, selectors.rl_rows(compare_experiments), ("method",), RL_COMPARED
+        )
     if experiments:
         length = max(len(e["success_rate_mean"]) for e in experiments)
         series = []
@@ -133,10 +165,27 @@ def _subjectivity_figures(result: dict) -> dict:
     return figures
 
 
+SUBJECTIVITY_COMPARED = ("errp_accuracy_mean", "non_errp_accuracy_mean", "tpr_incorrect")
+
+
 @staff_required
 def subjectivity(request):
-    job, result = selectors.subjectivity_results()
-    context = {"job": job, "paper": PAPER_SUBJECTIVITY}
+    """``?job=`` picks the subjectivity job shown (default: the newest); ``?compare=`` puts a
+    second one's per-subject figures beside it."""
+    job, result = _picked(selectors.subjectivity_results, request)
+    compare_job, compare_result = _picked(selectors.subjectivity_results, request, "compare")
+    context = {
+        "job": job,
+        "paper": PAPER_SUBJECTIVITY,
+        "picker": _picker(request, selectors.SUBJECTIVITY_KINDS, job, compare_job),
+    }
+    if result and compare_result:
+        context["comparison"] = selectors.compare_rows(
+            selectors.subjectivity_subject_rows(result),
+            selectors.subjectivity_subject_rows(compare_result),
+            ("subject",),
+            SUBJECTIVITY_COMPARED,
+        )
     if not job:  # settings that work on the sessions stored here (the kind's own example)
         from jobs.kinds import KINDS
 
@@ -155,14 +204,14 @@ def subjectivity(request):
     return render(request, "dashboards/subjectivity.html", context)
 
 
-def _rl_rows(_result) -> list[dict]:
-    _job, experiments = selectors.rl_results()
-    return selectors.rl_rows(experiments)
+def _rl_experiments(job_id):
+    _job, experiments = selectors.rl_results(job_id)
+    return _job, {"experiments": experiments} if experiments else None
 
 
 TABLES = {
-    # name: (where the result comes from, how it becomes rows)
-    "rl-methods": (lambda: (None, True), _rl_rows),
+    # name: (where the result comes from, given ?job=, how it becomes rows)
+    "rl-methods": (_rl_experiments, lambda r: selectors.rl_rows(r["experiments"])),
     "decoding-summary": (selectors.decoding_results, selectors.decoding_summary_rows),
     "decoding-subjects": (selectors.decoding_results, selectors.decoding_subject_rows),
     "zero-shot": (selectors.decoding_results, selectors.zero_shot_rows),
@@ -180,10 +229,29 @@ TABLES = {
 }
 
 
+DECODING_COMPARED = ("auc_mean", "sensitivity_mean", "specificity_mean")
+
+
 @staff_required
 def decoding(request):
-    job, result = selectors.decoding_results()
-    context = {"job": job}
+    """``?job=`` picks the zero-shot or decoder job shown (default: the newest zero-shot
+    job); ``?compare=`` puts a second one's figures beside it, game by game."""
+    job, result = _picked(selectors.decoding_results, request)
+    compare_job, compare_result = _picked(selectors.decoding_results, request, "compare")
+    context = {"job": job, "picker": _picker(request, selectors.DECODING_KINDS, job, compare_job)}
+    if result and compare_result:
+        context["comparison"] = selectors.compare_rows(
+            selectors.decoding_summary_rows(result),
+            selectors.decoding_summary_rows(compare_result),
+            ("game",),
+            DECODING_COMPARED,
+        )
+        context["zero_shot_comparison"] = selectors.compare_rows(
+            [r for r in selectors.zero_shot_rows(result) if r["train"] != r["test"]],
+            [r for r in selectors.zero_shot_rows(compare_result) if r["train"] != r["test"]],
+            ("train", "test"),
+            ("auc_mean",),
+        )
     if result:
         context.update(
             summary=selectors.decoding_summary_rows(result),
@@ -196,11 +264,12 @@ def decoding(request):
 
 @staff_required
 def table_csv(request, table: str):
+    """A dashboard table as CSV, of the job ``?job=`` picks (default: the newest)."""
     entry = TABLES.get(table)
     if entry is None:
         raise Http404(f"no table {table!r}")
     results_of, rows_of = entry
-    _job, result = results_of()
+    _job, result = _picked(results_of, request)
     rows = rows_of(result) if result else []
     response = HttpResponse(selectors.table_to_csv(rows), content_type="text/csv")
     response["Content-Disposition"] = f'attachment; filename="{table}.csv"'

@@ -101,6 +101,35 @@ def latest_finished(*kinds: str) -> Job | None:
     return None
 
 
+class NoSuchResult(LookupError):
+    """A job asked for by id that is not a succeeded job of the kinds a page shows."""
+
+
+def finished_jobs(*kinds: str, limit: int = 50) -> list[Job]:
+    """Succeeded jobs of ``kinds``, newest first (a dashboard's job picker)."""
+    return list(
+        Job.objects.filter(kind__in=kinds, status=Job.Status.SUCCEEDED)
+        .select_related("created_by")
+        .order_by("-finished_at", "-id")[:limit]
+    )
+
+
+def chosen_result(kinds: tuple[str, ...], job_id: str | None) -> tuple[Job | None, dict | None]:
+    """The result of job ``job_id`` (a query-string value) when given, else the newest of
+    :func:`latest_result`. Raises :class:`NoSuchResult` naming the problem when ``job_id`` is
+    not the id of a succeeded job of one of ``kinds``."""
+    if not job_id:
+        return latest_result(*kinds)
+    if not str(job_id).isdigit():
+        raise NoSuchResult(f"job must be a job id, got {str(job_id)[:40]!r}")
+    job = Job.objects.filter(pk=int(job_id), kind__in=kinds).first()
+    if job is None:
+        raise NoSuchResult(f"no {' or '.join(kinds)} job {job_id}")
+    if job.status != Job.Status.SUCCEEDED:
+        raise NoSuchResult(f"job {job_id} has no result: it is {job.status}")
+    return job, job.result
+
+
 def latest_result(*kinds: str) -> tuple[Job | None, dict | None]:
     """:func:`latest_finished` and its result."""
     job = latest_finished(*kinds)

@@ -66,3 +66,58 @@ def test_every_table_downloads_as_csv(admin_client, finished_zero_shot_job):
 def test_dashboards_need_staff(client, url):
     assert client.get(url).status_code == 302
     assert Job.objects.count() == 0
+
+
+def _second_job(first, auc_shift: float):
+    """Another finished zero-shot job: the first's result with every Maze AUC shifted."""
+    import copy
+
+    result = copy.deepcopy(first.result)
+    result["within_game"]["summary"]["maze"]["auc"]["mean"] += auc_shift
+    return Job.objects.create(
+        kind="zeroshot", status="succeeded", settings=first.settings, result=result,
+        finished_at=first.finished_at,
+    )  # fmt: skip
+
+
+def test_job_picks_any_finished_job_not_only_the_newest(admin_client, finished_zero_shot_job):
+    newer = _second_job(finished_zero_shot_job, -0.2)
+    older_auc = finished_zero_shot_job.result["within_game"]["summary"]["maze"]["auc"]["mean"]
+    newest = admin_client.get("/dashboards/decoding/").content.decode()
+    assert f'From <a href="/jobs/{newer.pk}/">' in newest
+    picked = admin_client.get(f"/dashboards/decoding/?job={finished_zero_shot_job.pk}")
+    html = picked.content.decode()
+    assert f'From <a href="/jobs/{finished_zero_shot_job.pk}/">' in html
+    assert f"{older_auc:.2f} ±" in html
+    picker = html.split('id="job-picker"')[1].split("</form>")[0]
+    assert f'<option value="{finished_zero_shot_job.pk}" selected>' in picker
+    assert f'<option value="{newer.pk}">' in picker
+    csv = admin_client.get(f"/dashboards/tables/decoding-summary.csv?job={newer.pk}")
+    maze = next(line for line in csv.content.decode().splitlines() if line.startswith("maze"))
+    assert f"{older_auc - 0.2:.4f}"[:5] in maze  # the CSV is of the job picked
+
+
+def test_compare_puts_two_jobs_side_by_side_with_the_difference(
+    admin_client, finished_zero_shot_job
+):
+    other = _second_job(finished_zero_shot_job, -0.125)
+    html = admin_client.get(
+        f"/dashboards/decoding/?job={finished_zero_shot_job.pk}&compare={other.pk}"
+    ).content.decode()
+    table = html.split('id="decoding-comparison"')[1].split("</table>")[0]
+    assert f"A = job {finished_zero_shot_job.pk}, B = job {other.pk}" in table
+    maze = table.split("<td>maze</td>")[1].split("</tr>")[0]
+    assert "<td>-0.125</td>" in maze  # B - A of the Maze AUC
+    assert 'id="zero-shot-comparison"' in html
+
+
+@pytest.mark.parametrize("value", ["abc", "999999", "-1", "1 OR 1=1"])
+def test_a_job_that_is_not_a_finished_decoding_job_is_a_404_that_says_so(admin_client, value):
+    running = Job.objects.create(kind="zeroshot", status="running", settings={})
+    rl_job = Job.objects.create(kind="rl", status="succeeded", settings={}, result={})
+    for query in (value, str(running.pk), str(rl_job.pk)):
+        response = admin_client.get("/dashboards/decoding/", {"job": query})
+        assert response.status_code == 404, query
+    response = admin_client.get("/dashboards/decoding/", {"compare": str(running.pk)})
+    assert response.status_code == 404
+    assert admin_client.get("/dashboards/tables/zero-shot.csv", {"job": "x"}).status_code == 404
