@@ -288,12 +288,16 @@ class _Replay:
         self.cell = np.zeros(self.capacity, np.int64)
         self.action = np.zeros(self.capacity, np.int64)
         self.reward = np.zeros(self.capacity)
+        self.aux = np.zeros(self.capacity)  # r_a weighed at replay time (beta_at="replay")
         self.next_cell = np.zeros(self.capacity, np.int64)
         self.done = np.zeros(self.capacity, bool)
 
-    def add(self, cell: int, action: int, reward: float, next_cell: int, done: bool) -> None:
+    def add(
+        self, cell: int, action: int, reward: float, next_cell: int, done: bool, aux: float = 0.0
+    ) -> None:
         i = self.head
         self.cell[i], self.action[i], self.reward[i] = cell, action, reward
+        self.aux[i] = aux
         self.next_cell[i], self.done[i] = next_cell, done
         self.head = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
@@ -485,12 +489,12 @@ def _step(run: _Run, action: int) -> bool:
         outcome = u.classify(action)
         _, r_env, terminated, _, info = run.env.step(action)
         sap = SAP("maze", run.episode, run.ep_steps, state, action, u.symbolic_state(), outcome)
-        reward = run.shaper.reward(sap, float(r_env), bool(terminated), run.episode)
+        reward, aux = run.shaper.reward_parts(sap, float(r_env), bool(terminated), run.episode)
     else:
         _, r_env, terminated, _, info = run.env.step(action)
-        reward = float(r_env)
+        reward, aux = float(r_env), 0.0
     run.cell = int(run.slot_of_cell[u.cell])
-    run.replay.add(cell, action, reward, run.cell, bool(terminated))
+    run.replay.add(cell, action, reward, run.cell, bool(terminated), aux)
     run.ep_return += float(r_env)
     run.ep_steps += 1
     run.result.env_steps += 1
@@ -500,6 +504,15 @@ def _step(run: _Run, action: int) -> bool:
         run.cell = int(run.slot_of_cell[u.cell])
         return False
     return True
+
+
+def _stored_rewards(run: _Run, pick: np.ndarray) -> np.ndarray:
+    """The rewards of replay entries ``pick`` as the learner reads them now: the stored
+    reward, plus r_a weighed by beta at the current episode when beta is applied at replay
+    time (``ShapingSettings.beta_at``)."""
+    weight = run.shaper.replay_weight(run.episode)
+    rep = run.replay
+    return rep.reward[pick] + weight * rep.aux[pick] if weight else rep.reward[pick]
 
 
 def update_posterior(
@@ -527,7 +540,7 @@ def update_posterior(
         cells[row] = rep.cell[pick]
         actions[row] = rep.action[pick]
         bootstrap = np.where(rep.done[pick], 0.0, agent.gamma * best_next[i, rep.next_cell[pick]])
-        targets[row] = rep.reward[pick] + bootstrap
+        targets[row] = _stored_rewards(runs[i], pick) + bootstrap
     phi = phi_cells[idx[:, None], cells]  # (M, k, d)
     onehot = (actions[:, :, None] == np.arange(n_actions)).astype(float)  # (M, k, A)
     keep = 1.0 - agent.forgetting
@@ -563,7 +576,7 @@ def _fit(
         cells, actions = rep.cell[pick], rep.action[pick]
         targets = q_cells[i, cells].copy()
         bootstrap = np.where(rep.done[pick], 0.0, agent.gamma * best_next[i, rep.next_cell[pick]])
-        targets[np.arange(size), actions] = rep.reward[pick] + bootstrap
+        targets[np.arange(size), actions] = _stored_rewards(runs[i], pick) + bootstrap
         sizes[i] = size
         x_cells[i, :size] = cells
         y[i, :size] = targets

@@ -473,7 +473,7 @@ class BDQN:
             return
         phi = self._phi[:, :n]
         q_next = self._q(self._phi_next[:, :n], self.mean).max(dim=2).values  # (R, N)
-        rewards = torch.from_numpy(buffer.rewards[:, :n])
+        rewards = torch.from_numpy(np.ascontiguousarray(buffer.rewards_now(n)))
         done = torch.from_numpy(buffer.terminated[:, :n])
         y = rewards + s.gamma * (1.0 - done) * q_next
         # rhs[r, a] = sum of phi * y over member r's transitions with action a (empty slots

@@ -43,6 +43,10 @@ class BatchedReplayBuffer:
         self.next_obs = np.zeros_like(self.obs)
         self.actions = np.zeros((n_members, capacity), dtype=np.int64)
         self.rewards = np.zeros((n_members, capacity), dtype=np.float32)
+        self.aux = np.zeros((n_members, capacity), dtype=np.float32)
+        """Auxiliary reward weighed when read (``ShapingSettings.beta_at = "replay"``)."""
+        self.aux_weight = np.zeros(n_members, dtype=np.float32)
+        """Each member's weight of :attr:`aux` now (the trainer sets it every episode)."""
         self.terminated = np.zeros((n_members, capacity), dtype=np.float32)
         self.pos = np.zeros(n_members, dtype=np.int64)
         self.size = np.zeros(n_members, dtype=np.int64)
@@ -58,9 +62,12 @@ class BatchedReplayBuffer:
         reward: float,
         next_obs: np.ndarray,
         terminated: bool,
+        aux: float = 0.0,
     ) -> None:
-        """Store one transition of ``member``, overwriting its oldest when full."""
+        """Store one transition of ``member``, overwriting its oldest when full; ``aux`` is
+        added to ``reward`` when read, times the member's :attr:`aux_weight` at that time."""
         i = self.pos[member]
+        self.aux[member, i] = aux
         self.obs[member, i] = obs
         self.next_obs[member, i] = next_obs
         self.actions[member, i] = action
@@ -78,6 +85,8 @@ class BatchedReplayBuffer:
             "next_obs",
             "actions",
             "rewards",
+            "aux",
+            "aux_weight",
             "terminated",
             "pos",
             "size",
@@ -104,7 +113,7 @@ class BatchedReplayBuffer:
         return {
             "obs": self.obs[rows, idx],
             "actions": self.actions[rows, idx],
-            "rewards": self.rewards[rows, idx],
+            "rewards": self._read_rewards(rows, idx),
             "next_obs": self.next_obs[rows, idx],
             "terminated": self.terminated[rows, idx],
         }
@@ -124,7 +133,19 @@ class BatchedReplayBuffer:
         return {
             "obs": self.obs[:, :n],
             "actions": self.actions[:, :n],
-            "rewards": self.rewards[:, :n],
+            "rewards": self.rewards_now(n),
             "next_obs": self.next_obs[:, :n],
             "terminated": self.terminated[:, :n],
         }, valid
+
+    def rewards_now(self, n: int) -> np.ndarray:
+        """The first ``n`` stored rewards of every member as the learner reads them now,
+        shape (R, n) float32: ``reward + aux_weight * aux``."""
+        if not self.aux_weight.any():
+            return self.rewards[:, :n]
+        return self.rewards[:, :n] + self.aux_weight[:, None] * self.aux[:, :n]
+
+    def _read_rewards(self, rows: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        if not self.aux_weight.any():
+            return self.rewards[rows, idx]
+        return self.rewards[rows, idx] + self.aux_weight[:, None] * self.aux[rows, idx]

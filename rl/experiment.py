@@ -145,6 +145,8 @@ def train_runs(
         [np.random.default_rng(seed_streams(r.seed)["buffer"]) for r in runs],
         obs_dtype=obs_dtype,
     )
+    for j, run in enumerate(runs):  # beta at replay time: the weight at episode 0
+        buffer.aux_weight[j] = run.shaper.replay_weight(run.episode)
     obs = np.stack(obs_list)
     # Agent/buffer slot j holds run members[j]; finished runs are compacted away, which
     # leaves the other runs' computations exactly as they were (members never mix).
@@ -175,18 +177,21 @@ def train_runs(
                     u.symbolic_state(),
                     outcome,
                 )
-                reward = run.shaper.reward(sap, float(r_env), bool(terminated), run.episode)
+                reward, aux = run.shaper.reward_parts(
+                    sap, float(r_env), bool(terminated), run.episode
+                )
             else:
                 next_obs, r_env, terminated, truncated, step_info = run.env.step(action)
-                reward = float(r_env)
+                reward, aux = float(r_env), 0.0
             run.rounds_won += bool(step_info.get("won", False))
-            buffer.add(j, obs[j], action, reward, next_obs, bool(terminated))
+            buffer.add(j, obs[j], action, reward, next_obs, bool(terminated), aux)
             run.ep_return += float(r_env)
             run.ep_steps += 1
             run.steps_since_sample += 1
             run.result.env_steps += 1
             if terminated or truncated:
                 finished = _end_episode(run, progress)
+                buffer.aux_weight[j] = run.shaper.replay_weight(run.episode)
                 next_obs, _ = run.env.reset()
                 to_resample.append(int(j))
                 if finished:

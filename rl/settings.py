@@ -363,6 +363,13 @@ class ShapingSettings:
     """a in beta(e) = a exp(-e / b) (the paper: 3)."""
     beta_decay: float = 80.0
     """b in beta(e) = a exp(-e / b) (the paper: 80 episodes)."""
+    beta_at: Literal["step", "replay"] = "step"
+    """When beta(e) weighs the auxiliary reward: ``"step"`` (the paper), as the transition is
+    stored, with e the episode it was played in, so a transition kept in the replay keeps its
+    early, large weight; ``"replay"`` (beyond the paper), the replay keeps r_e and r_a apart
+    and every fit and posterior update reads r_e + beta(e_now) r_a, with e_now the learner's
+    current episode, so the shaping fades from the whole replay at once. No effect on the
+    no-beta ablation (beta = 1 either way)."""
     hidden: tuple[int, ...] = (64, 64)
     """Hidden widths of Q_h, t and the simple baseline's trunk (the paper: two 64-unit ReLU
     layers)."""
@@ -398,6 +405,8 @@ class ShapingSettings:
             raise ValueError("epochs and simple_heads must be >= 1, n_random_transitions >= 0")
         if self.baseline_fit not in ("paper", "anchored"):
             raise ValueError("baseline_fit must be 'paper' or 'anchored'")
+        if self.beta_at not in ("step", "replay"):
+            raise ValueError(f"beta_at must be 'step' or 'replay', got {self.beta_at!r}")
         if self.trajectory_selection not in ("first", "coverage"):
             raise ValueError("trajectory_selection must be 'first' or 'coverage'")
         if self.mcts_pool < 1:
@@ -488,13 +497,16 @@ class Settings:
     @property
     def label(self) -> str:
         """The method's name in results: ``no_feedback``, ``full_access``, ``robust_20``, ...,
-        ``advantage_20_coverage`` (trajectories chosen by coverage)."""
+        ``advantage_20_coverage`` (trajectories chosen by coverage), ``advantage_20_beta_replay``
+        (beta applied at replay time)."""
         if self.method in TRAJECTORY_METHODS:
             label = f"{self.method}_{self.n_trajectories}"
             if self.method in ("robust", "no_beta") and self.shaping.baseline_fit == "anchored":
                 label += "_anchored"
             if self.shaping.trajectory_selection == "coverage":
                 label += "_coverage"
+            if self.shaping.beta_at == "replay" and self.method != "no_beta":
+                label += "_beta_replay"
             return label
         return self.method
 

@@ -94,6 +94,18 @@ class Shaper(ABC):
     @abstractmethod
     def reward(self, sap: SAP, r_env: float, terminated: bool, episode: int) -> float: ...
 
+    def reward_parts(
+        self, sap: SAP, r_env: float, terminated: bool, episode: int
+    ) -> tuple[float, float]:
+        """What the replay stores for one transition: ``(reward, aux)``; the learner reads
+        ``reward + replay_weight(e_now) * aux``. Shapers that weigh nothing at replay time
+        store their whole reward and ``aux = 0``."""
+        return self.reward(sap, r_env, terminated, episode), 0.0
+
+    def replay_weight(self, episode: int) -> float:
+        """Weight of the stored ``aux`` at the learner's episode ``episode`` (0: none)."""
+        return 0.0
+
 
 class NoShaping(Shaper):
     """The environment reward as it is (no feedback)."""
@@ -184,11 +196,30 @@ class RewardModelShaper(Shaper):
 
     def reward(self, sap: SAP, r_env: float, terminated: bool, episode: int) -> float:
         weight = beta(episode, self.settings) if self.use_beta else 1.0
+        aux = self._counted_aux(sap, terminated)
+        return r_env + weight * aux
+
+    def _counted_aux(self, sap: SAP, terminated: bool) -> float:
         aux = self.aux_reward(sap, terminated)
         self.n_steps += 1
         self.n_positive += aux > 0
         self.aux_sum += aux
-        return r_env + weight * aux
+        return aux
+
+    @property
+    def beta_at_replay(self) -> bool:
+        """beta(e) weighs r_a when it is read from the replay, not when it is stored."""
+        return self.use_beta and self.settings.beta_at == "replay"
+
+    def reward_parts(
+        self, sap: SAP, r_env: float, terminated: bool, episode: int
+    ) -> tuple[float, float]:
+        if not self.beta_at_replay:
+            return self.reward(sap, r_env, terminated, episode), 0.0
+        return r_env, self._counted_aux(sap, terminated)
+
+    def replay_weight(self, episode: int) -> float:
+        return beta(episode, self.settings) if self.beta_at_replay else 0.0
 
     def diagnostics(self) -> dict[str, float]:
         """Mean auxiliary reward over the steps taken and the share of steps where it was

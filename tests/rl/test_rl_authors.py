@@ -12,7 +12,7 @@ from rl.authors_bdqn import PReLUNetwork, update_posterior, wins_from_every_cell
 from rl.experiment import train, train_runs
 from rl.feedback import FeedbackSource
 from rl.settings import AuthorsAgentSettings, FeedbackSettings, Settings
-from rl.shaping import FullAccessShaper
+from rl.shaping import FullAccessShaper, NoShaping
 
 
 def authors(**changes) -> Settings:
@@ -90,6 +90,8 @@ def test_posterior_is_their_forgetting_bayesian_regression():
     class Run:
         replay = Replay()
         replay_rng = np.random.default_rng(1)
+        shaper = NoShaping()  # the stored rewards as they are (no beta at replay time)
+        episode = 0
 
     phi = rng.standard_normal((1, 4, 8))
     best_next = rng.standard_normal((1, 4))
