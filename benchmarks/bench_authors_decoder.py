@@ -7,7 +7,10 @@ For every simulated subject: an open-loop Catch and a Maze session (500 actions 
 seeds); AUC of the zero-shot transfer Catch -> Maze (the paper's RL setting) and of 5-fold
 CV on the Maze session, for
 
-- ``errp_lab``: :class:`eeg.decoding.ErrPDecoder` on :func:`eeg.preprocessing.epochs_from_raw`;
+- ``errp_lab``: :class:`eeg.decoding.ErrPDecoder` on :func:`eeg.preprocessing.epochs_from_raw`
+  (its elastic-net strength chosen by inner CV among 1e-4, 1e-3, 1e-2, the default; nested
+  inside the 5-fold CV);
+- ``errp_lab_fixed_1e-4``: the same with the strength fixed at 1e-4 (the default before);
 - ``authors_exact``: :class:`eeg.authors_decoder.AuthorsDecoder` on
   :func:`eeg.authors_decoder.authors_epochs` (their filters, window, rejection,
   under-sampling, SGD + isotonic calibration);
@@ -61,6 +64,7 @@ def main() -> int:
     subjects = cohort()[: 2 if args.quick else 5]
     makers = {
         "errp_lab": (ErrPDecoder, epochs_from_raw),
+        "errp_lab_fixed_1e-4": (lambda: ErrPDecoder(alpha=1e-4, alpha_grid=()), epochs_from_raw),
         "authors_exact": (AuthorsDecoder, authors_epochs),
         "authors_approx": (authors_pipeline, epochs_from_raw),
         "moabb": (moabb_pipeline, epochs_from_raw),
@@ -77,6 +81,7 @@ def main() -> int:
             model = make().fit(train.X, train.y)
             fit_s = time.perf_counter() - t0
             row[name] = {
+                "alpha_chosen": getattr(model, "alpha_", None),
                 "zero_shot_catch_maze": float(
                     roc_auc_score(test.y, model.decision_function(test.X))
                 ),
@@ -95,12 +100,18 @@ def main() -> int:
                 "mean": float(values.mean()),
                 "std": float(values.std(ddof=1)) if len(values) > 1 else 0.0,
             }
-    print(f"{'pipeline':<16} {'zero-shot C->M':>16} {'CV maze':>14}")
+        summary[name]["fit_s"] = float(
+            np.mean([per_subject[s][name]["fit_s"] for s in per_subject])
+        )
+    print(f"{'pipeline':<22} {'zero-shot C->M':>16} {'CV maze':>14} {'fit (s)':>8}")
     for name, m in summary.items():
         z, c = m["zero_shot_catch_maze"], m["cv_maze"]
-        print(f"{name:<16} {z['mean']:.3f} +- {z['std']:.3f}   {c['mean']:.3f} +- {c['std']:.3f}")
+        print(
+            f"{name:<22} {z['mean']:.3f} +- {z['std']:.3f}   {c['mean']:.3f} +- {c['std']:.3f}"
+            f" {m['fit_s']:8.2f}"
+        )
     print(
-        f"{'paper':<16} {PAPER['zero_shot_catch_maze'][0]:.2f} +- {PAPER['zero_shot_catch_maze'][1]:.2f}     {PAPER['cv_maze'][0]:.2f} +- {PAPER['cv_maze'][1]:.2f}"
+        f"{'paper':<22} {PAPER['zero_shot_catch_maze'][0]:.2f} +- {PAPER['zero_shot_catch_maze'][1]:.2f}     {PAPER['cv_maze'][0]:.2f} +- {PAPER['cv_maze'][1]:.2f}"
     )
     out = {
         "subjects": list(per_subject),

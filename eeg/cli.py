@@ -236,7 +236,13 @@ def _decoder_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("decoder")
     g.add_argument("--nfilter", type=int, default=None, help="xDAWN filters per class (default 4)")
     g.add_argument("--nelec", type=int, default=None, help="virtual channels kept (default 8)")
-    g.add_argument("--alpha", type=float, default=None, help="elastic-net strength (default 1e-4)")
+    g.add_argument(
+        "--alpha",
+        type=float,
+        default=None,
+        help="elastic-net strength, fixed (default: chosen among 1e-4, 1e-3 and 1e-2 by a "
+        "3-fold CV inside the training epochs)",
+    )
 
 
 def add_decode_parser(subparsers) -> argparse.ArgumentParser:
@@ -313,6 +319,8 @@ def _decoder(args):
         for k in ("nfilter", "nelec", "alpha")
         if getattr(args, k, None) is not None
     }
+    if "alpha" in kw:
+        kw["alpha_grid"] = ()  # a strength given is used as it is, not chosen among others
     try:
         return DecoderSettings(**kw).make()
     except (TypeError, ValueError) as exc:

@@ -75,7 +75,18 @@ class DecoderSettings:
     ts_metric : str
         ``TangentSpace(metric=...)`` (paper: ``"logeuclid"``).
     alpha : float
-        ElasticNet regularisation strength, relative to L1-normalised features.
+        ElasticNet regularisation strength, relative to L1-normalised features: the strength
+        used when :attr:`alpha_grid` is empty, or when a class has fewer training epochs
+        than :attr:`inner_folds`.
+    alpha_grid : tuple of float
+        Candidate strengths, chosen among at every ``fit`` by an inner cross-validation on
+        the training epochs (so a cross-validated decoder is nested CV): :attr:`inner_folds`
+        contiguous stratified folds, mean AUC of the held-out folds, ties to the larger
+        strength. Pre-registered (17 Dec 2026, before measuring it): the old fixed 1e-4, the
+        1e-3 that scored higher on independent recordings, and 1e-2. Empty: :attr:`alpha`
+        is fixed.
+    inner_folds : int
+        Folds of that inner cross-validation (>= 2).
     l1_ratio : float
         ElasticNet mix of L1 and L2 penalties.
     class_weight : str or None
@@ -91,9 +102,16 @@ class DecoderSettings:
     alpha: float = 1e-4
     l1_ratio: float = 0.5
     class_weight: str | None = "balanced"
+    alpha_grid: tuple[float, ...] = (1e-4, 1e-3, 1e-2)
+    inner_folds: int = 3
+
+    def __post_init__(self) -> None:
+        _check_alpha_grid(self.alpha_grid, self.inner_folds)
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        data = asdict(self)
+        data["alpha_grid"] = list(self.alpha_grid)
+        return data
 
     @classmethod
     def from_dict(cls, data: dict) -> DecoderSettings:
@@ -101,11 +119,27 @@ class DecoderSettings:
         unknown = set(data) - names
         if unknown:
             raise ValueError(f"unknown decoder setting(s): {', '.join(sorted(unknown))}")
+        data = dict(data)
+        if "alpha_grid" in data:
+            grid = data["alpha_grid"]
+            if not isinstance(grid, (list, tuple)):
+                raise ValueError(f"alpha_grid must be a list of numbers, got {grid!r}")
+            data["alpha_grid"] = tuple(grid)
         return cls(**data)
 
     def make(self) -> ErrPDecoder:
         """A new unfitted :class:`ErrPDecoder` with these settings."""
-        return ErrPDecoder(**self.to_dict())
+        return ErrPDecoder(**asdict(self))
+
+
+def _check_alpha_grid(grid, inner_folds) -> None:
+    values = tuple(grid or ())
+    if not all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in values):
+        raise ValueError(f"alpha_grid must hold numbers, got {values!r}")
+    if any(not (a > 0 and np.isfinite(a)) for a in values):
+        raise ValueError(f"alpha_grid values must be finite and > 0, got {values!r}")
+    if isinstance(inner_folds, bool) or not isinstance(inner_folds, int) or inner_folds < 2:
+        raise ValueError(f"inner_folds must be an integer >= 2, got {inner_folds!r}")
 
 
 _DEFAULT = DecoderSettings()
@@ -282,7 +316,8 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
 
     Parameters
     ----------
-    nfilter, xdawn_estimator, cov_estimator, nelec, ts_metric, alpha, l1_ratio, class_weight
+    nfilter, xdawn_estimator, cov_estimator, nelec, ts_metric, alpha, l1_ratio, class_weight,
+    alpha_grid, inner_folds
         See :class:`DecoderSettings` (the defaults are taken from it).
 
     Attributes
@@ -294,6 +329,10 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
     threshold_ : float
     n_channels_, n_times_ : int
         Epoch shape seen in ``fit``.
+    alpha_ : float
+        The elastic-net strength of the final fit (chosen from ``alpha_grid``, or ``alpha``).
+    alpha_scores_ : dict
+        ``repr(alpha) -> mean inner-CV AUC`` of each candidate (empty when none was scored).
 
     Notes
     -----
@@ -311,6 +350,8 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
         alpha=_DEFAULT.alpha,
         l1_ratio=_DEFAULT.l1_ratio,
         class_weight=_DEFAULT.class_weight,
+        alpha_grid=_DEFAULT.alpha_grid,
+        inner_folds=_DEFAULT.inner_folds,
     ):
         self.nfilter = nfilter
         self.xdawn_estimator = xdawn_estimator
@@ -320,10 +361,14 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
         self.alpha = alpha
         self.l1_ratio = l1_ratio
         self.class_weight = class_weight
+        self.alpha_grid = alpha_grid
+        self.inner_folds = inner_folds
 
     def get_settings(self) -> DecoderSettings:
         """The parameters as a :class:`DecoderSettings`."""
-        return DecoderSettings(**self.get_params())
+        params = self.get_params()
+        params["alpha_grid"] = tuple(params["alpha_grid"] or ())
+        return DecoderSettings(**params)
 
     def _check_X(self, X, *, fitting: bool) -> np.ndarray:
         X = np.asarray(X, dtype=float)
@@ -340,7 +385,7 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
             )
         return X
 
-    def _build(self, n_channels: int):
+    def _build(self, n_channels: int, alpha: float | None = None):
         from pyriemann.channelselection import ElectrodeSelection
         from pyriemann.estimation import XdawnCovariances
         from pyriemann.tangentspace import TangentSpace
@@ -367,7 +412,10 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
             (
                 "classifier",
                 ThresholdedRegressor(
-                    ElasticNet(alpha=float(self.alpha), l1_ratio=float(self.l1_ratio)),
+                    ElasticNet(
+                        alpha=float(self.alpha if alpha is None else alpha),
+                        l1_ratio=float(self.l1_ratio),
+                    ),
                     class_weight=self.class_weight,
                 ),
             ),
@@ -400,8 +448,39 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
             raise ValueError(f"each class needs at least 2 epochs, got counts {counts.tolist()}")
         self.classes_ = classes
         self.n_channels_, self.n_times_ = X.shape[1], X.shape[2]
-        self.pipeline_ = self._build(X.shape[1]).fit(X, y)
+        self.alpha_, self.alpha_scores_ = self._choose_alpha(X, y, counts)
+        self.pipeline_ = self._build(X.shape[1], alpha=self.alpha_).fit(X, y)
         return self
+
+    def _choose_alpha(self, X, y, counts) -> tuple[float, dict[str, float]]:
+        """The strength of ``alpha_grid`` with the best mean AUC over inner folds of the
+        training epochs (see :class:`DecoderSettings`); ``alpha`` when there is no grid or a
+        class has too few epochs for the folds."""
+        _check_alpha_grid(self.alpha_grid, self.inner_folds)
+        grid = tuple(float(a) for a in (self.alpha_grid or ()))
+        folds = int(self.inner_folds)
+        if not grid or counts.min() < folds:
+            return float(self.alpha), {}
+        from sklearn.linear_model import ElasticNet
+        from sklearn.metrics import roc_auc_score
+        from sklearn.model_selection import StratifiedKFold
+
+        positive = y == self.classes_[1]
+        scores = np.zeros((folds, len(grid)))
+        # Contiguous folds (no shuffle): epochs are in time order, as a new session would be.
+        for i, (train, test) in enumerate(StratifiedKFold(folds).split(X, y)):
+            features = self._build(X.shape[1])[:-1]  # every step but the classifier
+            f_train = features.fit_transform(X[train], y[train])
+            f_test = features.transform(X[test])
+            for j, alpha in enumerate(grid):
+                model = ThresholdedRegressor(
+                    ElasticNet(alpha=alpha, l1_ratio=float(self.l1_ratio)),
+                    class_weight=self.class_weight,
+                ).fit(f_train, y[train])
+                scores[i, j] = roc_auc_score(positive[test], model.regressor_.predict(f_test))
+        mean = scores.mean(axis=0)
+        best = max(range(len(grid)), key=lambda j: (round(float(mean[j]), 12), grid[j]))
+        return grid[best], {repr(a): float(m) for a, m in zip(grid, mean, strict=True)}
 
     @property
     def threshold_(self) -> float:

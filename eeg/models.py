@@ -131,6 +131,7 @@ def save_model(
     meta = {
         "format": FORMAT,
         "settings": model.get_settings().to_dict(),
+        "alpha": float(getattr(model, "alpha_", model.alpha)),
         "classes": _classes_to_json(model.classes_),
         "xdawn_classes": _classes_to_json(np.asarray(xd.Xd_.classes_)),
         "n_channels": int(model.n_channels_),
@@ -229,7 +230,10 @@ def load_model(path: str | Path) -> ErrPDecoder:
     z, meta = _open(path)
     try:
         try:
-            settings = DecoderSettings.from_dict(meta["settings"])
+            saved = dict(meta["settings"])
+            # A file from before the strength was chosen by inner CV was fitted at "alpha".
+            saved.setdefault("alpha_grid", [])
+            settings = DecoderSettings.from_dict(saved)
             n_ch, n_t = int(meta["n_channels"]), int(meta["n_times"])
             classes = np.asarray(meta["classes"])
             xclasses = np.asarray(meta["xdawn_classes"])
@@ -274,6 +278,11 @@ def load_model(path: str | Path) -> ErrPDecoder:
         model.classes_ = classes
         model.n_channels_, model.n_times_ = n_ch, n_t
         model.metadata_ = meta
+        try:
+            model.alpha_ = float(meta.get("alpha", settings.alpha))
+        except (TypeError, ValueError):
+            raise ModelError(f"{path}: malformed metadata (alpha {meta.get('alpha')!r})") from None
+        model.alpha_scores_ = {}
         probe = _get(z, path, "probe_X", 3)
         expected = _get(z, path, "probe_decision", 1)
     finally:
