@@ -270,6 +270,71 @@ class EpochSet:
     def __len__(self) -> int:
         return len(self.saps)
 
+    EVENT_CODES = {"correct": 1, "commission": 2, "omission": 3, "unknown": 4}
+    """Stable MNE event code of each outcome (the same in every file, as in BIDS ``value``)."""
+
+    def metadata(self):
+        """One row per epoch with the SAP fields, as a :class:`pandas.DataFrame`.
+
+        Columns: ``game``, ``episode``, ``step``, ``state``, ``action``, ``next_state``
+        (states as ``"r:c"`` text, so they compare and group like values), ``outcome``,
+        ``error`` (the oracle label: 1 wrong, 0 correct, -1 unknown) and ``onset`` (s).
+        """
+        import pandas as pd
+
+        def text(state) -> str:
+            return ":".join(str(int(v)) for v in state)
+
+        return pd.DataFrame(
+            {
+                "game": [s.game for s in self.saps],
+                "episode": [int(s.episode) for s in self.saps],
+                "step": [int(s.step) for s in self.saps],
+                "state": [text(s.state) for s in self.saps],
+                "action": [int(s.action) for s in self.saps],
+                "next_state": [text(s.next_state) for s in self.saps],
+                "outcome": [s.outcome for s in self.saps],
+                "error": np.asarray(self.y, dtype=int),
+                "onset": [np.nan if s.onset is None else float(s.onset) for s in self.saps],
+            }
+        )
+
+    def to_mne(self):
+        """These epochs as an :class:`mne.EpochsArray`, the SAP fields as its ``metadata``.
+
+        So MNE's tools apply as they are: ``epochs["outcome == 'commission'"]``,
+        ``epochs["error == 1"].average().plot()``, ``mne.stats`` on ``epochs.get_data()``.
+        The event id of each epoch is its outcome (:attr:`EVENT_CODES`), the event sample its
+        onset (or the epoch index when the onset is unknown), ``tmin`` the first time of
+        :attr:`times`. Data stay in volts, channels typed ``eeg``.
+
+        Returns
+        -------
+        epochs : mne.EpochsArray, shape (n_epochs, n_channels, n_times)
+        """
+        import mne
+
+        info = mne.create_info(list(self.ch_names), float(self.sfreq), ch_types="eeg")
+        samples = []
+        for i, sap in enumerate(self.saps):
+            onset = sap.onset
+            samples.append(i if onset is None else int(round(onset * self.sfreq)))
+        samples = np.asarray(samples, dtype=np.int64)
+        if len(np.unique(samples)) != len(samples):  # MNE needs distinct event samples
+            samples = np.arange(len(self.saps), dtype=np.int64)
+        codes = np.asarray([self.EVENT_CODES.get(s.outcome, 4) for s in self.saps], dtype=int)
+        events = np.column_stack([samples, np.zeros_like(samples), codes])
+        present = {name: code for name, code in self.EVENT_CODES.items() if code in codes}
+        return mne.EpochsArray(
+            np.asarray(self.X, dtype=float),
+            info,
+            events=events,
+            tmin=float(self.times[0]),
+            event_id=present or None,
+            metadata=self.metadata(),
+            verbose="error",
+        )
+
     def subset(self, mask: np.ndarray) -> EpochSet:
         """The epochs where ``mask`` is true (bool array or indices)."""
         idx = np.flatnonzero(mask) if np.asarray(mask).dtype == bool else np.asarray(mask)

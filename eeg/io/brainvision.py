@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from eeg.io._common import check_exists, check_no_dropped_annotations, wrap_errors
-from eeg.io.base import RecordingError, annotation_onsets, validate_raw
+from eeg.io.base import RecordingError, validate_raw
 from eeg.markers import is_sap_marker
 
 __all__ = ["read_brainvision", "write_brainvision"]
@@ -86,16 +86,12 @@ def read_brainvision(path: str | Path, *, require_markers: bool = False):
     return validate_raw(raw, path, require_markers=require_markers)
 
 
-def _escape(text: str) -> str:
-    if "\n" in text or "\r" in text:
-        raise ValueError(f"marker {text!r} contains a line break")
-    return text.replace(",", r"\1")
-
-
 def write_brainvision(path: str | Path, raw, *, overwrite: bool = False) -> Path:
     """Write ``<name>.vhdr``, ``<name>.vmrk``, ``<name>.eeg``; returns the ``.vhdr`` path.
 
-    EEG channels only (volts in ``raw`` are written as float32 µV, resolution 1).
+    Through :func:`mne.export.export_raw` (which writes with pybv, the BrainVision writer MNE
+    maintains): EEG channels only, float32 samples, one ``Comment`` marker per annotation
+    (commas coded as ``\\1``, as the format says), the measurement date in the header.
     """
     import mne
 
@@ -107,51 +103,11 @@ def write_brainvision(path: str | Path, raw, *, overwrite: bool = False) -> Path
         if p.exists() and not overwrite:
             raise RecordingError(p, "exists (pass overwrite=True)")
     picks = mne.pick_types(raw.info, eeg=True, exclude=[])
-    data = raw.get_data(picks=picks)
-    if not np.isfinite(data).all():
+    eeg_only = raw.copy().pick(picks)
+    if not np.isfinite(eeg_only.get_data()).all():
         raise RecordingError(path, "cannot write NaN/infinite samples")
-    names = [raw.ch_names[i] for i in picks]
-    sfreq = float(raw.info["sfreq"])
-    (data.T * 1e6).astype("<f4").tofile(eeg)
-    lines = [
-        "Brain Vision Data Exchange Header File Version 1.0",
-        "; Data written by ErrP Lab (eeg.io.brainvision)",
-        "",
-        "[Common Infos]",
-        "Codepage=UTF-8",
-        f"DataFile={eeg.name}",
-        f"MarkerFile={vmrk.name}",
-        "DataFormat=BINARY",
-        "DataOrientation=MULTIPLEXED",
-        f"NumberOfChannels={len(names)}",
-        f"SamplingInterval={1e6 / sfreq:.10g}",
-        "",
-        "[Binary Infos]",
-        "BinaryFormat=IEEE_FLOAT_32",
-        "",
-        "[Channel Infos]",
-        "; Each entry: Ch<Channel number>=<Name>,<Reference channel name>,",
-        '; <Resolution in "Unit">,<Unit>',
-    ]
-    lines += [f"Ch{i + 1}={_escape(n)},,1,µV" for i, n in enumerate(names)]
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    meas = raw.info["meas_date"]
-    stamp = meas.strftime("%Y%m%d%H%M%S%f") if meas is not None else "00000000000000000000"
-    mk = [
-        "Brain Vision Data Exchange Marker File, Version 1.0",
-        "",
-        "[Common Infos]",
-        "Codepage=UTF-8",
-        f"DataFile={eeg.name}",
-        "",
-        "[Marker Infos]",
-        "; Each entry: Mk<Marker number>=<Type>,<Description>,<Position in data points>,",
-        "; <Size in data points>, <Channel number (0 = marker is related to all channels)>",
-        f"Mk1=New Segment,,1,1,0,{stamp}",
-    ]
-    onsets = annotation_onsets(raw)
-    for k, (onset, d) in enumerate(zip(onsets, raw.annotations.description, strict=True), start=2):
-        pos = int(round(onset * sfreq)) + 1
-        mk.append(f"Mk{k}=Comment,{_escape(d)},{pos},1,0")
-    vmrk.write_text("\n".join(mk) + "\n", encoding="utf-8")
+    for description in eeg_only.annotations.description:
+        if "\n" in description or "\r" in description:
+            raise RecordingError(path, f"marker {description!r} contains a line break")
+    mne.export.export_raw(path, eeg_only, fmt="brainvision", overwrite=overwrite, verbose="error")
     return path

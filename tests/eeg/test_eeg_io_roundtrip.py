@@ -56,7 +56,11 @@ def test_sidecars_written(tmp_path, small_raw):
     assert len(table) == len(small_raw.annotations)
     write_recording(tmp_path / "c.vhdr", small_raw)
     assert (tmp_path / "c.vmrk").exists() and (tmp_path / "c.eeg").exists()
-    assert "\\1" not in (tmp_path / "c.vmrk").read_text()  # no comma needed escaping
+    markers = [
+        line for line in (tmp_path / "c.vmrk").read_text().splitlines() if line.startswith("Mk")
+    ]
+    assert len(markers) == len(small_raw.annotations)
+    assert not any("\\1" in line for line in markers)  # no comma needed escaping
 
 
 def test_cropped_raw_onsets(small_raw):
