@@ -4,7 +4,11 @@ from django.contrib import admin
 from django.contrib.auth import views as auth_views
 from django.urls import include, path
 
+from core.openapi import openapi_view
+
 urlpatterns = [
+    path("api/openapi.json", openapi_view, name="openapi"),
+    path("api/jobs/", include("jobs.api_urls")),
     path("", include("core.urls")),
     path("dashboards/", include("dashboards.urls")),
     path("jobs/", include("jobs.urls")),

@@ -105,3 +105,23 @@ class JobArtifact(models.Model):
 
     class Meta:
         constraints = [models.UniqueConstraint(fields=["job", "name"], name="unique_artifact")]
+
+
+class ApiToken(models.Model):
+    """A staff member's token for the jobs API (``Authorization: Token <token>``), so a
+    notebook or script can start jobs and read their results. Stored only as a SHA-256
+    hash; it acts with its user's rights and stops working when the user stops being
+    active staff or the token is revoked."""
+
+    user = models.ForeignKey(
+        django_settings.AUTH_USER_MODEL, on_delete=models.CASCADE, related_name="api_tokens"
+    )
+    name = models.CharField(max_length=100, help_text="what it is for, e.g. 'analysis notebook'")
+    token_hash = models.CharField(max_length=64, unique=True)
+    token_prefix = models.CharField(max_length=8, help_text="the first characters, to tell apart")
+    active = models.BooleanField(default=True)
+    created_at = models.DateTimeField(auto_now_add=True)
+    last_used_at = models.DateTimeField(null=True, blank=True)
+
+    def __str__(self) -> str:
+        return f"API token {self.token_prefix}… of {self.user} ({self.name})"

@@ -28,7 +28,7 @@ from django.utils import timezone
 from core import media
 from jobs import broker
 from jobs.kinds import FinishedPart, FollowUp, GatherContext, get_kind, validate_settings
-from jobs.models import Job, JobArtifact
+from jobs.models import ApiToken, Job, JobArtifact
 
 logger = logging.getLogger(__name__)
 
@@ -434,3 +434,42 @@ def _broadcast(job: Job) -> None:
             )
     except Exception:  # noqa: BLE001 - a missing viewer or a Redis hiccup is not a job error
         logger.debug("could not broadcast progress of job %s", job.pk, exc_info=True)
+
+
+# --------------------------------------------------------------------------- API tokens
+API_TOKEN_PREFIX = "errpj_"
+"""Every jobs-API token starts with this, so a leaked one is recognisable (and told apart
+from a rig token) at a glance."""
+
+
+def api_token_create(*, user, name: str) -> tuple[ApiToken, str]:
+    """A new jobs-API token of staff ``user``; returns it in clear text, shown only once."""
+    import secrets
+
+    from recordings.models import hash_token
+
+    if not (user.is_active and user.is_staff):
+        raise ValueError(f"user {user.get_username()!r} is not active staff: no API token")
+    name = name.strip()[:100] or "API token"
+    token = API_TOKEN_PREFIX + secrets.token_urlsafe(32)
+    row = ApiToken.objects.create(
+        user=user, name=name, token_hash=hash_token(token), token_prefix=token[:8]
+    )
+    return row, token
+
+
+def api_token_user(*, token: str):
+    """The active staff user of an active token, or None."""
+    from recordings.models import hash_token
+
+    if not token.startswith(API_TOKEN_PREFIX):
+        return None
+    row = (
+        ApiToken.objects.select_related("user")
+        .filter(token_hash=hash_token(token), active=True)
+        .first()
+    )
+    if row is None or not (row.user.is_active and row.user.is_staff):
+        return None
+    ApiToken.objects.filter(pk=row.pk).update(last_used_at=timezone.now())
+    return row.user

@@ -43,6 +43,7 @@ def _client(caller: str, world) -> tuple[Client, dict]:
 
 
 # (method, url template, expected status per caller)
+API_TOKEN_ONLY = {c: 401 for c in CALLERS}  # the jobs API reads no cookie and no rig token
 PAGE = {"anonymous": 302, "participant": 302, "rig": 302, "staff": 200, "admin": 200}
 MATRIX = [
     ("get", "/dashboards/", PAGE),
@@ -58,6 +59,11 @@ MATRIX = [
     ("post", "/jobs/{job}/cancel/", {**PAGE, "staff": 302, "admin": 302}),
     ("post", "/jobs/start/", {**PAGE, "staff": 400, "admin": 400}),  # no kind: the form again
     ("post", "/jobs/start-on-sessions/", {**PAGE, "staff": 400, "admin": 400}),
+    ("get", "/api/jobs/", API_TOKEN_ONLY),
+    ("get", "/api/jobs/{job}/", API_TOKEN_ONLY),
+    ("post", "/api/jobs/", API_TOKEN_ONLY),
+    ("post", "/api/jobs/{job}/cancel", API_TOKEN_ONLY),
+    ("get", "/api/openapi.json", {c: 200 for c in CALLERS}),
     ("get", "/recordings/", PAGE),
     ("get", "/recordings/upload/", PAGE),
     ("get", "/recordings/{own}/", PAGE),

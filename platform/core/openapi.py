@@ -1,0 +1,443 @@
+"""The OpenAPI 3.1 document of every JSON endpoint: the rig API, the participant API, the
+jobs API and the health check. Served at ``GET /api/openapi.json``; a test sends real
+requests to each operation and checks every response body against the schema here
+(``tests/platform/test_openapi.py``), so the document cannot drift from the code.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from django.http import JsonResponse
+
+VERSION = "1"
+
+
+def _obj(properties: dict, required: tuple[str, ...] = (), **extra) -> dict:
+    return {"type": "object", "properties": properties, "required": list(required), **extra}
+
+
+NUMBER_OR_NULL = {"type": ["number", "null"]}
+STRING_OR_NULL = {"type": ["string", "null"]}
+INT_OR_NULL = {"type": ["integer", "null"]}
+
+
+def _ref(name: str) -> dict:
+    return {"$ref": f"#/components/schemas/{name}"}
+
+
+SCHEMAS: dict[str, Any] = {
+    "Error": _obj(
+        {
+            "error": {"type": "string", "description": "a stable code, e.g. 'not_found'"},
+            "field": {"type": "string", "description": "the field at fault ('' if none)"},
+            "message": {"type": "string", "description": "what is wrong, for a person"},
+        },
+        ("error", "field", "message"),
+    ),
+    "ParticipantError": _obj(
+        {
+            "error": {"type": "string"},
+            "detail": {"type": "string"},
+            "field": {"type": "string"},
+            "status": {"type": "string"},
+            "retry_after": {"type": "integer"},
+            "missing_moves": {"type": "integer"},
+            "missing_surveys": {
+                "type": "array",
+                "items": {"type": "integer"},
+                "description": "survey instances not yet held",
+            },
+        },
+        ("error", "detail"),
+    ),
+    "Recording": _obj(
+        {
+            "id": {"type": "integer"},
+            "subject": {"type": "string"},
+            "game": {"type": "string", "enum": ["wobble", "catch", "maze"]},
+            "rig": STRING_OR_NULL,
+            "format": {"type": "string"},
+            "original_name": {"type": "string"},
+            "sha256": {"type": "string", "pattern": "^[0-9a-f]{64}$"},
+            "size_bytes": {"type": "integer"},
+            "sfreq": {"type": "number", "description": "Hz"},
+            "n_channels": {"type": "integer"},
+            "channels": {"type": "array", "items": {"type": "string"}},
+            "duration_s": {"type": "number"},
+            "n_markers": {"type": "integer"},
+            "error_fraction": {"type": "number"},
+            "recorded_at": STRING_OR_NULL,
+            "uploaded_at": {"type": "string", "format": "date-time"},
+            "url": {"type": "string"},
+        },
+        ("id", "subject", "game", "format", "sha256", "sfreq", "n_channels", "n_markers"),
+    ),
+    "UploadRejected": _obj(
+        {
+            "error": {"type": "string"},
+            "field": {"type": "string"},
+            "message": {"type": "string"},
+            "recording": {
+                "type": "integer",
+                "description": "the stored one, if the caller may see it",
+            },
+        },
+        ("error", "message"),
+    ),
+    "JobSummary": _obj(
+        {
+            "id": {"type": "integer"},
+            "kind": {"type": "string"},
+            "status": {
+                "type": "string",
+                "enum": ["queued", "running", "succeeded", "failed", "cancelled"],
+            },
+            "progress": {"type": "number", "minimum": 0, "maximum": 1},
+            "message": {"type": "string"},
+            "eta_seconds": NUMBER_OR_NULL,
+            "log_tail": {"type": "string"},
+            "error": {"type": "string"},
+            "attempts": {"type": "integer"},
+            "worker": {"type": "string"},
+            "finished": {"type": "boolean"},
+            "created_at": {"type": "string", "format": "date-time"},
+            "started_at": STRING_OR_NULL,
+            "finished_at": STRING_OR_NULL,
+            "duration_s": NUMBER_OR_NULL,
+            "created_by": STRING_OR_NULL,
+            "parent": INT_OR_NULL,
+            "url": {"type": "string"},
+        },
+        ("id", "kind", "status", "progress", "finished", "created_at", "url"),
+    ),
+    "Job": {
+        "allOf": [
+            _ref("JobSummary"),
+            _obj(
+                {
+                    "settings": {"type": "object"},
+                    "result": {"type": ["object", "null"]},
+                    "parts": {"type": "array", "items": {"type": "integer"}},
+                    "files": {
+                        "type": "array",
+                        "items": _obj(
+                            {"name": {"type": "string"}, "url": {"type": "string"}},
+                            ("name", "url"),
+                        ),
+                    },
+                },
+                ("settings", "result", "parts", "files"),
+            ),
+        ]
+    },
+    "JobStart": _obj(
+        {
+            "kind": {"type": "string", "description": "a kind of the jobs page, e.g. 'decoder'"},
+            "settings": {"type": "object", "description": "the kind's settings (jobs page)"},
+        },
+        ("kind",),
+        additionalProperties=False,
+    ),
+    "SessionState": _obj(
+        {
+            "session": {"type": "string"},
+            "resume_code": {"type": "string"},
+            "status": {"type": "string"},
+            "study": {"type": "object"},
+            "maze": {"type": "object"},
+            "plan": {"type": "object"},
+            "progress": {"type": "object"},
+            "completion": {"type": ["object", "null"]},
+        },
+        ("session", "status", "study", "maze", "plan", "progress", "completion"),
+    ),
+    "RecordBatch": _obj(
+        {
+            "batch": {"type": "integer", "minimum": 1},
+            "records": {
+                "type": "array",
+                "minItems": 1,
+                "items": _obj(
+                    {
+                        "type": {"type": "string", "enum": ["move", "survey", "env", "frames"]},
+                        "seq": {"type": "integer", "minimum": 1},
+                    },
+                    ("type", "seq"),
+                ),
+            },
+        },
+        ("batch", "records"),
+    ),
+    "RecordsAck": _obj(
+        {
+            "batch": {"type": "integer"},
+            "stored": {"type": "integer"},
+            "duplicates": {"type": "integer"},
+            "acked": {"type": "array", "items": {"type": "integer"}},
+        },
+        ("batch", "stored", "duplicates", "acked"),
+        additionalProperties=False,
+    ),
+    "Completion": _obj(
+        {
+            "status": {"type": "string"},
+            "completion": _obj({"kind": {"enum": ["prolific", "mturk", "url", "none"]}}, ("kind",)),
+        },
+        ("status", "completion"),
+    ),
+    "Health": _obj(
+        {"status": {"type": "string"}, "checks": {"type": "object"}},
+        ("status",),
+    ),
+}
+
+
+def _json(schema_name: str, description: str) -> dict:
+    return {
+        "description": description,
+        "content": {"application/json": {"schema": _ref(schema_name)}},
+    }
+
+
+def _errors(*codes: int, schema: str = "Error") -> dict:
+    what = {
+        400: "bad request: the field and the problem are named",
+        401: "no or a wrong token",
+        403: "the token may not do this",
+        404: "not found (or not this caller's)",
+        405: "method not allowed",
+        409: "conflict with what is stored",
+        410: "gone",
+        413: "body too large",
+        415: "not JSON",
+        422: "refused as implausible",
+        429: "rate limited (Retry-After)",
+        503: "busy; retry",
+    }
+    return {str(c): _json(schema, what[c]) for c in codes}
+
+
+TOKEN = [{"token": []}]
+BEARER = [{"sessionBearer": []}]
+JOB_ID = {"name": "job_id", "in": "path", "required": True, "schema": {"type": "integer"}}
+SLUG = {"name": "slug", "in": "path", "required": True, "schema": {"type": "string"}}
+
+PATHS: dict[str, Any] = {
+    "/healthz": {
+        "get": {
+            "summary": "Platform health (details for staff)",
+            "security": [],
+            "responses": {
+                "200": _json("Health", "healthy"),
+                "429": _json("Health", "probed too often"),
+                "503": _json("Health", "not healthy"),
+            },
+        }
+    },
+    "/api/recordings/": {
+        "get": {
+            "summary": "The caller's recordings (a rig: its own; staff: all), newest first",
+            "security": TOKEN,
+            "responses": {
+                "200": {
+                    "description": "recordings",
+                    "content": {
+                        "application/json": {
+                            "schema": _obj(
+                                {"recordings": {"type": "array", "items": _ref("Recording")}},
+                                ("recordings",),
+                            )
+                        }
+                    },
+                },
+                **_errors(401),
+            },
+        },
+        "post": {
+            "summary": "Upload a recording (validated, normalised, stored once by SHA-256)",
+            "security": TOKEN,
+            "requestBody": {
+                "required": True,
+                "content": {
+                    "multipart/form-data": {
+                        "schema": _obj(
+                            {
+                                "file": {"type": "string", "format": "binary"},
+                                "markers": {"type": "string", "format": "binary"},
+                                "subject": {"type": "string"},
+                                "game": {"type": "string", "enum": ["wobble", "catch", "maze"]},
+                                "sfreq": {"type": "number"},
+                                "board": {"type": "string"},
+                            },
+                            ("file", "subject", "game"),
+                        )
+                    }
+                },
+            },
+            "responses": {
+                "201": _json("Recording", "stored"),
+                **_errors(400, 401, 403),
+                "409": _json("UploadRejected", "this file is stored already"),
+                "413": _json("Error", "larger than the upload limit"),
+                "422": _json("UploadRejected", "not a valid recording: the problem is named"),
+            },
+        },
+    },
+    "/api/recordings/{recording_id}/": {
+        "get": {
+            "summary": "One of the caller's recordings",
+            "security": TOKEN,
+            "parameters": [
+                {
+                    "name": "recording_id",
+                    "in": "path",
+                    "required": True,
+                    "schema": {"type": "integer"},
+                }
+            ],
+            "responses": {"200": _json("Recording", "the recording"), **_errors(401, 404)},
+        }
+    },
+    "/study/{slug}/api/session": {
+        "get": {
+            "summary": "The participant's session: plan, settings, what the server holds",
+            "security": BEARER,
+            "parameters": [SLUG, {"name": "resume", "in": "query", "schema": {"enum": ["1"]}}],
+            "responses": {
+                "200": _json("SessionState", "the session"),
+                **_errors(401, 410, 429, 503, schema="ParticipantError"),
+            },
+        }
+    },
+    "/study/{slug}/api/records": {
+        "post": {
+            "summary": "A batch of moves, survey answers and timing reports (idempotent by seq)",
+            "security": BEARER,
+            "parameters": [SLUG],
+            "requestBody": {
+                "required": True,
+                "content": {"application/json": {"schema": _ref("RecordBatch")}},
+            },
+            "responses": {
+                "200": _json("RecordsAck", "what is now held (acked seqs)"),
+                **_errors(400, 401, 405, 409, 413, 415, 429, 503, schema="ParticipantError"),
+            },
+        }
+    },
+    "/study/{slug}/api/complete": {
+        "post": {
+            "summary": "Close the session once every move and survey is held",
+            "security": BEARER,
+            "parameters": [SLUG],
+            "responses": {
+                "200": _json("Completion", "completed: where the participant goes"),
+                **_errors(401, 405, 409, 422, 429, 503, schema="ParticipantError"),
+            },
+        }
+    },
+    "/api/jobs/": {
+        "get": {
+            "summary": "Top-level jobs, newest first",
+            "security": TOKEN,
+            "parameters": [
+                {"name": "kind", "in": "query", "schema": {"type": "string"}},
+                {"name": "status", "in": "query", "schema": {"type": "string"}},
+                {"name": "by", "in": "query", "schema": {"type": "string"}},
+                {"name": "limit", "in": "query", "schema": {"type": "integer", "maximum": 500}},
+            ],
+            "responses": {
+                "200": {
+                    "description": "jobs",
+                    "content": {
+                        "application/json": {
+                            "schema": _obj(
+                                {"jobs": {"type": "array", "items": _ref("JobSummary")}}, ("jobs",)
+                            )
+                        }
+                    },
+                },
+                **_errors(400, 401),
+            },
+        },
+        "post": {
+            "summary": "Start a job",
+            "security": TOKEN,
+            "requestBody": {
+                "required": True,
+                "content": {"application/json": {"schema": _ref("JobStart")}},
+            },
+            "responses": {"201": _json("Job", "started"), **_errors(400, 401, 405, 413)},
+        },
+    },
+    "/api/jobs/{job_id}/": {
+        "get": {
+            "summary": "A job: status, progress, settings, result, files",
+            "security": TOKEN,
+            "parameters": [JOB_ID],
+            "responses": {"200": _json("Job", "the job"), **_errors(401, 404, 405)},
+        }
+    },
+    "/api/jobs/{job_id}/cancel": {
+        "post": {
+            "summary": "Ask a job to stop",
+            "security": TOKEN,
+            "parameters": [JOB_ID],
+            "responses": {"202": _json("JobSummary", "cancellation asked"), **_errors(401, 404)},
+        }
+    },
+    "/api/jobs/{job_id}/files/{name}": {
+        "get": {
+            "summary": "One of a job's files",
+            "security": TOKEN,
+            "parameters": [
+                JOB_ID,
+                {"name": "name", "in": "path", "required": True, "schema": {"type": "string"}},
+            ],
+            "responses": {
+                "200": {
+                    "description": "the file",
+                    "content": {"application/octet-stream": {"schema": {"type": "string"}}},
+                },
+                **_errors(401, 404),
+            },
+        }
+    },
+}
+
+
+def document() -> dict:
+    """The OpenAPI document (a fresh dict)."""
+    import copy
+
+    return {
+        "openapi": "3.1.0",
+        "info": {
+            "title": "ErrP Lab",
+            "version": VERSION,
+            "description": "Rig uploads, the browser study's participant API, and jobs for "
+            "scripts. Rig and jobs tokens: 'Authorization: Token <token>' (manage.py "
+            "rig_token NAME / api_token USER); a participant session: 'Authorization: "
+            "Bearer <session token>'.",
+        },
+        "paths": copy.deepcopy(PATHS),
+        "components": {
+            "schemas": copy.deepcopy(SCHEMAS),
+            "securitySchemes": {
+                "token": {
+                    "type": "apiKey",
+                    "in": "header",
+                    "name": "Authorization",
+                    "description": "'Token <rig or jobs-API token>'",
+                },
+                "sessionBearer": {"type": "http", "scheme": "bearer"},
+            },
+        },
+    }
+
+
+def openapi_view(request):
+    """``GET /api/openapi.json``: the document (public: it holds no data)."""
+    response = JsonResponse(document(), json_dumps_params={"indent": 1})
+    response["Cache-Control"] = "public, max-age=300"
+    return response

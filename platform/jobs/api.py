@@ -1,0 +1,170 @@
+"""The jobs API for notebooks and scripts: start jobs, follow them, read results and files.
+
+Authentication: ``Authorization: Token <jobs-API token>`` only (``manage.py api_token USER``;
+no cookies, so no CSRF). A token acts with its staff user's rights. Every response is JSON;
+errors are ``{"error": code, "field": name, "message": text}`` with a 4xx status, as in the
+rig API. The schema of every JSON endpoint is ``GET /api/openapi.json`` (:mod:`core.openapi`).
+
+- ``GET /api/jobs/?kind=&status=&limit=``: top-level jobs, newest first;
+- ``POST /api/jobs/`` ``{"kind": ..., "settings": {...}}``: start one (201, its record);
+- ``GET /api/jobs/<id>/``: its record with settings, result and files;
+- ``POST /api/jobs/<id>/cancel``: ask it to stop (202);
+- ``GET /api/jobs/<id>/files/<name>``: one of its files.
+"""
+
+from __future__ import annotations
+
+import json
+
+from django.http import FileResponse, JsonResponse
+from django.urls import reverse
+from django.views.decorators.csrf import csrf_exempt
+
+from jobs.kinds import KINDS, SettingsError
+from jobs.models import Job
+from jobs.selectors import JobFilters, job_get, job_list
+from jobs.services import api_token_user, job_cancel, job_create, job_event
+
+MAX_BODY_BYTES = 1024 * 1024
+"""A job's settings are small; a larger body is refused before it is parsed."""
+
+
+def _error(status: int, code: str, message: str, field: str = "") -> JsonResponse:
+    return JsonResponse({"error": code, "field": field, "message": message}, status=status)
+
+
+def _caller(request):
+    """The staff user of the request's token, or an error response."""
+    header = request.headers.get("Authorization", "")
+    scheme, _, token = header.partition(" ")
+    if not header or scheme.lower() not in ("token", "bearer") or not token.strip():
+        return None, _error(
+            401, "unauthorised", "send 'Authorization: Token <token>' (manage.py api_token USER)"
+        )
+    user = api_token_user(token=token.strip())
+    if user is None:
+        return None, _error(401, "unauthorised", "invalid, revoked or non-staff API token")
+    return user, None
+
+
+def _iso(value) -> str | None:
+    return value.isoformat() if value is not None else None
+
+
+def job_record(request, job: Job, *, full: bool) -> dict:
+    """A job as the API shows it; ``full`` adds settings, result and files."""
+    record = {
+        **job_event(job),
+        "created_at": _iso(job.created_at),
+        "started_at": _iso(job.started_at),
+        "finished_at": _iso(job.finished_at),
+        "duration_s": job.duration_s,
+        "created_by": job.created_by.get_username() if job.created_by else None,
+        "parent": job.parent_id,
+        "url": request.build_absolute_uri(reverse("jobs-api:item", args=[job.pk])),
+    }
+    if full:
+        record["settings"] = job.settings
+        record["result"] = job.result
+        record["parts"] = list(job.children.order_by("pk").values_list("pk", flat=True))
+        record["files"] = [
+            {
+                "name": name,
+                "url": request.build_absolute_uri(reverse("jobs-api:file", args=[job.pk, name])),
+            }
+            for name in job.artifacts.order_by("name").values_list("name", flat=True)
+        ]
+    return record
+
+
+@csrf_exempt  # token callers only: no cookie is read
+def jobs_collection(request):
+    user, refusal = _caller(request)
+    if refusal is not None:
+        return refusal
+    if request.method == "GET":
+        try:
+            limit = int(request.GET.get("limit", "100"))
+        except ValueError:
+            return _error(400, "bad_field", "limit must be an integer", "limit")
+        if not 1 <= limit <= 500:
+            return _error(400, "bad_field", "limit must be in [1, 500]", "limit")
+        for name, choices in (("kind", Job.Kind.values), ("status", Job.Status.values)):
+            value = request.GET.get(name, "")
+            if value and value not in choices:
+                return _error(400, "bad_field", f"{name} must be one of {', '.join(choices)}", name)
+        jobs = job_list(filters=JobFilters.from_query(request.GET), limit=limit)
+        return JsonResponse({"jobs": [job_record(request, j, full=False) for j in jobs]})
+    if request.method != "POST":
+        return _error(405, "method_not_allowed", "use GET or POST")
+    try:
+        declared = int(request.META.get("CONTENT_LENGTH") or 0)
+    except ValueError:
+        declared = 0
+    if declared > MAX_BODY_BYTES or len(request.body) > MAX_BODY_BYTES:
+        return _error(413, "too_large", f"the body is over {MAX_BODY_BYTES} bytes")
+    try:
+        body = json.loads(request.body or b"null")
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        return _error(400, "bad_json", f"the body is not JSON: {error}")
+    if not isinstance(body, dict):
+        return _error(400, "bad_json", 'send an object {"kind": ..., "settings": {...}}')
+    kind = body.get("kind")
+    offered = sorted(name for name, k in KINDS.items() if not k.is_part)
+    if kind not in offered:
+        return _error(400, "bad_field", f"kind must be one of {', '.join(offered)}", "kind")
+    settings = body.get("settings", {})
+    if not isinstance(settings, dict):
+        return _error(400, "bad_field", "settings must be a JSON object", "settings")
+    unknown = set(body) - {"kind", "settings"}
+    if unknown:
+        return _error(400, "bad_field", f"unknown field(s) {', '.join(sorted(unknown))}")
+    try:
+        job = job_create(kind=kind, settings=settings, user=user)
+    except (SettingsError, ValueError) as error:
+        return _error(400, "invalid_settings", str(error), "settings")
+    return JsonResponse(job_record(request, job, full=True), status=201)
+
+
+def _job(request, job_id: int):
+    user, refusal = _caller(request)
+    if refusal is not None:
+        return None, refusal
+    job = job_get(job_id=job_id)
+    if job is None:
+        return None, _error(404, "not_found", f"no job {job_id}")
+    return job, None
+
+
+@csrf_exempt
+def job_item(request, job_id: int):
+    job, refusal = _job(request, job_id)
+    if refusal is not None:
+        return refusal
+    if request.method != "GET":
+        return _error(405, "method_not_allowed", "use GET")
+    return JsonResponse(job_record(request, job, full=True))
+
+
+@csrf_exempt
+def job_cancel_api(request, job_id: int):
+    job, refusal = _job(request, job_id)
+    if refusal is not None:
+        return refusal
+    if request.method != "POST":
+        return _error(405, "method_not_allowed", "use POST")
+    job = job_cancel(job=job)
+    return JsonResponse(job_record(request, job, full=False), status=202)
+
+
+@csrf_exempt
+def job_file(request, job_id: int, name: str):
+    job, refusal = _job(request, job_id)
+    if refusal is not None:
+        return refusal
+    if request.method != "GET":
+        return _error(405, "method_not_allowed", "use GET")
+    artifact = job.artifacts.filter(name=name).first()
+    if artifact is None:
+        return _error(404, "not_found", f"job {job_id} has no file {name!r}")
+    return FileResponse(artifact.file.open("rb"), as_attachment=True, filename=artifact.name)

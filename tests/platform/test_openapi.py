@@ -1,0 +1,241 @@
+"""The OpenAPI document (``/api/openapi.json``) is valid OpenAPI 3.1, covers every JSON
+endpoint, and every real response of every documented operation matches its schema: the
+rig API, the participant API, the jobs API and the health check are driven here for real
+(Django's test client), success and error cases alike."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import jsonschema
+import pytest
+from django.core.files.uploadedfile import SimpleUploadedFile
+from django.urls import URLPattern, URLResolver, get_resolver
+from openapi_spec_validator import validate
+
+pytestmark = pytest.mark.django_db
+
+
+@pytest.fixture
+def doc(client):
+    response = client.get("/api/openapi.json")
+    assert response.status_code == 200
+    return response.json()
+
+
+def _operation(doc, path: str, method: str) -> dict:
+    """The documented operation whose path template matches ``path``."""
+    for template, item in doc["paths"].items():
+        pattern = "^" + re.sub(r"\{[^}]+\}", "[^/]+", template) + "$"
+        if re.match(pattern, path) and method in item:
+            return item[method]
+    raise AssertionError(f"{method.upper()} {path} is not documented")
+
+
+class Checked:
+    """Every response seen, with the schema it was checked against (for the coverage test)."""
+
+    def __init__(self, doc):
+        self.doc = doc
+        self.seen: set[tuple[str, str, str]] = set()
+
+    def __call__(self, response, path: str, method: str):
+        op = _operation(self.doc, path, method)
+        status = str(response.status_code)
+        assert status in op["responses"], f"{method.upper()} {path}: {status} not documented"
+        content = op["responses"][status].get("content", {})
+        if "application/json" in content:
+            schema = {**content["application/json"]["schema"], "components": self.doc["components"]}
+            body = json.loads(response.content)
+            jsonschema.validate(body, schema, cls=jsonschema.Draft202012Validator)
+        template = next(t for t, item in self.doc["paths"].items() if item.get(method) is op)
+        self.seen.add((template, method, status))
+        return response
+
+
+@pytest.fixture
+def check(doc):
+    return Checked(doc)
+
+
+def test_the_document_is_valid_openapi_3_1(doc):
+    validate(doc)
+    assert doc["openapi"] == "3.1.0"
+
+
+def _api_routes(resolver=None, prefix="") -> list[str]:
+    out = []
+    for entry in (resolver or get_resolver()).url_patterns:
+        route = prefix + str(entry.pattern)
+        if isinstance(entry, URLResolver):
+            out += _api_routes(entry, route)
+        elif isinstance(entry, URLPattern) and ("api/" in route or route == "healthz"):
+            out.append("/" + re.sub(r"<(?:\w+:)?(\w+)>", r"{\1}", route))
+    return out
+
+
+def test_every_json_api_route_is_documented(doc):
+    routes = set(_api_routes()) - {"/api/openapi.json"}
+    assert routes, "no API routes found"
+    assert routes <= set(doc["paths"]), routes - set(doc["paths"])
+
+
+@pytest.fixture
+def staff_token(django_user_model):
+    from jobs.services import api_token_create
+
+    user = django_user_model.objects.create_user("ana", password="x", is_staff=True)
+    return api_token_create(user=user, name="notebook")[1]
+
+
+def test_the_jobs_api_drives_a_job_and_matches_the_schema(client, check, staff_token):
+    auth = {"HTTP_AUTHORIZATION": f"Token {staff_token}"}
+    check(client.get("/api/jobs/"), "/api/jobs/", "get")  # 401
+    check(client.get("/api/jobs/", HTTP_AUTHORIZATION="Token errpj_wrong"), "/api/jobs/", "get")
+    body = {"kind": "diagnostic", "settings": {"steps": 2, "seconds_per_step": 0}}
+    created = check(
+        client.post("/api/jobs/", json.dumps(body), content_type="application/json", **auth),
+        "/api/jobs/",
+        "post",
+    )
+    assert created.status_code == 201
+    job = created.json()
+    assert job["status"] == "queued" and job["settings"]["steps"] == 2
+    assert job["created_by"] == "ana" and job["files"] == []
+    listed = check(client.get("/api/jobs/?kind=diagnostic", **auth), "/api/jobs/", "get").json()
+    assert [j["id"] for j in listed["jobs"]] == [job["id"]]
+    item = f"/api/jobs/{job['id']}/"
+    assert check(client.get(item, **auth), item, "get").json()["id"] == job["id"]
+    cancel = f"/api/jobs/{job['id']}/cancel"
+    assert check(client.post(cancel, **auth), cancel, "post").status_code == 202
+    missing = "/api/jobs/999999/"
+    assert check(client.get(missing, **auth), missing, "get").status_code == 404
+    file_path = f"/api/jobs/{job['id']}/files/none.txt"
+    assert check(client.get(file_path, **auth), file_path, "get").status_code == 404
+    for bad, field in (
+        ({"kind": "nope"}, "kind"),
+        ({"kind": "diagnostic", "settings": {"steps": 0}}, "settings"),
+        ({"kind": "diagnostic", "settings": []}, "settings"),
+        ({"kind": "rl_run"}, "kind"),  # a part kind: started only by its parent
+    ):
+        response = check(
+            client.post("/api/jobs/", json.dumps(bad), content_type="application/json", **auth),
+            "/api/jobs/",
+            "post",
+        )
+        assert response.status_code == 400 and response.json()["field"] == field, bad
+    not_json = client.post("/api/jobs/", "{oops", content_type="application/json", **auth)
+    assert check(not_json, "/api/jobs/", "post").json()["error"] == "bad_json"
+    bad_limit = check(client.get("/api/jobs/?limit=0", **auth), "/api/jobs/", "get")
+    assert bad_limit.json()["field"] == "limit"
+
+
+def test_jobs_api_tokens_act_only_for_active_staff(client, django_user_model, staff_token):
+    from jobs.models import ApiToken
+    from recordings.services import rig_create_token
+
+    auth = {"HTTP_AUTHORIZATION": f"Token {staff_token}"}
+    assert client.get("/api/jobs/", **auth).status_code == 200
+    _rig, rig_token = rig_create_token(name="rig-x")  # a rig's token drives no job
+    assert client.get("/api/jobs/", HTTP_AUTHORIZATION=f"Token {rig_token}").status_code == 401
+    django_user_model.objects.filter(username="ana").update(is_staff=False)
+    assert client.get("/api/jobs/", **auth).status_code == 401
+    django_user_model.objects.filter(username="ana").update(is_staff=True)
+    ApiToken.objects.update(active=False)
+    assert client.get("/api/jobs/", **auth).status_code == 401
+    stored = ApiToken.objects.get()
+    assert staff_token not in (stored.token_hash, stored.token_prefix)  # only a hash is kept
+    # a logged-in staff session without a token is refused too: the API reads no cookie
+    client.force_login(django_user_model.objects.get(username="ana"))
+    assert client.post("/api/jobs/", "{}", content_type="application/json").status_code == 401
+
+
+def test_the_rig_api_matches_the_schema(client, check, maze_fif, settings, tmp_path):
+    from recordings.services import rig_create_token
+
+    settings.MEDIA_ROOT = tmp_path / "media"
+    _rig, token = rig_create_token(name="bench-1")
+    auth = {"HTTP_AUTHORIZATION": f"Token {token}"}
+    check(client.get("/api/recordings/"), "/api/recordings/", "get")  # 401
+    upload = {
+        "file": SimpleUploadedFile("s01_maze_raw.fif", maze_fif.read_bytes()),
+        "subject": "S01",
+        "game": "maze",
+    }
+    stored = check(client.post("/api/recordings/", upload, **auth), "/api/recordings/", "post")
+    assert stored.status_code == 201
+    again = {**upload, "file": SimpleUploadedFile("again_raw.fif", maze_fif.read_bytes())}
+    duplicate = check(client.post("/api/recordings/", again, **auth), "/api/recordings/", "post")
+    assert duplicate.status_code == 409
+    junk = {**upload, "file": SimpleUploadedFile("junk_raw.fif", b"not a fif file at all")}
+    refused = check(client.post("/api/recordings/", junk, **auth), "/api/recordings/", "post")
+    assert refused.status_code in (400, 422)
+    missing = {"file": upload["file"], "game": "maze"}
+    check(client.post("/api/recordings/", missing, **auth), "/api/recordings/", "post")
+    check(client.get("/api/recordings/", **auth), "/api/recordings/", "get")
+    item = f"/api/recordings/{stored.json()['id']}/"
+    check(client.get(item, **auth), item, "get")
+    check(client.get("/api/recordings/999999/", **auth), "/api/recordings/999999/", "get")
+
+
+@pytest.fixture
+def maze_fif(tmp_path):
+    from eeg.simulate import cohort, simulate_session
+
+    path = tmp_path / "s01_maze_raw.fif"
+    simulate_session(cohort()[0], "maze", 30, seed=3).save(path, verbose="error")
+    return path
+
+
+def test_the_participant_api_matches_the_schema(client, check, redis_server):
+    from studies import ratelimit
+    from studies.models import Study
+    from studies.services import session_start
+
+    ratelimit.reset()
+    study = Study.objects.create(
+        slug="api", title="API", intervals_s=[1.0], trials_per_instance=1,
+        max_moves_per_trial=4, practice_moves=2, lead_in_s=0.5,
+    )  # fmt: skip
+    session, token = session_start(study=study, source="anonymous")
+    auth = {"HTTP_AUTHORIZATION": f"Bearer {token}"}
+    base = "/study/api/api/"
+    check(client.get(base + "session"), base + "session", "get")  # 401
+    state = check(client.get(base + "session", **auth), base + "session", "get").json()
+    assert state["status"] and state["plan"]
+    records = {
+        "batch": 1,
+        "records": [
+            {
+                "type": "move",
+                "seq": 1,
+                "phase": "practice",
+                "instance": 0,
+                "trial": 0,
+                "move": 0,
+                "onset": 1000.0,
+                "response": "correct",
+                "response_ts": 1300.0,
+            }  # fmt: skip
+        ],
+    }
+    ack = client.post(
+        base + "records", json.dumps(records), content_type="application/json", **auth
+    )
+    assert check(ack, base + "records", "post").json()["acked"] == [1]
+    bad = {"batch": 2, "records": [{"type": "move", "seq": "x"}]}
+    refused = client.post(
+        base + "records", json.dumps(bad), content_type="application/json", **auth
+    )
+    assert check(refused, base + "records", "post").status_code == 400
+    text = client.post(base + "records", "hello", content_type="text/plain", **auth)
+    assert check(text, base + "records", "post").status_code == 415
+    early = check(client.post(base + "complete", **auth), base + "complete", "post")
+    assert early.status_code == 409 and early.json()["error"] == "incomplete"
+    ratelimit.reset()
+
+
+def test_the_health_check_matches_the_schema(client, check):
+    response = check(client.get("/healthz"), "/healthz", "get")
+    assert response.status_code in (200, 503)
