@@ -70,6 +70,8 @@ def add_upload_parser(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "Upload EEG session files to an ErrP Lab server's rig API. Each file is validated "
             "by the server; a file the server already holds is reported, not duplicated. "
+            "Files that belong together go as one recording: a BrainVision .vhdr with the "
+            ".eeg and .vmrk it names, a .csv with its <name>.markers.json. "
             "Get a token with 'python manage.py rig_token RIGNAME' on the server."
         ),
     )
@@ -77,7 +79,8 @@ def add_upload_parser(subparsers: argparse._SubParsersAction) -> None:
         "files",
         nargs="+",
         metavar="FILE",
-        help="FIF, EDF, BDF, BrainVision .zip, .csv or XDF files",
+        help="FIF, EDF, BDF, BrainVision .vhdr (or .zip), .csv or XDF files; side-cars "
+        "(.vmrk, .eeg, .markers.json) given too are sent with their recording",
     )
     parser.add_argument(
         "--server",
@@ -89,8 +92,22 @@ def add_upload_parser(subparsers: argparse._SubParsersAction) -> None:
         default=os.environ.get("ERRP_RIG_TOKEN"),
         help="the rig's API token (env ERRP_RIG_TOKEN)",
     )
-    parser.add_argument("--subject", required=True, help="pseudonymous subject code, e.g. S01")
-    parser.add_argument("--game", required=True, choices=GAMES)
+    parser.add_argument(
+        "--subject",
+        help="pseudonymous subject code, e.g. S01 (default: from each file's name, "
+        "sub-01 or S01 in it)",
+    )
+    parser.add_argument(
+        "--game",
+        default="auto",
+        choices=(*GAMES, "auto"),
+        help="the game played (default auto: what each file's markers say)",
+    )
+    parser.add_argument(
+        "--markers",
+        help="marker code table (.json/.tsv) of a CSV recording (default: "
+        "<name>.markers.json beside it); one recording file only",
+    )
     parser.add_argument("--sfreq", type=float, help="refuse files not sampled at this rate (Hz)")
     parser.add_argument(
         "--retries", type=int, default=5, help="retries on network errors (default %(default)s)"
@@ -99,16 +116,50 @@ def add_upload_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=upload_command)
 
 
+def recordings_of(paths: list[str]) -> list[str]:
+    """The recordings among ``paths``: side-cars of a recording also given (a .vhdr's .vmrk
+    and .eeg, a .csv's .markers.json) travel with it, not on their own."""
+
+    def stem(p: str) -> str:
+        return os.path.splitext(p)[0].lower()
+
+    headers = {stem(p) for p in paths if p.lower().endswith(".vhdr")}
+    csvs = {stem(p) for p in paths if p.lower().endswith(".csv")}
+    out = []
+    for p in paths:
+        low = p.lower()
+        if low.endswith((".vmrk", ".eeg")) and stem(p) in headers:
+            continue
+        if (
+            low.endswith((".markers.json", ".markers.tsv"))
+            and low.rsplit(".markers.", 1)[0] in csvs
+        ):
+            continue
+        out.append(p)
+    return out
+
+
 def upload_command(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from rig.upload import UploadError, upload_file
+    from rig.upload import UploadError, subject_from_name, upload_file
 
     if not args.token:
         logger.error("no token: pass --token or set ERRP_RIG_TOKEN")
         return 2
+    files = recordings_of(args.files)
+    if args.markers and len(files) != 1:
+        logger.error("--markers goes with one recording file, got %d", len(files))
+        return 2
+    unnamed = [p for p in files if not (args.subject or subject_from_name(p))]
+    if unnamed:
+        logger.error(
+            "no subject for %s: pass --subject or name the file like S01_maze.fif",
+            ", ".join(unnamed),
+        )
+        return 2
     results, failures = [], 0
-    for path in args.files:
+    for path in files:
         bar = tqdm(
             total=os.path.getsize(path) if os.path.isfile(path) else 0,
             unit="B",
@@ -119,8 +170,9 @@ def upload_command(args: argparse.Namespace) -> int:
         )
         try:
             result = upload_file(
-                path, server=args.server, token=args.token, subject=args.subject, game=args.game,
-                sfreq=args.sfreq, retries=args.retries, progress=lambda sent, total, bar=bar: bar.update(sent - bar.n),
+                path, server=args.server, token=args.token, game=args.game, markers=args.markers,
+                subject=args.subject or subject_from_name(path), sfreq=args.sfreq,
+                retries=args.retries, progress=lambda sent, total, bar=bar: bar.update(sent - bar.n),
             )  # fmt: skip
         except UploadError as error:
             bar.close()

@@ -46,23 +46,29 @@ class UploadResult:
         return self.status == 409
 
 
-def _multipart(path: Path, fields: dict[str, str], boundary: str) -> tuple[list, int]:
+def _multipart(
+    path: Path, fields: dict[str, str], boundary: str, markers: Path | None = None
+) -> tuple[list, int]:
     """Parts of the body (bytes or the file path) and the total length in bytes."""
     parts: list[bytes | Path] = []
     for name, value in fields.items():
         parts.append(
             f'--{boundary}\r\nContent-Disposition: form-data; name="{name}"\r\n\r\n{value}\r\n'.encode()
         )
-    content_type = mimetypes.guess_type(path.name)[0] or "application/octet-stream"
-    safe_name = path.name.replace('"', "_")
-    parts.append(
-        (
-            f'--{boundary}\r\nContent-Disposition: form-data; name="file"; filename="{safe_name}"\r\n'
-            f"Content-Type: {content_type}\r\n\r\n"
-        ).encode()
-    )
-    parts.append(path)
-    parts.append(f"\r\n--{boundary}--\r\n".encode())
+    for field_name, file_path in (("file", path), ("markers", markers)):
+        if file_path is None:
+            continue
+        content_type = mimetypes.guess_type(file_path.name)[0] or "application/octet-stream"
+        safe_name = file_path.name.replace('"', "_")
+        parts.append(
+            (
+                f'--{boundary}\r\nContent-Disposition: form-data; name="{field_name}"; '
+                f'filename="{safe_name}"\r\nContent-Type: {content_type}\r\n\r\n'
+            ).encode()
+        )
+        parts.append(file_path)
+        parts.append(b"\r\n")
+    parts[-1] = f"\r\n--{boundary}--\r\n".encode()
     length = sum(len(p) if isinstance(p, bytes) else p.stat().st_size for p in parts)
     return parts, length
 
@@ -79,14 +85,71 @@ def _body_chunks(parts: list, on_bytes: Callable[[int], None]) -> Iterator[bytes
                 yield chunk
 
 
+SIDECAR_SUFFIXES = (".markers.json", ".markers.tsv")
+
+
+def subject_from_name(name: str) -> str:
+    """The subject code a file name carries, or ``""``: BIDS ``sub-<label>``, else a token
+    like ``S01`` / ``P07`` between ``_ - . `` separators (the upload page's rule)."""
+    import re
+
+    base = re.sub(r"\.[^.]*$", "", Path(name).name)
+    bids = re.search(r"(?:^|[_-])sub-([A-Za-z0-9]{1,32})(?=[_.-]|$)", base)
+    if bids:
+        return bids.group(1)
+    for token in re.split(r"[_.\s-]+", base):
+        if re.fullmatch(r"[SsPp]\d{1,4}", token):
+            return token[0].upper() + token[1:]
+    return ""
+
+
+def marker_sidecar(path: Path) -> Path | None:
+    """``<name>.markers.json`` (or ``.tsv``) beside a CSV recording, as ErrP Lab writes it."""
+    if path.suffix.lower() != ".csv":
+        return None
+    for suffix in SIDECAR_SUFFIXES:
+        candidate = path.with_name(path.stem + suffix)
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def brainvision_zip(vhdr: Path, into: Path) -> Path:
+    """A zip of a BrainVision header and the data and marker files it names (what the
+    server takes as one recording), written into folder ``into``.
+
+    Raises
+    ------
+    UploadError
+        When a partner named in the header (or, failing that, of the same name) is missing.
+    """
+    import re
+    import zipfile
+
+    text = vhdr.read_text(encoding="utf-8", errors="replace")
+    partners = []
+    for key, suffix in (("DataFile", ".eeg"), ("MarkerFile", ".vmrk")):
+        named = re.search(rf"^{key}=(.+?)\s*$", text, flags=re.MULTILINE)
+        partner = vhdr.with_name(Path(named.group(1)).name if named else vhdr.stem + suffix)
+        if not partner.is_file():
+            raise UploadError(f"{vhdr}: its {key} {partner.name} is not beside it")
+        partners.append(partner)
+    archive = into / (vhdr.stem + ".zip")
+    with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zf:
+        for member in (vhdr, *partners):
+            zf.write(member, member.name)
+    return archive
+
+
 def upload_file(
     path: str | os.PathLike,
     *,
     server: str,
     token: str,
     subject: str,
-    game: str,
+    game: str = "auto",
     sfreq: float | None = None,
+    markers: str | os.PathLike | None = None,
     retries: int = 5,
     backoff: float = 1.0,
     timeout: float = 120.0,
@@ -97,7 +160,12 @@ def upload_file(
     Parameters
     ----------
     path : path-like
-        The session file (FIF, EDF, BDF, BrainVision .zip, .csv, XDF).
+        The session file (FIF, EDF, BDF, BrainVision .vhdr (zipped with its partners here) or
+        .zip, .csv, XDF).
+    game : str
+        ``wobble``, ``catch``, ``maze``, or ``auto``: the game the markers say.
+    markers : path-like or None
+        Marker code table of a CSV recording; default ``<name>.markers.json`` beside it.
     server : str
         Base URL, e.g. ``http://127.0.0.1:8000``.
     token : str
@@ -117,6 +185,19 @@ def upload_file(
     path = Path(path)
     if not path.is_file():
         raise UploadError(f"{path}: no such file")
+    if path.suffix.lower() == ".vhdr":
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="errp-upload-") as folder:
+            archive = brainvision_zip(path, Path(folder))
+            result = upload_file(
+                archive, server=server, token=token, subject=subject, game=game, sfreq=sfreq,
+                retries=retries, backoff=backoff, timeout=timeout, progress=progress,
+            )  # fmt: skip
+            return UploadResult(path, result.status, result.body)
+    markers = Path(markers) if markers is not None else marker_sidecar(path)
+    if markers is not None and not markers.is_file():
+        raise UploadError(f"{markers}: no such marker table")
     url = urlsplit(server.rstrip("/"))
     if url.scheme not in ("http", "https") or not url.hostname:
         raise UploadError(f"--server must be an http(s) URL, got {server!r}")
@@ -126,7 +207,7 @@ def upload_file(
     last_error = ""
     for attempt in range(retries + 1):
         boundary = secrets.token_hex(16)
-        parts, length = _multipart(path, fields, boundary)
+        parts, length = _multipart(path, fields, boundary, markers)
         sent = 0
 
         def on_bytes(n: int, length: int = length) -> None:

@@ -266,11 +266,15 @@ PATHS: dict[str, Any] = {
                                 "file": {"type": "string", "format": "binary"},
                                 "markers": {"type": "string", "format": "binary"},
                                 "subject": {"type": "string"},
-                                "game": {"type": "string", "enum": ["wobble", "catch", "maze"]},
+                                "game": {
+                                    "type": "string",
+                                    "enum": ["wobble", "catch", "maze", "auto"],
+                                    "description": "default auto: the markers' game",
+                                },
                                 "sfreq": {"type": "number"},
                                 "board": {"type": "string"},
                             },
-                            ("file", "subject", "game"),
+                            ("file", "subject"),
                         )
                     }
                 },

@@ -60,9 +60,8 @@ def recordings_collection(request):
             "file",
         )
     fields = request.POST
-    for name in ("subject", "game"):
-        if not fields.get(name, "").strip():
-            return _error(400, "missing_field", f"the field '{name}' is required", name)
+    if not fields.get("subject", "").strip():
+        return _error(400, "missing_field", "the field 'subject' is required", "subject")
     expected_sfreq = None
     if fields.get("sfreq"):
         try:
@@ -73,7 +72,7 @@ def recordings_collection(request):
         recording = recording_upload(
             upload=upload,
             subject_code=fields["subject"].strip(),
-            game=fields["game"].strip().lower(),
+            game=fields.get("game", "").strip().lower() or "auto",  # auto: the markers' game
             rig=caller.rig,
             user=caller.user,
             expected_sfreq=expected_sfreq,

@@ -248,6 +248,10 @@ def _known_channel_names() -> set[str]:
     return {name.lower() for name in mne.channels.make_standard_montage("colin27_1005").ch_names}
 
 
+GAME_FROM_MARKERS = "auto"
+"""The ``game`` of an upload that lets the markers say which game was played."""
+
+
 def _check_content(raw, *, game: str, expected_sfreq: float | None):
     import mne
 
@@ -273,6 +277,14 @@ def _check_content(raw, *, game: str, expected_sfreq: float | None):
             "no_markers", "the recording carries no SAP markers (sap/v1 annotations)"
         )
     games = sorted({sap.game for sap in saps})
+    if game == GAME_FROM_MARKERS:
+        if len(games) != 1:
+            raise UploadRejected(
+                "several_games",
+                f"the markers are from {', '.join(games)}: a recording holds one game",
+                field="game",
+            )
+        return saps
     if games != [game]:
         raise UploadRejected(
             "game_mismatch",
@@ -280,6 +292,17 @@ def _check_content(raw, *, game: str, expected_sfreq: float | None):
             field="game",
         )
     return saps
+
+
+def _known_date(meas_date, file_format: str) -> datetime | None:
+    """The recording date, None where the file carries none: no date, the epoch, or EDF's
+    01.01.85 (what EDF writers put when they know no date; EDF cannot say "unknown")."""
+    if not isinstance(meas_date, datetime) or meas_date.year <= 1971:
+        return None
+    edf_unknown = (meas_date.year, meas_date.month, meas_date.day) == (1985, 1, 1)
+    if file_format in ("edf", "bdf") and edf_unknown and not (meas_date.hour or meas_date.minute):
+        return None
+    return meas_date
 
 
 def recording_upload(
@@ -301,7 +324,8 @@ def recording_upload(
         Streamed to disk by :class:`recordings.uploads.HashingTemporaryFileUploadHandler`
         (``upload.sha256`` set).
     subject_code, game : str
-        Metadata of the session; the game must match the markers.
+        Metadata of the session; the game must match the markers, or be ``"auto"``
+        (:data:`GAME_FROM_MARKERS`): the markers' game.
     rig, user : the sender (a rig token or a staff account).
     expected_sfreq : float or None
         When given, the file's sampling rate must equal it.
@@ -319,9 +343,12 @@ def recording_upload(
     from recordings.analysis import channel_quality, error_minus_correct, marker_timeline
     from recordings.models import subject_code_validator
 
-    if game not in dict(GAMES):
+    if game not in dict(GAMES) and game != GAME_FROM_MARKERS:
         raise UploadRejected(
-            "bad_field", f"game must be one of {', '.join(dict(GAMES))}", field="game"
+            "bad_field",
+            f"game must be one of {', '.join(dict(GAMES))} or '{GAME_FROM_MARKERS}' (from the "
+            "markers)",
+            field="game",
         )
     try:
         subject_code_validator(subject_code)
@@ -377,6 +404,7 @@ def recording_upload(
             staging=staging,
         )
         saps = _check_content(raw, game=game, expected_sfreq=expected_sfreq)
+        game = saps[0].game  # what the markers say (checked equal to a game given)
         # normalised_raw.fif is the file the sandboxed read wrote and `raw` was loaded from
         if file_format == "brainvision":
             shutil.rmtree(staging / "unpacked")  # the zip is the original; the FIF is the copy
@@ -396,9 +424,7 @@ def recording_upload(
                 game=game,
                 rig=rig,
                 uploaded_by=user if getattr(user, "is_authenticated", False) else None,
-                recorded_at=meas_date
-                if isinstance(meas_date, datetime) and meas_date.year > 1971
-                else None,
+                recorded_at=_known_date(meas_date, file_format),
                 file_format=file_format,
                 original_name=display_name,
                 original=str(relative_dir / original.name),

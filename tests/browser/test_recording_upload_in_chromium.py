@@ -45,3 +45,44 @@ def test_dropped_files_show_progress_and_the_validation_result(page, daphne_serv
     assert "S03 · Wobble" in page.locator("h1").inner_text()
     nav = page.locator("header nav").inner_text()
     assert "Sessions" in nav and "Studies" in nav
+
+
+def test_a_drop_groups_side_cars_and_brainvision_triplets_into_recordings(
+    page, daphne_server, tmp_path
+):
+    """Every file ErrP Lab writes, the page accepts: a BrainVision triplet dropped as three
+    files, an OpenViBE CSV with its markers side-car; the game from each file's markers and
+    the subject from each file's name; a part without its partners is refused before sending."""
+    from eeg.io import write_recording
+    from eeg.simulate import cohort, simulate_session
+    from recordings.models import Recording
+
+    subjects = cohort(5)
+    write_recording(
+        tmp_path / "sub-07_catch.vhdr", simulate_session(subjects[0], "catch", 12, seed=2)
+    )
+    write_recording(
+        tmp_path / "S04_maze.csv", simulate_session(subjects[1], "maze", 12, seed=3), "openvibe"
+    )
+    (tmp_path / "lonely.vmrk").write_text("Brain Vision Data Exchange Marker File, Version 1.0\n")
+    files = sorted(str(p) for p in tmp_path.iterdir())
+    assert len(files) == 6  # .vhdr .vmrk .eeg, .csv .markers.json, the lonely .vmrk
+
+    get_user_model().objects.create_superuser("uploader", password="a-long-passphrase")
+    page.goto(f"{daphne_server}/accounts/login/?next=/recordings/upload/")
+    page.fill("input[name=username]", "uploader")
+    page.fill("input[name=password]", "a-long-passphrase")
+    page.get_by_role("button", name="Log in").click()
+    page.wait_for_url(f"{daphne_server}/recordings/upload/")
+    assert page.locator("select[name=game]").input_value() == "auto"
+    page.set_input_files("#file-input", files)
+    page.wait_for_function(
+        "() => document.querySelectorAll('#upload-list li.accepted').length == 2"
+    )
+    rows = page.locator("#upload-list li")
+    assert rows.count() == 3  # two recordings and the refused part
+    lonely = page.locator("#upload-list li.rejected[data-status='local'] .verdict").inner_text()
+    assert "missing .vhdr, .eeg" in lonely
+    stored = {r.original_name: (r.subject.code, r.game) for r in Recording.objects.all()}
+    assert stored == {"sub-07_catch.zip": ("07", "catch"), "S04_maze.csv": ("S04", "maze")}
+    assert Recording.objects.get(game="maze").n_markers == 12

@@ -93,3 +93,77 @@ def test_an_unreachable_server_is_retried_then_reported(session_file):
             retries=2,
             backoff=0.01,
         )
+
+
+def test_every_format_errp_lab_writes_uploads_with_its_side_cars(daphne_server, tmp_path):
+    """A BrainVision .vhdr goes with the .eeg and .vmrk it names (zipped), an OpenViBE .csv
+    with its .markers.json; the subject comes from each file's name and the game from its
+    markers; side-cars given on the command line are not sent on their own."""
+    from eeg.io import write_recording
+    from eeg.simulate import cohort, simulate_session
+    from recordings.models import Recording
+    from recordings.services import rig_create_token
+
+    subjects = cohort(5)
+    write_recording(
+        tmp_path / "sub-11_maze.vhdr", simulate_session(subjects[0], "maze", 10, seed=4)
+    )
+    write_recording(
+        tmp_path / "P03_wobble.csv", simulate_session(subjects[2], "wobble", 10, seed=5), "openvibe"
+    )
+    token = rig_create_token(name="bench-7")[1]
+    files = sorted(str(p) for p in tmp_path.iterdir())
+    assert len(files) == 5
+    done = _errp_upload(*files, "--server", daphne_server, "--token", token, "--json")
+    assert done.returncode == 0, done.stderr
+    answers = json.loads(done.stdout)
+    assert len(answers) == 2 and {a["status"] for a in answers} == {201}
+    stored = {
+        r.original_name: (r.subject.code, r.game, r.n_markers)
+        for r in Recording.objects.filter(rig__name="bench-7")
+    }
+    assert stored == {
+        "sub-11_maze.zip": ("11", "maze", 10),
+        "P03_wobble.csv": ("P03", "wobble", 10),
+    }
+
+
+def test_markers_given_explicitly_and_subjects_that_cannot_be_found(daphne_server, tmp_path):
+    from eeg.io import write_recording
+    from eeg.simulate import cohort, simulate_session
+    from recordings.services import rig_create_token
+
+    write_recording(
+        tmp_path / "run.csv", simulate_session(cohort(5)[3], "catch", 8, seed=6), "openvibe"
+    )
+    table = tmp_path / "codes.json"
+    (tmp_path / "run.markers.json").rename(table)
+    token = rig_create_token(name="bench-8")[1]
+    common = ["--server", daphne_server, "--token", token]
+    nameless = _errp_upload(str(tmp_path / "run.csv"), *common)
+    assert nameless.returncode == 2 and "no subject for" in nameless.stderr
+    no_table = _errp_upload(str(tmp_path / "run.csv"), *common, "--subject", "S04")
+    assert no_table.returncode == 1 and "refused (4" in no_table.stderr  # no codes, no markers
+    done = _errp_upload(
+        str(tmp_path / "run.csv"), *common, "--subject", "S04", "--markers", str(table)
+    )
+    assert done.returncode == 0, done.stderr
+    two = _errp_upload(str(tmp_path / "run.csv"), str(table), *common, "--markers", str(table))
+    assert two.returncode == 2 and "--markers goes with one recording" in two.stderr
+
+
+def test_a_brainvision_header_without_its_partners_is_refused_before_sending(tmp_path):
+    (tmp_path / "lone.vhdr").write_text(
+        "Brain Vision Data Exchange Header File Version 1.0\nDataFile=lone.eeg\n"
+    )
+    with pytest.raises(UploadError, match="its DataFile lone.eeg is not beside it"):
+        upload_file(tmp_path / "lone.vhdr", server="http://127.0.0.1:9", token="x", subject="S01")
+
+
+def test_subjects_are_read_from_file_names_as_the_upload_page_reads_them():
+    from rig.upload import subject_from_name
+
+    assert subject_from_name("sub-07_task-maze_eeg.vhdr") == "07"
+    assert subject_from_name("S03_wobble_raw.fif") == "S03"
+    assert subject_from_name("p12-catch.csv") == "P12"
+    assert subject_from_name("session_2024.fif") == ""

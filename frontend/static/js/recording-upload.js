@@ -1,26 +1,138 @@
-// Drag-and-drop upload of EEG sessions: one XHR per file (for upload progress), the server's
-// validation verdict shown per file.
+// Drag-and-drop upload of EEG sessions. The files of one drop are grouped into recordings by
+// base name: a BrainVision .vhdr/.vmrk/.eeg triplet is zipped here (stored, no compression)
+// and sent as one .zip; an OpenViBE/BrainFlow .csv goes with its <name>.markers.json (or
+// .tsv) side-car. Each recording gets its subject from its file name when the name carries
+// one (sub-01, S01, P07), else the form's; its game from the form, or from its markers.
+// One XHR per recording (for upload progress); the server's verdict is shown per recording.
 const form = document.getElementById("upload-form");
 const zone = document.getElementById("drop-zone");
 const input = document.getElementById("file-input");
 const list = document.getElementById("upload-list");
 const csrf = form.querySelector("input[name=csrfmiddlewaretoken]").value;
 
-function row(file) {
+const SIDECAR = /\.markers\.(json|tsv)$/i;
+const BRAINVISION = [".vhdr", ".vmrk", ".eeg"];
+
+function lower(name) { return name.toLowerCase(); }
+function stem(name) {  // "a.markers.json" -> "a", "a_raw.fif" -> "a_raw", "a.vhdr" -> "a"
+  return lower(name).replace(SIDECAR, "").replace(/\.[^.]+$/, "");
+}
+function suffix(name) { const m = lower(name).match(/\.[^.]+$/); return m ? m[0] : ""; }
+
+export function subjectFromName(name) {
+  const base = name.replace(/\.[^.]*$/, "");
+  const bids = base.match(/(?:^|[_-])sub-([A-Za-z0-9]{1,32})(?=[_.-]|$)/);
+  if (bids) return bids[1];
+  const token = base.split(/[_.\s-]+/).find((t) => /^[SsPp]\d{1,4}$/.test(t));
+  return token ? token[0].toUpperCase() + token.slice(1) : "";
+}
+
+// Group the dropped files into recordings: [{name, files, sidecar, problem}].
+export function groupFiles(files) {
+  const byStem = new Map();
+  for (const file of files) {
+    const key = stem(file.name);
+    if (!byStem.has(key)) byStem.set(key, []);
+    byStem.get(key).push(file);
+  }
+  const groups = [];
+  for (const members of byStem.values()) {
+    const bv = members.filter((f) => BRAINVISION.includes(suffix(f.name)));
+    const sidecars = members.filter((f) => SIDECAR.test(f.name));
+    const rest = members.filter((f) => !bv.includes(f) && !sidecars.includes(f));
+    if (bv.length) {
+      const have = new Set(bv.map((f) => suffix(f.name)));
+      const missing = BRAINVISION.filter((s) => !have.has(s));
+      const header = bv.find((f) => suffix(f.name) === ".vhdr") || bv[0];
+      groups.push({
+        name: header.name, files: bv, kind: "brainvision",
+        problem: missing.length ? `a BrainVision recording needs its ${BRAINVISION.join(", ")} together; missing ${missing.join(", ")}` : "",
+      });
+    }
+    for (const file of rest) {
+      const csv = suffix(file.name) === ".csv";
+      groups.push({ name: file.name, files: [file], sidecar: csv ? sidecars[0] : undefined, kind: "file", problem: "" });
+    }
+    if (sidecars.length && !rest.some((f) => suffix(f.name) === ".csv")) {
+      for (const file of sidecars) {
+        groups.push({ name: file.name, files: [file], kind: "sidecar", problem: `a marker side-car without its recording (${stem(file.name)}.csv): drop them together` });
+      }
+    }
+  }
+  return groups;
+}
+
+// A zip of the files, stored without compression (what the server unpacks; no library).
+const CRC = new Uint32Array(256).map((_, n) => {
+  let c = n;
+  for (let k = 0; k < 8; k++) c = c & 1 ? 0xedb88320 ^ (c >>> 1) : c >>> 1;
+  return c >>> 0;
+});
+function crc32(bytes) {
+  let c = 0xffffffff;
+  for (let i = 0; i < bytes.length; i++) c = CRC[(c ^ bytes[i]) & 0xff] ^ (c >>> 8);
+  return (c ^ 0xffffffff) >>> 0;
+}
+export async function storedZip(files) {
+  const parts = [], central = [];
+  let offset = 0;
+  for (const file of files) {
+    const data = new Uint8Array(await file.arrayBuffer());
+    const name = new TextEncoder().encode(file.name);
+    const crc = crc32(data);
+    const local = new DataView(new ArrayBuffer(30));
+    local.setUint32(0, 0x04034b50, true); local.setUint16(4, 20, true); local.setUint16(6, 0x0800, true);
+    local.setUint32(14, crc, true); local.setUint32(18, data.length, true); local.setUint32(22, data.length, true);
+    local.setUint16(26, name.length, true);
+    const entry = new DataView(new ArrayBuffer(46));
+    entry.setUint32(0, 0x02014b50, true); entry.setUint16(4, 20, true); entry.setUint16(6, 20, true);
+    entry.setUint16(8, 0x0800, true); entry.setUint32(16, crc, true); entry.setUint32(20, data.length, true);
+    entry.setUint32(24, data.length, true); entry.setUint16(28, name.length, true); entry.setUint32(42, offset, true);
+    parts.push(local, name, data);
+    central.push(entry, name);
+    offset += 30 + name.length + data.length;
+  }
+  const size = central.reduce((n, p) => n + p.byteLength, 0);
+  const end = new DataView(new ArrayBuffer(22));
+  end.setUint32(0, 0x06054b50, true); end.setUint16(8, files.length, true); end.setUint16(10, files.length, true);
+  end.setUint32(12, size, true); end.setUint32(16, offset, true);
+  return new Blob([...parts, ...central, end], { type: "application/zip" });
+}
+
+function row(group, subject, game) {
   const item = document.createElement("li");
-  item.innerHTML = `<span class="name"></span> <progress max="1" value="0"></progress> <span class="verdict">waiting</span>`;
-  item.querySelector(".name").textContent = file.name;
+  item.innerHTML = `<span class="name"></span> <span class="meta"></span> <progress max="1" value="0"></progress> <span class="verdict">waiting</span>`;
+  const parts = group.files.map((f) => f.name).concat(group.sidecar ? [group.sidecar.name] : []);
+  item.querySelector(".name").textContent = parts.join(" + ");
+  item.querySelector(".meta").textContent = `(subject ${subject || "?"}, ${game === "auto" ? "game from the markers" : game})`;
   list.appendChild(item);
   return item;
 }
 
-function upload(file) {
-  if (!form.reportValidity()) return;
-  const item = row(file);
+function refuse(item, message) {
+  item.className = "rejected";
+  item.dataset.status = "local";
+  item.querySelector(".verdict").textContent = `not uploaded: ${message}`;
+}
+
+async function upload(group) {
+  const subject = subjectFromName(group.name) || form.subject.value.trim();
+  const game = form.game.value;
+  const item = row(group, subject, game);
+  if (group.problem) return refuse(item, group.problem);
+  if (!subject) return refuse(item, "no subject: type a subject code above, or name the file like S01_maze.fif");
+  if (!new RegExp(`^(?:${form.subject.pattern})$`, "v").test(subject)) {
+    return refuse(item, `subject ${subject} is not a code of 1-32 letters, digits, '_' or '-'`);
+  }
   const data = new FormData();
-  data.append("file", file);
-  data.append("subject", form.subject.value);
-  data.append("game", form.game.value);
+  if (group.kind === "brainvision") {
+    data.append("file", await storedZip(group.files), group.name.replace(/\.vhdr$/i, "") + ".zip");
+  } else {
+    data.append("file", group.files[0]);
+  }
+  if (group.sidecar) data.append("markers", group.sidecar);
+  data.append("subject", subject);
+  data.append("game", game);
   const xhr = new XMLHttpRequest();
   xhr.open("POST", "/api/recordings/");
   xhr.setRequestHeader("X-CSRFToken", csrf);
@@ -33,7 +145,7 @@ function upload(file) {
     try { body = JSON.parse(xhr.responseText); } catch { body = { message: xhr.statusText }; }
     if (xhr.status === 201) {
       item.className = "accepted";
-      verdict.innerHTML = `accepted: ${body.n_markers} markers, ${body.n_channels} channels — <a href="${body.url}">session ${body.id}</a>`;
+      verdict.innerHTML = `accepted: ${body.n_markers} markers, ${body.n_channels} channels, ${body.game} — <a href="${body.url}">session ${body.id}</a>`;
     } else {
       item.className = "rejected";
       verdict.textContent = `rejected (${xhr.status}): ${body.message || body.error}`;
@@ -51,11 +163,13 @@ function upload(file) {
   xhr.send(data);
 }
 
+function take(files) { groupFiles([...files]).forEach(upload); }
+
 zone.addEventListener("dragover", (event) => { event.preventDefault(); zone.classList.add("over"); });
 zone.addEventListener("dragleave", () => zone.classList.remove("over"));
 zone.addEventListener("drop", (event) => {
   event.preventDefault();
   zone.classList.remove("over");
-  [...event.dataTransfer.files].forEach(upload);
+  take(event.dataTransfer.files);
 });
-input.addEventListener("change", () => { [...input.files].forEach(upload); input.value = ""; });
+input.addEventListener("change", () => { take(input.files); input.value = ""; });

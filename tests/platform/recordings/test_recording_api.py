@@ -4,6 +4,7 @@ import hashlib
 from pathlib import Path
 
 import pytest
+from django.core.files.uploadedfile import SimpleUploadedFile
 from django.core.management import call_command
 from django.test import Client
 
@@ -201,3 +202,32 @@ def test_a_file_over_the_size_limit_is_refused_while_streaming(client, maze_fif,
     assert response.status_code == 413
     assert response.json()["error"] == "too_large"
     assert Recording.objects.count() == 0
+
+
+def test_without_a_game_the_markers_say_which_game_was_played(client, maze_fif):
+    token = _token()
+    auto = post_recording(client, maze_fif, token, game="auto")
+    assert auto.status_code == 201 and auto.json()["game"] == "maze"
+    Recording.objects.all().delete()
+    data = {"subject": "S01", "file": SimpleUploadedFile("x_raw.fif", maze_fif.read_bytes())}
+    omitted = client.post("/api/recordings/", data, HTTP_AUTHORIZATION=f"Token {token}")
+    assert omitted.status_code == 201 and omitted.json()["game"] == "maze"
+    Recording.objects.all().delete()
+    wrong = post_recording(client, maze_fif, token, game="catch")
+    assert wrong.status_code == 400 and wrong.json()["error"] == "game_mismatch"
+    bogus = post_recording(client, maze_fif, token, game="chess")
+    assert bogus.status_code == 400 and "'auto'" in bogus.json()["message"]
+
+
+def test_edf_without_a_date_is_not_said_to_be_recorded_in_1985():
+    from datetime import UTC, datetime
+
+    from recordings.services import _known_date
+
+    unknown = datetime(1985, 1, 1, tzinfo=UTC)
+    assert _known_date(unknown, "edf") is None and _known_date(unknown, "bdf") is None
+    assert _known_date(unknown, "fif") == unknown  # only EDF's placeholder is a placeholder
+    real = datetime(2026, 5, 4, 10, 30, tzinfo=UTC)
+    assert _known_date(real, "edf") == real
+    assert _known_date(datetime(1970, 1, 1, tzinfo=UTC), "fif") is None
+    assert _known_date(None, "edf") is None
