@@ -147,7 +147,21 @@ def add_simulate_parser(subparsers) -> argparse.ArgumentParser:
         help="actions per session (default 500, about 12.5 min)",
     )
     p.add_argument("--montage", choices=["cyton_daisy", "cyton"], default="cyton_daisy")
-    p.add_argument("--format", choices=sorted(WRITE_SUFFIXES), default="fif", dest="fmt")
+    p.add_argument(
+        "--format",
+        choices=[*sorted(WRITE_SUFFIXES), "bids"],
+        default="fif",
+        dest="fmt",
+        help="file format (default fif); bids: an EEG-BIDS dataset in --out, written as the "
+        "platform's export writes it (EDF, outcome events, SAP columns)",
+    )
+    p.add_argument(
+        "--line-freq",
+        type=float,
+        choices=[50.0, 60.0],
+        default=None,
+        help="bids only: the power-line frequency to record (Hz; default n/a)",
+    )
     p.add_argument(
         "--seed", type=int, default=0, help="session seed (combined with subject and game)"
     )
@@ -187,7 +201,8 @@ def simulate_handler(args) -> int:
     written = []
     jobs = [(s, g) for s in subjects for g in games]
     for subject, game in _progress(jobs, desc="simulate", total=len(jobs), quiet=args.quiet):
-        folder = args.out / f"sub-{subject.subject_id}"
+        # BIDS keeps what is not data (the simulated subject's parameters) under sourcedata/
+        folder = args.out / ("sourcedata" if args.fmt == "bids" else f"sub-{subject.subject_id}")
         folder.mkdir(exist_ok=True)
         params = subject.write_json(folder / f"sub-{subject.subject_id}_params.json")
         seed = int(
@@ -198,6 +213,16 @@ def simulate_handler(args) -> int:
         raw = simulate.simulate_session(
             subject, game, args.n_actions, montage=args.montage, seed=seed
         )
+        if args.fmt == "bids":
+            from eeg.bids import write_bids_recording
+
+            label = "".join(ch for ch in subject.subject_id if ch.isalnum())
+            bids_path = write_bids_recording(
+                raw, args.out, subject=label, task=game, line_freq=args.line_freq
+            )
+            written.append({"subject": subject.subject_id, "game": game, "path": str(bids_path.fpath), "params": str(params),
+                            "seed": seed, "n_saps": len(raw.annotations)})  # fmt: skip
+            continue
         path = (
             folder / f"sub-{subject.subject_id}_game-{game}_eeg{WRITE_SUFFIXES[args.fmt]}"
         )  # BIDS
@@ -205,6 +230,17 @@ def simulate_handler(args) -> int:
         out = write_recording(path, raw, args.fmt, overwrite=args.overwrite, **kw)
         written.append({"subject": subject.subject_id, "game": game, "path": str(out), "params": str(params),
                         "seed": seed, "n_saps": len(raw.annotations)})  # fmt: skip
+    if args.fmt == "bids":
+        from eeg.bids import finish_dataset
+
+        finish_dataset(
+            args.out,
+            name="ErrP Lab simulated cohort",
+            readme="Simulated EEG of observers watching an agent play grid games (ErrP Lab, "
+            "errp simulate). Each events.tsv row is one action of the agent: trial_type is "
+            "the oracle's outcome, the other columns the state-action pair (events.json).\n",
+            source_metadata={"simulated": True, "seed": args.seed, "files": written},
+        )
     _emit(args, {"files": written}, "\n".join(w["path"] for w in written))
     return 0
 

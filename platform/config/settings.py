@@ -235,6 +235,25 @@ FILE_UPLOAD_TEMP_DIR = VAR_DIR / "tmp"  # on the same disk as MEDIA_ROOT: upload
 FILE_UPLOAD_TEMP_DIR.mkdir(exist_ok=True)
 RECORDINGS_MAX_UPLOAD_BYTES = int(os.environ.get("ERRP_MAX_UPLOAD_MB", "2048")) * 1024**2
 
+
+def _line_freq(value: str) -> float | None:
+    if not value.strip():
+        return None
+    try:
+        hz = float(value)
+    except ValueError:
+        hz = 0.0
+    if hz not in (50.0, 60.0):
+        from django.core.exceptions import ImproperlyConfigured
+
+        raise ImproperlyConfigured(f"ERRP_LINE_FREQ_HZ must be 50 or 60 (Hz), got {value!r}")
+    return hz
+
+
+# What BIDS exports say about where the lab records (n/a when unset: never guessed).
+RECORDINGS_LINE_FREQ_HZ = _line_freq(os.environ.get("ERRP_LINE_FREQ_HZ", ""))
+RECORDINGS_EEG_REFERENCE = os.environ.get("ERRP_EEG_REFERENCE", "").strip()[:100] or None
+
 SESSION_COOKIE_HTTPONLY = True
 CSRF_COOKIE_HTTPONLY = False
 X_FRAME_OPTIONS = "DENY"

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-import json
 import shutil
 import tempfile
 from pathlib import Path
@@ -37,54 +36,49 @@ def bids_subject_labels(codes) -> dict[str, str]:
 def export_bids_zip(recordings: list[Recording]) -> Path:
     """Write the recordings as a BIDS dataset and zip it; returns the zip's path.
 
-    Subjects keep their pseudonymous codes (letters and digits only, as BIDS requires:
-    :func:`bids_subject_labels`, listed in ``errp-lab.json``); the game is the BIDS task
-    (``task-maze``); several sessions of one subject and game become runs. Each SAP
-    annotation becomes an event in ``*_events.tsv`` with its marker text. The zip is alone in
-    a fresh temporary folder: the caller deletes that folder (:func:`discard`) once the zip
-    is open.
+    Through :mod:`eeg.bids` (the writer of ``errp simulate --format bids`` too). Subjects
+    keep their pseudonymous codes (letters and digits only, as BIDS requires:
+    :func:`bids_subject_labels`, listed in ``sourcedata/errp-lab.json``); the game is the
+    BIDS task (``task-maze``); several sessions of one subject and game become runs.
+    ``events.tsv`` has the outcome as ``trial_type`` with stable ``value`` codes and the SAP
+    fields as described columns. The power-line frequency and the EEG reference are the
+    settings ``RECORDINGS_LINE_FREQ_HZ`` and ``RECORDINGS_EEG_REFERENCE`` (``n/a`` when
+    unset, never guessed). The zip is alone in a fresh temporary folder: the caller deletes
+    that folder (:func:`discard`) once the zip is open.
     """
     import mne
-    from mne_bids import BIDSPath, make_dataset_description, write_raw_bids
 
     from core import media
+    from eeg.bids import finish_dataset, write_bids_recording
 
     workdir = Path(tempfile.mkdtemp(prefix="bids-", dir=settings.FILE_UPLOAD_TEMP_DIR))
     root = workdir / "errp-lab-bids"
     runs: dict[tuple[str, str], int] = {}
     labels = bids_subject_labels(r.subject.code for r in recordings)
+    files = {}
     for recording in sorted(recordings, key=lambda r: (r.subject.code, r.game, r.pk)):
         subject = labels[recording.subject.code]
         key = (subject, recording.game)
         runs[key] = runs.get(key, 0) + 1
-        bids_path = BIDSPath(
-            subject=subject, task=recording.game, run=runs[key], datatype="eeg", root=root
-        )
         with media.local_copy(recording.normalised.name) as path:  # a download on S3
             raw = mne.io.read_raw_fif(path, verbose="error")
-            raw.info["line_freq"] = raw.info.get("line_freq") or 50.0
-            write_raw_bids(
-                raw, bids_path, format="EDF", allow_preload=True, overwrite=True, verbose="error"
-            )
-    make_dataset_description(
-        path=root,
+            written = write_bids_recording(
+                raw, root, subject=subject, task=recording.game, run=runs[key],
+                line_freq=settings.RECORDINGS_LINE_FREQ_HZ,
+                reference=settings.RECORDINGS_EEG_REFERENCE,
+            )  # fmt: skip
+        files[str(written.fpath.relative_to(root))] = recording.pk
+    finish_dataset(
+        root,
         name="ErrP Lab export",
-        dataset_type="raw",
-        authors=["ErrP Lab"],
-        overwrite=True,
-        verbose="error",
-    )
-    (root / "README").write_text(
-        "EEG of observers watching an agent play grid games (ErrP Lab). Events carry one "
-        "sap/v1 marker per state-action pair; see the ErrP Lab README for the grammar.\n"
-    )
-    (root / "errp-lab.json").write_text(
-        json.dumps(
-            {
-                "recordings": [r.pk for r in recordings],
-                "subjects": {code: f"sub-{label}" for code, label in labels.items()},
-            }
-        )
+        readme="EEG of observers watching an agent play grid games (ErrP Lab). Each "
+        "events.tsv row is one action of the agent: trial_type is the oracle's outcome, the "
+        "other columns the state-action pair (described in events.json).\n",
+        source_metadata={
+            "recordings": [r.pk for r in recordings],
+            "subjects": {code: f"sub-{label}" for code, label in labels.items()},
+            "files": files,
+        },
     )
     archive = shutil.make_archive(
         str(workdir / "errp-lab-bids"), "zip", root_dir=workdir, base_dir="errp-lab-bids"

@@ -1,6 +1,7 @@
 """Staff pages of sessions: the list, the session page with its figures, BIDS export."""
 
 import io
+import json
 import zipfile
 
 import pytest
@@ -51,7 +52,7 @@ def test_the_original_downloads_byte_for_byte(admin_client, stored, maze_fif):
     assert b"".join(response.streaming_content) == maze_fif.read_bytes()
 
 
-def test_selected_sessions_export_as_an_eeg_bids_dataset(admin_client, stored):
+def test_selected_sessions_export_as_an_eeg_bids_dataset(admin_client, stored, tmp_path):
     response = admin_client.post("/recordings/export-bids/", {"recording": [stored.pk]})
     assert response.status_code == 200
     archive = zipfile.ZipFile(io.BytesIO(b"".join(response.streaming_content)))
@@ -60,6 +61,33 @@ def test_selected_sessions_export_as_an_eeg_bids_dataset(admin_client, stored):
     assert "errp-lab-bids/sub-S01/eeg/sub-S01_task-maze_run-1_eeg.edf" in names
     events = archive.read("errp-lab-bids/sub-S01/eeg/sub-S01_task-maze_run-1_events.tsv").decode()
     assert events.count("sap/v1") == 24
+    header = events.splitlines()[0].split("\t")
+    assert {"trial_type", "value", "state", "action", "next_state", "outcome"} <= set(header)
+    sidecar = json.loads(archive.read("errp-lab-bids/sub-S01/eeg/sub-S01_task-maze_run-1_eeg.json"))
+    assert sidecar["PowerLineFrequency"] == "n/a"  # not configured here: not guessed
+    from eeg.bids import validator_command
+
+    if validator_command() is not None:  # the official validator (make test installs it)
+        import subprocess
+
+        archive.extractall(tmp_path)
+        done = subprocess.run(
+            [*validator_command(), str(tmp_path / "errp-lab-bids"), "--format", "json"],
+            capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        issues = json.loads(done.stdout)["issues"]["issues"]
+        assert [i for i in issues if i["severity"] == "error"] == []
+
+
+def test_the_line_frequency_and_reference_of_an_export_are_the_labs_settings(
+    admin_client, stored, settings
+):
+    settings.RECORDINGS_LINE_FREQ_HZ = 60.0
+    settings.RECORDINGS_EEG_REFERENCE = "linked mastoids"
+    response = admin_client.post("/recordings/export-bids/", {"recording": [stored.pk]})
+    archive = zipfile.ZipFile(io.BytesIO(b"".join(response.streaming_content)))
+    sidecar = json.loads(archive.read("errp-lab-bids/sub-S01/eeg/sub-S01_task-maze_run-1_eeg.json"))
+    assert sidecar["PowerLineFrequency"] == 60.0 and sidecar["EEGReference"] == "linked mastoids"
 
 
 def test_two_codes_that_bids_would_merge_stay_two_subjects_and_no_file_is_left(
@@ -81,9 +109,10 @@ def test_two_codes_that_bids_would_merge_stay_two_subjects_and_no_file_is_left(
     ids = [stored.pk, response.json()["id"]]
     response = admin_client.post("/recordings/export-bids/", {"recording": ids})
     archive = zipfile.ZipFile(io.BytesIO(b"".join(response.streaming_content)))
-    subjects = {n.split("/")[1] for n in archive.namelist() if n.count("/") >= 2}
+    subjects = {n.split("/")[1] for n in archive.namelist() if n.count("/") >= 2 and "/sub-" in n}
     assert len(subjects) == 2 and "sub-S01" in subjects  # S01 and S-01 stay two people
-    mapping = json.loads(archive.read("errp-lab-bids/errp-lab.json"))["subjects"]
+    # the platform's own metadata is under sourcedata/, where BIDS validators leave it alone
+    mapping = json.loads(archive.read("errp-lab-bids/sourcedata/errp-lab.json"))["subjects"]
     assert mapping["S01"] == "sub-S01" and mapping["S-01"] in subjects - {"sub-S01"}
     assert set(Path(settings.FILE_UPLOAD_TEMP_DIR).rglob("*")) == before  # nothing left
 
