@@ -15,6 +15,17 @@ from django.utils.safestring import SafeString, mark_safe
 
 PALETTE = ("#2f6fde", "#d9480f", "#2b8a3e", "#862e9c", "#c2255c", "#5c940d", "#1098ad", "#e67700")
 
+OUTCOME_COLOURS = {
+    "correct": "#2b8a3e",
+    "error": "#d9480f",
+    "commission": "#d9480f",
+    "omission": "#6741d9",
+    "unknown": "#868e96",
+    "difference": "#1d2330",
+}
+"""One colour per outcome on every chart: correct green, commission (and errors in general)
+red-orange, omission violet (told apart from commission at a glance), unknown grey."""
+
 
 def _ticks(low: float, high: float, count: int = 5) -> list[float]:
     if not math.isfinite(low) or not math.isfinite(high) or high <= low:
@@ -46,6 +57,7 @@ def line_chart(
     height: int = 300,
     y_range: tuple[float, float] | None = None,
     zero_line: bool = False,
+    empty: str = "no data yet",
 ) -> SafeString:
     """Lines over a shared x axis, each with an optional shaded band.
 
@@ -53,14 +65,24 @@ def line_chart(
     ----------
     x : sequence of float, shape (n,)
     series : sequence of dict
-        ``{"label": str, "y": [n floats], "band": [n floats] (optional, ± half-width)}``.
+        ``{"label": str, "y": [n floats], "band": [n floats] (optional, ± half-width),
+        "colour": str (optional)}``.
+    y_range : (low, high) or None
+        The valid range of y (a rate: (0, 1)): the axis, and bands clipped to it.
+    empty : str
+        What an empty chart says, between its labelled axes.
     """
     left, right, top, bottom = 56, 12, 12, 42
     plot_w, plot_h = width - left - right, height - top - bottom
     xs = [float(v) for v in x]
-    if not xs:
+    if not xs or not any(s.get("y") for s in series):
         return mark_safe(
-            f'<svg viewBox="0 0 {width} {height}" class="chart"><text x="20" y="30">no data</text></svg>'
+            f'<svg viewBox="0 0 {width} {height}" class="chart" role="img" xmlns="http://www.w3.org/2000/svg">'
+            f'<rect x="{left}" y="{top}" width="{plot_w}" height="{plot_h}" fill="none" stroke="#ced4da"/>'
+            f'<text x="{left + plot_w / 2:.0f}" y="{top + plot_h / 2:.0f}" text-anchor="middle" font-size="13" fill="#666">{escape(empty)}</text>'
+            f'<text x="{left + plot_w / 2:.0f}" y="{height - 6}" text-anchor="middle" font-size="12">{escape(x_label)}</text>'
+            f'<text x="14" y="{top + plot_h / 2:.0f}" text-anchor="middle" font-size="12" transform="rotate(-90 14 {top + plot_h / 2:.0f})">{escape(y_label)}</text>'
+            "</svg>"
         )
     values = [
         v
@@ -79,6 +101,7 @@ def line_chart(
         return left + (value - x_low) / x_span * plot_w
 
     def py(value: float) -> float:
+        value = min(max(value, y_low), y_high)  # a band never leaves the valid range
         return top + (1 - (value - y_low) / (y_high - y_low)) * plot_h
 
     parts = [
@@ -192,12 +215,7 @@ def timeline(
     events: Sequence[dict], *, duration: float, width: int = 640, height: int = 46
 ) -> SafeString:
     """Marker ticks over a session: ``events`` are ``{"t": seconds, "outcome": str}``."""
-    colours = {
-        "correct": "#2b8a3e",
-        "commission": "#d9480f",
-        "omission": "#e67700",
-        "unknown": "#868e96",
-    }
+    colours = OUTCOME_COLOURS
     span = duration or 1.0
     parts = [
         f'<svg viewBox="0 0 {width} {height}" class="chart timeline" role="img" xmlns="http://www.w3.org/2000/svg">'
@@ -351,5 +369,104 @@ def bars_svg(
             f'<rect x="{x}" y="{height - 16}" width="12" height="12" fill="{colour}"/>'
             f'<text x="{x + 16}" y="{height - 6}" font-size="12">{escape(item["label"])}</text>'
         )
+    parts.append("</svg>")
+    return mark_safe("".join(parts))
+
+
+# --- the session page: raw traces and the scalp map ---------------------------------------
+
+
+def stacked_traces(
+    times: Sequence[float],
+    channels: Sequence[dict],
+    markers: Sequence[dict] = (),
+    *,
+    width: int = 960,
+    row_height: int = 34,
+) -> SafeString:
+    """Channels one under another over a shared time axis (a raw-signal page).
+
+    ``channels``: ``{"name": str, "uv": [n floats]}``; each row is scaled to the window's
+    median peak-to-peak so every trace is visible; ``markers``: ``{"t": s, "outcome": str}``
+    drawn as vertical lines in their outcome's colour.
+    """
+    left, right, top, bottom = 56, 10, 8, 40
+    height = top + bottom + row_height * max(len(channels), 1)
+    xs = [float(t) for t in times]
+    if not xs or not channels:
+        return line_chart([], [], x_label="s", empty="no signal in this window")
+    t0, t1 = xs[0], xs[-1] if xs[-1] > xs[0] else xs[0] + 1
+    plot_w = width - left - right
+
+    def px(t: float) -> float:
+        return left + (t - t0) / (t1 - t0) * plot_w
+
+    ranges = [max(c["uv"]) - min(c["uv"]) for c in channels if c["uv"]]
+    scale = sorted(ranges)[len(ranges) // 2] if ranges else 1.0
+    scale = scale or 1.0
+    parts = [
+        f'<svg viewBox="0 0 {width} {height}" class="chart traces" role="img" xmlns="http://www.w3.org/2000/svg">'
+    ]
+    for m in markers:
+        x = px(float(m["t"]))
+        colour = OUTCOME_COLOURS.get(m["outcome"], "#868e96")
+        parts.append(
+            f'<line x1="{x:.1f}" x2="{x:.1f}" y1="{top}" y2="{height - bottom}" stroke="{colour}" stroke-width="1" opacity="0.7"><title>{float(m["t"]):.2f} s {escape(m["outcome"])}</title></line>'
+        )
+    for row, c in enumerate(channels):
+        mid = top + row_height * (row + 0.5)
+        values = c["uv"]
+        mean = sum(values) / len(values) if values else 0.0
+        points = " ".join(
+            f"{px(t):.1f},{mid - (v - mean) / scale * row_height * 0.9:.1f}"
+            for t, v in zip(xs, values, strict=False)
+        )
+        parts.append(
+            f'<text x="{left - 6}" y="{mid + 4:.1f}" text-anchor="end" font-size="11">{escape(c["name"])}</text>'
+            f'<polyline points="{points}" fill="none" stroke="#1d2330" stroke-width="0.8"/>'
+        )
+    for tick in _ticks(t0, t1, 10):
+        parts.append(
+            f'<text x="{px(tick):.1f}" y="{height - 24}" text-anchor="middle" font-size="11">{_fmt(tick)} s</text>'
+        )
+    parts.append(
+        f'<text x="{width - right}" y="{height - 4}" text-anchor="end" font-size="10" fill="#666">row height = {_fmt(scale)} µV</text>'
+    )
+    parts.append("</svg>")
+    return mark_safe("".join(parts))
+
+
+def scalp_map(points: Sequence[dict], *, size: int = 360, title: str = "") -> SafeString:
+    """Channel values on a head seen from above (nose up): ``points`` are ``{"name", "x",
+    "y", "uv"}`` with x, y in the unit circle; a diverging scale symmetric about 0 (blue
+    negative, red positive), the value on hover."""
+    if not points:
+        return line_chart([], [], empty="no channel with a known position")
+    half = size / 2
+    radius = half * 0.8
+    top_value = max(abs(p["uv"]) for p in points) or 1.0
+
+    def colour(value: float) -> str:
+        t = max(-1.0, min(1.0, value / top_value))
+        if t < 0:  # white -> blue
+            r, g, b = int(255 * (1 + t)), int(255 * (1 + t * 0.55)), 255
+        else:  # white -> red
+            r, g, b = 255, int(255 * (1 - t * 0.75)), int(255 * (1 - t))
+        return f"rgb({r},{g},{b})"
+
+    parts = [
+        f'<svg viewBox="0 0 {size} {size + 30}" class="chart scalp" role="img" xmlns="http://www.w3.org/2000/svg">',
+        f'<circle cx="{half}" cy="{half}" r="{radius:.1f}" fill="none" stroke="#1d2330" stroke-width="1.5"/>',
+        f'<path d="M {half - 14} {half - radius + 3:.1f} L {half} {half - radius - 14:.1f} L {half + 14} {half - radius + 3:.1f}" fill="none" stroke="#1d2330" stroke-width="1.5"/>',
+    ]
+    for p in points:
+        cx, cy = half + p["x"] * radius, half - p["y"] * radius  # x to the right, y to the nose
+        parts.append(
+            f'<circle cx="{cx:.1f}" cy="{cy:.1f}" r="13" fill="{colour(p["uv"])}" stroke="#555"><title>{escape(p["name"])}: {p["uv"]:+.2f} µV</title></circle>'
+            f'<text x="{cx:.1f}" y="{cy + 3:.1f}" text-anchor="middle" font-size="8">{escape(p["name"])}</text>'
+        )
+    parts.append(
+        f'<text x="{half}" y="{size + 20}" text-anchor="middle" font-size="11">{escape(title)} (blue − / red +, ±{_fmt(top_value)} µV)</text>'
+    )
     parts.append("</svg>")
     return mark_safe("".join(parts))

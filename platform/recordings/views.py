@@ -44,35 +44,108 @@ def _recording_or_404(recording_id: int) -> Recording:
     return recording
 
 
-@staff_required
-@require_GET
-def recording_detail(request, recording_id: int):
-    recording = _recording_or_404(recording_id)
-    report = recording.report or {}
-    erp = report.get("erp")
-    erp_chart = None
-    if erp:
-        erp_chart = svg.line_chart(
+def _session_views(recording: Recording, channel: str | None, start_s: float) -> dict:
+    """The session page's views computed from the stored recording (a download on S3)."""
+    import mne
+
+    from core import media
+    from recordings import analysis
+
+    with media.local_copy(recording.normalised.name) as path:
+        raw = mne.io.read_raw_fif(path, preload=True, verbose="error")
+    erp = analysis.erp_with_bands(raw, channel)
+    spectrum = analysis.power_spectrum(raw, channel)
+    window = analysis.raw_window(raw, start_s)
+    topo = analysis.errp_topography(raw)
+    views: dict = {"erp": erp, "window": window, "spectrum": spectrum, "topography": topo}
+    where = channel or ", ".join((erp or {}).get("channels", [])) or "—"
+    if erp and erp.get("times_ms"):
+        views["erp_chart"] = svg.line_chart(
             erp["times_ms"],
             [
-                {"label": f"error (n={erp['n_error']})", "y": erp["error_uv"], "colour": "#d9480f"},
+                {
+                    "label": f"error (n={erp['n_error']})",
+                    "y": erp["error_uv"],
+                    "band": erp["error_ci_uv"],
+                    "colour": svg.OUTCOME_COLOURS["error"],
+                },
                 {
                     "label": f"correct (n={erp['n_correct']})",
                     "y": erp["correct_uv"],
-                    "colour": "#2b8a3e",
+                    "band": erp["correct_ci_uv"],
+                    "colour": svg.OUTCOME_COLOURS["correct"],
                 },
-                {"label": "error − correct", "y": erp["difference_uv"], "colour": "#1d2330"},
-            ],
-            x_label="ms after the action",
-            y_label=f"µV ({', '.join(erp['channels'])})",
+                {
+                    "label": "error − correct",
+                    "y": erp["difference_uv"],
+                    "colour": svg.OUTCOME_COLOURS["difference"],
+                },
+            ],  # fmt: skip
+            x_label="ms after the action (bands: 95 % confidence of each mean)",
+            y_label=f"µV ({where})",
             zero_line=True,
+            empty="needs both error and correct actions",
         )
+    views["psd_chart"] = svg.line_chart(
+        spectrum["freqs"],
+        [
+            {"label": spectrum["channel"], "y": spectrum["channel_db"], "colour": svg.PALETTE[0]},
+            {"label": "median of all channels", "y": spectrum["median_db"], "colour": "#868e96"},
+        ],
+        x_label="Hz",
+        y_label="dB re 1 µV²/Hz",
+        height=260,
+    )
+    views["traces"] = svg.stacked_traces(window["times"], window["channels"], window["markers"])
+    if topo:
+        views["scalp"] = svg.scalp_map(
+            topo["points"],
+            title=f"error − correct, {topo['window_ms'][0]}-{topo['window_ms'][1]} ms",
+        )
+    return views
+
+
+@staff_required
+@require_GET
+def recording_detail(request, recording_id: int):
+    """A session: metadata, marker timeline, the error and correct averages with confidence
+    bands at a chosen channel (``?channel=``), the power spectrum, the ErrP topography, a
+    page of raw signal (``?t=`` seconds from the start, 10 s a page), the epochs dropped and
+    why, and channel quality."""
+    from django.http import HttpResponseBadRequest
+
+    recording = _recording_or_404(recording_id)
+    report = recording.report or {}
+    channel = request.GET.get("channel") or None
+    if channel is not None and channel not in (recording.channel_names or []):
+        return HttpResponseBadRequest(f"channel: no channel {channel[:40]!r} in this session")
+    try:
+        start_s = float(request.GET.get("t") or 0.0)
+    except ValueError:
+        return HttpResponseBadRequest("t must be a number of seconds from the start")
+    if not 0.0 <= start_s <= max(recording.duration_s, 0.0) or start_s != start_s:
+        return HttpResponseBadRequest(
+            f"t must be between 0 and {recording.duration_s:.0f} s (the session's length)"
+        )
+    views = _session_views(recording, channel, start_s)
+    window = views["window"]
     context = {
         "recording": recording,
         "quality": report.get("channel_quality", []),
         "timeline": svg.timeline(report.get("timeline", []), duration=recording.duration_s),
-        "erp": erp,
-        "erp_chart": erp_chart,
+        "erp": views["erp"],
+        "erp_chart": views.get("erp_chart"),
+        "psd_chart": views["psd_chart"],
+        "traces": views["traces"],
+        "scalp": views.get("scalp"),
+        "window": window,
+        "previous_t": max(window["start_s"] - window["span_s"], 0.0),
+        "next_t": window["start_s"] + window["span_s"]
+        if window["start_s"] + window["span_s"] < window["duration_s"]
+        else None,
+        "channel": channel,
+        "channels": recording.channel_names or [],
+        "dropped": (views["erp"] or {}).get("dropped", []),
     }
     return render(request, "recordings/detail.html", context)
 

@@ -41,10 +41,46 @@ def test_session_pages_need_staff(client, django_user_model, stored, url):
 def test_the_session_page_shows_metadata_timeline_erp_and_channel_quality(admin_client, stored):
     html = admin_client.get(f"/recordings/{stored.pk}/").content.decode()
     assert stored.sha256 in html and "S01" in html and "24 SAPs" in html
-    assert html.count("<svg") == 2  # marker timeline + error-minus-correct average
-    assert "error − correct" in html
+    # timeline, averages, power spectrum, ErrP topography, raw signal
+    assert html.count("<svg") == 5
+    assert "error − correct" in html and "95 % confidence" in html
     for row in stored.report["channel_quality"]:
         assert f"<td>{row['channel']}</td>" in html
+    assert 'id="scalp-figure"' in html and "Cz: " in html  # a channel's value on hover
+    assert "dB re 1 µV²/Hz" in html and 'id="raw-next"' in html and 'id="raw-previous"' not in html
+
+
+def test_a_channel_and_a_page_of_raw_signal_are_chosen_from_the_page(admin_client, stored):
+    page = admin_client.get(f"/recordings/{stored.pk}/?channel=Pz&t=10").content.decode()
+    assert "µV (Pz)" in page and '<option value="Pz" selected>' in page
+    assert "Raw signal, 10.0–20.0 s" in page and 'id="raw-previous"' in page
+    for query, problem in (
+        ("channel=Nope", "no channel"),
+        ("t=abc", "t must be a number"),
+        ("t=-5", "t must be between"),
+        ("t=99999", "t must be between"),
+        ("t=nan", "t must be between"),
+    ):
+        response = admin_client.get(f"/recordings/{stored.pk}/?{query}")
+        assert response.status_code == 400 and problem in response.content.decode(), query
+
+
+def test_the_session_views_say_what_they_show():
+    from eeg.simulate import cohort, simulate_session
+    from recordings import analysis
+
+    raw = simulate_session(cohort(5)[0], "maze", 40, seed=8)
+    erp = analysis.erp_with_bands(raw, "Cz")
+    assert erp["channels"] == ["Cz"] and len(erp["error_ci_uv"]) == len(erp["times_ms"])
+    assert all(v >= 0 for v in erp["error_ci_uv"])
+    window = analysis.raw_window(raw, 1e9)  # past the end: the last page
+    assert window["start_s"] == window["duration_s"] - window["span_s"]
+    assert len(window["times"]) <= 800 and len(window["channels"]) == 16
+    spectrum = analysis.power_spectrum(raw, "Fz")
+    assert spectrum["channel"] == "Fz" and spectrum["freqs"][0] >= 1.0
+    topo = analysis.errp_topography(raw)
+    assert {p["name"] for p in topo["points"]} == set(raw.ch_names)
+    assert all(p["x"] ** 2 + p["y"] ** 2 <= 1.0 for p in topo["points"])
 
 
 def test_the_original_downloads_byte_for_byte(admin_client, stored, maze_fif):
