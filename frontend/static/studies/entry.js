@@ -16,3 +16,23 @@ if (pointer && pointer.token && root.dataset.source === "anonymous") {
   }
   notice.hidden = false;
 }
+
+// The task is judged with two keys. A phone or a tablet without a keyboard cannot take it:
+// say so before consent, rather than after a participant has agreed and waited for moves.
+// A touch device with a keyboard attached (its fine pointer, or the participant's word)
+// may go on.
+export function keyboardLikely(media = window.matchMedia.bind(window), touchPoints = navigator.maxTouchPoints) {
+  const touchOnly = media("(pointer: coarse)").matches && !media("(any-pointer: fine)").matches;
+  return !(touchOnly && touchPoints > 0);
+}
+
+const form = document.getElementById("consent-form");
+const warning = document.getElementById("needs-keyboard");
+if (warning && form && !form.hidden && !keyboardLikely()) {
+  warning.hidden = false;
+  form.querySelectorAll("button[value=accept]").forEach((b) => { b.disabled = true; });
+  document.getElementById("has-keyboard").addEventListener("click", () => {
+    warning.hidden = true;
+    form.querySelectorAll("button[value=accept]").forEach((b) => { b.disabled = false; });
+  });
+}
