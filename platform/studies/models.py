@@ -64,6 +64,12 @@ class Study(models.Model):
     sessions_assigned = models.PositiveIntegerField(
         default=0, editable=False, help_text="Counter behind the counterbalanced orders."
     )
+    quotas = models.JSONField(
+        default=dict,
+        blank=True,
+        help_text='Most participants admitted per crowd source, e.g. {"prolific": 100, '
+        '"mturk": 40}; a source not named has no limit. Withdrawn participants do not count.',
+    )
     created_at = models.DateTimeField(auto_now_add=True)
     updated_at = models.DateTimeField(auto_now=True)
 
@@ -90,6 +96,12 @@ class Study(models.Model):
             maze=self.maze,
             survey_items=self.survey_items,
         )
+        from studies.services import validate_quotas
+
+        try:
+            validate_quotas(self.quotas)
+        except ValueError as error:
+            errors = {**(errors or {}), "quotas": str(error)}
         if errors:
             raise ValidationError(errors)
 
@@ -106,6 +118,12 @@ class Participant(models.Model):
     key = models.CharField(max_length=64, help_text="HMAC-SHA256 hex; never a worker id.")
     source = models.CharField(max_length=12, choices=Source.choices)
     created_at = models.DateTimeField(auto_now_add=True)
+    withdrawn_at = models.DateTimeField(
+        null=True,
+        blank=True,
+        help_text="When the person withdrew: their session and answers were deleted then; "
+        "the key stays so the same person is not admitted again.",
+    )
 
     class Meta:
         constraints = [
@@ -318,3 +336,27 @@ class ConsentRefusal(models.Model):
     study = models.ForeignKey(Study, on_delete=models.CASCADE, related_name="refusals")
     source = models.CharField(max_length=12, choices=Participant.Source.choices)
     created_at = models.DateTimeField(auto_now_add=True)
+
+
+class AuditEntry(models.Model):
+    """One line of a study's data-protection log: who withdrew or erased which participant's
+    data, when, and how much was deleted. Holds no personal data: the participant is named by
+    its row id and the first characters of its (already pseudonymous) key."""
+
+    class Action(models.TextChoices):
+        WITHDRAW = "withdraw", "Withdrew (data deleted, key kept)"
+        ERASE = "erase", "Erased (data and key deleted)"
+
+    study = models.ForeignKey(Study, on_delete=models.CASCADE, related_name="audit_entries")
+    action = models.CharField(max_length=10, choices=Action.choices)
+    participant_ref = models.CharField(max_length=40)
+    actor = models.CharField(max_length=150, help_text="the staff username")
+    reason = models.CharField(max_length=300, blank=True)
+    deleted = models.JSONField(default=dict, help_text="rows deleted, by kind")
+    at = models.DateTimeField(auto_now_add=True)
+
+    class Meta:
+        ordering = ["-at", "-id"]
+
+    def __str__(self) -> str:
+        return f"{self.at:%Y-%m-%d %H:%M} {self.actor} {self.action} {self.participant_ref}"

@@ -475,3 +475,48 @@ def errp_decoding_figures(*, game: str = "maze") -> list[dict]:
                 }
             )
     return figures
+
+
+def participant_withdrew(*, study: Study, key: str) -> bool:
+    """Whether the person with this key withdrew from the study (their data are gone)."""
+    return Participant.objects.filter(study=study, key=key, withdrawn_at__isnull=False).exists()
+
+
+def participants_of(study: Study, limit: int = 500) -> list[dict]:
+    """The staff participants page: one row per participant, newest first."""
+    rows = []
+    participants = (
+        Participant.objects.filter(study=study)
+        .select_related("session")
+        .order_by("-created_at", "-id")[:limit]
+    )
+    for p in participants:
+        session = getattr(p, "session", None) if p.withdrawn_at is None else None
+        rows.append(
+            {
+                "id": p.pk,
+                "ref": f"#{p.pk} {p.source}:{p.key[:8]}",
+                "source": p.source,
+                "created_at": p.created_at,
+                "status": "withdrawn" if p.withdrawn_at else (session.status if session else "—"),
+                "withdrawn_at": p.withdrawn_at,
+                "moves": session.moves.count() if session else 0,
+            }
+        )
+    return rows
+
+
+def quota_use(study: Study) -> list[dict]:
+    """Each source with a quota: participants admitted (not withdrawn) against it."""
+    from django.db.models import Count
+
+    counts = dict(
+        Participant.objects.filter(study=study, withdrawn_at__isnull=True)
+        .values_list("source")
+        .annotate(n=Count("id"))
+        .values_list("source", "n")
+    )
+    return [
+        {"source": source, "quota": quota, "admitted": counts.get(source, 0)}
+        for source, quota in sorted((study.quotas or {}).items())
+    ]

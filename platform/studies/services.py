@@ -29,6 +29,7 @@ from studies.browser_timing import (
 )
 from studies.keys import new_token, participant_key
 from studies.models import (
+    AuditEntry,
     BatchReceipt,
     ConsentRefusal,
     MoveEvent,
@@ -62,6 +63,14 @@ class AlreadyParticipated(Exception):
     def __init__(self, participant: Participant) -> None:
         super().__init__(f"participant {participant} already took part")
         self.participant = participant
+
+
+class StudyFull(Exception):
+    """The study has admitted as many participants from this source as its quota allows."""
+
+    def __init__(self, source: str, quota: int) -> None:
+        super().__init__(f"the {source} quota of {quota} participants is reached")
+        self.source, self.quota = source, quota
 
 
 class SessionClosed(Exception):
@@ -204,6 +213,19 @@ def session_start(
     study = Study.objects.get(pk=study.pk)
     try:
         with transaction.atomic():
+            quota = _quota(study, source)
+            if quota is not None:
+                # The study row, locked until this participant is stored: concurrent arrivals
+                # are counted one after the other, so a quota is never overshot.
+                Study.objects.select_for_update().filter(pk=study.pk).first()
+                admitted = Participant.objects.filter(
+                    study=study, source=source, withdrawn_at__isnull=True
+                ).count()
+                if (
+                    admitted >= quota
+                    and not Participant.objects.filter(study=study, key=key).exists()
+                ):
+                    raise StudyFull(source, quota)
             participant = Participant.objects.create(study=study, key=key, source=source)
     except IntegrityError:
         raise AlreadyParticipated(Participant.objects.get(study=study, key=key)) from None
@@ -594,3 +616,63 @@ def participant_erase(*, study: Study, key: str) -> int:
     """
     deleted = Participant.objects.filter(study=study, key=key).delete()[1]
     return int(deleted.get("studies.Participant", 0))
+
+
+# --------------------------------------------------------------------------- quotas, withdrawal
+def _quota(study: Study, source: str) -> int | None:
+    value = (study.quotas or {}).get(source)
+    return int(value) if isinstance(value, int) and not isinstance(value, bool) else None
+
+
+def validate_quotas(quotas) -> dict:
+    """A study's ``quotas``: ``{source: non-negative int}`` for known sources (ValueError)."""
+    if not isinstance(quotas, dict):
+        raise ValueError("quotas must be an object {source: number of participants}")
+    for source, value in quotas.items():
+        if source not in Participant.Source.values:
+            raise ValueError(
+                f"quotas: unknown source {source!r}; use {', '.join(Participant.Source.values)}"
+            )
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise ValueError(f"quotas.{source} must be a whole number >= 0, got {value!r}")
+    return dict(quotas)
+
+
+def participant_ref(participant: Participant) -> str:
+    """How the audit log names a participant: row id and the first characters of its key."""
+    return f"#{participant.pk} {participant.source}:{participant.key[:8]}"
+
+
+def participant_withdraw(
+    *, participant: Participant, actor, reason: str = "", erase: bool = False
+) -> AuditEntry:
+    """Delete a participant's session and answers (moves, surveys, timing) and log it.
+
+    ``erase=False`` (withdraw) keeps the participant row, marked withdrawn, so the same person
+    is not admitted again and quotas do not count them; ``erase=True`` deletes the row (the
+    key) too. Either way one :class:`AuditEntry` says who did it, when and how much went.
+    All in one transaction: nothing is half deleted.
+    """
+    with transaction.atomic():
+        sessions = StudySession.objects.filter(participant=participant)
+        deleted = {
+            "sessions": sessions.count(),
+            "moves": MoveEvent.objects.filter(session__in=sessions).count(),
+            "surveys": SurveyResponse.objects.filter(session__in=sessions).count(),
+        }
+        ref = participant_ref(participant)
+        study = participant.study
+        sessions.delete()  # moves and surveys cascade
+        if erase:
+            participant.delete()
+        else:
+            participant.withdrawn_at = timezone.now()
+            participant.save(update_fields=["withdrawn_at"])
+        return AuditEntry.objects.create(
+            study=study,
+            action=AuditEntry.Action.ERASE if erase else AuditEntry.Action.WITHDRAW,
+            participant_ref=ref,
+            actor=getattr(actor, "get_username", lambda: str(actor))(),
+            reason=reason.strip()[:300],
+            deleted=deleted,
+        )

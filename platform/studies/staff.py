@@ -11,7 +11,7 @@ from decimal import Decimal
 from django.contrib.admin.views.decorators import staff_member_required
 from django.http import Http404, JsonResponse, StreamingHttpResponse
 from django.shortcuts import render
-from django.views.decorators.http import require_GET
+from django.views.decorators.http import require_GET, require_POST
 
 from core import svg as charts
 from core.csv_cells import spreadsheet_safe
@@ -245,3 +245,57 @@ def study_export_json(request, slug: str):
     response = StreamingHttpResponse(chunks(), content_type="application/json")
     response["Content-Disposition"] = f'attachment; filename="{study.slug}-long.json"'
     return response
+
+
+@staff_only
+@require_GET
+def study_participants(request, slug: str):
+    """Participants of a study, what each gave, withdraw / erase, quotas and the audit log."""
+    study = _study(slug)
+    return render(
+        request,
+        "studies/staff_participants.html",
+        {
+            "study": study,
+            "participants": selectors.participants_of(study),
+            "quotas": selectors.quota_use(study),
+            "audit": study.audit_entries.all()[:200],
+        },
+    )
+
+
+@staff_only
+@require_POST
+def participant_withdraw_view(request, slug: str, participant_id: int):
+    """Withdraw (``action=withdraw``) or erase (``action=erase``) one participant's data; the
+    form repeats the participant's reference as a confirmation."""
+    from django.contrib import messages
+    from django.http import HttpResponseBadRequest
+    from django.shortcuts import redirect
+
+    from studies import services
+    from studies.models import Participant
+
+    study = _study(slug)
+    participant = Participant.objects.filter(study=study, pk=participant_id).first()
+    if participant is None:
+        raise Http404(f"no participant {participant_id} in this study")
+    action = request.POST.get("action")
+    if action not in ("withdraw", "erase"):
+        return HttpResponseBadRequest("action must be 'withdraw' or 'erase'")
+    if request.POST.get("confirm", "").strip() != str(participant.pk):
+        return HttpResponseBadRequest(
+            f"confirm: type the participant's number ({participant.pk}) to confirm"
+        )
+    entry = services.participant_withdraw(
+        participant=participant,
+        actor=request.user,
+        reason=request.POST.get("reason", ""),
+        erase=action == "erase",
+    )
+    messages.info(
+        request,
+        f"{entry.get_action_display()}: {entry.participant_ref} "
+        f"({entry.deleted['moves']} moves, {entry.deleted['surveys']} survey answers deleted).",
+    )
+    return redirect("studies:staff-participants", slug=study.slug)

@@ -19,6 +19,16 @@ urlpatterns = [
     path("staff/studies/", staff.studies_index, name="staff-index"),
     path("staff/studies/<slug:slug>/", staff.study_dashboard, name="staff-dashboard"),
     path("staff/studies/<slug:slug>/live.json", staff.study_live, name="staff-live"),
+    path(
+        "staff/studies/<slug:slug>/participants/",
+        staff.study_participants,
+        name="staff-participants",
+    ),
+    path(
+        "staff/studies/<slug:slug>/participants/<int:participant_id>/withdraw/",
+        staff.participant_withdraw_view,
+        name="staff-withdraw",
+    ),
     path("staff/studies/<slug:slug>/comparison/", staff.study_comparison, name="staff-comparison"),
     path("staff/studies/<slug:slug>/export.csv", staff.study_export_csv, name="export-csv"),
     path("staff/studies/<slug:slug>/export.json", staff.study_export_json, name="export-json"),

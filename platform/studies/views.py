@@ -146,6 +146,20 @@ def _run_url(study, token: str, entry: Entry) -> str:
     return reverse("studies:run", args=[study.slug]) + "#" + urlencode(fragment)
 
 
+def _withdrawn_page(request):
+    return _page(
+        request,
+        "message.html",
+        {
+            "title": "You withdrew from this study",
+            "message": (
+                "Your data were deleted when you withdrew, and the study cannot be taken again."
+            ),
+        },
+        status=410,
+    )
+
+
 def _existing_session_page(request, study, session: StudySession, entry: Entry):
     services.session_expire_if_stale(session=session)
     if session.status == StudySession.Status.COMPLETED:
@@ -201,6 +215,8 @@ def entry(request, slug: str):
     if parsed.preview:
         return _page(request, "preview.html", {"study": study})
     if parsed.key:
+        if selectors.participant_withdrew(study=study, key=parsed.key):
+            return _withdrawn_page(request)
         session = selectors.session_of_participant(study=study, key=parsed.key)
         if session is not None:
             return _existing_session_page(request, study, session, parsed)
@@ -265,7 +281,22 @@ def consent(request, slug: str):
             study=study, source=entry_data.source, key=entry_data.key, crowd=entry_data.crowd
         )
     except services.AlreadyParticipated as already:
-        return _existing_session_page(request, study, already.participant.session, entry_data)
+        session = StudySession.objects.filter(participant=already.participant).first()
+        if already.participant.withdrawn_at is not None or session is None:
+            return _withdrawn_page(request)
+        return _existing_session_page(request, study, session, entry_data)
+    except services.StudyFull:
+        return _page(
+            request,
+            "message.html",
+            {
+                "title": "This study is full",
+                "message": (
+                    "Every place for participants from your platform is taken. Thank you for "
+                    "your interest; please return the task on your platform."
+                ),
+            },
+        )
     return HttpResponseRedirect(_run_url(study, token, entry_data), status=303)
 
 
