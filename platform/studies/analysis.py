@@ -71,7 +71,7 @@ class IntervalRow:
 
 
 def _sessions(study: Study, *, completed_only: bool, exclude_poor_timing: bool):
-    sessions = StudySession.objects.filter(study=study)
+    sessions = StudySession.objects.filter(study=study, pilot=False)  # pilots are not data
     if completed_only:
         sessions = sessions.filter(status=StudySession.Status.COMPLETED)
     if exclude_poor_timing:

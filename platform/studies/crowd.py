@@ -38,6 +38,8 @@ class Entry:
     crowd: dict = field(default_factory=dict)
     assignment_id: str | None = None
     preview: bool = False
+    pilot: bool = False
+    """Entered by the staff's signed pilot link (:func:`pilot_link_token`)."""
 
     def as_signed_payload(self) -> dict:
         return {
@@ -45,6 +47,7 @@ class Entry:
             "key": self.key,
             "crowd": self.crowd,
             "assignment_id": self.assignment_id,
+            "pilot": self.pilot,
         }
 
     @classmethod
@@ -54,7 +57,33 @@ class Entry:
             key=data.get("key"),
             crowd=dict(data.get("crowd") or {}),
             assignment_id=data.get("assignment_id"),
+            pilot=bool(data.get("pilot", False)),
         )
+
+
+PILOT_LINK_MAX_AGE_S = 14 * 24 * 3600
+"""A pilot link works for two weeks after staff made it."""
+
+
+def pilot_link_token(slug: str) -> str:
+    """The ``pilot`` value of a study's pilot link: signed for this study, so a participant
+    cannot make their session a pilot (and drop it from the data) by editing the link."""
+    from django.core import signing
+
+    return signing.dumps({"study": slug}, salt=f"studies.pilot:{slug}")
+
+
+def pilot_entry(slug: str, token: str) -> Entry:
+    """The entry of a pilot link (EntryError when the token is not this study's or expired)."""
+    from django.core import signing
+
+    try:
+        data = signing.loads(token, salt=f"studies.pilot:{slug}", max_age=PILOT_LINK_MAX_AGE_S)
+    except signing.BadSignature:
+        raise EntryError("this pilot link is not valid for this study (or has expired)") from None
+    if data.get("study") != slug:
+        raise EntryError("this pilot link is for another study")
+    return Entry(source="anonymous", pilot=True)
 
 
 def _id(params, name: str, *, required: bool = True) -> str | None:

@@ -169,6 +169,12 @@ class StudySession(models.Model):
     last_seen_at = models.DateTimeField(db_index=True)
     completed_at = models.DateTimeField(null=True, blank=True)
     resumes = models.PositiveIntegerField(default=0)
+    pilot = models.BooleanField(
+        default=False,
+        db_index=True,
+        help_text="Started from the staff's pilot link: kept apart from real data (left out "
+        "of the dashboards, analyses, exports and quotas unless asked for).",
+    )
     # Browser, screen and timing quality (from TimingReport records).
     user_agent = models.CharField(max_length=400, blank=True)
     browser = models.CharField(max_length=60, blank=True)

@@ -303,8 +303,11 @@ def completion_target(session: StudySession) -> dict:
 def studies_overview() -> list[dict]:
     rows = []
     for study in Study.objects.annotate(
-        n_sessions=Count("sessions"),
-        n_completed=Count("sessions", filter=Q(sessions__status=StudySession.Status.COMPLETED)),
+        n_sessions=Count("sessions", filter=Q(sessions__pilot=False)),
+        n_completed=Count(
+            "sessions",
+            filter=Q(sessions__status=StudySession.Status.COMPLETED, sessions__pilot=False),
+        ),
     ).order_by("slug"):
         rows.append({"study": study, "sessions": study.n_sessions, "completed": study.n_completed})
     return rows
@@ -313,7 +316,7 @@ def studies_overview() -> list[dict]:
 def study_live_counts(study: Study, *, now=None) -> dict:
     """Counts for the dashboard's live panel (polled every few seconds)."""
     now = now or timezone.now()
-    sessions = StudySession.objects.filter(study=study)
+    sessions = StudySession.objects.filter(study=study, pilot=False)
     in_progress = sessions.filter(status=StudySession.Status.IN_PROGRESS)
     window = timedelta(minutes=study.resume_window_minutes)
     return {
@@ -324,8 +327,13 @@ def study_live_counts(study: Study, *, now=None) -> dict:
         + in_progress.filter(last_seen_at__lt=now - window).count(),
         "declined": ConsentRefusal.objects.filter(study=study).count(),
         "poor_timing": sessions.filter(poor_timing=True).count(),
-        "moves": MoveEvent.objects.filter(session__study=study, phase=MoveEvent.Phase.MAIN).count(),
-        "surveys": SurveyResponse.objects.filter(session__study=study).count(),
+        "moves": MoveEvent.objects.filter(
+            session__study=study, session__pilot=False, phase=MoveEvent.Phase.MAIN
+        ).count(),
+        "surveys": SurveyResponse.objects.filter(
+            session__study=study, session__pilot=False
+        ).count(),
+        "pilot_sessions": StudySession.objects.filter(study=study, pilot=True).count(),
         "at": now.isoformat(),
     }
 
@@ -338,6 +346,7 @@ EXPORT_COLUMNS = [
     "session_status",
     "counterbalance",
     "poor_timing",
+    "pilot",
     "phase",
     "instance_position",
     "instance_interval_s",
@@ -363,10 +372,19 @@ answer (``record = survey``; then ``item`` and ``value`` are filled and the move
 empty)."""
 
 
-def study_export_rows(study: Study, *, include_practice: bool = False) -> Iterator[dict]:
-    """Every move with its response, then every survey answer, in long format."""
+def _export_sessions(study: Study, include_pilot: bool):
+    sessions = StudySession.objects.filter(study=study)
+    return sessions if include_pilot else sessions.filter(pilot=False)
+
+
+def study_export_rows(
+    study: Study, *, include_practice: bool = False, include_pilot: bool = False
+) -> Iterator[dict]:
+    """Every move with its response, then every survey answer, in long format. Pilot
+    sessions (staff's pilot link) only with ``include_pilot`` (then the ``pilot`` column
+    says which)."""
     sessions = {
-        s.pk: s for s in StudySession.objects.filter(study=study).select_related("participant")
+        s.pk: s for s in _export_sessions(study, include_pilot).select_related("participant")
     }
 
     def base(session: StudySession) -> dict:
@@ -377,9 +395,10 @@ def study_export_rows(study: Study, *, include_practice: bool = False) -> Iterat
             "session_status": session.status,
             "counterbalance": session.counterbalance,
             "poor_timing": session.poor_timing,
+            "pilot": session.pilot,
         }
 
-    moves = MoveEvent.objects.filter(session__study=study).order_by(
+    moves = MoveEvent.objects.filter(session_id__in=list(sessions)).order_by(
         "session_id", "phase", "instance", "trial", "move"
     )
     if not include_practice:
@@ -407,7 +426,7 @@ def study_export_rows(study: Study, *, include_practice: bool = False) -> Iterat
             "extra_presses": event.extra_presses,
             "interrupted": event.interrupted,
         }
-    for survey in SurveyResponse.objects.filter(session__study=study).order_by(
+    for survey in SurveyResponse.objects.filter(session_id__in=list(sessions)).order_by(
         "session_id", "instance"
     ):
         session = sessions[survey.session_id]
@@ -422,9 +441,9 @@ def study_export_rows(study: Study, *, include_practice: bool = False) -> Iterat
             }
 
 
-def study_sessions_table(study: Study) -> list[StudySession]:
+def study_sessions_table(study: Study, *, include_pilot: bool = False) -> list[StudySession]:
     return list(
-        StudySession.objects.filter(study=study)
+        _export_sessions(study, include_pilot)
         .select_related("participant")
         .annotate(n_moves=Count("moves", filter=Q(moves__phase=MoveEvent.Phase.MAIN)))
         .order_by("-started_at")
@@ -512,6 +531,7 @@ def quota_use(study: Study) -> list[dict]:
 
     counts = dict(
         Participant.objects.filter(study=study, withdrawn_at__isnull=True)
+        .exclude(session__pilot=True)
         .values_list("source")
         .annotate(n=Count("id"))
         .values_list("source", "n")

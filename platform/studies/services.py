@@ -173,7 +173,12 @@ def _least_used_order(study: Study) -> int:
 
 @transaction.atomic
 def session_start(
-    *, study: Study, source: str, key: str | None = None, crowd: dict | None = None
+    *,
+    study: Study,
+    source: str,
+    key: str | None = None,
+    crowd: dict | None = None,
+    pilot: bool = False,
 ) -> tuple[StudySession, str]:
     """Admit a consenting participant: key, counterbalanced order, move plan, token.
 
@@ -188,6 +193,8 @@ def session_start(
         link, which gets the key of a random id.
     crowd : dict or None
         Non-identifying platform context (study/HIT id, submit URL, HMACs of assignment ids).
+    pilot : bool
+        A staff pilot run: the session is kept apart from the real data, and no quota applies.
 
     Returns
     -------
@@ -213,14 +220,18 @@ def session_start(
     study = Study.objects.get(pk=study.pk)
     try:
         with transaction.atomic():
-            quota = _quota(study, source)
+            quota = None if pilot else _quota(study, source)
             if quota is not None:
                 # The study row, locked until this participant is stored: concurrent arrivals
                 # are counted one after the other, so a quota is never overshot.
                 Study.objects.select_for_update().filter(pk=study.pk).first()
-                admitted = Participant.objects.filter(
-                    study=study, source=source, withdrawn_at__isnull=True
-                ).count()
+                admitted = (
+                    Participant.objects.filter(
+                        study=study, source=source, withdrawn_at__isnull=True
+                    )
+                    .exclude(session__pilot=True)
+                    .count()
+                )
                 if (
                     admitted >= quota
                     and not Participant.objects.filter(study=study, key=key).exists()
@@ -253,6 +264,7 @@ def session_start(
         plan=plan,
         crowd=crowd or {},
         last_seen_at=timezone.now(),
+        pilot=pilot,
     )
     return session, token
 

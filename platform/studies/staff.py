@@ -169,10 +169,13 @@ def study_export_csv(request, slug: str):
     columns = selectors.EXPORT_COLUMNS
     kind = request.GET.get("record")
     include_practice = _flag(request, "practice")
+    include_pilot = _flag(request, "pilot")
 
     def rows():
         yield writer.writerow(columns)
-        for row in selectors.study_export_rows(study, include_practice=include_practice):
+        for row in selectors.study_export_rows(
+            study, include_practice=include_practice, include_pilot=include_pilot
+        ):
             if kind and row["record"] != kind:
                 continue
             yield writer.writerow([_cell(row.get(column)) for column in columns])
@@ -193,12 +196,13 @@ def study_export_sessions_csv(request, slug: str):
         "started_at", "completed_at", "resumes", "browser", "os", "cross_origin_isolated",
         "timer_resolution_ms", "refresh_hz", "frames", "frame_interval_mean_ms",
         "frame_interval_sd_ms", "frame_interval_p95_ms", "frame_interval_max_ms",
-        "dropped_frames", "late_onsets", "hidden_count", "poor_timing", "timing_notes",
+        "dropped_frames", "late_onsets", "hidden_count", "poor_timing", "timing_notes", "pilot",
     ]  # fmt: skip
+    include_pilot = _flag(request, "pilot")
 
     def rows():
         yield writer.writerow(columns)
-        for s in selectors.study_sessions_table(study):
+        for s in selectors.study_sessions_table(study, include_pilot=include_pilot):
             values = {
                 "participant_key": s.participant.key,
                 "source": s.participant.source,
@@ -220,6 +224,7 @@ def study_export_json(request, slug: str):
     """The study's settings and every move and survey answer (long format), as JSON."""
     study = _study(slug)
     include_practice = _flag(request, "practice")
+    include_pilot = _flag(request, "pilot")
     header = {
         "study": {
             "slug": study.slug,
@@ -237,7 +242,9 @@ def study_export_json(request, slug: str):
     def chunks():
         yield json.dumps(header, default=_json_default)[:-1] + ', "rows": ['
         first = True
-        for row in selectors.study_export_rows(study, include_practice=include_practice):
+        for row in selectors.study_export_rows(
+            study, include_practice=include_practice, include_pilot=include_pilot
+        ):
             yield ("" if first else ",") + json.dumps(row, default=_json_default)
             first = False
         yield "]}"
@@ -299,3 +306,67 @@ def participant_withdraw_view(request, slug: str, participant_id: int):
         f"({entry.deleted['moves']} moves, {entry.deleted['surveys']} survey answers deleted).",
     )
     return redirect("studies:staff-participants", slug=study.slug)
+
+
+def pilot_url(request, study: Study) -> str:
+    """The study's pilot link (signed for it; sessions kept apart from real data)."""
+    from urllib.parse import urlencode
+
+    from django.urls import reverse
+
+    from studies.crowd import pilot_link_token
+
+    query = urlencode({"pilot": pilot_link_token(study.slug)})
+    return request.build_absolute_uri(reverse("studies:entry", args=[study.slug]) + "?" + query)
+
+
+def _builder(request, study: Study | None):
+    """New study (``study`` None) or edit: the form, a preview of what participants will
+    read (consent, duration, instructions, keys, questions) without saving, and save."""
+    from django.contrib import messages
+    from django.shortcuts import redirect
+
+    from studies.forms import StudyForm
+
+    form = StudyForm(request.POST or None, instance=study)
+    preview = None
+    status = 200
+    if request.method == "POST":
+        if form.is_valid():
+            candidate = form.save(commit=False)
+            if "save" in request.POST:
+                candidate.save()
+                messages.info(request, f"Study {candidate.slug} saved.")
+                return redirect("studies:staff-edit", slug=candidate.slug)
+            preview = {
+                "study": candidate,
+                **selectors.study_duration(candidate),
+            }
+        else:
+            status = 400
+    context = {
+        "form": form,
+        "study": study,
+        "preview": preview,
+        "pilot_url": pilot_url(request, study) if study is not None else None,
+        "n_sessions": study.sessions.filter(pilot=False).count() if study is not None else 0,
+    }
+    return render(request, "studies/staff_builder.html", context, status=status)
+
+
+@staff_only
+def study_new(request):
+    if request.method not in ("GET", "POST"):
+        from django.http import HttpResponseNotAllowed
+
+        return HttpResponseNotAllowed(["GET", "POST"])
+    return _builder(request, None)
+
+
+@staff_only
+def study_edit(request, slug: str):
+    if request.method not in ("GET", "POST"):
+        from django.http import HttpResponseNotAllowed
+
+        return HttpResponseNotAllowed(["GET", "POST"])
+    return _builder(request, _study(slug))

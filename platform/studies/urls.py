@@ -17,6 +17,8 @@ urlpatterns = [
     path("study/<slug:slug>/api/complete", api.complete_view, name="api-complete"),
     # staff
     path("staff/studies/", staff.studies_index, name="staff-index"),
+    path("staff/studies/new/", staff.study_new, name="staff-new"),
+    path("staff/studies/<slug:slug>/edit/", staff.study_edit, name="staff-edit"),
     path("staff/studies/<slug:slug>/", staff.study_dashboard, name="staff-dashboard"),
     path("staff/studies/<slug:slug>/live.json", staff.study_live, name="staff-live"),
     path(

@@ -29,7 +29,7 @@ from django.views.decorators.http import require_GET, require_POST
 
 from core.clients import client_address
 from studies import ratelimit, selectors, services
-from studies.crowd import Entry, EntryError, parse_entry
+from studies.crowd import Entry, EntryError, parse_entry, pilot_entry
 from studies.db_gate import db_gate
 from studies.keys import resume_code_matches, token_hash
 from studies.models import StudySession
@@ -193,15 +193,17 @@ def _existing_session_page(request, study, session: StudySession, entry: Entry):
 @participant_page
 @db_gate(json=False)
 def entry(request, slug: str):
-    """``/study/<slug>/``: preview (MTurk), consent, resume or "already done"."""
-    study = selectors.study_get(slug=slug)
+    """``/study/<slug>/``: preview (MTurk), consent, resume or "already done". A staff pilot
+    link (``?pilot=<signed token>``) opens the study even before it is active."""
+    pilot = request.GET.get("pilot")
+    study = selectors.study_get(slug=slug, active_only=not pilot)
     if study is None:
         return _closed(request, slug)
     verdict = ratelimit.hit("entry", _client_address(request))
     if not verdict.allowed:
         return _limited(request, verdict)
     try:
-        parsed = parse_entry(request.GET)
+        parsed = pilot_entry(slug, pilot) if pilot else parse_entry(request.GET)
     except EntryError as error:
         return _page(
             request,
@@ -253,13 +255,13 @@ def _stale_form(request):
 @db_gate(json=False)
 def consent(request, slug: str):
     """The consent form's answer: decline (record only the refusal) or start the session."""
-    study = selectors.study_get(slug=slug)
-    if study is None:
-        return _closed(request, slug)
     verdict = ratelimit.hit("entry", _client_address(request))
     if not verdict.allowed:
         return _limited(request, verdict)
     entry_data = _signed_entry(request)
+    study = selectors.study_get(slug=slug, active_only=not (entry_data and entry_data.pilot))
+    if study is None:
+        return _closed(request, slug)
     if entry_data is None:
         return _stale_form(request)
     decision = request.POST.get("decision")
@@ -278,8 +280,9 @@ def consent(request, slug: str):
         )
     try:
         session, token = services.session_start(
-            study=study, source=entry_data.source, key=entry_data.key, crowd=entry_data.crowd
-        )
+            study=study, source=entry_data.source, key=entry_data.key, crowd=entry_data.crowd,
+            pilot=entry_data.pilot,
+        )  # fmt: skip
     except services.AlreadyParticipated as already:
         session = StudySession.objects.filter(participant=already.participant).first()
         if already.participant.withdrawn_at is not None or session is None:

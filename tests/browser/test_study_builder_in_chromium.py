@@ -1,0 +1,36 @@
+"""Staff build a study from the form in Chromium: preview it, save it, then take it through
+its pilot link as a participant would; the pilot session is kept apart from real data."""
+
+import pytest
+from django.contrib.auth import get_user_model
+
+pytestmark = [pytest.mark.browser, pytest.mark.integration, pytest.mark.django_db(transaction=True)]
+
+
+def test_build_preview_save_and_pilot_a_study(page, daphne_server):
+    from studies.models import Study, StudySession
+
+    get_user_model().objects.create_superuser("builder", password="a-long-passphrase")
+    page.goto(f"{daphne_server}/accounts/login/?next=/staff/studies/new/")
+    page.fill("input[name=username]", "builder")
+    page.fill("input[name=password]", "a-long-passphrase")
+    page.get_by_role("button", name="Log in").click()
+    page.wait_for_url(f"{daphne_server}/staff/studies/new/")
+    page.fill("input[name=slug]", "pilot-me")
+    page.fill("input[name=title]", "Pilot me")
+    page.fill("input[name=intervals_s]", "0.8, 0.4")
+    page.uncheck("input[name=is_active]")  # a draft: only the pilot link opens it
+    page.fill("textarea[name=consent_text]", "First paragraph.\n\nSecond paragraph.")
+    page.get_by_role("button", name="Preview").click()
+    preview = page.locator("#builder-preview")
+    preview.wait_for()
+    assert "Second paragraph." in preview.inner_text() and "0.8 s or 0.4 s" in preview.inner_text()
+    assert not Study.objects.filter(slug="pilot-me").exists()
+    page.get_by_role("button", name="Save").click()
+    page.wait_for_url(f"{daphne_server}/staff/studies/pilot-me/edit/")
+    pilot = page.locator("#pilot-link").get_attribute("href")
+    page.goto(pilot)
+    page.get_by_role("button", name="I agree to take part").click()
+    page.wait_for_url(f"{daphne_server}/study/pilot-me/run/")
+    session = StudySession.objects.get(study__slug="pilot-me")
+    assert session.pilot
