@@ -25,15 +25,20 @@ def _start_form(kind: str = "", settings_text: str | None = None) -> dict:
     """The start form's kinds (parts are created by their parent only), each with its
     settings described and an example that works, and what the form shows now."""
     forms = []
+    examples: dict[int, str] = {}  # kinds that share their settings share one example (one
+    # scan of the stored recordings for the decoder and zero-shot kinds, not two)
     for value, label in Job.Kind.choices:
         if value not in KINDS or KINDS[value].is_part:
             continue
         job_kind = KINDS[value]
+        shared = id(job_kind.settings)
+        if shared not in examples:
+            examples[shared] = json.dumps(job_kind.example(), indent=1)
         forms.append(
             {
                 "value": value,
                 "label": label,
-                "example": json.dumps(job_kind.example(), indent=1),
+                "example": examples[shared],
                 "settings": [_described(s) for s in job_kind.settings],
             }
         )

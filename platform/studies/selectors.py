@@ -83,6 +83,8 @@ def study_duration(study: Study) -> dict:
         "moves_per_part": round(sum(moves) / max(1, len(moves))),
         "paces": " or ".join(f"{p:g} s" for p in paces),
     }
+    if len(_durations) >= 256:  # configurations edited over a long uptime: keep it bounded
+        _durations.pop(next(iter(_durations)))
     _durations[key] = result
     return result
 
