@@ -21,8 +21,18 @@ def test_build_preview_save_and_pilot_a_study(page, daphne_server):
     page.fill("input[name=intervals_s]", "0.8, 0.4")
     page.uncheck("input[name=is_active]")  # a draft: only the pilot link opens it
     page.fill("textarea[name=consent_text]", "First paragraph.\n\nSecond paragraph.")
-    page.get_by_role("button", name="Preview").click()
+    # the preview follows the typing (no click), and says what is wrong while it is wrong
     preview = page.locator("#builder-preview")
+    page.wait_for_function(
+        "() => (document.getElementById('builder-preview') || {}).innerText?.includes('Second paragraph.')"
+    )
+    assert "0.8 s or 0.4 s" in preview.inner_text()
+    page.fill("input[name=intervals_s]", "0.8, fast")
+    page.wait_for_function(
+        "() => (document.getElementById('builder-preview') || {}).innerText?.includes('waits for valid settings')"
+    )
+    page.fill("input[name=intervals_s]", "0.8, 0.4")
+    page.get_by_role("button", name="Preview").click()  # the button works without the script too
     preview.wait_for()
     assert "Second paragraph." in preview.inner_text() and "0.8 s or 0.4 s" in preview.inner_text()
     assert not Study.objects.filter(slug="pilot-me").exists()

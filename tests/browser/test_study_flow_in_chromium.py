@@ -138,3 +138,8 @@ def test_a_participant_takes_the_whole_study(page, daphne_server):
     page.reload()
     driver.wait_view("done")
     assert page.evaluate("document.getElementById('study').dataset.unsent") in (None, "0")
+    # Back on the study's link, a finished participant is told so, never "continue".
+    page.goto(f"{daphne_server}/study/{study.slug}/")
+    page.wait_for_selector("#existing-session .completed", state="visible")
+    assert page.locator("#existing-session .in-progress").is_hidden()
+    assert page.locator("#consent-form").is_hidden()

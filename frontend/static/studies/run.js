@@ -397,6 +397,10 @@ async function main() {
     element.textContent = data.resume_code || "";
   }
   if (data.status === "completed") {
+    // Remember it here too: the entry page then says "already completed", never "continue
+    // where you left off", even when the completion itself was seen in another tab.
+    pointer.completed = true;
+    writePointer(slug, pointer);
     showDone(data.completion, data.study.completion_text, pointer);
     return;
   }
