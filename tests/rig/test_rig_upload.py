@@ -167,3 +167,29 @@ def test_subjects_are_read_from_file_names_as_the_upload_page_reads_them():
     assert subject_from_name("S03_wobble_raw.fif") == "S03"
     assert subject_from_name("p12-catch.csv") == "P12"
     assert subject_from_name("session_2024.fif") == ""
+
+
+def test_every_format_errp_simulate_writes_is_accepted(daphne_server, tmp_path):
+    from recordings.models import Recording
+    from recordings.services import rig_create_token
+
+    errp = ERRP.parent / "errp"
+    files = []
+    for fmt in ("fif", "edf", "brainvision", "openvibe", "brainflow"):
+        out = tmp_path / fmt
+        done = subprocess.run(
+            [str(errp), "simulate", "--subjects", "1", "--games", "catch", "--n-actions", "8",
+             "--format", fmt, "--seed", str(len(fmt)), "--out", str(out), "--quiet"],
+            capture_output=True, text=True, timeout=120,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr
+        files += [str(p) for p in sorted(out.rglob("*")) if p.is_file() and "params" not in p.name]
+    token = rig_create_token(name="bench-sim")[1]
+    upload = _errp_upload(*files, "--server", daphne_server, "--token", token, "--json")
+    assert upload.returncode == 0, upload.stderr
+    answers = json.loads(upload.stdout)
+    assert [a["status"] for a in answers] == [201] * 5, answers
+    stored = Recording.objects.filter(rig__name="bench-sim")
+    assert stored.count() == 5  # OpenViBE and BrainFlow are both "csv", told apart on reading
+    assert {r.file_format for r in stored} == {"fif", "edf", "brainvision", "csv"}
+    assert {(r.subject.code, r.game, r.n_markers) for r in stored} == {("S01", "catch", 8)}
