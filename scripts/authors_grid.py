@@ -107,9 +107,11 @@ def run_stage(stage: str, out: Path, workers: int | None) -> Path:
 def report(out: Path) -> Path:
     """Re-report every saved stage."""
     from rl.report import write_report
+    from rl.reproduce import AUTHORS_FULL_PLAN
     from rl.result import Result
 
-    results, walls, missing = [], {}, []
+    plan = AUTHORS_FULL_PLAN
+    results, walls, missing, workers = [], {}, [], None
     for stage in STAGES:
         path = out / f"runs-{stage}.json"
         if not path.exists():
@@ -118,6 +120,7 @@ def report(out: Path) -> Path:
         saved = json.loads(path.read_text())
         results.extend(Result.from_dict(r) for r in saved["results"])
         walls[stage] = saved["wall_s"]
+        workers = saved.get("workers", workers)
     if not results:
         raise SystemExit(f"{out}: no stage saved yet (runs-<stage>.json)")
     write_report(
@@ -125,11 +128,31 @@ def report(out: Path) -> Path:
         results,
         {"available": False, "reason": "not part of the shaping grid (see errp reproduce)"},
         {
-            "plan": {"grid_of": "authors", "stages_run": list(walls), "stages_missing": missing},
+            "plan": {
+                "grid_of": "authors",
+                "protocol": plan.protocol,
+                "n_seeds": plan.n_seeds,
+                "subjects": list(plan.subjects),
+                "robustness_subjects": list(plan.robustness_subjects),
+                "max_episodes": plan.max_episodes,
+                "trajectory_counts": list(plan.trajectory_counts),
+                "stages_run": list(walls),
+                "stages_missing": missing,
+            },
+            "workers": workers,
             "timings_s": {"rl": sum(walls.values()), **{f"rl_{k}": v for k, v in walls.items()}},
         },
     )
-    return out / "report.md"
+    report_md = out / "report.md"
+    text = report_md.read_text()
+    note = (
+        f"Pre-registered grid of the authors' protocol (`scripts/authors_grid.py`). Stages run: "
+        f"{', '.join(walls) or 'none'}; not run: {', '.join(missing) or 'none'} "
+        f"(each stage's methods: {'; '.join(f'{k}: {chr(44).join(v)}' for k, v in STAGES.items())}).\n\n"
+    )
+    title, _, rest = text.partition("\n\n")
+    report_md.write_text(f"{title}\n\n{note}{rest}")
+    return report_md
 
 
 def main() -> int:
