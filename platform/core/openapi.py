@@ -186,6 +186,45 @@ SCHEMAS: dict[str, Any] = {
         },
         ("status", "completion"),
     ),
+    "JobEvent": _obj(
+        {
+            "id": {"type": "integer"},
+            "kind": {"type": "string"},
+            "status": {"type": "string"},
+            "progress": {"type": "number"},
+            "finished": {"type": "boolean"},
+            "settings": {"type": "object"},
+            "result": {"type": ["object", "null"]},
+        },
+        ("id", "kind", "status", "progress", "finished", "settings", "result"),
+    ),
+    "Workers": _obj(
+        {
+            "ok": {"type": "boolean"},
+            "workers": {"type": "array"},
+            "queues": {"type": "object"},
+            "web": _obj({"ok": {"type": "boolean"}, "processes": {"type": "array"}}, ("ok",)),
+        },
+        ("ok", "queues", "web"),
+    ),
+    "LiveCounts": _obj(
+        {
+            name: {"type": "integer"}
+            for name in (
+                "active_now",
+                "in_progress",
+                "completed",
+                "abandoned",
+                "declined",
+                "poor_timing",
+                "moves",
+                "surveys",
+                "pilot_sessions",
+            )
+        }  # fmt: skip
+        | {"at": {"type": "string", "format": "date-time"}},
+        ("active_now", "in_progress", "completed", "moves", "surveys", "at"),
+    ),
     "Health": _obj(
         {"status": {"type": "string"}, "checks": {"type": "object"}},
         ("status",),
@@ -219,6 +258,8 @@ def _errors(*codes: int, schema: str = "Error") -> dict:
 
 
 TOKEN = [{"token": []}]
+STAFF = [{"staffSession": []}]
+STAFF_ONLY = {"302": {"description": "not logged in as staff: to the login page"}}
 BEARER = [{"sessionBearer": []}]
 JOB_ID = {"name": "job_id", "in": "path", "required": True, "schema": {"type": "integer"}}
 SLUG = {"name": "slug", "in": "path", "required": True, "schema": {"type": "string"}}
@@ -232,6 +273,37 @@ PATHS: dict[str, Any] = {
                 "200": _json("Health", "healthy"),
                 "429": _json("Health", "probed too often"),
                 "503": _json("Health", "not healthy"),
+            },
+        }
+    },
+    "/jobs/{job_id}.json": {
+        "get": {
+            "summary": "A job's live state (what the job page's socket sends), staff session",
+            "security": STAFF,
+            "parameters": [JOB_ID],
+            "responses": {
+                "200": _json("JobEvent", "the job"),
+                "404": {"description": "no such job"},
+                **STAFF_ONLY,
+            },
+        }
+    },
+    "/jobs/workers.json": {
+        "get": {
+            "summary": "Celery workers, queue lengths and web processes, staff session",
+            "security": STAFF,
+            "responses": {"200": _json("Workers", "what is online"), **STAFF_ONLY},
+        }
+    },
+    "/staff/studies/{slug}/live.json": {
+        "get": {
+            "summary": "A study's live counts (its dashboard polls them), staff session",
+            "security": STAFF,
+            "parameters": [SLUG],
+            "responses": {
+                "200": _json("LiveCounts", "the counts"),
+                "404": {"description": "no such study"},
+                **STAFF_ONLY,
             },
         }
     },
@@ -435,6 +507,12 @@ def document() -> dict:
                     "description": "'Token <rig or jobs-API token>'",
                 },
                 "sessionBearer": {"type": "http", "scheme": "bearer"},
+                "staffSession": {
+                    "type": "apiKey",
+                    "in": "cookie",
+                    "name": "sessionid",
+                    "description": "a logged-in staff account (the pages' own JSON)",
+                },
             },
         },
     }

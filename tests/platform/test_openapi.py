@@ -26,9 +26,11 @@ def doc(client):
 
 def _operation(doc, path: str, method: str) -> dict:
     """The documented operation whose path template matches ``path``."""
+    if method in doc["paths"].get(path, {}):  # a literal path before any template
+        return doc["paths"][path][method]
     for template, item in doc["paths"].items():
-        pattern = "^" + re.sub(r"\{[^}]+\}", "[^/]+", template) + "$"
-        if re.match(pattern, path) and method in item:
+        literal = [re.escape(part) for part in re.split(r"\{[^}]+\}", template)]
+        if re.fullmatch("[^/]+".join(literal), path) and method in item:
             return item[method]
     raise AssertionError(f"{method.upper()} {path} is not documented")
 
@@ -65,12 +67,18 @@ def test_the_document_is_valid_openapi_3_1(doc):
 
 
 def _api_routes(resolver=None, prefix="") -> list[str]:
+    """Every route that answers JSON: the APIs, the health check and the staff pages' .json
+    (exports are files, not endpoints, and stay out)."""
     out = []
     for entry in (resolver or get_resolver()).url_patterns:
         route = prefix + str(entry.pattern)
         if isinstance(entry, URLResolver):
             out += _api_routes(entry, route)
-        elif isinstance(entry, URLPattern) and ("api/" in route or route == "healthz"):
+        elif isinstance(entry, URLPattern) and (
+            "api/" in route
+            or route == "healthz"
+            or (route.endswith(".json") and "export" not in route)
+        ):
             out.append("/" + re.sub(r"<(?:\w+:)?(\w+)>", r"{\1}", route))
     return out
 
@@ -234,6 +242,25 @@ def test_the_participant_api_matches_the_schema(client, check, redis_server):
     early = check(client.post(base + "complete", **auth), base + "complete", "post")
     assert early.status_code == 409 and early.json()["error"] == "incomplete"
     ratelimit.reset()
+
+
+def test_the_staff_pages_json_matches_the_schema(admin_client, client, check, small_study):
+    from jobs.models import Job
+
+    job = Job.objects.create(kind="diagnostic", settings={"steps": 1})
+    path = f"/jobs/{job.pk}.json"
+    assert check(admin_client.get(path), path, "get").json()["id"] == job.pk
+    assert check(client.get(path), path, "get").status_code == 302
+    live = f"/staff/studies/{small_study.slug}/live.json"
+    assert check(admin_client.get(live), live, "get").json()["completed"] == 0
+    check(admin_client.get("/jobs/workers.json"), "/jobs/workers.json", "get")
+
+
+@pytest.fixture
+def small_study(db):
+    from studies.models import Study
+
+    return Study.objects.create(slug="live", title="Live", intervals_s=[1.0])
 
 
 def test_the_health_check_matches_the_schema(client, check):
