@@ -5,8 +5,10 @@
 ``batch_key``: same game, observation and agent settings; methods and observers may
 differ), and deals each group round-robin to ``workers`` processes. Each process trains its
 share in one batched call (:func:`rl.experiment.train_runs`, torch with one thread), so the
-per-step overhead of tiny networks is paid once per process rather than once per run. A run's
-numbers do not depend on the runs it shares a process with.
+per-step overhead of tiny networks is paid once per process rather than once per run. The same
+plan gives the same numbers; a run's numbers can change with the batch it is trained in
+(float32 batched kernels at other shapes: measured on the authors' protocol with 24 members),
+so a reproduction compares runs of the same plan, not one run of two plans.
 
 Progress: every process reports episode units (see :func:`rl.experiment.train_runs`) to the
 parent, which shows a tqdm bar with an ETA, or calls ``progress`` for a custom display
