@@ -1,20 +1,15 @@
 """Staff watch a job's progress live in the browser (Channels over the Redis layer)."""
 
 import pytest
-from django.contrib.auth import get_user_model
 
 from jobs.services import job_create
+from tests.browser.staff_login import log_in_as_staff
 
 pytestmark = [pytest.mark.browser, pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 
 
 def _log_in(page, base_url: str) -> None:
-    get_user_model().objects.create_superuser("watcher", password="a-long-passphrase")
-    page.goto(f"{base_url}/accounts/login/")
-    page.fill("input[name=username]", "watcher")
-    page.fill("input[name=password]", "a-long-passphrase")
-    page.get_by_role("button", name="Log in").click()
-    page.wait_for_url(f"{base_url}/dashboards/")
+    log_in_as_staff(page, base_url, username="watcher")
 
 
 def test_progress_bar_moves_live_and_the_result_appears(page, daphne_server, celery_worker):

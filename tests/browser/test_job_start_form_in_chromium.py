@@ -4,7 +4,8 @@ what was typed by hand is never replaced, and a refused start comes back as type
 import json
 
 import pytest
-from django.contrib.auth import get_user_model
+
+from tests.browser.staff_login import log_in_as_staff
 
 pytestmark = [pytest.mark.browser, pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 
@@ -12,12 +13,7 @@ pytestmark = [pytest.mark.browser, pytest.mark.integration, pytest.mark.django_d
 def test_the_kind_brings_its_example_and_typed_settings_survive(page, daphne_server):
     from jobs.kinds import KINDS
 
-    get_user_model().objects.create_superuser("starter", password="a-long-passphrase")
-    page.goto(f"{daphne_server}/accounts/login/?next=/jobs/")
-    page.fill("input[name=username]", "starter")
-    page.fill("input[name=password]", "a-long-passphrase")
-    page.get_by_role("button", name="Log in").click()
-    page.wait_for_url(f"{daphne_server}/jobs/")
+    log_in_as_staff(page, daphne_server, "/jobs/", "starter")
     errors: list[str] = []  # the page's own script failing (a refused start's 400 is no error)
     page.on("pageerror", lambda error: errors.append(str(error)))
 

@@ -1,7 +1,8 @@
 """Staff drop session files on the upload page and see each file's verdict."""
 
 import pytest
-from django.contrib.auth import get_user_model
+
+from tests.browser.staff_login import log_in_as_staff
 
 pytestmark = [pytest.mark.browser, pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 
@@ -14,12 +15,7 @@ def test_dropped_files_show_progress_and_the_validation_result(page, daphne_serv
     bad = tmp_path / "notes.edf"
     bad.write_bytes(b"not an EDF header at all" * 20)
 
-    get_user_model().objects.create_superuser("uploader", password="a-long-passphrase")
-    page.goto(f"{daphne_server}/accounts/login/?next=/recordings/upload/")
-    page.fill("input[name=username]", "uploader")
-    page.fill("input[name=password]", "a-long-passphrase")
-    page.get_by_role("button", name="Log in").click()
-    page.wait_for_url(f"{daphne_server}/recordings/upload/")
+    log_in_as_staff(page, daphne_server, "/recordings/upload/", "uploader")
     page.fill("input[name=subject]", "S03")
     page.select_option("select[name=game]", "wobble")
     page.set_input_files("#file-input", [str(good), str(bad)])
@@ -68,12 +64,7 @@ def test_a_drop_groups_side_cars_and_brainvision_triplets_into_recordings(
     files = sorted(str(p) for p in tmp_path.iterdir())
     assert len(files) == 6  # .vhdr .vmrk .eeg, .csv .markers.json, the lonely .vmrk
 
-    get_user_model().objects.create_superuser("uploader", password="a-long-passphrase")
-    page.goto(f"{daphne_server}/accounts/login/?next=/recordings/upload/")
-    page.fill("input[name=username]", "uploader")
-    page.fill("input[name=password]", "a-long-passphrase")
-    page.get_by_role("button", name="Log in").click()
-    page.wait_for_url(f"{daphne_server}/recordings/upload/")
+    log_in_as_staff(page, daphne_server, "/recordings/upload/", "uploader")
     assert page.locator("select[name=game]").input_value() == "auto"
     page.set_input_files("#file-input", files)
     page.wait_for_function(

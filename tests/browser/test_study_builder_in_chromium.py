@@ -2,7 +2,8 @@
 its pilot link as a participant would; the pilot session is kept apart from real data."""
 
 import pytest
-from django.contrib.auth import get_user_model
+
+from tests.browser.staff_login import log_in_as_staff
 
 pytestmark = [pytest.mark.browser, pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 
@@ -10,12 +11,7 @@ pytestmark = [pytest.mark.browser, pytest.mark.integration, pytest.mark.django_d
 def test_build_preview_save_and_pilot_a_study(page, daphne_server):
     from studies.models import Study, StudySession
 
-    get_user_model().objects.create_superuser("builder", password="a-long-passphrase")
-    page.goto(f"{daphne_server}/accounts/login/?next=/staff/studies/new/")
-    page.fill("input[name=username]", "builder")
-    page.fill("input[name=password]", "a-long-passphrase")
-    page.get_by_role("button", name="Log in").click()
-    page.wait_for_url(f"{daphne_server}/staff/studies/new/")
+    log_in_as_staff(page, daphne_server, "/staff/studies/new/", "builder")
     page.fill("input[name=slug]", "pilot-me")
     page.fill("input[name=title]", "Pilot me")
     page.fill("input[name=intervals_s]", "0.8, 0.4")
