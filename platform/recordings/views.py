@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+
 from django.contrib.admin.views.decorators import staff_member_required
 from django.http import FileResponse, Http404, HttpResponseBadRequest
 from django.shortcuts import render
@@ -11,6 +13,7 @@ from core import svg
 from recordings.models import GAMES, Recording
 from recordings.selectors import recording_list
 
+logger = logging.getLogger(__name__)
 staff_required = staff_member_required(login_url="login")
 
 
@@ -127,7 +130,21 @@ def recording_detail(request, recording_id: int):
         return HttpResponseBadRequest(
             f"t must be between 0 and {recording.duration_s:.0f} s (the session's length)"
         )
-    views = _session_views(recording, channel, start_s)
+    try:
+        views = _session_views(recording, channel, start_s)
+    except (OSError, ValueError, RuntimeError) as error:  # a file gone from storage, unreadable
+        logger.warning("session %s: the stored file is unreadable: %s", recording.pk, error)
+        return render(
+            request,
+            "recordings/detail.html",
+            {
+                "recording": recording,
+                "quality": report.get("channel_quality", []),
+                "timeline": svg.timeline(report.get("timeline", []), duration=recording.duration_s),
+                "unreadable": f"{type(error).__name__}: {error}"[:300],
+                "channels": recording.channel_names or [],
+            },
+        )
     window = views["window"]
     context = {
         "recording": recording,

@@ -96,7 +96,7 @@ class Study(models.Model):
             maze=self.maze,
             survey_items=self.survey_items,
         )
-        from studies.services import validate_quotas
+        from studies.validation import validate_quotas
 
         try:
             validate_quotas(self.quotas)

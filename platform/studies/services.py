@@ -636,20 +636,6 @@ def _quota(study: Study, source: str) -> int | None:
     return int(value) if isinstance(value, int) and not isinstance(value, bool) else None
 
 
-def validate_quotas(quotas) -> dict:
-    """A study's ``quotas``: ``{source: non-negative int}`` for known sources (ValueError)."""
-    if not isinstance(quotas, dict):
-        raise ValueError("quotas must be an object {source: number of participants}")
-    for source, value in quotas.items():
-        if source not in Participant.Source.values:
-            raise ValueError(
-                f"quotas: unknown source {source!r}; use {', '.join(Participant.Source.values)}"
-            )
-        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-            raise ValueError(f"quotas.{source} must be a whole number >= 0, got {value!r}")
-    return dict(quotas)
-
-
 def participant_ref(participant: Participant) -> str:
     """How the audit log names a participant: row id and the first characters of its key."""
     return f"#{participant.pk} {participant.source}:{participant.key[:8]}"

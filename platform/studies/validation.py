@@ -348,3 +348,19 @@ def validate_study_config(
     for problem in validate_survey_items(survey_items):
         bad("survey_items", problem)
     return errors
+
+
+SOURCES = ("prolific", "mturk", "anonymous")
+"""The crowd sources a study admits from (``studies.models.Participant.Source``)."""
+
+
+def validate_quotas(quotas) -> dict:
+    """A study's ``quotas``: ``{source: non-negative int}`` for known sources (ValueError)."""
+    if not isinstance(quotas, dict):
+        raise ValueError("quotas must be an object {source: number of participants}")
+    for source, value in quotas.items():
+        if source not in SOURCES:
+            raise ValueError(f"quotas: unknown source {source!r}; use {', '.join(SOURCES)}")
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise ValueError(f"quotas.{source} must be a whole number >= 0, got {value!r}")
+    return dict(quotas)

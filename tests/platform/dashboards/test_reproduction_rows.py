@@ -17,7 +17,10 @@ def test_rows_carry_medians_intervals_and_completion_from_the_stored_results():
     assert primary["complete_episode_median_low"] == entry["complete_episode"]["median_low"]
     assert primary["completion_rate"] == entry["completion_rate"] == 1.0
     robust = rows[("robust_20", "simulated subjects")]
-    assert robust["complete_episode_median"] is None  # beyond the cap: shown as "> cap"
+    stored = result["rl"]["maze"]["robust_20"]
+    assert robust["complete_episode_median"] == stored["complete_episode"]["median"]
+    assert robust["completion_rate"] == stored["completion_rate"] < 1.0
+    assert robust["complete_episode_median_high"] is None  # past the cap: shown as "> cap"
     assert robust["cap"] == 300
     calibration = rows[("full_access", "flip oracle p = 0.8")]
     assert calibration["runs"] == 3

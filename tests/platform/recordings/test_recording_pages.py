@@ -156,3 +156,16 @@ def test_two_codes_that_bids_would_merge_stay_two_subjects_and_no_file_is_left(
 def test_exporting_nothing_is_a_clear_400(admin_client):
     response = admin_client.post("/recordings/export-bids/", {})
     assert response.status_code == 400 and b"select at least one" in response.content
+
+
+def test_a_session_whose_stored_file_is_gone_still_shows_what_is_known(
+    admin_client, stored, settings
+):
+    from pathlib import Path
+
+    (Path(settings.MEDIA_ROOT) / stored.normalised.name).unlink()
+    response = admin_client.get(f"/recordings/{stored.pk}/")
+    assert response.status_code == 200
+    page = response.content.decode()
+    assert 'id="unreadable"' in page and "could not be read" in page
+    assert stored.sha256 in page and "Channel quality" in page

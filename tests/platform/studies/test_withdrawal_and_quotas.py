@@ -119,3 +119,9 @@ def test_quotas_are_validated_with_the_study():
         with pytest.raises(ValidationError) as error:
             study.clean()
         assert "quotas" in error.value.message_dict
+
+
+def test_the_quota_sources_are_the_participant_sources():
+    from studies.validation import SOURCES
+
+    assert set(SOURCES) == set(Participant.Source.values)
