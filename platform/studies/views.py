@@ -199,6 +199,11 @@ def entry(request, slug: str):
     study = selectors.study_get(slug=slug, active_only=not pilot)
     if study is None:
         return _closed(request, slug)
+    if pilot and not study.is_active:
+        try:  # a draft opens to a valid pilot link only; to anyone else it is simply closed
+            pilot_entry(slug, pilot)
+        except EntryError:
+            return _closed(request, slug)
     verdict = ratelimit.hit("entry", _client_address(request))
     if not verdict.allowed:
         return _limited(request, verdict)

@@ -95,6 +95,11 @@ def test_pilot_sessions_are_kept_apart_from_real_data(staff, client, small_study
     assert started.status_code == 303
     session = StudySession.objects.get()
     assert session.pilot
+    closed = client.get(f"/study/{small_study.slug}/").status_code
+    forged = client.get(f"/study/{small_study.slug}/", {"pilot": "made-up"})
+    assert forged.status_code == closed  # a draft does not tell a forged link it exists
+    small_study.is_active = True
+    small_study.save()
     forged = client.get(f"/study/{small_study.slug}/", {"pilot": "made-up"})
     assert forged.status_code == 400 and "pilot link is not valid" in forged.content.decode()
     assert study_live_counts(small_study)["completed"] == 0
