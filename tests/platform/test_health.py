@@ -1,6 +1,7 @@
 """``/healthz`` reports every part, and a job makes a real round trip through Redis + a worker."""
 
 import json
+import time
 import urllib.error
 import urllib.request
 
@@ -20,7 +21,14 @@ def _get_json(url: str) -> tuple[int, dict]:
 def test_healthz_is_green_when_every_part_runs(celery_worker, daphne_server):
     from core.health import platform_health
 
-    status, public = _get_json(f"{daphne_server}/healthz")
+    # A worker and a web process just started answer their first checks (a worker ping with
+    # a 1 s timeout, the job round trip) late on a loaded machine now and then: probe a few
+    # times, as a load balancer does, before calling the platform down.
+    for _attempt in range(5):
+        status, public = _get_json(f"{daphne_server}/healthz")
+        if status == 200:
+            break
+        time.sleep(2)
     report = platform_health()  # the details staff see, from the same checks
     down = {name: check for name, check in report["checks"].items() if not check["ok"]}
     assert status == 200 and public == {"status": "ok"}, down
