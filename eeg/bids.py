@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from eeg.io.base import saps_from_raw
-from eeg.preprocessing import EpochSet
+from eeg.preprocessing import EpochSet, sap_table
 
 OUTCOME_CODES: dict[str, int] = dict(EpochSet.EVENT_CODES)
 """``trial_type`` -> ``value``: correct 1, commission 2, omission 3, unknown 4."""
@@ -46,10 +46,6 @@ EXTRA_COLUMNS: dict[str, str] = {
 
 
 TRIAL_TYPE = "The oracle's outcome of the action shown at this onset (see Levels)."
-
-
-def _state(state) -> str:
-    return ":".join(str(int(v)) for v in state)
 
 
 def write_bids_recording(
@@ -83,7 +79,6 @@ def write_bids_recording(
     mne_bids.BIDSPath
         The path of the written EEG file.
     """
-    import pandas as pd
     from mne_bids import BIDSPath, update_sidecar_json, write_raw_bids
 
     saps = saps_from_raw(raw)
@@ -99,19 +94,11 @@ def write_bids_recording(
     events = np.column_stack([samples, np.zeros_like(samples), codes]).astype(int)
     present = {name: code for name, code in OUTCOME_CODES.items() if code in set(codes)}
     # With event metadata, MNE-BIDS takes trial_type from it (the first column below).
-    metadata = pd.DataFrame(
-        {
-            "trial_type": [s.outcome if s.outcome in OUTCOME_CODES else "unknown" for s in saps],
-            "game": [s.game for s in saps],
-            "episode": [int(s.episode) for s in saps],
-            "step": [int(s.step) for s in saps],
-            "state": [_state(s.state) for s in saps],
-            "action": [int(s.action) for s in saps],
-            "next_state": [_state(s.next_state) for s in saps],
-            "outcome": [s.outcome for s in saps],
-            "sap": descriptions if len(descriptions) == len(saps) else [""] * len(saps),
-        }
+    metadata = sap_table(saps)
+    metadata.insert(
+        0, "trial_type", [o if o in OUTCOME_CODES else "unknown" for o in metadata["outcome"]]
     )
+    metadata["sap"] = descriptions if len(descriptions) == len(saps) else [""] * len(saps)
     bids_path = BIDSPath(subject=subject, task=task, run=run, datatype="eeg", root=Path(root))
     write_raw_bids(
         raw,

@@ -236,6 +236,31 @@ def labels_from_saps(saps: list[SAP]) -> np.ndarray:
     return np.array([(-1 if s.outcome == "unknown" else int(s.is_error)) for s in saps], dtype=int)
 
 
+def sap_table(saps):
+    """The SAP fields, one row per SAP, as a :class:`pandas.DataFrame` (the one home of these
+    columns: :meth:`EpochSet.metadata` and the BIDS ``events.tsv`` of :mod:`eeg.bids`).
+
+    Columns: ``game``, ``episode``, ``step``, ``state``, ``action``, ``next_state`` (states
+    as ``"r:c"`` text, so they compare and group like values) and ``outcome``.
+    """
+    import pandas as pd
+
+    def text(state) -> str:
+        return ":".join(str(int(v)) for v in state)
+
+    return pd.DataFrame(
+        {
+            "game": [s.game for s in saps],
+            "episode": [int(s.episode) for s in saps],
+            "step": [int(s.step) for s in saps],
+            "state": [text(s.state) for s in saps],
+            "action": [int(s.action) for s in saps],
+            "next_state": [text(s.next_state) for s in saps],
+            "outcome": [s.outcome for s in saps],
+        }
+    )
+
+
 @dataclass
 class EpochSet:
     """Epochs of one recording, ready for the decoder.
@@ -274,30 +299,12 @@ class EpochSet:
     """Stable MNE event code of each outcome (the same in every file, as in BIDS ``value``)."""
 
     def metadata(self):
-        """One row per epoch with the SAP fields, as a :class:`pandas.DataFrame`.
-
-        Columns: ``game``, ``episode``, ``step``, ``state``, ``action``, ``next_state``
-        (states as ``"r:c"`` text, so they compare and group like values), ``outcome``,
-        ``error`` (the oracle label: 1 wrong, 0 correct, -1 unknown) and ``onset`` (s).
-        """
-        import pandas as pd
-
-        def text(state) -> str:
-            return ":".join(str(int(v)) for v in state)
-
-        return pd.DataFrame(
-            {
-                "game": [s.game for s in self.saps],
-                "episode": [int(s.episode) for s in self.saps],
-                "step": [int(s.step) for s in self.saps],
-                "state": [text(s.state) for s in self.saps],
-                "action": [int(s.action) for s in self.saps],
-                "next_state": [text(s.next_state) for s in self.saps],
-                "outcome": [s.outcome for s in self.saps],
-                "error": np.asarray(self.y, dtype=int),
-                "onset": [np.nan if s.onset is None else float(s.onset) for s in self.saps],
-            }
-        )
+        """One row per epoch: :func:`sap_table` of the SAPs, then ``error`` (the oracle label:
+        1 wrong, 0 correct, -1 unknown) and ``onset`` (s), as a :class:`pandas.DataFrame`."""
+        table = sap_table(self.saps)
+        table["error"] = np.asarray(self.y, dtype=int)
+        table["onset"] = [np.nan if s.onset is None else float(s.onset) for s in self.saps]
+        return table
 
     def to_mne(self):
         """These epochs as an :class:`mne.EpochsArray`, the SAP fields as its ``metadata``.

@@ -459,7 +459,7 @@ PATHS: dict[str, Any] = {
             "summary": "Ask a job to stop",
             "security": TOKEN,
             "parameters": [JOB_ID],
-            "responses": {"202": _json("JobSummary", "cancellation asked"), **_errors(401, 404)},
+            "responses": {"202": _json("JobSummary", "cancellation asked"), **_errors(401, 404, 405)},
         }
     },
     "/api/jobs/{job_id}/files/{name}": {
@@ -475,7 +475,7 @@ PATHS: dict[str, Any] = {
                     "description": "the file",
                     "content": {"application/octet-stream": {"schema": {"type": "string"}}},
                 },
-                **_errors(401, 404),
+                **_errors(401, 404, 405),
             },
         }
     },

@@ -126,10 +126,13 @@ def jobs_collection(request):
     return JsonResponse(job_record(request, job, full=True), status=201)
 
 
-def _job(request, job_id: int):
+def _job(request, job_id: int, method: str):
+    """The job of an item endpoint, or the refusal: no token, another method, no such job."""
     user, refusal = _caller(request)
     if refusal is not None:
         return None, refusal
+    if request.method != method:
+        return None, _error(405, "method_not_allowed", f"use {method}")
     job = job_get(job_id=job_id)
     if job is None:
         return None, _error(404, "not_found", f"no job {job_id}")
@@ -138,32 +141,26 @@ def _job(request, job_id: int):
 
 @csrf_exempt
 def job_item(request, job_id: int):
-    job, refusal = _job(request, job_id)
+    job, refusal = _job(request, job_id, "GET")
     if refusal is not None:
         return refusal
-    if request.method != "GET":
-        return _error(405, "method_not_allowed", "use GET")
     return JsonResponse(job_record(request, job, full=True))
 
 
 @csrf_exempt
 def job_cancel_api(request, job_id: int):
-    job, refusal = _job(request, job_id)
+    job, refusal = _job(request, job_id, "POST")
     if refusal is not None:
         return refusal
-    if request.method != "POST":
-        return _error(405, "method_not_allowed", "use POST")
     job = job_cancel(job=job)
     return JsonResponse(job_record(request, job, full=False), status=202)
 
 
 @csrf_exempt
 def job_file(request, job_id: int, name: str):
-    job, refusal = _job(request, job_id)
+    job, refusal = _job(request, job_id, "GET")
     if refusal is not None:
         return refusal
-    if request.method != "GET":
-        return _error(405, "method_not_allowed", "use GET")
     artifact = job.artifacts.filter(name=name).first()
     if artifact is None:
         return _error(404, "not_found", f"job {job_id} has no file {name!r}")
