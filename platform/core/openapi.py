@@ -459,7 +459,10 @@ PATHS: dict[str, Any] = {
             "summary": "Ask a job to stop",
             "security": TOKEN,
             "parameters": [JOB_ID],
-            "responses": {"202": _json("JobSummary", "cancellation asked"), **_errors(401, 404, 405)},
+            "responses": {
+                "202": _json("JobSummary", "cancellation asked"),
+                **_errors(401, 404, 405),
+            },
         }
     },
     "/api/jobs/{job_id}/files/{name}": {
