@@ -373,3 +373,7 @@ STUDIES_DB_CONCURRENCY = int(
     os.environ.get("ERRP_STUDY_DB_CONCURRENCY", str(DB_POOL_SIZE if DB_POOL_SIZE > 0 else 16))
 )
 STUDIES_DB_WAIT_S = 20.0
+# Participant page loads that admit or reload someone (entry, consent, resume, the study
+# page) working at once per web process, within the gate above: a burst of arrivals waits
+# among itself instead of delaying everyone's records (``studies.db_gate``).
+STUDIES_ARRIVAL_CONCURRENCY = int(os.environ.get("ERRP_STUDY_ARRIVAL_CONCURRENCY", "1"))

@@ -81,7 +81,7 @@ def _ok(data: dict) -> JsonResponse:
 @never_cache
 @require_GET
 @server_timing
-@db_gate(json=True)
+@db_gate(json=True, arrival=True)  # every page load asks for the session's state
 def session_view(request, slug: str):
     session = _authorise(request, slug)
     if isinstance(session, JsonResponse):

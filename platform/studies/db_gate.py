@@ -7,12 +7,22 @@ participant pages and API therefore pass through one gate per web process: at mo
 ``settings.STUDIES_DB_CONCURRENCY`` of them work at a time, the rest wait their turn (up to
 ``STUDIES_DB_WAIT_S``). A database that is still overloaded answers 503 with ``Retry-After``,
 which the study page treats like an outage: it keeps the records and sends them again.
+
+**Arrivals do not crowd out the participants already working.** A page load that admits
+someone (entry, consent, resume, the study page) costs ten times a batch of records (drawing
+the session's plan, rendering HTML), and a study going live brings hundreds at once. Those
+views also pass a narrower gate of their own, ``settings.STUDIES_ARRIVAL_CONCURRENCY`` per
+web process (default 1), before the shared one: newcomers wait their turn among themselves
+(their page load takes longer), while batches from people mid-study keep the other slots
+and, with one busy arrival thread at most, the interpreter's time (``bench_study_load.py``:
+records p99 during a burst of 500 arrivals).
 """
 
 from __future__ import annotations
 
 import logging
 import threading
+import time
 from functools import wraps
 
 from django.conf import settings
@@ -32,6 +42,14 @@ def participant_gate() -> threading.BoundedSemaphore:
         return _gates[size]
 
 
+def arrival_gate() -> threading.BoundedSemaphore:
+    size = int(settings.STUDIES_ARRIVAL_CONCURRENCY)
+    with _lock:
+        if -size not in _gates:  # negative keys: the arrival gates, beside the shared ones
+            _gates[-size] = threading.BoundedSemaphore(size)
+        return _gates[-size]
+
+
 def _busy(request, json: bool, detail: str):
     if json:
         response = JsonResponse({"error": "busy", "detail": detail}, status=503)
@@ -46,22 +64,35 @@ def _busy(request, json: bool, detail: str):
     return response
 
 
-def db_gate(*, json: bool):
-    """Decorate a participant view: bounded concurrency, 503 on a busy database."""
+def db_gate(*, json: bool, arrival: bool = False):
+    """Decorate a participant view: bounded concurrency, 503 on a busy database.
+
+    ``arrival``: the view admits or (re)loads a participant; it passes the arrival gate
+    first (see the module's docstring). Both waits together stay within
+    ``STUDIES_DB_WAIT_S``.
+    """
 
     def decorate(view):
         @wraps(view)
         def wrapped(request, *args, **kwargs):
-            gate = participant_gate()
-            if not gate.acquire(timeout=float(settings.STUDIES_DB_WAIT_S)):
-                return _busy(request, json, "too many requests at once; retry shortly")
+            deadline = time.monotonic() + float(settings.STUDIES_DB_WAIT_S)
+            lane = arrival_gate() if arrival else None
+            if lane is not None and not lane.acquire(timeout=float(settings.STUDIES_DB_WAIT_S)):
+                return _busy(request, json, "many people are arriving at once; retry shortly")
             try:
-                return view(request, *args, **kwargs)
-            except (OperationalError, InterfaceError) as error:
-                logger.warning("database busy in %s: %s", request.path, error)
-                return _busy(request, json, "the database is busy; retry shortly")
+                gate = participant_gate()
+                if not gate.acquire(timeout=max(0.0, deadline - time.monotonic())):
+                    return _busy(request, json, "too many requests at once; retry shortly")
+                try:
+                    return view(request, *args, **kwargs)
+                except (OperationalError, InterfaceError) as error:
+                    logger.warning("database busy in %s: %s", request.path, error)
+                    return _busy(request, json, "the database is busy; retry shortly")
+                finally:
+                    gate.release()
             finally:
-                gate.release()
+                if lane is not None:
+                    lane.release()
 
         return wrapped
 

@@ -11,7 +11,8 @@ from datetime import timedelta
 from urllib.parse import quote
 
 from django.conf import settings
-from django.db.models import Count, Max, Q
+from django.db import connection
+from django.db.models import Count, Q
 from django.utils import timezone
 
 from studies.keys import resume_code, token_hash
@@ -109,15 +110,52 @@ def session_for_token(*, study: Study, token: str) -> StudySession | None:
 def session_for_token_in(*, slug: str, token: str, with_plan: bool = True) -> StudySession | None:
     """:func:`session_for_token` by the study's slug, in one query (the API's hot path).
 
-    ``with_plan=False`` leaves the plan (every move, the session's largest field) unread:
-    the records path reads it through :func:`plan_index` instead, decoded once per process.
+    ``with_plan=False`` is the records path's lookup: one plain statement, and instances
+    built with :meth:`~django.db.models.Model.from_db` holding only the session's id,
+    ``public_id``, status and study, and the study's id, slug and practice pace. Every other
+    field is deferred, as ``.only()`` would leave it: read on first use by a query of its own
+    (a survey's items, the plan through :func:`plan_index`), never a wrong default. Compiling
+    the ORM's three-table ``select_related`` cost more than the rest of a batch (profile in
+    ``benchmarks/bench_records_path.py``).
     """
     if not token or len(token) > 200:
         return None
-    sessions = StudySession.objects.select_related("study", "participant")
     if not with_plan:
-        sessions = sessions.defer("plan")
+        return _session_light(slug=slug, token_hash_=token_hash(token))
+    sessions = StudySession.objects.select_related("study", "participant")
     return sessions.filter(study__slug=slug, token_hash=token_hash(token)).first()
+
+
+def _session_light(*, slug: str, token_hash_: str) -> StudySession | None:
+    session_table, study_table = StudySession._meta.db_table, Study._meta.db_table
+    with connection.cursor() as cursor:
+        cursor.execute(
+            f'SELECT s."id", s."public_id", s."status", s."study_id", st."practice_interval_s" '
+            f'FROM "{session_table}" s INNER JOIN "{study_table}" st ON st."id" = s."study_id" '
+            'WHERE st."slug" = %s AND s."token_hash" = %s',
+            [slug, token_hash_],
+        )
+        row = cursor.fetchone()
+    if row is None:
+        return None
+    session_id, public_id, status, study_id, practice_interval_s = row
+    public_id = StudySession._meta.get_field("public_id").to_python(public_id)
+    session = _partial(
+        StudySession,
+        {"id": session_id, "public_id": public_id, "status": status, "study_id": study_id},
+    )
+    study = _partial(
+        Study, {"id": study_id, "slug": slug, "practice_interval_s": practice_interval_s}
+    )
+    StudySession.study.field.set_cached_value(session, study)
+    return session
+
+
+def _partial(model, values: dict):
+    """A ``model`` instance holding ``values`` (by attribute name), every other field deferred,
+    as a queryset's ``.only()`` builds it (``from_db`` takes the values in field order)."""
+    names = [f.attname for f in model._meta.concrete_fields if f.attname in values]
+    return model.from_db(connection.alias, names, [values[name] for name in names])
 
 
 Move = tuple[int, str]
@@ -215,21 +253,41 @@ def _public_plan(plan: dict) -> dict:
 def session_progress(session: StudySession) -> dict:
     """What the server holds: move indices per trial, surveys, and the next sequence numbers."""
     held: dict[str, list[int]] = defaultdict(list)
-    for phase, instance, trial, move in (
-        MoveEvent.objects.filter(session=session)
-        .order_by("phase", "instance", "trial", "move")
-        .values_list("phase", "instance", "trial", "move")
-    ):
-        held[f"{phase}:{instance}:{trial}"].append(move)
-    surveys = sorted(
-        SurveyResponse.objects.filter(session=session).values_list("instance", flat=True)
-    )
-    max_seq = max(
-        MoveEvent.objects.filter(session=session).aggregate(m=Max("seq"))["m"] or 0,
-        SurveyResponse.objects.filter(session=session).aggregate(m=Max("seq"))["m"] or 0,
-        TimingReport.objects.filter(session=session).aggregate(m=Max("seq"))["m"] or 0,
-    )
-    max_batch = BatchReceipt.objects.filter(session=session).aggregate(m=Max("batch"))["m"] or 0
+    tables = {
+        model.__name__: model._meta.db_table
+        for model in (MoveEvent, SurveyResponse, TimingReport, BatchReceipt)
+    }
+    # Three plain statements, not six ORM queries: a burst of page loads (a study going
+    # live) runs this once per participant.
+    with connection.cursor() as cursor:
+        cursor.execute(
+            f'SELECT "phase", "instance", "trial", "move" FROM "{tables["MoveEvent"]}" '
+            'WHERE "session_id" = %s ORDER BY "phase", "instance", "trial", "move"',
+            [session.pk],
+        )
+        for phase, instance, trial, move in cursor.fetchall():
+            held[f"{phase}:{instance}:{trial}"].append(move)
+        cursor.execute(
+            f'SELECT "instance" FROM "{tables["SurveyResponse"]}" WHERE "session_id" = %s '
+            'ORDER BY "instance"',
+            [session.pk],
+        )
+        surveys = [instance for (instance,) in cursor.fetchall()]
+        cursor.execute(
+            "SELECT "
+            + ", ".join(
+                f'(SELECT MAX("{column}") FROM "{tables[model]}" WHERE "session_id" = %s)'
+                for model, column in (
+                    ("MoveEvent", "seq"),
+                    ("SurveyResponse", "seq"),
+                    ("TimingReport", "seq"),
+                    ("BatchReceipt", "batch"),
+                )
+            ),
+            [session.pk] * 4,
+        )
+        *seqs, max_batch = (value or 0 for value in cursor.fetchone())
+    max_seq = max(seqs)
     return {
         "held": dict(held),
         "surveys": surveys,

@@ -17,7 +17,7 @@ from datetime import timedelta
 from decimal import ROUND_HALF_EVEN, Decimal
 
 from django.db import IntegrityError, connection, transaction
-from django.db.models import Count, F, Q
+from django.db.models import Count, F
 from django.utils import timezone
 
 from studies.browser_timing import (
@@ -143,6 +143,46 @@ def _receipt_record(*, session_id: int, batch: int, records: int, stored: int) -
             '"last_received_at" = excluded."last_received_at"',
             [session_id, batch, records, stored, records - stored, now, now],
         )
+
+
+def _placeholders(values: list) -> str:
+    return ", ".join(["%s"] * len(values))
+
+
+_MOVE_COLUMNS = (
+    "seq", "phase", "instance", "interval_s", "trial", "move", "action", "outcome", "correct",
+    "onset_ms", "scheduled_ms", "time_origin_ms", "response", "response_ts_ms", "latency_ms",
+    "extra_presses", "interrupted",
+)  # fmt: skip
+"""The columns of a :class:`MoveEvent` a record fills, in the order of its row tuple."""
+_MOVE_INSERT_COLUMNS = ("session_id", *_MOVE_COLUMNS, "received_at")
+_MOVES_INSERT_SQL = (
+    f'INSERT INTO "{MoveEvent._meta.db_table}" ('
+    + ", ".join(f'"{column}"' for column in _MOVE_INSERT_COLUMNS)
+    + f") VALUES ({_placeholders(_MOVE_INSERT_COLUMNS)}) ON CONFLICT DO NOTHING"
+)
+
+
+def _moves_insert(*, session_id: int, rows: list[tuple]) -> None:
+    """Insert new :class:`MoveEvent` rows in one ``executemany`` (one round trip: psycopg
+    pipelines it; ``ON CONFLICT DO NOTHING``: a concurrent delivery of the same moves on
+    another connection stores them once).
+
+    ``rows`` are tuples in :data:`_MOVE_COLUMNS` order. This is ``bulk_create`` without
+    building model instances and compiling the insert per batch, which cost more than the
+    database's own work on the records path; the values are adapted by the fields
+    themselves where the backends differ (the decimal latency, the timestamp).
+    """
+    latency = MoveEvent._meta.get_field("latency_ms")
+    received = connection.ops.adapt_datetimefield_value(timezone.now())
+    index = _MOVE_COLUMNS.index("latency_ms")
+    params = []
+    for row in rows:
+        row = list(row)
+        row[index] = latency.get_db_prep_save(row[index], connection)
+        params.append([session_id, *row, received])
+    with connection.cursor() as cursor:
+        cursor.executemany(_MOVES_INSERT_SQL, params)
 
 
 # ------------------------------------------------------------------ consent and sessions
@@ -388,13 +428,20 @@ def _held(session: StudySession, records: list) -> tuple[set, set, set]:
     surveys: set[int] = set()
     batch_moves = [r for r in records if isinstance(r, MoveRecord)]
     if batch_moves:
-        for seq, *key in MoveEvent.objects.filter(
-            Q(seq__in=[r.seq for r in batch_moves])
-            | Q(trial__in={r.trial for r in batch_moves}, move__in={r.move for r in batch_moves}),
-            session=session,
-        ).values_list("seq", "phase", "instance", "trial", "move"):
-            seqs.add(seq)
-            moves.add(tuple(key))
+        seq_list = sorted({r.seq for r in batch_moves})
+        trials = sorted({r.trial for r in batch_moves})
+        move_list = sorted({r.move for r in batch_moves})
+        with connection.cursor() as cursor:
+            cursor.execute(
+                'SELECT "seq", "phase", "instance", "trial", "move" '
+                f'FROM "{MoveEvent._meta.db_table}" WHERE "session_id" = %s AND ('
+                f'"seq" IN ({_placeholders(seq_list)}) OR ("trial" IN ({_placeholders(trials)}) '
+                f'AND "move" IN ({_placeholders(move_list)})))',
+                [session.pk, *seq_list, *trials, *move_list],
+            )
+            for seq, *key in cursor.fetchall():
+                seqs.add(seq)
+                moves.add(tuple(key))
     if any(isinstance(r, SurveyRecord) for r in records):
         for seq, instance in SurveyResponse.objects.filter(session=session).values_list(
             "seq", "instance"
@@ -441,29 +488,16 @@ def records_ingest(*, session: StudySession, batch: int, records: list) -> Inges
                 continue
             held_moves.add(natural)
             new_moves.append(
-                MoveEvent(
-                    session=session,
-                    seq=record.seq,
-                    phase=record.phase,
-                    instance=record.instance,
-                    interval_s=interval,
-                    trial=record.trial,
-                    move=record.move,
-                    action=action,
-                    outcome=outcome,
-                    correct=outcome == "correct",
-                    onset_ms=record.onset,
-                    scheduled_ms=record.scheduled,
-                    time_origin_ms=record.origin,
-                    response=record.response,
-                    response_ts_ms=record.response_ts,
-                    latency_ms=_latency(record.onset, record.response_ts),
-                    extra_presses=record.extra_presses,
-                    interrupted=record.interrupted,
+                (
+                    record.seq, record.phase, record.instance, interval, record.trial,
+                    record.move, action, outcome, outcome == "correct", record.onset,
+                    record.scheduled, record.origin, record.response, record.response_ts,
+                    _latency(record.onset, record.response_ts), record.extra_presses,
+                    record.interrupted,
                 )
-            )
+            )  # fmt: skip
         elif isinstance(record, SurveyRecord):
-            if record.instance >= session.n_instances:
+            if record.instance >= len(plan.instances):
                 raise PayloadError(f"{f}.instance", "is not an instance of this session")
             answers = check_survey_answers(
                 record.answers, session.study.survey_items, f"{f}.answers"
@@ -493,7 +527,7 @@ def records_ingest(*, session: StudySession, batch: int, records: list) -> Inges
         raise SessionClosed(status)
 
     if new_moves:
-        MoveEvent.objects.bulk_create(new_moves, ignore_conflicts=True)
+        _moves_insert(session_id=session.pk, rows=new_moves)
     if new_surveys:
         SurveyResponse.objects.bulk_create(new_surveys, ignore_conflicts=True)
     if new_timings:

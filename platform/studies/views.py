@@ -191,7 +191,7 @@ def _existing_session_page(request, study, session: StudySession, entry: Entry):
 @never_cache
 @require_GET
 @participant_page
-@db_gate(json=False)
+@db_gate(json=False, arrival=True)
 def entry(request, slug: str):
     """``/study/<slug>/``: preview (MTurk), consent, resume or "already done". A staff pilot
     link (``?pilot=<signed token>``) opens the study even before it is active."""
@@ -257,7 +257,7 @@ def _stale_form(request):
 @require_POST
 @participant_page
 @same_site_post
-@db_gate(json=False)
+@db_gate(json=False, arrival=True)
 def consent(request, slug: str):
     """The consent form's answer: decline (record only the refusal) or start the session."""
     verdict = ratelimit.hit("entry", _client_address(request))
@@ -313,7 +313,7 @@ def consent(request, slug: str):
 @require_POST
 @participant_page
 @same_site_post
-@db_gate(json=False)
+@db_gate(json=False, arrival=True)
 def resume(request, slug: str):
     """A returning participant (on any device) continues their session with a new token."""
     study = selectors.study_get(slug=slug, active_only=False)
@@ -353,7 +353,7 @@ def resume(request, slug: str):
 @never_cache
 @require_GET
 @participant_page
-@db_gate(json=False)
+@db_gate(json=False, arrival=True)
 def run(request, slug: str):
     """The study page: a shell; ``studies/run.js`` does the rest through the participant API."""
     study = selectors.study_get(slug=slug, active_only=False)

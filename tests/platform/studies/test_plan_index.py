@@ -49,3 +49,28 @@ def test_the_cache_forgets_the_least_recently_used_first(started, monkeypatch):
     for session in (first, second, first, third):
         selectors.plan_index(session)
     assert list(selectors._plans) == [first.public_id, third.public_id]
+
+
+def test_the_records_lookup_is_one_statement_and_reads_other_fields_on_use(started):
+    """The light lookup builds the session and its study from one plain statement; a field
+    it did not read is deferred (loaded when used), never a default standing in for it."""
+    from django.db import connection
+
+    from studies import selectors
+
+    session, token = started
+    with CaptureQueriesContext(connection) as lookup:
+        light = selectors.session_for_token_in(slug="small", token=token, with_plan=False)
+        assert light.study.slug == "small"
+        assert light.study.practice_interval_s == session.study.practice_interval_s
+    assert len(lookup.captured_queries) == 1
+    assert (light.pk, light.public_id, light.status) == (
+        session.pk,
+        session.public_id,
+        session.status,
+    )
+    assert type(light.public_id) is type(session.public_id)  # a UUID on every backend
+    assert light.study.survey_items == session.study.survey_items  # deferred: read on use
+    assert light.plan == session.plan and light.seed == session.seed
+    assert selectors.session_for_token_in(slug="other", token=token, with_plan=False) is None
+    assert selectors.session_for_token_in(slug="small", token=token + "x", with_plan=False) is None

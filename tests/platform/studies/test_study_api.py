@@ -288,3 +288,29 @@ def test_participant_requests_wait_at_the_database_gate(client, started, setting
         gate.release()
         gate.release()
     assert client.get("/study/small/api/session", **auth(token)).status_code == 200
+
+
+def test_a_burst_of_arrivals_waits_in_its_own_lane_while_records_go_through(
+    client, started, browser_records, settings
+):
+    """Entry, consent, resume, the study page and the session's state pass a narrow arrival
+    gate first: while it is full, newcomers are told to retry, and a participant already
+    working still has every batch stored."""
+    from studies.db_gate import arrival_gate
+
+    session, token = started
+    settings.STUDIES_ARRIVAL_CONCURRENCY = 1
+    settings.STUDIES_DB_WAIT_S = 0.05
+    lane = arrival_gate()
+    assert lane.acquire()  # someone else's consent is being drawn
+    try:
+        assert client.get("/study/small/").status_code == 503
+        busy = client.get("/study/small/api/session", **auth(token))
+        assert busy.status_code == 503 and busy.json()["error"] == "busy"
+        records = [r for r in browser_records(session) if r["type"] == "move"][:10]
+        response = post(client, "small", "records", {"batch": 1, "records": records}, token)
+        assert response.status_code == 200 and response.json()["stored"] == 10
+    finally:
+        lane.release()
+    assert client.get("/study/small/api/session", **auth(token)).status_code == 200
+    assert MoveEvent.objects.filter(session=session).count() == 10
