@@ -33,7 +33,10 @@ its path reaches the target before repeating a cell (any repeat is a loop it nev
 and a path without repeats costs at most 34 x 0.04 of the -32 budget), which is how the
 completion check is computed. Runs are batched in numpy, episode by episode: R runs play
 their e-th episode side by side and then fit together, each member with its own generator,
-so a run's numbers depend only on its own seed.
+so a run's numbers depend only on its own seed: bitwise, whatever the batch's size and
+composition and after finished runs are compacted away (the batched kernels compute each
+member as alone, and Adam applies the same operations to every member, idle or not;
+``tests/rl/test_rl_authors.py``).
 
 Where their code is ambiguous or broken, the choices (``rl/README.md`` says why): each
 action's own covariance scales its exploration term (theirs takes action 0's for all;
@@ -249,25 +252,31 @@ class PReLUNetwork:
     def _adam(self, grad: torch.Tensor, active: np.ndarray) -> None:
         """Keras' Adam, ``p -= lr_t m / (sqrt(v) + eps)`` with ``lr_t = lr sqrt(1 - b2^t) /
         (1 - b1^t)``, per member with its own step count; inactive members are left as they
-        are."""
+        are.
+
+        Every member goes through the same elementwise operations whichever members are
+        active (the inactive ones' rows are put back afterwards), so a member's numbers do not
+        depend on its batch: a masked update, ``v + mask (1 - b2) (g^2 - v)``, rounds
+        differently from ``b2 v + (1 - b2) g^2``, and which of the two a member got used to
+        depend on whether some other member was idle in that step."""
         b1, b2 = ADAM_BETAS
         self._t = self._t + active
         t = np.maximum(self._t, 1.0)
         lr_t = self.learning_rate * np.sqrt(1.0 - b2**t) / (1.0 - b1**t)
-        if active.all():
-            self._m.lerp_(grad, 1.0 - b1)
-            self._v.mul_(b2).addcmul_(grad, grad, value=1.0 - b2)
-        else:
-            mask = torch.from_numpy(active.astype(np.float32))[:, None]
-            self._m.add_((grad - self._m).mul_(mask), alpha=1.0 - b1)
-            self._v.add_((grad * grad - self._v).mul_(mask), alpha=1.0 - b2)
-        # p -= m / ((sqrt(v) + eps) / lr_t); an inactive member's divisor is infinite.
-        inv_lr = np.where(active, 1.0 / lr_t, np.inf).astype(np.float32)
+        idle = np.flatnonzero(~active)
+        if len(idle):
+            rows = torch.from_numpy(idle)
+            saved = self.flat[rows], self._m[rows], self._v[rows]  # copies
+        self._m.lerp_(grad, 1.0 - b1)
+        self._v.mul_(b2).addcmul_(grad, grad, value=1.0 - b2)
+        # p -= m / ((sqrt(v) + eps) / lr_t)
         # (v + 1e-30: sqrt of exact zeros takes a slow path on this CPU; the change is below
         # float32 resolution next to eps = 1e-7.)
         denom = self._v.add(1e-30).sqrt_().add_(ADAM_EPSILON)
-        denom.mul_(torch.from_numpy(inv_lr)[:, None])
+        denom.mul_(torch.from_numpy((1.0 / lr_t).astype(np.float32))[:, None])
         self.flat.addcdiv_(self._m, denom, value=-1.0)
+        if len(idle):
+            self.flat[rows], self._m[rows], self._v[rows] = saved
 
 
 # --------------------------------------------------------------------------- replay

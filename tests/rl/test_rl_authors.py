@@ -140,6 +140,55 @@ def test_same_seed_same_run_and_a_run_does_not_depend_on_its_batch():
     assert batch[2].queries > 0 and alone.queries == 0
 
 
+def test_a_members_fit_does_not_depend_on_the_other_members_of_its_batch():
+    """Bitwise: the same member fitted alone, and beside others that sit some steps out (as
+    members with smaller replays do at the end of each epoch) or train on other data."""
+    _, free = free_slots()
+    rng = np.random.default_rng(0)
+    steps = [
+        (
+            rng.integers(len(free), size=(5, 32)),
+            rng.standard_normal((5, 32, 4)).astype(np.float32),
+            rng.random(5) < 0.5,
+        )
+        for _ in range(20)
+    ]
+
+    def fit(seeds: list[int], rows: list[int]) -> PReLUNetwork:
+        net = PReLUNetwork(
+            64, len(free), 4, AuthorsAgentSettings(), [np.random.default_rng(s) for s in seeds]
+        )
+        for cells, y, idle in steps:
+            active = ~idle[rows]
+            active[0] = True  # the member under test takes every step
+            net.fit_step(cells[rows], y[rows], np.full((len(rows), 32), 1 / 128), active)
+        return net
+
+    alone = fit([7], [0])
+    for seeds, rows in (([7, 1, 2], [0, 1, 2]), ([7, 3, 4, 5, 6], [0, 4, 3, 2, 1])):
+        batched = fit(seeds, rows)
+        assert torch.equal(batched.flat[0], alone.flat[0])
+        assert torch.equal(batched._v[0], alone._v[0])
+
+
+def test_a_runs_episodes_do_not_depend_on_the_runs_batched_with_it():
+    """Seed 0 alone, and seed 0 among runs of other seeds, methods and budgets (the shorter
+    ones finish and are compacted away from the batch): the same episodes, bitwise. A short
+    fit (3 epochs) so that enough episodes fit the test: before Adam treated every member
+    alike, this batch changed seed 0's episodes (at float32 rounding) within these 20."""
+    settings = authors(max_episodes=20, authors=AuthorsAgentSettings(fit_epochs=3))
+    oracle = settings.replace(
+        method="full_access", feedback=FeedbackSettings(kind="flip_oracle", accuracy=0.8)
+    )
+    alone = train_runs([(settings, 0)])[0]
+    specs = [(settings.replace(max_episodes=2), 1), (settings.replace(max_episodes=3), 2)]
+    specs += [(settings, 0), (oracle, 10), (oracle.replace(max_episodes=9), 11)]
+    in_batch = train_runs(specs)[2]
+    assert in_batch.steps == alone.steps
+    assert in_batch.returns == alone.returns
+    assert in_batch.success_rate == alone.success_rate
+
+
 def test_a_run_records_their_win_rate_and_the_episode_budget():
     result = train(authors(max_episodes=5, seeds=(0, 1)))
     for run in result.runs:
