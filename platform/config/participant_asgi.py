@@ -1,67 +1,146 @@
-"""The participant API's own Django handler: the hot path of a crowd study, without the
-middleware chain the rest of the site needs.
+"""The participant API's own ASGI handler: the hot path of a crowd study, one thread hop a
+request and none of the middleware chain the rest of the site needs.
 
 Every participant sends a batch of records every few seconds (``/study/<slug>/api/...``).
-Under ASGI, Django runs its middleware chain in the sync thread as soon as one member is
-sync-only (WhiteNoise, and every ``MiddlewareMixin`` method is a thread hop in async mode):
-the thread for the chain, back to the event loop to resolve the view, the thread again for
-the view. The participant API uses none of that chain: no cookies, sessions, CSRF (bearer
-tokens; ``studies.api``), users, messages, static files or HTML. So its requests go to a
-handler with one async middleware, which does on the event loop what
-``SecurityMiddleware`` does (the HTTPS redirect and security headers behind a TLS proxy) and
-what ``CommonMiddleware`` checks first (the ``Host`` against ``ALLOWED_HOSTS``), and then
-one hop to the view's thread. Everything else is Django's usual handler.
+Django's own ASGI handler costs several times what a batch's database work does: it runs
+the ``request_started`` signal, the view and the ``request_finished`` signal each in a
+thread of a per-request executor (a new thread every request), and a middleware chain with
+any sync-only member (WhiteNoise, every ``MiddlewareMixin``) adds hops of its own
+(``benchmarks/bench_records_path.py`` measures both). The participant API uses none of that
+chain: no cookies, sessions, CSRF (bearer tokens; ``studies.api``), users, messages, static
+files or HTML. So this handler reads the body on the event loop, then does everything else
+in **one** call on a thread of its own pool: the signals (so database connections are
+checked out and back exactly as Django does it), the ``Host`` check against
+``ALLOWED_HOSTS`` (what ``CommonMiddleware`` checks first), ``SecurityMiddleware``'s HTTPS
+redirect and headers, and the view itself, with Django's conversion of an uncaught error
+into a 400/403/404/500 (``response_for_exception``). The views are the same functions the URL map names (``studies.api``), with
+their decorators: the database gate, method checks, ``Server-Timing``.
+
+Every other path goes to Django's usual handler.
 """
 
 from __future__ import annotations
 
+import asyncio
 import re
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from io import BytesIO
 
-from asgiref.sync import markcoroutinefunction
+from django.conf import settings
+from django.core import signals
 from django.core.exceptions import DisallowedHost
-from django.core.handlers.asgi import ASGIHandler
-from django.core.handlers.exception import convert_exception_to_response
+from django.core.handlers.asgi import ASGIRequest
+from django.core.handlers.exception import response_for_exception
 from django.http import JsonResponse
 from django.middleware.security import SecurityMiddleware
+from django.urls import set_urlconf
 
-PARTICIPANT_API = re.compile(r"^/study/[-a-zA-Z0-9_]+/api/")
+PARTICIPANT_API = re.compile(r"^/study/(?P<slug>[-a-zA-Z0-9_]+)/api/(?P<endpoint>[a-z]+)$")
 """Paths the participant handler serves (``studies.urls``: session, records, complete)."""
 
 
-class ParticipantSecurity:
-    """``SecurityMiddleware`` and the ``Host`` check, on the event loop (neither does I/O)."""
+def _views() -> dict:
+    from studies import api
 
-    sync_capable = False
-    async_capable = True
+    return {
+        "session": api.session_view,
+        "records": api.records_view,
+        "complete": api.complete_view,
+    }
 
-    def __init__(self, get_response) -> None:
-        self.get_response = get_response
-        self.security = SecurityMiddleware(get_response)
-        markcoroutinefunction(self)
 
-    async def __call__(self, request):
+def _not_found(request, **kwargs):
+    return JsonResponse({"error": "not_found", "detail": "no such participant API"}, status=404)
+
+
+class ParticipantAPIHandler:
+    """ASGI app for :data:`PARTICIPANT_API` paths: body on the event loop, the rest in one
+    call on a thread of a pool sized for the database gate (waiting requests wait at the
+    gate and get its 503, not in the pool's queue)."""
+
+    def __init__(self, max_threads: int | None = None) -> None:
+        self._views = None
+        self._lock = threading.Lock()
+        size = max_threads or 4 * int(settings.STUDIES_DB_CONCURRENCY) + 4
+        self._pool = ThreadPoolExecutor(max_workers=size, thread_name_prefix="participant-api")
+
+    def _view(self, endpoint: str):
+        if self._views is None:
+            with self._lock:
+                if self._views is None:
+                    self._views = {name: _secured(view) for name, view in _views().items()}
+        return self._views.get(endpoint, _not_found)
+
+    async def __call__(self, scope, receive, send) -> None:
+        match = PARTICIPANT_API.match(scope["path"])
+        body = await _read_body(receive, limit=int(settings.STUDIES_MAX_BATCH_BYTES) + 1)
+        if body is None:  # the client went away mid-body
+            return
+        loop = asyncio.get_running_loop()
+        response = await loop.run_in_executor(
+            self._pool, self._respond, scope, body, match["endpoint"], match["slug"]
+        )
+        await _send_response(response, send)
+
+    def _respond(self, scope, body: bytes, endpoint: str, slug: str):
+        """What Django's handler does for one request, in this one thread."""
+        set_urlconf(settings.ROOT_URLCONF)
+        signals.request_started.send(sender=self.__class__, scope=scope)
+        try:
+            request = ASGIRequest(scope, BytesIO(body))
+            try:
+                return self._view(endpoint)(request, slug=slug)
+            except Exception as exc:  # noqa: BLE001 - Django's own 400/403/404/500 answers
+                return response_for_exception(request, exc)
+        finally:
+            signals.request_finished.send(sender=self.__class__)
+
+
+def _secured(view):
+    """``view`` behind the ``Host`` check and ``SecurityMiddleware`` (neither does I/O)."""
+    security = SecurityMiddleware(view)
+
+    def secured(request, **kwargs):
         try:
             request.get_host()  # raises on a Host outside ALLOWED_HOSTS
         except DisallowedHost:
             return JsonResponse(
                 {"error": "bad_host", "detail": "this host name is not served here"}, status=400
             )
-        redirect = self.security.process_request(request)
+        redirect = security.process_request(request)
         if redirect is not None:
             return redirect
-        response = await self.get_response(request)
-        return self.security.process_response(request, response)
+        return security.process_response(request, view(request, **kwargs))
+
+    return secured
 
 
-class ParticipantAPIHandler(ASGIHandler):
-    """Django's ASGI handler with :class:`ParticipantSecurity` as its only middleware."""
+async def _read_body(receive, *, limit: int) -> bytes | None:
+    """The request's body, or its first ``limit`` bytes when longer (the view answers 413 on
+    the length; nothing past the limit is kept). None when the client disconnected."""
+    chunks, size = [], 0
+    while True:
+        message = await receive()
+        if message["type"] == "http.disconnect":
+            return None
+        chunk = message.get("body", b"")
+        if size < limit:
+            chunks.append(chunk[: limit - size])
+        size += len(chunk)
+        if not message.get("more_body", False):
+            return b"".join(chunks)
 
-    def load_middleware(self, is_async: bool = False) -> None:
-        self._view_middleware = []
-        self._template_response_middleware = []
-        self._exception_middleware = []
-        inner = convert_exception_to_response(self._get_response_async)
-        self._middleware_chain = convert_exception_to_response(ParticipantSecurity(inner))
+
+async def _send_response(response, send) -> None:
+    headers = [
+        (name.encode("latin-1"), str(value).encode("latin-1")) for name, value in response.items()
+    ]
+    for cookie in response.cookies.values():
+        headers.append((b"Set-Cookie", cookie.output(header="").encode("ascii").strip()))
+    await send({"type": "http.response.start", "status": response.status_code, "headers": headers})
+    await send({"type": "http.response.body", "body": response.content})
+    response.close()
 
 
 def route_participant_api(django_app, participant_app=None):

@@ -1,0 +1,255 @@
+"""Server CPU per participant request, in process: the records batch and the three requests
+that admit someone (entry page, consent, the session's state), beside a reference revision.
+
+``records_first`` is each person's first batch (the web process decodes the session's plan
+once, then keeps it); ``records`` the batches after it. Each request goes through Django's full handler (the test client: middleware, URL routing,
+the view, the database) on a fresh database, SQLite and PostgreSQL; no HTTP server, so the
+figures are the application's own cost, which the load benchmark (``bench_study_load.py``)
+then multiplies. CPU is this process's ``time.process_time()``; the database server's own
+work is not in it (wall time is printed beside it).
+
+The reference is the same measurement of another git revision of this checkout (default: the
+last revision before the records path's plain statements), run from a temporary
+``git worktree`` in a subprocess in the same run, on the same machine and database.
+
+    .venv/bin/python benchmarks/bench_records_path.py [--participants 20] [--rounds 10]
+        [--reference REV | --reference ''] [--databases sqlite,postgresql]
+
+Writes ``benchmarks/results/records_path.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import logging
+import os
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from urllib.parse import parse_qs, urlencode, urlsplit
+
+REPO = Path(__file__).resolve().parents[1]
+RESULTS = REPO / "benchmarks" / "results" / "records_path.json"
+REFERENCE = "bc02dc4"
+"""The revision before the records path's plain statements (the ORM's lookups and inserts)."""
+MOVES_PER_BATCH = 10
+logger = logging.getLogger("bench_records_path")
+
+
+def measure(database_url: str, participants: int, rounds: int) -> dict:
+    """Run in a process of its own (Django is set up once per database): admit
+    ``participants`` people, then send ``rounds`` batches of 10 moves each; returns the CPU
+    and wall milliseconds per request of each kind (mean)."""
+    sys.path[:0] = [str(Path.cwd() / "platform"), str(Path.cwd())]
+    work = Path(tempfile.mkdtemp(prefix="errp-bench-records-"))
+    os.environ.update(
+        {
+            "DATABASE_URL": database_url or f"sqlite:///{work / 'db.sqlite3'}",
+            "ERRP_VAR_DIR": str(work),
+            "ERRP_STUDY_ENTRY_RATE": "1000000/60",
+            "DJANGO_SETTINGS_MODULE": "config.settings",
+            "ERRP_LOG_LEVEL": "WARNING",
+            "ERRP_WEB_NAME": "bench",  # configured as a web process: PostgreSQL's pool
+        }
+    )
+    os.environ.pop("DJANGO_DEBUG", None)
+    import django
+
+    django.setup()
+    from django.core.management import call_command
+    from django.test import Client
+
+    call_command("migrate", verbosity=0)
+    from studies.models import Study
+
+    Study.objects.filter(slug="load").delete()
+    Study.objects.create(
+        slug="load", title="Load", intervals_s=[0.5], trials_per_instance=5,
+        max_moves_per_trial=48, practice_moves=0,
+    )  # fmt: skip
+    client = Client(HTTP_HOST="127.0.0.1")
+    client.get("/study/load/?PROLIFIC_PID=warmup000x&STUDY_ID=b&SESSION_ID=s")  # handler built
+    cpu = {"entry": [], "consent": [], "session": [], "records_first": [], "records": []}
+    wall = {kind: [] for kind in cpu}
+
+    def timed(kind, call):
+        started_cpu, started = time.process_time(), time.perf_counter()
+        response = call()
+        cpu[kind].append(time.process_time() - started_cpu)
+        wall[kind].append(time.perf_counter() - started)
+        return response
+
+    people = []
+    for index in range(participants):
+        client.cookies.clear()
+        query = urlencode(
+            {"PROLIFIC_PID": f"bench{index:05d}x", "STUDY_ID": "b", "SESSION_ID": "s"}
+        )
+        page = timed("entry", lambda query=query: client.get(f"/study/load/?{query}"))
+        blob = re.search(rb'name="entry" value="([^"]+)"', page.content).group(1).decode()
+        answer = timed(
+            "consent",
+            lambda blob=blob: client.post(
+                "/study/load/consent/",
+                {"entry": blob, "decision": "accept"},
+                HTTP_ORIGIN="http://127.0.0.1",
+                HTTP_SEC_FETCH_SITE="same-origin",
+            ),
+        )
+        token = parse_qs(urlsplit(answer["Location"]).fragment)["t"][0]
+        state = timed(
+            "session",
+            lambda token=token: client.get(
+                "/study/load/api/session?resume=1", HTTP_AUTHORIZATION=f"Bearer {token}"
+            ),
+        ).json()
+        units = [
+            (i, t, m)
+            for i, instance in enumerate(state["plan"]["instances"])
+            for t, moves in enumerate(instance["trials"])
+            for m in range(len(moves))
+        ]
+        people.append((token, units))
+    for batch in range(1, rounds + 1):
+        for token, units in people:
+            records = []
+            for k in range(MOVES_PER_BATCH):
+                position = (batch - 1) * MOVES_PER_BATCH + k
+                instance, trial, move = units[position % len(units)]
+                onset = 1000.0 + 500.0 * position
+                records.append(
+                    {"type": "move", "seq": position + 1, "phase": "main", "instance": instance,
+                     "trial": trial, "move": move, "onset": onset, "scheduled": onset - 0.3,
+                     "origin": 1.7e12, "response": "correct", "response_ts": onset + 300.0,
+                     "extra_presses": 0, "interrupted": False}
+                )  # fmt: skip
+            body = json.dumps({"batch": batch, "records": records})
+            response = timed(
+                "records" if batch > 1 else "records_first",  # first: the plan is decoded
+                lambda body=body, token=token: client.post(
+                    "/study/load/api/records",
+                    body,
+                    content_type="application/json",
+                    HTTP_AUTHORIZATION=f"Bearer {token}",
+                ),
+            )
+            if response.status_code != 200:
+                raise RuntimeError(f"records answered {response.status_code}: {response.content}")
+    shutil.rmtree(work, ignore_errors=True)
+    return {
+        kind: {
+            "n": len(cpu[kind]),
+            "cpu_ms": round(1000 * statistics.fmean(cpu[kind]), 2),
+            "wall_ms": round(1000 * statistics.fmean(wall[kind]), 2),
+        }
+        for kind in cpu
+    }
+
+
+def _postgres_database(admin_url: str, name: str, *, drop: bool = False) -> str | None:
+    import psycopg
+
+    try:
+        connection = psycopg.connect(admin_url, autocommit=True, connect_timeout=3)
+    except Exception as error:  # noqa: BLE001 - no PostgreSQL here: skip it
+        logger.warning("no PostgreSQL at %s (%s): skipped", admin_url, error)
+        return None
+    with connection:
+        connection.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+        if not drop:
+            connection.execute(f'CREATE DATABASE "{name}"')
+    return f"{admin_url.rsplit('/', 1)[0]}/{name}"
+
+
+def _run_child(tree: Path, database_url: str, args) -> dict:
+    """:func:`measure` in a new interpreter whose working directory is ``tree``."""
+    code = (
+        "import json, sys; sys.path.insert(0, sys.argv[1]); import bench_records_path as b; "
+        "print(json.dumps(b.measure(sys.argv[2], int(sys.argv[3]), int(sys.argv[4]))))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code, str(REPO / "benchmarks"), database_url,
+         str(args.participants), str(args.rounds)],
+        cwd=tree, check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@contextlib.contextmanager
+def _worktree(revision: str):
+    folder = Path(tempfile.mkdtemp(prefix="errp-bench-reference-")) / "tree"
+    subprocess.run(
+        ["git", "-C", str(REPO), "worktree", "add", "--detach", str(folder), revision],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    try:
+        yield folder
+    finally:
+        subprocess.run(
+            ["git", "-C", str(REPO), "worktree", "remove", "--force", str(folder)],
+            check=False, capture_output=True,
+        )  # fmt: skip
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--participants", type=int, default=20, help="people admitted")
+    parser.add_argument("--rounds", type=int, default=10, help="batches each person sends")
+    parser.add_argument("--databases", default="sqlite,postgresql")
+    parser.add_argument("--postgres", default="postgresql://127.0.0.1:5432/postgres")
+    parser.add_argument(
+        "--reference", default=REFERENCE, help="git revision measured beside ('' skips it)"
+    )
+    parser.add_argument("--output", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+
+    trees = {"this checkout": contextlib.nullcontext(REPO)}
+    if args.reference:
+        trees[f"reference {args.reference}"] = _worktree(args.reference)
+    results = []
+    with contextlib.ExitStack() as stack:
+        opened = {label: stack.enter_context(tree) for label, tree in trees.items()}
+        for database in args.databases.split(","):
+            for label, tree in opened.items():
+                url = ""
+                if database == "postgresql":
+                    url = _postgres_database(args.postgres, "errp_bench_records")
+                    if url is None:
+                        continue
+                figures = _run_child(tree, url, args)
+                if url:
+                    _postgres_database(args.postgres, "errp_bench_records", drop=True)
+                results.append({"database": database, "code": label, **figures})
+                logger.info(
+                    "%-10s %-22s %s",
+                    database,
+                    label,
+                    "  ".join(f"{k} {v['cpu_ms']:6.2f} ms CPU" for k, v in figures.items()),
+                )
+    out = {
+        "benchmark": "records_path",
+        "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]},
+        "participants": args.participants,
+        "rounds": args.rounds,
+        "moves_per_batch": MOVES_PER_BATCH,
+        "note": "ms per request, mean: CPU of the Django process (time.process_time) and wall "
+        "time, through the test client's full handler, no HTTP server; the reference is the "
+        "same code path at another git revision, measured in the same run.",
+        "results": results,
+    }
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(out, indent=2) + "\n")
+    logger.info("wrote %s", args.output)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
