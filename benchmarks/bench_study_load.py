@@ -487,6 +487,25 @@ def _process_cpu_s(pids: list[int]) -> float:
     return total
 
 
+def _database_pids() -> list[int]:
+    """The PostgreSQL server's processes on this machine (their ``comm`` is ``postgres``)."""
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/comm"):
+        with contextlib.suppress(OSError):
+            if stat.read_text().strip() == "postgres":
+                pids.append(int(stat.parent.name))
+    return pids
+
+
+def _machine_busy_s() -> tuple[float, float]:
+    """(CPU seconds of every core so far that were not idle, of them stolen by the host)."""
+    fields = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    ticks = os.sysconf("SC_CLK_TCK")
+    idle = fields[3] + fields[4]  # idle + iowait
+    steal = fields[7] if len(fields) > 7 else 0
+    return (sum(fields[:8]) - idle) / ticks, steal / ticks
+
+
 def _own_cpu_s() -> float:
     import resource
 
@@ -530,11 +549,16 @@ def run_one(label: str, database_url: str, args) -> dict:
             f"{args.pace} s, {args.web_workers} web processes"
         )
         cpu_before, web_cpu_before = _own_cpu_s(), _process_cpu_s([w.pid for w in webs])
+        database_cpu_before = _process_cpu_s(_database_pids())
+        busy_before, steal_before = _machine_busy_s()
         participants, stats, elapsed, errors = asyncio.run(
             _load(web_port, args.participants, args.duration, args.pace, args.ramp, args.seed)
         )
         load_generator_cpu = (_own_cpu_s() - cpu_before) / elapsed / (os.cpu_count() or 1)
         web_cpu = _process_cpu_s([w.pid for w in webs]) - web_cpu_before
+        # Backends that ended during the run are missed: a lower bound (the pool keeps them).
+        database_cpu = max(0.0, _process_cpu_s(_database_pids()) - database_cpu_before)
+        busy_after, steal_after = _machine_busy_s()
     finally:
         for web in webs:
             web.stop()
@@ -580,6 +604,17 @@ def run_one(label: str, database_url: str, args) -> dict:
         "records_requests_per_s": round(len(stats.client.get("records", [])) / elapsed, 1),
         "load_generator_cpu_share": round(load_generator_cpu, 3),
         "web_cpu_share": round(web_cpu / elapsed / (os.cpu_count() or 1), 3),
+        "database_cpu_share": (
+            round(database_cpu / elapsed / (os.cpu_count() or 1), 3)
+            if label == "postgresql"
+            else None
+        ),
+        "machine_busy_share": round(
+            (busy_after - busy_before) / elapsed / (os.cpu_count() or 1), 3
+        ),
+        "machine_steal_share": round(
+            (steal_after - steal_before) / elapsed / (os.cpu_count() or 1), 3
+        ),
         "web_cpu_ms_per_request": round(
             1000 * web_cpu / max(1, sum(len(v) for v in stats.client.values())), 2
         ),
@@ -654,7 +689,10 @@ def main(argv: list[str] | None = None) -> int:
             f"({result['records_requests_per_s']} records/s), late moves "
             f"{result['moves_late_by_the_load_generator']}, load generator CPU "
             f"{result['load_generator_cpu_share']:.0%}, web CPU {result['web_cpu_share']:.0%} "
-            f"({result['web_cpu_ms_per_request']} ms a request)"
+            f"({result['web_cpu_ms_per_request']} ms a request), database CPU "
+            f"{result['database_cpu_share'] or 0:.0%}, machine busy "
+            f"{result['machine_busy_share']:.0%} (stolen by the host "
+            f"{result['machine_steal_share']:.0%})"
         )
     output = {
         "benchmark": "study_load",
@@ -669,8 +707,12 @@ def main(argv: list[str] | None = None) -> int:
         "the server's time per request from the API's Server-Timing header (waiting at the "
         "database gate included). records_steady_* = batches after every participant had "
         "arrived (the first ramp + 20 s hold the burst of 200 consents). Load generator, "
-        "Daphne and the database share the same 2-core machine, with other work on it "
-        "(see the load averages).",
+        "Daphne and the database share the same machine, with other work on it (see the load "
+        "averages). *_cpu_share = CPU seconds per second of the run per core: the load "
+        "generator, the web processes, PostgreSQL's server processes (a lower bound: "
+        "backends that ended during the run are missed); machine_busy_share = every core's "
+        "non-idle time, machine_steal_share = the part of it the virtual machine's host "
+        "took.",
         "results": results,
     }
     path = Path(args.output)
