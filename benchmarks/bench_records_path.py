@@ -2,11 +2,13 @@
 that admit someone (entry page, consent, the session's state), beside a reference revision.
 
 ``records_first`` is each person's first batch (the web process decodes the session's plan
-once, then keeps it); ``records`` the batches after it. Each request goes through Django's full handler (the test client: middleware, URL routing,
-the view, the database) on a fresh database, SQLite and PostgreSQL; no HTTP server, so the
-figures are the application's own cost, which the load benchmark (``bench_study_load.py``)
-then multiplies. CPU is this process's ``time.process_time()``; the database server's own
-work is not in it (wall time is printed beside it).
+once, then keeps it); ``records`` the batches after it. Each request goes through the ASGI
+application the web server runs (``config.asgi``: the participant API's handler, Django's
+for the pages) on a fresh database, SQLite and PostgreSQL (with its pool, as a web process
+has it); no HTTP server, so the figures are the application's own cost, which the load
+benchmark (``bench_study_load.py``) then multiplies. CPU is this process's
+``time.process_time()`` (its threads included); the database server's own work is not in
+it (wall time is printed beside it).
 
 The reference is the same measurement of another git revision of this checkout (default: the
 last revision before the records path's plain statements), run from a temporary
@@ -21,6 +23,7 @@ Writes ``benchmarks/results/records_path.json``.
 from __future__ import annotations
 
 import argparse
+import asyncio
 import contextlib
 import json
 import logging
@@ -64,7 +67,6 @@ def measure(database_url: str, participants: int, rounds: int) -> dict:
 
     django.setup()
     from django.core.management import call_command
-    from django.test import Client
 
     call_command("migrate", verbosity=0)
     from studies.models import Study
@@ -74,51 +76,49 @@ def measure(database_url: str, participants: int, rounds: int) -> dict:
         slug="load", title="Load", intervals_s=[0.5], trials_per_instance=5,
         max_moves_per_trial=48, practice_moves=0,
     )  # fmt: skip
-    client = Client(HTTP_HOST="127.0.0.1")
-    client.get("/study/load/?PROLIFIC_PID=warmup000x&STUDY_ID=b&SESSION_ID=s")  # handler built
+    from config.asgi import application
+
+    loop = asyncio.new_event_loop()
     cpu = {"entry": [], "consent": [], "session": [], "records_first": [], "records": []}
     wall = {kind: [] for kind in cpu}
 
-    def timed(kind, call):
+    def timed(kind, method, path, *, headers=(), body=b""):
         started_cpu, started = time.process_time(), time.perf_counter()
-        response = call()
-        cpu[kind].append(time.process_time() - started_cpu)
-        wall[kind].append(time.perf_counter() - started)
+        response = loop.run_until_complete(_asgi(application, method, path, headers, body))
+        if kind:
+            cpu[kind].append(time.process_time() - started_cpu)
+            wall[kind].append(time.perf_counter() - started)
         return response
 
+    timed(None, "GET", "/study/load/?PROLIFIC_PID=warmup000x&STUDY_ID=b&SESSION_ID=s")
     people = []
+    form = [(b"content-type", b"application/x-www-form-urlencoded"),
+            (b"origin", b"http://127.0.0.1"), (b"sec-fetch-site", b"same-origin")]  # fmt: skip
     for index in range(participants):
-        client.cookies.clear()
         query = urlencode(
             {"PROLIFIC_PID": f"bench{index:05d}x", "STUDY_ID": "b", "SESSION_ID": "s"}
         )
-        page = timed("entry", lambda query=query: client.get(f"/study/load/?{query}"))
-        blob = re.search(rb'name="entry" value="([^"]+)"', page.content).group(1).decode()
-        answer = timed(
-            "consent",
-            lambda blob=blob: client.post(
-                "/study/load/consent/",
-                {"entry": blob, "decision": "accept"},
-                HTTP_ORIGIN="http://127.0.0.1",
-                HTTP_SEC_FETCH_SITE="same-origin",
-            ),
-        )
-        token = parse_qs(urlsplit(answer["Location"]).fragment)["t"][0]
-        state = timed(
-            "session",
-            lambda token=token: client.get(
-                "/study/load/api/session?resume=1", HTTP_AUTHORIZATION=f"Bearer {token}"
-            ),
-        ).json()
+        _, _, page = timed("entry", "GET", f"/study/load/?{query}")
+        blob = re.search(rb'name="entry" value="([^"]+)"', page).group(1).decode()
+        status, headers, _ = timed(
+            "consent", "POST", "/study/load/consent/", headers=form,
+            body=urlencode({"entry": blob, "decision": "accept"}).encode(),
+        )  # fmt: skip
+        if status != 303:
+            raise RuntimeError(f"consent answered {status}")
+        token = parse_qs(urlsplit(headers["location"]).fragment)["t"][0]
+        bearer = [(b"authorization", f"Bearer {token}".encode())]
+        _, _, state = timed("session", "GET", "/study/load/api/session?resume=1", headers=bearer)
+        state = json.loads(state)
         units = [
             (i, t, m)
             for i, instance in enumerate(state["plan"]["instances"])
             for t, moves in enumerate(instance["trials"])
             for m in range(len(moves))
         ]
-        people.append((token, units))
+        people.append((bearer, units))
     for batch in range(1, rounds + 1):
-        for token, units in people:
+        for bearer, units in people:
             records = []
             for k in range(MOVES_PER_BATCH):
                 position = (batch - 1) * MOVES_PER_BATCH + k
@@ -130,18 +130,15 @@ def measure(database_url: str, participants: int, rounds: int) -> dict:
                      "origin": 1.7e12, "response": "correct", "response_ts": onset + 300.0,
                      "extra_presses": 0, "interrupted": False}
                 )  # fmt: skip
-            body = json.dumps({"batch": batch, "records": records})
-            response = timed(
+            status, _, answer = timed(
                 "records" if batch > 1 else "records_first",  # first: the plan is decoded
-                lambda body=body, token=token: client.post(
-                    "/study/load/api/records",
-                    body,
-                    content_type="application/json",
-                    HTTP_AUTHORIZATION=f"Bearer {token}",
-                ),
-            )
-            if response.status_code != 200:
-                raise RuntimeError(f"records answered {response.status_code}: {response.content}")
+                "POST", "/study/load/api/records",
+                headers=[*bearer, (b"content-type", b"application/json")],
+                body=json.dumps({"batch": batch, "records": records}).encode(),
+            )  # fmt: skip
+            if status != 200:
+                raise RuntimeError(f"records answered {status}: {answer[:200]}")
+    loop.close()
     shutil.rmtree(work, ignore_errors=True)
     return {
         kind: {
@@ -151,6 +148,34 @@ def measure(database_url: str, participants: int, rounds: int) -> dict:
         }
         for kind in cpu
     }
+
+
+async def _asgi(application, method: str, path: str, headers, body: bytes):
+    """One HTTP request through the ASGI ``application``: ``(status, headers, body)``."""
+    path, _, query = path.partition("?")
+    scope = {
+        "type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": method,
+        "scheme": "http", "path": path, "raw_path": path.encode(), "root_path": "",
+        "query_string": query.encode(), "client": ("127.0.0.1", 40000),
+        "server": ("127.0.0.1", 8000),
+        "headers": [(b"host", b"127.0.0.1"), (b"content-length", str(len(body)).encode()),
+                    *headers],
+    }  # fmt: skip
+    messages = [{"type": "http.request", "body": body, "more_body": False}]
+    sent = []
+
+    async def receive():
+        if messages:
+            return messages.pop(0)
+        await asyncio.Event().wait()  # no disconnect while the app works
+
+    async def send(message):
+        sent.append(message)
+
+    await application(scope, receive, send)
+    start = sent[0]
+    reply = {name.decode().lower(): value.decode() for name, value in start["headers"]}
+    return start["status"], reply, b"".join(m.get("body", b"") for m in sent[1:])
 
 
 def _postgres_database(admin_url: str, name: str, *, drop: bool = False) -> str | None:
@@ -241,7 +266,7 @@ def main(argv=None) -> int:
         "rounds": args.rounds,
         "moves_per_batch": MOVES_PER_BATCH,
         "note": "ms per request, mean: CPU of the Django process (time.process_time) and wall "
-        "time, through the test client's full handler, no HTTP server; the reference is the "
+        "time, through the ASGI application (config.asgi), no HTTP server; the reference is the "
         "same code path at another git revision, measured in the same run.",
         "results": results,
     }

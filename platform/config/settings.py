@@ -13,6 +13,9 @@ ERRP_DB_POOL_SIZE   PostgreSQL: connections each web process keeps in its pool (
                     psycopg pool; default 8; ``0`` opens a connection per request instead).
                     The participant gate of each web process is sized to it. Celery workers
                     and commands connect per use (a pool's threads do not survive a fork).
+ERRP_PG_SERVER_SIDE_BINDING PostgreSQL: ``1`` (default) binds parameters on the server
+                    (psycopg's server-side binding and prepared statements); ``0`` quotes
+                    them into the SQL on the client, as Django does by default.
 ERRP_SQLITE_JOURNAL SQLite's journal mode (default ``WAL``; ``DELETE`` is SQLite's own default).
 ERRP_TRUSTED_PROXIES comma-separated proxy addresses / networks whose ``X-Forwarded-For`` names
                     the client for the rate limits (default none: the header is ignored).
@@ -163,6 +166,14 @@ elif (
         "max_size": DB_POOL_SIZE,
         "timeout": 10,
     }
+if DATABASES["default"]["ENGINE"] == "django.db.backends.postgresql" and (
+    os.environ.get("ERRP_PG_SERVER_SIDE_BINDING", "1") == "1"
+):
+    # Parameters travel apart from the statement (psycopg quotes nothing into the SQL, and
+    # repeats of a statement are prepared once per connection): 12.7 -> 11.1 ms of web CPU a
+    # request in the load benchmark (300 participants, one run each). Behind a PgBouncer in
+    # transaction mode older than 1.21, set it to 0.
+    DATABASES["default"].setdefault("OPTIONS", {})["server_side_binding"] = True
 DEFAULT_AUTO_FIELD = "django.db.models.BigAutoField"
 
 AUTH_PASSWORD_VALIDATORS = [

@@ -62,8 +62,12 @@ def frame_statistics(sums: dict) -> dict | None:
     }
 
 
-def timing_problems(session) -> list[str]:
-    """Why a session's timing is poor (empty when it is fine), by ``STUDIES_POOR_TIMING``."""
+def timing_problems(session, *, planned_moves: int | None = None) -> list[str]:
+    """Why a session's timing is poor (empty when it is fine), by ``STUDIES_POOR_TIMING``.
+
+    ``planned_moves``: the session's main-phase moves when the caller knows them (the records
+    path, from the plan index), so that the plan need not be read; else from the plan.
+    """
     limits = settings.STUDIES_POOR_TIMING
     notes = []
     if session.refresh_hz is not None and session.refresh_hz < limits["min_refresh_hz"]:
@@ -81,7 +85,7 @@ def timing_problems(session) -> list[str]:
             f"{session.dropped_frames} of {session.frames} frames dropped "
             f"(> {limits['max_dropped_fraction']:.0%})"
         )
-    planned = session.planned_moves()
+    planned = session.planned_moves() if planned_moves is None else planned_moves
     if planned and session.late_onsets / planned > limits["max_late_onset_fraction"]:
         notes.append(f"{session.late_onsets} moves painted a frame or more late")
     if (

@@ -196,6 +196,11 @@ class PlanIndex:
     def trials(self) -> int:
         return sum(len(trials) for _, trials in self.instances)
 
+    @property
+    def main_moves(self) -> int:
+        """Moves of the main phase, as ``StudySession.planned_moves`` counts them."""
+        return sum(len(trial) for _, trials in self.instances for trial in trials)
+
 
 PLAN_CACHE_SIZE = 4096
 """Sessions whose plan index a process keeps (about 20 kB each for 240 moves)."""

@@ -532,7 +532,7 @@ def records_ingest(*, session: StudySession, batch: int, records: list) -> Inges
         SurveyResponse.objects.bulk_create(new_surveys, ignore_conflicts=True)
     if new_timings:
         TimingReport.objects.bulk_create(new_timings, ignore_conflicts=True)
-        _session_timing_update(session=session, new=new_timings)
+        _session_timing_update(session=session, new=new_timings, planned_moves=plan.main_moves)
     _receipt_record(session_id=session.pk, batch=batch, records=len(records), stored=stored)
     return IngestResult(
         batch=batch,
@@ -560,11 +560,15 @@ def _check_timing_budget(session: StudySession, adding: int) -> None:
         )
 
 
-def _session_timing_update(*, session: StudySession, new: list[TimingReport]) -> None:
+def _session_timing_update(
+    *, session: StudySession, new: list[TimingReport], planned_moves: int
+) -> None:
     """Update the session's environment and frame statistics and the poor-timing flag from
     the batch's ``new`` reports only (running sums in ``frame_sums``): a batch costs the same
     whatever the session stored before it."""
-    session = StudySession.objects.get(pk=session.pk)  # under the session lock: current sums
+    # Under the session lock: the current sums. The plan (the row's largest field, hundreds of
+    # moves to decode) is not needed: its move count comes from the plan index.
+    session = StudySession.objects.defer("plan").get(pk=session.pk)
     envs = sorted((r for r in new if r.kind == TimingReport.Kind.ENV), key=lambda r: r.seq)
     frames = [r.data for r in new if r.kind == TimingReport.Kind.FRAMES]
     fields = []
@@ -603,7 +607,7 @@ def _session_timing_update(*, session: StudySession, new: list[TimingReport]) ->
             "late_onsets",
             "hidden_count",
         ]
-    notes = timing_problems(session)
+    notes = timing_problems(session, planned_moves=planned_moves)
     session.poor_timing = bool(notes)
     session.timing_notes = notes
     fields += ["poor_timing", "timing_notes", "frame_sums"]
