@@ -69,8 +69,10 @@ class ParticipantAPIHandler:
         if self._views is None:
             with self._lock:
                 if self._views is None:
-                    self._views = {name: _secured(view) for name, view in _views().items()}
-        return self._views.get(endpoint, _not_found)
+                    views = {name: _secured(view) for name, view in _views().items()}
+                    views[None] = _secured(_not_found)
+                    self._views = views
+        return self._views.get(endpoint, self._views[None])
 
     async def __call__(self, scope, receive, send) -> None:
         match = PARTICIPANT_API.match(scope["path"])
@@ -88,7 +90,12 @@ class ParticipantAPIHandler:
         set_urlconf(settings.ROOT_URLCONF)
         signals.request_started.send(sender=self.__class__, scope=scope)
         try:
-            request = ASGIRequest(scope, BytesIO(body))
+            try:
+                request = ASGIRequest(scope, BytesIO(body))
+            except Exception:  # noqa: BLE001 - a request line or headers Django cannot read
+                return JsonResponse(
+                    {"error": "bad_request", "detail": "the request cannot be read"}, status=400
+                )
             try:
                 return self._view(endpoint)(request, slug=slug)
             except Exception as exc:  # noqa: BLE001 - Django's own 400/403/404/500 answers

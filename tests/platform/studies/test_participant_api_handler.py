@@ -60,3 +60,58 @@ def test_other_pages_keep_the_whole_middleware_chain(daphne_server):
     assert reply.getheader("X-Frame-Options") == "DENY"  # XFrameOptionsMiddleware
     reply, _ = _request(daphne_server, "GET", "/jobs/", {})
     assert reply.status == 302  # staff only: the auth middleware ran
+
+
+def _call(method: str, path: str, headers: list, body: bytes = b"", *, chunks: int = 1):
+    """One request through ``config.asgi.application`` in this process (no server)."""
+    import asyncio
+
+    from config.asgi import application
+
+    scope = {
+        "type": "http", "asgi": {"version": "3.0"}, "http_version": "1.1", "method": method,
+        "scheme": "http", "path": path, "raw_path": path.encode(), "root_path": "",
+        "query_string": b"", "client": ("127.0.0.1", 40000), "server": ("127.0.0.1", 8000),
+        "headers": [(b"host", b"127.0.0.1"), *headers],
+    }  # fmt: skip
+    size = max(1, len(body) // chunks)
+    parts = [body[i : i + size] for i in range(0, len(body), size)] or [b""]
+    messages = [
+        {"type": "http.request", "body": part, "more_body": i < len(parts) - 1}
+        for i, part in enumerate(parts)
+    ]
+    sent = []
+
+    async def receive():
+        return messages.pop(0) if messages else {"type": "http.disconnect"}
+
+    async def send(message):
+        sent.append(message)
+
+    asyncio.run(application(scope, receive, send))
+    body = b"".join(m.get("body", b"") for m in sent[1:])
+    return sent[0]["status"], dict(sent[0]["headers"]), json.loads(body) if body else None
+
+
+@pytest.mark.django_db(transaction=True)
+def test_the_handler_answers_in_json_for_every_refusal(started, settings):
+    """Unknown endpoint 404, wrong method 405, a chunked body past the batch limit 413
+    (nothing past the limit kept), a bad Host 400: each as JSON, with the security headers."""
+    _, token = started
+    bearer = [
+        (b"authorization", f"Bearer {token}".encode()),
+        (b"content-type", b"application/json"),
+    ]
+    status, headers, answer = _call("GET", "/study/small/api/nothing", bearer)
+    assert status == 404 and answer["error"] == "not_found"
+    assert headers[b"X-Content-Type-Options"] == b"nosniff"
+    status, _, _ = _call("GET", "/study/small/api/records", bearer)
+    assert status == 405
+    settings.STUDIES_MAX_BATCH_BYTES = 1000
+    huge = json.dumps({"batch": 1, "records": ["x" * 5000]}).encode()
+    status, _, answer = _call("POST", "/study/small/api/records", bearer, huge, chunks=7)
+    assert status == 413 and answer["field"] == "body"
+    status, _, answer = _call(
+        "GET", "/study/small/api/session", [(b"host", b"evil.example"), *bearer]
+    )
+    assert status == 400 and answer["error"] == "bad_host"
