@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import asyncio
 import re
-import threading
 from concurrent.futures import ThreadPoolExecutor
 from io import BytesIO
 
@@ -40,39 +39,28 @@ PARTICIPANT_API = re.compile(r"^/study/(?P<slug>[-a-zA-Z0-9_]+)/api/(?P<endpoint
 """Paths the participant handler serves (``studies.urls``: session, records, complete)."""
 
 
-def _views() -> dict:
-    from studies import api
-
-    return {
-        "session": api.session_view,
-        "records": api.records_view,
-        "complete": api.complete_view,
-    }
-
-
 def _not_found(request, **kwargs):
     return JsonResponse({"error": "not_found", "detail": "no such participant API"}, status=404)
 
 
 class ParticipantAPIHandler:
     """ASGI app for :data:`PARTICIPANT_API` paths: body on the event loop, the rest in one
-    call on a thread of a pool sized for the database gate (waiting requests wait at the
-    gate and get its 503, not in the pool's queue)."""
+    call on a thread of a pool larger than the database gate (waiting requests wait at the
+    gate and get its 503, not in the pool's queue). Page loads (views gated with
+    ``db_gate(arrival=True)``: the session's state) have a pool of their own: while hundreds
+    of them wait in the arrival lane, batches still find a thread."""
 
-    def __init__(self, max_threads: int | None = None) -> None:
-        self._views = None
-        self._lock = threading.Lock()
-        size = max_threads or 4 * int(settings.STUDIES_DB_CONCURRENCY) + 4
-        self._pool = ThreadPoolExecutor(max_workers=size, thread_name_prefix="participant-api")
+    def __init__(self) -> None:
+        from studies import api
 
-    def _view(self, endpoint: str):
-        if self._views is None:
-            with self._lock:
-                if self._views is None:
-                    views = {name: _secured(view) for name, view in _views().items()}
-                    views[None] = _secured(_not_found)
-                    self._views = views
-        return self._views.get(endpoint, self._views[None])
+        views = {"session": api.session_view, "records": api.records_view,
+                 "complete": api.complete_view}  # fmt: skip
+        self._views = {name: _secured(view) for name, view in views.items()}
+        self._arrivals = {name for name, view in views.items() if getattr(view, "arrival", False)}
+        self._not_found = _secured(_not_found)
+        gate = int(settings.STUDIES_DB_CONCURRENCY)
+        self._pool = ThreadPoolExecutor(4 * gate + 4, thread_name_prefix="participant-api")
+        self._arrival_pool = ThreadPoolExecutor(64, thread_name_prefix="participant-arrival")
 
     async def __call__(self, scope, receive, send) -> None:
         match = PARTICIPANT_API.match(scope["path"])
@@ -80,8 +68,10 @@ class ParticipantAPIHandler:
         if body is None:  # the client went away mid-body
             return
         loop = asyncio.get_running_loop()
+        endpoint = match["endpoint"]
+        pool = self._arrival_pool if endpoint in self._arrivals else self._pool
         response = await loop.run_in_executor(
-            self._pool, self._respond, scope, body, match["endpoint"], match["slug"]
+            pool, self._respond, scope, body, endpoint, match["slug"]
         )
         await _send_response(response, send)
 
@@ -97,7 +87,7 @@ class ParticipantAPIHandler:
                     {"error": "bad_request", "detail": "the request cannot be read"}, status=400
                 )
             try:
-                return self._view(endpoint)(request, slug=slug)
+                return self._views.get(endpoint, self._not_found)(request, slug=slug)
             except Exception as exc:  # noqa: BLE001 - Django's own 400/403/404/500 answers
                 return response_for_exception(request, exc)
         finally:

@@ -31,6 +31,7 @@ from django.http import HttpResponse, JsonResponse
 
 logger = logging.getLogger(__name__)
 _gates: dict[int, threading.BoundedSemaphore] = {}
+_arrival_gates: dict[int, threading.BoundedSemaphore] = {}
 _lock = threading.Lock()
 
 
@@ -45,9 +46,9 @@ def participant_gate() -> threading.BoundedSemaphore:
 def arrival_gate() -> threading.BoundedSemaphore:
     size = int(settings.STUDIES_ARRIVAL_CONCURRENCY)
     with _lock:
-        if -size not in _gates:  # negative keys: the arrival gates, beside the shared ones
-            _gates[-size] = threading.BoundedSemaphore(size)
-        return _gates[-size]
+        if size not in _arrival_gates:
+            _arrival_gates[size] = threading.BoundedSemaphore(size)
+        return _arrival_gates[size]
 
 
 def _busy(request, json: bool, detail: str):
@@ -94,6 +95,7 @@ def db_gate(*, json: bool, arrival: bool = False):
                 if lane is not None:
                     lane.release()
 
+        wrapped.arrival = arrival  # kept by the decorators above (functools.wraps)
         return wrapped
 
     return decorate

@@ -258,38 +258,31 @@ def _public_plan(plan: dict) -> dict:
 def session_progress(session: StudySession) -> dict:
     """What the server holds: move indices per trial, surveys, and the next sequence numbers."""
     held: dict[str, list[int]] = defaultdict(list)
-    tables = {
-        model.__name__: model._meta.db_table
-        for model in (MoveEvent, SurveyResponse, TimingReport, BatchReceipt)
-    }
     # Three plain statements, not six ORM queries: a burst of page loads (a study going
     # live) runs this once per participant.
     with connection.cursor() as cursor:
         cursor.execute(
-            f'SELECT "phase", "instance", "trial", "move" FROM "{tables["MoveEvent"]}" '
+            f'SELECT "phase", "instance", "trial", "move" FROM "{MoveEvent._meta.db_table}" '
             'WHERE "session_id" = %s ORDER BY "phase", "instance", "trial", "move"',
             [session.pk],
         )
         for phase, instance, trial, move in cursor.fetchall():
             held[f"{phase}:{instance}:{trial}"].append(move)
         cursor.execute(
-            f'SELECT "instance" FROM "{tables["SurveyResponse"]}" WHERE "session_id" = %s '
+            f'SELECT "instance" FROM "{SurveyResponse._meta.db_table}" WHERE "session_id" = %s '
             'ORDER BY "instance"',
             [session.pk],
         )
         surveys = [instance for (instance,) in cursor.fetchall()]
+        maxima = [(MoveEvent, "seq"), (SurveyResponse, "seq"), (TimingReport, "seq"),
+                  (BatchReceipt, "batch")]  # fmt: skip
         cursor.execute(
             "SELECT "
             + ", ".join(
-                f'(SELECT MAX("{column}") FROM "{tables[model]}" WHERE "session_id" = %s)'
-                for model, column in (
-                    ("MoveEvent", "seq"),
-                    ("SurveyResponse", "seq"),
-                    ("TimingReport", "seq"),
-                    ("BatchReceipt", "batch"),
-                )
+                f'(SELECT MAX("{column}") FROM "{model._meta.db_table}" WHERE "session_id" = %s)'
+                for model, column in maxima
             ),
-            [session.pk] * 4,
+            [session.pk] * len(maxima),
         )
         *seqs, max_batch = (value or 0 for value in cursor.fetchone())
     max_seq = max(seqs)

@@ -115,3 +115,13 @@ def test_the_handler_answers_in_json_for_every_refusal(started, settings):
         "GET", "/study/small/api/session", [(b"host", b"evil.example"), *bearer]
     )
     assert status == 400 and answer["error"] == "bad_host"
+
+
+def test_page_loads_run_on_a_pool_of_their_own():
+    """The session's state is a page load (it waits in the arrival lane): it gets its own
+    threads, so a burst of page loads waiting there cannot take every thread from batches."""
+    from config.participant_asgi import ParticipantAPIHandler
+
+    handler = ParticipantAPIHandler()
+    assert handler._arrivals == {"session"}
+    assert handler._arrival_pool is not handler._pool
