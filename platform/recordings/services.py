@@ -80,8 +80,14 @@ def _duplicate(existing: Recording | None, rig: Rig | None, user, when: str) -> 
 
 
 def rig_create_token(*, name: str) -> tuple[Rig, str]:
-    """Create the rig (or give it a new token) and return the token, shown only this once."""
+    """Create the rig (or give it a new token) and return the token, shown only this once.
+
+    The token never starts with ``-``: it is typed after ``errp upload --token``, where a
+    leading dash reads as an option (one token in 64 of ``token_urlsafe`` did).
+    """
     token = secrets.token_urlsafe(32)
+    while token.startswith("-"):
+        token = secrets.token_urlsafe(32)
     rig, _ = Rig.objects.update_or_create(
         name=name,
         defaults={"token_hash": hash_token(token), "token_prefix": token[:6], "active": True},

@@ -33,6 +33,17 @@ def test_rig_token_command_prints_a_token_stored_only_as_a_hash(capsys):
     assert rig.token_hash == hashlib.sha256(token.encode()).hexdigest()
 
 
+def test_a_rig_token_never_starts_with_a_dash(monkeypatch):
+    """``errp upload --token -abc`` would read the token as an option."""
+    import secrets
+
+    from recordings import services
+
+    drawn = iter(["-dashed-first", "plain-second"])
+    monkeypatch.setattr(secrets, "token_urlsafe", lambda n: next(drawn))
+    assert services.rig_create_token(name="dash")[1] == "plain-second"
+
+
 def test_a_rig_uploads_a_session_and_its_original_bytes_are_kept(client, maze_fif, settings):
     response = post_recording(client, maze_fif, _token())
     assert response.status_code == 201, response.content
