@@ -7,8 +7,11 @@ application the web server runs (``config.asgi``: the participant API's handler,
 for the pages) on a fresh database, SQLite and PostgreSQL (with its pool, as a web process
 has it); no HTTP server, so the figures are the application's own cost, which the load
 benchmark (``bench_study_load.py``) then multiplies. CPU is this process's
-``time.process_time()`` (its threads included); the database server's own work is not in
-it (wall time is printed beside it).
+``time.process_time()`` (its threads included); on PostgreSQL the server's own CPU per
+request is measured beside it (``db_cpu_ms``: the run time, from ``/proc/PID/schedstat``, of
+the server processes serving the benchmark's database plus the WAL writer, which flushes
+their commits), so the two together are what one request costs the machine. Wall time is
+printed beside both.
 
 The reference is the same measurement of another git revision of this checkout (default: the
 last revision before the records path's plain statements), run from a temporary
@@ -46,6 +49,24 @@ MOVES_PER_BATCH = 10
 logger = logging.getLogger("bench_records_path")
 
 
+def _postgres_cpu_ns(database: str) -> int:
+    """Run time so far (ns) of the PostgreSQL processes serving ``database`` on this machine,
+    and of its WAL writer; 0 where there are none (SQLite, a remote server)."""
+    total = 0
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            words = (proc / "cmdline").read_bytes().replace(b"\0", b" ").split()
+            if not words or not words[0].startswith(b"postgres"):
+                continue
+            if f" {database} ".encode() in b" ".join(words) + b" " or b"walwriter" in words:
+                total += int((proc / "schedstat").read_text().split()[0])
+        except (OSError, ValueError, IndexError):  # gone meanwhile
+            continue
+    return total
+
+
 def measure(database_url: str, participants: int, rounds: int) -> dict:
     """Run in a process of its own (Django is set up once per database): admit
     ``participants`` people, then send ``rounds`` batches of 10 moves each; returns the CPU
@@ -81,13 +102,18 @@ def measure(database_url: str, participants: int, rounds: int) -> dict:
     loop = asyncio.new_event_loop()
     cpu = {"entry": [], "consent": [], "session": [], "records_first": [], "records": []}
     wall = {kind: [] for kind in cpu}
+    database = urlsplit(database_url).path.lstrip("/") if database_url else ""
+    db_cpu: dict = {kind: [] for kind in cpu}
 
     def timed(kind, method, path, *, headers=(), body=b""):
+        started_db = _postgres_cpu_ns(database) if database else 0
         started_cpu, started = time.process_time(), time.perf_counter()
         response = loop.run_until_complete(_asgi(application, method, path, headers, body))
         if kind:
             cpu[kind].append(time.process_time() - started_cpu)
             wall[kind].append(time.perf_counter() - started)
+            if database:
+                db_cpu[kind].append((_postgres_cpu_ns(database) - started_db) / 1e9)
         return response
 
     timed(None, "GET", "/study/load/?PROLIFIC_PID=warmup000x&STUDY_ID=b&SESSION_ID=s")
@@ -145,6 +171,11 @@ def measure(database_url: str, participants: int, rounds: int) -> dict:
             "n": len(cpu[kind]),
             "cpu_ms": round(1000 * statistics.fmean(cpu[kind]), 2),
             "wall_ms": round(1000 * statistics.fmean(wall[kind]), 2),
+            **(
+                {"db_cpu_ms": round(1000 * statistics.fmean(db_cpu[kind]), 2)}
+                if db_cpu[kind]
+                else {}
+            ),
         }
         for kind in cpu
     }
@@ -257,7 +288,11 @@ def main(argv=None) -> int:
                     "%-10s %-22s %s",
                     database,
                     label,
-                    "  ".join(f"{k} {v['cpu_ms']:6.2f} ms CPU" for k, v in figures.items()),
+                    "  ".join(
+                        f"{k} {v['cpu_ms']:6.2f} ms CPU"
+                        + (f" (+{v['db_cpu_ms']:.2f} database)" if "db_cpu_ms" in v else "")
+                        for k, v in figures.items()
+                    ),
                 )
     out = {
         "benchmark": "records_path",
@@ -265,9 +300,11 @@ def main(argv=None) -> int:
         "participants": args.participants,
         "rounds": args.rounds,
         "moves_per_batch": MOVES_PER_BATCH,
-        "note": "ms per request, mean: CPU of the Django process (time.process_time) and wall "
-        "time, through the ASGI application (config.asgi), no HTTP server; the reference is the "
-        "same code path at another git revision, measured in the same run.",
+        "note": "ms per request, mean: CPU of the Django process (time.process_time), on "
+        "PostgreSQL the server's CPU for the same request (db_cpu_ms: its backends for this "
+        "database and the WAL writer, /proc schedstat), and wall time, through the ASGI "
+        "application (config.asgi), no HTTP server; the reference is the same code path at "
+        "another git revision, measured in the same run.",
         "results": results,
     }
     args.output.parent.mkdir(parents=True, exist_ok=True)
