@@ -80,6 +80,8 @@ RAW_WINDOW_S = 10.0
 """Seconds of signal one page of the raw view shows."""
 TOPO_WINDOW_S = (0.2, 0.4)
 """Window of the ErrP topography (s after the action): where error - correct peaks."""
+SPECTRUM_CHANNELS_AT_ONCE = 8
+"""Channels read from the file per step of the power spectrum (bounds its memory)."""
 
 
 def _epochs(raw, picks):
@@ -134,12 +136,17 @@ def power_spectrum(raw, channel: str | None = None) -> dict:
 
     picks = mne.pick_types(raw.info, eeg=True, exclude=[])
     sfreq = float(raw.info["sfreq"])
-    data = raw.get_data(picks=picks) * 1e6
-    n_fft = int(min(data.shape[1], 2 ** int(np.log2(sfreq * 2))))
-    psd, freqs = mne.time_frequency.psd_array_welch(
-        data, sfreq, fmin=1.0, fmax=min(45.0, sfreq / 2 - 1), n_fft=n_fft, verbose="error"
-    )
-    db = 10 * np.log10(np.maximum(psd, 1e-12))
+    n_fft = int(min(raw.n_times, 2 ** int(np.log2(sfreq * 2))))
+    spectra = []
+    # A few channels at a time: a long recording is never in memory whole (Welch is per
+    # channel, so the numbers are those of all channels at once).
+    for first in range(0, len(picks), SPECTRUM_CHANNELS_AT_ONCE):
+        data = raw.get_data(picks=picks[first : first + SPECTRUM_CHANNELS_AT_ONCE]) * 1e6
+        psd, freqs = mne.time_frequency.psd_array_welch(
+            data, sfreq, fmin=1.0, fmax=min(45.0, sfreq / 2 - 1), n_fft=n_fft, verbose="error"
+        )
+        spectra.append(psd)
+    db = 10 * np.log10(np.maximum(np.concatenate(spectra), 1e-12))
     names = [raw.ch_names[i] for i in picks]
     index = names.index(channel) if channel in names else 0
     return {

@@ -47,19 +47,51 @@ def _recording_or_404(recording_id: int) -> Recording:
     return recording
 
 
+SESSION_VIEWS_CACHE_S = 24 * 3600
+"""How long a session's averages, spectrum and topography are kept once computed."""
+
+
+def _summary_views(recording: Recording, raw, channel: str | None) -> dict:
+    """The error/correct averages and spectrum at ``channel`` and the topography: computed
+    from the whole recording once, then kept in the cache (keyed by the recording's content
+    hash, so a different file is never shown another's figures). Paging the raw signal or
+    coming back to the page reads only the page's 10 s of it."""
+    from django.core.cache import cache
+
+    from recordings import analysis
+
+    key = f"recordings:session-views:{recording.pk}:{recording.sha256[:16]}"
+    topography = cache.get(f"{key}:topography", default=False)
+    if topography is False:  # None is a valid, cached answer (a class is missing)
+        topography = analysis.errp_topography(raw)
+        cache.set(f"{key}:topography", topography, SESSION_VIEWS_CACHE_S)
+    at_channel = cache.get(f"{key}:{channel or ''}")
+    if at_channel is None:
+        at_channel = {
+            "erp": analysis.erp_with_bands(raw, channel),
+            "spectrum": analysis.power_spectrum(raw, channel),
+        }
+        cache.set(f"{key}:{channel or ''}", at_channel, SESSION_VIEWS_CACHE_S)
+    return {**at_channel, "topography": topography}
+
+
 def _session_views(recording: Recording, channel: str | None, start_s: float) -> dict:
-    """The session page's views computed from the stored recording (a download on S3)."""
+    """The session page's views computed from the stored recording (a download on S3).
+
+    The file is opened without loading it: the raw page reads its 10 s, the averages read
+    their channels, the spectrum a few channels at a time, and what covers the whole
+    recording is computed once (:func:`_summary_views`)."""
     import mne
 
     from core import media
     from recordings import analysis
 
     with media.local_copy(recording.normalised.name) as path:
-        raw = mne.io.read_raw_fif(path, preload=True, verbose="error")
-    erp = analysis.erp_with_bands(raw, channel)
-    spectrum = analysis.power_spectrum(raw, channel)
-    window = analysis.raw_window(raw, start_s)
-    topo = analysis.errp_topography(raw)
+        raw = mne.io.read_raw_fif(path, preload=False, verbose="error")
+        summary = _summary_views(recording, raw, channel)
+        window = analysis.raw_window(raw, start_s)
+        raw.close()
+    erp, spectrum, topo = summary["erp"], summary["spectrum"], summary["topography"]
     views: dict = {"erp": erp, "window": window, "spectrum": spectrum, "topography": topo}
     where = channel or ", ".join((erp or {}).get("channels", [])) or "—"
     if erp and erp.get("times_ms"):

@@ -65,6 +65,57 @@ def test_a_channel_and_a_page_of_raw_signal_are_chosen_from_the_page(admin_clien
         assert response.status_code == 400 and problem in response.content.decode(), query
 
 
+def test_paging_the_raw_signal_reads_its_page_and_computes_the_averages_once(
+    admin_client, stored, monkeypatch
+):
+    import mne
+    from django.core.cache import cache
+
+    from recordings import analysis
+
+    cache.clear()  # an earlier test may have viewed the same file under the same id
+    calls = {"topography": 0, "erp": 0}
+    opened = []
+    real_topography, real_erp, real_read = (
+        analysis.errp_topography, analysis.erp_with_bands, mne.io.read_raw_fif
+    )  # fmt: skip
+
+    def topography(raw):
+        calls["topography"] += 1
+        return real_topography(raw)
+
+    def erp(raw, channel=None):
+        calls["erp"] += 1
+        return real_erp(raw, channel)
+
+    def read(*args, **kwargs):
+        opened.append(real_read(*args, **kwargs))
+        return opened[-1]
+
+    monkeypatch.setattr(analysis, "errp_topography", topography)
+    monkeypatch.setattr(analysis, "erp_with_bands", erp)
+    monkeypatch.setattr(mne.io, "read_raw_fif", read)
+    first = admin_client.get(f"/recordings/{stored.pk}/?t=0").content.decode()
+    second = admin_client.get(f"/recordings/{stored.pk}/?t=10").content.decode()
+    assert "Raw signal, 0.0–10.0 s" in first and "Raw signal, 10.0–20.0 s" in second
+    assert calls == {"topography": 1, "erp": 1}  # the second page only read its 10 s
+    assert opened and not any(raw.preload for raw in opened)  # never loaded whole
+    # the averages at another channel are computed for it; the topography is not again
+    assert "µV (Pz)" in admin_client.get(f"/recordings/{stored.pk}/?channel=Pz").content.decode()
+    assert calls == {"topography": 1, "erp": 2}
+
+
+def test_the_spectrum_read_a_few_channels_at_a_time_equals_the_spectrum_of_all(monkeypatch):
+    from eeg.simulate import cohort, simulate_session
+    from recordings import analysis
+
+    raw = simulate_session(cohort(5)[0], "maze", 20, seed=3)
+    monkeypatch.setattr(analysis, "SPECTRUM_CHANNELS_AT_ONCE", 64)
+    whole = analysis.power_spectrum(raw, "Cz")
+    monkeypatch.setattr(analysis, "SPECTRUM_CHANNELS_AT_ONCE", 3)
+    assert analysis.power_spectrum(raw, "Cz") == whole
+
+
 def test_the_session_views_say_what_they_show():
     from eeg.simulate import cohort, simulate_session
     from recordings import analysis
