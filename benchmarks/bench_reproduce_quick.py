@@ -1,0 +1,94 @@
+"""Wall time of ``errp reproduce --quick`` on the authors' protocol, against its budget.
+
+The issue that made the authors' protocol the default asks the quick reproduction to take at
+most 10 minutes on 2 cores. This runs ``errp reproduce --quick --protocol authors`` as a user
+does (a fresh output folder, a new process), reads the stage timings it writes, and prints
+them beside the budget and, with ``--reference-protocol errp-lab``, beside the same command
+on ErrP Lab's own protocol in the same run. The load average before and after each run is
+written with the figures: on a shared machine a run is only as fast as the free cores allow.
+
+    .venv/bin/python benchmarks/bench_reproduce_quick.py [--reference-protocol errp-lab]
+
+Writes ``benchmarks/results/reproduce_quick.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+RESULTS = REPO / "benchmarks" / "results" / "reproduce_quick.json"
+BUDGET_S = 600.0
+"""The quick reproduction's budget on 2 cores (10 minutes)."""
+logger = logging.getLogger("bench_reproduce_quick")
+
+
+def run_quick(protocol: str) -> dict:
+    """``errp reproduce --quick --protocol PROTOCOL`` in a new process; its wall time and the
+    stage timings of its ``results.json``."""
+    out = Path(tempfile.mkdtemp(prefix=f"errp-bench-quick-{protocol}-"))
+    load_before = os.getloadavg()[0]
+    started = time.perf_counter()
+    subprocess.run(
+        [sys.executable, "-m", "errp.cli", "reproduce", "--quick", "--protocol", protocol,
+         "--out", str(out)],
+        cwd=REPO, check=True, stdout=subprocess.DEVNULL,
+    )  # fmt: skip
+    wall = time.perf_counter() - started
+    meta = json.loads((out / "results.json").read_text())["meta"]
+    shutil.rmtree(out, ignore_errors=True)
+    return {
+        "protocol": protocol,
+        "wall_s": round(wall, 1),
+        "stages_s": {k: round(v, 1) for k, v in meta.get("timings_s", {}).items()},
+        "workers": meta.get("workers"),
+        "load_before": round(load_before, 2),
+        "load_after": round(os.getloadavg()[0], 2),
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--reference-protocol",
+        choices=["errp-lab"],
+        default=None,
+        help="also time the quick reproduction of this protocol in the same run",
+    )
+    parser.add_argument("--output", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    runs = [run_quick("authors")]
+    if args.reference_protocol:
+        runs.append(run_quick(args.reference_protocol))
+    logger.info("%-10s %8s %8s  %s", "protocol", "wall s", "budget", "stages (s)")
+    for row in runs:
+        logger.info(
+            "%-10s %8.1f %8.0f  %s",
+            row["protocol"], row["wall_s"], BUDGET_S,
+            ", ".join(f"{k} {v}" for k, v in row["stages_s"].items()),
+        )  # fmt: skip
+    out = {
+        "benchmark": "reproduce_quick",
+        "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]},
+        "budget_s": BUDGET_S,
+        "within_budget": runs[0]["wall_s"] <= BUDGET_S,
+        "runs": runs,
+    }
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(out, indent=2) + "\n")
+    logger.info("wrote %s", args.output)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
