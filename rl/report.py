@@ -73,6 +73,38 @@ def _summarise_runs(runs: Sequence[RunResult], cap: int) -> dict[str, Any]:
     }
 
 
+def streak_episode(successes: Sequence[bool], window: int) -> int | None:
+    """The first episode (1-based) that ends ``window`` wins in a row, the first half of the
+    authors' completion rule; None if no such streak."""
+    run = 0
+    for episode, won in enumerate(successes, start=1):
+        run = run + 1 if won else 0
+        if run >= window:
+            return episode
+    return None
+
+
+def _completion_parts(group: Sequence[Result]) -> dict[str, Any]:
+    """Where a method's episodes to complete go, under the authors' rule (the last
+    ``success_window`` episodes won *and* the greedy policy wins from every free cell):
+    ``streak_episode``, when the run first had its streak, and ``check_wait``, the episodes
+    from then to completion (the greedy check failing meanwhile), for completed runs;
+    median, mean and SD over runs."""
+    streaks, waits = [], []
+    for res in group:
+        for r in res.runs:
+            streak = streak_episode(r.successes, res.settings.success_window)
+            if streak is not None:
+                streaks.append(streak)
+                if r.completed:
+                    waits.append(r.complete_episode - streak)
+
+    def summary(values):
+        return {**_stats(values), "median": float(np.median(values)) if values else None}
+
+    return {"streak_episode": summary(streaks), "check_wait": summary(waits)}
+
+
 def _is_calibration(result: Result) -> bool:
     return result.settings.feedback.kind == "flip_oracle" and result.settings.method in (
         "full_access",
@@ -129,6 +161,8 @@ def aggregate(results: Sequence[Result]) -> dict[str, Any]:
             ]
             entry["first_win_episode"] = _stats([w for w in first_wins if w is not None])
             entry["n_never_won"] = sum(w is None for w in first_wins)
+            if group[0].settings.protocol == "authors":
+                entry.update(_completion_parts(group))
             rl[game][label] = entry
         for label in list(rl[game]):
             if label.startswith(f"{PRIMARY_METHOD}_"):
@@ -405,6 +439,13 @@ def _fmt(stats: dict[str, Any] | None, digits: int = 1) -> str:
     return f"{stats['mean']:.{digits}f} ± {stats['std']:.{digits}f}"
 
 
+def _median_and_fmt(stats: dict[str, Any]) -> str:
+    """``48 (50.1 ± 12.0)``: the median, then mean ± SD."""
+    if stats.get("median") is None:
+        return "n/a"
+    return f"{stats['median']:g} ({_fmt(stats)})"
+
+
 def _median(ce: dict[str, Any], cap: int) -> str:
     """``120 [105, 140]``, with ``> cap`` for what lies beyond the cap."""
 
@@ -495,6 +536,22 @@ def render_markdown(data: dict[str, Any], results: Sequence[Result]) -> str:
             f"| {label} | {_fmt(entry.get('first_win_episode'))} | {entry.get('n_never_won', 0)} "
             f"| {_fmt(entry.get('aux_reward_positive_share'), 2)} | {_fmt(entry.get('aux_reward_mean'), 3)} |"
         )
+    if any("streak_episode" in entry for entry in rl.values()):
+        lines += [
+            "",
+            "Where the episodes to complete go (the authors' rule: the last 32 episodes won, "
+            "*then* a greedy win from every free cell). Median (mean ± SD) over runs; the wait "
+            "is from the first streak to completion, completed runs only.",
+            "",
+            "| method | first 32 wins in a row, by episode | then waiting for the greedy check (episodes) |",
+            "|---|---|---|",
+        ]
+        for label, entry in rl.items():
+            if "streak_episode" in entry:
+                lines.append(
+                    f"| {label} | {_median_and_fmt(entry['streak_episode'])} "
+                    f"| {_median_and_fmt(entry['check_wait'])} |"
+                )
     lines += [
         "",
         "## Headline figures (measured)",
