@@ -370,7 +370,9 @@ def decoding_summary(
 
 
 # --------------------------------------------------------------------------- labels
-def _labels_worker(settings_dicts: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def _labels_worker(
+    settings_dicts: list[dict[str, Any]], progress_queue: Any | None = None
+) -> list[dict[str, Any]]:
     import torch
 
     from rl.feedback import make_feedback
@@ -397,6 +399,8 @@ def _labels_worker(settings_dicts: list[dict[str, Any]]) -> list[dict[str, Any]]
                 "wall_time_s": time.perf_counter() - started,
             }
         )
+        if progress_queue is not None:
+            progress_queue.put(1)
     return out
 
 
@@ -433,14 +437,18 @@ def labels_stage(
         if bar is not None:
             bar.update(len(results))
     else:
-        with ProcessPoolExecutor(
-            max_workers=len(chunks), mp_context=mp.get_context("spawn")
-        ) as pool:
-            for future in [pool.submit(_labels_worker, c) for c in chunks]:
-                part = future.result()
-                results.extend(part)
-                if bar is not None:
-                    bar.update(len(part))
+        from rl.sweep import progress_from_workers
+
+        # Each (observer, seed) labelled moves the bar, not each chunk: a chunk is a
+        # worker's whole share.
+        with (
+            progress_from_workers(bar.update if bar is not None else lambda _: None) as q,
+            ProcessPoolExecutor(
+                max_workers=len(chunks), mp_context=mp.get_context("spawn")
+            ) as pool,
+        ):
+            for future in [pool.submit(_labels_worker, c, q) for c in chunks]:
+                results.extend(future.result())
     if bar is not None:
         bar.close()
     return results

@@ -17,6 +17,7 @@ parent, which shows a tqdm bar with an ETA, or calls ``progress`` for a custom d
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import multiprocessing as mp
@@ -24,7 +25,7 @@ import os
 import queue
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
@@ -34,6 +35,32 @@ logger = logging.getLogger(__name__)
 
 MAX_MEMBERS = 96
 """Most runs one process trains in one batched computation (memory: ~10 MB per run)."""
+
+
+@contextlib.contextmanager
+def progress_from_workers(advance: Callable[[int], None]) -> Iterator[Any]:
+    """A queue that worker processes put progress units on (``queue.put(n)``); a thread of
+    this process passes each to ``advance`` as it arrives, until the block ends and the
+    queue is empty."""
+    manager = mp.get_context("spawn").Manager()
+    progress_queue = manager.Queue()
+    stop = threading.Event()
+
+    def pump() -> None:
+        while not stop.is_set() or not progress_queue.empty():
+            try:
+                advance(progress_queue.get(timeout=0.2))
+            except queue.Empty:
+                continue
+
+    thread = threading.Thread(target=pump, daemon=True)
+    thread.start()
+    try:
+        yield progress_queue
+    finally:
+        stop.set()
+        thread.join()
+        manager.shutdown()
 
 
 def default_workers() -> int:
@@ -180,34 +207,19 @@ def run_sweep(
             for (i, seed), result in zip(chunk, train_runs(specs, advance), strict=True):
                 outputs[(i, seed)] = result
     else:
-        manager = mp.get_context("spawn").Manager()
-        progress_queue = manager.Queue()
-        stop = threading.Event()
-
-        def pump() -> None:
-            while not stop.is_set() or not progress_queue.empty():
-                try:
-                    advance(progress_queue.get(timeout=0.2))
-                except queue.Empty:
-                    continue
-
-        thread = threading.Thread(target=pump, daemon=True)
-        thread.start()
-        try:
-            with ProcessPoolExecutor(
+        with (
+            progress_from_workers(advance) as progress_queue,
+            ProcessPoolExecutor(
                 max_workers=min(workers, len(chunks)), mp_context=mp.get_context("spawn")
-            ) as pool:
-                futures = []
-                for chunk in chunks:
-                    specs = [(settings_list[i].to_dict(), seed) for i, seed in chunk]
-                    futures.append((chunk, pool.submit(_worker, specs, progress_queue)))
-                for chunk, future in futures:
-                    for (i, seed), data in zip(chunk, future.result(), strict=True):
-                        outputs[(i, seed)] = RunResult.from_dict(data)
-        finally:
-            stop.set()
-            thread.join()
-            manager.shutdown()
+            ) as pool,
+        ):
+            futures = []
+            for chunk in chunks:
+                specs = [(settings_list[i].to_dict(), seed) for i, seed in chunk]
+                futures.append((chunk, pool.submit(_worker, specs, progress_queue)))
+            for chunk, future in futures:
+                for (i, seed), data in zip(chunk, future.result(), strict=True):
+                    outputs[(i, seed)] = RunResult.from_dict(data)
     if bar is not None:
         bar.close()
     wall = time.perf_counter() - started

@@ -202,3 +202,38 @@ def test_a_tiny_reproduction_on_the_authors_protocol_runs_end_to_end(tmp_path):
     assert set(data["oracle_shaping"]) == {"robust_20-oracle_p0.80", "advantage_20-oracle_p0.80"}
     assert data["calibration"]["oracle_p0.80"]["n_runs"] == 1
     assert (tmp_path / "report.md").exists()
+
+
+def test_a_sweep_on_two_processes_gives_the_numbers_of_one_and_counts_every_episode(tiny):
+    settings = [tiny(max_episodes=3, seeds=(0,)), tiny(max_episodes=3, seeds=(1,))]
+    seen = []
+    two = run_sweep(settings, workers=2, show_progress=False, progress=lambda d, t: seen.append(d))
+    one = run_sweep(settings, workers=1, show_progress=False)
+    assert [r.runs[0].returns for r in two] == [r.runs[0].returns for r in one]
+    assert seen[-1] == 6 and seen == sorted(seen)  # every episode of both runs, in order
+
+
+def test_the_labels_bar_moves_once_per_observer_and_seed_not_per_worker(
+    tiny, tmp_path, monkeypatch
+):
+    from rl import reproduce
+    from rl.labels import shared_labels
+    from rl.settings import ShapingSettings
+
+    updates = []
+
+    class Bar:
+        def update(self, n):
+            updates.append(n)
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(reproduce, "_bar", lambda *args: Bar())
+    fb = FeedbackSettings(kind="flip_oracle", accuracy=0.8)
+    shaping = ShapingSettings(epochs=10, n_random_transitions=20)
+    settings = [tiny(method="robust", n_trajectories=2, feedback=fb, shaping=shaping,
+                     seeds=(0, 1, 2, 3))]  # fmt: skip
+    with shared_labels(tmp_path):
+        done = labels_stage(settings, workers=2, show_progress=True)
+    assert len(done) == 4 and updates == [1, 1, 1, 1]  # two workers, two jobs each
