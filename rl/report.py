@@ -102,7 +102,11 @@ def _completion_parts(group: Sequence[Result]) -> dict[str, Any]:
     def summary(values):
         return {**_stats(values), "median": float(np.median(values)) if values else None}
 
-    return {"streak_episode": summary(streaks), "check_wait": summary(waits)}
+    return {
+        "streak_window": group[0].settings.success_window,
+        "streak_episode": summary(streaks),
+        "check_wait": summary(waits),
+    }
 
 
 def _is_calibration(result: Result) -> bool:
@@ -536,14 +540,16 @@ def render_markdown(data: dict[str, Any], results: Sequence[Result]) -> str:
             f"| {label} | {_fmt(entry.get('first_win_episode'))} | {entry.get('n_never_won', 0)} "
             f"| {_fmt(entry.get('aux_reward_positive_share'), 2)} | {_fmt(entry.get('aux_reward_mean'), 3)} |"
         )
-    if any("streak_episode" in entry for entry in rl.values()):
+    windows = {entry["streak_window"] for entry in rl.values() if "streak_window" in entry}
+    if windows:
+        window = "/".join(str(w) for w in sorted(windows))
         lines += [
             "",
-            "Where the episodes to complete go (the authors' rule: the last 32 episodes won, "
-            "*then* a greedy win from every free cell). Median (mean ± SD) over runs; the wait "
-            "is from the first streak to completion, completed runs only.",
+            f"Where the episodes to complete go (the authors' rule: the last {window} episodes "
+            "won, *then* a greedy win from every free cell). Median (mean ± SD) over runs; the "
+            "wait is from the first streak to completion, completed runs only.",
             "",
-            "| method | first 32 wins in a row, by episode | then waiting for the greedy check (episodes) |",
+            f"| method | first {window} wins in a row, by episode | then waiting for the greedy check (episodes) |",
             "|---|---|---|",
         ]
         for label, entry in rl.items():

@@ -39,7 +39,7 @@ def test_the_authors_report_splits_completion_into_the_streak_and_the_greedy_che
     assert entry["check_wait"]["median"] == 1.5  # (3 + 0) / 2, the censored run has none
     write_report(tmp_path, results, {"available": False, "reason": "test"}, {"plan": {}})
     report = (tmp_path / "report.md").read_text()
-    assert "then waiting for the greedy check" in report and "| no_feedback | 4.5 (4.5" in report
+    assert "first 3 wins in a row" in report and "| no_feedback | 4.5 (4.5" in report
 
 
 def test_the_split_is_left_out_on_errp_labs_protocol():
