@@ -1,5 +1,7 @@
-"""What the session page shows, computed once at upload: channel quality, marker timeline,
-error-minus-correct average. Pure functions of an MNE ``Raw`` (no Django)."""
+"""What the session page shows: channel quality, marker timeline and error-minus-correct
+average (computed once at upload), and the page's averages with bands, spectrum, topography
+and raw pages (computed on view; the view caches what covers the whole recording). Pure
+functions of an MNE ``Raw`` (no Django)."""
 
 from __future__ import annotations
 
