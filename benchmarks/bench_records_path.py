@@ -11,7 +11,8 @@ benchmark (``bench_study_load.py``) then multiplies. CPU is this process's
 request is measured beside it (``db_cpu_ms``: the run time, from ``/proc/PID/schedstat``, of
 the server processes serving the benchmark's database plus the WAL writer, which flushes
 their commits), so the two together are what one request costs the machine. Wall time is
-printed beside both.
+printed beside both, and, as the database's floor, its CPU for a bare transaction of 10
+inserts into a plain table (``postgresql_bare_transaction_db_cpu_ms``).
 
 The reference is the same measurement of another git revision of this checkout (default: the
 last revision before the records path's plain statements), run from a temporary
@@ -209,6 +210,35 @@ async def _asgi(application, method: str, path: str, headers, body: bytes):
     return start["status"], reply, b"".join(m.get("body", b"") for m in sent[1:])
 
 
+def bare_transaction_cpu_ms(database_url: str, rounds: int = 500) -> float:
+    """PostgreSQL's CPU (ms, same accounting as ``db_cpu_ms``) for the least a batch could
+    cost it: one transaction inserting 10 rows of 3 columns into a plain table with one
+    unique index, through psycopg's ``executemany``. The floor beside the records path."""
+    import psycopg
+
+    database = urlsplit(database_url).path.lstrip("/")
+    with psycopg.connect(database_url) as connection:
+        connection.execute(
+            "CREATE TABLE bare (id bigserial PRIMARY KEY, s int, seq int, x float8, UNIQUE (s, seq))"
+        )
+        connection.commit()
+
+        def batch(k: int) -> None:
+            with connection.cursor() as cursor:
+                cursor.executemany(
+                    "INSERT INTO bare (s, seq, x) VALUES (%s, %s, %s)",
+                    [(1, 10 * k + i, 0.5) for i in range(MOVES_PER_BATCH)],
+                )
+            connection.commit()
+
+        for k in range(20):  # warm-up
+            batch(k)
+        started = _postgres_cpu_ns(database)
+        for k in range(20, 20 + rounds):
+            batch(k)
+        return (_postgres_cpu_ns(database) - started) / rounds / 1e6
+
+
 def _postgres_database(admin_url: str, name: str, *, drop: bool = False) -> str | None:
     import psycopg
 
@@ -271,6 +301,13 @@ def main(argv=None) -> int:
     if args.reference:
         trees[f"reference {args.reference}"] = _worktree(args.reference)
     results = []
+    floor = None
+    if "postgresql" in args.databases.split(","):
+        url = _postgres_database(args.postgres, "errp_bench_bare")
+        if url is not None:
+            floor = round(bare_transaction_cpu_ms(url), 2)
+            _postgres_database(args.postgres, "errp_bench_bare", drop=True)
+            logger.info("postgresql bare 10-row insert transaction: %.2f ms database CPU", floor)
     with contextlib.ExitStack() as stack:
         opened = {label: stack.enter_context(tree) for label, tree in trees.items()}
         for database in args.databases.split(","):
@@ -306,6 +343,7 @@ def main(argv=None) -> int:
         "application (config.asgi), no HTTP server; the reference is the same code path at "
         "another git revision, measured in the same run.",
         "results": results,
+        "postgresql_bare_transaction_db_cpu_ms": floor,
     }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(out, indent=2) + "\n")
