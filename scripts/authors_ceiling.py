@@ -15,7 +15,7 @@ oracle at p = 0.8. Is the rest of the gap label quality, or the agent and the co
 right (flip oracle, p = 1.0) the labels cannot be better, so what is left is the ceiling of
 the method on this agent.
 
-:data:`CEILING_EXPERIMENTS` (the grid's seeds 0-9, cap 1000, the default settings of every
+:func:`ceiling_experiments` (the grid's seeds 0-9, cap 1000, the default settings of every
 method, as in the grid):
 
 - ``full_access`` at p = 1.0: every step the agent takes is labelled, every label right;
@@ -28,6 +28,15 @@ the issue's note says so; otherwise label quality is (part of) the gap, and a be
 is the lever. Reported per condition beside the median: the first win, when 32 wins in a row
 first came (``streak``), the greedy check's wait after it, and the episodes lost between the
 first win and the streak (``losses``): the completion rule's floor is first win + 31 + wait.
+
+**Second part, the accuracy curve** (``--part accuracy``; fixed on 17 Dec 2026 after the first
+part had run, before this part ran): the first part found that perfect labels let the primary
+variant with coverage selection meet goal 2's speed (>= 2.25x with >= 80 % fewer queries than
+full access), where the grid's decoded labels (accuracy ~0.83) do not. Which label accuracy
+does goal 2 need? :func:`accuracy_curve_experiments`: primary_20 and primary_20_coverage from
+the flip oracle at p = 0.8, 0.85, 0.9, 0.95 (:data:`ACCURACY_CURVE`), the same seeds and cap.
+Decision rule: the lowest p at which primary_20_coverage's median is at most 127 / 2.25 = 56.4
+is the accuracy goal 2 needs (none: even 0.95 is not enough).
 """
 
 from __future__ import annotations
@@ -74,8 +83,27 @@ def ceiling_experiments():
     ]
 
 
-CEILING_EXPERIMENTS = ceiling_experiments
-"""The pre-registered list (a function so that ``--help`` needs no torch)."""
+ACCURACY_CURVE = (0.8, 0.85, 0.9, 0.95)
+"""Flip-oracle accuracies of the second part."""
+
+
+def accuracy_curve_experiments():
+    """primary_20 and primary_20_coverage at each accuracy of :data:`ACCURACY_CURVE`."""
+    import dataclasses
+
+    from rl.settings import FeedbackSettings
+
+    primary, coverage = ceiling_experiments()[1:]
+    out = []
+    for p in ACCURACY_CURVE:
+        fb = FeedbackSettings(kind="flip_oracle", accuracy=p)
+        for base, label in ((primary, "primary_20"), (coverage, "primary_20_coverage")):
+            out.append(dataclasses.replace(base, feedback=fb, name=f"{label}, p = {p:g}"))
+    return out
+
+
+PARTS = {"ceiling": ceiling_experiments, "accuracy": accuracy_curve_experiments}
+"""Part -> its pre-registered list (functions, so that ``--help`` needs no torch)."""
 
 
 def run_parts(result) -> list[dict]:
@@ -111,77 +139,109 @@ def _median(values) -> float | None:
     return float(np.median(values)) if values else None
 
 
-def report(results, wall: float | None) -> tuple[dict, str]:
-    """``ceiling.json``'s content and its Markdown table."""
-    goal = GRID_NO_FEEDBACK_MEDIAN / 3
-    rows, data = [], {"goal_median": goal, "wall_s": wall, "conditions": {}}
-    for res in results:
-        summary = res.summary()
-        parts = run_parts(res)
-        ce = summary["complete_episode"]
-        entry = {
-            "complete_episode": ce,
-            "completion_rate": summary["completion_rate"],
-            "queries": summary["queries"],
-            "median_first_win": _median(p["first_win"] for p in parts),
-            "median_streak": _median(p["streak"] for p in parts),
-            "median_check_wait": _median(p["check_wait"] for p in parts),
-            "median_losses_after_first_win": _median(p["losses_after_first_win"] for p in parts),
-            "runs": parts,
-        }
-        data["conditions"][res.settings.name] = entry
-        low = ce["median_low"]
-        rows.append(
-            f"| {res.settings.name} | {ce['median']:g} [{low:g}, {ce['median_high'] or '>cap'}] "
-            f"| {summary['n_completed']}/{summary['n_runs']} "
-            f"| {GRID_NO_FEEDBACK_MEDIAN / ce['median']:.2f}x "
-            f"| {entry['median_first_win']:g} | {entry['median_streak']:g} "
-            f"| {entry['median_check_wait']:g} | {entry['median_losses_after_first_win']:g} "
-            f"| {'yes' if low > goal else 'no'} |"
-        )
-    best = min(results, key=lambda r: r.summary()["complete_episode"]["median"])
-    best_low = best.summary()["complete_episode"]["median_low"]
-    data["goal_out_of_reach"] = bool(best_low > goal)
-    text = "\n".join(
-        [
-            "# The ceiling of issue 14's goal: perfect labels on the authors' protocol",
-            "",
-            f"`scripts/authors_ceiling.py` (its docstring holds the pre-registered question and "
-            f"decision rule). 10 seeds a condition, cap 1000, flip oracle p = 1.0. The 3x goal "
-            f"is a median of at most {GRID_NO_FEEDBACK_MEDIAN} / 3 = {goal:.1f} (the grid's "
-            f"no feedback). Wall time: {wall:.0f} s."
-            if wall
-            else "",
-            "",
-            "| condition | median complete episode [95 %] | completed | speed-up vs 127 "
-            "| first win | 32 wins in a row by | greedy check waits | episodes lost in between "
-            "| interval above the goal |",
-            "|---|---|---|---|---|---|---|---|---|",
-            *rows,
-            "",
-            f"Decision (the rule of the docstring): the best condition is `{best.settings.name}`, "
-            f"its interval's low end {best_low:g} is "
-            + (
-                f"above {goal:.1f}: **the 3x goal is out of reach for this agent and completion "
-                "rule whatever the labels.**"
-                if best_low > goal
-                else f"not above {goal:.1f}: label quality is (part of) the gap."
-            ),
-            "",
-        ]
+def _row(name: str, summary: dict, entry: dict, goal: float) -> str:
+    ce = summary["complete_episode"]
+    high = ce["median_high"]
+    return (
+        f"| {name} | {ce['median']:g} [{ce['median_low']:g}, "
+        f"{'> cap' if high is None else f'{high:g}'}] "
+        f"| {summary['n_completed']}/{summary['n_runs']} "
+        f"| {GRID_NO_FEEDBACK_MEDIAN / ce['median']:.2f}x | {summary['queries']['mean']:.0f} "
+        f"| {entry['median_first_win']:g} | {entry['median_streak']:g} "
+        f"| {entry['median_check_wait']:g} | {entry['median_losses_after_first_win']:g} "
+        f"| {'yes' if ce['median_low'] > goal else 'no'} |"
     )
-    return data, text
+
+
+def report(parts: dict[str, tuple[list, float | None]]) -> tuple[dict, str]:
+    """``ceiling.json``'s content and ``report.md``'s text, for the parts saved so far
+    (part -> its results and wall time)."""
+    goal3 = GRID_NO_FEEDBACK_MEDIAN / 3
+    goal2 = GRID_NO_FEEDBACK_MEDIAN / 2.25
+    data: dict = {"goal_3x_median": goal3, "goal_2_25x_median": goal2, "parts": {}}
+    header = [
+        "| condition | median complete episode [95 %] | completed | speed-up vs 127 | queries "
+        "| first win | 32 wins in a row by | greedy check waits | episodes lost in between "
+        "| interval above 42.3 |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    lines = [
+        "# The ceiling of issue 14's goals: better labels on the authors' protocol",
+        "",
+        "`scripts/authors_ceiling.py` (its docstring holds the pre-registered questions and "
+        "decision rules). 10 seeds a condition (0-9, the grid's), cap 1000, flip-oracle labels. "
+        f"Speed-ups against the grid's no-feedback median {GRID_NO_FEEDBACK_MEDIAN}: 3x is a "
+        f"median of at most {goal3:.1f}, 2.25x of at most {goal2:.1f}. Medians over runs "
+        "for the split columns.",
+        "",
+    ]
+    for part, (results, wall) in parts.items():
+        conditions = {}
+        rows = []
+        for res in results:
+            summary = res.summary()
+            runs = run_parts(res)
+            entry = {
+                "accuracy": res.settings.feedback.accuracy,
+                "complete_episode": summary["complete_episode"],
+                "completion_rate": summary["completion_rate"],
+                "queries": summary["queries"],
+                "median_first_win": _median(r["first_win"] for r in runs),
+                "median_streak": _median(r["streak"] for r in runs),
+                "median_check_wait": _median(r["check_wait"] for r in runs),
+                "median_losses_after_first_win": _median(r["losses_after_first_win"] for r in runs),
+                "runs": runs,
+            }
+            conditions[res.settings.name] = entry
+            rows.append(_row(res.settings.name, summary, entry, goal3))
+        medians = {name: e["complete_episode"]["median"] for name, e in conditions.items()}
+        if part == "ceiling":
+            best = min(medians, key=medians.get)
+            low = conditions[best]["complete_episode"]["median_low"]
+            decision = {"best": best, "goal_3x_out_of_reach": bool(low > goal3)}
+            verdict = f"the best condition is `{best}`, its interval's low end {low:g} is " + (
+                f"above {goal3:.1f}: **the 3x goal is out of reach for this agent and "
+                "completion rule whatever the labels.**"
+                if low > goal3
+                else f"not above {goal3:.1f}: label quality is (part of) the gap."
+            )
+            title = "## Perfect labels (p = 1.0)"
+        else:
+            enough = sorted(
+                e["accuracy"]
+                for name, e in conditions.items()
+                if "coverage" in name and e["complete_episode"]["median"] <= goal2
+            )
+            needed = enough[0] if enough else None
+            decision = {"accuracy_goal_2_needs": needed}
+            verdict = (
+                f"primary_20_coverage's median is at most {goal2:.1f} (2.25x) from p = "
+                f"{needed:g} on: **goal 2 needs labels of accuracy about {needed:g}.**"
+                if needed is not None
+                else f"primary_20_coverage's median is above {goal2:.1f} at every accuracy "
+                "up to 0.95: **goal 2 needs better than 0.95.**"
+            )
+            title = "## The accuracy curve (p = 0.8 to 0.95)"
+        data["parts"][part] = {"wall_s": wall, "conditions": conditions, **decision}
+        wall_text = f" Wall time {wall:.0f} s on the 2 cores." if wall else ""
+        lines += [title, "", *header, *rows, "", f"Decision: {verdict}{wall_text}", ""]
+    return data, "\n".join(lines)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(
         description=__doc__.splitlines()[0],
-        epilog="Conditions: full access, primary_20 and primary_20 with coverage selection, "
-        "flip oracle p = 1.0, seeds 0-9, cap 1000.",
+        epilog="Parts: ceiling (full access, primary_20 and primary_20_coverage at p = 1.0); "
+        "accuracy (primary_20 and primary_20_coverage at p = "
+        + ", ".join(f"{p:g}" for p in ACCURACY_CURVE)
+        + "). Seeds 0-9, cap 1000.",
     )
-    parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--from-json", default=None, help="saved runs.json to re-report")
+    parser.add_argument("--out", required=True, help="output folder (parts saved in it)")
+    parser.add_argument(
+        "--part", nargs="+", choices=list(PARTS), default=list(PARTS), help="parts to run"
+    )
     parser.add_argument("--workers", type=int, default=None, help="processes (default: CPUs)")
+    parser.add_argument("--report-only", action="store_true", help="re-report saved parts")
     args = parser.parse_args()
 
     import logging
@@ -192,18 +252,29 @@ def main() -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    if args.from_json:
-        saved = json.loads(Path(args.from_json).read_text())
-        results = [Result.from_dict(r) for r in saved["results"]]
-        wall = saved.get("wall_s")
-    else:
-        started = time.perf_counter()
-        results = run_sweep(CEILING_EXPERIMENTS(), args.workers, description="ceiling")
-        wall = time.perf_counter() - started
-        partial = out / "runs.json.partial"
-        partial.write_text(json.dumps({"wall_s": wall, "results": [r.to_dict() for r in results]}))
-        partial.replace(out / "runs.json")
-    data, text = report(results, wall)
+    if not args.report_only:
+        for part in args.part:
+            path = out / f"runs-{part}.json"
+            if path.exists():
+                logging.info("part %s already saved, not run again", part)
+                continue
+            started = time.perf_counter()
+            results = run_sweep(PARTS[part](), args.workers, description=part)
+            wall = time.perf_counter() - started
+            partial = path.with_suffix(".json.partial")
+            partial.write_text(
+                json.dumps({"wall_s": wall, "results": [r.to_dict() for r in results]})
+            )
+            partial.replace(path)  # saved whole or not at all
+    parts = {}
+    for part in PARTS:
+        path = out / f"runs-{part}.json"
+        if path.exists():
+            saved = json.loads(path.read_text())
+            parts[part] = ([Result.from_dict(r) for r in saved["results"]], saved.get("wall_s"))
+    if not parts:
+        raise SystemExit(f"{out}: no part saved yet (runs-<part>.json)")
+    data, text = report(parts)
     (out / "ceiling.json").write_text(json.dumps(data, indent=1))
     (out / "report.md").write_text(text)
     logging.info("wrote %s", out / "report.md")
