@@ -68,18 +68,27 @@ class LabelledTrajectories:
         One label per SAP (1 = ErrP), aligned with ``trajectories``.
     n_attempted : int
         MCTS trajectories played to find these (0 for a stored session's).
+    n_requested : int
+        K asked for when they were made (0: not recorded). Coverage selection stops early
+        when no trajectory adds a new pair, so it can hold fewer than K: it is then also the
+        choice for any larger K, which the labels cache needs to know.
     """
 
     trajectories: list[list[SAP]]
     labels: list[np.ndarray]
     n_attempted: int = 0
+    n_requested: int = 0
 
     def head(self, k: int) -> LabelledTrajectories:
         """The first ``k`` trajectories (MCTS generates them in order, so the first K of a
         larger set are exactly the set MCTS would have returned for K)."""
         if k > len(self.trajectories):
             raise ValueError(f"asked for {k} trajectories, have {len(self.trajectories)}")
-        return LabelledTrajectories(self.trajectories[:k], self.labels[:k], self.n_attempted)
+        # A strict prefix is the choice of exactly k; the whole set keeps what it was asked for.
+        requested = k if k < len(self.trajectories) else self.n_requested
+        return LabelledTrajectories(
+            self.trajectories[:k], self.labels[:k], self.n_attempted, requested
+        )
 
     @property
     def n_saps(self) -> int:
@@ -102,6 +111,7 @@ class LabelledTrajectories:
         return {
             "format": "errp-labelled-trajectories/v1",
             "n_attempted": self.n_attempted,
+            "n_requested": self.n_requested,
             "trajectories": [
                 [{"sap": s.to_dict(), "errp": int(y)} for s, y in zip(t, lab, strict=True)]
                 for t, lab in zip(self.trajectories, self.labels, strict=True)
@@ -114,7 +124,12 @@ class LabelledTrajectories:
         for traj in data["trajectories"]:
             trajectories.append([SAP.from_dict(item["sap"]) for item in traj])
             labels.append(np.array([int(item["errp"]) for item in traj], dtype=np.int64))
-        return cls(trajectories, labels, int(data.get("n_attempted", 0)))
+        return cls(
+            trajectories,
+            labels,
+            int(data.get("n_attempted", 0)),
+            int(data.get("n_requested", 0)),
+        )
 
 
 def cache_key(settings: Settings, seed: int) -> str:
@@ -166,8 +181,10 @@ def labelled_trajectories(
         path = cache_dir / f"labels-{cache_key(settings, seed)}.json"
         if path.exists():
             cached = LabelledTrajectories.from_dict(json.loads(path.read_text()))
-            if len(cached.trajectories) >= k:
-                result = cached.head(k)
+            if len(cached.trajectories) >= k or cached.n_requested >= k:
+                # Fewer than k, asked for k or more: a coverage choice that saturated, the
+                # same for every larger K (select_by_coverage).
+                result = cached.head(min(k, len(cached.trajectories)))
                 feedback.n_queries += result.n_saps
                 return result
 
@@ -207,7 +224,7 @@ def labelled_trajectories(
     for t in shown:
         labels.append(flat[start : start + len(t)])
         start += len(t)
-    result = LabelledTrajectories(shown, labels, mcts.n_attempted)
+    result = LabelledTrajectories(shown, labels, mcts.n_attempted, n_requested=k)
     if path is not None:
         _atomic_write(path, json.dumps(result.to_dict()))
     return result

@@ -146,6 +146,63 @@ def authors_shaping_experiments(
     return out
 
 
+LABEL_NOISE_ROUND = 0.2
+"""epsilon of the label-noise round (:func:`authors_label_noise_experiments`)."""
+
+
+def authors_label_noise_experiments(
+    seeds: Sequence[int] = AUTHORS_SHAPING_SEEDS,
+    subjects: Sequence[str] = AUTHORS_SHAPING_SUBJECTS,
+    max_episodes: int = AUTHORS_CAP,
+    oracle_accuracy: float = 0.8,
+) -> list[Settings]:
+    """The second pre-registered round of the authors' grid: the primary variant with J1's
+    label-noise model, epsilon = :data:`LABEL_NOISE_ROUND`.
+
+    Fixed on 17 Dec 2026, after the first round (the grid of
+    :func:`authors_shaping_experiments`) and the perfect-label diagnostic
+    (``scripts/authors_ceiling.py``) had run, and before any run of this round. Why: with
+    perfect labels primary_20_coverage completes at 48 [39, 54], with the decoders' labels
+    (accuracy ~0.83) at 67, so label errors cost the goals; J1 as printed reads every label as
+    the truth. epsilon = 0.2 is a round figure near the decoders' error measured in the
+    decoding stage (mean label accuracy 0.83), not a value tried on RL results.
+
+    The round: for every subject, primary_20_coverage (the headline of this round) and
+    primary_20, both with epsilon = 0.2, on the same labelled trajectories as the first round
+    (the same seeds, subjects and cap; the labels cache key ignores epsilon); and both from
+    the flip oracle at ``oracle_accuracy``. Everything else at its default, as in round 1.
+    Decision rule: goal 2 of issue 14 is met if the headline's median is at most the same
+    run's no-feedback median / 2.25 (its queries are coverage's, >= 80 % fewer than full
+    access's); goal 1 if at most / 3. Reported beside round 1's same-labels counterparts,
+    whatever they are.
+    """
+    shaping = ShapingSettings(label_noise=LABEL_NOISE_ROUND)
+    base = Settings(
+        protocol="authors",
+        seeds=tuple(seeds),
+        max_episodes=max_episodes,
+        method=PRIMARY_METHOD,
+        n_trajectories=20,
+        shaping=shaping,
+    )
+    coverage = dataclasses.replace(shaping, trajectory_selection="coverage")
+    observers = [(FeedbackSettings(kind="simulated_subject", subject=s), s) for s in subjects] + [
+        (
+            FeedbackSettings(kind="flip_oracle", accuracy=oracle_accuracy),
+            f"oracle p={oracle_accuracy}",
+        )
+    ]
+    out = []
+    for fb, who in observers:
+        out.append(
+            base.replace(
+                feedback=fb, shaping=coverage, name=f"{PRIMARY_METHOD} coverage noise {who}"
+            )
+        )
+        out.append(base.replace(feedback=fb, name=f"{PRIMARY_METHOD} noise {who}"))
+    return out
+
+
 @dataclass(frozen=True)
 class Plan:
     """What one reproduction runs."""
@@ -393,6 +450,7 @@ def _labels_worker(
         out.append(
             {
                 "subject": settings.feedback.label,
+                "selection": settings.shaping.trajectory_selection,
                 "seed": seed,
                 "n_saps": lt.n_saps,
                 "label_accuracy": lt.label_accuracy(),
@@ -407,20 +465,27 @@ def _labels_worker(
 def labels_stage(
     settings_list: Sequence[Settings], workers: int, show_progress: bool
 ) -> list[dict[str, Any]]:
-    """Label the MCTS trajectories of every (observer, seed) once, into the shared labels
-    folder (call it inside :func:`rl.labels.shared_labels`)."""
+    """Label the MCTS trajectories of every (observer, trajectory selection, seed) once, into
+    the shared labels folder (call it inside :func:`rl.labels.shared_labels`), so that the
+    runs only read them."""
     from rl.labels import cache_folder
 
     if cache_folder() is None:
         raise RuntimeError(
             "labels_stage writes into a shared labels folder: call it inside rl.labels.shared_labels"
         )
-    jobs: dict[tuple[str, int], Settings] = {}
+    jobs: dict[tuple[str, tuple, int], Settings] = {}
     for s in settings_list:
         if s.method in ("no_feedback", "full_access"):
             continue
+        # Coverage selection labels other trajectories than the first K: its own job.
+        selection = (
+            ("coverage", s.shaping.mcts_pool)
+            if s.shaping.trajectory_selection == "coverage"
+            else ("first",)
+        )
         for seed in s.seeds:
-            key = (json.dumps(s.feedback.to_dict(), sort_keys=True), seed)
+            key = (json.dumps(s.feedback.to_dict(), sort_keys=True), selection, seed)
             k_max = max(jobs[key].n_trajectories if key in jobs else 0, s.n_trajectories)
             jobs[key] = s.replace(seeds=(seed,), n_trajectories=k_max)
     if not jobs:

@@ -56,6 +56,8 @@ METHODS = (
     "advantage",
 )
 TRAJECTORY_METHODS = ("robust", "simple", "no_baseline", "no_beta", "advantage")
+SOFT_Q_METHODS = ("robust", "no_baseline", "no_beta", "advantage")
+"""The trajectory methods that fit Q_h to the labels as a soft-Q policy (J1)."""
 """Methods that query the observer only on the K MCTS trajectories given before training."""
 FEEDBACK_KINDS = ("none", "flip_oracle", "simulated_subject", "stored_session", "live")
 OBSERVATIONS = ("onehot", "onehot_joint", "normalised", "pixels")
@@ -386,6 +388,14 @@ class ShapingSettings:
     D_R; ``"anchored"`` (beyond the paper), J2 without self-loop transitions (s' = s, wall
     bumps) and t then shifted so that max V_B = 0 over the states seen (the terminal's
     potential is 0: no bootstrap there). See rl/README.md, "What limits robust shaping"."""
+    label_noise: float = 0.0
+    """epsilon, the share of labels the soft-Q fit (J1) assumes are flipped. 0 (the paper):
+    a label says exactly whether the action was wrong, so J1's log-likelihood of a positive
+    pair is ``log pi_h(a|s)``. epsilon > 0 (beyond the paper): a label is right with
+    probability 1 - epsilon, ``P(label correct) = (1 - epsilon) pi_h + epsilon (1 - pi_h)``,
+    the likelihood of a decoder that errs at that rate (a single label can then move Q_h
+    only so far). Only the methods that fit Q_h by J1 (robust, advantage, no_baseline,
+    no_beta) use it; in [0, 0.5)."""
     n_random_transitions: int = 2000
     """Size of D_R: reward-free transitions of a uniformly random policy from the start state
     (ten 200-step maze episodes), which give t(s) the state dynamics away from the labels."""
@@ -411,6 +421,8 @@ class ShapingSettings:
             raise ValueError("trajectory_selection must be 'first' or 'coverage'")
         if self.mcts_pool < 1:
             raise ValueError("mcts_pool must be >= 1")
+        if not 0.0 <= self.label_noise < 0.5:
+            raise ValueError(f"label_noise must be in [0, 0.5), got {self.label_noise}")
 
     def to_dict(self) -> dict[str, Any]:
         return _to_json(dataclasses.asdict(self))
@@ -482,6 +494,11 @@ class Settings:
             raise ValueError(f"observation must be one of {OBSERVATIONS}")
         if self.method != "no_feedback" and self.feedback.kind == "none":
             raise ValueError(f"method {self.method!r} needs an observer (feedback.kind != 'none')")
+        if self.shaping.label_noise and self.method not in SOFT_Q_METHODS:
+            raise ValueError(
+                f"shaping.label_noise is J1's label model (methods {', '.join(SOFT_Q_METHODS)}); "
+                f"method {self.method!r} fits none"
+            )
         if self.method in TRAJECTORY_METHODS and self.n_trajectories < 1:
             raise ValueError("n_trajectories must be >= 1")
         if self.max_episodes < 1 or self.success_window < 1:
@@ -498,7 +515,8 @@ class Settings:
     def label(self) -> str:
         """The method's name in results: ``no_feedback``, ``full_access``, ``robust_20``, ...,
         ``advantage_20_coverage`` (trajectories chosen by coverage), ``advantage_20_beta_replay``
-        (beta applied at replay time)."""
+        (beta applied at replay time), ``advantage_20_noise0.2`` (J1 assumes 20 % of the
+        labels flipped)."""
         if self.method in TRAJECTORY_METHODS:
             label = f"{self.method}_{self.n_trajectories}"
             if self.method in ("robust", "no_beta") and self.shaping.baseline_fit == "anchored":
@@ -507,6 +525,8 @@ class Settings:
                 label += "_coverage"
             if self.shaping.beta_at == "replay" and self.method != "no_beta":
                 label += "_beta_replay"
+            if self.shaping.label_noise and self.method in SOFT_Q_METHODS:
+                label += f"_noise{self.shaping.label_noise:g}"
             return label
         return self.method
 

@@ -27,7 +27,8 @@ Algorithm 2), before the agent learns:
    ``beta(e) = 3 exp(-e / 80)``, e the episode index (from 0).
 
 ``Q_h`` and ``t`` are MLPs with two 64-unit ReLU layers on the one-hot symbolic state.
-Ablations: **no-baseline** (``t = 0``), **no-beta** (``beta = 1``).
+Ablations: **no-baseline** (``t = 0``), **no-beta** (``beta = 1``). Beyond the paper, J1 can
+assume a share epsilon of the labels flipped (``label_noise``, :func:`soft_q_log_likelihood`).
 
 **Advantage** (:meth:`RobustModel.advantage_reward`, beyond the paper, the pre-registered
 primary variant :data:`rl.settings.PRIMARY_METHOD`): the same ``Q_h``, and
@@ -305,7 +306,11 @@ def _fit(
 
 
 def soft_q_log_likelihood(
-    q: torch.Tensor, actions: torch.Tensor, errp: torch.Tensor, alpha: float
+    q: torch.Tensor,
+    actions: torch.Tensor,
+    errp: torch.Tensor,
+    alpha: float,
+    label_noise: float = 0.0,
 ) -> torch.Tensor:
     """Per-pair log-likelihood of the labels under the soft-Q policy ``softmax(q / alpha)``.
 
@@ -316,11 +321,15 @@ def soft_q_log_likelihood(
     errp : Tensor of float, shape (N,)
         1 = ErrP (negative sample), 0 = positive.
     alpha : float
+    label_noise : float
+        epsilon, the share of labels assumed flipped (:attr:`ShapingSettings.label_noise`);
+        0, the paper's likelihood.
 
     Returns
     -------
     ll : Tensor, shape (N,)
-        ``(1 - errp) log pi(a|s) + errp log(1 - pi(a|s))``.
+        ``(1 - errp) log P(positive) + errp log P(ErrP)`` with ``P(positive) = pi(a|s)`` for
+        epsilon = 0 and ``(1 - epsilon) pi(a|s) + epsilon (1 - pi(a|s))`` otherwise.
     """
     logits = q / alpha
     log_z = torch.logsumexp(logits, dim=1)
@@ -328,6 +337,13 @@ def soft_q_log_likelihood(
     log_pi = chosen - log_z
     others = logits.scatter(1, actions[:, None], float("-inf"))
     log_not_pi = torch.logsumexp(others, dim=1) - log_z
+    if label_noise:
+        # Mixtures in log space: log((1 - e) x + e y) = logaddexp(log(1 - e) + log x, log e + log y).
+        keep, flip = math.log1p(-label_noise), math.log(label_noise)
+        log_pi, log_not_pi = (
+            torch.logaddexp(keep + log_pi, flip + log_not_pi),
+            torch.logaddexp(keep + log_not_pi, flip + log_pi),
+        )
     return (1.0 - errp) * log_pi + errp * log_not_pi
 
 
@@ -483,7 +499,8 @@ def fit_robust(
     w1 = torch.from_numpy((counts / counts.sum()).astype(np.float32))
 
     def j1() -> torch.Tensor:
-        return -(w1 * soft_q_log_likelihood(q_h(x), a, y, settings.alpha)).sum()
+        ll = soft_q_log_likelihood(q_h(x), a, y, settings.alpha, settings.label_noise)
+        return -(w1 * ll).sum()
 
     j1_losses = _fit(q_h, j1, settings)
     for p in q_h.parameters():

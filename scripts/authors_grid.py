@@ -30,12 +30,15 @@ STAGES = {
     "robust": ("robust",),
     "ablations": ("simple", "no_baseline", "no_beta"),
     "oracle": ("oracle",),
+    "label_noise": ("label_noise",),
 }
 """Stage -> the methods it runs. ``primary``: the headline comparison (no feedback, full
 access, the primary variant at K = 10 and 20 and with coverage selection); ``robust``:
 Algorithm 2 as printed at K = 10 and 20; ``ablations``: simple / no-baseline / no-beta at K = 20
 for the robustness subjects; ``oracle``: robust and the primary variant from the flip oracle
-at p = 0.8."""
+at p = 0.8. ``label_noise``: the second pre-registered round, added after the four stages
+above had run (:func:`rl.reproduce.authors_label_noise_experiments`, where its reason and
+decision rule are written), not part of the first round."""
 
 
 def stage_experiments(stage: str):
@@ -61,6 +64,12 @@ def stage_experiments(stage: str):
         name="authors no feedback",
     )
     methods = STAGES[stage]
+    if stage == "label_noise":
+        from rl.reproduce import authors_label_noise_experiments
+
+        return authors_label_noise_experiments(
+            seeds=seeds, subjects=plan.subjects, max_episodes=plan.max_episodes
+        )
     if stage == "oracle":
         return [s for s in grid if s.feedback.kind == "flip_oracle"]
     chosen = [s for s in grid if s.method in methods and s.feedback.kind != "flip_oracle"]

@@ -71,6 +71,22 @@ def test_labels_stage_fills_the_shared_cache(tiny, tmp_path):
     assert len(list(tmp_path.glob("labels-*.json"))) == 2
 
 
+def test_labels_stage_labels_coverage_selection_too(tiny, tmp_path):
+    """Coverage selection shows other trajectories than the first K: the stage labels them
+    as well, so no run has to."""
+    from rl.labels import cache_key, shared_labels
+    from rl.settings import ShapingSettings
+
+    fb = FeedbackSettings(kind="flip_oracle", accuracy=0.8)
+    first = tiny(method="advantage", n_trajectories=3, feedback=fb, seeds=(0,))
+    coverage = first.replace(shaping=ShapingSettings(trajectory_selection="coverage", mcts_pool=10))
+    with shared_labels(tmp_path):
+        done = labels_stage([first, coverage], workers=1, show_progress=False)
+    assert sorted(d["selection"] for d in done) == ["coverage", "first"]
+    for s in (first, coverage):
+        assert (tmp_path / f"labels-{cache_key(s, 0)}.json").exists()
+
+
 def _fake(settings, completes, queries):
     runs = []
     for seed, (ce, q) in enumerate(zip(completes, queries, strict=True)):

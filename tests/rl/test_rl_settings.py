@@ -25,6 +25,12 @@ def test_round_trip_through_json():
     assert Settings.from_json(settings.to_json()) == settings
 
 
+@pytest.mark.parametrize("noise", [-0.1, 0.5, 0.7])
+def test_label_noise_outside_0_to_half_is_refused(noise):
+    with pytest.raises(ValueError, match="label_noise"):
+        ShapingSettings(label_noise=noise)
+
+
 def test_unknown_fields_are_refused():
     with pytest.raises(ValueError, match="unknown"):
         Settings.from_dict({"gamee": "maze"})
@@ -41,6 +47,12 @@ def test_unknown_fields_are_refused():
         {"seeds": ()},
         {"seeds": (1, 1)},
         {"observation": "audio"},
+        # J1's label model on a method that fits no Q_h
+        {
+            "method": "simple",
+            "feedback": FeedbackSettings(kind="flip_oracle"),
+            "shaping": ShapingSettings(label_noise=0.2),
+        },
     ],
 )
 def test_invalid_settings(kwargs):
@@ -53,6 +65,11 @@ def test_labels():
     assert Settings().label == "no_feedback"
     assert Settings(method="full_access", feedback=oracle).label == "full_access"
     assert Settings(method="no_beta", feedback=oracle, n_trajectories=20).label == "no_beta_20"
+    noisy = ShapingSettings(label_noise=0.2)
+    assert (
+        Settings(method="advantage", feedback=oracle, shaping=noisy).label
+        == "advantage_20_noise0.2"
+    )
     assert oracle.label == "oracle_p0.90"
     assert FeedbackSettings(kind="simulated_subject", subject="S03").label == "S03"
 

@@ -41,6 +41,46 @@ def test_soft_q_log_likelihood_is_the_log_of_the_papers_likelihood():
     ).all()
 
 
+def test_label_noise_is_the_likelihood_of_labels_flipped_at_that_rate():
+    q = torch.tensor([[1.0, 2.0, 0.5], [0.0, -1.0, 3.0]])
+    actions = torch.tensor([1, 0])
+    errp = torch.tensor([0.0, 1.0])
+    eps = 0.2
+    ll = soft_q_log_likelihood(q, actions, errp, 0.7, label_noise=eps)
+    pi = torch.softmax(q / 0.7, dim=1)
+    p_positive = (1 - eps) * pi[0, 1] + eps * (1 - pi[0, 1])
+    p_errp = (1 - eps) * (1 - pi[1, 0]) + eps * pi[1, 0]
+    torch.testing.assert_close(ll, torch.log(torch.stack([p_positive, p_errp])))
+    # One label can no longer be certain: its likelihood is bounded by 1 - epsilon, so a
+    # pair the model is sure of gains (almost) nothing by being surer.
+    sure = torch.tensor([[30.0, 0.0]])
+    bounded = soft_q_log_likelihood(sure, torch.tensor([0]), torch.tensor([0.0]), 1.0, eps)
+    torch.testing.assert_close(bounded, torch.log(torch.tensor([1 - eps])), atol=1e-6, rtol=0)
+    # And a label that contradicts a confident model costs at most log(epsilon), not -30.
+    wrong = soft_q_log_likelihood(sure, torch.tensor([0]), torch.tensor([1.0]), 1.0, eps)
+    assert float(wrong) >= math.log(eps) - 1e-6
+
+
+def test_label_noise_reads_a_lone_contradicting_label_as_a_flip():
+    """Action 0 of one state labelled correct three times and ErrP once: the paper's
+    likelihood fits pi(0) = 3/4, the share of positive labels; assuming 30 % of labels
+    flipped, the one ErrP is explained as a flip and pi(0) goes to ~1."""
+    actions = torch.tensor([0, 0, 0, 0, 1])
+    errp = torch.tensor([0.0, 0.0, 0.0, 1.0, 1.0])
+    fitted = {}
+    for eps in (0.0, 0.3):
+        q = torch.zeros(1, 2, requires_grad=True)
+        opt = torch.optim.Adam([q], lr=0.05)
+        for _ in range(2000):
+            loss = -soft_q_log_likelihood(q.expand(5, 2), actions, errp, 1.0, eps).sum()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        fitted[eps] = float(torch.softmax(q, dim=1)[0, 0])
+    assert fitted[0.0] == pytest.approx(0.8, abs=0.02)  # 4 of 5 labels favour action 0
+    assert fitted[0.3] > 0.97
+
+
 def test_beta_schedule():
     s = ShapingSettings()
     assert beta(0, s) == pytest.approx(3.0)
@@ -222,6 +262,44 @@ def test_coverage_selection_shows_fewer_pairs_than_the_first_k(tiny):
     pairs = lambda data: {(s.state, s.action) for t in data.trajectories for s in t}  # noqa: E731
     assert len(b.trajectories) <= 5 and b.n_saps <= a.n_saps
     assert len(pairs(b)) / b.n_saps >= len(pairs(a)) / a.n_saps
+
+
+def test_a_saturated_coverage_choice_is_read_back_from_the_cache(tiny, tmp_path, monkeypatch):
+    """Coverage selection can stop before K; the cache must still answer K (and any K' <= K
+    asked since) without playing MCTS and asking the observer again."""
+    from rl.experiment import seed_streams
+    from rl.settings import ShapingSettings
+
+    fb = FeedbackSettings(kind="flip_oracle", accuracy=0.8)
+    coverage = tiny(
+        method="advantage",
+        n_trajectories=50,
+        feedback=fb,
+        shaping=ShapingSettings(trajectory_selection="coverage", mcts_pool=50),
+    )
+    with shared_labels(tmp_path):
+        made = labelled_trajectories(
+            coverage, 0, FlipOracle(0.8, np.random.default_rng(0)), seed_streams(0)["labels"]
+        )
+        assert len(made.trajectories) < 50  # saturated on the tiny maze
+        import games.mcts
+
+        def no_mcts(*args, **kwargs):
+            raise AssertionError("MCTS played again: the cache missed")
+
+        monkeypatch.setattr(games.mcts, "generate_trajectories", no_mcts)
+        for k in (50, 40):
+            oracle = FlipOracle(0.8, np.random.default_rng(0))
+            again = labelled_trajectories(
+                coverage.replace(n_trajectories=k), 0, oracle, seed_streams(0)["labels"]
+            )
+            assert again.trajectories == made.trajectories
+            assert oracle.n_queries == made.n_saps  # still counted as queries
+        fewer = labelled_trajectories(
+            coverage.replace(n_trajectories=1), 0, FlipOracle(0.8, np.random.default_rng(0)),
+            seed_streams(0)["labels"],
+        )  # fmt: skip
+        assert fewer.trajectories == made.trajectories[:1]
 
 
 def test_anchored_baseline_skips_self_loops_and_puts_the_best_state_at_zero(tiny):
