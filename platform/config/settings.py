@@ -30,6 +30,8 @@ ERRP_S3_ENDPOINT_URL e.g. ``http://127.0.0.1:9000`` for MinIO / Ceph / Garage (`
                     unset: Amazon S3.
 ERRP_S3_REGION      region name (``AWS_S3_REGION_NAME`` / ``AWS_DEFAULT_REGION``).
 ERRP_S3_PREFIX      key prefix inside the bucket (default ``errp-lab``).
+ERRP_MEDIA_CACHE_MB with ``s3``: local disk kept for downloads of the sessions the session page
+                    shows (default 4096; ``var/media-cache``, least recently used trimmed).
 AWS_ACCESS_KEY_ID, AWS_SECRET_ACCESS_KEY (and AWS_SESSION_TOKEN, AWS_PROFILE ...) are read by
                     boto3 itself, never copied into the settings.
 """
@@ -245,6 +247,9 @@ elif MEDIA_STORAGE != "filesystem":
 FILE_UPLOAD_TEMP_DIR = VAR_DIR / "tmp"  # on the same disk as MEDIA_ROOT: uploads move, not copy
 FILE_UPLOAD_TEMP_DIR.mkdir(exist_ok=True)
 RECORDINGS_MAX_UPLOAD_BYTES = int(os.environ.get("ERRP_MAX_UPLOAD_MB", "2048")) * 1024**2
+# On a remote storage, downloads of sessions the session page reads again (core.media).
+MEDIA_CACHE_DIR = VAR_DIR / "media-cache"
+MEDIA_CACHE_BYTES = int(os.environ.get("ERRP_MEDIA_CACHE_MB", "4096")) * 1024**2
 
 
 def _line_freq(value: str) -> float | None:

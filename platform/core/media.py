@@ -10,15 +10,20 @@ bucket without code changes. What stays on local disk, by design, whatever the s
   ``FILE_UPLOAD_TEMP_DIR``, then each file is saved to the storage;
 - files a job writes while it runs (a local folder; saved to the storage when it succeeds);
 - a stored file that a reader needs as a path (:func:`local_copy`: the file itself on a
-  filesystem, a temporary download otherwise).
+  filesystem, a temporary download otherwise; :func:`kept_local_copy` for files read again
+  and again, whose downloads are kept in ``MEDIA_CACHE_DIR``, trimmed to
+  ``MEDIA_CACHE_BYTES``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import logging
+import os
 import shutil
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -62,6 +67,75 @@ def local_copy(name: str, storage: Storage | None = None) -> Iterator[Path]:
         yield target
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+KEPT_COPY_MIN_AGE_S = 120
+"""A kept download used this recently is never trimmed: another web process may be reading it
+(the session page reads its file in several passes)."""
+
+
+@contextlib.contextmanager
+def kept_local_copy(name: str, version: str, storage: Storage | None = None) -> Iterator[Path]:
+    """A local path of the stored file ``name`` for a reader that comes back to it (the
+    session page reads 10 s of its recording per page view).
+
+    The stored file itself on a filesystem storage. Otherwise the download is kept in
+    ``settings.MEDIA_CACHE_DIR`` (shared by the web processes of a host), named by a hash of
+    ``name`` and ``version`` (e.g. the content hash: a replaced file is never served from an
+    old copy), so the next view reads the local copy instead of downloading the file again;
+    the folder is then trimmed to ``settings.MEDIA_CACHE_BYTES``, least recently used first,
+    sparing copies used in the last :data:`KEPT_COPY_MIN_AGE_S` seconds.
+    """
+    storage = storage or default_storage
+    if is_local(storage):
+        yield Path(storage.path(name))
+        return
+    folder = Path(settings.MEDIA_CACHE_DIR)
+    folder.mkdir(parents=True, exist_ok=True)
+    key = hashlib.sha256(f"{name}\0{version}".encode()).hexdigest()[:32]
+    target = folder / f"{key}{Path(name).suffix}"
+    if target.exists():
+        os.utime(target)  # recently used: trimmed last
+    else:
+        fd, partial = tempfile.mkstemp(dir=folder, prefix=".download-", suffix=".part")
+        try:
+            with os.fdopen(fd, "wb") as out, storage.open(name, "rb") as source:
+                shutil.copyfileobj(source, out, 1024 * 1024)
+            os.replace(partial, target)  # whole or not at all, whoever reads it
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(partial)
+            raise
+        trim_kept_copies(folder, int(settings.MEDIA_CACHE_BYTES), spare=target)
+    yield target
+
+
+def trim_kept_copies(folder: Path, max_bytes: int, spare: Path | None = None) -> list[Path]:
+    """Delete the least recently used kept copies until ``folder`` holds at most
+    ``max_bytes`` (``spare`` and copies used in the last :data:`KEPT_COPY_MIN_AGE_S` seconds
+    stay, so the folder can briefly hold more); the deleted paths."""
+    now = time.time()
+    copies = []
+    for path in folder.iterdir():
+        if path.name.startswith(".") or not path.is_file():
+            continue  # a download in progress
+        with contextlib.suppress(FileNotFoundError):  # trimmed by another process meanwhile
+            stat = path.stat()
+            copies.append((stat.st_mtime, stat.st_size, path))
+    total = sum(size for _, size, _ in copies)
+    deleted = []
+    for mtime, size, path in sorted(copies, key=lambda c: c[0]):
+        if total <= max_bytes:
+            break
+        if path == spare or now - mtime < KEPT_COPY_MIN_AGE_S:
+            continue
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+            deleted.append(path)
+        total -= size
+    if deleted:
+        logger.info("media cache: removed %d kept copies from %s", len(deleted), folder)
+    return deleted
 
 
 def store_folder(local_dir: Path, prefix: str, storage: Storage | None = None) -> list[str]:

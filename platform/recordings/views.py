@@ -76,7 +76,8 @@ def _summary_views(recording: Recording, raw, channel: str | None) -> dict:
 
 
 def _session_views(recording: Recording, channel: str | None, start_s: float) -> dict:
-    """The session page's views computed from the stored recording (a download on S3).
+    """The session page's views computed from the stored recording (on S3 a download kept for
+    the next views, :func:`core.media.kept_local_copy`).
 
     The file is opened without loading it: the raw page reads its 10 s, the averages read
     their channels, the spectrum a few channels at a time, and what covers the whole
@@ -86,7 +87,7 @@ def _session_views(recording: Recording, channel: str | None, start_s: float) ->
     from core import media
     from recordings import analysis
 
-    with media.local_copy(recording.normalised.name) as path:
+    with media.kept_local_copy(recording.normalised.name, recording.sha256) as path:
         raw = mne.io.read_raw_fif(path, preload=False, verbose="error")
         summary = _summary_views(recording, raw, channel)
         window = analysis.raw_window(raw, start_s)

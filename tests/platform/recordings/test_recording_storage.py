@@ -28,12 +28,23 @@ class FailingStorage(InMemoryStorage):
 
 
 @pytest.fixture
-def remote_storage(settings):
+def remote_storage(settings, tmp_path):
     settings.STORAGES = {
         **settings.STORAGES,
         "default": {"BACKEND": "django.core.files.storage.InMemoryStorage"},
     }
+    settings.MEDIA_CACHE_DIR = tmp_path / "media-cache"
     return default_storage
+
+
+class CountingStorage(InMemoryStorage):
+    """Counts the files opened for reading, as the bill of a bucket would."""
+
+    opened: list[str] = []
+
+    def _open(self, name, mode="rb"):
+        CountingStorage.opened.append(name)
+        return super()._open(name, mode)
 
 
 def _stored_files(storage, folder: str) -> list[str]:
@@ -110,3 +121,48 @@ def test_the_filesystem_storage_still_stores_by_rename(maze_fif, media_root):
     stored = media_root / recording.original.name
     assert stored.read_bytes() == maze_fif.read_bytes()
     assert not any((media_root / "recordings" / ".staging").iterdir())
+
+
+def test_the_session_page_downloads_a_remote_session_once(
+    settings, tmp_path, maze_fif, admin_client
+):
+    """Paging through a session on S3 reads the kept local copy, not the bucket, each time."""
+    settings.STORAGES = {
+        **settings.STORAGES,
+        "default": {"BACKEND": f"{__name__}.CountingStorage"},
+    }
+    settings.MEDIA_CACHE_DIR = tmp_path / "media-cache"
+    upload = SimpleUploadedFile(maze_fif.name, maze_fif.read_bytes())
+    recording = recording_upload(upload=upload, subject_code="S01", game="maze")
+    CountingStorage.opened = []
+    for page in ("", "?t=10", "?t=20", "?channel=Cz"):
+        response = admin_client.get(f"/recordings/{recording.pk}/{page}")
+        assert response.status_code == 200
+        assert b"unreadable" not in response.content
+    assert CountingStorage.opened == [recording.normalised.name]
+    (kept,) = (tmp_path / "media-cache").iterdir()
+    assert kept.suffix == ".fif" and kept.stat().st_size == default_storage.size(
+        recording.normalised.name
+    )
+
+
+def test_kept_copies_are_trimmed_least_recently_used_first(tmp_path):
+    import os
+    import time
+
+    from core import media
+
+    now = time.time()
+    ages = {"old.fif": 3600, "middle.fif": 1800, "recent.fif": 600, "in-use.fif": 5}
+    for name, age in ages.items():
+        path = tmp_path / name
+        path.write_bytes(b"x" * 100)
+        os.utime(path, (now - age, now - age))
+    (tmp_path / ".download-abc.part").write_bytes(b"x" * 1000)  # another process downloading
+    deleted = media.trim_kept_copies(tmp_path, max_bytes=250)
+    assert sorted(p.name for p in deleted) == ["middle.fif", "old.fif"]
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == [".download-abc.part", "in-use.fif", "recent.fif"]
+    # A copy in use is spared even when the folder stays over its size.
+    assert media.trim_kept_copies(tmp_path, max_bytes=0) == [tmp_path / "recent.fif"]
+    assert (tmp_path / "in-use.fif").exists()
