@@ -178,12 +178,7 @@ def authors_label_noise_experiments(
     """
     shaping = ShapingSettings(label_noise=LABEL_NOISE_ROUND)
     base = Settings(
-        protocol="authors",
-        seeds=tuple(seeds),
-        max_episodes=max_episodes,
-        method=PRIMARY_METHOD,
-        n_trajectories=20,
-        shaping=shaping,
+        protocol="authors", seeds=tuple(seeds), max_episodes=max_episodes, n_trajectories=20
     )
     coverage = dataclasses.replace(shaping, trajectory_selection="coverage")
     observers = [(FeedbackSettings(kind="simulated_subject", subject=s), s) for s in subjects] + [
@@ -194,12 +189,15 @@ def authors_label_noise_experiments(
     ]
     out = []
     for fb, who in observers:
-        out.append(
-            base.replace(
-                feedback=fb, shaping=coverage, name=f"{PRIMARY_METHOD} coverage noise {who}"
+        for chosen, label in ((coverage, "coverage noise"), (shaping, "noise")):
+            out.append(
+                base.replace(
+                    method=PRIMARY_METHOD,
+                    feedback=fb,
+                    shaping=chosen,
+                    name=f"{PRIMARY_METHOD} {label} {who}",
+                )
             )
-        )
-        out.append(base.replace(feedback=fb, name=f"{PRIMARY_METHOD} noise {who}"))
     return out
 
 

@@ -172,6 +172,39 @@ def test_authors_plans_are_the_pre_registered_grids():
         plan_for("mine", quick=True)
 
 
+def test_the_label_noise_round_is_the_primary_variant_with_epsilon_on_round_1s_labels():
+    from rl.labels import cache_key
+    from rl.reproduce import (
+        AUTHORS_FULL_PLAN,
+        LABEL_NOISE_ROUND,
+        authors_label_noise_experiments,
+        experiments,
+    )
+
+    round2 = authors_label_noise_experiments()
+    assert {s.label for s in round2} == {
+        f"advantage_20_noise{LABEL_NOISE_ROUND:g}",
+        f"advantage_20_coverage_noise{LABEL_NOISE_ROUND:g}",
+    }
+    assert {s.feedback.label for s in round2} == {"S01", "S02", "S03", "S04", "S05", "oracle_p0.80"}
+    assert all(s.seeds == tuple(range(10)) and s.max_episodes == 1000 for s in round2)
+    # The same labelled trajectories as round 1's primary variant: epsilon is not in the key.
+    round1 = {
+        (s.shaping.trajectory_selection, s.feedback.label): s
+        for s in experiments(AUTHORS_FULL_PLAN)
+        if s.method == "advantage" and s.n_trajectories == 20
+    }
+    twins = 0
+    for s in round2:
+        twin = round1.get((s.shaping.trajectory_selection, s.feedback.label))
+        if twin is None:  # round 1 had no coverage selection from the oracle
+            continue
+        twins += 1
+        assert cache_key(s, 3) == cache_key(twin, 3)
+        assert s.replace(shaping=twin.shaping, name=twin.name) == twin
+    assert twins == 11
+
+
 def test_report_of_the_authors_protocol_has_medians_primary_and_their_runs(tmp_path):
     from rl.reproduce import AUTHORS_QUICK_PLAN
 
