@@ -4,7 +4,7 @@
     .venv/bin/python scripts/authors_grid.py --out DIR --stages primary robust  # some
     .venv/bin/python scripts/authors_grid.py --out DIR --report-only            # re-report
 
-The grid is :data:`rl.reproduce.AUTHORS_FULL_PLAN`'s shaping part (seeds 0-9 x S01-S05,
+The grid (its first round) is :data:`rl.reproduce.AUTHORS_FULL_PLAN`'s shaping part (seeds 0-9 x S01-S05,
 K = 10 and 20, cap 1000), the experiments of :func:`rl.reproduce.authors_shaping_experiments`
 plus no feedback on the same seeds. It costs several CPU hours on 2 cores, mostly the
 Algorithm 2 runs that never complete and train to the cap, so it runs in the stages of
@@ -12,6 +12,8 @@ Algorithm 2 runs that never complete and train to the cap, so it runs in the sta
 finished stage in ``DIR/runs-<stage>.json``. A stage already saved is not run again; the report
 (``report.md``, ``results.json``, figures, through :func:`rl.report.write_report`) covers every
 stage saved so far, and says which stages are missing. Nothing in a stage depends on another.
+The stage ``label_noise`` is the second round, pre-registered after the first had run
+(:func:`rl.reproduce.authors_label_noise_experiments`).
 """
 
 from __future__ import annotations
@@ -157,7 +159,10 @@ def report(out: Path) -> Path:
     note = (
         f"Pre-registered grid of the authors' protocol (`scripts/authors_grid.py`). Stages run: "
         f"{', '.join(walls) or 'none'}; not run: {', '.join(missing) or 'none'} "
-        f"(each stage's methods: {'; '.join(f'{k}: {chr(44).join(v)}' for k, v in STAGES.items())}).\n\n"
+        f"(each stage's methods: {'; '.join(f'{k}: {chr(44).join(v)}' for k, v in STAGES.items())}). "
+        "The stage label_noise is a second pre-registered round, fixed after the other four "
+        "had run (`rl.reproduce.authors_label_noise_experiments`: the primary variant with "
+        "J1's label-noise model, epsilon = 0.2, on the same labels); rows `*_noise0.2`.\n\n"
     )
     title, _, rest = text.partition("\n\n")
     report_md.write_text(f"{title}\n\n{note}{rest}")
