@@ -56,9 +56,9 @@ METHODS = (
     "advantage",
 )
 TRAJECTORY_METHODS = ("robust", "simple", "no_baseline", "no_beta", "advantage")
+"""Methods that query the observer only on the K MCTS trajectories given before training."""
 SOFT_Q_METHODS = ("robust", "no_baseline", "no_beta", "advantage")
 """The trajectory methods that fit Q_h to the labels as a soft-Q policy (J1)."""
-"""Methods that query the observer only on the K MCTS trajectories given before training."""
 FEEDBACK_KINDS = ("none", "flip_oracle", "simulated_subject", "stored_session", "live")
 OBSERVATIONS = ("onehot", "onehot_joint", "normalised", "pixels")
 PROTOCOLS = ("errp-lab", "authors")
@@ -393,9 +393,9 @@ class ShapingSettings:
     a label says exactly whether the action was wrong, so J1's log-likelihood of a positive
     pair is ``log pi_h(a|s)``. epsilon > 0 (beyond the paper): a label is right with
     probability 1 - epsilon, ``P(label correct) = (1 - epsilon) pi_h + epsilon (1 - pi_h)``,
-    the likelihood of a decoder that errs at that rate (a single label can then move Q_h
-    only so far). Only the methods that fit Q_h by J1 (robust, advantage, no_baseline,
-    no_beta) use it; in [0, 0.5)."""
+    the likelihood of a decoder that errs at that rate: a lone label that contradicts the
+    others of its pair is explained as a flip rather than fitted. Only the methods that fit
+    Q_h by J1 (robust, advantage, no_baseline, no_beta) use it; in [0, 0.5)."""
     n_random_transitions: int = 2000
     """Size of D_R: reward-free transitions of a uniformly random policy from the start state
     (ten 200-step maze episodes), which give t(s) the state dynamics away from the labels."""
