@@ -79,8 +79,8 @@ def add_rl_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPa
     parser.add_argument(
         "--method",
         default="no_feedback",
-        help="no_feedback | full_access | robust | simple | no_baseline | no_beta "
-        "(comma-separated for several)",
+        help="no_feedback | full_access | robust | simple | no_baseline | no_beta | advantage "
+        "(the pre-registered primary variant; comma-separated for several)",
     )
     parser.add_argument(
         "--feedback",
@@ -94,6 +94,27 @@ def add_rl_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPa
     parser.add_argument("--subject", default="S01", help="simulated subject id(s), comma list")
     parser.add_argument("--session", default=None, help="decoded-labels JSON of a stored session")
     parser.add_argument("--trajectories", type=int, default=20, help="K MCTS trajectories")
+    parser.add_argument(
+        "--selection",
+        default="first",
+        choices=("first", "coverage"),
+        help="trajectory methods: the first K won MCTS trajectories (the paper) or those that "
+        "add the most new state-action pairs per pair shown (fewer queries)",
+    )
+    parser.add_argument(
+        "--label-noise",
+        type=float,
+        default=0.0,
+        metavar="EPS",
+        help="robust, advantage, no_baseline, no_beta: the share of labels J1 assumes flipped "
+        "(0, the paper: every label is the truth)",
+    )
+    parser.add_argument(
+        "--beta-at",
+        default="step",
+        choices=("step", "replay"),
+        help="when beta(e) weighs the auxiliary reward: as stored (the paper) or as replayed",
+    )
     parser.add_argument("--seeds", type=int, default=10, help="number of seeds (0..N-1)")
     parser.add_argument("--seed-list", default=None, help="explicit seeds, e.g. 3,7,11")
     parser.add_argument("--max-episodes", type=int, default=None, help="episode cap per run")
@@ -113,7 +134,7 @@ def add_rl_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentPa
 
 def build_settings(args: argparse.Namespace) -> list:
     """The experiments an ``errp rl`` command line asks for."""
-    from rl.settings import FeedbackSettings, Settings
+    from rl.settings import SOFT_Q_METHODS, FeedbackSettings, Settings, ShapingSettings
 
     if args.settings:
         return [Settings.from_json(Path(args.settings).read_text())]
@@ -150,6 +171,13 @@ def build_settings(args: argparse.Namespace) -> list:
             }
             if args.max_episodes:
                 kwargs["max_episodes"] = args.max_episodes
+            kwargs["shaping"] = ShapingSettings(
+                trajectory_selection=args.selection,
+                beta_at=args.beta_at,
+                # J1's label model: only for the methods that fit one (the sweep's others
+                # keep the paper's settings, and their result names say so).
+                label_noise=args.label_noise if method in SOFT_Q_METHODS else 0.0,
+            )
             out.append(Settings(**kwargs))
     return out
 

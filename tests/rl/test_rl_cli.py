@@ -7,6 +7,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from errp.cli import build_parser
 from rl.cli import build_settings
 
@@ -24,6 +26,22 @@ def test_help_lists_rl_and_reproduce_without_importing_torch():
     assert out.stdout.strip() == "False"
     text = build_parser().format_help()
     assert "rl" in text and "reproduce" in text
+
+
+def test_shaping_options_reach_the_methods_they_apply_to():
+    settings = build_settings(
+        _args(
+            "--method", "full_access,advantage", "--feedback", "oracle",
+            "--selection", "coverage", "--label-noise", "0.2", "--beta-at", "replay",
+        )
+    )  # fmt: skip
+    assert [s.label for s in settings] == [
+        "full_access",
+        "advantage_20_coverage_beta_replay_noise0.2",
+    ]
+    assert settings[0].shaping.label_noise == 0.0  # full access fits no J1
+    with pytest.raises(ValueError, match="label_noise"):
+        build_settings(_args("--method", "advantage", "--label-noise", "0.7"))
 
 
 def test_build_settings_sweeps_over_the_product():
