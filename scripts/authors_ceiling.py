@@ -1,7 +1,11 @@
 """How fast can the authors' agent complete with perfect labels? The ceiling of issue 14's goal.
 
-    .venv/bin/python scripts/authors_ceiling.py --out rl/results/authors-ceiling
-    .venv/bin/python scripts/authors_ceiling.py --out DIR --from-json DIR/runs.json  # re-report
+    .venv/bin/python scripts/authors_ceiling.py --out rl/results/authors-ceiling   # both parts
+    .venv/bin/python scripts/authors_ceiling.py --out DIR --part accuracy          # one part
+    .venv/bin/python scripts/authors_ceiling.py --out DIR --report-only            # re-report
+
+Each part is saved as ``DIR/runs-<part>.json`` and not run again; the report (``report.md``,
+``ceiling.json``) covers the parts saved.
 
 A diagnostic, not a method and not part of the pre-registered grid (``authors_grid.py``).
 Fixed on 17 Dec 2026 after the grid had run and before this script first ran; nothing in it
@@ -53,7 +57,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 GRID_NO_FEEDBACK_MEDIAN = 127
-"""The grid's no-feedback median (``rl/results/authors-grid``), the 3x goal's reference."""
+"""The grid's no-feedback median when these rules were fixed (the first run of its primary
+stage), the goals' reference the rules name; the stage's rerun on shared labels gave 133."""
 
 
 def ceiling_experiments():
