@@ -463,27 +463,24 @@ def _labels_worker(
 def labels_stage(
     settings_list: Sequence[Settings], workers: int, show_progress: bool
 ) -> list[dict[str, Any]]:
-    """Label the MCTS trajectories of every (observer, trajectory selection, seed) once, into
-    the shared labels folder (call it inside :func:`rl.labels.shared_labels`), so that the
-    runs only read them."""
-    from rl.labels import cache_folder
+    """Label the MCTS trajectories of every entry of the labels cache the runs will read
+    (:func:`rl.labels.cache_key`: observer, seed, trajectory selection, ...) once, into the
+    shared labels folder (call it inside :func:`rl.labels.shared_labels`), so that the runs
+    only read them."""
+    from rl.labels import cache_folder, cache_key
 
     if cache_folder() is None:
         raise RuntimeError(
             "labels_stage writes into a shared labels folder: call it inside rl.labels.shared_labels"
         )
-    jobs: dict[tuple[str, tuple, int], Settings] = {}
+    jobs: dict[tuple[str, str], Settings] = {}
     for s in settings_list:
         if s.method in ("no_feedback", "full_access"):
             continue
-        # Coverage selection labels other trajectories than the first K: its own job.
-        selection = (
-            ("coverage", s.shaping.mcts_pool)
-            if s.shaping.trajectory_selection == "coverage"
-            else ("first",)
-        )
         for seed in s.seeds:
-            key = (json.dumps(s.feedback.to_dict(), sort_keys=True), selection, seed)
+            # One job per cache entry (the key holds everything labels depend on, trajectory
+            # selection included), the observer first so that sorting groups its jobs.
+            key = (json.dumps(s.feedback.to_dict(), sort_keys=True), cache_key(s, seed))
             k_max = max(jobs[key].n_trajectories if key in jobs else 0, s.n_trajectories)
             jobs[key] = s.replace(seeds=(seed,), n_trajectories=k_max)
     if not jobs:
