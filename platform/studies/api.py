@@ -129,6 +129,8 @@ def records_view(request, slug: str):
         return error(400, "invalid", exc.message, field=exc.field)
     except services.SessionClosed as exc:
         return error(409, "session_closed", str(exc), status=exc.status)
+    except services.TooManyBatches as exc:
+        return error(409, "too_many_batches", str(exc), field="batch", budget=exc.budget)
     return _ok(result.as_dict())
 
 

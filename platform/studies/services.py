@@ -40,7 +40,7 @@ from studies.models import (
     TimingReport,
 )
 from studies.move_plans import session_plan
-from studies.plausibility import implausible_reasons
+from studies.plausibility import arrival_reasons, implausible_reasons
 from studies.selectors import PlanIndex, plan_index
 from studies.validation import (
     MoveRecord,
@@ -79,6 +79,17 @@ class SessionClosed(Exception):
     def __init__(self, status: str) -> None:
         super().__init__(f"the session is {status}")
         self.status = status
+
+
+class TooManyBatches(Exception):
+    """A new batch number beyond what the session's plan can need (a flood of receipts)."""
+
+    def __init__(self, batch: int, budget: int) -> None:
+        super().__init__(
+            f"batch {batch} is beyond this session's {budget} batches; re-send an earlier "
+            "batch number or stop"
+        )
+        self.batch, self.budget = batch, budget
 
 
 class Implausible(Exception):
@@ -474,9 +485,14 @@ def records_ingest(*, session: StudySession, batch: int, records: list) -> Inges
         A record does not fit the session (a move outside the plan, an unknown survey item).
     SessionClosed
         New moves or surveys for a completed session.
+    TooManyBatches
+        ``batch`` is larger than :func:`batch_budget` allows (nothing is stored, no receipt).
     """
     status = _lock_session(session.pk)
     plan = plan_index(session)
+    budget = batch_budget(plan)
+    if batch > budget:
+        raise TooManyBatches(batch, budget)
     held_seqs, held_moves, held_surveys = _held(session, records)
     new_moves, new_surveys, new_timings = [], [], []
     for index, record in enumerate(records):
@@ -542,11 +558,31 @@ def records_ingest(*, session: StudySession, batch: int, records: list) -> Inges
     )
 
 
+BATCH_SLACK = 64
+"""Batch numbers a session may use beyond one per record it can send (re-sends after lost
+acknowledgements, reloads)."""
+
+
+def batch_budget(plan: PlanIndex) -> int:
+    """The largest batch number a session may send, which bounds its :class:`BatchReceipt`
+    rows (one per ``(session, batch)``): the page numbers its batches 1, 2, 3 ... and every
+    new batch carries at least one record not yet acknowledged, so a session never needs
+    more batches than records: its planned moves (practice and main), a survey per instance,
+    its timing reports, and :data:`BATCH_SLACK`.
+    """
+    records = len(plan.practice) + plan.main_moves + len(plan.instances)
+    return records + _timing_budget(plan) + BATCH_SLACK
+
+
+def _timing_budget(plan: PlanIndex) -> int:
+    return 4 * (plan.trials + 2) + 32
+
+
 def timing_report_budget(session: StudySession) -> int:
     """Most timing reports a session may store: an environment report per page load and a
     frame report per trial and part of a trial (a pause splits one), generously; a page
     that sends more is not the study's page (a flood would slow every participant)."""
-    return 4 * (plan_index(session).trials + 2) + 32
+    return _timing_budget(plan_index(session))
 
 
 def _check_timing_budget(session: StudySession, adding: int) -> None:
@@ -640,7 +676,8 @@ def session_complete(*, session: StudySession) -> StudySession:
     missing_moves = session.planned_moves() - held
     if missing_moves or missing_surveys:
         raise Incomplete(missing_moves=missing_moves, missing_surveys=missing_surveys)
-    reasons = implausible_reasons(session)
+    # The server's clock first (nothing a client sends moves it), then the browser's.
+    reasons = arrival_reasons(session, plan_index(session)) + implausible_reasons(session)
     if reasons:
         raise Implausible(reasons)  # the caller flags it (session_flag_implausible)
     now = timezone.now()

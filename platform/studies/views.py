@@ -163,13 +163,13 @@ def _withdrawn_page(request):
 def _existing_session_page(request, study, session: StudySession, entry: Entry):
     services.session_expire_if_stale(session=session)
     if session.status == StudySession.Status.COMPLETED:
+        # Reached by the worker id alone (anyone who knows it can open this link): the
+        # completion code is shown only to the session's own token (the study page, the
+        # participant API), never here.
         return _page(
             request,
             "already_done.html",
-            {
-                "study": study,
-                "completion": selectors.completion_target(session),
-            },
+            {"study": study, "source": session.participant.source},
         )
     if session.status == StudySession.Status.ABANDONED:
         return _page(

@@ -151,3 +151,27 @@ def browser_records():
         return records
 
     return build
+
+
+@pytest.fixture
+def paced():
+    """``paced(session)``: date the session's start back by its plan's whole schedule, as if
+    the participant had consented that long ago and watched every move on its pace.
+
+    The server judges completion by when moves *arrive* (``studies.plausibility``); tests
+    that post a whole run at once and are not about that rule use this instead of waiting.
+    """
+    from datetime import timedelta
+
+    from studies.models import StudySession
+    from studies.plausibility import earliest_offsets_s
+    from studies.selectors import plan_index
+
+    def backdate(session):
+        span = max(earliest_offsets_s(plan_index(session)).values(), default=0.0)
+        started = session.started_at - timedelta(seconds=span + 1.0)
+        StudySession.objects.filter(pk=session.pk).update(started_at=started)
+        session.started_at = started
+        return session
+
+    return backdate

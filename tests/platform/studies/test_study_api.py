@@ -186,8 +186,11 @@ def test_the_participant_api_is_rate_limited_per_token(client, started, small_st
     assert client.get("/study/small/api/session", **auth(other)).status_code == 200
 
 
-def test_completion_waits_for_everything_then_names_the_redirect(client, started, browser_records):
+def test_completion_waits_for_everything_then_names_the_redirect(
+    client, started, browser_records, paced
+):
     session, token = started
+    paced(session)
     records = browser_records(session)
     early = post(client, "small", "complete", {}, token)
     assert early.status_code == 409
@@ -211,7 +214,7 @@ def test_completion_waits_for_everything_then_names_the_redirect(client, started
 
 
 def test_prolific_and_mturk_participants_get_their_platforms_completion(
-    client, small_study, browser_records
+    client, small_study, browser_records, paced
 ):
     from studies.keys import participant_key
     from studies.services import session_start
@@ -237,6 +240,7 @@ def test_prolific_and_mturk_participants_get_their_platforms_completion(
     ):
         key = participant_key(source=source, worker_id=f"W-{source}")
         session, token = session_start(study=small_study, source=source, key=key, crowd=crowd)
+        paced(session)
         post(client, "small", "records", {"batch": 1, "records": browser_records(session)}, token)
         response = post(client, "small", "complete", {}, token)
         assert response.json()["completion"] == expected

@@ -22,9 +22,10 @@ def _post(client, slug, path, body, token):
 
 
 def test_a_bot_that_posts_every_move_at_once_gets_no_completion_code(
-    client, admin_client, started, browser_records
+    client, admin_client, started, browser_records, paced
 ):
     session, token = started
+    paced(session)  # the server's clock would refuse it anyway: this is the browser's check
     records = browser_records(session)
     for record in records:
         if record["type"] == "move":  # every move at the same instant, as a script posts them
@@ -47,8 +48,9 @@ def test_a_bot_that_posts_every_move_at_once_gets_no_completion_code(
     assert "suspicious (completion refused)" in page
 
 
-def test_a_person_on_the_schedule_completes(client, started, browser_records):
+def test_a_person_on_the_schedule_completes(client, started, browser_records, paced):
     session, token = started
+    paced(session)
     records = browser_records(session)
     assert (
         _post(client, "small", "records", {"batch": 1, "records": records}, token).status_code

@@ -180,8 +180,9 @@ def test_moves_outside_the_plan_reject_the_whole_batch(started, browser_records)
     assert MoveEvent.objects.count() == 0
 
 
-def test_completion_needs_every_move_and_every_survey(started, browser_records):
+def test_completion_needs_every_move_and_every_survey(started, browser_records, paced):
     session, _ = started
+    paced(session)
     records = browser_records(session)
     last_survey = records.pop()
     _, parsed = parse_batch({"batch": 1, "records": records[:150]})

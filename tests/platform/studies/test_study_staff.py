@@ -27,8 +27,8 @@ STAFF_PATHS = [
 
 
 @pytest.fixture
-def with_data(started, browser_records):
-    session, _ = started
+def with_data(started, browser_records, paced):
+    session, _ = paced(started[0]), None
     _, parsed = parse_batch({"batch": 1, "records": browser_records(session)})
     services.records_ingest(session=session, batch=1, records=parsed)
     services.session_complete(session=session)
