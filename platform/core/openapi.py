@@ -99,6 +99,7 @@ SCHEMAS: dict[str, Any] = {
             "log_tail": {"type": "string"},
             "error": {"type": "string"},
             "attempts": {"type": "integer"},
+            "history": {"type": "string"},
             "worker": {"type": "string"},
             "finished": {"type": "boolean"},
             "created_at": {"type": "string", "format": "date-time"},

@@ -131,9 +131,38 @@ def release(name: str, *, redis_url: str | None = None) -> None:
         client.close()
 
 
-def revoke(task_ids: Iterable[str]) -> None:
-    """Tell the workers not to run these tasks (queued jobs that were cancelled)."""
+def active_task_ids(*, timeout: float = 1.5) -> set[str] | None:
+    """Ids of the tasks the workers that answer within ``timeout`` s are running now, or
+    None when the broker cannot be asked (then nobody is known to be gone).
+
+    A worker's main process answers while its pool runs a task, so a busy worker answers;
+    a frozen (SIGSTOP) or killed one does not, and its tasks are missing from the set.
+    Over a fresh connection, as :func:`inspect_workers`.
+    """
+    from config.celery import app
+
+    try:
+        with app.connection_for_write() as connection:
+            replies = app.control.inspect(timeout=timeout, connection=connection).active()
+    except Exception:  # noqa: BLE001 - an unreachable broker: ask again next period
+        logger.warning("could not ask the workers what they run", exc_info=True)
+        return None
+    return {
+        task.get("id", "")
+        for tasks in (replies or {}).values()
+        for task in tasks or []
+        if isinstance(task, dict)
+    }
+
+
+def revoke(task_ids: Iterable[str], *, terminate: bool = False) -> None:
+    """Tell the workers not to run these tasks; with ``terminate`` also stop the pool
+    process running one now (a cancelled job's slot is free at once, whatever its code is
+    doing). Never raises: the job row, not the broker, says the job is over."""
     from config.celery import app
 
     for task_id in task_ids:
-        app.control.revoke(task_id)
+        try:
+            app.control.revoke(task_id, terminate=terminate, signal="SIGTERM")
+        except Exception:  # noqa: BLE001 - the cooperative check stops it at its next beat
+            logger.warning("could not revoke task %s", task_id, exc_info=True)

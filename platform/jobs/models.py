@@ -61,10 +61,20 @@ class Job(models.Model):
     log_tail = models.TextField(blank=True)
     result = models.JSONField(null=True, blank=True)
     error = models.TextField(blank=True)
+    history = models.TextField(
+        blank=True,
+        help_text="what happened to its attempts, one line each (a worker thought lost, a "
+        "restart, a late result kept), oldest first",
+    )
 
     created_at = models.DateTimeField(auto_now_add=True)
     started_at = models.DateTimeField(null=True, blank=True)
-    heartbeat_at = models.DateTimeField(null=True, blank=True)
+    heartbeat_at = models.DateTimeField(
+        null=True, blank=True, help_text="last beat of the worker process running it"
+    )
+    lost_at = models.DateTimeField(
+        null=True, blank=True, help_text="when its worker was last judged lost (it was reaped)"
+    )
     finished_at = models.DateTimeField(null=True, blank=True)
 
     class Meta:

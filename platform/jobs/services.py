@@ -1,10 +1,17 @@
 """Writes and actions of the jobs app (HackSoft style: keyword-only, one purpose each, atomic).
 
 A job's life: :func:`job_create` (queued, its task sent after the transaction commits) ->
-:func:`job_claim` by a worker (running) -> :func:`job_report_progress` while it runs ->
+:func:`job_claim` by a worker (running, attempt n) -> :func:`job_heartbeat` from the worker
+process every few seconds and :func:`job_report_progress` when the job's code reports ->
 :func:`job_succeed` / :func:`job_fail` / cancelled. Every transition is guarded by the current
-status, so a task delivered twice (late acks, a worker lost mid-task) never runs a finished job
-again, and a job never stays "running" forever (:func:`job_reap_stale`).
+status and the attempt, so a task delivered twice (late acks, a worker lost mid-task) never
+runs a finished job again, and a job never stays "running" forever (:func:`job_reap_stale`).
+
+Liveness comes from the worker, not from progress: a job is judged lost only when its worker
+has not beaten for :func:`stale_after` *and* Celery says its task runs on no worker. A result
+is never thrown away: one that arrives after a mistaken judgement is kept (and the record says
+so); when two attempts end up running, the first result to arrive wins and the other attempt
+is stopped.
 """
 
 from __future__ import annotations
@@ -33,7 +40,19 @@ from jobs.models import ApiToken, Job, JobArtifact
 logger = logging.getLogger(__name__)
 
 LOG_TAIL_CHARS = 4000
-STALE_AFTER = timedelta(minutes=10)  # no heartbeat for this long: the worker is gone
+HISTORY_CHARS = 4000
+
+
+def stale_after() -> timedelta:
+    """No beat from a running job's worker for this long: ask Celery whether it is gone
+    (``ERRP_JOB_STALE_AFTER``, seconds, default 600)."""
+    return timedelta(seconds=max(float(django_settings.JOBS_STALE_AFTER_S), 1.0))
+
+
+def beat_every() -> float:
+    """Seconds between two beats of a running job's worker: a quarter of the threshold (a
+    few missed beats are no death), at most 5 s, at least 0.25 s."""
+    return min(5.0, max(0.25, stale_after().total_seconds() / 4))
 
 
 class JobCancelled(Exception):
@@ -57,18 +76,32 @@ def job_create(*, kind: str, settings: dict, user=None, parent: Job | None = Non
 
 
 def job_enqueue(*, job: Job) -> None:
+    """Send the job's task; its id is stored first, so the row always names the message
+    that may run it next (a stray older message is told apart by :func:`job_claim`)."""
+    from celery.utils import uuid
+
     from jobs.tasks import run_job
 
-    result = run_job.apply_async(args=[job.pk], queue=job.queue)
-    Job.objects.filter(pk=job.pk, task_id="").update(task_id=result.id)
+    task_id = uuid()
+    Job.objects.filter(pk=job.pk).exclude(status=Job.Status.RUNNING).update(task_id=task_id)
+    job.task_id = task_id
+    run_job.apply_async(args=[job.pk], queue=job.queue, task_id=task_id)
+
+
+def _note(job: Job, line: str, now=None) -> None:
+    """Append one line to the job's history (saved with the job by the caller)."""
+    stamp = f"{(now or timezone.now()):%Y-%m-%d %H:%M:%S} UTC"
+    job.history = (job.history + f"{stamp}: {line}\n")[-HISTORY_CHARS:]
 
 
 def job_claim(*, job_id: int, task_id: str, worker: str = "") -> Job | None:
-    """Mark the job running for this task; None when there is nothing to run.
+    """Mark the job running for this task as a new attempt; None when there is nothing to run.
 
-    Nothing to run: the job is finished, or cancelled before it started. A job found
-    "running" is a redelivery after its worker was lost: it is run again until
-    ``max_attempts`` is reached, then marked failed with the reason.
+    Nothing to run: the job is finished, cancelled before it started, or running in another
+    attempt that is alive (a stray copy of an older message: another task id, and a beat
+    within :func:`stale_after`). A job found "running" otherwise is a redelivery after its
+    worker was lost: it is run again until ``max_attempts`` is reached, then marked failed
+    with the reason. The returned job's ``attempts`` is this attempt's number.
     """
     with transaction.atomic():
         job = Job.objects.select_for_update().filter(pk=job_id).first()
@@ -81,6 +114,17 @@ def job_claim(*, job_id: int, task_id: str, worker: str = "") -> Job | None:
         if job.cancel_requested:
             _finish(job, Job.Status.CANCELLED, error="cancelled before it started", now=now)
             return None
+        if (
+            job.status == Job.Status.RUNNING
+            and task_id != job.task_id
+            and job.heartbeat_at is not None
+            and now - job.heartbeat_at < stale_after()
+        ):
+            logger.warning(
+                "job %s: task %s is a stray copy; attempt %s (task %s) is alive",
+                job.pk, task_id, job.attempts, job.task_id,
+            )  # fmt: skip
+            return None
         if job.attempts >= job.max_attempts:
             _finish(
                 job,
@@ -89,6 +133,7 @@ def job_claim(*, job_id: int, task_id: str, worker: str = "") -> Job | None:
                 now=now,
             )
             return None
+        redelivered = job.status == Job.Status.RUNNING  # its worker died mid-task
         job.status = Job.Status.RUNNING
         job.attempts += 1
         job.task_id = task_id
@@ -98,25 +143,91 @@ def job_claim(*, job_id: int, task_id: str, worker: str = "") -> Job | None:
         fields = ["status", "attempts", "task_id", "worker", "started_at", "heartbeat_at"]
         if job.attempts > 1:  # run again from the start: say so, never show the old progress
             job.progress, job.eta_seconds = 0.0, None
-            job.message = f"started again (attempt {job.attempts}): its worker was lost"
-            fields += ["progress", "eta_seconds", "message"]
+            reason = (
+                "its worker was lost" if redelivered or not job.lost_at else job_lost_reason(job)
+            )
+            job.message = f"started again (attempt {job.attempts}): {reason}"[:200]
+            _note(job, f"attempt {job.attempts} started on {job.worker}", now)
+            fields += ["progress", "eta_seconds", "message", "history"]
         job.save(update_fields=fields)
     _broadcast(job)
     return job
 
 
+def job_lost_reason(job: Job) -> str:
+    """Why the job's last attempt was given up (the last line of its history that says)."""
+    for line in reversed(job.history.splitlines()):
+        _, _, text = line.partition(" UTC: ")
+        if text.startswith(("worker ", "the platform ")):
+            return text
+    return "its worker was lost"
+
+
+class Beat:
+    """What a beat tells the attempt that sent it."""
+
+    ALIVE = "alive"
+    """The job is this attempt's: go on."""
+    ORPHANED = "orphaned"
+    """The job was given up on this attempt (its worker judged lost) but is not over: go
+    on, the result will be kept if it is the first to arrive."""
+    STOP = "stop"
+    """Cancelled, or finished by another attempt: stop now."""
+
+
+def job_heartbeat(*, job_id: int, attempt: int) -> str:
+    """Record that ``attempt`` of the job is alive in its worker; a :class:`Beat` value.
+
+    Called by the worker process itself every :func:`beat_every` seconds while the job runs,
+    whatever the job's code is doing, so a beat says the process lives, not that the job
+    reported progress.
+    """
+    now = timezone.now()
+    if Job.objects.filter(
+        pk=job_id, attempts=attempt, status=Job.Status.RUNNING, cancel_requested=False
+    ).update(heartbeat_at=now):
+        return Beat.ALIVE
+    row = Job.objects.filter(pk=job_id).values("status", "cancel_requested", "lost_at").first()
+    return _beat_for(row)
+
+
+def _beat_for(row: dict | None) -> str:
+    if row is None or row["cancel_requested"]:
+        return Beat.STOP
+    if row["status"] in (Job.Status.SUCCEEDED, Job.Status.CANCELLED):
+        return Beat.STOP
+    if row["status"] == Job.Status.FAILED and row["lost_at"] is None:
+        return Beat.STOP  # failed for a reason of its own (another attempt's error)
+    return Beat.ORPHANED
+
+
 def job_report_progress(
-    *, job_id: int, fraction: float, message: str = "", log: str = "", eta_seconds=None
+    *,
+    job_id: int,
+    fraction: float,
+    message: str = "",
+    log: str = "",
+    eta_seconds=None,
+    attempt: int | None = None,
 ) -> None:
-    """Store progress, append to the log tail, tell watching browsers; raise if cancelled.
+    """Store progress, append to the log tail, tell watching browsers; raise
+    :class:`JobCancelled` if the job was cancelled or another attempt finished it.
 
     Progress never goes back within an attempt: a report below the stored fraction keeps it.
+    A report of an attempt that is no longer the job's (``attempt`` given) is not stored.
     """
     fraction = min(max(float(fraction), 0.0), 1.0)
     with transaction.atomic():
         job = Job.objects.select_for_update().get(pk=job_id)
-        if job.cancel_requested:
+        if job.cancel_requested or job.status == Job.Status.CANCELLED:
             raise JobCancelled(f"job {job_id} was cancelled")
+        if attempt is not None and (job.attempts != attempt or job.status != Job.Status.RUNNING):
+            if (
+                _beat_for({"status": job.status, "cancel_requested": False, "lost_at": job.lost_at})
+                == Beat.STOP
+            ):
+                raise JobCancelled(f"job {job_id} was finished by another attempt")
+            return  # orphaned: the job's row belongs to another attempt now
         job.progress = max(job.progress, fraction)
         job.message = message[:200]
         job.eta_seconds = eta_seconds
@@ -259,16 +370,46 @@ def job_artifact_dir(*, job: Job):
 
 
 def job_succeed(
-    *, job_id: int, result: dict, artifact_dir=None, follow_ups: Sequence[FollowUp] = ()
+    *,
+    job_id: int,
+    result: dict,
+    artifact_dir=None,
+    follow_ups: Sequence[FollowUp] = (),
+    attempt: int | None = None,
 ) -> Job:
     """Store the result, register the files the run wrote and queue its follow-up jobs, once.
 
-    The follow-ups' ids land in ``result["queued_jobs"]`` (kind -> id).
+    The first result to arrive is kept, whatever was decided meanwhile: a job whose worker
+    was judged lost (queued again, or failed "worker lost") takes the result of the attempt
+    that turned out alive, and its history says so; another attempt still running or queued
+    is stopped. A job already succeeded, cancelled or failed for a reason of its own keeps
+    what it has. The follow-ups' ids land in ``result["queued_jobs"]`` (kind -> id).
     """
     with transaction.atomic():
         job = Job.objects.select_for_update().get(pk=job_id)
-        if job.finished:  # a duplicate delivery finished it already: results are written once
-            return job
+        if job.finished and not (job.status == Job.Status.FAILED and job.lost_at is not None):
+            if attempt is not None and job.status == Job.Status.SUCCEEDED:
+                logger.warning("job %s: a second result (attempt %s) ignored", job.pk, attempt)
+            return job  # results are written once
+        now = timezone.now()
+        late = attempt is not None and (job.attempts != attempt or job.status != Job.Status.RUNNING)
+        if late:
+            other = job.task_id if job.task_id and job.attempts != attempt else ""
+            lost = f"{job.lost_at:%Y-%m-%d %H:%M:%S} UTC" if job.lost_at else "?"
+            line = (
+                f"worker was thought lost at {lost}, result of attempt {attempt} arrived at "
+                f"{now:%Y-%m-%d %H:%M:%S} UTC and is kept"
+            )
+            if job.status in (Job.Status.QUEUED, Job.Status.RUNNING) and job.attempts != attempt:
+                line += (
+                    f"; attempt {job.attempts} stopped"
+                    if job.status == Job.Status.RUNNING
+                    else ("; the attempt queued again will not run")
+                )
+            _note(job, line, now)
+            job.error = ""
+            if other:
+                transaction.on_commit(lambda: broker.revoke([other], terminate=True))
         if follow_ups:
             queued = {f.kind: job_create(kind=f.kind, settings=f.settings).pk for f in follow_ups}
             result = {**result, "queued_jobs": queued}
@@ -312,10 +453,18 @@ def json_safe(value):
     raise TypeError(f"a job result holds a {type(value).__name__}, which JSON cannot store")
 
 
-def job_fail(*, job_id: int, error: str) -> Job:
+def job_fail(*, job_id: int, error: str, attempt: int | None = None) -> Job:
+    """Fail the job for a reason of its own (an error of its code, its plan, its gather).
+
+    The first outcome to arrive wins: a job already finished keeps its outcome, and another
+    attempt still running is stopped (its next beat says so).
+    """
     with transaction.atomic():
         job = Job.objects.select_for_update().get(pk=job_id)
         if not job.finished:
+            if attempt is not None and job.attempts != attempt:
+                _note(job, f"attempt {attempt} failed first; attempt {job.attempts} stopped")
+            job.lost_at = None  # failed for its own reason, not because a worker was lost
             _finish(job, Job.Status.FAILED, error=error)
     return job
 
@@ -329,18 +478,27 @@ def job_mark_cancelled(*, job_id: int) -> Job:
 
 
 def job_cancel(*, job: Job) -> Job:
-    """Ask a job (and its children) to stop: queued ones never start, running ones stop at
-    their next progress report."""
+    """Stop a job and its parts now: each is marked cancelled at once, the task of one
+    running is revoked with its pool process stopped (the worker slot is free at once), and
+    an attempt that goes on regardless stops at its next beat or progress check; queued ones
+    never start. A result arriving afterwards is not kept."""
+    now = timezone.now()
     with transaction.atomic():
         ids = [job.pk, *job.children.values_list("pk", flat=True)]
-        Job.objects.filter(pk__in=ids).exclude(status__in=Job.FINISHED).update(
-            cancel_requested=True
+        open_jobs = list(
+            Job.objects.select_for_update().filter(pk__in=ids).exclude(status__in=Job.FINISHED)
         )
-        queued = Job.objects.filter(pk__in=ids, status=Job.Status.QUEUED)
-        task_ids = [t for t in queued.values_list("task_id", flat=True) if t]
-        for queued_job in queued:
-            _finish(queued_job, Job.Status.CANCELLED, error="cancelled before it started")
-    broker.revoke(task_ids)
+        task_ids = []
+        for open_job in open_jobs:
+            started = open_job.status == Job.Status.RUNNING
+            open_job.cancel_requested = True
+            if open_job.task_id:
+                task_ids.append(open_job.task_id)
+            if started:
+                _note(open_job, f"cancelled by staff during attempt {open_job.attempts}", now)
+            error = "cancelled by staff" if started else "cancelled before it started"
+            _finish(open_job, Job.Status.CANCELLED, error=error, now=now)
+        transaction.on_commit(lambda: broker.revoke(task_ids, terminate=True))
     job.refresh_from_db()
     return job
 
@@ -376,26 +534,93 @@ def job_requeue_lost(*, older_than: timedelta = timedelta(minutes=2)) -> int:
     return count
 
 
-def job_reap_stale(*, older_than: timedelta = STALE_AFTER) -> int:
-    """Fail running jobs whose worker stopped sending heartbeats; returns how many.
+def job_reap_stale(
+    *, older_than: timedelta | None = None, reason: str = "", active: set[str] | None = None
+) -> int:
+    """Queue again (or fail, once out of attempts) running jobs whose worker is gone;
+    returns how many.
+
+    Gone means both: no beat for ``older_than`` (default :func:`stale_after`), and Celery,
+    asked over the broker, lists its task as running on no worker that answers (a frozen or
+    killed worker does not answer; a busy one does). When the broker cannot be asked,
+    nobody is declared dead. ``active``: the running task ids, if already asked.
 
     A fanned-out job is alive while any of its parts is queued or running (parts can wait
-    in a long queue without a beat); a part that is lost is reaped itself, and its parent
-    then fails through the gather with the part's reason.
+    in a long queue without a beat); a part that is lost is reaped itself.
     """
-    cutoff = timezone.now() - older_than
+    now = timezone.now()
+    cutoff = now - (stale_after() if older_than is None else older_than)
     unfinished_parts = Job.objects.filter(parent=OuterRef("pk")).exclude(status__in=Job.FINISHED)
-    stale = Job.objects.filter(status=Job.Status.RUNNING, heartbeat_at__lt=cutoff).exclude(
-        Exists(unfinished_parts)
-    )
-    count = 0
-    for job in stale:
-        job_fail(
-            job_id=job.pk,
-            error=f"no heartbeat since {job.heartbeat_at:%Y-%m-%d %H:%M:%S} UTC: worker lost",
+    stale = list(
+        Job.objects.filter(status=Job.Status.RUNNING, heartbeat_at__lt=cutoff).exclude(
+            Exists(unfinished_parts)
         )
-        count += 1
+    )
+    for parent in [job for job in stale if job.children.exists()]:
+        # Every part is finished and the gather never came (its message was lost with a
+        # broker): send it again; the gather is idempotent.
+        stale.remove(parent)
+        Job.objects.filter(pk=parent.pk).update(heartbeat_at=now)
+        logger.warning("job %s: its parts are finished, gathering them again", parent.pk)
+        transaction.on_commit(lambda pk=parent.pk: _queue_gather(pk))
+    if not stale:
+        return 0
+    if active is None:
+        active = broker.active_task_ids()
+    if active is None:
+        logger.warning("%s job(s) without a beat, but the broker cannot be asked", len(stale))
+        return 0
+    count = 0
+    for candidate in stale:
+        if candidate.task_id and candidate.task_id in active:
+            logger.warning(
+                "job %s: no beat since %s, but its task runs on a worker: left running",
+                candidate.pk, candidate.heartbeat_at,
+            )  # fmt: skip
+            continue
+        count += _reap(candidate.pk, cutoff=cutoff, reason=reason, now=now)
     return count
+
+
+def _reap(job_id: int, *, cutoff, reason: str, now) -> int:
+    with transaction.atomic():
+        job = Job.objects.select_for_update().get(pk=job_id)
+        if job.status != Job.Status.RUNNING or not job.heartbeat_at or job.heartbeat_at >= cutoff:
+            return 0  # it beat, finished or was reaped meanwhile
+        why = reason or (
+            f"worker {job.worker or '?'} thought lost (no beat since "
+            f"{job.heartbeat_at:%Y-%m-%d %H:%M:%S} UTC, its task runs on no worker)"
+        )
+        job.lost_at = now
+        if job.attempts < job.max_attempts:
+            _note(job, f"{why}: attempt {job.attempts} given up, queued again", now)
+            job.status = Job.Status.QUEUED
+            job.message = f"queued again after attempt {job.attempts}: {why}"[:200]
+            job.save()
+            transaction.on_commit(lambda: job_enqueue(job=job))
+            transaction.on_commit(lambda: _broadcast(job))
+        else:
+            _note(job, f"{why}: attempt {job.attempts} of {job.max_attempts}, none left", now)
+            _finish(
+                job,
+                Job.Status.FAILED,
+                error=f"{why}; gave up after {job.attempts} attempts (a result that still "
+                "arrives is kept)",
+                now=now,
+            )
+    logger.warning("job %s reaped: %s", job_id, why)
+    return 1
+
+
+def job_recover_interrupted() -> int:
+    """Queue again, as a new attempt, the jobs that were running when the platform (or
+    their worker) stopped: no beat for a few beat periods and their task on no worker that
+    answers. Run by every worker as it starts (:mod:`jobs.tasks`), so stopping ``make run``
+    for an update loses no job; returns how many."""
+    return job_reap_stale(
+        older_than=timedelta(seconds=3 * beat_every()),
+        reason="the platform stopped while it ran (no worker runs its task)",
+    )
 
 
 def _finish(job: Job, status: str, *, error: str = "", now=None) -> None:
@@ -419,6 +644,7 @@ def job_event(job: Job) -> dict:
         "log_tail": job.log_tail[-1500:],
         "error": job.error,
         "attempts": job.attempts,
+        "history": job.history,
         "worker": job.worker,
         "finished": job.finished,
     }

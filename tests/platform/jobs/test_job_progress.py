@@ -30,7 +30,8 @@ def test_progress_never_goes_back_within_an_attempt():
 def test_a_job_started_again_after_its_worker_was_lost_says_so_and_starts_from_zero():
     job = _running()
     job_report_progress(job_id=job.pk, fraction=0.7)
-    again = job_claim(job_id=job.pk, task_id="t-2", worker="host:2")  # the redelivery
+    # The redelivery of the same message (late acks: its worker died mid-task).
+    again = job_claim(job_id=job.pk, task_id="t-1", worker="host:2")
     assert again.attempts == 2 and again.progress == 0.0 and again.eta_seconds is None
     assert again.message == "started again (attempt 2): its worker was lost"
 

@@ -110,7 +110,10 @@ def test_a_running_job_stops_at_its_next_progress_report_after_cancel():
         job_report_progress(job_id=job.pk, fraction=0.5)
 
 
-def test_a_job_without_heartbeat_is_failed_not_left_running_forever():
+def test_a_job_whose_worker_is_gone_is_queued_again_then_failed_once_out_of_attempts(
+    redis_server,
+):
+    # No worker runs task "t" (none answers, or none lists it): the worker is gone.
     alive, lost = _job(), _job()
     for job in (alive, lost):
         job_claim(job_id=job.pk, task_id="t")
@@ -118,8 +121,37 @@ def test_a_job_without_heartbeat_is_failed_not_left_running_forever():
     assert job_reap_stale() == 1
     lost.refresh_from_db()
     alive.refresh_from_db()
-    assert lost.status == "failed" and "worker lost" in lost.error
     assert alive.status == "running"
+    assert lost.status == "queued" and lost.lost_at is not None and lost.attempts == 1
+    assert re.search(
+        r"worker \S* thought lost \(no beat since .*\): attempt 1 given up", lost.history
+    )
+    assert "queued again after attempt 1" in lost.message
+    # The last attempt lost too: failed, with the reason.
+    Job.objects.filter(pk=lost.pk).update(
+        status="running", attempts=3, heartbeat_at=timezone.now() - timedelta(hours=1)
+    )
+    assert job_reap_stale() == 1
+    lost.refresh_from_db()
+    assert lost.status == "failed" and "gave up after 3 attempts" in lost.error
+    assert "thought lost" in lost.error
+
+
+def test_a_job_is_not_reaped_while_the_broker_cannot_be_asked(settings):
+    # Nobody to ask (no Redis at this address): nobody is declared dead.
+    settings.CELERY_BROKER_URL = "redis://127.0.0.1:9/0"
+    from config.celery import app
+
+    app.conf.broker_url = "redis://127.0.0.1:9/0"
+    try:
+        job = _job()
+        job_claim(job_id=job.pk, task_id="t")
+        Job.objects.filter(pk=job.pk).update(heartbeat_at=timezone.now() - timedelta(hours=1))
+        assert job_reap_stale() == 0
+        job.refresh_from_db()
+        assert job.status == "running" and job.lost_at is None
+    finally:
+        app.conf.broker_url = settings.REDIS_URL
 
 
 def test_the_demo_lab_job_stores_simulated_sessions_and_queues_decoding(settings, tmp_path):
@@ -155,15 +187,20 @@ def test_seed_demo_lab_queues_once():
     assert Job.objects.filter(kind="demo_lab").count() == 1
 
 
-def test_a_fanned_out_job_is_alive_while_a_part_waits_in_the_queue():
+def test_a_fanned_out_job_is_alive_while_a_part_waits_in_the_queue(
+    redis_server, django_capture_on_commit_callbacks
+):
     old = timezone.now() - timedelta(hours=1)
     parent = Job.objects.create(kind="rl", settings={}, status="running", heartbeat_at=old)
     part = Job.objects.create(kind="rl_run", settings={}, parent=parent)  # queued, no beat
     assert job_reap_stale() == 0
     parent.refresh_from_db()
     assert parent.status == "running"
-    # once no part is waiting or running, a parent without a beat is reaped like any job
+    # Once every part is finished and no gather came (lost with a broker), the gather is
+    # sent again: the parent is never failed for a lost message.
     Job.objects.filter(pk=part.pk).update(status="succeeded")
-    assert job_reap_stale() == 1
+    with django_capture_on_commit_callbacks(execute=False) as callbacks:
+        assert job_reap_stale() == 0
     parent.refresh_from_db()
-    assert parent.status == "failed" and "worker lost" in parent.error
+    assert parent.status == "running" and parent.heartbeat_at > old
+    assert len(callbacks) == 1  # the gather's task, sent after the commit
