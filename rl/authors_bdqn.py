@@ -423,10 +423,7 @@ def train_runs_authors(
             cells = np.asarray([active[j].cell for j in playing])
             phi_s = phi_cells[idx, cells]  # (P, d)
             mean_q = np.einsum("pd,pad->pa", phi_s, mean_w[idx])
-            if agent.exploration_covariance == "first_action":
-                var = np.einsum("pd,pdk,pk->p", phi_s, cov_w[idx, 0], phi_s)[:, None]
-            else:
-                var = np.einsum("pd,padk,pk->pa", phi_s, cov_w[idx], phi_s)
+            var = exploration_scale(phi_s, cov_w[idx], agent.exploration_covariance)
             eps = np.ones((len(playing), n_actions))
             for row, j in enumerate(playing):
                 if active[j].win_rate <= agent.optimism_win_rate:
@@ -522,6 +519,34 @@ def _stored_rewards(run: _Run, pick: np.ndarray) -> np.ndarray:
     weight = run.shaper.replay_weight(run.episode)
     rep = run.replay
     return rep.reward[pick] + weight * rep.aux[pick] if weight else rep.reward[pick]
+
+
+def exploration_scale(phi_s: np.ndarray, cov_w: np.ndarray, mode: str) -> np.ndarray:
+    """The factor ``phi^T C phi`` of each action's exploration term ``phi^T C phi eps_a``.
+
+    Parameters
+    ----------
+    phi_s : ndarray, shape (P, d)
+        Features of each playing run's state.
+    cov_w : ndarray, shape (P, A, d, d)
+        Each run's posterior covariance per action.
+    mode : {"first_action", "per_action"}
+        ``"first_action"``: the authors' term, ``phi_s.dot(Cov_W).dot(phi_s.T)[0, 0]`` in
+        ``rl_errp.py``'s ``action_selection``, which on the stacked covariances is action 0's
+        ``phi^T C_0 phi`` for every action; ``"per_action"``: each action's own
+        ``phi^T C_a phi`` (the project's correction,
+        :attr:`rl.settings.AuthorsAgentSettings.exploration_covariance`).
+
+    Returns
+    -------
+    scale : ndarray, shape (P, A) or (P, 1)
+        (P, 1) for ``"first_action"`` (one value, broadcast over the actions).
+    """
+    if mode == "first_action":
+        return np.einsum("pd,pdk,pk->p", phi_s, cov_w[:, 0], phi_s)[:, None]
+    if mode == "per_action":
+        return np.einsum("pd,padk,pk->pa", phi_s, cov_w, phi_s)
+    raise ValueError(f"exploration_covariance must be 'first_action' or 'per_action', got {mode!r}")
 
 
 def update_posterior(

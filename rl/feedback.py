@@ -104,17 +104,28 @@ class FlipOracle(FeedbackSource):
     rng : numpy.random.Generator
     """
 
-    def __init__(self, accuracy: float, rng: np.random.Generator) -> None:
+    def __init__(self, accuracy: float, rng: np.random.Generator, per_pair: bool = False) -> None:
         super().__init__()
         if not 0.0 <= accuracy <= 1.0:
             raise ValueError(f"accuracy must be in [0, 1], got {accuracy}")
         self.accuracy = float(accuracy)
         self.rng = rng
-        self.name = f"flip oracle p={accuracy:.2f}"
+        self.per_pair = per_pair
+        """True: a pair's flip is drawn at its first query and repeated after (errors fixed
+        per state-action pair, ``FeedbackSettings.flip_errors = "per_pair"``)."""
+        self._flips: dict[tuple, bool] = {}
+        self.name = f"flip oracle p={accuracy:.2f}" + (" per pair" if per_pair else "")
 
     def _label(self, saps: list[SAP]) -> np.ndarray:
         truth = oracle_labels(saps)
         flip = self.rng.random(len(saps)) >= self.accuracy
+        if self.per_pair:
+            flip = np.asarray(
+                [
+                    self._flips.setdefault(_shown_pair(s), bool(f))
+                    for s, f in zip(saps, flip, strict=True)
+                ]
+            )
         return np.where(flip, 1 - truth, truth)
 
 
@@ -336,7 +347,7 @@ def make_feedback(
     if settings.kind == "none":
         return NoFeedback()
     if settings.kind == "flip_oracle":
-        return FlipOracle(settings.accuracy, rng)
+        return FlipOracle(settings.accuracy, rng, per_pair=settings.flip_errors == "per_pair")
     if settings.kind == "live":
         raise ValueError(
             "live feedback comes from a rig: pass the observer as train(settings, feedback=...)"

@@ -38,7 +38,13 @@ from typing import Any
 from eeg.stats import mean_std
 from games.sap import PAPER_GAME_ORDER
 from rl.labels import shared_labels
-from rl.settings import PRIMARY_METHOD, FeedbackSettings, Settings, ShapingSettings
+from rl.settings import (
+    PRIMARY_METHOD,
+    AuthorsAgentSettings,
+    FeedbackSettings,
+    Settings,
+    ShapingSettings,
+)
 from rl.sweep import default_workers, run_sweep
 
 logger = logging.getLogger(__name__)
@@ -71,14 +77,25 @@ AUTHORS_CAP = 1000
 (931 episodes, p = 0.5); runs not complete by then are censored, never dropped."""
 
 
+ROUNDS_1_2_AGENT = AuthorsAgentSettings(exploration_covariance="per_action")
+"""The agent the calibration, rounds 1 and 2 of the grid and the ceiling diagnostic ran with:
+the authors' in every value but the exploration term, where it had the project's per-action
+covariance (the correction; the authors' is ``"first_action"``, now the default). The
+functions of those rounds keep it as their default, so that they rebuild what ran."""
+
+
 def authors_calibration_experiments(
     seeds: Sequence[int] = AUTHORS_CALIBRATION_SEEDS,
     max_episodes: int = AUTHORS_CAP,
     accuracies: Sequence[float] = AUTHORS_CALIBRATION_ACCURACIES,
+    agent: AuthorsAgentSettings = ROUNDS_1_2_AGENT,
 ) -> list[Settings]:
     """No feedback and full access by flip-oracle accuracy on the authors' protocol, each
-    beside their published runs of the same condition (:data:`rl.published.AUTHORS_RUNS`)."""
-    base = Settings(protocol="authors", seeds=tuple(seeds), max_episodes=max_episodes)
+    beside their published runs of the same condition (:data:`rl.published.AUTHORS_RUNS`);
+    ``agent``: the agent's settings (default: what the calibration ran with)."""
+    base = Settings(
+        protocol="authors", seeds=tuple(seeds), max_episodes=max_episodes, authors=agent
+    )
     out = [base.replace(method="no_feedback", name="authors no feedback")]
     for p in accuracies:
         fb = FeedbackSettings(kind="flip_oracle", accuracy=p)
@@ -93,14 +110,20 @@ def authors_shaping_experiments(
     max_episodes: int = AUTHORS_CAP,
     oracle_accuracy: float | None = 0.8,
     trajectory_counts: Sequence[int] = (10, 20),
+    agent: AuthorsAgentSettings = ROUNDS_1_2_AGENT,
 ) -> list[Settings]:
     """Algorithm 2 (robust, K = 10 and 20), the primary variant (advantage, K = 10 and 20) and
     full access on the authors' protocol, every simulated subject; the ablations at K = 20
-    for the robustness subjects; robust and advantage from the flip oracle. The agent and
-    shaping settings are the defaults for every method (fixed before any result)."""
+    for the robustness subjects; robust and advantage from the flip oracle. The shaping
+    settings are the defaults for every method (fixed before any result); the agent is
+    ``agent`` (default :data:`ROUNDS_1_2_AGENT`, what round 1 ran with)."""
     shaping = ShapingSettings()
     base = Settings(
-        protocol="authors", seeds=tuple(seeds), max_episodes=max_episodes, shaping=shaping
+        protocol="authors",
+        seeds=tuple(seeds),
+        max_episodes=max_episodes,
+        shaping=shaping,
+        authors=agent,
     )
     out = []
     for subject in subjects:
@@ -155,6 +178,7 @@ def authors_label_noise_experiments(
     subjects: Sequence[str] = AUTHORS_SHAPING_SUBJECTS,
     max_episodes: int = AUTHORS_CAP,
     oracle_accuracy: float = 0.8,
+    agent: AuthorsAgentSettings = ROUNDS_1_2_AGENT,
 ) -> list[Settings]:
     """The second pre-registered round of the authors' grid: the primary variant with J1's
     label-noise model, epsilon = :data:`LABEL_NOISE_ROUND`.
@@ -178,7 +202,11 @@ def authors_label_noise_experiments(
     """
     shaping = ShapingSettings(label_noise=LABEL_NOISE_ROUND)
     base = Settings(
-        protocol="authors", seeds=tuple(seeds), max_episodes=max_episodes, n_trajectories=20
+        protocol="authors",
+        seeds=tuple(seeds),
+        max_episodes=max_episodes,
+        n_trajectories=20,
+        authors=agent,
     )
     coverage = dataclasses.replace(shaping, trajectory_selection="coverage")
     observers = [(FeedbackSettings(kind="simulated_subject", subject=s), s) for s in subjects] + [
@@ -223,6 +251,11 @@ class Plan:
     labels of this accuracy (None: not)."""
     trajectory_counts: tuple[int, ...] = (10, 20)
     """Authors' protocol: the K of robust and the primary variant."""
+    exploration_covariance: str = "first_action"
+    """Authors' protocol: the agent's exploration term
+    (:attr:`rl.settings.AuthorsAgentSettings.exploration_covariance`): the authors' own,
+    ``"first_action"``, by default; ``"per_action"`` is the project's correction, what the
+    committed rounds 1 and 2 ran with (``scripts/authors_grid.py`` rebuilds those)."""
 
 
 FULL_PLAN = Plan()
@@ -279,10 +312,12 @@ def plan_for(protocol: str, quick: bool) -> Plan:
 def experiments(plan: Plan) -> list[Settings]:
     """The RL experiments of ``plan`` (every method, the same agent settings)."""
     if plan.protocol == "authors":
+        agent = AuthorsAgentSettings(exploration_covariance=plan.exploration_covariance)
         return authors_calibration_experiments(
             seeds=range(plan.calibration_seeds or plan.n_seeds),
             max_episodes=plan.max_episodes,
             accuracies=plan.calibration,
+            agent=agent,
         ) + authors_shaping_experiments(
             seeds=range(plan.n_seeds),
             subjects=plan.subjects,
@@ -290,6 +325,7 @@ def experiments(plan: Plan) -> list[Settings]:
             max_episodes=plan.max_episodes,
             oracle_accuracy=plan.oracle_accuracy,
             trajectory_counts=plan.trajectory_counts,
+            agent=agent,
         )
     seeds = tuple(range(plan.n_seeds))
     shaping = ShapingSettings()

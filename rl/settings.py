@@ -226,11 +226,15 @@ class AuthorsAgentSettings:
     """No fit until the replay holds this many transitions (their ``data_size``)."""
     optimism_win_rate: float = 0.5
     """Once the win rate exceeds this, the exploration noise is 1 instead of N(0, 1)."""
-    exploration_covariance: Literal["per_action", "first_action"] = "per_action"
-    """Whose covariance scales action a's exploration term. Their ``phi_s.dot(Cov_W)`` on the
-    stacked (4, 8, 8) covariances takes action 0's for every action (``"first_action"``, kept
-    as an option); we use each action's own (``"per_action"``), what a posterior per action
-    is for (see rl/README.md)."""
+    exploration_covariance: Literal["first_action", "per_action"] = "first_action"
+    """Whose covariance scales action a's exploration term ``phi^T C phi eps_a``. The
+    authors' (the default): their ``phi_s.dot(Cov_W).dot(phi_s.T)[0, 0]`` (``rl_errp.py``,
+    ``action_selection``) on the stacked (4, 8, 8) covariances takes action 0's ``Cov_W[0]``
+    for every action, so once the win rate passes 0.5 (``eps = 1``) every action gets the
+    same bonus and the agent acts on the posterior mean. ``"per_action"`` is the project's
+    **correction** (each action's own covariance, what a posterior per action is for); the
+    first two rounds of the authors' grid and the ceiling diagnostic ran with it (their
+    saved settings say so)."""
     completion_policy: Literal["network", "posterior_mean"] = "network"
     """Which greedy policy the completion check plays from every free cell: their
     ``completion_check`` plays the network's own Q (features times the fixed random last
@@ -292,6 +296,11 @@ class FeedbackSettings:
     session_path: str | None = None
     """``stored_session`` only: path of the decoded-labels JSON
     (``{"format": "errp-decoded-labels/v1", "labels": [{"sap": {...}, "errp": 0|1}]}``)."""
+    flip_errors: Literal["independent", "per_pair"] = "independent"
+    """``flip_oracle`` only: ``"independent"``, every query of a pair flipped afresh with
+    probability 1 - accuracy; ``"per_pair"``, whether a pair's label is wrong is drawn once,
+    at its first query, and every later query of that pair repeats it (errors fixed per
+    state-action pair, as a decoder's could be: round 3, stage C)."""
 
     def __post_init__(self) -> None:
         if self.kind not in FEEDBACK_KINDS:
@@ -302,6 +311,8 @@ class FeedbackSettings:
             raise ValueError(f"decoder_game must be one of {GAMES}, got {self.decoder_game!r}")
         if self.kind == "stored_session" and not self.session_path:
             raise ValueError("stored_session feedback needs session_path")
+        if self.flip_errors not in ("independent", "per_pair"):
+            raise ValueError("flip_errors must be 'independent' or 'per_pair'")
 
     @property
     def label(self) -> str:
@@ -309,7 +320,8 @@ class FeedbackSettings:
         if self.kind == "none":
             return "none"
         if self.kind == "flip_oracle":
-            return f"oracle_p{self.accuracy:.2f}"
+            per_pair = "_perpair" if self.flip_errors == "per_pair" else ""
+            return f"oracle_p{self.accuracy:.2f}{per_pair}"
         if self.kind == "simulated_subject":
             return self.subject
         if self.kind == "live":
@@ -317,7 +329,11 @@ class FeedbackSettings:
         return f"session:{self.session_path}"
 
     def to_dict(self) -> dict[str, Any]:
-        return _to_json(dataclasses.asdict(self))
+        data = _to_json(dataclasses.asdict(self))
+        if data["flip_errors"] == "independent":
+            # Left out at its default, so the labels-cache keys of earlier rounds stand.
+            del data["flip_errors"]
+        return data
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> FeedbackSettings:
@@ -396,6 +412,15 @@ class ShapingSettings:
     the likelihood of a decoder that errs at that rate: a lone label that contradicts the
     others of its pair is explained as a flip rather than fitted. Only the methods that fit
     Q_h by J1 (robust, advantage, no_baseline, no_beta) use it; in [0, 0.5)."""
+    j1: Literal["log_likelihood", "likelihood_sum"] = "log_likelihood"
+    """The objective J1 maximises over the labelled pairs (each pair's likelihood ``l`` is
+    ``pi_h(a|s)`` for a positive label, ``1 - pi_h(a|s)`` for an ErrP, with
+    :attr:`label_noise`'s mixture when set): ``"log_likelihood"`` (the default, the
+    likelihood proper, ``sum log l``; the first two rounds ran with it) or
+    ``"likelihood_sum"``, the J1 the paper prints, ``sum l`` without logs (bounded per pair,
+    so a pair the model gets badly wrong costs at most its weight: arguably the "robust"
+    part). Results named ``*_j1sum``. Only the methods that fit Q_h (robust, advantage,
+    no_baseline, no_beta) use it."""
     n_random_transitions: int = 2000
     """Size of D_R: reward-free transitions of a uniformly random policy from the start state
     (ten 200-step maze episodes), which give t(s) the state dynamics away from the labels."""
@@ -409,6 +434,8 @@ class ShapingSettings:
     gate); elsewhere the pair gets no auxiliary reward."""
 
     def __post_init__(self) -> None:
+        if self.j1 not in ("log_likelihood", "likelihood_sum"):
+            raise ValueError(f"j1 must be 'log_likelihood' or 'likelihood_sum', got {self.j1!r}")
         if self.alpha <= 0:
             raise ValueError(f"alpha must be > 0, got {self.alpha}")
         if self.epochs < 1 or self.simple_heads < 1 or self.n_random_transitions < 0:
@@ -527,6 +554,8 @@ class Settings:
                 label += "_beta_replay"
             if self.shaping.label_noise and self.method in SOFT_Q_METHODS:
                 label += f"_noise{self.shaping.label_noise:g}"
+            if self.shaping.j1 == "likelihood_sum" and self.method in SOFT_Q_METHODS:
+                label += "_j1sum"
             return label
         return self.method
 

@@ -347,6 +347,17 @@ def soft_q_log_likelihood(
     return (1.0 - errp) * log_pi + errp * log_not_pi
 
 
+def j1_terms(log_likelihood: torch.Tensor, j1: str) -> torch.Tensor:
+    """Per-pair terms of J1 (maximised, weighted by the pairs' counts) from the per-pair
+    log-likelihoods: ``log l`` (``"log_likelihood"``) or ``l`` itself (``"likelihood_sum"``,
+    the J1 the paper prints, :attr:`rl.settings.ShapingSettings.j1`)."""
+    if j1 == "log_likelihood":
+        return log_likelihood
+    if j1 == "likelihood_sum":
+        return torch.exp(log_likelihood)
+    raise ValueError(f"j1 must be 'log_likelihood' or 'likelihood_sum', got {j1!r}")
+
+
 @dataclass
 class RobustModel:
     """Fitted ``Q_h`` and ``t`` of Algorithm 2 (``t`` is None for no-baseline)."""
@@ -500,7 +511,7 @@ def fit_robust(
 
     def j1() -> torch.Tensor:
         ll = soft_q_log_likelihood(q_h(x), a, y, settings.alpha, settings.label_noise)
-        return -(w1 * ll).sum()
+        return -(w1 * j1_terms(ll, settings.j1)).sum()
 
     j1_losses = _fit(q_h, j1, settings)
     for p in q_h.parameters():

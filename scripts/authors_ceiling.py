@@ -65,7 +65,7 @@ def ceiling_experiments():
     """The three conditions above, 10 seeds each."""
     import dataclasses
 
-    from rl.reproduce import AUTHORS_CAP
+    from rl.reproduce import AUTHORS_CAP, ROUNDS_1_2_AGENT
     from rl.settings import PRIMARY_METHOD, FeedbackSettings, Settings, ShapingSettings
 
     perfect = FeedbackSettings(kind="flip_oracle", accuracy=1.0)
@@ -75,6 +75,7 @@ def ceiling_experiments():
         max_episodes=AUTHORS_CAP,
         shaping=ShapingSettings(),
         feedback=perfect,
+        authors=ROUNDS_1_2_AGENT,  # what it ran with (the per-action correction)
     )
     return [
         base.replace(method="full_access", name="full access, perfect labels"),

@@ -45,7 +45,7 @@ decision rule are written), not part of the first round."""
 
 def stage_experiments(stage: str):
     """The settings of one stage of the pre-registered grid."""
-    from rl.reproduce import AUTHORS_FULL_PLAN, authors_shaping_experiments
+    from rl.reproduce import AUTHORS_FULL_PLAN, ROUNDS_1_2_AGENT, authors_shaping_experiments
     from rl.settings import Settings
 
     plan = AUTHORS_FULL_PLAN
@@ -64,6 +64,7 @@ def stage_experiments(stage: str):
         max_episodes=plan.max_episodes,
         method="no_feedback",
         name="authors no feedback",
+        authors=ROUNDS_1_2_AGENT,
     )
     methods = STAGES[stage]
     if stage == "label_noise":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import pytest
 
@@ -191,7 +192,8 @@ def test_the_label_noise_round_is_the_primary_variant_with_epsilon_on_round_1s_l
     # The same labelled trajectories as round 1's primary variant: epsilon is not in the key.
     round1 = {
         (s.shaping.trajectory_selection, s.feedback.label): s
-        for s in experiments(AUTHORS_FULL_PLAN)
+        # Round 1 ran with the per-action exploration term (rl.reproduce.ROUNDS_1_2_AGENT).
+        for s in experiments(replace(AUTHORS_FULL_PLAN, exploration_covariance="per_action"))
         if s.method == "advantage" and s.n_trajectories == 20
     }
     twins = 0
