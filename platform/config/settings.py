@@ -19,6 +19,11 @@ ERRP_PG_SERVER_SIDE_BINDING PostgreSQL: ``1`` (default) binds parameters on the 
 ERRP_SQLITE_JOURNAL SQLite's journal mode (default ``WAL``; ``DELETE`` is SQLite's own default).
 ERRP_TRUSTED_PROXIES comma-separated proxy addresses / networks whose ``X-Forwarded-For`` names
                     the client for the rate limits (default none: the header is ignored).
+ERRP_LOGIN_FAILURE_LIMIT wrong staff passwords in a row that lock the account name, and
+                    separately the address, for the cool-off (default 10).
+ERRP_LOGIN_COOLOFF_MINUTES the staff login's cool-off (default 15).
+ERRP_API_TOKEN_RATE requests per token to the rig and jobs APIs, "N/SECONDS" (default 600/60).
+ERRP_API_ADDRESS_RATE requests per client address to those APIs (default 1200/60).
 ERRP_BEHIND_TLS_PROXY ``1`` behind a TLS-terminating reverse proxy: secure cookies, HSTS
                     (``ERRP_HSTS_SECONDS``, default a year), HTTPS redirect, the proxy's
                     ``X-Forwarded-Proto`` trusted; ``manage.py check --deploy`` is then clean.
@@ -39,6 +44,7 @@ AWS_ACCESS_KEY_ID, AWS_SECRET_ACCESS_KEY (and AWS_SESSION_TOKEN, AWS_PROFILE ...
 import os
 import secrets
 import sys
+from datetime import timedelta
 from pathlib import Path
 
 import dj_database_url
@@ -89,6 +95,7 @@ INSTALLED_APPS = [
     "django.contrib.messages",
     "django.contrib.staticfiles",
     "channels",
+    "axes",  # staff login: failures per account name and per address (core.staff_login)
     "core",
     "jobs",
     "dashboards",
@@ -106,6 +113,10 @@ MIDDLEWARE = [
     "django.contrib.messages.middleware.MessageMiddleware",
     "django.middleware.clickjacking.XFrameOptionsMiddleware",
     "core.security.ContentSecurityPolicyMiddleware",
+    # Per-caller limits of the token APIs (/api/recordings/, /api/jobs/), before any view.
+    "core.ratelimit.TokenRateLimitMiddleware",
+    # Last: turns a locked-out staff login into core.views.staff_locked_out's page.
+    "axes.middleware.AxesMiddleware",
 ]
 
 ROOT_URLCONF = "config.urls"
@@ -187,6 +198,23 @@ if os.environ.get("ERRP_TEST_FAST_PASSWORD_HASHER") == "1":
     # Test runs only (set by errp.testing): the real hasher's deliberate slowness would make
     # every login in the suite cost a third of a second.
     PASSWORD_HASHERS = ["django.contrib.auth.hashers.MD5PasswordHasher"]
+AUTHENTICATION_BACKENDS = [
+    "core.staff_login.StaffLoginThrottle",  # first: a locked name or address goes no further
+    "django.contrib.auth.backends.ModelBackend",
+]
+# django-axes (core.staff_login): a name or an address with AXES_FAILURE_LIMIT wrong passwords
+# in a row is locked for the cool-off (every failure during it starts it again); a right
+# password resets the count. Attempts are kept in the database, so every web process and
+# host sees the same counts.
+AXES_FAILURE_LIMIT = int(os.environ.get("ERRP_LOGIN_FAILURE_LIMIT", "10"))
+AXES_COOLOFF_TIME = timedelta(minutes=float(os.environ.get("ERRP_LOGIN_COOLOFF_MINUTES", "15")))
+AXES_LOCKOUT_PARAMETERS = ["username", "ip_address"]  # either one locks: not only the pair
+AXES_RESET_ON_SUCCESS = True
+AXES_USERNAME_CALLABLE = "core.staff_login.throttled_username"
+AXES_CLIENT_IP_CALLABLE = "core.clients.client_address"  # X-Forwarded-For only via a proxy
+AXES_LOCKOUT_CALLABLE = "core.views.staff_locked_out"
+AXES_HTTP_RESPONSE_CODE = 429
+AXES_SENSITIVE_PARAMETERS = ["password", "csrfmiddlewaretoken"]
 LOGIN_URL = "login"
 LOGIN_REDIRECT_URL = "dashboards:index"
 LOGOUT_REDIRECT_URL = "core:landing"
@@ -247,6 +275,9 @@ elif MEDIA_STORAGE != "filesystem":
 FILE_UPLOAD_TEMP_DIR = VAR_DIR / "tmp"  # on the same disk as MEDIA_ROOT: uploads move, not copy
 FILE_UPLOAD_TEMP_DIR.mkdir(exist_ok=True)
 RECORDINGS_MAX_UPLOAD_BYTES = int(os.environ.get("ERRP_MAX_UPLOAD_MB", "2048")) * 1024**2
+# Request bodies (core.body_limits): larger than this only with a credential checked first.
+ANONYMOUS_MAX_BODY_BYTES = 64 * 1024
+JOBS_API_MAX_BODY_BYTES = 1024**2  # a jobs-API token's bodies (a job's settings)
 # On a remote storage, downloads of sessions the session page reads again (core.media).
 MEDIA_CACHE_DIR = VAR_DIR / "media-cache"
 MEDIA_CACHE_BYTES = int(os.environ.get("ERRP_MEDIA_CACHE_MB", "4096")) * 1024**2
@@ -349,7 +380,9 @@ LOGGING = {
 #                              var/participant_key_secret); changing it breaks "one take per
 #                              worker" for past participants, so keep it with the database.
 # ERRP_STUDY_API_RATE          participant API requests per token, "N/SECONDS" (default 240/60).
-# ERRP_STUDY_ENTRY_RATE        entry/consent requests per client address (default 60/60).
+# ERRP_STUDY_API_ADDRESS_RATE  participant API requests per client address (default 12000/60).
+# ERRP_STUDY_ENTRY_RATE        entry/consent/resume requests per client address (default
+#                              1200/60: a room of a few hundred behind one NAT gets in).
 # ERRP_STUDY_MTURK_SUBMIT_HOSTS comma-separated origins allowed as turkSubmitTo.
 # ERRP_STUDY_DB_CONCURRENCY    participant requests that use the database at once, per web
 #                              process (default 16; the rest wait, see studies/db_gate.py).
@@ -363,10 +396,21 @@ def _rate(value: str) -> tuple[int, int]:
 STUDIES_KEY_SECRET = _secret("ERRP_PARTICIPANT_KEY_SECRET", "participant_key_secret", 48)
 STUDIES_RATE_LIMITS = {
     "api": _rate(os.environ.get("ERRP_STUDY_API_RATE", "240/60")),
-    "entry": _rate(os.environ.get("ERRP_STUDY_ENTRY_RATE", "60/60")),
+    # A room behind one NAT shares an address: 300 participants sending a batch every 5 s
+    # and reloading now and then stay well inside 12000 a minute; one bot token cannot.
+    "api_address": _rate(os.environ.get("ERRP_STUDY_API_ADDRESS_RATE", "12000/60")),
+    # Entry, consent and resume per address: a class of 300 arriving within a minute from
+    # one address (each an entry page, a consent and a reload or two) gets in; those past it
+    # see "please retry in N s", never a failed start (deploy/README.md).
+    "entry": _rate(os.environ.get("ERRP_STUDY_ENTRY_RATE", "1200/60")),
     # anonymous /healthz (monitoring probes): a minimal status, a few per second per address
     "health": _rate(os.environ.get("ERRP_HEALTH_RATE", "60/60")),
 }
+API_RATE_LIMITS = {
+    "token": _rate(os.environ.get("ERRP_API_TOKEN_RATE", "600/60")),
+    "address": _rate(os.environ.get("ERRP_API_ADDRESS_RATE", "1200/60")),
+}
+"""The rig and jobs APIs per caller (core.ratelimit.TokenRateLimitMiddleware)."""
 HEALTH_ROUNDTRIP_CACHE_S = float(os.environ.get("ERRP_HEALTH_ROUNDTRIP_CACHE_S", "5"))
 """The job round trip of /healthz is made at most this often per web process (one queued
 ping, not one per caller); callers in between get the last answer."""

@@ -1,7 +1,10 @@
-"""Public pages: the landing page and the JSON health report."""
+"""Public pages: the landing page, the JSON health report, and the staff login's lockout."""
 
 from __future__ import annotations
 
+import math
+
+from django.conf import settings
 from django.http import JsonResponse
 from django.shortcuts import render
 from django.views.decorators.cache import never_cache
@@ -41,3 +44,23 @@ def healthz(request):
         return JsonResponse({"status": report["status"]}, status=status)
     report["runtime"]["server"] = "asgi" if hasattr(request, "scope") else "wsgi"
     return JsonResponse(report, status=status)
+
+
+def staff_locked_out(request, original_response=None, credentials=None):
+    """The answer to a staff login while its account name or address is locked (django-axes'
+    ``AXES_LOCKOUT_CALLABLE``): 429, ``Retry-After`` and a page saying when to try again.
+
+    Every failure, also during the lock, starts the cool-off again (axes'
+    ``AXES_RESET_COOL_OFF_ON_FAILURE_DURING_LOCKOUT``), so the wait is the whole cool-off.
+    """
+    cool_off = settings.AXES_COOLOFF_TIME.total_seconds()
+    minutes = max(1, math.ceil(cool_off / 60))
+    response = render(
+        request,
+        "accounts/locked_out.html",
+        {"minutes": minutes, "failure_limit": settings.AXES_FAILURE_LIMIT},
+        status=429,
+    )
+    response["Retry-After"] = str(int(math.ceil(cool_off)))
+    response["Cache-Control"] = "no-store"
+    return response

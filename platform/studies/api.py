@@ -12,7 +12,6 @@ Errors are JSON: ``{"error": code, "field": name, "detail": text}`` with a 4xx s
 
 from __future__ import annotations
 
-import json
 import time
 from functools import wraps
 
@@ -22,11 +21,13 @@ from django.views.decorators.cache import never_cache
 from django.views.decorators.csrf import csrf_exempt
 from django.views.decorators.http import require_GET, require_POST
 
+from core.clients import client_address
+from core.ratelimit import limited_response
 from studies import ratelimit, selectors, services
 from studies.db_gate import db_gate
 from studies.keys import token_hash
 from studies.models import StudySession
-from studies.validation import PayloadError, parse_batch
+from studies.validation import PayloadError, parse_batch, parse_json_body
 
 
 def server_timing(view):
@@ -56,16 +57,17 @@ def _bearer(request) -> str:
 
 
 def _authorise(request, slug: str, *, with_plan: bool = True) -> StudySession | JsonResponse:
+    """The token's session, or the JSON answer why not: 429 past the limit per address
+    (generous: a room behind one NAT shares one) or per token, 401 for no or a wrong token."""
+    verdict = ratelimit.hit("api_address", client_address(request))
+    if not verdict.allowed:
+        return limited_response(verdict, "too many requests from this address; retry later")
     token = _bearer(request)
     if not token:
         return error(401, "no_token", "send the session token as 'Authorization: Bearer ...'")
     verdict = ratelimit.hit("api", token_hash(token)[:32])
     if not verdict.allowed:
-        response = error(
-            429, "rate_limited", "too many requests; retry later", retry_after=verdict.retry_after
-        )
-        response["Retry-After"] = str(verdict.retry_after)
-        return response
+        return limited_response(verdict, "too many requests; retry later")
     session = selectors.session_for_token_in(slug=slug, token=token, with_plan=with_plan)
     if session is None:
         return error(401, "unknown_token", "this token opens no session of this study")
@@ -113,15 +115,23 @@ def records_view(request, slug: str):
             f"a batch may hold at most {settings.STUDIES_MAX_BATCH_BYTES} bytes",
             field="body",
         )
-    if not request.content_type.startswith("application/json"):
-        return error(415, "unsupported_media_type", "send application/json", field="body")
+    media_type = (request.content_type or "").strip().lower()
+    charset = (request.content_params or {}).get("charset", "utf-8").strip().lower()
+    if media_type != "application/json" or charset not in ("utf-8", "utf8"):
+        return error(
+            415,
+            "unsupported_media_type",
+            f"send 'Content-Type: application/json' in UTF-8, not {media_type or 'none'!r}",
+            field="body",
+        )
     body = request.body
     if len(body) > settings.STUDIES_MAX_BATCH_BYTES:
         return error(413, "too_large", "the batch is too large", field="body")
     try:
-        payload = json.loads(body)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        return error(400, "invalid_json", f"the body is not JSON: {exc}", field="body")
+        payload = parse_json_body(body)
+    except PayloadError as exc:
+        code = "invalid_json" if exc.field == "body" else "invalid"
+        return error(400, code, exc.message, field=exc.field)
     try:
         batch, records = parse_batch(payload)
         result = services.records_ingest(session=session, batch=batch, records=records)

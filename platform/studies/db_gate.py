@@ -27,7 +27,7 @@ from functools import wraps
 
 from django.conf import settings
 from django.db import InterfaceError, OperationalError
-from django.http import HttpResponse, JsonResponse
+from django.http import JsonResponse
 
 logger = logging.getLogger(__name__)
 _gates: dict[int, threading.BoundedSemaphore] = {}
@@ -51,18 +51,42 @@ def arrival_gate() -> threading.BoundedSemaphore:
         return _arrival_gates[size]
 
 
-def _busy(request, json: bool, detail: str):
-    if json:
-        response = JsonResponse({"error": "busy", "detail": detail}, status=503)
-    else:
-        response = HttpResponse(
-            "The study server is busy. Please wait a moment and reload this page.",
-            status=503,
-            content_type="text/plain; charset=utf-8",
+BUSY_RETRY_S = 2
+RESENT_FIELDS = ("decision", "token", "code")
+"""Form fields a "please retry" page sends again with its button (the signed entry too)."""
+
+
+def wait_page(request, *, retry_after: int, status: int):
+    """The participant page "please retry in N s" (``status`` 429 or 503, ``Retry-After``).
+
+    A GET reloads by itself after ``retry_after`` seconds; a form (consent, resume) is
+    offered again as it was sent, behind a "Try again" button, so nobody has to find the
+    study link again.
+    """
+    from django.shortcuts import render
+
+    context = {"retry_after": int(retry_after), "refresh": request.method == "GET"}
+    if request.method == "POST":
+        context.update(
+            form_action=request.path,
+            entry=request.POST.get("entry", ""),
+            fields=[(name, request.POST[name]) for name in RESENT_FIELDS if name in request.POST],
         )
-    response["Retry-After"] = "2"
+    response = render(request, "studies/wait.html", context, status=status)
+    response["Retry-After"] = str(int(retry_after))
     response["Cache-Control"] = "no-store"
     return response
+
+
+def _busy(request, json: bool, detail: str):
+    if json:
+        response = JsonResponse(
+            {"error": "busy", "detail": detail, "retry_after": BUSY_RETRY_S}, status=503
+        )
+        response["Retry-After"] = str(BUSY_RETRY_S)
+        response["Cache-Control"] = "no-store"
+        return response
+    return wait_page(request, retry_after=BUSY_RETRY_S, status=503)
 
 
 def db_gate(*, json: bool, arrival: bool = False):

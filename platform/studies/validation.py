@@ -8,6 +8,7 @@ the browser: the server looks it up in the session's plan.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from dataclasses import dataclass
@@ -30,6 +31,131 @@ class PayloadError(ValueError):
         super().__init__(f"{field}: {message}")
         self.field = field
         self.message = message
+
+
+# ------------------------------------------------------------------ the body itself
+MAX_JSON_DEPTH = 8
+"""Nesting a batch may have (a record's survey answers are at depth 5)."""
+MAX_JSON_NODES = 50_000
+"""Values (objects, arrays, numbers, strings) a batch may hold: 200 records of 20-odd fields
+need a tenth of it; a body of one huge array is refused before anything reads it."""
+MAX_NUMBER_CHARS = 40
+"""Digits a JSON number may have (a timestamp in ms has 16): a 100k-digit integer would cost
+seconds to convert (and Python refuses past 4300 digits)."""
+
+
+class _Refused:
+    """A JSON number the parser read but the server refuses; reported with its path by
+    :func:`_check_json_tree` (the parser's hooks do not know where they are)."""
+
+    __slots__ = ("reason",)
+
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+
+
+def _bounded_int(text: str) -> int | _Refused:
+    if len(text) > MAX_NUMBER_CHARS:
+        return _Refused(f"is a number longer than {MAX_NUMBER_CHARS} characters")
+    return int(text)
+
+
+def _bounded_float(text: str) -> float | _Refused:
+    if len(text) > MAX_NUMBER_CHARS:
+        return _Refused(f"is a number longer than {MAX_NUMBER_CHARS} characters")
+    value = float(text)
+    if not math.isfinite(value):
+        return _Refused(f"must be a finite number, not {text}")  # 1e999 is infinity
+    return value
+
+
+def _no_constant(text: str) -> _Refused:
+    return _Refused(f"must be a finite number, not {text}")
+
+
+def parse_json_body(body: bytes) -> Any:
+    """Decode a request body as the participant API's JSON, refusing what JSON parsers let
+    through and the rest of the server cannot take.
+
+    Refused, each as :class:`PayloadError` naming the field (``body`` or the value's path,
+    e.g. ``records[0].onset``) and what is wrong: bytes that are not
+    UTF-8 (or start with a byte-order mark), text that is not JSON, ``NaN`` / ``Infinity``,
+    numbers of more than :data:`MAX_NUMBER_CHARS` characters, nesting deeper than
+    :data:`MAX_JSON_DEPTH` (also the parser's own recursion limit), more than
+    :data:`MAX_JSON_NODES` values, and strings or keys holding a lone UTF-16 surrogate
+    (``"\\ud800"``: valid JSON, but no database can store it as text).
+
+    Parameters
+    ----------
+    body : bytes
+
+    Returns
+    -------
+    The decoded value (the caller checks its shape, e.g. :func:`parse_batch`).
+
+    Raises
+    ------
+    PayloadError
+    """
+    try:
+        text = body.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise PayloadError("body", f"is not UTF-8 text (byte {exc.start} is invalid)") from None
+    if text.startswith("\ufeff"):
+        raise PayloadError("body", "starts with a byte-order mark; send plain UTF-8 JSON")
+    try:
+        value = json.loads(
+            text,
+            parse_int=_bounded_int,
+            parse_float=_bounded_float,
+            parse_constant=_no_constant,
+        )
+    except RecursionError:
+        raise PayloadError("body", f"is nested deeper than {MAX_JSON_DEPTH} levels") from None
+    except json.JSONDecodeError as exc:
+        raise PayloadError("body", f"is not JSON: {exc.msg} at character {exc.pos}") from None
+    _check_json_tree(value)
+    return value
+
+
+def _check_json_tree(value: Any) -> None:
+    """Depth, size and surrogates of a decoded body (see :func:`parse_json_body`)."""
+    stack = [(value, "body", 1)]
+    nodes = 0
+    while stack:
+        item, where, depth = stack.pop()
+        nodes += 1
+        if nodes > MAX_JSON_NODES:
+            raise PayloadError("body", f"holds more than {MAX_JSON_NODES} values")
+        if depth > MAX_JSON_DEPTH:
+            raise PayloadError("body", f"is nested deeper than {MAX_JSON_DEPTH} levels ({where})")
+        if isinstance(item, _Refused):
+            raise PayloadError(_field(where), item.reason)
+        if isinstance(item, str):
+            _check_text(item, where)
+        elif isinstance(item, dict):
+            for key, child in item.items():
+                _check_text(key, f"{where} (a key)")
+                stack.append((child, f"{where}.{key[:40]}", depth + 1))
+        elif isinstance(item, list):
+            if len(item) + nodes > MAX_JSON_NODES:
+                raise PayloadError("body", f"holds more than {MAX_JSON_NODES} values")
+            stack.extend((child, f"{where}[{i}]", depth + 1) for i, child in enumerate(item))
+
+
+def _field(where: str) -> str:
+    """``body.records[0].onset`` -> ``records[0].onset`` (the API's field names)."""
+    return where.removeprefix("body.") if where.startswith("body.") else where
+
+
+def _check_text(text: str, where: str) -> None:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise PayloadError(
+            _field(where),
+            "holds a lone UTF-16 surrogate (an escape such as \\ud800 without its pair)",
+        ) from None
 
 
 # ------------------------------------------------------------------ primitive checks

@@ -30,7 +30,7 @@ from django.views.decorators.http import require_GET, require_POST
 from core.clients import client_address
 from studies import ratelimit, selectors, services
 from studies.crowd import Entry, EntryError, parse_entry, pilot_entry
-from studies.db_gate import db_gate
+from studies.db_gate import db_gate, wait_page
 from studies.keys import resume_code_matches, token_hash
 from studies.models import StudySession
 
@@ -126,17 +126,10 @@ def _closed(request, slug: str):
 
 
 def _limited(request, verdict):
-    response = _page(
-        request,
-        "message.html",
-        {
-            "title": "Too many requests",
-            "message": ("Please wait a minute and then reload this page."),
-        },
-        status=429,
-    )
-    response["Retry-After"] = str(verdict.retry_after)
-    return response
+    """429 with ``Retry-After`` and a page saying when to retry (``db_gate.wait_page``), so
+    a room of people behind one address waits a few seconds instead of seeing a failed
+    start."""
+    return wait_page(request, retry_after=verdict.retry_after, status=429)
 
 
 def _run_url(study, token: str, entry: Entry) -> str:
