@@ -87,11 +87,38 @@ class ParticipantAPIHandler:
                     {"error": "bad_request", "detail": "the request cannot be read"}, status=400
                 )
             try:
-                return self._views.get(endpoint, self._not_found)(request, slug=slug)
+                response = self._views.get(endpoint, self._not_found)(request, slug=slug)
             except Exception as exc:  # noqa: BLE001 - Django's own 400/403/404/500 answers
-                return response_for_exception(request, exc)
+                response = response_for_exception(request, exc)
+            return _json_only(response)
         finally:
             signals.request_finished.send(sender=self.__class__)
+
+
+def _json_only(response):
+    """``response`` if it is JSON, else a JSON error with its status and headers (a 405 of
+    ``require_POST``, Django's HTML 400/500 for an uncaught error): the participant API
+    answers JSON whatever happens, and never shows a server error page to a script."""
+    if response.get("Content-Type", "").startswith("application/json") or (
+        300 <= response.status_code < 400  # SecurityMiddleware's HTTPS redirect
+    ):
+        return response
+    status = response.status_code
+    code = {400: "bad_request", 403: "forbidden", 404: "not_found", 405: "method_not_allowed"}
+    detail = "the server could not answer this request" if status >= 500 else response.reason_phrase
+    replaced = JsonResponse(
+        {
+            "error": code.get(status, "server_error" if status >= 500 else "client_error"),
+            "detail": detail,
+        },
+        status=status,
+    )
+    for name, value in response.items():  # Allow, Retry-After, the security headers
+        if name.lower() not in ("content-type", "content-length"):
+            replaced[name] = value
+    replaced["Cache-Control"] = "no-store"
+    response.close()
+    return replaced
 
 
 def _secured(view):
