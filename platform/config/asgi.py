@@ -1,5 +1,8 @@
 """ASGI entry point: HTTP through Django, WebSockets through Channels (served by Daphne).
 
+Every HTTP request passes ``core.body_limits`` first: a body larger than the anonymous limit
+is read only once its credential has been checked against the database.
+
 The participant API (``/study/<slug>/api/``) has a handler of its own without the site's
 middleware chain (``config.participant_asgi``: the crowd's hot path).
 """
@@ -19,10 +22,11 @@ from channels.security.websocket import AllowedHostsOriginValidator  # noqa: E40
 
 from config.participant_asgi import route_participant_api  # noqa: E402
 from config.routing import websocket_urlpatterns  # noqa: E402
+from core.body_limits import BodyLimitMiddleware  # noqa: E402
 
 application = ProtocolTypeRouter(
     {
-        "http": route_participant_api(django_asgi_app),
+        "http": BodyLimitMiddleware(route_participant_api(django_asgi_app)),
         "websocket": AllowedHostsOriginValidator(
             AuthMiddlewareStack(URLRouter(websocket_urlpatterns))
         ),
