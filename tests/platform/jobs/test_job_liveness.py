@@ -1,0 +1,214 @@
+"""A job is judged by its worker's own beat, never by its progress: a silent job lives, a
+frozen or killed worker is found out within about the threshold, a result that arrives after
+a mistaken judgement is kept, a cancelled job frees its slot at once, and a job running when
+the platform stops runs again at the next start.
+
+Real Celery workers (their own, on a queue of this module's, with a 3-second threshold) and
+the session's Redis; this test process plays the reconciler (``job_reap_stale``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from collections.abc import Callable, Iterator
+from datetime import timedelta
+
+import pytest
+from django.utils import timezone
+
+import errp.testing
+from errp.processes import ManagedProcess, worker_process
+from jobs.kinds import validate_settings
+from jobs.models import Job
+from jobs.services import job_cancel, job_enqueue, job_reap_stale
+
+pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
+
+QUEUE = "errp-test-liveness"
+"""Only this module's two shared workers consume it (the session's worker never takes these)."""
+OWN_QUEUE = "errp-test-liveness-own"
+"""The queue of the workers a test starts for itself (and kills)."""
+STALE_S = 3.0
+
+
+@pytest.fixture(autouse=True)
+def _short_threshold(settings):
+    settings.JOBS_STALE_AFTER_S = STALE_S
+
+
+def _start_worker(process_env, name: str, queue: str = QUEUE) -> ManagedProcess:
+    env = {**process_env, "ERRP_JOB_STALE_AFTER": str(STALE_S)}
+    run_dir = errp.testing.TEST_VAR_DIR / f"liveness-{name}"
+    return worker_process(run_dir, env, name=name, queues=queue).start(timeout=90)
+
+
+@pytest.fixture
+def start_worker(process_env) -> Iterator[Callable[[str], ManagedProcess]]:
+    """Start workers of :data:`OWN_QUEUE`; each is stopped at the end."""
+    started: list[ManagedProcess] = []
+
+    def start(name: str) -> ManagedProcess:
+        started.append(_start_worker(process_env, name, OWN_QUEUE))
+        return started[-1]
+
+    yield start
+    for process in started:
+        if process.alive():
+            os.killpg(process.pid, signal.SIGCONT)
+            process.stop(grace=5)
+
+
+@pytest.fixture(scope="module")
+def workers(process_env) -> Iterator[list[ManagedProcess]]:
+    """Two workers of this module's queue, one slot each, kept for the module."""
+    pair = [_start_worker(process_env, "liveA"), _start_worker(process_env, "liveB")]
+    yield pair
+    for process in pair:
+        if process.alive():
+            os.killpg(process.pid, signal.SIGCONT)
+            process.stop(grace=5)
+
+
+def _queued(settings: dict, *, max_attempts: int = 3, queue: str = QUEUE) -> Job:
+    clean = validate_settings("diagnostic", settings)
+    job = Job.objects.create(
+        kind="diagnostic", settings=clean, queue=queue, max_attempts=max_attempts
+    )
+    job_enqueue(job=job)
+    return job
+
+
+def _wait(job: Job, predicate, timeout: float = 60.0, reap: bool = False) -> Job:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if reap:
+            job_reap_stale()
+        job.refresh_from_db()
+        if predicate(job):
+            return job
+        time.sleep(0.2)
+    raise AssertionError(f"timed out; job is {job.status} {job.progress} {job.error!r}")
+
+
+def _worker_of(job: Job, processes: list[ManagedProcess]) -> ManagedProcess:
+    """The worker (main process) whose pool process runs ``job``."""
+    pid = int(job.worker.rsplit(":", 1)[1])
+    with open(f"/proc/{pid}/stat") as stat:
+        parent = int(stat.read().rsplit(")", 1)[1].split()[1])
+    return next(p for p in processes if p.pid == parent)
+
+
+def test_a_job_silent_for_three_times_the_threshold_succeeds_with_its_result(workers):
+    job = _queued({"steps": 1, "seconds_per_step": 3 * STALE_S})  # no report for 9 s
+    job = _wait(job, lambda j: j.status == "running")
+    # The reconciler runs all along: a job that reports nothing is not a lost job.
+    job = _wait(job, lambda j: j.finished, timeout=60, reap=True)
+    assert job.status == "succeeded", job.error
+    assert job.result["steps"] == 1 and job.attempts == 1
+    assert job.lost_at is None and job.history == ""
+    assert job.result["seconds"] >= 3 * STALE_S
+
+
+def test_a_frozen_worker_is_found_out_and_its_job_runs_again_on_another(workers):
+    job = _queued({"steps": 50, "seconds_per_step": 0.1})
+    job = _wait(job, lambda j: j.status == "running" and j.progress > 0.05)
+    frozen = _worker_of(job, workers)
+    os.killpg(frozen.pid, signal.SIGSTOP)  # main process and pool: no beat, no answer
+    stopped_at = time.monotonic()
+    try:
+        job = _wait(job, lambda j: j.lost_at is not None, timeout=30, reap=True)
+        found_after = time.monotonic() - stopped_at
+        assert found_after < STALE_S + 6  # the threshold, the reconcile, Celery's answer
+        assert "thought lost" in job.history and "attempt 1 given up, queued again" in job.history
+        job = _wait(job, lambda j: j.finished, timeout=60)
+        assert job.status == "succeeded" and job.attempts == 2, job.error
+        assert _worker_of(job, workers) is not frozen
+    finally:
+        os.killpg(frozen.pid, signal.SIGCONT)
+    # Thawed, the first attempt ends too: its result is the second and is not kept.
+    time.sleep(6)
+    job.refresh_from_db()
+    assert job.status == "succeeded" and job.attempts == 2 and job.result["steps"] == 50
+
+
+def test_a_result_arriving_after_a_mistaken_reap_is_kept(workers):
+    # One attempt allowed: the reap fails the job "worker lost"; the worker was only frozen.
+    job = _queued({"steps": 40, "seconds_per_step": 0.1}, max_attempts=1)
+    job = _wait(job, lambda j: j.status == "running" and j.progress > 0.05)
+    frozen = _worker_of(job, workers)
+    os.killpg(frozen.pid, signal.SIGSTOP)
+    try:
+        job = _wait(job, lambda j: j.finished, timeout=30, reap=True)
+        assert job.status == "failed" and "thought lost" in job.error
+    finally:
+        os.killpg(frozen.pid, signal.SIGCONT)
+    job = _wait(job, lambda j: j.status == "succeeded", timeout=30)
+    assert job.result["steps"] == 40 and job.error == "" and job.attempts == 1
+    assert "worker was thought lost at " in job.history
+    assert "result of attempt 1 arrived at " in job.history and "is kept" in job.history
+
+
+def test_a_killed_worker_is_found_out_and_its_job_failed_with_the_reason(start_worker):
+    killed = start_worker("liveK")
+    job = _queued({"steps": 100, "seconds_per_step": 0.1}, max_attempts=1, queue=OWN_QUEUE)
+    job = _wait(job, lambda j: j.status == "running" and j.progress > 0.02)
+    os.killpg(killed.pid, signal.SIGKILL)  # the whole worker, as the OOM killer or a crash
+    killed_at = time.monotonic()
+    job = _wait(job, lambda j: j.finished, timeout=30, reap=True)
+    assert time.monotonic() - killed_at < STALE_S + 6
+    assert job.status == "failed"
+    assert "thought lost (no beat since" in job.error and "gave up after 1 attempts" in job.error
+
+
+def test_cancel_stops_a_silent_job_and_frees_its_slot_within_10_s(workers):
+    # Both slots busy with jobs that check nothing for a minute; one more waits behind.
+    busy, other = (_queued({"steps": 1, "seconds_per_step": 60}) for _ in range(2))
+    for job in (busy, other):
+        _wait(job, lambda j: j.status == "running")
+    behind = _queued({"steps": 1, "seconds_per_step": 0})
+    time.sleep(1)
+    behind.refresh_from_db()
+    assert behind.status == "queued"
+    cancelled_at = time.monotonic()
+    job_cancel(job=busy)
+    busy.refresh_from_db()
+    assert busy.status == "cancelled"
+    behind = _wait(behind, lambda j: j.finished, timeout=10)
+    assert behind.status == "succeeded" and time.monotonic() - cancelled_at < 10
+    busy.refresh_from_db()
+    assert busy.status == "cancelled" and busy.result is None
+    job_cancel(job=other)
+    assert _wait(other, lambda j: j.finished).status == "cancelled"
+
+
+def test_a_job_running_when_the_platform_stops_succeeds_after_the_next_start(
+    start_worker, redis_server
+):
+    import redis
+
+    first = start_worker("liveR1")
+    running = _queued({"steps": 60, "seconds_per_step": 0.1}, queue=OWN_QUEUE)
+    _wait(running, lambda j: j.status == "running" and j.progress > 0.02)
+    waiting = _queued({"steps": 2, "seconds_per_step": 0}, queue=OWN_QUEUE)  # in the broker
+    first.stop(grace=0.5)  # the platform stops (its worker is ended, as make run does)
+    # ... and its private Redis keeps nothing across the restart.
+    client = redis.Redis.from_url(redis_server)
+    client.delete(OWN_QUEUE)
+    ours = {running.task_id, waiting.task_id}
+    for tag, raw in client.hgetall("unacked").items():
+        if json.loads(raw)[0].get("headers", {}).get("id") in ours:
+            client.hdel("unacked", tag)
+    Job.objects.filter(pk=waiting.pk).update(created_at=timezone.now() - timedelta(minutes=1))
+    running.refresh_from_db()
+    assert running.status == "running"  # nothing knows it stopped yet
+    time.sleep(STALE_S)
+    start_worker("liveR2")  # the next start; nobody runs the reconciler but the worker
+    running = _wait(running, lambda j: j.finished, timeout=60)
+    assert running.status == "succeeded", running.error
+    assert running.attempts == 2 and running.result["steps"] == 60
+    assert "the platform stopped while it ran" in running.history
+    waiting = _wait(waiting, lambda j: j.finished, timeout=30)
+    assert waiting.status == "succeeded" and waiting.attempts == 1
