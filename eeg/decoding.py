@@ -29,6 +29,10 @@ plain accuracy.
 passes scikit-learn's estimator checks; :class:`ErrPDecoder` chains steps 1-6 on 3-D epochs.
 Settings live in :class:`DecoderSettings`.
 
+Classifier (``classifier``): ``"paper"`` is steps 5-6 above; ``"lr"`` replaces them with a
+logistic regression on the same (L1-normalised) tangent-space features, standardised first
+(:class:`LogisticOnFeatures`, strength ``C`` chosen from ``C_grid`` by the same inner CV).
+
 Comparison pipelines on the same data: :func:`authors_pipeline` (the authors' published
 pipeline: xDAWN covariances 4 filters 'lwf' -> electrode selection 8 -> tangent space ->
 L1 -> elastic net) and :func:`moabb_pipeline` (MOABB's xDAWN covariances + tangent space +
@@ -46,7 +50,9 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 __all__ = [
     "DecoderSettings",
+    "CLASSIFIERS",
     "ErrPDecoder",
+    "LogisticOnFeatures",
     "ThresholdedRegressor",
     "authors_pipeline",
     "lwf_covariance",
@@ -92,6 +98,16 @@ class DecoderSettings:
     class_weight : str or None
         ``"balanced"``: balanced sample weights in the regression and a threshold that
         maximises balanced accuracy; ``None``: unweighted, plain accuracy (the paper).
+    classifier : str
+        ``"paper"``: Algorithm 1's elastic net and threshold (steps 5-6); ``"lr"``: logistic
+        regression on the standardised features (:class:`LogisticOnFeatures`).
+    C : float
+        Inverse regularisation strength of ``"lr"`` (scikit-learn's ``C``) when
+        :attr:`C_grid` is empty or a class is too small for the inner folds.
+    C_grid : tuple of float
+        Candidate ``C`` of ``"lr"``, chosen by the same inner CV as :attr:`alpha_grid`
+        (ties to the smaller ``C``, the stronger penalty). Not tuned on any data: a decade
+        either side of scikit-learn's default 1. Empty: :attr:`C` is fixed.
     """
 
     nfilter: int = 4
@@ -104,13 +120,17 @@ class DecoderSettings:
     class_weight: str | None = "balanced"
     alpha_grid: tuple[float, ...] = (1e-4, 1e-3, 1e-2)
     inner_folds: int = 3
+    classifier: str = "paper"
+    C: float = 1.0
+    C_grid: tuple[float, ...] = (0.1, 1.0, 10.0)
 
     def __post_init__(self) -> None:
-        _check_alpha_grid(self.alpha_grid, self.inner_folds)
+        check_decoder_params(self)
 
     def to_dict(self) -> dict:
         data = asdict(self)
         data["alpha_grid"] = list(self.alpha_grid)
+        data["C_grid"] = list(self.C_grid)
         return data
 
     @classmethod
@@ -120,11 +140,12 @@ class DecoderSettings:
         if unknown:
             raise ValueError(f"unknown decoder setting(s): {', '.join(sorted(unknown))}")
         data = dict(data)
-        if "alpha_grid" in data:
-            grid = data["alpha_grid"]
-            if not isinstance(grid, (list, tuple)):
-                raise ValueError(f"alpha_grid must be a list of numbers, got {grid!r}")
-            data["alpha_grid"] = tuple(grid)
+        for name in ("alpha_grid", "C_grid"):
+            if name in data:
+                grid = data[name]
+                if not isinstance(grid, (list, tuple)):
+                    raise ValueError(f"{name} must be a list of numbers, got {grid!r}")
+                data[name] = tuple(grid)
         return cls(**data)
 
     def make(self) -> ErrPDecoder:
@@ -132,14 +153,53 @@ class DecoderSettings:
         return ErrPDecoder(**asdict(self))
 
 
-def _check_alpha_grid(grid, inner_folds) -> None:
+CLASSIFIERS = ("paper", "lr")
+"""The classifiers of :attr:`DecoderSettings.classifier`."""
+
+
+def _check_grid(grid, name: str) -> None:
     values = tuple(grid or ())
     if not all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in values):
-        raise ValueError(f"alpha_grid must hold numbers, got {values!r}")
+        raise ValueError(f"{name} must hold numbers, got {values!r}")
     if any(not (a > 0 and np.isfinite(a)) for a in values):
-        raise ValueError(f"alpha_grid values must be finite and > 0, got {values!r}")
+        raise ValueError(f"{name} values must be finite and > 0, got {values!r}")
+
+
+def _check_alpha_grid(grid, inner_folds) -> None:
+    _check_grid(grid, "alpha_grid")
     if isinstance(inner_folds, bool) or not isinstance(inner_folds, int) or inner_folds < 2:
         raise ValueError(f"inner_folds must be an integer >= 2, got {inner_folds!r}")
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+
+def check_decoder_params(p) -> None:
+    """Validate the settings of a :class:`DecoderSettings` / :class:`ErrPDecoder`
+    (anything with their attributes); ValueError naming the setting."""
+    _check_alpha_grid(p.alpha_grid, p.inner_folds)
+    _check_grid(p.C_grid, "C_grid")
+    if p.classifier not in CLASSIFIERS:
+        raise ValueError(
+            f"classifier must be one of {', '.join(CLASSIFIERS)}, got {p.classifier!r}"
+        )
+    if not _is_int(p.nfilter) or p.nfilter < 1:
+        raise ValueError(f"nfilter must be an integer >= 1, got {p.nfilter!r}")
+    if p.nelec is not None and (not _is_int(p.nelec) or p.nelec < 2):
+        raise ValueError(f"nelec must be an integer >= 2 or None, got {p.nelec!r}")
+    for name in ("alpha", "C"):
+        v = getattr(p, name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0 and np.isfinite(v)):
+            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+    if (
+        isinstance(p.l1_ratio, bool)
+        or not isinstance(p.l1_ratio, (int, float))
+        or not 0 <= p.l1_ratio <= 1
+    ):
+        raise ValueError(f"l1_ratio must be in [0, 1], got {p.l1_ratio!r}")
+    if p.class_weight not in ("balanced", None) and not isinstance(p.class_weight, dict):
+        raise ValueError(f"class_weight must be 'balanced', a dict or None, got {p.class_weight!r}")
 
 
 _DEFAULT = DecoderSettings()
@@ -310,6 +370,101 @@ class ThresholdedRegressor(ClassifierMixin, BaseEstimator):
         return np.column_stack([1.0 - p1, p1])
 
 
+class LogisticOnFeatures(ClassifierMixin, BaseEstimator):
+    """Logistic regression on standardised features, exposed as one linear decision.
+
+    The ``"lr"`` classifier of :class:`ErrPDecoder`: features are standardised (mean 0,
+    variance 1 on the training set: tangent-space features of volt-scale epochs are tiny),
+    then :class:`sklearn.linear_model.LogisticRegression` (L2, ``C``, ``class_weight``).
+    The standardisation is folded into the coefficients, so that, as for
+    :class:`ThresholdedRegressor`, ``decision_function(X) = X @ regressor_.coef_ +
+    regressor_.intercept_ - threshold_`` with ``threshold_ = 0`` and ``predict_proba =
+    sigmoid(platt_ * decision)`` with ``platt_ = 1`` (the logistic model's own
+    probabilities).
+
+    Parameters
+    ----------
+    C : float
+        Inverse regularisation strength.
+    class_weight : "balanced", dict or None
+
+    Attributes
+    ----------
+    classes_ : ndarray, shape (2,)
+    regressor_ : sklearn.linear_model.LinearRegression
+        The folded linear decision (``coef_`` shape (n_features,), ``intercept_`` float).
+    threshold_ : float
+        0.
+    platt_ : float
+        1.
+    n_features_in_ : int
+    """
+
+    def __init__(self, C=1.0, class_weight="balanced"):
+        self.C = C
+        self.class_weight = class_weight
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.classifier_tags.multi_class = False
+        return tags
+
+    def fit(self, X, y, sample_weight=None):
+        """Standardise, fit the logistic regression, fold the scaling in.
+
+        Parameters
+        ----------
+        X : array-like, shape (n_samples, n_features)
+        y : array-like, shape (n_samples,)
+            Two classes.
+        sample_weight : array-like, shape (n_samples,) or None
+        """
+        from sklearn.linear_model import LinearRegression, LogisticRegression
+
+        X, y = validate_data(self, X, y, reset=True)
+        check_classification_targets(y)
+        self.classes_, y01 = np.unique(y, return_inverse=True)
+        if len(self.classes_) != 2:
+            raise ValueError(
+                f"Only binary classification is supported. LogisticOnFeatures got "
+                f"{len(self.classes_)} class(es)."
+            )
+        cw = self.class_weight
+        if isinstance(cw, dict):
+            cw = {i: float(cw.get(c, 1.0)) for i, c in enumerate(self.classes_)}
+        elif cw not in ("balanced", None):
+            raise ValueError(f"class_weight must be 'balanced', a dict or None, got {cw!r}")
+        mean = X.mean(axis=0)
+        scale = X.std(axis=0)
+        scale = np.where(scale > 0, scale, 1.0)
+        lr = LogisticRegression(C=float(self.C), class_weight=cw, max_iter=1000)
+        lr.fit((X - mean) / scale, y01, sample_weight=sample_weight)
+        coef = lr.coef_[0] / scale
+        reg = LinearRegression()
+        reg.coef_ = coef
+        reg.intercept_ = float(lr.intercept_[0] - coef @ mean)
+        reg.n_features_in_ = X.shape[1]
+        self.regressor_ = reg
+        self.threshold_ = 0.0
+        self.platt_ = 1.0
+        return self
+
+    def decision_function(self, X):
+        """Log-odds of ``classes_[1]``, shape (n_samples,)."""
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        return X @ self.regressor_.coef_ + self.regressor_.intercept_ - self.threshold_
+
+    def predict(self, X):
+        """Class labels, shape (n_samples,)."""
+        return self.classes_[(self.decision_function(X) > 0).astype(int)]
+
+    def predict_proba(self, X):
+        """Probabilities, shape (n_samples, 2) (columns follow ``classes_``)."""
+        p1 = 1.0 / (1.0 + np.exp(-self.platt_ * self.decision_function(X)))
+        return np.column_stack([1.0 - p1, p1])
+
+
 class ErrPDecoder(ClassifierMixin, BaseEstimator):
     """Algorithm 1 of the paper on epochs: xDAWN covariances -> electrode selection ->
     tangent space -> L1 -> elastic net -> accuracy-maximising threshold.
@@ -317,7 +472,7 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
     Parameters
     ----------
     nfilter, xdawn_estimator, cov_estimator, nelec, ts_metric, alpha, l1_ratio, class_weight,
-    alpha_grid, inner_folds
+    alpha_grid, inner_folds, classifier, C, C_grid
         See :class:`DecoderSettings` (the defaults are taken from it).
 
     Attributes
@@ -329,10 +484,15 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
     threshold_ : float
     n_channels_, n_times_ : int
         Epoch shape seen in ``fit``.
-    alpha_ : float
-        The elastic-net strength of the final fit (chosen from ``alpha_grid``, or ``alpha``).
+    alpha_ : float or None
+        The elastic-net strength of the final fit (chosen from ``alpha_grid``, or ``alpha``);
+        None with ``classifier="lr"``.
     alpha_scores_ : dict
         ``repr(alpha) -> mean inner-CV AUC`` of each candidate (empty when none was scored).
+    C_ : float or None
+        The logistic regression's ``C`` of the final fit (``"lr"``; None with ``"paper"``).
+    C_scores_ : dict
+        ``repr(C) -> mean inner-CV AUC`` (``"lr"``).
 
     Notes
     -----
@@ -352,6 +512,9 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
         class_weight=_DEFAULT.class_weight,
         alpha_grid=_DEFAULT.alpha_grid,
         inner_folds=_DEFAULT.inner_folds,
+        classifier=_DEFAULT.classifier,
+        C=_DEFAULT.C,
+        C_grid=_DEFAULT.C_grid,
     ):
         self.nfilter = nfilter
         self.xdawn_estimator = xdawn_estimator
@@ -363,11 +526,15 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
         self.class_weight = class_weight
         self.alpha_grid = alpha_grid
         self.inner_folds = inner_folds
+        self.classifier = classifier
+        self.C = C
+        self.C_grid = C_grid
 
     def get_settings(self) -> DecoderSettings:
         """The parameters as a :class:`DecoderSettings`."""
         params = self.get_params()
         params["alpha_grid"] = tuple(params["alpha_grid"] or ())
+        params["C_grid"] = tuple(params["C_grid"] or ())
         return DecoderSettings(**params)
 
     def _check_X(self, X, *, fitting: bool) -> np.ndarray:
@@ -385,11 +552,26 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
             )
         return X
 
+    def _classifier_step(self, value: float | None = None):
+        """The last step: ``"paper"``'s thresholded elastic net (strength ``value`` or
+        ``alpha``) or ``"lr"``'s logistic regression (``C`` = ``value`` or ``C``)."""
+        from sklearn.linear_model import ElasticNet
+
+        if self.classifier == "lr":
+            return LogisticOnFeatures(
+                C=float(self.C if value is None else value), class_weight=self.class_weight
+            )
+        return ThresholdedRegressor(
+            ElasticNet(
+                alpha=float(self.alpha if value is None else value), l1_ratio=float(self.l1_ratio)
+            ),
+            class_weight=self.class_weight,
+        )
+
     def _build(self, n_channels: int, alpha: float | None = None):
         from pyriemann.channelselection import ElectrodeSelection
         from pyriemann.estimation import XdawnCovariances
         from pyriemann.tangentspace import TangentSpace
-        from sklearn.linear_model import ElasticNet
         from sklearn.pipeline import Pipeline
         from sklearn.preprocessing import Normalizer
 
@@ -409,16 +591,7 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
         steps += [
             ("tangent", TangentSpace(metric=self.ts_metric)),
             ("l1", Normalizer(norm="l1")),
-            (
-                "classifier",
-                ThresholdedRegressor(
-                    ElasticNet(
-                        alpha=float(self.alpha if alpha is None else alpha),
-                        l1_ratio=float(self.l1_ratio),
-                    ),
-                    class_weight=self.class_weight,
-                ),
-            ),
+            ("classifier", self._classifier_step(alpha)),
         ]
         return Pipeline(steps)
 
@@ -436,6 +609,7 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
         -------
         self
         """
+        check_decoder_params(self)
         X = self._check_X(X, fitting=True)
         y = np.asarray(y)
         if y.shape != (X.shape[0],):
@@ -448,20 +622,24 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
             raise ValueError(f"each class needs at least 2 epochs, got counts {counts.tolist()}")
         self.classes_ = classes
         self.n_channels_, self.n_times_ = X.shape[1], X.shape[2]
-        self.alpha_, self.alpha_scores_ = self._choose_alpha(X, y, counts)
-        self.pipeline_ = self._build(X.shape[1], alpha=self.alpha_).fit(X, y)
+        value, scores = self._choose_alpha(X, y, counts)
+        if self.classifier == "lr":
+            self.alpha_, self.alpha_scores_, self.C_, self.C_scores_ = None, {}, value, scores
+        else:
+            self.alpha_, self.alpha_scores_, self.C_, self.C_scores_ = value, scores, None, {}
+        self.pipeline_ = self._build(X.shape[1], alpha=value).fit(X, y)
         return self
 
     def _choose_alpha(self, X, y, counts) -> tuple[float, dict[str, float]]:
-        """The strength of ``alpha_grid`` with the best mean AUC over inner folds of the
-        training epochs (see :class:`DecoderSettings`); ``alpha`` when there is no grid or a
-        class has too few epochs for the folds."""
+        """The strength of ``alpha_grid`` (``C_grid`` for ``"lr"``) with the best mean AUC
+        over inner folds of the training epochs (see :class:`DecoderSettings`); ``alpha``
+        (``C``) when there is no grid or a class has too few epochs for the folds."""
         _check_alpha_grid(self.alpha_grid, self.inner_folds)
-        grid = tuple(float(a) for a in (self.alpha_grid or ()))
+        lr = self.classifier == "lr"
+        grid = tuple(float(a) for a in ((self.C_grid if lr else self.alpha_grid) or ()))
         folds = int(self.inner_folds)
         if not grid or counts.min() < folds:
-            return float(self.alpha), {}
-        from sklearn.linear_model import ElasticNet
+            return float(self.C if lr else self.alpha), {}
         from sklearn.metrics import roc_auc_score
         from sklearn.model_selection import StratifiedKFold
 
@@ -472,14 +650,13 @@ class ErrPDecoder(ClassifierMixin, BaseEstimator):
             features = self._build(X.shape[1])[:-1]  # every step but the classifier
             f_train = features.fit_transform(X[train], y[train])
             f_test = features.transform(X[test])
-            for j, alpha in enumerate(grid):
-                model = ThresholdedRegressor(
-                    ElasticNet(alpha=alpha, l1_ratio=float(self.l1_ratio)),
-                    class_weight=self.class_weight,
-                ).fit(f_train, y[train])
+            for j, value in enumerate(grid):
+                model = self._classifier_step(value).fit(f_train, y[train])
                 scores[i, j] = roc_auc_score(positive[test], model.regressor_.predict(f_test))
         mean = scores.mean(axis=0)
-        best = max(range(len(grid)), key=lambda j: (round(float(mean[j]), 12), grid[j]))
+        # ties to the stronger penalty: the larger alpha, the smaller C
+        sign = -1.0 if lr else 1.0
+        best = max(range(len(grid)), key=lambda j: (round(float(mean[j]), 12), sign * grid[j]))
         return grid[best], {repr(a): float(m) for a, m in zip(grid, mean, strict=True)}
 
     @property

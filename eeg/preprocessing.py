@@ -28,6 +28,7 @@ __all__ = [
     "bandpass_sos",
     "epoch_array",
     "epoch_window",
+    "epochs_from_events",
     "epochs_from_raw",
     "filter_data",
     "labels_from_saps",
@@ -79,13 +80,38 @@ class PreprocessingSettings:
     online_pad: float = 3.0
 
     def __post_init__(self) -> None:
+        for name in ("l_freq", "h_freq", "tmin", "tmax", "online_pad"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise PreprocessingError(f"{name} must be a number, got {value!r}")
+            if not np.isfinite(value):
+                raise PreprocessingError(f"{name} must be finite, got {value!r}")
+        if (
+            isinstance(self.filter_order, bool)
+            or not isinstance(self.filter_order, int)
+            or not 1 <= self.filter_order <= 10
+        ):
+            raise PreprocessingError(
+                f"filter_order must be an integer 1-10, got {self.filter_order!r}"
+            )
+        if self.reject_peak_to_peak is not None and not (
+            isinstance(self.reject_peak_to_peak, (int, float)) and self.reject_peak_to_peak > 0
+        ):
+            raise PreprocessingError(
+                f"reject_peak_to_peak must be > 0 volts or None, got {self.reject_peak_to_peak!r}"
+            )
         if not 0 < self.l_freq < self.h_freq:
             raise PreprocessingError(f"need 0 < l_freq < h_freq, got {self.l_freq}, {self.h_freq}")
         if self.tmax <= self.tmin:
             raise PreprocessingError(f"need tmin < tmax, got {self.tmin}, {self.tmax}")
         if self.baseline is not None:
-            b0, b1 = self.baseline
-            if b1 <= b0:
+            try:
+                b0, b1 = (float(v) for v in self.baseline)
+            except (TypeError, ValueError):
+                raise PreprocessingError(
+                    f"baseline must be (start, end) in seconds or None, got {self.baseline!r}"
+                ) from None
+            if not (np.isfinite(b0) and np.isfinite(b1)) or b1 <= b0:
                 raise PreprocessingError(f"baseline must be (start, end), got {self.baseline}")
             object.__setattr__(self, "baseline", (float(b0), float(b1)))
 
@@ -101,7 +127,14 @@ class PreprocessingSettings:
 
     @classmethod
     def from_dict(cls, data: dict) -> PreprocessingSettings:
+        from dataclasses import fields
+
         data = dict(data)
+        unknown = set(data) - {f.name for f in fields(cls)}
+        if unknown:
+            raise PreprocessingError(
+                f"unknown preprocessing setting(s): {', '.join(sorted(unknown))}"
+            )
         if data.get("baseline") is not None:
             data["baseline"] = tuple(data["baseline"])
         return cls(**data)
@@ -277,10 +310,17 @@ class EpochSet:
         Seconds relative to the onset.
     ch_names : list of str
     sfreq : float
-    dropped : list of (SAP, str)
-        SAPs without an epoch, and why (window outside the data, artefact).
+    dropped : list of (SAP or Event, str)
+        SAPs (events) without an epoch, and why (window outside the data, artefact).
     source : str
         Where the epochs came from (file name or "memory").
+    events : list of eeg.events.Event or None
+        For a recording of a task that is not one of the games (its own events, labelled by
+        an :class:`eeg.events.EventMapping`): one per epoch, and ``saps`` is empty. None for
+        ErrP Lab's SAP-marked recordings.
+    task : str or None
+        The task of such epochs (``"oddball"``); None for SAP epochs (their game is in each
+        SAP).
     """
 
     X: np.ndarray
@@ -291,9 +331,24 @@ class EpochSet:
     sfreq: float
     dropped: list[tuple[SAP, str]] = field(default_factory=list)
     source: str = "memory"
+    events: list | None = None
+    task: str | None = None
 
     def __len__(self) -> int:
-        return len(self.saps)
+        return len(self.y)
+
+    @property
+    def tasks(self) -> list[str]:
+        """The games (SAP epochs) or the task (event epochs) these epochs come from, sorted."""
+        if self.events is not None:
+            return [self.task or "custom"]
+        return sorted({s.game for s in self.saps})
+
+    @property
+    def onsets(self) -> np.ndarray:
+        """Onset of each epoch, s from the start of its recording (NaN when unknown)."""
+        items = self.events if self.events is not None else self.saps
+        return np.array([np.nan if e.onset is None else float(e.onset) for e in items])
 
     EVENT_CODES = {"correct": 1, "commission": 2, "omission": 3, "unknown": 4}
     """Stable MNE event code of each outcome (the same in every file, as in BIDS ``value``)."""
@@ -301,6 +356,17 @@ class EpochSet:
     def metadata(self):
         """One row per epoch: :func:`sap_table` of the SAPs, then ``error`` (the oracle label:
         1 wrong, 0 correct, -1 unknown) and ``onset`` (s), as a :class:`pandas.DataFrame`."""
+        if self.events is not None:
+            import pandas as pd
+
+            return pd.DataFrame(
+                {
+                    "task": [self.task or "custom"] * len(self.events),
+                    "event": [e.description for e in self.events],
+                    "error": np.asarray(self.y, dtype=int),
+                    "onset": [float(e.onset) for e in self.events],
+                }
+            )
         table = sap_table(self.saps)
         table["error"] = np.asarray(self.y, dtype=int)
         table["onset"] = [np.nan if s.onset is None else float(s.onset) for s in self.saps]
@@ -322,16 +388,20 @@ class EpochSet:
         import mne
 
         info = mne.create_info(list(self.ch_names), float(self.sfreq), ch_types="eeg")
-        samples = []
-        for i, sap in enumerate(self.saps):
-            onset = sap.onset
-            samples.append(i if onset is None else int(round(onset * self.sfreq)))
-        samples = np.asarray(samples, dtype=np.int64)
+        onsets = self.onsets
+        samples = np.where(
+            np.isnan(onsets), np.arange(len(onsets)), np.round(np.nan_to_num(onsets) * self.sfreq)
+        ).astype(np.int64)
         if len(np.unique(samples)) != len(samples):  # MNE needs distinct event samples
-            samples = np.arange(len(self.saps), dtype=np.int64)
-        codes = np.asarray([self.EVENT_CODES.get(s.outcome, 4) for s in self.saps], dtype=int)
+            samples = np.arange(len(self), dtype=np.int64)
+        if self.events is not None:
+            table = {"correct": 1, "error": 2}
+            codes = np.where(np.asarray(self.y) == 1, 2, 1).astype(int)
+        else:
+            table = self.EVENT_CODES
+            codes = np.asarray([table.get(s.outcome, 4) for s in self.saps], dtype=int)
         events = np.column_stack([samples, np.zeros_like(samples), codes])
-        present = {name: code for name, code in self.EVENT_CODES.items() if code in codes}
+        present = {name: code for name, code in table.items() if code in codes}
         return mne.EpochsArray(
             np.asarray(self.X, dtype=float),
             info,
@@ -346,8 +416,9 @@ class EpochSet:
         """The epochs where ``mask`` is true (bool array or indices)."""
         idx = np.flatnonzero(mask) if np.asarray(mask).dtype == bool else np.asarray(mask)
         return EpochSet(
-            self.X[idx], self.y[idx], [self.saps[i] for i in idx], self.times,
-            self.ch_names, self.sfreq, list(self.dropped), self.source,
+            self.X[idx], self.y[idx], [self.saps[i] for i in idx] if self.saps else [],
+            self.times, self.ch_names, self.sfreq, list(self.dropped), self.source,
+            None if self.events is None else [self.events[i] for i in idx], self.task,
         )  # fmt: skip
 
 
@@ -374,23 +445,104 @@ def epochs_from_raw(
     from eeg.io.base import saps_from_raw
 
     settings = settings or PreprocessingSettings()
+    saps = saps_from_raw(raw)
+    X, kept, dropped, times, ch_names, sfreq, source = _cut(
+        raw, saps, [s.onset for s in saps], settings, picks, what="SAPs"
+    )
+    return EpochSet(X, labels_from_saps(kept), kept, times, ch_names, sfreq, dropped, source)
+
+
+def epochs_from_events(
+    raw,
+    mapping,
+    settings: PreprocessingSettings | None = None,
+    *,
+    picks: str | list[str] = "eeg",
+    task: str | None = None,
+) -> EpochSet:
+    """Band-pass a recording and cut one epoch per event the mapping labels.
+
+    For recordings of a task that is not one of ErrP Lab's games: their own events (any
+    annotation or stim-channel code, :func:`eeg.events.file_events`) are labelled 1 (error)
+    or 0 (correct) by ``mapping``; events neither class names are ignored.
+
+    Parameters
+    ----------
+    raw : mne.io.BaseRaw
+        Volts.
+    mapping : eeg.events.EventMapping
+    settings : PreprocessingSettings or None
+        Default: the paper's.
+    picks : str or list of str
+        ``"eeg"`` (all EEG channels) or channel names.
+    task : str or None
+        The task name stored with the epochs (default: from the file name, see
+        :func:`eeg.events.task_from_filename`).
+
+    Returns
+    -------
+    epochs : EpochSet
+        ``events`` one per epoch, ``saps`` empty, ``y`` the mapped labels.
+
+    Raises
+    ------
+    RecordingError
+        A code of the mapping matches no event (the message lists the file's events with
+        counts), an event matches both classes, or a class has no epoch (e.g. all its
+        events lie too close to the ends of the data for the window).
+    """
+    from eeg.events import check_task, file_events, task_from_filename
+    from eeg.io.base import RecordingError
+
+    settings = settings or PreprocessingSettings()
+    path = _source(raw)
+    events = mapping.label_events(file_events(raw), path=path)
+    task = check_task(task) if task is not None else task_from_filename(path)
+    X, kept, dropped, times, ch_names, sfreq, source = _cut(
+        raw, events, [e.onset for e in events], settings, picks, what="events"
+    )
+    y = np.array([e.label for e in kept], dtype=int)
+    for label, name, patterns in ((1, "error", mapping.error), (0, "correct", mapping.correct)):
+        n_events = sum(e.label == label for e in events)
+        if not (y == label).any():
+            why = (
+                f"its {n_events} event(s) have no complete epoch (window {settings.window_start:g}"
+                f" to {settings.tmax:g} s inside the data{', artefact rejection' if settings.reject_peak_to_peak else ''})"
+                if n_events
+                else "no event"
+            )
+            raise RecordingError(
+                path, f"the {name} class ({', '.join(map(repr, patterns))}) has no epochs: {why}"
+            )
+    return EpochSet(X, y, [], times, ch_names, sfreq, dropped, source, kept, task)
+
+
+def _source(raw) -> str:
+    fn = getattr(raw, "filenames", None)
+    return str(fn[0]) if fn and fn[0] else "memory"
+
+
+def _cut(raw, items, onsets_s, settings: PreprocessingSettings, picks, *, what: str):
+    """Filter the picked channels of ``raw`` and cut an epoch at each onset (s).
+
+    Returns ``X, kept items, dropped (item, reason), times, ch_names, sfreq, source``.
+    """
     sfreq = float(raw.info["sfreq"])
     idx = _pick_indices(raw, picks)
     data = raw.get_data(picks=idx)
     ch_names = [raw.ch_names[i] for i in idx]
     filtered = filter_data(data, sfreq, settings)
-    saps = saps_from_raw(raw)
-    onsets = np.array([int(round(s.onset * sfreq)) for s in saps], dtype=int)
+    onsets = np.array([int(round(o * sfreq)) for o in onsets_s], dtype=int)
     i_start = int(round(settings.window_start * sfreq))
     i_end = int(round(settings.tmax * sfreq))
     n = filtered.shape[1]
     inside = (onsets + i_start >= 0) & (onsets + i_end < n)
     dropped = [
-        (s, "epoch window outside the data") for s, ok in zip(saps, inside, strict=True) if not ok
+        (s, "epoch window outside the data") for s, ok in zip(items, inside, strict=True) if not ok
     ]
     keep = np.flatnonzero(inside)
     X = epoch_array(filtered, sfreq, onsets[keep], settings)
-    kept = [saps[i] for i in keep]
+    kept = [items[i] for i in keep]
     if settings.reject_peak_to_peak is not None and len(kept):
         ptp = X.max(axis=2) - X.min(axis=2)
         good = (ptp <= settings.reject_peak_to_peak).all(axis=1)
@@ -399,15 +551,13 @@ def epochs_from_raw(
         ]
         X = X[good]
         kept = [s for s, g in zip(kept, good, strict=True) if g]
-    source = (
-        str(raw.filenames[0]) if getattr(raw, "filenames", None) and raw.filenames[0] else "memory"
-    )
+    source = _source(raw)
     if dropped:
-        logger.warning("%s: %d of %d SAPs have no epoch (%s)", source, len(dropped), len(saps),
-                       "; ".join(sorted({r for _, r in dropped})))  # fmt: skip
+        logger.warning("%s: %d of %d %s have no epoch (%s)", source, len(dropped), len(items),
+                       what, "; ".join(sorted({r for _, r in dropped})))  # fmt: skip
     i_tmin = int(round(settings.tmin * sfreq))
     times = np.arange(i_tmin, int(round(settings.tmax * sfreq)) + 1) / sfreq
-    return EpochSet(X, labels_from_saps(kept), kept, times, ch_names, sfreq, dropped, source)
+    return X, kept, dropped, times, ch_names, sfreq, source
 
 
 def _pick_indices(raw, picks) -> list[int]:
@@ -424,5 +574,10 @@ def _pick_indices(raw, picks) -> list[int]:
         return idx
     missing = [p for p in picks if p not in raw.ch_names]
     if missing:
-        raise PreprocessingError(f"channels not in the recording: {', '.join(missing)}")
+        raise PreprocessingError(
+            f"channels not in the recording: {', '.join(missing)} (it has "
+            f"{', '.join(raw.ch_names)})"
+        )
+    if len(set(picks)) != len(picks):
+        raise PreprocessingError(f"channels given twice: {', '.join(picks)}")
     return [raw.ch_names.index(p) for p in picks]
