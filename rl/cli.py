@@ -202,9 +202,38 @@ def rl_command(args: argparse.Namespace) -> int:
         show_progress=not args.no_progress and not args.json,
         description="errp rl",
     )
+    from rl.report import ratio_intervals
+    from rl.survival import format_ratio
+
+    def reference(result, method):
+        """The experiment of ``method`` run beside ``result`` (same game and protocol; for
+        full access, the same observer), or None."""
+        for other in results:
+            o, s = other.settings, result.settings
+            same_testbed = (o.game, o.protocol) == (s.game, s.protocol)
+            if (
+                o.method == method
+                and same_testbed
+                and (method == "no_feedback" or o.feedback == s.feedback)
+            ):
+                return other
+        return None
+
     summaries = []
     for result in results:
         summary = result.summary()
+        nf = reference(result, "no_feedback")
+        fa = reference(result, "full_access")
+        if result.settings.method != "no_feedback":
+            summary.update(
+                ratio_intervals(
+                    result.runs,
+                    result.settings.max_episodes,
+                    nf.runs if nf else None,
+                    fa.runs if fa and fa is not result else None,
+                    nf.settings.max_episodes if nf else None,
+                )
+            )
         summaries.append(summary)
         if args.out:
             folder = Path(args.out) / _slug(result.settings) if len(results) > 1 else Path(args.out)
@@ -221,6 +250,17 @@ def rl_command(args: argparse.Namespace) -> int:
                 f"{_median_text(ce, s['cap'])} ({s['n_completed']}/{s['n_runs']} completed, "
                 f"cap {s['cap']}; mean {ce['mean']:.1f} +/- {ce['std']:.1f} with censored runs "
                 f"at the cap)  queries {q['mean']:.0f}"
+                + (
+                    f"  speed-up vs no feedback {format_ratio(s['speedup_vs_no_feedback'])}"
+                    if "speedup_vs_no_feedback" in s
+                    else ""
+                )
+                + (
+                    "  fewer queries than full access "
+                    + format_ratio(s["queries_saved_vs_full_access"], unit="%", scale=100)
+                    if "queries_saved_vs_full_access" in s
+                    else ""
+                )
             )
     return 0
 

@@ -25,7 +25,13 @@ from eeg.stats import mean_std
 from rl.published import AUTHORS_RUNS, PAPER_DECODING, PAPER_RL, authors_summary
 from rl.result import Result, RunResult
 from rl.settings import PRIMARY_METHOD
-from rl.survival import complete_episode_summary, speed_up
+from rl.survival import (
+    complete_episode_summary,
+    format_ratio,
+    median_ratio_interval,
+    query_saving_interval,
+    speed_up,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -71,6 +77,42 @@ def _summarise_runs(runs: Sequence[RunResult], cap: int) -> dict[str, Any]:
         "n_censored": sum(not r.completed for r in runs),
         "cap": cap,
     }
+
+
+def ratio_intervals(
+    runs: Sequence[RunResult],
+    cap: int,
+    no_feedback: Sequence[RunResult] | None,
+    full_access: Sequence[RunResult] | None,
+    nf_cap: int | None = None,
+) -> dict[str, Any]:
+    """``speedup_vs_no_feedback`` (ratio of Kaplan-Meier medians, no feedback over the method)
+    and, where the method asks queries, ``queries_saved_vs_full_access`` (one minus the ratio of
+    mean queries), each ``{"median", "low", "high", ...}`` with a bootstrap 95 % interval paired
+    by seed when the arms share their seeds (:func:`rl.survival.median_ratio_interval`);
+    a key is left out when its reference arm is missing."""
+    out: dict[str, Any] = {}
+
+    def arm(rs: Sequence[RunResult], c: int) -> tuple[list[float], list[bool]]:
+        return [float(r.complete_episode if r.completed else c) for r in rs], [
+            bool(r.completed) for r in rs
+        ]
+
+    if no_feedback:
+        out["speedup_vs_no_feedback"] = median_ratio_interval(
+            arm(no_feedback, nf_cap or cap),
+            arm(runs, cap),
+            [r.seed for r in no_feedback],
+            [r.seed for r in runs],
+        )
+    if full_access and any(r.queries for r in runs) and runs is not full_access:
+        out["queries_saved_vs_full_access"] = query_saving_interval(
+            [float(r.queries) for r in runs],
+            [float(r.queries) for r in full_access],
+            [r.seed for r in runs],
+            [r.seed for r in full_access],
+        )
+    return out
 
 
 def streak_episode(successes: Sequence[bool], window: int) -> int | None:
@@ -124,6 +166,7 @@ def aggregate(results: Sequence[Result]) -> dict[str, Any]:
     by_method: dict[str, dict[str, list[Result]]] = {}
     calibration: dict[str, Any] = {}
     oracle_shaping: dict[str, Any] = {}
+    oracle_results: dict[tuple[str, str], Result] = {}
     for result in results:
         s = result.settings
         if _is_calibration(result):
@@ -131,6 +174,7 @@ def aggregate(results: Sequence[Result]) -> dict[str, Any]:
                 "accuracy": s.feedback.accuracy,
                 **_summarise_runs(result.runs, s.max_episodes),
             }
+            oracle_results[("calibration", s.feedback.label)] = result
             continue
         if s.feedback.kind == "flip_oracle":
             oracle_shaping[f"{s.label}-{s.feedback.label}"] = {
@@ -138,6 +182,7 @@ def aggregate(results: Sequence[Result]) -> dict[str, Any]:
                 "accuracy": s.feedback.accuracy,
                 **_summarise_runs(result.runs, s.max_episodes),
             }
+            oracle_results[("oracle_shaping", f"{s.label}-{s.feedback.label}")] = result
             continue
         by_method.setdefault(s.game, {}).setdefault(s.label, []).append(result)
     rl: dict[str, Any] = {}
@@ -168,10 +213,41 @@ def aggregate(results: Sequence[Result]) -> dict[str, Any]:
             if group[0].settings.protocol == "authors":
                 entry.update(_completion_parts(group))
             rl[game][label] = entry
+        nf_group = methods.get("no_feedback")
+        fa_group = methods.get("full_access")
+        nf_runs = [r for res in nf_group for r in res.runs] if nf_group else None
+        fa_runs = [r for res in fa_group for r in res.runs] if fa_group else None
+        for label, group in methods.items():
+            if label == "no_feedback":
+                continue
+            runs = [r for res in group for r in res.runs]
+            rl[game][label].update(
+                ratio_intervals(
+                    runs,
+                    group[0].settings.max_episodes,
+                    nf_runs,
+                    None if label == "full_access" else fa_runs,
+                    nf_group[0].settings.max_episodes if nf_group else None,
+                )
+            )
         for label in list(rl[game]):
             if label.startswith(f"{PRIMARY_METHOD}_"):
                 rest = label[len(PRIMARY_METHOD) + 1 :]
                 rl[game][f"primary_{rest}"] = {**rl[game][label], "variant": label}
+    nf_group = by_method.get("maze", {}).get("no_feedback")
+    if nf_group:
+        nf_runs = [r for res in nf_group for r in res.runs]
+        for (where, key), result in oracle_results.items():
+            target = calibration if where == "calibration" else oracle_shaping
+            target[key].update(
+                ratio_intervals(
+                    result.runs,
+                    result.settings.max_episodes,
+                    nf_runs,
+                    None,
+                    nf_group[0].settings.max_episodes,
+                )
+            )
     nf = rl.get("maze", {}).get("no_feedback")
     if nf is not None:
         calibration = {
@@ -459,6 +535,15 @@ def _median(ce: dict[str, Any], cap: int) -> str:
     return f"{one(ce.get('median'))} [{one(ce.get('median_low'))}, {one(ce.get('median_high'))}]"
 
 
+def _ratio(entry: dict[str, Any], key: str) -> str:
+    """``1.90x [1.61, 2.46]`` / ``72.8 % [70.1, 75.0]`` of an entry's ratio, "—" if none."""
+    if key not in entry:
+        return "—"
+    if key == "queries_saved_vs_full_access":
+        return format_ratio(entry[key], unit="%", scale=100)
+    return format_ratio(entry[key])
+
+
 def _json_default(o: Any) -> Any:
     if isinstance(o, (np.floating, np.integer)):
         return o.item()
@@ -518,14 +603,21 @@ def render_markdown(data: dict[str, Any], results: Sequence[Result]) -> str:
         "95 % interval] with runs not complete by the cap censored there; the mean counts them "
         f"at the cap (a lower bound). The primary variant, pre-registered: `{PRIMARY_METHOD}`.",
         "",
-        "| method | median complete episode | completed | mean (censored at cap) | mean of completed | queries | label accuracy |",
-        "|---|---|---|---|---|---|---|",
+        "Speed-up: no feedback's median over the method's [bootstrap 95 %, paired by seed when "
+        "the arms share their seeds]; fewer queries: one minus the ratio of mean queries to full "
+        "access's [bootstrap 95 %].",
+        "",
+        "| method | median complete episode | completed | speed-up vs no feedback | fewer queries than full access | mean (censored at cap) | mean of completed | queries | label accuracy |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for label, entry in rl.items():
         acc = entry.get("label_accuracy")
         lines.append(
             f"| {label} | {_median(entry['complete_episode'], entry['cap'])} "
-            f"| {entry['n_completed']}/{entry['n_runs']} | {_fmt(entry['complete_episode'])} "
+            f"| {entry['n_completed']}/{entry['n_runs']} "
+            f"| {_ratio(entry, 'speedup_vs_no_feedback')} "
+            f"| {_ratio(entry, 'queries_saved_vs_full_access')} "
+            f"| {_fmt(entry['complete_episode'])} "
             f"| {_fmt(entry['complete_episode_completed_only'])} "
             f"| {_fmt(entry['queries'], 0)} | {_fmt(acc, 3) if acc else '—'} |"
         )
@@ -572,9 +664,14 @@ def render_markdown(data: dict[str, Any], results: Sequence[Result]) -> str:
         "speed_up_full_access",
     ):
         if key in head:
-            value = "beyond the cap (undefined)" if head[key] is None else f"**{head[key]:.2f}x**"
+            entry = rl.get(key[len("speed_up_") :], {})
+            value = (
+                "beyond the cap (undefined)"
+                if head[key] is None
+                else f"**{_ratio(entry, 'speedup_vs_no_feedback')}**"
+            )
             lines.append(
-                f"- {key.replace('_', ' ')} (ratio of medians): {value} (paper, robust: 2.25x)"
+                f"- {key.replace('_', ' ')} (ratio of medians [95 %]): {value} (paper, robust: 2.25x)"
             )
     for key in (
         "query_reduction_robust_20",
@@ -582,8 +679,10 @@ def render_markdown(data: dict[str, Any], results: Sequence[Result]) -> str:
         "query_reduction_primary_20_coverage",
     ):
         if key in head:
+            entry = rl.get(key[len("query_reduction_") :], {})
             lines.append(
-                f"- {key.replace('_', ' ')} vs full access: **{100 * head[key]:.1f} %** (paper: 75.56 %)"
+                f"- {key.replace('_', ' ')} vs full access: "
+                f"**{_ratio(entry, 'queries_saved_vs_full_access')}** (paper: 75.56 %)"
             )
     per = head.get("queries_per_subject", {})
     if per:
@@ -618,13 +717,14 @@ def render_markdown(data: dict[str, Any], results: Sequence[Result]) -> str:
             "",
             "### Trajectory methods on flip-oracle labels",
             "",
-            "| method | p | median complete episode | completed | queries |",
-            "|---|---|---|---|---|",
+            "| method | p | median complete episode | completed | speed-up vs no feedback | queries |",
+            "|---|---|---|---|---|---|",
         ]
         for entry in oracle.values():
             lines.append(
                 f"| {entry['method']} | {entry['accuracy']:.2f} | {_median(entry['complete_episode'], entry['cap'])} "
-                f"| {entry['n_completed']}/{entry['n_runs']} | {_fmt(entry['queries'], 0)} |"
+                f"| {entry['n_completed']}/{entry['n_runs']} | {_ratio(entry, 'speedup_vs_no_feedback')} "
+                f"| {_fmt(entry['queries'], 0)} |"
             )
     calib = data["calibration"]
     authors = calib.get("authors", {})
