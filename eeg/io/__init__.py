@@ -74,7 +74,7 @@ FORMATS: dict[str, tuple[str, Callable[..., Any]]] = {
 def _read_csv(path: Path, **kwargs):
     """OpenViBE when the header starts with ``Time:``, else BrainFlow."""
     with open(path, encoding="utf-8", errors="replace") as f:
-        first = f.readline()
+        first = f.readline(64)  # enough for "Time:"; a 60 MB first line is never read whole
     if first.startswith("Time:"):
         return read_openvibe_csv(path, **kwargs)
     return read_brainflow_csv(path, **kwargs)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import logging
 import warnings
 from contextlib import contextmanager
@@ -44,15 +45,51 @@ def check_exists(path) -> Path:
 
 @contextmanager
 def wrap_errors(path, what: str):
-    """Turn a third-party reader's exception into a RecordingError naming the file."""
+    """Turn a third-party reader's exception into a RecordingError naming the file.
+
+    The problem is ErrP Lab's own sentence; the reader's text (which can quote lines of the
+    file or paths) goes to :attr:`RecordingError.detail` only.
+    """
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             yield
     except RecordingError:
         raise
-    except (MarkerError, ValueError, OSError, RuntimeError, KeyError, IndexError, EOFError) as exc:
-        raise RecordingError(path, f"cannot read {what}: {type(exc).__name__}: {exc}") from exc
+    except (MarkerError, ValueError, OSError, RuntimeError, KeyError, IndexError, EOFError,
+            TypeError, LookupError, NotImplementedError, UnicodeError) as exc:  # fmt: skip
+        raise RecordingError(
+            path,
+            f"cannot read {what}: the file is damaged or not a {what} recording",
+            detail=f"{type(exc).__name__}: {exc}",
+        ) from exc
+
+
+MAX_LINE_BYTES = 64 * 1024
+"""Longest line a text recording (CSV) may have: 300 channels of 20 characters is 6 kB; a
+60 MB single line is an attack on the parser, refused before parsing."""
+
+
+def check_lines(path, *, max_line_bytes: int, max_lines: int | None = None, what="file") -> None:
+    """Refuse a text file with a line longer than ``max_line_bytes`` or more than
+    ``max_lines`` lines, reading it in blocks (its lines are never held)."""
+    lines, current = 0, 0
+    with open(path, "rb") as handle:
+        while block := handle.read(1024 * 1024):
+            start = 0
+            while (end := block.find(b"\n", start)) != -1:
+                current += end - start
+                if current > max_line_bytes:
+                    break
+                lines, current, start = lines + 1, 0, end + 1
+            else:
+                current += len(block) - start
+            if current > max_line_bytes:
+                raise RecordingError(
+                    path, f"the {what} has a line longer than {max_line_bytes} bytes"
+                )
+            if max_lines is not None and lines > max_lines:
+                raise RecordingError(path, f"the {what} has more than {max_lines} lines")
 
 
 def sidecar_path(path: Path) -> Path | None:
@@ -118,18 +155,25 @@ def codes_to_texts(codes, table, path, *, strict: bool) -> list[str]:
     return texts
 
 
+@functools.lru_cache(maxsize=1)
+def _standard_positions() -> dict:
+    """:func:`eeg.montages.standard_positions`, read once per process (a reader confined to an
+    upload's folder cannot open MNE's template file later; callers only read the dict)."""
+    from eeg.montages import standard_positions
+
+    return standard_positions()
+
+
 def make_raw(
     data_volts: np.ndarray, sfreq: float, ch_names: list[str], *, set_positions: bool = True
 ):
     """A RawArray of EEG channels; 10-20 names get positions from the standard template."""
     import mne
 
-    from eeg.montages import standard_positions
-
     info = mne.create_info(list(ch_names), float(sfreq), ch_types="eeg")
     raw = mne.io.RawArray(np.asarray(data_volts, dtype=float), info, verbose="error")
     if set_positions:
-        pos = standard_positions()
+        pos = _standard_positions()
         known = {n: pos[n] for n in ch_names if n in pos}
         if known:
             montage = mne.channels.make_dig_montage(ch_pos=known, coord_frame="head")

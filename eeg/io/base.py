@@ -37,13 +37,18 @@ class RecordingError(ValueError):
     path : str
         The file (or ``"<memory>"``).
     problem : str
-        What is wrong, in words.
+        What is wrong, in ErrP Lab's own words: safe to show to whoever sent the file (it
+        quotes no third-party exception text and no other file's contents).
+    detail : str
+        What a third-party reader said, if one failed (for logs and the command line only:
+        its text may hold paths or file contents).
     """
 
-    def __init__(self, path: str | Path | None, problem: str):
+    def __init__(self, path: str | Path | None, problem: str, *, detail: str = ""):
         self.path = str(path) if path is not None else "<memory>"
         self.problem = problem
-        super().__init__(f"{self.path}: {problem}")
+        self.detail = detail
+        super().__init__(f"{self.path}: {problem}" + (f" ({detail})" if detail else ""))
 
 
 def annotation_onsets(raw) -> np.ndarray:

@@ -74,14 +74,20 @@ def read_brainflow_csv(
         EEG channels in volts at the board's nominal rate; SAP annotations at the samples
         of the marker row.
     """
+    from eeg.io._common import MAX_LINE_BYTES, check_lines
     from eeg.montages import MONTAGES
 
     path = check_exists(path)
     board_id, descr = board_description(board)
+    check_lines(path, max_line_bytes=MAX_LINE_BYTES, what="BrainFlow CSV")
     try:
         data = np.loadtxt(path, delimiter="\t", ndmin=2, dtype=float)
     except ValueError as exc:
-        raise RecordingError(path, f"not a BrainFlow CSV (tab-separated numbers): {exc}") from None
+        raise RecordingError(
+            path,
+            "not a BrainFlow CSV: a line holds something other than tab-separated numbers",
+            detail=str(exc),
+        ) from None
     if data.shape[1] != descr["num_rows"]:
         raise RecordingError(
             path,

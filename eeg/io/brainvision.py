@@ -22,41 +22,57 @@ __all__ = ["read_brainvision", "write_brainvision"]
 _BYTES = {"IEEE_FLOAT_32": 4, "INT_16": 2, "INT_32": 4, "UINT_16": 2}
 
 
-def _check_sizes(vhdr: Path) -> None:
-    """Header fields present and the ``.eeg`` size a whole number of samples."""
-    import re
+MAX_HEADER_BYTES = 1024 * 1024
+"""Largest ``.vhdr`` read (a 256-channel header is about 20 kB)."""
+MAX_HEADER_LINES = 20_000
+MAX_MARKER_BYTES = 32 * 1024 * 1024
+"""Largest ``.vmrk`` read (200 000 markers of about 40 bytes: days of one a second)."""
+MAX_MARKER_LINES = 500_000
 
-    text = vhdr.read_text(encoding="utf-8", errors="replace")
-    fields = {}
-    for key in ("DataFile", "MarkerFile", "NumberOfChannels", "BinaryFormat", "DataFormat"):
-        m = re.search(rf"^{key}=(.*)$", text, re.MULTILINE)
-        fields[key] = m.group(1).strip() if m else None
-    for key in ("DataFile", "NumberOfChannels"):
-        if not fields[key]:
-            raise RecordingError(vhdr, f"header has no {key}")
-    eeg = vhdr.parent / fields["DataFile"]
-    if not eeg.exists():
-        raise RecordingError(vhdr, f"data file {eeg.name} is missing")
-    if fields["MarkerFile"] and not (vhdr.parent / fields["MarkerFile"]).exists():
-        raise RecordingError(vhdr, f"marker file {fields['MarkerFile']} is missing")
-    if (fields["DataFormat"] or "BINARY").upper() == "BINARY":
-        width = _BYTES.get((fields["BinaryFormat"] or "INT_16").upper())
-        n_ch = int(fields["NumberOfChannels"])
-        if width and eeg.stat().st_size % (width * n_ch):
+
+def _check_header_size(path: Path, *, max_bytes: int, max_lines: int, what: str) -> None:
+    """Refuse a header or marker file too large to be one before any parser reads it (a
+    ``.vhdr`` of 14 million short lines costs ConfigParser gigabytes)."""
+    from eeg.io._common import check_lines
+
+    if path.stat().st_size > max_bytes:
+        raise RecordingError(path, f"the {what} is larger than {max_bytes // 1024} kB")
+    check_lines(path, max_line_bytes=max_bytes, max_lines=max_lines, what=what)
+
+
+def _references(vhdr: Path) -> tuple[Path, Path | None]:
+    """The data and marker files the header names, as MNE resolves them, after
+    :func:`eeg.io.references.check_references` refused any outside the header's folder."""
+    from eeg.io.references import brainvision_references, check_references
+
+    check_references(vhdr)
+    names = brainvision_references(vhdr)
+    marker = names["MarkerFile"]
+    return vhdr.parent / names["DataFile"], (vhdr.parent / marker if marker else None)
+
+
+def _check_sizes(vhdr: Path, eeg: Path) -> None:
+    """Header fields present and the ``.eeg`` size a whole number of samples (fields read
+    by MNE's parser, as the reader reads them)."""
+    from mne.io.brainvision.brainvision import _aux_hdr_info
+
+    with wrap_errors(vhdr, "BrainVision"):
+        _, cfg, section, _, _ = _aux_hdr_info(str(vhdr))
+    n_ch = cfg.get(section, "NumberOfChannels", fallback="").strip()
+    if not n_ch.isdigit() or not 0 < int(n_ch) <= 4096:
+        raise RecordingError(vhdr, "the header's NumberOfChannels is not a channel count")
+    if not eeg.is_file():
+        raise RecordingError(vhdr, f"data file {eeg.name[:60]} is missing (the header names it)")
+    data_format = cfg.get(section, "DataFormat", fallback="BINARY").strip().upper()
+    if data_format == "BINARY":
+        width = _BYTES.get(cfg.get("Binary Infos", "BinaryFormat", fallback="INT_16").upper())
+        size = eeg.stat().st_size
+        if width and size % (width * int(n_ch)):
             raise RecordingError(
                 vhdr,
-                f"{eeg.name} holds {eeg.stat().st_size} bytes, not a whole number of "
-                f"{n_ch}-channel samples (truncated?)",
+                f"the data file holds {size} bytes, not a whole number of {n_ch}-channel "
+                "samples (truncated?)",
             )
-
-
-def _marker_file(vhdr: Path) -> Path | None:
-    import re
-
-    m = re.search(
-        r"^MarkerFile=(.*)$", vhdr.read_text(encoding="utf-8", errors="replace"), re.MULTILINE
-    )
-    return vhdr.parent / m.group(1).strip() if m and m.group(1).strip() else None
 
 
 def read_brainvision(path: str | Path, *, require_markers: bool = False):
@@ -73,10 +89,18 @@ def read_brainvision(path: str | Path, *, require_markers: bool = False):
     path = check_exists(path)
     if path.suffix.lower() != ".vhdr":
         raise RecordingError(path, "give the BrainVision header file (.vhdr)")
-    _check_sizes(path)
+    _check_header_size(path, max_bytes=MAX_HEADER_BYTES, max_lines=MAX_HEADER_LINES,
+                       what="BrainVision header")  # fmt: skip
+    eeg, marker = _references(path)
+    if marker is not None and marker.is_file():
+        _check_header_size(marker, max_bytes=MAX_MARKER_BYTES, max_lines=MAX_MARKER_LINES,
+                           what="BrainVision marker file")  # fmt: skip
+    _check_sizes(path, eeg)
     with wrap_errors(path, "BrainVision"):
         raw = mne.io.read_raw_brainvision(path, preload=True, verbose="error")
-        check_no_dropped_annotations(raw, path, source=_marker_file(path))
+        check_no_dropped_annotations(
+            raw, path, source=marker if marker and marker.is_file() else None
+        )
     ann = raw.annotations
     desc = [d.split("/", 1)[1] if "/" in d and is_sap_marker(d) else d for d in ann.description]
     if list(desc) != list(ann.description):

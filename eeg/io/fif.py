@@ -28,12 +28,19 @@ def read_fif(path: str | Path, *, require_markers: bool = False):
     Raises
     ------
     RecordingError
-        Unreadable or truncated file, or a failed check of :func:`eeg.io.validate_raw`.
+        Unreadable or truncated file, a "next part" outside the file's folder
+        (:func:`eeg.io.references.check_references`), or a failed check of
+        :func:`eeg.io.validate_raw`.
     """
     import mne
 
+    from eeg.io.references import check_references
+
     path = check_exists(path)
     with wrap_errors(path, "FIF"):
+        # a "next part" may name any file (absolute, ../, another rig's recording): only
+        # files beside this one are followed, whatever MNE would open
+        check_references(path)
         raw = mne.io.read_raw_fif(path, preload=True, verbose="error")
         check_no_dropped_annotations(raw, path)
     return validate_raw(raw, path, require_markers=require_markers)

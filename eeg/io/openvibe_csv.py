@@ -59,10 +59,20 @@ def read_openvibe_csv(
     -------
     raw : mne.io.RawArray
     """
+    from eeg.io._common import MAX_LINE_BYTES, check_lines
+
     path = check_exists(path)
     scale = unit_scale(unit, path)
-    with open(path, newline="", encoding="utf-8") as f:
-        rows = list(csv.reader(f))
+    check_lines(path, max_line_bytes=MAX_LINE_BYTES, what="OpenViBE CSV")
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise RecordingError(
+            path,
+            "not an OpenViBE CSV: the file is not UTF-8 comma-separated text",
+            detail=str(exc),
+        ) from None
     if not rows:
         raise RecordingError(path, "empty file")
     header = [h.strip() for h in rows[0]]
@@ -71,7 +81,7 @@ def read_openvibe_csv(
         raise RecordingError(
             path,
             "not an OpenViBE CSV: header must be 'Time:<rate>Hz,Epoch,<channels...>,Event Id,"
-            f"Event Date,Event Duration', got {','.join(header[:4])}...",
+            "Event Date,Event Duration'",
         )
     sfreq = float(m.group(1))
     if not 0 < sfreq <= 100_000:
@@ -102,7 +112,9 @@ def read_openvibe_csv(
                 try:
                     events.append((float(d), int(c)))
                 except ValueError:
-                    raise RecordingError(path, f"line {lineno}: bad event {c!r} at {d!r}") from None
+                    raise RecordingError(
+                        path, f"line {lineno}: an event code or date is not a number"
+                    ) from None
     if len(values) < 2:
         raise RecordingError(path, f"only {len(values)} sample line(s)")
     times_a = np.asarray(times)

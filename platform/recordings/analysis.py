@@ -1,11 +1,94 @@
 """What the session page shows: channel quality, marker timeline and error-minus-correct
-average (computed once at upload), and the page's averages with bands, spectrum, topography
-and raw pages (computed on view; the view caches what covers the whole recording). Pure
-functions of an MNE ``Raw`` (no Django)."""
+average, and the page's averages with bands, spectrum and topography of the whole recording
+(all computed once at upload, in the reader's child: :func:`upload_summary`), and the raw
+pages and per-channel figures (computed on view from the stored file, a part at a time).
+Pure functions of an MNE ``Raw`` (no Django)."""
 
 from __future__ import annotations
 
+import functools
+import logging
+import warnings
+
 import numpy as np
+
+MAX_MARKERS = 200_000
+"""Most SAP markers one recording may hold (a day of one action every 1.5 s is 57 600)."""
+
+
+@functools.lru_cache(maxsize=1)
+def _montage_positions() -> dict:
+    """The standard 10-05 positions (read once: the confined reader cannot open MNE's
+    montage files after its start)."""
+    import mne
+
+    with warnings.catch_warnings():  # MNE 1.13 renames it colin27_1005; the same positions
+        warnings.simplefilter("ignore", FutureWarning)
+        montage = mne.channels.make_standard_montage("standard_1005")
+    return {k.lower(): v for k, v in montage.get_positions()["ch_pos"].items()}
+
+
+def _figure(compute, raw):
+    """A figure of the session page, or None where this recording cannot give it (too short
+    for an epoch, ...): the page then says it is missing, the upload is not refused."""
+    try:
+        return compute(raw)
+    except (ValueError, RuntimeError, IndexError, ZeroDivisionError) as error:
+        logging.getLogger(__name__).info("%s not computed: %r", compute.__name__, error)
+        return None
+
+
+def upload_summary(raw) -> dict:
+    """Everything the platform keeps about a recording besides its file, computed where it
+    was read (the web process never loads a whole recording).
+
+    Returns
+    -------
+    summary : dict
+        ``sfreq``, ``ch_names``, ``eeg_names``, ``duration_s``, ``meas_date`` (ISO text or
+        None), ``games`` (of the SAP markers), ``n_markers``, ``n_errors`` and ``report``
+        (channel quality, timeline, error-minus-correct average, and ``views``: the session
+        page's averages with bands, spectrum and topography of the whole recording).
+
+    Raises
+    ------
+    eeg.io.RecordingError
+        More than :data:`MAX_MARKERS` markers.
+    """
+    import mne
+
+    from eeg.io import RecordingError, saps_from_raw
+
+    saps = saps_from_raw(raw)
+    if len(saps) > MAX_MARKERS:
+        raise RecordingError(
+            (raw.filenames or [None])[0], f"holds more than {MAX_MARKERS} SAP markers"
+        )
+    meas_date = raw.info.get("meas_date")
+    report = {
+        "checks": "passed",
+        "channel_quality": channel_quality(raw),
+        "timeline": marker_timeline(saps),
+        "erp": error_minus_correct(raw) if saps else None,
+        "dropped_markers": 0,
+        "views": {
+            "erp": _figure(erp_with_bands, raw) if saps else None,
+            "spectrum": _figure(power_spectrum, raw),
+            "topography": _figure(errp_topography, raw) if saps else None,
+        },
+    }
+    return {
+        "sfreq": float(raw.info["sfreq"]),
+        "ch_names": list(raw.ch_names),
+        "eeg_names": [raw.ch_names[i] for i in mne.pick_types(raw.info, eeg=True, exclude=[])],
+        "duration_s": float(raw.times[-1]),
+        "meas_date": meas_date.isoformat() if meas_date is not None else None,
+        "games": sorted({sap.game for sap in saps}),
+        "n_markers": len(saps),
+        "n_errors": sum(1 for sap in saps if sap.is_error),
+        "report": report,
+    }
+
 
 FLAT_VOLTS = 0.5e-6
 """A channel whose standard deviation is below 0.5 µV carries no EEG (disconnected / flat)."""
@@ -206,13 +289,7 @@ def errp_topography(raw) -> dict | None:
     import mne
 
     names = [raw.ch_names[i] for i in mne.pick_types(raw.info, eeg=True, exclude=[])]
-    import warnings
-
-    with warnings.catch_warnings():  # MNE 1.13 renames it colin27_1005; the same positions
-        warnings.simplefilter("ignore", FutureWarning)
-        montage = mne.channels.make_standard_montage("standard_1005")
-    positions = montage.get_positions()["ch_pos"]
-    lower = {k.lower(): v for k, v in positions.items()}
+    lower = _montage_positions()
     placed = [n for n in names if n.lower() in lower]
     if not placed:
         return None

@@ -73,6 +73,9 @@ class Recording(models.Model):
     original = models.FileField(max_length=300)
     normalised = models.FileField(max_length=300)
     size_bytes = models.BigIntegerField()
+    stored_bytes = models.BigIntegerField(
+        default=0, help_text="bytes this recording occupies in storage (original + FIF copy)"
+    )
     sha256 = models.CharField(max_length=64, unique=True)
 
     sfreq = models.FloatField()

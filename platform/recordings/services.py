@@ -37,7 +37,32 @@ def upload_suffixes() -> dict[str, str]:
 
 
 MAX_ZIP_MEMBERS = 8
-MAX_ZIP_RATIO = 50  # uncompressed / compressed: refuse zip bombs
+
+
+def zip_max_ratio() -> float:
+    """``ERRP_UPLOAD_ZIP_MAX_RATIO`` (20): most a zip's members may expand to, in total, per
+    byte of the zip. EEG compresses 1.1-3x; a zip of zeros 1000x (a bomb, or a recording of
+    flat channels that would still be stored at its expanded size)."""
+    return float(os.environ.get("ERRP_UPLOAD_ZIP_MAX_RATIO", "20"))
+
+
+def rig_quota_bytes() -> int:
+    """``ERRP_RIG_STORAGE_QUOTA_MB`` (20480 = 20 GiB): most bytes one rig's recordings may
+    occupy in storage (original and normalised copy together); 0 = no limit."""
+    return int(float(os.environ.get("ERRP_RIG_STORAGE_QUOTA_MB", "20480")) * 1024**2)
+
+
+def storage_quota_bytes() -> int:
+    """``ERRP_STORAGE_QUOTA_MB`` (204800 = 200 GiB): most bytes all recordings together may
+    occupy; 0 = no limit."""
+    return int(float(os.environ.get("ERRP_STORAGE_QUOTA_MB", "204800")) * 1024**2)
+
+
+def storage_min_free_bytes() -> int:
+    """``ERRP_STORAGE_MIN_FREE_MB`` (1024): on a filesystem storage, an upload is refused
+    when storing it would leave less than this free on the disk (the database, the logs and
+    the other apps need room too)."""
+    return int(float(os.environ.get("ERRP_STORAGE_MIN_FREE_MB", "1024")) * 1024**2)
 
 
 @dataclass
@@ -107,8 +132,31 @@ def _clean_display_name(name: str) -> str:
     return "".join(ch for ch in base if ch.isprintable())[:200] or "upload"
 
 
-def _extract_brainvision(archive: Path, into: Path) -> Path:
-    """Unpack a BrainVision triplet from a zip safely; return the .vhdr path."""
+def _too_large(limit: int) -> UploadRejected:
+    return UploadRejected(
+        "too_large",
+        f"the zip expands to more than the {limit / 1024**2:.0f} MiB upload limit",
+        status=413,
+    )
+
+
+def _too_compressed(ratio: float) -> UploadRejected:
+    return UploadRejected(
+        "bad_archive",
+        f"the zip expands more than {ratio:g} times its size: refused (a recording does not "
+        "compress that well; send it unzipped or in a compact format)",
+    )
+
+
+def _extract_brainvision(archive: Path, into: Path) -> str:
+    """Unpack a BrainVision triplet from a zip into ``into``, flat; return the .vhdr's name.
+
+    The budget is what the members really expand to together, whatever their headers say:
+    at most :func:`zip_max_ratio` times the zip and the upload limit.
+    """
+    limit = settings.RECORDINGS_MAX_UPLOAD_BYTES
+    ratio = zip_max_ratio()
+    allowed = min(limit, int(ratio * max(archive.stat().st_size, 1)))
     try:
         with zipfile.ZipFile(archive) as zf:
             members = [m for m in zf.infolist() if not m.is_dir()]
@@ -117,111 +165,81 @@ def _extract_brainvision(archive: Path, into: Path) -> Path:
                     "bad_archive",
                     f"the zip holds {len(members)} files; expected the 3 of a BrainVision recording",
                 )
-            total = sum(m.file_size for m in members)
-            if total > MAX_ZIP_RATIO * max(archive.stat().st_size, 1):
-                raise UploadRejected(
-                    "bad_archive", "the zip expands implausibly (more than 50x): refused"
-                )
-            limit = settings.RECORDINGS_MAX_UPLOAD_BYTES
-            if total > limit:
-                raise UploadRejected(
-                    "too_large",
-                    f"the zip expands to more than the {limit / 1024**2:.0f} MiB upload limit",
-                    status=413,
-                )
-            budget = limit  # what the members really expand to, whatever their headers say
+            declared = sum(m.file_size for m in members)
+            if declared > limit:
+                raise _too_large(limit)
+            if declared > allowed:
+                raise _too_compressed(ratio)
+            budget = allowed
+            names: set[str] = set()
             for member in members:
                 # Flatten: names from the archive never choose where files go.
                 name = _clean_display_name(member.filename)
-                if name in (".", "..") or name.startswith("."):
+                if name in (".", "..") or name.startswith(".") or name.lower() in names:
                     raise UploadRejected(
-                        "bad_archive", f"the zip holds a member named {name!r}: refused"
+                        "bad_archive",
+                        f"the zip holds a member named {name[:60]!r} (hidden, or twice): refused",
                     )
-                target = into / name
-                with zf.open(member) as source, open(target, "wb") as out:
+                names.add(name.lower())
+                with zf.open(member) as source, open(into / name, "wb") as out:
                     while chunk := source.read(1024 * 1024):
                         budget -= len(chunk)
                         if budget < 0:
-                            raise UploadRejected(
-                                "too_large",
-                                f"the zip expands to more than the {limit / 1024**2:.0f} MiB "
-                                "upload limit",
-                                status=413,
-                            )
+                            raise _too_large(limit) if allowed == limit else _too_compressed(ratio)
                         out.write(chunk)
     except (zipfile.BadZipFile, zipfile.LargeZipFile, NotImplementedError, EOFError):
         raise UploadRejected("not_eeg", "the .zip file is not a valid zip archive") from None
     except (OSError, RuntimeError) as error:  # e.g. an encrypted member, a CRC error
         logger.info("zip upload refused: %s", error)
         raise UploadRejected("bad_archive", "the zip could not be unpacked") from None
-    headers = sorted(into.glob("*.vhdr"))
+    headers = sorted(p.name for p in into.glob("*.vhdr"))
     if len(headers) != 1:
         raise UploadRejected(
             "bad_archive", f"the zip must hold exactly one .vhdr header, found {len(headers)}"
         )
-    _check_brainvision_references(headers[0])
     return headers[0]
 
 
-_REFERENCE_KEYS = ("datafile", "markerfile")
-
-
-def _check_brainvision_references(header: Path) -> None:
-    """The files a BrainVision header (and its marker file) names must be files of the
-    archive, by base name: a header naming ``/etc/passwd``, ``../x`` or ``/dev/zero`` is
-    refused by name, never opened."""
-    folder = header.parent
-    present = {p.name for p in folder.iterdir() if p.is_file()}
-    texts = [header]
-    for path in texts:
-        for line in path.read_text(encoding="latin-1", errors="replace").splitlines():
-            key, sep, value = line.partition("=")
-            if not sep or key.strip().lower() not in _REFERENCE_KEYS:
-                continue
-            value = value.strip()
-            plain = value and "/" not in value and "\\" not in value and value not in (".", "..")
-            if not plain or ":" in value or value not in present:
-                raise UploadRejected(
-                    "bad_archive",
-                    f"{header.name} names {key.strip()}={_clean_display_name(value)!r}, which "
-                    "is not a file of the archive (only files inside the zip are read)",
-                )
-            if key.strip().lower() == "markerfile" and (folder / value) not in texts:
-                texts.append(folder / value)
+def _public_problem(problem: str, *private: Path) -> str:
+    """A problem text fit for the client: no server path, printable, short."""
+    for path in sorted((str(p) for p in private), key=len, reverse=True):
+        problem = problem.replace(path + os.sep, "").replace(path, "")
+    problem = "".join(ch for ch in problem if ch.isprintable())
+    return problem if len(problem) <= 300 else problem[:297] + "..."
 
 
 def _read(
-    path: Path,
+    folder: Path,
+    name: str,
     file_format: str,
     marker_table: Path | None,
     *,
     board: str | None,
     display_name: str,
     staging: Path,
-):
-    """Read and validate with the EEG package's readers; map their errors to rejections.
+) -> dict:
+    """Read, validate and summarise ``folder/name`` in the confined reader child
+    (:mod:`recordings.sandbox`); map its outcome to rejections; return its summary.
 
-    Messages name the client's file, never the server's staging path.
+    Only ErrP Lab's own messages (an :class:`eeg.io.RecordingError`'s problem) reach the
+    client, naming the upload (and its member, for a zip) and never a server path.
     """
+    from recordings.sandbox import read_timeout_s, read_upload
 
-    def public(text: str) -> str:
-        for private in (str(path), repr(path), str(staging)):
-            text = text.replace(private, display_name)
-        return text
-
-    import mne
-
-    from recordings.sandbox import read_timeout_s, read_to_fif
-
-    kwargs = {"markers": marker_table} if marker_table is not None else {}
-    if board and path.suffix == ".csv" and not _starts_with(path, b"Time:"):
+    kwargs = {"markers": str(marker_table)} if marker_table is not None else {}
+    if board and name.endswith(".csv") and not _starts_with(folder / name, b"Time:"):
         kwargs["board"] = board  # BrainFlow CSVs (not OpenViBE's) do not say which board wrote them
-    # Read in a child with a memory and a time limit (recordings.sandbox): a hostile file
-    # costs that child, not this web process.
-    out = staging / "normalised_raw.fif"
-    outcome = read_to_fif(path, kwargs, out)
-    if outcome.kind == "recording_error":  # our readers' own messages, written for the client
-        raise UploadRejected("invalid_recording", public(outcome.message))
+    outcome = read_upload(folder, name, kwargs)
+    if outcome.kind == "recording_error":
+        if outcome.detail:
+            logger.info("upload %s: the reader said: %s", display_name, outcome.detail)
+        part = display_name
+        if file_format == "brainvision" and outcome.part and outcome.part != name:
+            part = f"{display_name} ({_clean_display_name(outcome.part)})"
+        elif file_format == "brainvision" and outcome.part:
+            part = f"{display_name} ({name})"
+        problem = _public_problem(outcome.message, folder, staging)
+        raise UploadRejected("invalid_recording", f"{part}: {problem}")
     if outcome.kind == "memory":
         raise UploadRejected(
             "too_large", f"{display_name}: reading it needs more memory than allowed", status=413
@@ -232,6 +250,15 @@ def _read(
             f"{display_name}: reading it takes longer than {read_timeout_s():g} s",
             status=413,
         )
+    if outcome.kind == "confinement":
+        logger.error("upload %s refused: the reader cannot be confined (%s)", display_name,
+                     outcome.message)  # fmt: skip
+        raise UploadRejected(
+            "unavailable",
+            "this server cannot read uploaded files safely right now (no reader confinement); "
+            "the operator has been told",
+            status=503,
+        )
     if outcome.kind != "ok":
         # A third-party reader choking on hostile bytes; its text may hold server paths or
         # file contents: logged here, never sent back.
@@ -240,7 +267,7 @@ def _read(
             "not_eeg",
             f"not a readable {file_format.upper()} recording: the file could not be parsed",
         )
-    return mne.io.read_raw_fif(out, preload=True, verbose="error")
+    return outcome.summary
 
 
 def _starts_with(path: Path, prefix: bytes) -> bool:
@@ -258,31 +285,25 @@ GAME_FROM_MARKERS = "auto"
 """The ``game`` of an upload that lets the markers say which game was played."""
 
 
-def _check_content(raw, *, game: str, expected_sfreq: float | None):
-    import mne
-
-    from eeg.io import saps_from_raw
-
-    sfreq = float(raw.info["sfreq"])
+def _check_content(summary: dict, *, game: str, expected_sfreq: float | None) -> str:
+    """Check what the reader found against what the upload said; return the game."""
+    sfreq = float(summary["sfreq"])
     if expected_sfreq is not None and abs(sfreq - expected_sfreq) > 1e-6:
         raise UploadRejected(
             "sfreq_mismatch",
             f"the file is sampled at {sfreq:g} Hz, the upload said {expected_sfreq:g} Hz",
             field="sfreq",
         )
-    eeg_names = [raw.ch_names[i] for i in mne.pick_types(raw.info, eeg=True, exclude=[])]
     known = _known_channel_names()
-    unknown = [name for name in eeg_names if name.lower() not in known]
+    unknown = [name for name in summary["eeg_names"] if name.lower() not in known]
     if unknown:
-        raise UploadRejected(
-            "unknown_channels", f"channel names not in the 10-05 system: {', '.join(unknown[:10])}"
-        )
-    saps = saps_from_raw(raw)
-    if not saps:
+        shown = ", ".join(_clean_display_name(name)[:20] for name in unknown[:10])
+        raise UploadRejected("unknown_channels", f"channel names not in the 10-05 system: {shown}")
+    if not summary["n_markers"]:
         raise UploadRejected(
             "no_markers", "the recording carries no SAP markers (sap/v1 annotations)"
         )
-    games = sorted({sap.game for sap in saps})
+    games = list(summary["games"])
     if game == GAME_FROM_MARKERS:
         if len(games) != 1:
             raise UploadRejected(
@@ -290,14 +311,57 @@ def _check_content(raw, *, game: str, expected_sfreq: float | None):
                 f"the markers are from {', '.join(games)}: a recording holds one game",
                 field="game",
             )
-        return saps
+        return games[0]
     if games != [game]:
         raise UploadRejected(
             "game_mismatch",
             f"the markers are from {', '.join(games)}, the upload said {game}",
             field="game",
         )
-    return saps
+    return game
+
+
+def _stored_bytes(rig: Rig | None) -> tuple[int, int]:
+    """``(bytes the rig's recordings occupy, bytes all recordings occupy)``."""
+    from django.db.models import Sum
+
+    total = Recording.objects.aggregate(n=Sum("stored_bytes"))["n"] or 0
+    mine = 0
+    if rig is not None:
+        mine = Recording.objects.filter(rig=rig).aggregate(n=Sum("stored_bytes"))["n"] or 0
+    return int(mine), int(total)
+
+
+def _check_quota(rig: Rig | None, adding: int, *, where: Path | None = None) -> None:
+    """Refuse (507) an upload that would take the rig, all recordings or the disk past its
+    limit; ``adding`` is what storing it would add (an estimate before it is read, the real
+    size before it is stored)."""
+    mine, total = _stored_bytes(rig)
+    rig_quota, quota = rig_quota_bytes(), storage_quota_bytes()
+    mib = 1024**2
+    if rig is not None and rig_quota and mine + adding > rig_quota:
+        raise UploadRejected(
+            "quota_exceeded",
+            f"this rig's recordings occupy {mine / mib:.0f} MiB of its {rig_quota / mib:.0f} MiB "
+            f"quota; this upload needs {adding / mib:.1f} MiB more. Ask the lab to raise "
+            "ERRP_RIG_STORAGE_QUOTA_MB or remove old sessions",
+            status=507,
+        )
+    if quota and total + adding > quota:
+        raise UploadRejected(
+            "quota_exceeded",
+            "the platform's storage quota for recordings is used up; ask the lab to raise "
+            "ERRP_STORAGE_QUOTA_MB or remove old sessions",
+            status=507,
+        )
+    if where is not None:
+        free = shutil.disk_usage(where).free
+        if free - adding < storage_min_free_bytes():
+            raise UploadRejected(
+                "quota_exceeded",
+                "the server's disk is too full to store this recording; the lab has to make room",
+                status=507,
+            )
 
 
 def _known_date(meas_date, file_format: str) -> datetime | None:
@@ -344,9 +408,10 @@ def recording_upload(
     Raises
     ------
     UploadRejected
-        With a code and a message naming the problem; nothing is stored.
+        With a code and a message naming the problem; nothing is stored. A 507 when the
+        rig's or the platform's storage quota (:func:`rig_quota_bytes`,
+        :func:`storage_quota_bytes`) would be passed, checked before anything is stored.
     """
-    from recordings.analysis import channel_quality, error_minus_correct, marker_timeline
     from recordings.models import subject_code_validator
 
     if game not in dict(GAMES) and game != GAME_FROM_MARKERS:
@@ -379,6 +444,11 @@ def recording_upload(
 
     from core import media
 
+    upload_size = int(getattr(upload, "size", 0) or 0)
+    # Before anything is copied: the upload itself and its normalised copy (float32 of what
+    # is often 16-bit data: about twice the data) must fit.
+    _check_quota(rig, 3 * upload_size)
+
     # Assembled in a local folder, stored through the storage API (core.media): on a
     # filesystem storage one atomic rename into MEDIA_ROOT, elsewhere (S3) a save per file.
     staging = media.staging_root() / uuid.uuid4().hex
@@ -387,11 +457,15 @@ def recording_upload(
     try:
         original = staging / f"original{suffix}"
         _copy_upload(upload, original)
-        read_path = original
+        # The reader's private folder: the upload's own files and nothing else (the reader
+        # child is confined to it, recordings.sandbox); it writes into its .out/ only.
+        folder = staging / "reader"
+        folder.mkdir(mode=0o700)
         if file_format == "brainvision":
-            unpacked = staging / "unpacked"
-            unpacked.mkdir()
-            read_path = _extract_brainvision(original, unpacked)
+            name = _extract_brainvision(original, folder)
+        else:
+            name = original.name
+            os.link(original, folder / name)  # read-only to the reader: a link, not a copy
         table_path = None
         if marker_table is not None:
             table_suffix = recording_suffix(_clean_display_name(marker_table.name or ""))
@@ -399,31 +473,30 @@ def recording_upload(
                 raise UploadRejected(
                     "bad_field", "the marker table must be a .json or .tsv file", field="markers"
                 )
-            table_path = staging / f"markers{table_suffix}"
+            table_path = folder / f".markers{table_suffix}"
             _copy_upload(marker_table, table_path)
-        raw = _read(
-            read_path,
+        summary = _read(
+            folder,
+            name,
             file_format,
             table_path,
             board=board,
             display_name=display_name,
             staging=staging,
         )
-        saps = _check_content(raw, game=game, expected_sfreq=expected_sfreq)
-        game = saps[0].game  # what the markers say (checked equal to a game given)
-        # normalised_raw.fif is the file the sandboxed read wrote and `raw` was loaded from
-        if file_format == "brainvision":
-            shutil.rmtree(staging / "unpacked")  # the zip is the original; the FIF is the copy
-        report = {
-            "checks": "passed",
-            "channel_quality": channel_quality(raw),
-            "timeline": marker_timeline(saps),
-            "erp": error_minus_correct(raw),
-            "dropped_markers": 0,
-        }
-        meas_date = raw.info.get("meas_date")
-        n_errors = sum(1 for sap in saps if sap.is_error)
+        game = _check_content(summary, game=game, expected_sfreq=expected_sfreq)
+        from recordings.sandbox import output_path
+
+        normalised = staging / "normalised_raw.fif"
+        os.replace(output_path(folder), normalised)
+        shutil.rmtree(folder)  # the zip (or the file) is the original; the FIF is the copy
+        stored_bytes = original.stat().st_size + normalised.stat().st_size
+        _check_quota(rig, stored_bytes, where=staging if media.is_local() else None)
+        meas_date = summary["meas_date"] and datetime.fromisoformat(summary["meas_date"])
         with transaction.atomic():
+            if rig is not None:  # one upload of a rig at a time past the quota check
+                Rig.objects.select_for_update().filter(pk=rig.pk).first()
+                _check_quota(rig, stored_bytes)
             subject, _ = Subject.objects.get_or_create(code=subject_code)
             recording = Recording.objects.create(
                 subject=subject,
@@ -434,16 +507,17 @@ def recording_upload(
                 file_format=file_format,
                 original_name=display_name,
                 original=str(relative_dir / original.name),
-                normalised=str(relative_dir / "normalised_raw.fif"),
+                normalised=str(relative_dir / normalised.name),
                 size_bytes=original.stat().st_size,
+                stored_bytes=stored_bytes,
                 sha256=sha256,
-                sfreq=float(raw.info["sfreq"]),
-                n_channels=len(raw.ch_names),
-                channel_names=list(raw.ch_names),
-                duration_s=float(raw.times[-1]),
-                n_markers=len(saps),
-                error_fraction=n_errors / len(saps),
-                report=report,
+                sfreq=float(summary["sfreq"]),
+                n_channels=len(summary["ch_names"]),
+                channel_names=list(summary["ch_names"]),
+                duration_s=float(summary["duration_s"]),
+                n_markers=int(summary["n_markers"]),
+                error_fraction=int(summary["n_errors"]) / int(summary["n_markers"]),
+                report=summary["report"],
             )
             # Our row was created, so no committed row owns files already stored there: they
             # are left over from a crash between storing and committing, and are replaced.
@@ -455,8 +529,9 @@ def recording_upload(
     except OSError as error:
         if not Recording.objects.filter(sha256=sha256).exists():
             media.delete_prefix(relative_dir.as_posix())
+        logger.warning("upload %s: storing failed: %s", display_name, error)
         raise UploadRejected(
-            "storage_error", f"could not store the file: {error}", status=500
+            "storage_error", "could not store the file (a server-side storage error)", status=500
         ) from None
     finally:
         shutil.rmtree(staging, ignore_errors=True)

@@ -52,16 +52,28 @@ SESSION_VIEWS_CACHE_S = 24 * 3600
 
 
 def _summary_views(recording: Recording, raw, channel: str | None) -> dict:
-    """The error/correct averages and spectrum at ``channel`` and the topography: computed
-    from the whole recording once, then kept in the cache (keyed by the recording's content
-    hash, so a different file is never shown another's figures). Paging the raw signal or
-    coming back to the page reads only the page's 10 s of it."""
+    """The error/correct averages and spectrum at ``channel`` and the topography.
+
+    Those of the whole recording at the default channels were computed where the upload was
+    read (``report["views"]``, :func:`recordings.analysis.upload_summary`): this process
+    only loads them. A chosen channel's average reads that one channel, its spectrum a few
+    channels at a time; they are kept in the cache (keyed by the recording's content hash,
+    so a different file is never shown another's figures). Recordings stored before the
+    views were computed at upload get them here once, the same way."""
     from django.core.cache import cache
 
     from recordings import analysis
 
+    stored = (recording.report or {}).get("views")
+    if stored is not None and channel is None:
+        return {"erp": stored["erp"], "spectrum": stored["spectrum"],
+                "topography": stored["topography"]}  # fmt: skip
     key = f"recordings:session-views:{recording.pk}:{recording.sha256[:16]}"
-    topography = cache.get(f"{key}:topography", default=False)
+    topography = (
+        stored["topography"]
+        if stored is not None
+        else cache.get(f"{key}:topography", default=False)
+    )
     if topography is False:  # None is a valid, cached answer (a class is missing)
         topography = analysis.errp_topography(raw)
         cache.set(f"{key}:topography", topography, SESSION_VIEWS_CACHE_S)

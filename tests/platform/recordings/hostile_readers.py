@@ -26,3 +26,55 @@ def crashing(path, **kwargs):
 
 def leaky(path, **kwargs):
     raise RuntimeError(f"cannot parse {path}: root:x:0:0 (a file's contents)")
+
+
+def snooping(path, *, targets=(), **kwargs):
+    """Tries to open each of ``targets`` (server files, another upload's files) and to list
+    the folder above its own; says what it managed in a RecordingError (the one message the
+    parent passes on), so a test sees whether confinement held."""
+    import os
+
+    from eeg.io import RecordingError
+
+    reached = []
+    for target in (*targets, os.path.dirname(os.path.dirname(str(path)))):
+        try:
+            if os.path.isdir(target):
+                os.listdir(target)
+            else:
+                with open(target, "rb") as handle:
+                    handle.read(1)
+            reached.append(target)
+        except OSError:
+            pass
+    for target in targets:  # writing outside: a new file beside a server file
+        try:
+            with open(f"{target}.planted", "wb"):
+                reached.append(f"{target}.planted")
+        except OSError:
+            pass
+    raise RecordingError(path, "reached: " + "|".join(reached))
+
+
+def vandal(path, **kwargs):
+    """Tries to change the upload it reads (truncate, overwrite, delete, rename) and says
+    which worked."""
+    import os
+
+    from eeg.io import RecordingError
+
+    changed = []
+    attempts = {
+        "truncate": lambda: os.truncate(path, 0),
+        "overwrite": lambda: open(path, "r+b").write(b"y"),  # noqa: SIM115
+        "delete": lambda: os.remove(path),
+        "rename": lambda: os.rename(path, f"{path}.moved"),
+        "link": lambda: os.symlink("/etc/passwd", os.path.join(os.path.dirname(path), "l")),
+    }
+    for what, attempt in attempts.items():
+        try:
+            attempt()
+            changed.append(what)
+        except OSError:
+            pass
+    raise RecordingError(path, "changed: " + "|".join(changed))

@@ -65,16 +65,22 @@ def _point_data_file_at(target: str):
     return edit
 
 
-@pytest.mark.parametrize(
-    "target",
-    ["/etc/passwd", "../../secret_key", "/dev/zero", "C:\\Windows\\win.ini", "missing.eeg"],
-)
+@pytest.mark.parametrize("target", ["/etc/passwd", "../../secret_key", "/dev/zero"])
 def test_a_brainvision_header_may_only_name_files_of_its_archive(
     client, maze_raw, tmp_path, settings, target
 ):
     archive = _brainvision(tmp_path, maze_raw, _point_data_file_at(target))
-    body = _assert_refused_cleanly(_upload(client, archive), settings, code="bad_archive")
-    assert "only files inside the zip are read" in body["message"]
+    body = _assert_refused_cleanly(_upload(client, archive), settings, code="invalid_recording")
+    assert "DataFile names a file that is not part of this recording" in body["message"]
+
+
+@pytest.mark.parametrize("target", ["C:\\Windows\\win.ini", "missing.eeg"])
+def test_a_brainvision_header_naming_a_file_the_zip_lacks_is_refused(
+    client, maze_raw, tmp_path, settings, target
+):
+    archive = _brainvision(tmp_path, maze_raw, _point_data_file_at(target))
+    body = _assert_refused_cleanly(_upload(client, archive), settings, code="invalid_recording")
+    assert "is missing (the header names it)" in body["message"]
 
 
 def test_a_marker_file_outside_the_archive_is_refused_too(client, maze_raw, tmp_path, settings):
@@ -85,7 +91,8 @@ def test_a_marker_file_outside_the_archive_is_refused_too(client, maze_raw, tmp_
         )
 
     archive = _brainvision(tmp_path, maze_raw, edit)
-    _assert_refused_cleanly(_upload(client, archive), settings, code="bad_archive")
+    body = _assert_refused_cleanly(_upload(client, archive), settings, code="invalid_recording")
+    assert "MarkerFile names a file that is not part of this recording" in body["message"]
 
 
 def test_a_zip_member_named_dot_dot_is_a_clear_refusal(client, tmp_path, settings):

@@ -65,9 +65,12 @@ def test_a_channel_and_a_page_of_raw_signal_are_chosen_from_the_page(admin_clien
         assert response.status_code == 400 and problem in response.content.decode(), query
 
 
-def test_paging_the_raw_signal_reads_its_page_and_computes_the_averages_once(
+def test_the_page_loads_the_figures_computed_at_upload_and_reads_only_its_page(
     admin_client, stored, monkeypatch
 ):
+    """The averages, spectrum and topography of the whole recording were computed where the
+    upload was read: the web process computes none of them, opens the file without loading
+    it, and computes a chosen channel's average once."""
     import mne
     from django.core.cache import cache
 
@@ -98,11 +101,12 @@ def test_paging_the_raw_signal_reads_its_page_and_computes_the_averages_once(
     first = admin_client.get(f"/recordings/{stored.pk}/?t=0").content.decode()
     second = admin_client.get(f"/recordings/{stored.pk}/?t=10").content.decode()
     assert "Raw signal, 0.0–10.0 s" in first and "Raw signal, 10.0–20.0 s" in second
-    assert calls == {"topography": 1, "erp": 1}  # the second page only read its 10 s
+    assert calls == {"topography": 0, "erp": 0}  # stored at upload; the pages read their 10 s
+    assert stored.report["views"]["topography"]["points"]
     assert opened and not any(raw.preload for raw in opened)  # never loaded whole
-    # the averages at another channel are computed for it; the topography is not again
+    # the averages at another channel are computed for it; the topography is not
     assert "µV (Pz)" in admin_client.get(f"/recordings/{stored.pk}/?channel=Pz").content.decode()
-    assert calls == {"topography": 1, "erp": 2}
+    assert calls == {"topography": 0, "erp": 1}
 
 
 def test_the_spectrum_read_a_few_channels_at_a_time_equals_the_spectrum_of_all(monkeypatch):

@@ -96,7 +96,7 @@ def test_uploads_downloads_jobs_and_exports_use_the_storage(
     assert _files_under(media_root) == []  # nothing on the local media folder
 
 
-def test_a_storage_failure_stores_nothing(settings, maze_fif):
+def test_a_storage_failure_stores_nothing(settings, maze_fif, caplog):
     settings.STORAGES = {
         **settings.STORAGES,
         "default": {"BACKEND": f"{__name__}.FailingStorage"},
@@ -106,7 +106,9 @@ def test_a_storage_failure_stores_nothing(settings, maze_fif):
     with pytest.raises(UploadRejected) as rejected:
         recording_upload(upload=upload, subject_code="S01", game="maze")
     assert rejected.value.code == "storage_error" and rejected.value.status == 500
-    assert "the bucket went away" in rejected.value.message
+    # the storage's own text (it may name server paths) goes to the log, not to the client
+    assert "the bucket went away" not in rejected.value.message
+    assert "the bucket went away" in caplog.text
     assert FailingStorage.saves == 2
     assert not Recording.objects.exists()
     assert _stored_files(default_storage, "recordings") == []  # the first file was removed

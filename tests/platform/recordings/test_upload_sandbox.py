@@ -1,5 +1,6 @@
-"""Uploads are read in a child process with a memory and a time limit: a reader that would
-take gigabytes or minutes costs that child, and the client gets a 413 with the reason."""
+"""Uploads are read in a child process confined to the upload's own folder, with a memory
+and a time limit: a reader that would open a server file finds nothing, one that would take
+gigabytes or minutes costs that child, and the client gets a 413 with the reason."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from recordings.models import Recording
-from recordings.sandbox import read_to_fif
+from recordings.sandbox import read_upload
 from recordings.services import rig_create_token
 from tests.platform.recordings.uploading import post_recording
 
@@ -20,10 +21,12 @@ READERS = "tests.platform.recordings.hostile_readers"
 
 
 @pytest.fixture
-def any_file(tmp_path):
-    path = tmp_path / "input.bin"
-    path.write_bytes(b"x" * 100)
-    return path
+def folder(tmp_path):
+    """An upload's private folder holding one 100-byte file, ``input.bin``."""
+    folder = tmp_path / "upload"
+    folder.mkdir()
+    (folder / "input.bin").write_bytes(b"x" * 100)
+    return folder
 
 
 def _rss_mb() -> float:
@@ -33,26 +36,45 @@ def _rss_mb() -> float:
     return 0.0
 
 
-def test_a_reader_that_allocates_gigabytes_is_stopped_in_its_child(any_file, tmp_path):
+def test_a_reader_that_allocates_gigabytes_is_stopped_in_its_child(folder):
     before = _rss_mb()
-    outcome = read_to_fif(any_file, {}, tmp_path / "out.fif", reader=f"{READERS}:hungry")
+    outcome = read_upload(folder, "input.bin", {}, reader=f"{READERS}:hungry")
     assert outcome.kind == "memory"
     assert _rss_mb() - before < 100  # this process never held it
 
 
-def test_a_reader_that_takes_too_long_is_killed(any_file, tmp_path):
+def test_a_reader_that_takes_too_long_is_killed(folder):
     started = time.perf_counter()
-    outcome = read_to_fif(any_file, {}, tmp_path / "out.fif", timeout=1.0, reader=f"{READERS}:slow")
+    outcome = read_upload(folder, "input.bin", {}, timeout=1.0, reader=f"{READERS}:slow")
     assert outcome.kind == "timeout" and time.perf_counter() - started < 15
 
 
-def test_a_reader_that_dies_or_talks_too_much_is_reported_not_echoed(any_file, tmp_path):
-    assert read_to_fif(any_file, {}, tmp_path / "o.fif", reader=f"{READERS}:crashing").kind in (
+def test_a_reader_that_dies_or_talks_too_much_is_reported_not_echoed(folder):
+    assert read_upload(folder, "input.bin", {}, reader=f"{READERS}:crashing").kind in (
         "crashed",
         "error",
     )
-    leaked = read_to_fif(any_file, {}, tmp_path / "o.fif", reader=f"{READERS}:leaky")
+    leaked = read_upload(folder, "input.bin", {}, reader=f"{READERS}:leaky")
     assert leaked.kind == "error"  # the service logs it and answers with its own words
+
+
+def test_the_reader_opens_nothing_outside_its_folder(folder, tmp_path, settings):
+    """The confinement itself: a reader trying to open /etc/passwd, another upload's stored
+    file, the folder above its own or to plant a file outside reaches none of them."""
+    other = tmp_path / "media" / "recordings" / "ab" / "other"
+    other.mkdir(parents=True)
+    (other / "original.fif").write_bytes(b"another rig's recording")
+    targets = ["/etc/passwd", str(other / "original.fif"), str(other), "/proc/self/environ"]
+    outcome = read_upload(folder, "input.bin", {"targets": targets}, reader=f"{READERS}:snooping")
+    assert outcome.kind == "recording_error", outcome
+    assert outcome.message == "reached: ", outcome.message
+    assert not (other / "original.fif.planted").exists()
+
+
+def test_the_reader_writes_only_its_output_folder(folder):
+    outcome = read_upload(folder, "input.bin", {}, reader=f"{READERS}:vandal")
+    assert outcome.kind == "recording_error" and outcome.message == "changed: ", outcome
+    assert (folder / "input.bin").read_bytes() == b"x" * 100
 
 
 def test_an_upload_whose_read_passes_the_time_limit_is_a_413(client, maze_fif, monkeypatch):

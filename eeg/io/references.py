@@ -1,0 +1,148 @@
+"""The files a recording names besides itself, found by the parser its reading library uses.
+
+A BrainVision header names its data and marker files (``DataFile`` / ``MarkerFile``); a FIF
+file may name its "next part" (a split recording). MNE opens whatever they name, relative to
+the header's folder or anywhere (``/etc/passwd``, ``../other_rig/original.fif``). Reading the
+names with the library's own parser (MNE's ConfigParser set-up for BrainVision: ``=`` or
+``:``, any case, continuation lines, only what comes before ``[Comment]``; MNE's FIF tree
+walk for split files) means a syntax the library accepts cannot slip past the check.
+
+Every name must stay inside the recording's folder: a file directly in it, not the recording
+itself. Anything else is refused with one message that names the field and never depends on
+what exists where it points (no "missing", no size), so the answer tells a prober nothing.
+
+EDF/EDF+/BDF, XDF and the CSV formats name no other file. EEGLAB (``.set`` + ``.fdt``) is not
+a format ErrP Lab reads.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from eeg.io.base import RecordingError
+
+__all__ = [
+    "REFERENCE_OUTSIDE",
+    "brainvision_references",
+    "check_references",
+    "fif_references",
+    "referenced_files",
+]
+
+REFERENCE_OUTSIDE = (
+    "{field} names a file that is not part of this recording; a recording may refer only to "
+    "its own files, in its own folder"
+)
+"""The one message for every reference that leaves the folder (``{field}`` is the field)."""
+
+
+def brainvision_references(vhdr: str | Path) -> dict[str, str | None]:
+    """``{"DataFile": value, "MarkerFile": value or None}`` as MNE reads them from a header.
+
+    Uses MNE's own header parser (``mne.io.brainvision.brainvision._aux_hdr_info``: the part
+    before ``[Comment]``, ConfigParser without interpolation), so ``DataFile: x``,
+    ``datafile = x``, continuation lines and duplicate sections mean here what they mean to
+    the reader.
+
+    Raises
+    ------
+    RecordingError
+        The header does not parse, or names no ``DataFile``.
+    """
+    import configparser
+
+    from mne.io.brainvision.brainvision import _aux_hdr_info
+
+    vhdr = Path(vhdr)
+    try:
+        _, cfg, section, _, _ = _aux_hdr_info(str(vhdr))
+    except (configparser.Error, ValueError, RuntimeError, LookupError, UnicodeError) as exc:
+        raise RecordingError(
+            vhdr,
+            "the header is not a valid BrainVision header (its [Common Infos] section does not "
+            "parse)",
+            detail=f"{type(exc).__name__}: {exc}",
+        ) from None
+    try:
+        data_file = cfg.get(section, "DataFile")
+    except (configparser.NoOptionError, configparser.NoSectionError):
+        raise RecordingError(vhdr, "the header names no DataFile") from None
+    try:
+        marker_file = cfg.get(section, "MarkerFile") or None
+    except (configparser.NoOptionError, configparser.NoSectionError):
+        marker_file = None
+    return {"DataFile": data_file, "MarkerFile": marker_file}
+
+
+def fif_references(path: str | Path) -> list[str]:
+    """The file names a FIF file's reference blocks hold (its "next part"), as MNE reads them.
+
+    MNE follows :func:`mne._fiff.open._get_next_fname` (a ``FIFF_REF_FILE_NAME`` joined to the
+    file's folder, or a name made from ``FIFF_REF_FILE_NUM``); every name in every reference
+    block is returned, the one MNE would follow first.
+    """
+    from mne._fiff.constants import FIFF
+    from mne._fiff.open import _get_next_fname, fiff_open
+    from mne._fiff.tag import read_tag
+    from mne._fiff.tree import dir_tree_find
+
+    path = Path(path)
+    names: list[str] = []
+    fid, tree, _ = fiff_open(path, verbose="error")
+    with fid:
+        following = _get_next_fname(fid, path, tree)
+        if following is not None:
+            names.append(str(following))
+        for block in dir_tree_find(tree, FIFF.FIFFB_REF):
+            for entry in block["directory"]:
+                if entry.kind == FIFF.FIFF_REF_FILE_NAME:
+                    names.append(os.path.join(path.parent, str(read_tag(fid, entry.pos).data)))
+    return names
+
+
+def referenced_files(path: str | Path) -> list[tuple[str, str]]:
+    """``[(field, target path)]``: every file the recording ``path`` names besides itself,
+    joined to its folder as the reader joins it (an absolute name stays absolute)."""
+    from eeg.io.suffixes import recording_suffix
+
+    path = Path(path)
+    suffix = recording_suffix(path)
+    if suffix == ".vhdr":
+        names = brainvision_references(path)
+        return [
+            (field, os.path.join(path.parent, value))
+            for field, value in names.items()
+            if value is not None
+        ]
+    if suffix in (".fif", ".fif.gz"):
+        return [("the next part of a split FIF file", name) for name in fif_references(path)]
+    return []
+
+
+def _inside(target: str, folder: Path, itself: Path) -> bool:
+    """Whether ``target`` is a file directly in ``folder`` other than ``itself``, judged on
+    the name alone (lexically): nothing outside the folder is looked at, so the answer
+    cannot depend on what exists there."""
+    normal = Path(os.path.normpath(target))
+    return (
+        normal.parent == Path(os.path.normpath(folder))
+        and normal.name not in ("", ".", "..")
+        and normal.name != itself.name
+    )
+
+
+def check_references(path: str | Path, folder: str | Path | None = None) -> None:
+    """Refuse a recording that names a file outside ``folder`` (default: its own folder).
+
+    Raises
+    ------
+    RecordingError
+        :data:`REFERENCE_OUTSIDE` for the first such reference; the message is the same
+        whether the named file exists, is missing, or is unreadable.
+    """
+    path = Path(path)
+    folder = Path(folder) if folder is not None else path.parent
+    for field, target in referenced_files(path):
+        if not _inside(target, folder, path):
+            raise RecordingError(path, REFERENCE_OUTSIDE.format(field=field))

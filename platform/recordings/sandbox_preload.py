@@ -1,0 +1,128 @@
+"""Imported by the upload readers' forkserver (:mod:`recordings.sandbox`): imports every
+reader and exercises each format once, so that a child confined to an upload's folder finds
+every module, lazily loaded submodule and data file it needs already in memory.
+
+MNE loads its submodules lazily and reads some data files on use (montage templates); a
+confined child cannot open them any more. Rather than let the child read the Python
+installation, the forkserver reads a tiny recording of every format (written here, in a
+temporary folder) through the very code an upload goes through, then forks confined
+children from that state. No Django here: the forkserver is a plain Python process.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import tempfile
+import warnings
+from pathlib import Path
+
+logger = logging.getLogger(__name__)
+
+
+def _modules() -> None:
+    import csv  # noqa: F401
+    import gzip  # noqa: F401
+    import json  # noqa: F401
+
+    import mne
+    import numpy  # noqa: F401
+    import pyxdf  # noqa: F401
+    import scipy.signal  # noqa: F401
+
+    import eeg.io  # noqa: F401
+    import eeg.io.references  # noqa: F401
+    import eeg.preprocessing  # noqa: F401
+    import recordings.analysis  # noqa: F401
+
+    for name in ("brainvision", "edf", "fiff", "eeglab"):
+        getattr(mne.io, name, None)
+    from mne._fiff import constants, open, tag, tree  # noqa: F401
+    from mne.io.brainvision import brainvision  # noqa: F401
+    from mne.io.edf import edf  # noqa: F401
+    from mne.io.fiff import raw  # noqa: F401
+
+
+def _exercise_formats() -> None:
+    """Write a few seconds of simulated session in every format and read each back through
+    :func:`eeg.io.read_recording` and :func:`recordings.analysis.upload_summary`."""
+    import gzip
+    import json
+    import zipfile
+
+    import mne
+
+    from eeg.io import read_recording, write_recording
+    from eeg.io.references import check_references
+    from eeg.markers import MarkerTable
+    from eeg.simulate import cohort, simulate_session
+    from recordings.analysis import _montage_positions, upload_summary
+
+    mne.set_log_level("ERROR")  # this process's own warm-up reads
+    _montage_positions()
+    raw = simulate_session(cohort(1)[0], "maze", 4, seed=0, pause=1.0)
+    with tempfile.TemporaryDirectory(prefix="errp-preload-") as folder:
+        folder = Path(folder)
+        written = []
+        for fmt, name in (("fif", "s_raw.fif"), ("edf", "s.edf"), ("brainvision", "s.vhdr"),
+                          ("openvibe", "o.csv"), ("brainflow", "b.csv")):  # fmt: skip
+            try:
+                written.append(write_recording(folder / name, raw, fmt, overwrite=True))
+            except Exception as error:  # noqa: BLE001 - a format that cannot be warmed up
+                logger.info("preload: writing %s failed: %r", fmt, error)
+        gz = folder / "z_raw.fif.gz"
+        gz.write_bytes(gzip.compress((folder / "s_raw.fif").read_bytes()))
+        written.append(gz)
+        (folder / "t.markers.json").write_text(json.dumps({"1": "x"}))
+        for path in written:
+            try:
+                check_references(path)
+                upload_summary(read_recording(path))
+            except Exception as error:  # noqa: BLE001 - e.g. a CSV without its code table
+                logger.debug("preload: reading %s: %r", path.name, error)
+        with zipfile.ZipFile(folder / "x.zip", "w") as archive:
+            archive.writestr("x", b"x")
+        with contextlib.suppress(Exception):  # only the import path matters
+            MarkerTable.read(folder / "t.markers.json")
+    _exercise_xdf()
+
+
+def _exercise_xdf() -> None:
+    """pyxdf on a minimal file built here (one numeric stream, one marker stream)."""
+    import struct
+
+    from eeg.io import read_recording
+
+    def chunk(tag: int, content: bytes) -> bytes:
+        body = struct.pack("<H", tag) + content
+        return bytes([4]) + struct.pack("<I", len(body)) + body
+
+    header = b"<?xml version='1.0'?><info><version>1.0</version></info>"
+    eeg_info = (
+        b"<?xml version='1.0'?><info><name>eeg</name><type>EEG</type><channel_count>1"
+        b"</channel_count><nominal_srate>10</nominal_srate><channel_format>float32"
+        b"</channel_format></info>"
+    )
+    sid = struct.pack("<I", 1)
+    samples = b"".join(bytes([8]) + struct.pack("<d", i / 10) + struct.pack("<f", 0.0)
+                       for i in range(20))  # fmt: skip
+    data = bytes([1, 20]) + samples
+    content = b"XDF:" + chunk(1, header) + chunk(2, sid + eeg_info) + chunk(3, sid + data)
+    with tempfile.TemporaryDirectory(prefix="errp-preload-") as folder:
+        path = Path(folder) / "x.xdf"
+        path.write_bytes(content)
+        try:
+            read_recording(path, unit="uV")
+        except Exception as error:  # noqa: BLE001 - no marker stream: only the imports matter
+            logger.debug("preload: reading xdf: %r", error)
+
+
+logging.getLogger("mne").setLevel(logging.ERROR)  # this process's own warm-up reads
+logging.getLogger("pyxdf").setLevel(logging.ERROR)
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    _modules()
+    try:
+        _exercise_formats()
+    except Exception as error:  # noqa: BLE001 - a child then finds out what is missing
+        logger.warning("upload reader preload incomplete: %r", error)
