@@ -112,22 +112,7 @@ class ManagedProcess:
             If the process exits early or is not ready within ``timeout`` seconds; the tail
             of its log is included in the message.
         """
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        log = open(self.log_path, "ab")  # noqa: SIM115 - the child owns it for its lifetime
-        logger.info("starting %s: %s", self.name, " ".join(self.argv))
-        self.popen = subprocess.Popen(
-            list(self.argv),
-            env=self.env,
-            cwd=self.cwd,
-            stdout=log,
-            stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
-            start_new_session=True,  # own process group: stop() reaches its children too
-            pass_fds=self.pass_fds,
-            preexec_fn=_die_with_parent,  # noqa: PLW1509 - only prctl, before exec
-        )
-        log.close()
-        self.pid_path.write_text(f"{self.popen.pid}\n")
+        self.launch()
         deadline = time.monotonic() + timeout
         while True:
             if self.popen.poll() is not None:
@@ -144,6 +129,27 @@ class ManagedProcess:
                     f"log {self.log_path}:\n{self.log_tail()}"
                 )
             time.sleep(0.1)
+
+    def launch(self) -> ManagedProcess:
+        """Start the process in a new session without waiting for it to be ready (a
+        supervisor restarting it keeps watching the others meanwhile)."""
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        log = open(self.log_path, "ab")  # noqa: SIM115 - the child owns it for its lifetime
+        logger.info("starting %s: %s", self.name, " ".join(self.argv))
+        self.popen = subprocess.Popen(
+            list(self.argv),
+            env=self.env,
+            cwd=self.cwd,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,  # own process group: stop() reaches its children too
+            pass_fds=self.pass_fds,
+            preexec_fn=_die_with_parent,  # noqa: PLW1509 - only prctl, before exec
+        )
+        log.close()
+        self.pid_path.write_text(f"{self.popen.pid}\n")
+        return self
 
     def alive(self) -> bool:
         return self.popen is not None and self.popen.poll() is None

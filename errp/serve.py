@@ -5,9 +5,14 @@ Starts, as separate supervised processes, a private Redis on a loopback non-defa
 and ``--web-workers`` Daphne processes serving the ASGI app on one port (each on its own
 ``SO_REUSEPORT`` socket, so the kernel spreads participants over every core); migrates the
 database first and prints the URLs and a staff login. Ctrl-C (or SIGTERM) stops every process
-by pid. A web process that dies is started again on its socket (connections wait in the
-socket meanwhile); if it keeps dying, or any other process dies, the others are stopped too
-and the command exits non-zero, saying which one and where its log is.
+by pid: only an operator's stop ends the platform. Any process that dies (a web process, a
+worker, the private Redis) is started again, after a back-off that doubles with each death
+in a row (``ERRP_RESTART_BACKOFF_S``, capped at ``ERRP_RESTART_BACKOFF_MAX_S``; forgiven once
+it has run ``ERRP_RESTART_STABLE_S`` seconds), while the rest keeps serving: a web process's
+socket stays open, so its connections wait there or go to the others. Each death is logged
+with the tail of the process's log, and the supervisor's view (which process is restarting,
+how often it died, when it is tried next) is in Redis for ``/healthz``, which says
+"degraded" and names the process while one is down.
 
 On several machines (``deploy/README.md``), each host runs one role against the shared
 PostgreSQL and Redis named by ``DATABASE_URL`` and ``REDIS_URL``: ``--role web`` (the web
@@ -24,6 +29,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from errp.paths import REPO_ROOT, var_dir
@@ -41,6 +47,7 @@ from errp.processes import (
     worker_process,
 )
 from errp.subcommands import plain_text
+from errp.web_registry import SupervisorReporter
 
 logger = logging.getLogger(__name__)
 
@@ -114,10 +121,104 @@ def _manage(*args: str, env: dict[str, str]) -> str:
 MANAGED = ("redis", "worker", "worker-rl")
 """The fixed processes ``errp serve`` starts (pid files ``var/<name>.pid``); the web
 processes are ``web-1`` ... ``web-N`` (:func:`left_behind`)."""
-WEB_RESTARTS = 5
-"""A web process may die and be started again this often in :data:`WEB_RESTART_WINDOW_S`
-seconds before ``errp serve`` gives up (a crash loop is a bug to read about, not to hide)."""
-WEB_RESTART_WINDOW_S = 60.0
+RESTART_BACKOFF_S = float(os.environ.get("ERRP_RESTART_BACKOFF_S", "1"))
+"""Seconds before the first restart of a process that died; doubled with each death in a
+row (a crash loop costs little and its log stays readable)."""
+RESTART_BACKOFF_MAX_S = float(os.environ.get("ERRP_RESTART_BACKOFF_MAX_S", "60"))
+"""The longest wait between two restarts of a process that keeps dying."""
+RESTART_STABLE_S = float(os.environ.get("ERRP_RESTART_STABLE_S", "60"))
+"""A process that has run this long is forgiven its earlier deaths (the back-off resets)."""
+REPORT_EVERY_S = 2.0
+"""How often the supervisor's view is written to Redis (``errp.web_registry``)."""
+
+
+@dataclass
+class Supervised:
+    """What the supervisor knows of one of its processes.
+
+    Attributes
+    ----------
+    process : ManagedProcess
+        The process.
+    deaths : int
+        Deaths in a row, not yet forgiven by :data:`RESTART_STABLE_S` of running.
+    next_start : float or None
+        ``time.monotonic()`` of the next start while it is down; None while it runs.
+    started_at : float
+        When it was last started.
+    last_code : int or None
+        Its last exit code.
+    """
+
+    process: ManagedProcess
+    deaths: int = 0
+    next_start: float | None = None
+    started_at: float = field(default_factory=time.monotonic)
+    last_code: int | None = None
+
+    def backoff(self) -> float:
+        """Seconds to wait before the next start, after :attr:`deaths` deaths in a row."""
+        return min(RESTART_BACKOFF_S * 2 ** max(self.deaths - 1, 0), RESTART_BACKOFF_MAX_S)
+
+    def state(self, redis_url: str | None) -> str:
+        """``up``, ``starting`` (a web process not yet beating) or ``restarting`` (down)."""
+        if self.next_start is not None or not self.process.alive():
+            return "restarting"
+        if self.process.name.startswith("web-") and redis_url:
+            from errp.web_registry import is_beating
+
+            if not is_beating(redis_url, self.process.pid):
+                return "starting"
+        return "up"
+
+    def report(self, redis_url: str | None, now: float) -> dict:
+        return {
+            "name": self.process.name,
+            "pid": self.process.pid,
+            "state": self.state(redis_url),
+            "deaths": self.deaths,
+            "last_code": self.last_code,
+            "next_start_in_s": (
+                None if self.next_start is None else round(max(self.next_start - now, 0), 1)
+            ),
+            "log": str(self.process.log_path),
+        }
+
+
+def supervise_once(watched: list[Supervised], now: float) -> None:
+    """One look at every process: note a death and when to try again, start what is due,
+    forgive the deaths of a process that has run long enough."""
+    for entry in watched:
+        process = entry.process
+        if entry.next_start is not None:
+            if now < entry.next_start:
+                continue
+            entry.next_start = None
+            entry.started_at = now
+            process.stop()  # the group of the dead one: no straggler keeps its resources
+            try:
+                process.launch()
+            except OSError as error:
+                logger.error("%s could not be started: %s", process.name, error)
+                entry.deaths += 1
+                entry.next_start = now + entry.backoff()
+            continue
+        if process.alive():
+            if entry.deaths and now - entry.started_at >= RESTART_STABLE_S:
+                logger.info("%s has run %.0f s: its earlier deaths are forgiven",
+                            process.name, now - entry.started_at)  # fmt: skip
+                entry.deaths = 0
+            continue
+        entry.deaths += 1
+        entry.last_code = process.popen.returncode if process.popen else None
+        delay = entry.backoff()
+        entry.next_start = now + delay
+        logger.warning(
+            "%s stopped (code %s); starting it again in %.1f s (%d death%s in a row). "
+            "Log %s:\n%s",
+            process.name, entry.last_code, delay, entry.deaths,
+            "" if entry.deaths == 1 else "s", process.log_path, process.log_tail(5),
+        )  # fmt: skip
 
 
 def default_web_workers() -> int:
@@ -201,7 +302,6 @@ def serve(args: argparse.Namespace) -> int:
 
     processes: list[ManagedProcess] = []
     sockets: list = []
-    web_deaths: list[float] = []
 
     def stop_all(*_: object) -> None:
         for process in reversed(processes):
@@ -216,6 +316,7 @@ def serve(args: argparse.Namespace) -> int:
     # part as Ctrl-C does, and SIGINT works even where a shell started us with it ignored.
     for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
         signal.signal(signum, on_signal)
+    reporter = None
     try:
         if not shared:
             processes.append(redis_process(args.redis_port, run_dir).start())
@@ -280,29 +381,14 @@ def serve(args: argparse.Namespace) -> int:
                 "Press Ctrl-C to stop.",
                 flush=True,
             )
+        watched = [Supervised(process) for process in processes]
+        redis_url = env.get("REDIS_URL")
+        reporter = SupervisorReporter(redis_url)
         while True:
-            for process in processes:
-                if not process.alive() and process.name.startswith("web-"):
-                    now = time.monotonic()
-                    web_deaths[:] = [t for t in web_deaths if now - t < WEB_RESTART_WINDOW_S]
-                    web_deaths.append(now)
-                    if len(web_deaths) <= WEB_RESTARTS:
-                        logger.warning(
-                            "%s stopped (code %s); starting it again. Log %s:\n%s",
-                            process.name, process.popen.returncode, process.log_path,
-                            process.log_tail(5),
-                        )  # fmt: skip
-                        process.start(timeout=60)
-                        continue
-                if not process.alive():
-                    logger.error(
-                        "%s stopped unexpectedly (code %s); log %s:\n%s",
-                        process.name,
-                        process.popen.returncode if process.popen else "?",
-                        process.log_path,
-                        process.log_tail(),
-                    )
-                    return 1
+            now = time.monotonic()
+            supervise_once(watched, now)
+            if reporter.due(now):
+                reporter.write([entry.report(redis_url, now) for entry in watched], now)
             time.sleep(0.5)
     except KeyboardInterrupt:
         print("\nStopping ...", flush=True)
@@ -314,5 +400,7 @@ def serve(args: argparse.Namespace) -> int:
         for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
             signal.signal(signum, signal.SIG_IGN)  # a second signal must not cut the stop short
         stop_all()
+        if reporter is not None:
+            reporter.clear()
         (run_dir / "serve.pid").unlink(missing_ok=True)
         print("All ErrP Lab processes stopped.", flush=True)

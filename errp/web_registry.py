@@ -1,4 +1,5 @@
-"""Which web processes are serving, on every host: a heartbeat per process in Redis.
+"""Which web processes are serving, on every host: a heartbeat per process in Redis; and
+what each host's supervisor (``errp serve``) sees of the processes it keeps running.
 
 Each web process (``errp.web_server``) writes ``errp:web:<host>:<pid>`` every
 :data:`BEAT_S` seconds with a time-to-live of :data:`TTL_S`, so a process that dies or loses
@@ -7,11 +8,17 @@ process's first beat (its app is imported and its reactor runs: it can answer), 
 and the workers page list the beats. Redis is the one place every web host already shares
 (the channel layer, the broker, the rate limits), so the tier needs nothing new to be seen.
 
+Each ``errp serve`` also writes ``errp:supervisor:<host>:<pid>`` (:class:`SupervisorReporter`):
+every process it supervises with its state (``up``, ``starting``, ``restarting``), its deaths
+in a row and when it is tried next, so ``/healthz`` can say which process keeps dying while
+the others serve.
+
 No Django here: the web server's wrapper runs it before Django is set up.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -102,3 +109,64 @@ def is_beating(redis_url: str, pid: int, host: str | None = None) -> bool:
         return bool(_client(redis_url).exists(beat_key(host or socket.gethostname(), pid)))
     except redis.RedisError:
         return False
+
+
+SUPERVISOR_PREFIX = "errp:supervisor:"
+
+
+class SupervisorReporter:
+    """Writes one supervisor's view of its processes to Redis, every
+    ``REPORT_EVERY_S`` seconds, with a time-to-live of :data:`TTL_S` (a supervisor that is
+    gone drops out by itself). A Redis outage is logged once and otherwise ignored: the
+    supervisor's work never depends on it."""
+
+    def __init__(self, redis_url: str | None, every_s: float = 2.0) -> None:
+        self.redis_url, self.every_s = redis_url, every_s
+        self.key = f"{SUPERVISOR_PREFIX}{socket.gethostname()}:{os.getpid()}"
+        self._last = float("-inf")
+        self._warned = False
+        self._client = _client(redis_url) if redis_url else None
+
+    def due(self, now: float) -> bool:
+        return self._client is not None and now - self._last >= self.every_s
+
+    def write(self, processes: list[dict], now: float) -> None:
+        self._last = now
+        value = {
+            "host": socket.gethostname(),
+            "pid": os.getpid(),
+            "at": time.time(),
+            "processes": processes,
+        }
+        try:
+            self._client.set(self.key, json.dumps(value), ex=TTL_S)
+            self._warned = False
+        except redis.RedisError as error:
+            if not self._warned:
+                logger.warning("supervisor report: Redis unavailable (%s); retrying", error)
+                self._warned = True
+
+    def clear(self) -> None:
+        if self._client is None:
+            return
+        with contextlib.suppress(redis.RedisError):
+            self._client.delete(self.key)
+
+
+def supervisor_reports(redis_url: str | None = None, client: redis.Redis | None = None) -> list:
+    """Every supervisor's latest view (:class:`SupervisorReporter`), by host then pid.
+
+    Raises
+    ------
+    redis.RedisError
+        When Redis cannot be reached.
+    """
+    client = client or _client(redis_url or os.environ["REDIS_URL"])
+    keys = sorted(client.scan_iter(f"{SUPERVISOR_PREFIX}*", count=500))
+    found = []
+    for raw in client.mget(keys) if keys else []:
+        try:
+            found.append(json.loads(raw))
+        except (ValueError, TypeError):
+            continue
+    return sorted(found, key=lambda r: (r.get("host", ""), r.get("pid", 0)))

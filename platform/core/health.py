@@ -13,6 +13,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 from asgiref.sync import async_to_sync
 from django.conf import settings
@@ -31,10 +32,74 @@ def _timed(check: Callable[[], dict]) -> dict:
 
 
 def check_database() -> dict:
+    """A read, then a write probe with a short timeout: a database that answers reads but
+    cannot take a write (SQLite locked by a stuck writer, a read-only PostgreSQL) is down."""
     with connection.cursor() as cursor:
         cursor.execute("SELECT 1")
         cursor.fetchone()
-    return {"vendor": connection.vendor, "name": str(settings.DATABASES["default"]["NAME"])}
+    report = {"vendor": connection.vendor, "name": str(settings.DATABASES["default"]["NAME"])}
+    error = _write_probe()
+    if error:
+        report.update(ok=False, error=error)
+    return report
+
+
+def _write_probe() -> str | None:
+    """None when the database would take a write within ``HEALTH_DB_WRITE_TIMEOUT_S``, else
+    what stopped it. Nothing is written: the write lock is taken, then given back."""
+    timeout = float(getattr(settings, "HEALTH_DB_WRITE_TIMEOUT_S", 1.0))
+    if connection.in_atomic_block:
+        return None  # inside a transaction of our own (a test's): our own lock, no probe
+    if connection.vendor == "sqlite":
+        import sqlite3
+
+        name = str(settings.DATABASES["default"]["NAME"])
+        if not name or name.startswith(":memory:") or "mode=memory" in name:
+            return None
+        # A connection of its own, so the probe waits at most `timeout` (the platform's
+        # connections wait 20 s for a turn) and never holds the platform's writer turn.
+        probe = sqlite3.connect(name, timeout=timeout, isolation_level=None)
+        try:
+            probe.execute("BEGIN IMMEDIATE")
+            probe.execute("ROLLBACK")
+        except sqlite3.OperationalError as error:
+            return f"the database takes no write within {timeout:g} s ({error})"
+        finally:
+            probe.close()
+        return None
+    if connection.vendor == "postgresql":
+        from django.db import DatabaseError, transaction
+
+        try:
+            with transaction.atomic(), connection.cursor() as cursor:
+                cursor.execute(f"SET LOCAL statement_timeout = {int(timeout * 1000)}")
+                cursor.execute(f"SET LOCAL lock_timeout = {int(timeout * 1000)}")
+                cursor.execute("SELECT txid_current()")  # needs a writable primary
+        except DatabaseError as error:
+            return f"the database takes no write within {timeout:g} s ({error})"
+    return None
+
+
+def check_disk() -> dict:
+    """Free space where uploads, job files and the database live, against
+    ``HEALTH_MIN_FREE_MB``: a platform that cannot store is not "ok"."""
+    import shutil
+
+    minimum = float(getattr(settings, "HEALTH_MIN_FREE_MB", 1024))
+    places = {"var": settings.VAR_DIR, "media": settings.MEDIA_ROOT}
+    report: dict = {"min_free_mb": minimum, "free_mb": {}}
+    short = []
+    for label, folder in places.items():
+        existing = next(p for p in (Path(folder), *Path(folder).parents) if p.exists())
+        free_mb = shutil.disk_usage(existing).free / 1024**2
+        report["free_mb"][label] = round(free_mb, 1)
+        if free_mb < minimum:
+            short.append(f"{label} ({folder}): {free_mb:.0f} MB free")
+    if short:
+        report.update(
+            ok=False, error=f"disk nearly full, under {minimum:g} MB free: {'; '.join(short)}"
+        )
+    return report
 
 
 def check_redis() -> dict:
@@ -45,10 +110,66 @@ def check_redis() -> dict:
     return {"version": info.get("redis_version"), "port": info.get("tcp_port")}
 
 
-def check_workers() -> dict:
-    from jobs.broker import JOB_QUEUES, inspect_workers
+_WORKER_VIEW_KEY = "errp:health:worker-view"
+_WORKER_VIEW_LEASE = "errp:health:worker-view-lease"
 
-    replies = inspect_workers(timeout=1.0, details=False)
+
+def worker_view() -> dict:
+    """The workers' answers to ``jobs.broker.inspect_workers``, asked for at most once per
+    ``HEALTH_WORKERS_CACHE_S`` seconds across every web process (those broadcasts cost every
+    worker a reply and the caller up to a second): the view is kept in Redis, and one process
+    at a time (a lease) asks while the others wait for its answer.
+
+    Raises
+    ------
+    RuntimeError
+        No view came within a few seconds (another process's question is stuck).
+    """
+    import json
+
+    import redis
+
+    from jobs.broker import inspect_workers
+
+    ttl = max(float(getattr(settings, "HEALTH_WORKERS_CACHE_S", 10)), 1.0)
+    client = redis.Redis.from_url(settings.REDIS_URL, socket_timeout=2, socket_connect_timeout=1)
+    try:
+        deadline = time.monotonic() + 5
+        while True:
+            cached = client.get(_WORKER_VIEW_KEY)
+            if cached is not None:
+                return {**json.loads(cached), "cached": True}
+            if client.set(_WORKER_VIEW_LEASE, str(time.time()), nx=True, ex=5):
+                try:
+                    view = inspect_workers(timeout=1.0, details=True)
+                    view["asked_at"] = time.time()
+                    client.set(_WORKER_VIEW_KEY, json.dumps(view, default=str), px=int(ttl * 1000))
+                finally:
+                    client.delete(_WORKER_VIEW_LEASE)
+                return view
+            if time.monotonic() > deadline:
+                raise RuntimeError("no worker view: another process's question did not end")
+            time.sleep(0.05)
+    finally:
+        client.close()
+
+
+def forget_worker_view() -> None:
+    """Drop the cached worker view (after a control command that changes what workers do,
+    so the next check asks them again)."""
+    import redis
+
+    client = redis.Redis.from_url(settings.REDIS_URL, socket_timeout=2, socket_connect_timeout=1)
+    try:
+        client.delete(_WORKER_VIEW_KEY)
+    finally:
+        client.close()
+
+
+def check_workers() -> dict:
+    from jobs.broker import JOB_QUEUES
+
+    replies = worker_view()
     names = replies["names"]
     if not names:
         return {"ok": False, "error": "no Celery worker answered within 1 s", "workers": []}
@@ -74,6 +195,37 @@ def check_web_processes() -> dict:
         "hosts": sorted({p["host"] for p in found}),
         "processes": [{k: p.get(k) for k in ("host", "pid", "name", "listen")} for p in found],
     }
+
+
+def check_supervisors() -> dict:
+    """What every ``errp serve`` sees of the processes it keeps running
+    (``errp.web_registry.supervisor_reports``): degraded while one of them is down and being
+    restarted (it keeps dying, or has just died), naming it; the others keep serving.
+    Hosts without a supervisor (a test's web process, systemd) report nothing and pass."""
+    from errp.web_registry import supervisor_reports
+
+    reports = supervisor_reports(settings.REDIS_URL)
+    down = []
+    for report in reports:
+        for process in report.get("processes", []):
+            if process.get("state") != "up":
+                down.append({"host": report.get("host"), **process})
+    result: dict = {"supervisors": len(reports), "down": down}
+    if down:
+        result["ok"] = False
+        result["error"] = "; ".join(_describe_down(process) for process in down)
+    return result
+
+
+def _describe_down(process: dict) -> str:
+    what = f"{process.get('name')} on {process.get('host')}"
+    if process.get("state") == "starting":
+        return f"{what} is starting again after {process.get('deaths')} death(s) in a row"
+    wait = process.get("next_start_in_s")
+    return (
+        f"{what} is down ({process.get('deaths')} death(s) in a row, last exit code "
+        f"{process.get('last_code')}); next start in {wait} s; log {process.get('log')}"
+    )
 
 
 def check_job_roundtrip(*, timeout: float = 5.0) -> dict:
@@ -128,10 +280,10 @@ def check_job_roundtrip(*, timeout: float = 5.0) -> dict:
 def _every_default_worker_busy() -> str | None:
     """A note when every worker that consumes the ping's queue is running as many tasks as
     it has pool processes (they answer the control channel, so they are alive); else None."""
-    from jobs.broker import DEFAULT_QUEUE, inspect_workers
+    from jobs.broker import DEFAULT_QUEUE
 
     try:
-        replies = inspect_workers(timeout=1.0)
+        replies = worker_view()
     except Exception:  # noqa: BLE001 - cannot tell: not "busy"
         return None
     consumers = [n for n, queues in replies["queues"].items() if DEFAULT_QUEUE in queues]
@@ -195,7 +347,8 @@ def _cached_roundtrip() -> dict:
 
 
 def platform_health(*, roundtrip: bool = True) -> dict:
-    """Status of database, Redis, workers, channel layer and (optionally) a job round trip.
+    """Status of database (read and write), disk, Redis, workers, channel layer, web
+    processes, supervised processes and (optionally) a job round trip.
 
     Returns
     -------
@@ -203,16 +356,20 @@ def platform_health(*, roundtrip: bool = True) -> dict:
         ``{"status": "ok" | "degraded", "checks": {...}, "runtime": {...}}``.
     """
 
-    checks = {"database": _timed(check_database), "redis": _timed(check_redis)}
+    checks = {
+        "database": _timed(check_database),
+        "disk": _timed(check_disk),
+        "redis": _timed(check_redis),
+    }
     down = {"ok": False, "error": "Redis is down", "ms": 0.0}
     if checks["redis"]["ok"]:
         checks["worker"] = _timed(check_workers)
         checks["channel_layer"] = _timed(check_channel_layer)
         checks["web"] = _timed(check_web_processes)
+        checks["supervisor"] = _timed(check_supervisors)
     else:
-        checks["worker"] = dict(down)
-        checks["channel_layer"] = dict(down)
-        checks["web"] = dict(down)
+        for name in ("worker", "channel_layer", "web", "supervisor"):
+            checks[name] = dict(down)
     if roundtrip:
         if checks["worker"]["ok"]:
             checks["job_roundtrip"] = _cached_roundtrip()
