@@ -19,6 +19,12 @@ Examples::
     errp decode zeroshot --train data/sim/sub-S01/*catch*.fif --test data/sim/sub-S01/*maze*.fif
     errp decode fit data/sim/sub-S01/*catch*.fif --out s01.errp.npz
     errp decode apply s01.errp.npz data/sim/sub-S01/*maze*.fif --json
+
+A dataset of another lab (its own event codes, a task of its own)::
+
+    errp decode events sub-01_task-oddball_eeg.vhdr
+    errp decode cv sub-01_task-oddball_eeg.vhdr --error-events "S 96" --correct-events "S 1*" \
+        --band 1 10 --window 0 0.8 --baseline none --classifier lr --json
 """
 
 from __future__ import annotations
@@ -268,31 +274,152 @@ def _reader_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+BAND_DEFAULT = (0.5, 40.0)
+
+
+def _float_pair(option: str):
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{option} takes numbers, got {text!r}") from None
+        if value != value or value in (float("inf"), float("-inf")):
+            raise argparse.ArgumentTypeError(f"{option} takes finite numbers, got {text!r}")
+        return value
+
+    return parse
+
+
+def _grid(option: str):
+    def parse(text: str) -> tuple[float, ...]:
+        if text.strip().lower() in ("", "none"):
+            return ()
+        try:
+            values = tuple(float(v) for v in text.split(",") if v.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{option} takes comma-separated numbers (or 'none'), got {text!r}"
+            ) from None
+        if any(not (v > 0 and v < float("inf")) for v in values):
+            raise argparse.ArgumentTypeError(
+                f"{option} values must be finite and > 0, got {text!r}"
+            )
+        return values
+
+    return parse
+
+
 def _decoder_args(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("decoder")
-    g.add_argument("--nfilter", type=int, default=None, help="xDAWN filters per class (default 4)")
-    g.add_argument("--nelec", type=int, default=None, help="virtual channels kept (default 8)")
+    pre = p.add_argument_group("preprocessing (defaults: the paper's)")
+    pre.add_argument(
+        "--band", nargs=2, type=_float_pair("--band"), metavar=("LO", "HI"), default=None,
+        help="zero-phase Butterworth band-pass edges, Hz (default 0.5 40); HI must be below "
+        "the files' Nyquist frequency",
+    )  # fmt: skip
+    pre.add_argument(
+        "--window", nargs=2, type=_float_pair("--window"), metavar=("T0", "T1"), default=None,
+        help="epoch window, seconds relative to each event (default 0 0.8)",
+    )  # fmt: skip
+    pre.add_argument(
+        "--baseline", nargs="+", metavar="T", default=None,
+        help="baseline interval T0 T1 (s, relative to the event) whose mean is subtracted, or "
+        "'none' for no baseline correction (default -0.2 0)",
+    )  # fmt: skip
+    pre.add_argument(
+        "--channels", default=None, metavar="NAMES",
+        help="comma-separated channels to keep, e.g. Fz,FCz,Cz (default: every EEG channel)",
+    )  # fmt: skip
+    g = p.add_argument_group("decoder (defaults: Algorithm 1 of the paper)")
     g.add_argument(
-        "--alpha",
-        type=float,
-        default=None,
-        help="elastic-net strength, fixed (default: chosen among 1e-4, 1e-3 and 1e-2 by a "
-        "3-fold CV inside the training epochs)",
-    )
+        "--classifier", choices=["paper", "lr"], default=None,
+        help="paper: Algorithm 1's elastic net and threshold (default); lr: logistic regression "
+        "on the same tangent-space features, standardised",
+    )  # fmt: skip
+    g.add_argument("--nfilter", type=int, default=None, help="xDAWN filters per class (default 4)")
+    g.add_argument(
+        "--nelec", type=int, default=None,
+        help="virtual electrodes kept by the electrode selection (default 8; no selection when "
+        "it is at least 4 x nfilter)",
+    )  # fmt: skip
+    g.add_argument(
+        "--alpha", type=float, default=None,
+        help="paper: elastic-net strength, fixed (default: chosen from --alpha-grid by a 3-fold "
+        "CV inside the training epochs)",
+    )  # fmt: skip
+    g.add_argument(
+        "--alpha-grid", type=_grid("--alpha-grid"), default=None, metavar="VALUES",
+        help="paper: comma-separated candidate strengths for that inner CV (default "
+        "0.0001,0.001,0.01)",
+    )  # fmt: skip
+    g.add_argument(
+        "--C", type=float, default=None, dest="C",
+        help="lr: inverse regularisation strength, fixed (default: chosen from --C-grid)",
+    )  # fmt: skip
+    g.add_argument(
+        "--C-grid", type=_grid("--C-grid"), default=None, dest="C_grid", metavar="VALUES",
+        help="lr: comma-separated candidate C for the inner CV (default 0.1,1,10)",
+    )  # fmt: skip
+
+
+EVENTS_EPILOG = """\
+Recordings from other datasets: their own events are used once you say which are errors and
+which are correct, e.g. --error-events target --correct-events standard, or BrainVision
+--error-events "S 96" --correct-events "S 1*". A code matches an event's description as the
+file has it ("Stimulus/S 96"), its name without the BrainVision type ("S 96", spaces
+collapsed) or, for a number ("96"), a numeric event (EDF/BDF annotation, stim channel) or a
+BrainVision Stimulus "S 96" (not a Response "R 96"); * and ? are glob patterns. List a file's
+events with: errp decode events FILE. ErrP Lab recordings (sap/v1 markers) need no mapping.
+"""
+
+
+def _event_args(p: argparse.ArgumentParser, *, test: bool = False) -> None:
+    g = p.add_argument_group("events of other datasets (see the end of --help)")
+    g.add_argument(
+        "--error-events", default=None, metavar="CODES",
+        help="comma-separated event codes / patterns labelled error (1)",
+    )  # fmt: skip
+    g.add_argument(
+        "--correct-events", default=None, metavar="CODES",
+        help="comma-separated event codes / patterns labelled correct (0)",
+    )  # fmt: skip
+    g.add_argument(
+        "--task", default=None, metavar="NAME",
+        help="the task of such recordings, e.g. oddball (default: task-<NAME> of a BIDS-style "
+        "file name, else 'custom')",
+    )  # fmt: skip
+    if test:
+        g.add_argument(
+            "--test-error-events", default=None, metavar="CODES",
+            help="error codes of the --test files, when they differ (default --error-events; "
+            "neither: the test files' sap/v1 markers)",
+        )  # fmt: skip
+        g.add_argument(
+            "--test-correct-events", default=None, metavar="CODES",
+            help="correct codes of the --test files (default --correct-events)",
+        )  # fmt: skip
+        g.add_argument(
+            "--test-task", default=None, metavar="NAME",
+            help="task of the --test files (default: from their file names)",
+        )  # fmt: skip
 
 
 def add_decode_parser(subparsers) -> argparse.ArgumentParser:
-    """Add ``decode {cv,zeroshot,fit,apply}`` to an argparse subparsers object."""
+    """Add ``decode {cv,zeroshot,fit,apply,events}`` to an argparse subparsers object."""
     p = subparsers.add_parser(
         "decode",
         help="decode ErrPs from session files",
-        description="ErrP decoding (Algorithm 1 of the paper).",
+        description="ErrP decoding (Algorithm 1 of the paper) of ErrP Lab sessions or of any "
+        "dataset's recordings with an event mapping.",
     )
-    sub = p.add_subparsers(dest="decode_command", metavar="{cv,zeroshot,fit,apply}")
+    sub = p.add_subparsers(dest="decode_command", metavar="{cv,zeroshot,fit,apply,events}")
     p.set_defaults(func=_run(_decode_usage(p)))
+    fmt = argparse.RawDescriptionHelpFormatter
 
-    cv = sub.add_parser("cv", help="k-fold cross-validation within each file")
-    cv.add_argument("files", nargs="+", type=Path, help="session files, each one subject x game")
+    cv = sub.add_parser(
+        "cv", help="k-fold cross-validation within each file", epilog=EVENTS_EPILOG,
+        formatter_class=fmt,
+    )  # fmt: skip
+    cv.add_argument("files", nargs="+", type=Path, help="session files, each one subject x task")
     cv.add_argument(
         "--folds", type=int, default=10, help="folds of the cross-validation (default 10)"
     )
@@ -300,48 +427,76 @@ def add_decode_parser(subparsers) -> argparse.ArgumentParser:
     cv.add_argument("--json", action="store_true", help=JSON_HELP)
     cv.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     _reader_args(cv)
+    _event_args(cv)
     _decoder_args(cv)
     cv.set_defaults(func=_run(decode_cv_handler))
 
     zs = sub.add_parser(
-        "zeroshot", help="train on some files (one game), test on others (another game)"
-    )
+        "zeroshot", help="train on some files (one game or task), test on others (another)",
+        epilog=EVENTS_EPILOG, formatter_class=fmt,
+    )  # fmt: skip
     zs.add_argument(
         "--train", nargs="+", type=Path, required=True, help="session files to train on"
     )
     zs.add_argument(
         "--test", nargs="+", type=Path, required=True,
-        help="session files to test on (the same subject in another game: zero-shot)",
+        help="session files to test on (the same subject in another game or task: zero-shot)",
     )  # fmt: skip
     zs.add_argument("--json", action="store_true", help=JSON_HELP)
     zs.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     _reader_args(zs)
+    _event_args(zs, test=True)
     _decoder_args(zs)
     zs.set_defaults(func=_run(decode_zeroshot_handler))
 
-    fit = sub.add_parser("fit", help="fit a decoder on files and save it")
+    fit = sub.add_parser(
+        "fit", help="fit a decoder on files and save it", epilog=EVENTS_EPILOG,
+        formatter_class=fmt,
+    )  # fmt: skip
     fit.add_argument("files", nargs="+", type=Path, help="session files to fit on")
     fit.add_argument("--out", type=Path, required=True, help="model file (e.g. s01.errp.npz)")
     fit.add_argument("--json", action="store_true", help=JSON_HELP)
     fit.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     _reader_args(fit)
+    _event_args(fit)
     _decoder_args(fit)
     fit.set_defaults(func=_run(decode_fit_handler))
 
-    ap = sub.add_parser("apply", help="label the SAPs of files with a saved decoder")
+    ap = sub.add_parser(
+        "apply",
+        help="label the SAPs (or mapped events) of files with a saved decoder",
+        description="Decode each epoch with a model from 'errp decode fit', with the model's "
+        "own band, window, baseline and channels. Events: the files' sap/v1 markers, else "
+        "--error-events/--correct-events, else the model's own event mapping.",
+    )
     ap.add_argument("model", type=Path, help="a model file written by 'errp decode fit'")
     ap.add_argument("files", nargs="+", type=Path, help="session files to label")
     ap.add_argument("--json", action="store_true", help=JSON_HELP)
     ap.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     _reader_args(ap)
+    _event_args(ap)
     ap.set_defaults(func=_run(decode_apply_handler))
+
+    ev = sub.add_parser(
+        "events",
+        help="list the events of files with their counts (to choose --error-events etc.)",
+        description="Each file's events (annotations and stim-channel codes) with how many "
+        "times each occurs, its channels and sampling rate. sap/v1 markers are grouped per "
+        "game and outcome.",
+        epilog=EVENTS_EPILOG,
+        formatter_class=fmt,
+    )
+    ev.add_argument("files", nargs="+", type=Path, help="recording files")
+    ev.add_argument("--json", action="store_true", help=JSON_HELP)
+    _reader_args(ev)
+    ev.set_defaults(func=_run(decode_events_handler))
     return p
 
 
 def _decode_usage(p):
     def usage(args) -> int:
         p.print_usage(sys.stderr)
-        sys.stderr.write("errp decode: error: choose one of cv, zeroshot, fit, apply\n")
+        sys.stderr.write("errp decode: error: choose one of cv, zeroshot, fit, apply, events\n")
         return 2
 
     return usage
@@ -352,27 +507,117 @@ def _decoder(args):
 
     kw = {
         k: getattr(args, k)
-        for k in ("nfilter", "nelec", "alpha")
+        for k in ("nfilter", "nelec", "alpha", "alpha_grid", "classifier", "C", "C_grid")
         if getattr(args, k, None) is not None
     }
-    if "alpha" in kw:
+    classifier = kw.get("classifier", "paper")
+    wrong = {"paper": ("C", "C_grid"), "lr": ("alpha", "alpha_grid")}[classifier]
+    for name in wrong:
+        if name in kw:
+            option = "--" + name.replace("_", "-")
+            raise CLIError(
+                f"{option} applies to the other classifier, not --classifier {classifier}"
+            )
+    if "alpha" in kw and "alpha_grid" not in kw:
         kw["alpha_grid"] = ()  # a strength given is used as it is, not chosen among others
+    if "C" in kw and "C_grid" not in kw:
+        kw["C_grid"] = ()
+    if "alpha" in kw and kw.get("alpha_grid"):
+        raise CLIError("give --alpha (fixed) or --alpha-grid (chosen by inner CV), not both")
+    if "C" in kw and kw.get("C_grid"):
+        raise CLIError("give --C (fixed) or --C-grid (chosen by inner CV), not both")
     try:
         return DecoderSettings(**kw).make()
     except (TypeError, ValueError) as exc:
-        raise CLIError(f"bad decoder settings: {exc}") from None
+        option = next((f"--{k.replace('_', '-')}" for k in kw if str(exc).startswith(k)), "decoder")
+        raise CLIError(f"{option}: {exc}") from None
 
 
-def _load(path: Path, args):
-    """Read one file into an EpochSet (oracle labels known), with a clear error."""
+def _preprocessing(args):
+    """The PreprocessingSettings of --band / --window / --baseline (paper's by default)."""
+    from eeg.preprocessing import PreprocessingError, PreprocessingSettings
+
+    kw = {}
+    if args.band is not None:
+        lo, hi = args.band
+        if not 0 < lo < hi:
+            raise CLIError(f"--band: need 0 < LO < HI (Hz), got {lo:g} {hi:g}")
+        kw["l_freq"], kw["h_freq"] = lo, hi
+    if args.window is not None:
+        t0, t1 = args.window
+        if not t0 < t1:
+            raise CLIError(f"--window: need T0 < T1 (s), got {t0:g} {t1:g}")
+        kw["tmin"], kw["tmax"] = t0, t1
+    if args.baseline is not None:
+        values = args.baseline
+        if len(values) == 1 and values[0].lower() == "none":
+            kw["baseline"] = None
+        else:
+            try:
+                b = [float(v) for v in values]
+            except ValueError:
+                b = []
+            if len(b) != 2 or not all(abs(v) < float("inf") for v in b) or not b[0] < b[1]:
+                raise CLIError(
+                    f"--baseline: give T0 T1 with T0 < T1 (s), or 'none'; got {' '.join(values)}"
+                )
+            kw["baseline"] = (b[0], b[1])
+    try:
+        return PreprocessingSettings(**kw)
+    except PreprocessingError as exc:
+        raise CLIError(f"preprocessing: {exc}") from None
+
+
+def _channels(args) -> list[str] | None:
+    text = getattr(args, "channels", None)
+    if text is None:
+        return None
+    names = [c.strip() for c in text.split(",") if c.strip()]
+    if not names:
+        raise CLIError("--channels: no channel name given")
+    dup = sorted({c for c in names if names.count(c) > 1})
+    if dup:
+        raise CLIError(f"--channels: {', '.join(dup)} given twice")
+    return names
+
+
+def _mapping(error: str | None, correct: str | None, *, prefix: str = ""):
+    """The EventMapping of --error-events / --correct-events, None when neither is given."""
+    from eeg.events import EventMapping
+
+    if error is None and correct is None:
+        return None
+    if error is None or correct is None:
+        missing = f"--{prefix}error-events" if error is None else f"--{prefix}correct-events"
+        given = f"--{prefix}correct-events" if error is None else f"--{prefix}error-events"
+        raise CLIError(f"{given} needs {missing} too (which events are the other class)")
+    try:
+        mapping = EventMapping.parse(error, correct)
+    except ValueError as exc:
+        raise CLIError(str(exc).replace("--", f"--{prefix}", 1) if prefix else str(exc)) from None
+    return mapping
+
+
+def _task(text: str | None, option: str = "--task") -> str | None:
+    from eeg.events import check_task
+
+    if text is None:
+        return None
+    try:
+        return check_task(text)
+    except ValueError as exc:
+        raise CLIError(f"{option}: {exc}") from None
+
+
+def _read(path: Path, args):
+    """Read one file with the reader options of the command line."""
     from eeg.io import read_recording
-    from eeg.preprocessing import epochs_from_raw
 
     kw = {}
     suffix = path.suffix.lower()
     if suffix == ".csv" and path.is_file():
         with open(path, encoding="utf-8", errors="replace") as f:
-            is_ov = f.readline().startswith("Time:")
+            is_ov = f.readline(64).startswith("Time:")
         if is_ov and args.unit:
             kw["unit"] = args.unit
         if not is_ov and args.board:
@@ -384,10 +629,53 @@ def _load(path: Path, args):
             kw["unit"] = args.unit
         if args.markers:
             kw["markers"] = args.markers
-    raw = read_recording(path, **kw)
-    ep = epochs_from_raw(raw)
+    return read_recording(path, **kw)
+
+
+def _load(path: Path, args, *, settings=None, channels=None, mapping=None, task=None,
+          fallback_mapping=None):  # fmt: skip
+    """Read one file into an EpochSet (labels known), with a clear error.
+
+    ``mapping``: label the file's own events (else its sap/v1 markers; a file without any
+    falls back to ``fallback_mapping``, e.g. a model's, or fails naming its events).
+    """
+    from eeg.events import event_counts, format_event_counts
+    from eeg.io.base import saps_from_raw
+    from eeg.preprocessing import (
+        PreprocessingError,
+        PreprocessingSettings,
+        epochs_from_events,
+        epochs_from_raw,
+    )
+
+    settings = settings or PreprocessingSettings()
+    raw = _read(path, args)
+    nyquist = float(raw.info["sfreq"]) / 2
+    if settings.h_freq >= nyquist:
+        raise CLIError(
+            f"{path}: --band HI {settings.h_freq:g} Hz must be below the Nyquist frequency "
+            f"({nyquist:g} Hz at {float(raw.info['sfreq']):g} Hz sampling)"
+        )
+    picks = channels if channels is not None else "eeg"
+    if mapping is None and fallback_mapping is not None and not saps_from_raw(raw):
+        mapping = fallback_mapping
+    try:
+        if mapping is not None:
+            ep = epochs_from_events(raw, mapping, settings, picks=picks, task=task)
+        else:
+            ep = epochs_from_raw(raw, settings, picks=picks)
+    except PreprocessingError as exc:
+        option = "--channels: " if "channel" in str(exc) else ""
+        raise CLIError(f"{path}: {option}{exc}") from None
     ep.source = str(path)
-    if len(ep) == 0:
+    if len(ep) == 0 and mapping is None:
+        if not saps_from_raw(raw):
+            raise CLIError(
+                f"{path}: no ErrP Lab sap/v1 marker; say which of its events are errors and "
+                f"which are correct with --error-events CODES --correct-events CODES (its "
+                f"events: {format_event_counts(event_counts(raw), limit=12)}; all of them: "
+                f"errp decode events {path})"
+            )
         raise CLIError(f"{path}: no SAP marker with a complete epoch")
     return ep
 
@@ -415,14 +703,26 @@ def _concat(eps, what: str):
             raise CLIError(
                 f"{ep.source}: channels / sampling rate differ from {first.source} ({what} files must match)"
             )
+    all_events = all(e.events is not None for e in eps)
+    tasks = sorted({t for e in eps for t in e.tasks})
     return EpochSet(
         np.concatenate([e.X for e in eps]), np.concatenate([e.y for e in eps]),
-        [s for e in eps for s in e.saps], first.times, first.ch_names, first.sfreq, [], ",".join(e.source for e in eps),
+        [s for e in eps for s in e.saps], first.times, first.ch_names, first.sfreq, [],
+        ",".join(e.source for e in eps),
+        [v for e in eps for v in e.events] if all_events else None,
+        "+".join(tasks) if all_events else None,
     )  # fmt: skip
 
 
-def _settings_note(model) -> str:
-    return ", ".join(f"{k}={v}" for k, v in model.get_params().items())
+def _settings_payload(decoder, settings, channels, mapping, **more) -> dict:
+    """The decoder's settings as they go into --json output and model files."""
+    return {
+        "decoder": decoder.get_settings().to_dict(),
+        "preprocessing": settings.to_dict(),
+        "channels": channels,
+        "events": mapping.to_dict() if mapping is not None else None,
+        **more,
+    }
 
 
 def decode_cv_handler(args) -> int:
@@ -432,42 +732,34 @@ def decode_cv_handler(args) -> int:
     if args.folds < 2:
         raise CLIError("--folds must be at least 2")
     decoder = _decoder(args)
+    settings, channels = _preprocessing(args), _channels(args)
+    mapping = _mapping(args.error_events, args.correct_events)
+    task = _task(args.task)
+    if task is not None and mapping is None:
+        raise CLIError("--task names recordings decoded with --error-events/--correct-events")
     results = []
     for path in _progress(args.files, desc="cv", total=len(args.files), quiet=args.quiet):
-        ep = _labelled(_load(path, args), path)
+        ep = _labelled(_load(path, args, settings=settings, channels=channels, mapping=mapping, task=task), path)  # fmt: skip
         counts = [int((ep.y == 1).sum()), int((ep.y == 0).sum())]
         if min(counts) < args.folds:
             raise CLIError(
                 f"{path}: {min(counts)} epochs in the smaller class, fewer than --folds {args.folds}"
             )
         r = cross_validate(ep.X, ep.y, n_splits=args.folds, seed=args.seed, decoder=decoder)
-        results.append(
-            {
-                "file": str(path),
-                **{
-                    k: r[k]
-                    for k in (
-                        "auc",
-                        "auc_pooled",
-                        "sensitivity",
-                        "specificity",
-                        "fold_auc",
-                        "n_epochs",
-                        "n_errors",
-                    )
-                },
-            }
-        )
+        keys = ("auc", "auc_pooled", "sensitivity", "specificity", "fold_auc", "n_epochs", "n_errors")  # fmt: skip
+        results.append({"file": str(path), "tasks": ep.tasks, **{k: r[k] for k in keys}})
     lines = [f"{'file':<60} {'AUC':>6} {'sens':>6} {'spec':>6} {'n':>5} {'err':>4}"]
     lines += [
         f"{r['file']:<60} {r['auc']:6.3f} {r['sensitivity']:6.3f} {r['specificity']:6.3f} {r['n_epochs']:5d} {r['n_errors']:4d}"
         for r in results
     ]
-    _emit(
-        args,
-        {"folds": args.folds, "decoder": decoder.get_params(), "results": results},
-        "\n".join(lines),
-    )
+    payload = {
+        "folds": args.folds,
+        "seed": args.seed,
+        **_settings_payload(decoder, settings, channels, mapping),
+        "results": results,
+    }
+    _emit(args, payload, "\n".join(lines))
     return 0
 
 
@@ -476,23 +768,37 @@ def decode_zeroshot_handler(args) -> int:
     from sklearn.metrics import roc_auc_score
 
     decoder = _decoder(args)
+    settings, channels = _preprocessing(args), _channels(args)
+    mapping = _mapping(args.error_events, args.correct_events)
+    test_mapping = _mapping(args.test_error_events, args.test_correct_events, prefix="test-")
+    test_mapping = test_mapping if test_mapping is not None else mapping
+    task, test_task = _task(args.task), _task(args.test_task, "--test-task")
+    if task is not None and mapping is None:
+        raise CLIError("--task names recordings decoded with --error-events/--correct-events")
+    if test_task is not None and test_mapping is None:
+        raise CLIError("--test-task names recordings decoded with --test-error-events/--test-correct-events")  # fmt: skip
     train = _concat(
         [
-            _labelled(_load(p, args), p)
+            _labelled(_load(p, args, settings=settings, channels=channels, mapping=mapping, task=task), p)
             for p in _progress(args.train, desc="train files", quiet=args.quiet)
         ],
         "train",
-    )
+    )  # fmt: skip
     model = decoder.fit(train.X, train.y)
     results = []
     for path in _progress(args.test, desc="test", total=len(args.test), quiet=args.quiet):
-        ep = _labelled(_load(path, args), path)
+        ep = _labelled(_load(path, args, settings=settings, channels=channels, mapping=test_mapping, task=test_task), path)  # fmt: skip
         if ep.ch_names != train.ch_names or ep.sfreq != train.sfreq:
-            raise CLIError(f"{path}: channels / sampling rate differ from the training files")
+            raise CLIError(
+                f"{path}: channels / sampling rate differ from the training files "
+                f"({len(ep.ch_names)} channels at {ep.sfreq:g} Hz, trained on "
+                f"{len(train.ch_names)} at {train.sfreq:g} Hz; --channels picks common ones)"
+            )
         d = model.decision_function(ep.X)
         pred = (d > 0).astype(int)
         results.append({
             "file": str(path),
+            "tasks": ep.tasks,
             "auc": float(roc_auc_score(ep.y, d)),
             "sensitivity": float((pred[ep.y == 1] == 1).mean()),
             "specificity": float((pred[ep.y == 0] == 0).mean()),
@@ -500,7 +806,7 @@ def decode_zeroshot_handler(args) -> int:
             "n_errors": int(ep.y.sum()),
         })  # fmt: skip
     lines = [
-        f"trained on {len(train)} epochs from {len(args.train)} file(s)",
+        f"trained on {len(train)} epochs from {len(args.train)} file(s) ({', '.join(train.tasks)})",
         f"{'test file':<60} {'AUC':>6} {'sens':>6} {'spec':>6}",
     ]
     lines += [
@@ -509,10 +815,12 @@ def decode_zeroshot_handler(args) -> int:
     ]
     payload = {
         "train": [str(p) for p in args.train],
+        "train_tasks": train.tasks,
         "n_train_epochs": len(train),
-        "decoder": decoder.get_params(),
+        **_settings_payload(decoder, settings, channels, mapping,
+                            test_events=test_mapping.to_dict() if test_mapping else None),
         "results": results,
-    }
+    }  # fmt: skip
     _emit(args, payload, "\n".join(lines))
     return 0
 
@@ -520,44 +828,70 @@ def decode_zeroshot_handler(args) -> int:
 def decode_fit_handler(args) -> int:
     """Handler of ``errp decode fit``."""
     from eeg.models import save_model
-    from eeg.preprocessing import PreprocessingSettings
 
     decoder = _decoder(args)
-    train = _concat(
-        [
-            _labelled(_load(p, args), p)
-            for p in _progress(args.files, desc="files", quiet=args.quiet)
-        ],
-        "training",
-    )
+    settings, channels = _preprocessing(args), _channels(args)
+    mapping = _mapping(args.error_events, args.correct_events)
+    task = _task(args.task)
+    if task is not None and mapping is None:
+        raise CLIError("--task names recordings decoded with --error-events/--correct-events")
+    eps = [
+        _labelled(_load(p, args, settings=settings, channels=channels, mapping=mapping, task=task), p)
+        for p in _progress(args.files, desc="files", quiet=args.quiet)
+    ]  # fmt: skip
+    train = _concat(eps, "training")
     model = decoder.fit(train.X, train.y)
     games = sorted({s.game for s in train.saps})
+    tasks = sorted({t for e in eps for t in e.tasks})
     provenance = {
         "files": [str(p) for p in args.files],
         "games": games,
+        "tasks": tasks,
         "n_epochs": len(train),
         "n_errors": int(train.y.sum()),
-        "labels": "oracle outcomes of the SAP markers (1 = commission/omission, 0 = correct)",
+        "events": mapping.to_dict() if mapping is not None else None,
+        "labels": (
+            "the recordings' own events: 1 = --error-events, 0 = --correct-events"
+            if mapping is not None
+            else "oracle outcomes of the SAP markers (1 = commission/omission, 0 = correct)"
+        ),
     }
     path = save_model(args.out, model, ch_names=train.ch_names, sfreq=train.sfreq,
-                      preprocessing=PreprocessingSettings().to_dict(), provenance=provenance)  # fmt: skip
-    _emit(args, {"model": str(path), **provenance, "threshold": model.threshold_},
-          f"saved {path} ({len(train)} epochs, {provenance['n_errors']} errors, games {', '.join(games)})")  # fmt: skip
+                      preprocessing=settings.to_dict(), provenance=provenance)  # fmt: skip
+    payload = {
+        "model": str(path),
+        **provenance,
+        **_settings_payload(decoder, settings, channels, mapping),
+        "threshold": model.threshold_,
+    }
+    _emit(args, payload,
+          f"saved {path} ({len(train)} epochs, {provenance['n_errors']} errors, "
+          f"{'games' if games else 'tasks'} {', '.join(games or tasks)})")  # fmt: skip
     return 0
 
 
 def decode_apply_handler(args) -> int:
-    """Handler of ``errp decode apply``: per SAP decision, label and probability."""
+    """Handler of ``errp decode apply``: per SAP (event) decision, label and probability."""
     from sklearn.metrics import roc_auc_score
 
+    from eeg.events import EventMapping
     from eeg.markers import format_marker
-    from eeg.models import load_model
+    from eeg.models import load_model, model_preprocessing
 
     model = load_model(args.model)
     meta = model.metadata_
+    mapping = _mapping(args.error_events, args.correct_events)
+    task = _task(args.task)
+    stored = (meta.get("provenance") or {}).get("events")
+    try:
+        fallback = EventMapping.from_dict(stored) if stored else None
+    except ValueError as exc:
+        raise CLIError(f"{args.model}: malformed event mapping ({exc})") from None
+    settings = model_preprocessing(model)
     out = []
     for path in _progress(args.files, desc="apply", total=len(args.files), quiet=args.quiet):
-        ep = _load(path, args)
+        ep = _load(path, args, settings=settings, channels=meta.get("ch_names"), mapping=mapping,
+                   task=task, fallback_mapping=fallback)  # fmt: skip
         if meta.get("ch_names") and ep.ch_names != meta["ch_names"]:
             raise CLIError(
                 f"{path}: channels {ep.ch_names} differ from the model's {meta['ch_names']}"
@@ -566,8 +900,12 @@ def decode_apply_handler(args) -> int:
             raise CLIError(f"{path}: {ep.sfreq} Hz, the model was trained at {meta['sfreq']} Hz")
         d = model.decision_function(ep.X)
         proba = model.predict_proba(ep.X)[:, 1]
-        saps = [{"marker": format_marker(s), "onset": s.onset, "decision": float(v), "errp": int(v > 0),
-                 "p_errp": float(p), "outcome": s.outcome} for s, v, p in zip(ep.saps, d, proba, strict=True)]  # fmt: skip
+        if ep.events is not None:
+            rows = [{"event": e.description, "onset": e.onset, "decision": float(v), "errp": int(v > 0),
+                     "p_errp": float(p), "label": e.label} for e, v, p in zip(ep.events, d, proba, strict=True)]  # fmt: skip
+        else:
+            rows = [{"marker": format_marker(s), "onset": s.onset, "decision": float(v), "errp": int(v > 0),
+                     "p_errp": float(p), "outcome": s.outcome} for s, v, p in zip(ep.saps, d, proba, strict=True)]  # fmt: skip
         known = ep.y >= 0
         auc = (
             float(roc_auc_score(ep.y[known], d[known]))
@@ -577,18 +915,49 @@ def decode_apply_handler(args) -> int:
         out.append(
             {
                 "file": str(path),
-                "n_saps": len(saps),
+                "tasks": ep.tasks,
+                "n_saps": len(rows),
                 "n_errp": int((d > 0).sum()),
                 "auc_vs_oracle": auc,
-                "saps": saps,
+                "saps": rows,
             }
         )
     lines = [
-        f"{r['file']}: {r['n_errp']} of {r['n_saps']} SAPs decoded as ErrP"
-        + (f", AUC vs oracle {r['auc_vs_oracle']:.3f}" if r["auc_vs_oracle"] is not None else "")
+        f"{r['file']}: {r['n_errp']} of {r['n_saps']} {'SAPs' if r['saps'] and 'marker' in r['saps'][0] else 'epochs'} decoded as ErrP"
+        + (f", AUC vs labels {r['auc_vs_oracle']:.3f}" if r["auc_vs_oracle"] is not None else "")
         for r in out
     ]
     _emit(args, {"model": str(args.model), "results": out}, "\n".join(lines))
+    return 0
+
+
+def decode_events_handler(args) -> int:
+    """Handler of ``errp decode events``: each file's events with their counts."""
+    import mne
+
+    from eeg.events import event_counts
+
+    out = []
+    for path in args.files:
+        raw = _read(path, args)
+        counts = event_counts(raw)
+        out.append({
+            "file": str(path),
+            "sfreq": float(raw.info["sfreq"]),
+            "duration_s": raw.n_times / float(raw.info["sfreq"]),
+            "eeg_channels": [raw.ch_names[i] for i in mne.pick_types(raw.info, eeg=True, exclude=[])],
+            "events": [{"event": k, "count": n} for k, n in counts.items()],
+            "has_sap_markers": any(k.startswith("sap/") for k in counts),
+        })  # fmt: skip
+    lines = []
+    for r in out:
+        lines.append(f"{r['file']}: {len(r['eeg_channels'])} EEG channels at {r['sfreq']:g} Hz, "
+                     f"{r['duration_s']:.1f} s")  # fmt: skip
+        lines.append(f"  {'count':>6}  event")
+        lines += [f"  {e['count']:6d}  {e['event']}" for e in r["events"]] or ["  (no events)"]
+        if r["has_sap_markers"]:
+            lines.append("  ErrP Lab sap/v1 markers: decodable as they are (no mapping needed)")
+    _emit(args, {"files": out}, "\n".join(lines))
     return 0
 
 

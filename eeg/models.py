@@ -8,8 +8,13 @@ File format ``errp-decoder/v1``: one ``.npz`` archive (a zip of ``.npy`` arrays)
   sampling rate, preprocessing settings, training provenance (free-form JSON given by the
   caller, e.g. files, subject, game, numbers of epochs), library versions, creation time;
 - the learned arrays of each step: xDAWN filters / patterns / prototypes, the selected
-  virtual channels, the tangent-space reference, the elastic-net coefficients and
-  intercept, the threshold and the Platt scaling;
+  virtual channels, the tangent-space reference, the linear coefficients and intercept of
+  the classifier (``enet_coef`` / ``enet_intercept``: the elastic net of ``"paper"``, or
+  the logistic regression of ``"lr"`` with its standardisation folded in), the threshold
+  and the Platt scaling;
+- the settings in ``meta``: the decoder's (``settings``, with ``classifier``), the
+  preprocessing (band, window, baseline), the channels kept (``ch_names``) and, for a
+  recording of another task, the event mapping and task in ``provenance``;
 - ``probe_X`` / ``probe_decision``: 8 seeded random epochs and the decisions the saved model
   gave them.
 
@@ -131,7 +136,8 @@ def save_model(
     meta = {
         "format": FORMAT,
         "settings": model.get_settings().to_dict(),
-        "alpha": float(getattr(model, "alpha_", model.alpha)),
+        "alpha": _strength(getattr(model, "alpha_", model.alpha), model.alpha),
+        "C": _strength(getattr(model, "C_", None), None),
         "classes": _classes_to_json(model.classes_),
         "xdawn_classes": _classes_to_json(np.asarray(xd.Xd_.classes_)),
         "n_channels": int(model.n_channels_),
@@ -160,6 +166,11 @@ def save_model(
             **arrays,
         )
     return path
+
+
+def _strength(value, default) -> float | None:
+    value = default if value is None else value
+    return None if value is None else float(value)
 
 
 def _open(path: Path):
@@ -224,7 +235,7 @@ def load_model(path: str | Path) -> ErrPDecoder:
         Not a model file, unsupported format, malformed arrays, or the rebuilt model does not
         reproduce its stored probe decisions.
     """
-    from sklearn.linear_model import ElasticNet
+    from sklearn.linear_model import ElasticNet, LinearRegression
 
     path = Path(path)
     z, meta = _open(path)
@@ -263,7 +274,10 @@ def load_model(path: str | Path) -> ErrPDecoder:
         n_feat = ts.reference_.shape[0] * (ts.reference_.shape[0] + 1) // 2
         pipe.named_steps["l1"].n_features_in_ = n_feat
         clf = pipe.named_steps["classifier"]
-        reg = ElasticNet(alpha=settings.alpha, l1_ratio=settings.l1_ratio)
+        if settings.classifier == "lr":
+            reg = LinearRegression()
+        else:
+            reg = ElasticNet(alpha=settings.alpha, l1_ratio=settings.l1_ratio)
         reg.coef_ = _get(z, path, "enet_coef", 1).astype(float)
         reg.intercept_ = float(_get(z, path, "enet_intercept", 1)[0])
         reg.n_features_in_ = n_feat
@@ -279,10 +293,15 @@ def load_model(path: str | Path) -> ErrPDecoder:
         model.n_channels_, model.n_times_ = n_ch, n_t
         model.metadata_ = meta
         try:
-            model.alpha_ = float(meta.get("alpha", settings.alpha))
+            if settings.classifier == "lr":
+                model.alpha_, model.C_ = None, float(meta.get("C", settings.C))
+            else:
+                model.alpha_, model.C_ = float(meta.get("alpha", settings.alpha)), None
         except (TypeError, ValueError):
-            raise ModelError(f"{path}: malformed metadata (alpha {meta.get('alpha')!r})") from None
-        model.alpha_scores_ = {}
+            raise ModelError(
+                f"{path}: malformed metadata (alpha {meta.get('alpha')!r}, C {meta.get('C')!r})"
+            ) from None
+        model.alpha_scores_, model.C_scores_ = {}, {}
         probe = _get(z, path, "probe_X", 3)
         expected = _get(z, path, "probe_decision", 1)
     finally:
