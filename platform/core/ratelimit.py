@@ -146,15 +146,18 @@ class TokenRateLimitMiddleware:
 
     @staticmethod
     def refuse(request) -> JsonResponse | None:
-        """The 429 for a caller past its limit, else None (the request goes on)."""
+        """The 429 for a caller past its limit, else None (the request goes on). Both counts
+        take every request, refused ones too: a flood under one token also counts against
+        its address."""
         header = request.headers.get("Authorization", "")
+        limit, window = settings.API_RATE_LIMITS["address"]
+        by_address = hit("api-address", client_address(request), limit=limit, window=window)
+        by_token = None
         if header:
             limit, window = settings.API_RATE_LIMITS["token"]
-            verdict = hit("api-token", token_ident(header), limit=limit, window=window)
-            if not verdict.allowed:
-                return limited_response(verdict, "too many requests with this token; retry later")
-        limit, window = settings.API_RATE_LIMITS["address"]
-        verdict = hit("api-address", client_address(request), limit=limit, window=window)
-        if not verdict.allowed:
-            return limited_response(verdict, "too many requests from this address; retry later")
+            by_token = hit("api-token", token_ident(header), limit=limit, window=window)
+        if by_token is not None and not by_token.allowed:
+            return limited_response(by_token, "too many requests with this token; retry later")
+        if not by_address.allowed:
+            return limited_response(by_address, "too many requests from this address; retry later")
         return None

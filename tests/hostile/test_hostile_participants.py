@@ -442,7 +442,8 @@ def test_past_the_arrival_limit_people_are_told_when_to_retry(client, settings, 
     429 with Retry-After in JSON; none of it is a failed start."""
     from studies.models import StudySession
 
-    settings.STUDIES_RATE_LIMITS = {**settings.STUDIES_RATE_LIMITS, "entry": (2, 60)}
+    # a window far longer than the test: a fixed window's boundary never falls inside it
+    settings.STUDIES_RATE_LIMITS = {**settings.STUDIES_RATE_LIMITS, "entry": (2, 10**6)}
     page = client.get("/study/hostile/?PROLIFIC_PID=WAIT1")
     entry = re.search(r'name="entry" value="([^"]+)"', page.content.decode())[1]
     assert client.get("/study/hostile/?PROLIFIC_PID=WAIT2").status_code == 200
@@ -453,7 +454,7 @@ def test_past_the_arrival_limit_people_are_told_when_to_retry(client, settings, 
     ):
         text = answer.content.decode()
         retry = int(answer["Retry-After"])
-        assert answer.status_code == 429 and 1 <= retry <= 61
+        assert answer.status_code == 429 and 1 <= retry <= 10**6 + 1
         assert f"please retry in {retry} s" in text and "Please wait a moment" in text
         if answer.request["REQUEST_METHOD"] == "GET":
             assert f'<meta http-equiv="refresh" content="{retry}">' in text
@@ -464,8 +465,8 @@ def test_past_the_arrival_limit_people_are_told_when_to_retry(client, settings, 
     assert StudySession.objects.count() == 0  # nobody half-admitted
     settings.STUDIES_RATE_LIMITS = {
         **settings.STUDIES_RATE_LIMITS,
-        "entry": (100, 60),
-        "api_address": (1, 60),
+        "entry": (100, 10**6),
+        "api_address": (1, 10**6),
     }
     done = client.post("/study/hostile/consent/", {"entry": entry, "decision": "accept"})
     assert done.status_code == 303  # the "Try again" button's post, later, admits them
