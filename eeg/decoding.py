@@ -434,9 +434,14 @@ class LogisticOnFeatures(ClassifierMixin, BaseEstimator):
             cw = {i: float(cw.get(c, 1.0)) for i, c in enumerate(self.classes_)}
         elif cw not in ("balanced", None):
             raise ValueError(f"class_weight must be 'balanced', a dict or None, got {cw!r}")
-        mean = X.mean(axis=0)
-        scale = X.std(axis=0)
-        scale = np.where(scale > 0, scale, 1.0)
+        w = np.ones(len(y)) if sample_weight is None else np.asarray(sample_weight, dtype=float)
+        if w.shape != (len(y),):
+            raise ValueError(f"sample_weight must have shape ({len(y)},), got {w.shape}")
+        if not w.sum() > 0:
+            raise ValueError("sample_weight: the weights are all zero (need a positive sum)")
+        mean = np.average(X, axis=0, weights=w)
+        scale = np.sqrt(np.average((X - mean) ** 2, axis=0, weights=w))
+        scale = np.where(scale > 1e-12 * max(float(np.abs(X).max()), 1e-300), scale, 1.0)
         lr = LogisticRegression(C=float(self.C), class_weight=cw, max_iter=1000)
         lr.fit((X - mean) / scale, y01, sample_weight=sample_weight)
         coef = lr.coef_[0] / scale
@@ -457,11 +462,13 @@ class LogisticOnFeatures(ClassifierMixin, BaseEstimator):
 
     def predict(self, X):
         """Class labels, shape (n_samples,)."""
-        return self.classes_[(self.decision_function(X) > 0).astype(int)]
+        d = self.decision_function(X)
+        return self.classes_[(d > 0).astype(int)]
 
     def predict_proba(self, X):
         """Probabilities, shape (n_samples, 2) (columns follow ``classes_``)."""
-        p1 = 1.0 / (1.0 + np.exp(-self.platt_ * self.decision_function(X)))
+        d = self.decision_function(X)
+        p1 = 1.0 / (1.0 + np.exp(-self.platt_ * d))
         return np.column_stack([1.0 - p1, p1])
 
 
