@@ -661,7 +661,9 @@ def _load(path: Path, args, *, settings=None, channels=None, mapping=None, task=
         mapping = fallback_mapping
     try:
         if mapping is not None:
-            ep = epochs_from_events(raw, mapping, settings, picks=picks, task=task)
+            ep = epochs_from_events(
+                raw, mapping, settings, picks=picks, task=task, source=str(path)
+            )
         else:
             ep = epochs_from_raw(raw, settings, picks=picks)
     except PreprocessingError as exc:

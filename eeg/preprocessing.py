@@ -459,6 +459,7 @@ def epochs_from_events(
     *,
     picks: str | list[str] = "eeg",
     task: str | None = None,
+    source: str | None = None,
 ) -> EpochSet:
     """Band-pass a recording and cut one epoch per event the mapping labels.
 
@@ -478,6 +479,9 @@ def epochs_from_events(
     task : str or None
         The task name stored with the epochs (default: from the file name, see
         :func:`eeg.events.task_from_filename`).
+    source : str or None
+        The file to name in errors and in ``EpochSet.source`` (default: the raw's first
+        file; for BrainVision that is the ``.eeg`` data file, so pass the ``.vhdr``).
 
     Returns
     -------
@@ -495,10 +499,10 @@ def epochs_from_events(
     from eeg.io.base import RecordingError
 
     settings = settings or PreprocessingSettings()
-    path = _source(raw)
+    path = source or _source(raw)
     events = mapping.label_events(file_events(raw), path=path)
     task = check_task(task) if task is not None else task_from_filename(path)
-    X, kept, dropped, times, ch_names, sfreq, source = _cut(
+    X, kept, dropped, times, ch_names, sfreq, _ = _cut(
         raw, events, [e.onset for e in events], settings, picks, what="events"
     )
     y = np.array([e.label for e in kept], dtype=int)
@@ -514,7 +518,7 @@ def epochs_from_events(
             raise RecordingError(
                 path, f"the {name} class ({', '.join(map(repr, patterns))}) has no epochs: {why}"
             )
-    return EpochSet(X, y, [], times, ch_names, sfreq, dropped, source, kept, task)
+    return EpochSet(X, y, [], times, ch_names, sfreq, dropped, path, kept, task)
 
 
 def _source(raw) -> str:
