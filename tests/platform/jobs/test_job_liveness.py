@@ -27,9 +27,9 @@ from jobs.services import job_cancel, job_enqueue, job_reap_stale
 
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 
-QUEUE = "errp-test-liveness"
+QUEUE = "errp-live"
 """Only this module's two shared workers consume it (the session's worker never takes these)."""
-OWN_QUEUE = "errp-test-liveness-own"
+OWN_QUEUE = "errp-live-own"
 """The queue of the workers a test starts for itself (and kills)."""
 STALE_S = 3.0
 
