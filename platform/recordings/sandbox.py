@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import dataclasses
 import importlib
 import logging
 import multiprocessing as mp
@@ -113,6 +114,9 @@ class ReadOutcome:
     summary: dict = field(default_factory=dict)
     detail: str = ""
     """What a third-party reader said behind a ``recording_error`` (for the log only)."""
+    peak_bytes: int = 0
+    """How much the reader child's resident memory grew at its peak, over what it shared
+    with the forkserver when it started (0 where it could not say: killed, crashed)."""
 
 
 # ------------------------------------------------------------------------------ Landlock
@@ -280,6 +284,13 @@ def _vm_size() -> int:
     return 0
 
 
+def _rss_bytes() -> int:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) * 1024
+    return 0
+
+
 def _resolve(reader: str | None):
     if reader is None:
         from eeg.io import read_recording
@@ -332,13 +343,16 @@ def _child(folder: str, name: str, kwargs: dict, budget: int, write_limit: int,
         import tempfile
 
         tempfile.tempdir = str(writable)
+        start = _rss_bytes()  # /proc is out of reach once confined
         if confine:
             try:
                 confine_to(Path(folder), writable)
             except ConfinementError as error:
                 conn.send(ReadOutcome("confinement", str(error)))
                 return
-        conn.send(_read_and_summarise(read, Path(folder), name, kwargs))
+        outcome = _read_and_summarise(read, Path(folder), name, kwargs)
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - start
+        conn.send(dataclasses.replace(outcome, peak_bytes=max(peak, 0)))
     except MemoryError:
         with contextlib.suppress(Exception):
             conn.send(ReadOutcome("memory"))

@@ -230,6 +230,8 @@ def _read(
     if board and name.endswith(".csv") and not _starts_with(folder / name, b"Time:"):
         kwargs["board"] = board  # BrainFlow CSVs (not OpenViBE's) do not say which board wrote them
     outcome = read_upload(folder, name, kwargs)
+    logger.info("upload %s read: %s, the reader's peak %.1f MiB above its start", display_name,
+                outcome.kind, outcome.peak_bytes / 1024**2)  # fmt: skip
     if outcome.kind == "recording_error":
         if outcome.detail:
             logger.info("upload %s: the reader said: %s", display_name, outcome.detail)
@@ -267,7 +269,9 @@ def _read(
             "not_eeg",
             f"not a readable {file_format.upper()} recording: the file could not be parsed",
         )
-    return outcome.summary
+    summary = outcome.summary
+    summary["report"]["read"] = {"reader_peak_mib": round(outcome.peak_bytes / 1024**2, 1)}
+    return summary
 
 
 def _starts_with(path: Path, prefix: bytes) -> bool:
