@@ -28,8 +28,11 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 from errp.paths import REPO_ROOT, var_dir
@@ -155,6 +158,12 @@ class Supervised:
     next_start: float | None = None
     started_at: float = field(default_factory=time.monotonic)
     last_code: int | None = None
+    release: Callable[[], None] | None = None
+    """For a web process: close its listening socket, so that while it keeps dying the
+    kernel gives new connections to the other web processes instead of queuing them."""
+    renew: Callable[[], ManagedProcess] | None = None
+    """For a web process whose socket was released: a new socket and a process for it."""
+    released: bool = False
 
     def backoff(self) -> float:
         """Seconds to wait before the next start, after :attr:`deaths` deaths in a row."""
@@ -185,6 +194,23 @@ class Supervised:
         }
 
 
+def _release_web(sockets: list, index: int) -> None:
+    """Close the listening socket now at ``sockets[index]`` (the latest one: renewed
+    sockets take the place of the old)."""
+    sockets[index].close()
+
+
+def _renew_web(
+    sockets: list, index: int, host: str, port: int, run_dir: Path, env: dict[str, str]
+) -> ManagedProcess:
+    """A new listening socket in place of ``sockets[index]`` and a web process for it."""
+    sockets[index].close()
+    sockets[index] = listening_sockets(host, port, 1)[0]
+    return web_process(
+        port, run_dir, env, name=f"web-{index + 1}", host=host, listening=sockets[index]
+    )
+
+
 def supervise_once(watched: list[Supervised], now: float) -> None:
     """One look at every process: note a death and when to try again, start what is due,
     forgive the deaths of a process that has run long enough."""
@@ -197,6 +223,9 @@ def supervise_once(watched: list[Supervised], now: float) -> None:
             entry.started_at = now
             process.stop()  # the group of the dead one: no straggler keeps its resources
             try:
+                if entry.released and entry.renew is not None:
+                    entry.process = process = entry.renew()
+                    entry.released = False
                 process.launch()
             except OSError as error:
                 logger.error("%s could not be started: %s", process.name, error)
@@ -213,6 +242,11 @@ def supervise_once(watched: list[Supervised], now: float) -> None:
         entry.last_code = process.popen.returncode if process.popen else None
         delay = entry.backoff()
         entry.next_start = now + delay
+        if entry.deaths >= 2 and entry.release is not None and not entry.released:
+            # A crash loop, not a one-off: connections queued on its socket would wait for
+            # it (or be lost with it); the other web processes take them instead.
+            entry.release()
+            entry.released = True
         logger.warning(
             "%s stopped (code %s); starting it again in %.1f s (%d death%s in a row). "
             "Log %s:\n%s",
@@ -309,8 +343,17 @@ def serve(args: argparse.Namespace) -> int:
         for sock in sockets:
             sock.close()
 
+    stop_requested = threading.Event()
+
     def on_signal(signum: int, _frame: object) -> None:
-        raise KeyboardInterrupt
+        # While supervising, only a flag: an exception raised from a signal handler lands
+        # wherever the main thread is, and one landing in a finaliser (a dead process's
+        # Popen.__del__) is swallowed, and the operator's stop with it.
+        stop_requested.set()
+        if not supervising.is_set():
+            raise KeyboardInterrupt
+
+    supervising = threading.Event()
 
     # Explicitly, all three: a closed terminal (SIGHUP) or a 'kill' (SIGTERM) stops every
     # part as Ctrl-C does, and SIGINT works even where a shell started us with it ignored.
@@ -381,15 +424,27 @@ def serve(args: argparse.Namespace) -> int:
                 "Press Ctrl-C to stop.",
                 flush=True,
             )
-        watched = [Supervised(process) for process in processes]
+        watched = []
+        for process in processes:
+            entry = Supervised(process)
+            if process.name.startswith("web-"):
+                index = int(process.name.removeprefix("web-")) - 1
+                entry.release = partial(_release_web, sockets, index)
+                entry.renew = partial(
+                    _renew_web, sockets, index, args.host, args.port, run_dir, env
+                )
+            watched.append(entry)
         redis_url = env.get("REDIS_URL")
         reporter = SupervisorReporter(redis_url)
-        while True:
+        supervising.set()
+        while not stop_requested.is_set():
             now = time.monotonic()
             supervise_once(watched, now)
             if reporter.due(now):
                 reporter.write([entry.report(redis_url, now) for entry in watched], now)
-            time.sleep(0.5)
+            stop_requested.wait(0.5)
+        print("\nStopping ...", flush=True)
+        return 0
     except KeyboardInterrupt:
         print("\nStopping ...", flush=True)
         return 0
