@@ -202,38 +202,11 @@ def rl_command(args: argparse.Namespace) -> int:
         show_progress=not args.no_progress and not args.json,
         description="errp rl",
     )
-    from rl.report import ratio_intervals
+    from rl.report import summaries_with_ratios
     from rl.survival import format_ratio
 
-    def reference(result, method):
-        """The experiment of ``method`` run beside ``result`` (same game and protocol; for
-        full access, the same observer), or None."""
-        for other in results:
-            o, s = other.settings, result.settings
-            same_testbed = (o.game, o.protocol) == (s.game, s.protocol)
-            if (
-                o.method == method
-                and same_testbed
-                and (method == "no_feedback" or o.feedback == s.feedback)
-            ):
-                return other
-        return None
-
     summaries = []
-    for result in results:
-        summary = result.summary()
-        nf = reference(result, "no_feedback")
-        fa = reference(result, "full_access")
-        if result.settings.method != "no_feedback":
-            summary.update(
-                ratio_intervals(
-                    result.runs,
-                    result.settings.max_episodes,
-                    nf.runs if nf else None,
-                    fa.runs if fa and fa is not result else None,
-                    nf.settings.max_episodes if nf else None,
-                )
-            )
+    for result, summary in zip(results, summaries_with_ratios(results), strict=True):
         summaries.append(summary)
         if args.out:
             folder = Path(args.out) / _slug(result.settings) if len(results) > 1 else Path(args.out)

@@ -115,6 +115,42 @@ def ratio_intervals(
     return out
 
 
+def summaries_with_ratios(results: Sequence[Result]) -> list[dict[str, Any]]:
+    """Each experiment's :meth:`~rl.result.Result.summary` with :func:`ratio_intervals`
+    against the no-feedback experiment among ``results`` (same game and protocol) and the
+    full-access one of the same observer, where those ran beside it (``errp rl --json``, the
+    RL job's result)."""
+
+    def reference(result: Result, method: str) -> Result | None:
+        s = result.settings
+        for other in results:
+            o = other.settings
+            if (
+                o.method == method
+                and (o.game, o.protocol) == (s.game, s.protocol)
+                and (method == "no_feedback" or o.feedback == s.feedback)
+            ):
+                return other
+        return None
+
+    out = []
+    for result in results:
+        summary = result.summary()
+        nf, fa = reference(result, "no_feedback"), reference(result, "full_access")
+        if result.settings.method != "no_feedback":
+            summary.update(
+                ratio_intervals(
+                    result.runs,
+                    result.settings.max_episodes,
+                    nf.runs if nf else None,
+                    fa.runs if fa and fa is not result else None,
+                    nf.settings.max_episodes if nf else None,
+                )
+            )
+        out.append(summary)
+    return out
+
+
 def streak_episode(successes: Sequence[bool], window: int) -> int | None:
     """The first episode (1-based) that ends ``window`` wins in a row, the first half of the
     authors' completion rule; None if no such streak."""

@@ -193,6 +193,7 @@ def reproduction_rows(result: dict) -> list[dict]:
             "queries_mean": stat(entry.get("queries"), "mean"),
             "queries_std": stat(entry.get("queries"), "std"),
             "label_accuracy_mean": label_accuracy,
+            **ratio_fields(entry),
         }
 
     from rl.report import METHOD_ORDER
@@ -221,9 +222,31 @@ def reproduction_results(job_id: str | None = None) -> tuple[Job | None, dict | 
     return chosen_result(REPRODUCTION_KINDS, job_id)
 
 
+def ratio_fields(entry: dict) -> dict:
+    """An entry's ``speedup_vs_no_feedback`` and ``queries_saved_vs_full_access`` intervals
+    (``rl.report.ratio_intervals``) as a table shows them: ``"1.90x [1.61, 2.46]"``,
+    ``"72.8 % [70.1, 75.0]"``, or None where the entry has none."""
+    from rl.survival import format_ratio
+
+    speedup = entry.get("speedup_vs_no_feedback") or {}
+    saved = entry.get("queries_saved_vs_full_access") or {}
+    return {
+        "speedup_median": speedup.get("median"),
+        "speedup_low": speedup.get("low"),
+        "speedup_high": speedup.get("high"),
+        "speedup_text": format_ratio(speedup) if speedup else None,
+        "queries_saved_median": saved.get("median"),
+        "queries_saved_low": saved.get("low"),
+        "queries_saved_high": saved.get("high"),
+        "queries_saved_text": format_ratio(saved, unit="%", scale=100) if saved else None,
+    }
+
+
 def rl_rows(experiments: list[dict]) -> list[dict]:
     """Complete episode and queries per method (mean ± std over seeds), with the speed-up
-    against no feedback and the query reduction against full access of the same job."""
+    against no feedback and the query reduction against full access of the same job: the
+    summaries' bootstrap intervals (ratios of Kaplan-Meier medians, paired by seed) where
+    the job stored them, else (jobs from before) the ratio of the means."""
     rows = []
     by_label = {e["summary"]["label"]: e["summary"] for e in experiments}
     base = by_label.get("no_feedback", {}).get("complete_episode", {}).get("mean")
@@ -247,6 +270,7 @@ def rl_rows(experiments: list[dict]) -> list[dict]:
                 "query_reduction_vs_full_access": (1 - queries / full_queries)
                 if full_queries and queries is not None and s["label"] != "full_access"
                 else None,
+                **ratio_fields(s),
             }
         )
     return rows

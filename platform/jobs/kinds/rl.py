@@ -21,7 +21,13 @@ from jobs.kinds.base import (
     Setting,
     SettingsError,
 )
-from jobs.kinds.fields import bool_field, dataclass_settings, int_field, reject_unknown
+from jobs.kinds.fields import (
+    bool_field,
+    check_typed,
+    dataclass_settings,
+    int_field,
+    reject_unknown,
+)
 from jobs.results import RlResult
 
 RL_CHUNKS = 8
@@ -31,20 +37,116 @@ of many runs costs little more per step than a batch of few, so fewer parts are 
 worker and more parts on many (benchmarks/bench_rl_sweep.py)."""
 
 
-def experiments_field(settings: dict) -> list[dict]:
-    """``settings.experiments`` validated as :class:`rl.settings.Settings`, as clean JSON."""
+RL_BOUNDS: dict[str, tuple[float, float]] = {
+    # the run
+    "n_trajectories": (1, 200),
+    "max_episodes": (1, 5000),
+    "success_window": (1, 1000),
+    "max_episode_steps": (1, 10_000),
+    "pixel_cell_px": (1, 16),
+    "seeds": (0, 2**31 - 1),
+    # the observer
+    "feedback.accuracy": (0.0, 1.0),
+    "feedback.cohort_size": (1, 50),
+    "feedback.cohort_seed": (0, 2**31 - 1),
+    "feedback.decoder_actions": (20, 5000),
+    "feedback.decoder_seed": (0, 2**31 - 1),
+    # the shaping's reward models and trajectories
+    "shaping.mcts_max_trajectories": (1, 100_000),
+    "shaping.mcts_pool": (1, 1000),
+    "shaping.hidden": (1, 1024),
+    "shaping.epochs": (1, 10_000),
+    "shaping.n_random_transitions": (0, 100_000),
+    "shaping.simple_heads": (1, 50),
+    # the errp-lab agent
+    "bdqn.hidden": (1, 1024),
+    "bdqn.batch_size": (1, 4096),
+    "bdqn.buffer_size": (1, 1_000_000),
+    "bdqn.learning_starts": (0, 1_000_000),
+    "bdqn.train_frequency": (1, 10_000),
+    "bdqn.target_update_period": (1, 1_000_000),
+    "bdqn.posterior_update_period": (1, 1_000_000),
+    "bdqn.thompson_period": (1, 1_000_000),
+    "bdqn.conv_channels": (1, 256),
+    "bdqn.learning_rate": (1e-8, 1.0),
+    # the authors' agent
+    "authors.hidden": (1, 1024),
+    "authors.n_features": (1, 1024),
+    "authors.replay_size": (1, 1_000_000),
+    "authors.posterior_batch": (1, 100_000),
+    "authors.fit_samples": (1, 1_000_000),
+    "authors.fit_epochs": (1, 1000),
+    "authors.fit_batch": (1, 100_000),
+    "authors.fit_min_memory": (0, 1_000_000),
+    "authors.learning_rate": (1e-8, 1.0),
+}
+"""What a platform job may ask of :class:`rl.settings.Settings`: each integer field's range
+(a list field: each item's), and numbers narrower than the default (within 1e6). Larger work
+is for ``errp rl`` on a machine of one's own."""
+RL_LENGTHS = {
+    "seeds": 100,
+    "bdqn.hidden": 8,
+    "shaping.hidden": 8,
+    "authors.hidden": 8,
+    "bdqn.conv_channels": 6,
+    "env_kwargs": 20_000,
+}
+"""Most items of each list field (``env_kwargs``: characters of its JSON)."""
+MAX_EXPERIMENTS = 64
+MAX_RUNS = 1000
+"""Most runs (seeds summed over the experiments) of one RL job."""
+
+
+def rl_settings_field(data, where: str) -> dict:
+    """One :class:`rl.settings.Settings` as given (JSON) -> clean JSON, with the platform's
+    bounds (:data:`RL_BOUNDS`) checked before the dataclass sees it; raises
+    :class:`SettingsError` naming the field. Feedback that reads a file of the server
+    (``stored_session``) or needs a rig (``live``) is not a platform job's."""
     from rl.settings import Settings
 
+    check_typed(Settings, data, where, bounds=RL_BOUNDS, lengths=RL_LENGTHS)
+    feedback = data.get("feedback") or {}
+    if feedback.get("session_path") is not None:
+        raise SettingsError(
+            f"{where}.feedback.session_path: a platform job reads no file of the server; "
+            "stored_session feedback is for errp rl on a lab machine",
+            field=f"{where}.feedback.session_path",
+        )
+    if feedback.get("kind") in ("stored_session", "live"):
+        raise SettingsError(
+            f"{where}.feedback.kind: {feedback['kind']!r} feedback is not a platform job's "
+            "(it reads a file of the server, or needs a rig); use errp rl",
+            field=f"{where}.feedback.kind",
+        )
+    try:
+        return Settings.from_dict(data).to_dict()
+    except (TypeError, ValueError, KeyError) as error:
+        raise SettingsError(f"{where}: {error}", field=where) from None
+
+
+def experiments_field(settings: dict) -> list[dict]:
+    """``settings.experiments`` validated as :class:`rl.settings.Settings`, as clean JSON."""
     experiments = settings.get("experiments")
     if not isinstance(experiments, list) or not experiments:
         raise SettingsError("settings.experiments must be a non-empty list of RL settings")
-    clean = []
-    for index, data in enumerate(experiments):
-        try:
-            clean.append(Settings.from_dict(data).to_dict())
-        except (TypeError, ValueError, KeyError) as error:
-            raise SettingsError(f"settings.experiments[{index}]: {error}") from None
+    if len(experiments) > MAX_EXPERIMENTS:
+        raise SettingsError(f"settings.experiments: at most {MAX_EXPERIMENTS} experiments")
+    clean = [
+        rl_settings_field(data, f"settings.experiments[{index}]")
+        for index, data in enumerate(experiments)
+    ]
+    check_runs(clean, "settings.experiments")
     return clean
+
+
+def check_runs(experiments: list[dict], where: str) -> None:
+    """At most :data:`MAX_RUNS` runs over ``experiments`` (clean Settings JSON)."""
+    runs = sum(len(e["seeds"]) for e in experiments)
+    if runs > MAX_RUNS:
+        raise SettingsError(
+            f"{where}: {runs} runs (seeds summed over the experiments), at most {MAX_RUNS}",
+            field=where,
+        )
 
 
 def validate(settings: dict) -> dict:
@@ -95,13 +197,17 @@ def gather(settings: dict, parts: list[FinishedPart], context: GatherContext) ->
     seeds)."""
     import numpy as np
 
+    from rl.report import summaries_with_ratios
+
     out = []
-    for result in gathered_results(settings["experiments"], parts):
+    results = gathered_results(settings["experiments"], parts)
+    # summaries with speedup_vs_no_feedback / queries_saved_vs_full_access intervals
+    for result, summary in zip(results, summaries_with_ratios(results), strict=True):
         curves = result.curves()["success_rate"]
         out.append(
             {
                 "settings": result.settings.to_dict(),
-                "summary": result.summary(),
+                "summary": summary,
                 "success_rate_mean": np.round(curves.mean(axis=0), 4).tolist()
                 if curves.size
                 else [],
@@ -118,7 +224,6 @@ def gather(settings: dict, parts: list[FinishedPart], context: GatherContext) ->
 
 def validate_part(settings: dict) -> dict:
     """Parts are made by :func:`run_parts`; checked again, since settings are stored JSON."""
-    from rl.settings import Settings
 
     reject_unknown(settings, {"runs", "indices", "share_labels"})
     runs, indices = settings.get("runs"), settings.get("indices")
@@ -131,12 +236,9 @@ def validate_part(settings: dict) -> dict:
         if not isinstance(pair, list) or len(pair) != 2:
             raise SettingsError(f"settings.runs[{position}] must be [settings, seed]")
         data, seed = pair
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise SettingsError(f"settings.runs[{position}]: the seed must be an integer >= 0")
-        try:
-            clean_runs.append([Settings.from_dict(data).to_dict(), seed])
-        except (TypeError, ValueError, KeyError) as error:
-            raise SettingsError(f"settings.runs[{position}]: {error}") from None
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**31:
+            raise SettingsError(f"settings.runs[{position}]: the seed must be in [0, 2**31)")
+        clean_runs.append([rl_settings_field(data, f"settings.runs[{position}][0]"), seed])
     if not all(isinstance(i, int) and not isinstance(i, bool) and i >= 0 for i in indices):
         raise SettingsError("settings.indices must be integers >= 0")
     clean = {"runs": clean_runs, "indices": list(indices)}

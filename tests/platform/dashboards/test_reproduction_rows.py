@@ -26,3 +26,18 @@ def test_rows_carry_medians_intervals_and_completion_from_the_stored_results():
     assert calibration["runs"] == 3
     order = [r["method"] for r in reproduction_rows(result)]
     assert order.index("no_feedback") < order.index("full_access") < order.index("robust_20")
+
+
+def test_rows_show_the_stored_ratio_intervals():
+    grid = RESULTS.parents[1] / "authors-grid" / "results.json"
+    result = json.loads(grid.read_text())
+    rows = {(r["method"], r["observer"]): r for r in reproduction_rows(result)}
+    stored = result["rl"]["maze"]["primary_20"]["speedup_vs_no_feedback"]
+    row = rows[("primary_20", "simulated subjects")]
+    assert (row["speedup_low"], row["speedup_high"]) == (stored["low"], stored["high"])
+    assert (
+        row["speedup_text"]
+        == f"{stored['median']:.2f}x [{stored['low']:.2f}, {stored['high']:.2f}]"
+    )
+    assert row["queries_saved_text"].endswith("]")
+    assert rows[("no_feedback", "simulated subjects")]["speedup_text"] is None
