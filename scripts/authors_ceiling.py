@@ -145,14 +145,36 @@ def _median(values) -> float | None:
     return float(np.median(values)) if values else None
 
 
+GRID_NO_FEEDBACK_RUNS = ROOT / "rl/results/authors-grid/runs-primary.json"
+"""The grid's saved no-feedback runs (seeds 0-9, the same agent), against which each
+condition's speed-up also gets a bootstrap interval paired by seed."""
+
+
+def grid_no_feedback():
+    """The grid's no-feedback runs (:data:`GRID_NO_FEEDBACK_RUNS`), or None if not saved."""
+    from rl.result import Result
+
+    if not GRID_NO_FEEDBACK_RUNS.exists():
+        return None
+    saved = json.loads(GRID_NO_FEEDBACK_RUNS.read_text())
+    for r in saved["results"]:
+        if r["settings"]["method"] == "no_feedback":
+            return Result.from_dict(r)
+    return None
+
+
 def _row(name: str, summary: dict, entry: dict, goal: float) -> str:
+    from rl.survival import format_ratio
+
     ce = summary["complete_episode"]
     high = ce["median_high"]
     return (
         f"| {name} | {ce['median']:g} [{ce['median_low']:g}, "
         f"{'> cap' if high is None else f'{high:g}'}] "
         f"| {summary['n_completed']}/{summary['n_runs']} "
-        f"| {GRID_NO_FEEDBACK_MEDIAN / ce['median']:.2f}x | {summary['queries']['mean']:.0f} "
+        f"| {GRID_NO_FEEDBACK_MEDIAN / ce['median']:.2f}x "
+        f"| {format_ratio(entry.get('speedup_vs_no_feedback'))} "
+        f"| {summary['queries']['mean']:.0f} "
         f"| {entry['median_first_win']:g} | {entry['median_streak']:g} "
         f"| {entry['median_check_wait']:g} | {entry['median_losses_after_first_win']:g} "
         f"| {'yes' if ce['median_low'] > goal else 'no'} |"
@@ -166,11 +188,15 @@ def report(parts: dict[str, tuple[list, float | None]]) -> tuple[dict, str]:
     goal2 = GRID_NO_FEEDBACK_MEDIAN / 2.25
     data: dict = {"goal_3x_median": goal3, "goal_2_25x_median": goal2, "parts": {}}
     header = [
-        "| condition | median complete episode [95 %] | completed | speed-up vs 127 | queries "
+        "| condition | median complete episode [95 %] | completed | speed-up vs 127 "
+        "| speed-up vs the grid's no feedback [95 %, paired by seed] | queries "
         "| first win | 32 wins in a row by | greedy check waits | episodes lost in between "
         "| interval above 42.3 |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
+    from rl.report import ratio_intervals
+
+    nf = grid_no_feedback()
     lines = [
         "# The ceiling of issue 14's goals: better labels on the authors' protocol",
         "",
@@ -178,7 +204,11 @@ def report(parts: dict[str, tuple[list, float | None]]) -> tuple[dict, str]:
         "decision rules). 10 seeds a condition (0-9, the grid's), cap 1000, flip-oracle labels. "
         f"Speed-ups against the grid's no-feedback median {GRID_NO_FEEDBACK_MEDIAN}: 3x is a "
         f"median of at most {goal3:.1f}, 2.25x of at most {goal2:.1f}. Medians over runs "
-        "for the split columns.",
+        "for the split columns. Kaplan-Meier medians exact at S = 1/2 (`rl.survival`, since "
+        "23 Dec 2026: before, a product of exactly 1/2 could compute above it and move the "
+        "median to the next completion, as it did for primary_20 with perfect labels, 57 "
+        "printed, 45 exact). The speed-up against the grid's saved no-feedback runs (seeds 0-9, "
+        "the same agent) carries a bootstrap 95 % interval paired by seed.",
         "",
     ]
     for part, (results, wall) in parts.items():
@@ -198,6 +228,12 @@ def report(parts: dict[str, tuple[list, float | None]]) -> tuple[dict, str]:
                 "median_losses_after_first_win": _median(r["losses_after_first_win"] for r in runs),
                 "runs": runs,
             }
+            if nf is not None:
+                entry.update(
+                    ratio_intervals(
+                        res.runs, res.settings.max_episodes, nf.runs, None, nf.settings.max_episodes
+                    )
+                )
             conditions[res.settings.name] = entry
             rows.append(_row(res.settings.name, summary, entry, goal3))
         medians = {name: e["complete_episode"]["median"] for name, e in conditions.items()}
