@@ -13,6 +13,7 @@ from sklearn.utils.estimator_checks import parametrize_with_checks
 from eeg.decoding import (
     DecoderSettings,
     ErrPDecoder,
+    LogisticOnFeatures,
     ThresholdedRegressor,
     _best_threshold,
     authors_pipeline,
@@ -22,7 +23,14 @@ from eeg.decoding import (
 from eeg.evaluation import cross_validate
 
 
-@parametrize_with_checks([ThresholdedRegressor(), ThresholdedRegressor(Ridge(), class_weight=None)])
+@parametrize_with_checks(
+    [
+        ThresholdedRegressor(),
+        ThresholdedRegressor(Ridge(), class_weight=None),
+        LogisticOnFeatures(),
+        LogisticOnFeatures(C=0.1, class_weight=None),
+    ]
+)
 def test_sklearn_estimator_checks(estimator, check):
     """The 2-D part we wrote ourselves passes every scikit-learn estimator check."""
     check(estimator)
@@ -153,3 +161,67 @@ def test_thresholded_regressor_with_elasticnet_on_l1_features():
     m = ThresholdedRegressor(ElasticNet(alpha=1e-3)).fit(X, y)
     bal = 0.5 * ((m.predict(X)[y == 1] == 1).mean() + (m.predict(X)[y == 0] == 0).mean())
     assert bal > 0.85
+
+
+# --------------------------------------------------------------------------- classifier "lr"
+def test_logistic_on_features_is_standardised_logistic_regression():
+    """The folded decision equals StandardScaler + LogisticRegression, at any feature scale."""
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    rng = np.random.default_rng(1)
+    X = np.vstack([rng.normal(0, 1, (90, 6)), rng.normal(0.8, 1, (30, 6))]) * 1e-12
+    y = np.r_[np.zeros(90), np.ones(30)].astype(int)
+    m = LogisticOnFeatures(C=0.5).fit(X, y)
+    ref = make_pipeline(
+        StandardScaler(), LogisticRegression(C=0.5, class_weight="balanced", max_iter=1000)
+    ).fit(X, y)
+    np.testing.assert_allclose(m.decision_function(X), ref.decision_function(X), rtol=1e-6)
+    np.testing.assert_allclose(m.predict_proba(X), ref.predict_proba(X), rtol=1e-6)
+    assert m.threshold_ == 0.0 and m.platt_ == 1.0
+
+
+def test_lr_classifier_decodes_and_chooses_C(sessions):
+    ep = sessions["S01"]["maze"]
+    d = ErrPDecoder(classifier="lr")
+    r = cross_validate(ep.X, ep.y, n_splits=4, seed=0, decoder=d)
+    assert 0.7 < r["auc"] < 0.995
+    m = ErrPDecoder(classifier="lr", C_grid=(0.01, 1.0)).fit(ep.X, ep.y)
+    assert m.C_ in (0.01, 1.0) and set(m.C_scores_) == {"0.01", "1.0"} and m.alpha_ is None
+    np.testing.assert_allclose(
+        m.decision_function(ep.X), m.pipeline_.decision_function(ep.X), rtol=1e-9, atol=1e-12
+    )
+    fixed = ErrPDecoder(classifier="lr", C=0.3, C_grid=()).fit(ep.X, ep.y)
+    assert fixed.C_ == 0.3 and fixed.C_scores_ == {}
+    again = ErrPDecoder(classifier="lr", C=0.3, C_grid=()).fit(ep.X, ep.y)
+    np.testing.assert_array_equal(fixed.decision_function(ep.X), again.decision_function(ep.X))
+    paper = ErrPDecoder().fit(ep.X, ep.y)
+    assert paper.C_ is None and paper.alpha_ in DecoderSettings().alpha_grid
+
+
+@pytest.mark.parametrize(
+    ("kw", "message"),
+    [
+        ({"classifier": "svm"}, "classifier must be one of paper, lr"),
+        ({"nfilter": 0}, "nfilter must be an integer >= 1"),
+        ({"nelec": 1}, "nelec must be an integer >= 2 or None"),
+        ({"alpha": 0.0}, "alpha must be a finite number > 0"),
+        ({"C": float("inf")}, "C must be a finite number > 0"),
+        ({"C_grid": (1.0, -1.0)}, "C_grid values must be finite and > 0"),
+        ({"l1_ratio": 2.0}, r"l1_ratio must be in \[0, 1\]"),
+        ({"class_weight": "equal"}, "class_weight must be"),
+    ],
+)
+def test_settings_are_validated_naming_the_setting(kw, message, sessions):
+    with pytest.raises(ValueError, match=message):
+        DecoderSettings(**kw)
+    ep = sessions["S01"]["maze"]
+    with pytest.raises(ValueError, match=message):  # the estimator too, at fit (sklearn style)
+        ErrPDecoder(**kw).fit(ep.X, ep.y)
+
+
+def test_settings_round_trip_with_classifier():
+    s = DecoderSettings(classifier="lr", C=2.0, C_grid=(0.5, 5.0), nfilter=2, nelec=None)
+    assert DecoderSettings.from_dict(s.to_dict()) == s
+    assert s.make().get_settings() == s

@@ -79,3 +79,40 @@ def test_tampered_arrays_are_detected(tmp_path, fitted):
         load_model(bad)
     with pytest.raises(ModelError, match="no such file"):
         load_model(tmp_path / "missing.npz")
+
+
+def test_lr_model_round_trip_and_settings(tmp_path, sessions):
+    ep = sessions["S01"]["catch"]
+    model = ErrPDecoder(classifier="lr", nfilter=2, C_grid=(0.1, 1.0)).fit(ep.X, ep.y)
+    pre = {"l_freq": 1.0, "h_freq": 10.0, "filter_order": 4, "tmin": 0.0, "tmax": 0.8,
+           "baseline": None, "reject_peak_to_peak": None, "online_pad": 3.0}  # fmt: skip
+    path = save_model(tmp_path / "lr.errp.npz", model, ch_names=ep.ch_names, sfreq=ep.sfreq,
+                      preprocessing=pre, provenance={"events": {"error": ["96"], "correct": ["1"]}})  # fmt: skip
+    back = load_model(path)
+    np.testing.assert_allclose(
+        back.decision_function(ep.X), model.decision_function(ep.X), rtol=1e-12
+    )
+    np.testing.assert_allclose(back.predict_proba(ep.X), model.predict_proba(ep.X), rtol=1e-12)
+    assert back.get_params() == model.get_params() and back.C_ == model.C_
+    meta = read_model_meta(path)
+    assert meta["settings"]["classifier"] == "lr" and meta["C"] == model.C_
+    from eeg.models import model_preprocessing
+
+    assert model_preprocessing(back).h_freq == 10.0 and model_preprocessing(back).baseline is None
+
+
+def test_a_file_from_before_the_classifier_setting_loads_as_paper(tmp_path, fitted):
+    model, ep = fitted
+    path = save_model(tmp_path / "m.errp.npz", model)
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(arrays["meta"].tobytes())
+    for key in ("classifier", "C", "C_grid"):
+        del meta["settings"][key]
+    del meta["C"]
+    arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+    old = tmp_path / "old.errp.npz"
+    np.savez(old, **arrays)
+    back = load_model(old)
+    assert back.classifier == "paper"
+    np.testing.assert_allclose(back.decision_function(ep.X), model.decision_function(ep.X))

@@ -44,6 +44,41 @@ def test_settings_validation_and_dict():
         PreprocessingSettings(tmin=0.8, tmax=0.0)
     s = PreprocessingSettings(reject_peak_to_peak=1e-4)
     assert PreprocessingSettings.from_dict(s.to_dict()) == s
+    s = PreprocessingSettings(l_freq=1.0, h_freq=10.0, tmin=-0.1, tmax=0.6, baseline=None)
+    assert PreprocessingSettings.from_dict(s.to_dict()) == s and s.window_start == -0.1
+
+
+@pytest.mark.parametrize(
+    ("kw", "message"),
+    [
+        ({"l_freq": float("nan")}, "l_freq must be finite"),
+        ({"h_freq": "40"}, "h_freq must be a number"),
+        ({"filter_order": 0}, "filter_order must be an integer 1-10"),
+        ({"baseline": (0.0, -0.2)}, "baseline must be"),
+        ({"baseline": (0.0,)}, "baseline must be"),
+        ({"reject_peak_to_peak": -1.0}, "reject_peak_to_peak must be > 0"),
+    ],
+)
+def test_settings_errors_name_the_setting(kw, message):
+    with pytest.raises(PreprocessingError, match=message):
+        PreprocessingSettings(**kw)
+    with pytest.raises(PreprocessingError, match="unknown preprocessing setting.*band"):
+        PreprocessingSettings.from_dict({"band": [1, 10]})
+
+
+def test_band_window_baseline_and_channels_change_the_epochs(small_raw):
+    default = epochs_from_raw(small_raw)
+    s = PreprocessingSettings(l_freq=1.0, h_freq=10.0, tmin=-0.2, tmax=0.6, baseline=None)
+    ep = epochs_from_raw(small_raw, s, picks=["Fz", "Cz"])
+    assert ep.ch_names == ["Fz", "Cz"] and ep.X.shape[1:] == (2, 101)  # -0.2..0.6 s at 125 Hz
+    assert ep.times[0] == pytest.approx(-0.2) and len(ep) == len(default)
+    based = epochs_from_raw(small_raw, PreprocessingSettings(l_freq=1.0, h_freq=10.0, tmin=-0.2,
+                            tmax=0.6, baseline=(-0.2, 0.0)), picks=["Fz", "Cz"])  # fmt: skip
+    pre = based.times <= 0
+    np.testing.assert_allclose(based.X[:, :, pre].mean(axis=2), 0.0, atol=1e-12)
+    assert np.abs(ep.X[:, :, pre].mean(axis=2)).max() > 1e-7  # no baseline: not subtracted
+    with pytest.raises(PreprocessingError, match="channels not in the recording: Oz9"):
+        epochs_from_raw(small_raw, s, picks=["Fz", "Oz9"])
 
 
 def test_epochs_from_raw(small_raw, maze_saps):
