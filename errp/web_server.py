@@ -273,18 +273,19 @@ class StreamingWebRequest(http_protocol.WebRequest):
             channel._networkProducer.resumeProducing()
         super().finish()
 
-    def check_timeouts(self) -> None:
-        super().check_timeouts()
+    def check_body_deadline(self, now: float) -> None:
+        """Close the connection if its body is overdue (called every :data:`CHECK_EVERY_S`)."""
         if not self._streaming or self._body_done or self.finished or self.channel is None:
             return
-        now = time.monotonic()
+        if self._discarding:
+            return
         if self._paused:  # the application holds the body back, not the client
             self._window_started, self._window_bytes = now, 0
             return
         declared = self.channel.length
-        small = declared is not None and declared <= SMALL_BODY_BYTES
-        if small and now - self._body_started > BODY_TIMEOUT_S:
-            self._close_slow(f"the body did not arrive within {BODY_TIMEOUT_S:g} s")
+        if declared is not None and declared <= SMALL_BODY_BYTES:
+            if now - self._body_started > BODY_TIMEOUT_S:
+                self._close_slow(f"the body did not arrive within {BODY_TIMEOUT_S:g} s")
         elif now - self._window_started >= BODY_RATE_WINDOW_S:
             if self._window_bytes < BODY_MIN_RATE * BODY_RATE_WINDOW_S:
                 self._close_slow(
@@ -399,14 +400,17 @@ class StreamingHTTPFactory(http_protocol.HTTPFactory):
         return protocol
 
     def check_deadlines(self) -> None:
-        """Close every connection whose headers are overdue."""
+        """Close every connection whose headers or body are overdue."""
         now = time.monotonic()
         for channel in list(self.channels):
             since = getattr(channel, "errp_waiting_since", None)
             transport = channel.transport
-            if since is None or transport is None or not getattr(transport, "connected", False):
+            if transport is None or not getattr(transport, "connected", False):
                 continue
-            if now - since > HEADER_TIMEOUT_S:
+            for request in list(getattr(channel, "requests", ())):
+                if isinstance(request, StreamingWebRequest):
+                    request.check_body_deadline(now)
+            if since is not None and now - since > HEADER_TIMEOUT_S:
                 channel.errp_waiting_since = None
                 logger.info("closing a client whose headers took over %g s", HEADER_TIMEOUT_S)
                 _close_with(

@@ -1,0 +1,231 @@
+"""Hostile HTTP against a real web process (``errp.web_server`` as ``errp serve`` starts it):
+bodies behind made-up credentials, and slow clients. Each attack with the variants an
+attacker tries next; status, answer text and the web process's peak memory asserted.
+
+Bodies are generated as they are sent (the test holds 64 KiB of them at a time); every
+socket is on loopback; the slow clients are a bounded few hundred, for a few seconds.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import selectors
+import socket
+import threading
+import time
+import urllib.request
+
+import pytest
+
+from errp.processes import free_port, web_process
+from tests.hostile.http_raw import (
+    filler,
+    head,
+    multipart_body,
+    multipart_length,
+    peak_rss_mb,
+    rss_mb,
+    send,
+)
+
+pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
+
+MB, MIB = 1000**2, 1024**2
+BIG = 200 * MB
+HEADER_TIMEOUT_S, BODY_TIMEOUT_S, RATE_WINDOW_S, MIN_RATE = 2, 3, 2, 4096
+
+
+@pytest.fixture(scope="module")
+def web(process_env, tmp_path_factory):
+    """One web process with the production limits and short slow-client deadlines."""
+    port = free_port()
+    env = {
+        **process_env,
+        "ERRP_HEADER_TIMEOUT_S": str(HEADER_TIMEOUT_S),
+        "ERRP_BODY_TIMEOUT_S": str(BODY_TIMEOUT_S),
+        "ERRP_BODY_RATE_WINDOW_S": str(RATE_WINDOW_S),
+        "ERRP_BODY_MIN_RATE": str(MIN_RATE),
+    }
+    process = web_process(port, tmp_path_factory.mktemp("hostile-web"), env).start(timeout=60)
+    yield port, process
+    process.stop()
+
+
+def _page_time(port: int) -> float:
+    started = time.monotonic()
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10) as reply:
+        assert reply.status == 200
+        reply.read()
+    return time.monotonic() - started
+
+
+# --- bodies behind made-up credentials --------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "credential, framing",
+    [
+        ({"Authorization": "Token junk"}, "multipart"),
+        ({"Authorization": "Bearer junk"}, "urlencoded"),
+        ({"Authorization": "Token errpj_" + "x" * 43}, "raw"),
+        ({"Cookie": "sessionid=0123456789abcdefghijklmnopqrstuv"}, "multipart"),
+        ({"Authorization": "Token junk"}, "chunked"),
+    ],
+    ids=["token-multipart", "bearer-urlencoded", "jobs-token-raw", "session", "chunked"],
+)
+def test_a_200_mb_post_with_a_made_up_credential_costs_the_server_nothing(web, credential, framing):
+    port, process = web
+    before = rss_mb(process.pid)
+    types = {
+        "multipart": "multipart/form-data; boundary=errpbound",
+        "urlencoded": "application/x-www-form-urlencoded",
+        "raw": "application/octet-stream",
+        "chunked": "multipart/form-data; boundary=errpbound",
+    }
+    headers = {**credential, "Content-Type": types[framing]}
+    if framing == "chunked":
+        request = head("POST", "/api/recordings/", headers, chunked=True)
+        body = filler(BIG, chunked=True)
+    elif framing == "multipart":
+        request = head("POST", "/api/recordings/", headers, length=multipart_length(BIG))
+        body = multipart_body(BIG)
+    else:
+        request = head("POST", "/api/recordings/", headers, length=BIG)
+        body = filler(BIG)
+    pages = []
+    sender = threading.Thread(target=lambda: pages.append(send(port, request, body)))
+    sender.start()
+    page_seconds = _page_time(port)  # other pages are not stalled meanwhile
+    sender.join(60)
+    answer = pages[0]
+    assert answer.status == 401, answer
+    assert answer.json()["message"].startswith(
+        "a request body over 64 KiB needs a valid credential"
+    ) and answer.json()["message"].endswith("the one sent is not valid")
+    assert page_seconds < 3
+    grown = peak_rss_mb(process.pid) - before
+    assert grown <= 150, f"the web process grew {grown:.0f} MB"
+
+
+def test_a_genuine_upload_is_streamed_not_held(web):
+    """A rig's real token and a 100 MB body: the server takes it all, and its memory stays
+    flat (the body goes to the application as it arrives, which spools it to disk)."""
+    from recordings.services import rig_create_token
+
+    port, process = web
+    token = rig_create_token(name="hostile-http-rig")[1]
+    before = rss_mb(process.pid)
+    size = 100 * MB
+    answer = send(
+        port,
+        head("POST", "/api/recordings/", {
+            "Authorization": f"Token {token}",
+            "Content-Type": "multipart/form-data; boundary=errpbound",
+        }, length=multipart_length(size)),
+        multipart_body(size),
+        timeout=120,
+    )  # fmt: skip
+    assert answer.status not in (401, 413, 408), answer  # the view read and judged it
+    grown = peak_rss_mb(process.pid) - before
+    assert grown <= 150, f"the web process grew {grown:.0f} MB for a {size // MB} MB upload"
+
+
+# --- slow clients -----------------------------------------------------------------------
+
+
+def _slow_clients(port: int, count: int, opening: bytes) -> list[socket.socket]:
+    """``count`` connections that have sent ``opening`` (non-blocking from then on)."""
+    sockets = []
+    for _ in range(count):
+        sock = socket.create_connection(("127.0.0.1", port), timeout=5)
+        sock.sendall(opening)
+        sock.setblocking(False)
+        sockets.append(sock)
+    return sockets
+
+
+def _watch(sockets, drip: bytes, every_s: float, limit_s: float) -> dict:
+    """Send ``drip`` on every open socket each ``every_s`` s for at most ``limit_s`` s;
+    returns per socket the seconds until the server closed it and what it answered."""
+    started = time.monotonic()
+    closed: dict = {}
+    got: dict = {id(s): b"" for s in sockets}
+    chooser = selectors.DefaultSelector()
+    for sock in sockets:
+        chooser.register(sock, selectors.EVENT_READ)
+    next_drip = started + every_s
+    while len(closed) < len(sockets) and time.monotonic() - started < limit_s:
+        for key, _ in chooser.select(timeout=0.1):
+            sock = key.fileobj
+            try:
+                data = sock.recv(4096)
+            except (ConnectionResetError, BlockingIOError):
+                data = b""
+            if data:
+                got[id(sock)] += data
+                continue
+            closed[id(sock)] = time.monotonic() - started
+            chooser.unregister(sock)
+        if drip and time.monotonic() >= next_drip:
+            next_drip += every_s
+            for sock in sockets:
+                if id(sock) not in closed:
+                    with contextlib.suppress(OSError):
+                        sock.send(drip)
+    for sock in sockets:
+        sock.close()
+    return {"closed": closed, "got": got, "count": len(sockets)}
+
+
+@pytest.mark.parametrize(
+    "opening, drip, text",
+    [
+        (b"", b"", "headers did not arrive within"),  # connects, sends nothing
+        (b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\n", b"X-a: b\r\n", "headers did not arrive"),
+        (b"GET /", b"a", "headers did not arrive"),  # the request line itself, byte by byte
+        (
+            b"POST /accounts/login/ HTTP/1.1\r\nHost: x\r\nContent-Length: 5000\r\n\r\n",
+            b"a=",
+            "the body did not arrive within",
+        ),  # fmt: skip
+    ],
+    ids=["silent", "slow-headers", "slow-request-line", "slow-small-body"],
+)
+def test_slow_clients_are_closed_in_bounded_time_and_others_are_served(web, opening, drip, text):
+    port, _ = web
+    sockets = _slow_clients(port, 150, opening)
+    results = {}
+    watcher = threading.Thread(
+        target=lambda: results.update(_watch(sockets, drip, 0.5, limit_s=15))
+    )
+    watcher.start()
+    time.sleep(0.5)
+    page_seconds = [_page_time(port) for _ in range(3)]  # while 150 of them hang on
+    watcher.join(30)
+    assert max(page_seconds) < 2, page_seconds
+    closed = results["closed"]
+    assert len(closed) == results["count"], f"{results['count'] - len(closed)} still open"
+    deadline = max(HEADER_TIMEOUT_S, BODY_TIMEOUT_S) + 1 + 2.5  # + check period + abort grace
+    assert max(closed.values()) < deadline, max(closed.values())
+    answers = [g for g in results["got"].values() if g]
+    assert answers and all(b" 408 " in g.split(b"\r\n")[0] for g in answers)
+    assert all(text.encode() in g for g in answers)
+
+
+def test_a_slow_upload_with_a_valid_token_is_closed_too(web):
+    """A credential lifts the size limit, not the rate: an upload dripping below
+    ``ERRP_BODY_MIN_RATE`` is closed after one measuring window."""
+    from recordings.services import rig_create_token
+
+    port, _ = web
+    token = rig_create_token(name="hostile-http-slow-rig")[1]
+    opening = head("POST", "/api/recordings/", {
+        "Authorization": f"Token {token}",
+        "Content-Type": "multipart/form-data; boundary=errpbound",
+    }, length=10 * MIB)  # fmt: skip
+    sockets = _slow_clients(port, 20, opening + b"x" * 1000)
+    results = _watch(sockets, b"x" * 100, 0.5, limit_s=15)
+    assert len(results["closed"]) == 20
+    assert max(results["closed"].values()) < RATE_WINDOW_S * 2 + 1 + 2.5
+    answers = [g for g in results["got"].values() if g]
+    assert answers and all(b"slower than 4096 bytes/s" in g for g in answers)
