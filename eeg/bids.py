@@ -48,6 +48,57 @@ EXTRA_COLUMNS: dict[str, str] = {
 TRIAL_TYPE = "The oracle's outcome of the action shown at this onset (see Levels)."
 
 
+def subject_labels(codes) -> dict[str, str]:
+    """A BIDS subject label per subject code, never the same folder for two codes.
+
+    BIDS labels hold letters and digits only, so ``S-07`` cannot keep its dash; and on a
+    case-insensitive file system (macOS, Windows: where the dataset is unzipped) ``sub-S07``
+    and ``sub-s07`` are one folder. So: a code that is already a label keeps it unless
+    another code equals it ignoring case; every other code gets its letters and digits, then
+    ``x`` and a prefix of its SHA-256 (6 hex digits, longer, then a counter, until the label
+    differs ignoring case from every label given so far). Codes that are labels are served
+    first, so ``S07`` stays ``S07`` whatever else is exported with it.
+
+    Parameters
+    ----------
+    codes : iterable of str
+        Subject codes (repeats are fine).
+
+    Returns
+    -------
+    labels : dict
+        ``code -> label``: injective, and injective ignoring case.
+    """
+    import hashlib
+
+    unique = sorted(set(codes))
+
+    def plain(code: str) -> str:
+        return "".join(ch for ch in code if ch.isascii() and ch.isalnum())
+
+    folded: dict[str, int] = {}
+    for code in unique:
+        folded[code.lower()] = folded.get(code.lower(), 0) + 1
+    # the codes that can keep themselves: already labels, alone in their case-folded form
+    keeps = [c for c in unique if plain(c) == c and folded[c.lower()] == 1]
+    labels: dict[str, str] = {code: code for code in keeps}
+    taken = {code.lower() for code in keeps}
+    for code in unique:
+        if code in labels:
+            continue
+        digest = hashlib.sha256(code.encode()).hexdigest()
+        candidates = [f"{plain(code)}x{digest[:n]}" for n in (6, 8, 12, 16, 64)]
+        label = next((c for c in candidates if c.lower() not in taken), None)
+        counter = 2
+        while label is None:  # pragma: no cover - needs a 64-digit SHA-256 collision
+            if f"{candidates[-1]}{counter}".lower() not in taken:
+                label = f"{candidates[-1]}{counter}"
+            counter += 1
+        labels[code] = label
+        taken.add(label.lower())
+    return labels
+
+
 def write_bids_recording(
     raw,
     root: str | Path,

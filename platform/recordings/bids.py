@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import shutil
 import tempfile
 from pathlib import Path
@@ -13,24 +12,12 @@ from recordings.models import Recording
 
 
 def bids_subject_labels(codes) -> dict[str, str]:
-    """A BIDS subject label per subject code: its letters and digits (BIDS allows no more),
-    made distinct where two codes would collide (``S01`` and ``S-01``): a code that is a
-    valid label keeps it, the other gets a short hash of its code appended, so two people
-    are never merged."""
-    labels: dict[str, str] = {}
-    taken: set[str] = set()
+    """A BIDS subject label per subject code (:func:`eeg.bids.subject_labels`): letters and
+    digits only, never one folder for two people, not even on a case-insensitive file
+    system (``S07`` / ``s07``) or when a code looks like another's hashed label."""
+    from eeg.bids import subject_labels
 
-    def plain(code: str) -> str:
-        return "".join(ch for ch in code if ch.isascii() and ch.isalnum()) or "x"
-
-    # codes that are valid labels as they are keep them; the others come second
-    for code in sorted(set(codes), key=lambda c: (plain(c) != c, c)):
-        label = plain(code)
-        if label in taken:
-            label += hashlib.sha256(code.encode()).hexdigest()[:6]
-        taken.add(label)
-        labels[code] = label
-    return labels
+    return subject_labels(codes)
 
 
 def export_bids_zip(recordings: list[Recording]) -> Path:
