@@ -22,3 +22,6 @@ urlpatterns = [
     path("accounts/logout/", auth_views.LogoutView.as_view(), name="logout"),
     path("admin/", admin.site.urls),
 ]
+
+# A database that cannot answer (locked, restarting) is a 503 + Retry-After, not a 500.
+handler500 = "core.db_busy.server_error"

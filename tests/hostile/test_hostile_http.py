@@ -229,3 +229,91 @@ def test_a_slow_upload_with_a_valid_token_is_closed_too(web):
     assert max(results["closed"].values()) < RATE_WINDOW_S * 2 + 1 + 2.5
     answers = [g for g in results["got"].values() if g]
     assert answers and all(b"slower than 4096 bytes/s" in g for g in answers)
+
+
+# --- a database that cannot answer -------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def impatient_web(process_env, tmp_path_factory):
+    """A web process whose SQLite connections wait 0.5 s for a lock (20 s by default)."""
+    port = free_port()
+    env = {**process_env, "ERRP_SQLITE_TIMEOUT_S": "0.5"}
+    process = web_process(port, tmp_path_factory.mktemp("impatient-web"), env).start(timeout=60)
+    yield port, process
+    process.stop()
+
+
+def _hold_sqlite(how: str):
+    """Hold the test database the way a stuck writer would: a write transaction that has
+    begun (``BEGIN IMMEDIATE``), or one that has begun EXCLUSIVE and written."""
+    import sqlite3
+
+    from django.conf import settings
+    from django.db import connection
+
+    if connection.vendor != "sqlite":
+        pytest.skip("PostgreSQL has no database-wide write lock to hold")
+    name = str(settings.DATABASES["default"]["NAME"])
+    holder = sqlite3.connect(name, isolation_level=None)
+    if how == "immediate":
+        holder.execute("BEGIN IMMEDIATE")
+    else:
+        holder.execute("BEGIN EXCLUSIVE")
+        holder.execute("UPDATE django_session SET expire_date = expire_date")
+    return lambda: (holder.execute("ROLLBACK"), holder.close())
+
+
+@pytest.mark.parametrize("how", ["immediate", "exclusive-written"])
+def test_a_locked_database_is_a_503_with_retry_after_not_an_html_500(impatient_web, how):
+    from django.contrib.auth import get_user_model
+
+    from jobs.services import api_token_create
+    from recordings.services import rig_create_token
+
+    port, _ = impatient_web
+    rig = rig_create_token(name="locked-db-rig")[1]
+    staff = get_user_model().objects.create_user("locked-db-staff", password="pw", is_staff=True)
+    jobs = api_token_create(user=staff, name="locked")[1]
+    login_page = send(port, head("GET", "/accounts/login/", {"Connection": "close"}))
+    csrf = login_page.headers["set-cookie"].split("csrftoken=")[1].split(";")[0]
+    form = f"csrfmiddlewaretoken={csrf}&username=locked-db-staff&password=pw".encode()
+    release = _hold_sqlite(how)
+    try:
+        answers = {
+            "rig API": send(port, head("POST", "/api/recordings/", {
+                "Authorization": f"Token {rig}",
+                "Content-Type": "multipart/form-data; boundary=errpbound",
+            }, length=multipart_length(10)), multipart_body(10)),
+            "jobs API": send(port, head("POST", "/api/jobs/", {
+                "Authorization": f"Token {jobs}", "Content-Type": "application/json",
+            }, length=2), [b"{}"]),
+            "staff login": send(port, head("POST", "/accounts/login/", {
+                "Cookie": f"csrftoken={csrf}", "Referer": f"http://127.0.0.1:{port}/",
+                "Content-Type": "application/x-www-form-urlencoded",
+            }, length=len(form)), [form]),
+            "login from a script": send(port, head("POST", "/accounts/login/", {
+                "Cookie": f"csrftoken={csrf}", "Referer": f"http://127.0.0.1:{port}/",
+                "Content-Type": "application/x-www-form-urlencoded",
+                "Accept": "application/json",
+            }, length=len(form)), [form]),
+        }  # fmt: skip
+    finally:
+        release()
+    for what, answer in answers.items():
+        assert answer.status == 503 and answer.headers.get("retry-after") == "5", (what, answer)
+    for api in ("rig API", "jobs API", "login from a script"):
+        assert answers[api].headers["content-type"] == "application/json"
+        assert answers[api].json() == {
+            "error": "unavailable", "field": "",
+            "message": "the database is busy: retry in 5 s",
+        }  # fmt: skip
+    page = answers["staff login"]
+    assert page.headers["content-type"].startswith("text/html")
+    assert b"<h1>Busy for a moment</h1>" in page.body and b"errp.css" in page.body
+    # Once the lock is gone the same login goes through.
+    after = send(port, head("POST", "/accounts/login/", {
+        "Cookie": f"csrftoken={csrf}", "Referer": f"http://127.0.0.1:{port}/",
+        "Content-Type": "application/x-www-form-urlencoded",
+    }, length=len(form)), [form])  # fmt: skip
+    assert after.status == 302
