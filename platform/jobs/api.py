@@ -105,8 +105,9 @@ def jobs_collection(request):
         return _error(413, "too_large", f"the body is over {MAX_BODY_BYTES} bytes")
     try:
         body = json.loads(request.body or b"null")
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        return _error(400, "bad_json", f"the body is not JSON: {error}")
+    except (ValueError, RecursionError) as error:  # not JSON, not UTF-8, too deep or long
+        reason = "nested too deeply" if isinstance(error, RecursionError) else error
+        return _error(400, "bad_json", f"the body is not JSON: {reason}"[:300])
     if not isinstance(body, dict):
         return _error(400, "bad_json", 'send an object {"kind": ..., "settings": {...}}')
     kind = body.get("kind")
@@ -121,7 +122,9 @@ def jobs_collection(request):
         return _error(400, "bad_field", f"unknown field(s) {', '.join(sorted(unknown))}")
     try:
         job = job_create(kind=kind, settings=settings, user=user)
-    except (SettingsError, ValueError) as error:
+    except SettingsError as error:
+        return _error(400, "invalid_settings", str(error), error.field)
+    except ValueError as error:
         return _error(400, "invalid_settings", str(error), "settings")
     return JsonResponse(job_record(request, job, full=True), status=201)
 

@@ -123,7 +123,7 @@ def test_the_jobs_api_drives_a_job_and_matches_the_schema(client, check, staff_t
     assert check(client.get(file_path, **auth), file_path, "get").status_code == 404
     for bad, field in (
         ({"kind": "nope"}, "kind"),
-        ({"kind": "diagnostic", "settings": {"steps": 0}}, "settings"),
+        ({"kind": "diagnostic", "settings": {"steps": 0}}, "settings.steps"),  # the field itself
         ({"kind": "diagnostic", "settings": []}, "settings"),
         ({"kind": "rl_run"}, "kind"),  # a part kind: started only by its parent
     ):

@@ -23,6 +23,7 @@ from jobs.kinds.base import (
     RunContext,
     SettingsError,
 )
+from jobs.kinds.fields import check_shape
 
 __all__ = [
     "KINDS",
@@ -70,6 +71,7 @@ def validate_settings(name: str, settings: dict) -> dict:
     kind = get_kind(name)
     if not isinstance(settings, dict):
         raise SettingsError(f"settings must be a JSON object, got {type(settings).__name__}")
+    check_shape(settings)  # no kind takes paths, deep nesting or endless lists
     return kind.validate(settings)
 
 

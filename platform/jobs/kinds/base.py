@@ -9,6 +9,7 @@ wants other jobs queued after it returns them as :class:`FollowUp` s in its :cla
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +19,18 @@ from jobs.broker import DEFAULT_QUEUE, JOB_QUEUES
 
 
 class SettingsError(ValueError):
-    """Job settings that do not validate; the message names the field and the problem."""
+    """Job settings that do not validate; the message names the field and the problem.
+
+    ``field`` is the field's path (``settings.experiments[0].seeds``); left out, it is read
+    from the start of the message, which names it.
+    """
+
+    def __init__(self, message: str, field: str = "") -> None:
+        super().__init__(message)
+        if not field:
+            named = re.match(r"settings(?:\.\w+|\[\d+\])*", message)
+            field = named.group(0) if named else "settings"
+        self.field = field
 
 
 class ProgressFn(Protocol):

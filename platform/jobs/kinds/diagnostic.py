@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import time
 
-from jobs.kinds.base import JobKind, RunContext, Setting
+from jobs.kinds.base import JobKind, RunContext, Setting, SettingsError
 from jobs.kinds.fields import float_field, int_field, reject_unknown
+
+MAX_SECONDS = 3600
+"""The longest a diagnostic job may count (steps x seconds_per_step)."""
 
 
 def validate(settings: dict) -> dict:
@@ -18,6 +21,10 @@ def validate(settings: dict) -> dict:
         "steps": int_field(settings, "steps", 10, 1, 100_000),
         "seconds_per_step": float_field(settings, "seconds_per_step", 0.1, 0.0, 60.0),
     }
+    if clean["steps"] * clean["seconds_per_step"] > MAX_SECONDS:
+        raise SettingsError(
+            f"settings.seconds_per_step: {clean['steps']} steps of it last over {MAX_SECONDS} s"
+        )
     if settings.get("fail_at_step") is not None:
         clean["fail_at_step"] = int_field(settings, "fail_at_step", 0, 1, clean["steps"])
     return clean

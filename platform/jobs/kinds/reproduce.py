@@ -48,8 +48,16 @@ from jobs.kinds.base import (
     Setting,
     SettingsError,
 )
-from jobs.kinds.fields import bool_field, int_field, reject_unknown
-from jobs.kinds.rl import RL_CHUNKS, gathered_results, run_parts
+from jobs.kinds.fields import bool_field, check_typed, int_field, reject_unknown
+from jobs.kinds.rl import (
+    RL_BOUNDS,
+    RL_CHUNKS,
+    RL_LENGTHS,
+    check_runs,
+    gathered_results,
+    rl_settings_field,
+    run_parts,
+)
 from jobs.results import ReproductionResult
 
 PLAN_FIELDS = {
@@ -119,6 +127,8 @@ def validate(settings: dict) -> dict:
             value = settings[name]
             if not isinstance(value, list) or not all(isinstance(s, str) for s in value):
                 raise SettingsError(f"settings.{name} must be a list of subject ids")
+            if len(value) > 50:
+                raise SettingsError(f"settings.{name}: at most 50 subjects")
             bad = sorted(set(value) - known_subjects)
             if bad:
                 raise SettingsError(
@@ -128,24 +138,29 @@ def validate(settings: dict) -> dict:
             clean[name] = list(value)
     if "calibration" in settings:
         value = settings["calibration"]
-        if not isinstance(value, list) or not all(
-            isinstance(p, int | float) and not isinstance(p, bool) and 0.5 <= p <= 1.0
-            for p in value
+        if (
+            not isinstance(value, list)
+            or not 1 <= len(value) <= 20
+            or not all(
+                isinstance(p, int | float) and not isinstance(p, bool) and 0.5 <= p <= 1.0
+                for p in value
+            )
         ):
-            raise SettingsError("settings.calibration must list label accuracies in [0.5, 1]")
+            raise SettingsError(
+                "settings.calibration must list 1 to 20 label accuracies in [0.5, 1]"
+            )
         clean["calibration"] = [float(p) for p in value]
     overrides = settings.get("overrides", {})
     if not isinstance(overrides, dict):
         raise SettingsError("settings.overrides must be an object of rl.settings.Settings fields")
+    check_typed(Settings, overrides, "settings.overrides", bounds=RL_BOUNDS, lengths=RL_LENGTHS)
     clean["overrides"] = overrides
     plan = plan_from_settings(clean)
     clean_experiments = []
     for experiment in experiments(plan):
-        try:
-            merged = Settings.from_dict(_merge(experiment.to_dict(), overrides))
-        except (TypeError, ValueError, KeyError) as error:
-            raise SettingsError(f"settings.overrides: {error}") from None
-        clean_experiments.append(merged.to_dict())
+        merged = _merge(experiment.to_dict(), overrides)
+        clean_experiments.append(rl_settings_field(merged, "settings.overrides"))
+    check_runs(clean_experiments, "settings.n_seeds")
     clean["plan"] = dataclasses.asdict(plan)
     clean["experiments"] = clean_experiments
     return clean
