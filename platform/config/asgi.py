@@ -1,7 +1,8 @@
 """ASGI entry point: HTTP through Django, WebSockets through Channels (served by Daphne).
 
 Every HTTP request passes ``core.body_limits`` first: a body larger than the anonymous limit
-is read only once its credential has been checked against the database.
+is read only once its credential has been checked against the database; anonymous
+WebSockets are bounded per address and per process (``core.ws_limits``).
 
 The participant API (``/study/<slug>/api/``) has a handler of its own without the site's
 middleware chain (``config.participant_asgi``: the crowd's hot path).
@@ -23,12 +24,13 @@ from channels.security.websocket import AllowedHostsOriginValidator  # noqa: E40
 from config.participant_asgi import route_participant_api  # noqa: E402
 from config.routing import websocket_urlpatterns  # noqa: E402
 from core.body_limits import BodyLimitMiddleware  # noqa: E402
+from core.ws_limits import AnonymousWebSocketLimit  # noqa: E402
 
 application = ProtocolTypeRouter(
     {
         "http": BodyLimitMiddleware(route_participant_api(django_asgi_app)),
         "websocket": AllowedHostsOriginValidator(
-            AuthMiddlewareStack(URLRouter(websocket_urlpatterns))
+            AuthMiddlewareStack(AnonymousWebSocketLimit(URLRouter(websocket_urlpatterns)))
         ),
     }
 )

@@ -317,3 +317,85 @@ def test_a_locked_database_is_a_503_with_retry_after_not_an_html_500(impatient_w
         "Content-Type": "application/x-www-form-urlencoded",
     }, length=len(form)), [form])  # fmt: skip
     assert after.status == 302
+
+
+# --- anonymous WebSockets -----------------------------------------------------------------
+
+PER_ADDRESS, TOTAL = 5, 8
+
+
+@pytest.fixture(scope="module")
+def ws_web(process_env, tmp_path_factory):
+    port = free_port()
+    env = {
+        **process_env,
+        "ERRP_WS_ANONYMOUS_PER_ADDRESS": str(PER_ADDRESS),
+        "ERRP_WS_ANONYMOUS_TOTAL": str(TOTAL),
+    }
+    process = web_process(port, tmp_path_factory.mktemp("ws-web"), env).start(timeout=60)
+    yield port, process
+    process.stop()
+
+
+def _websocket(port: int, path: str = "/ws/clock/", source: str = "127.0.0.1", cookie: str = ""):
+    """A raw WebSocket handshake from ``source`` (any 127/8 address is this machine); returns
+    the HTTP status and the socket (kept open by the caller)."""
+    import base64
+    import os
+
+    sock = socket.create_connection(("127.0.0.1", port), timeout=10, source_address=(source, 0))
+    key = base64.b64encode(os.urandom(16)).decode()
+    lines = [
+        f"GET {path} HTTP/1.1", f"Host: 127.0.0.1:{port}", "Upgrade: websocket",
+        "Connection: Upgrade", f"Sec-WebSocket-Key: {key}", "Sec-WebSocket-Version: 13",
+        f"Origin: http://127.0.0.1:{port}",
+    ]  # fmt: skip
+    if cookie:
+        lines.append(f"Cookie: {cookie}")
+    sock.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
+    answer = b""
+    while b"\r\n\r\n" not in answer:
+        chunk = sock.recv(4096)
+        if not chunk:
+            break
+        answer += chunk
+    return int(answer.split()[1]), sock
+
+
+def test_anonymous_websockets_are_bounded_per_address_and_per_process(ws_web):
+    from errp.testing import staff_session_cookie
+    from jobs.models import Job
+
+    port, _ = ws_web
+    held = []
+    try:
+        for _ in range(PER_ADDRESS):
+            status, sock = _websocket(port)
+            held.append(sock)
+            assert status == 101
+        status, refused = _websocket(port)  # one more from the same address
+        refused.close()
+        assert status == 403
+        # Other addresses have their own count, up to the process's total.
+        statuses = []
+        for source in ("127.0.0.2", "127.0.0.3", "127.0.0.4", "127.0.0.5"):
+            status, sock = _websocket(port, source=source)
+            statuses.append(status)
+            held.append(sock)
+        assert statuses == [101, 101, 101, 403]  # 5 + 3 = TOTAL
+        # Staff are not counted: the job-progress socket opens past the anonymous total.
+        job = Job.objects.create(kind="diagnostic", settings={})
+        status, sock = _websocket(
+            port, f"/ws/jobs/{job.pk}/", cookie=staff_session_cookie("ws-staff")
+        )
+        held.append(sock)
+        assert status == 101
+        # A closed connection gives its place back.
+        held.pop(0).close()
+        time.sleep(0.5)
+        status, sock = _websocket(port)
+        held.append(sock)
+        assert status == 101
+    finally:
+        for sock in held:
+            sock.close()
