@@ -160,7 +160,7 @@ if DATABASES["default"]["ENGINE"] == "django.db.backends.sqlite3":
     # writer across every process of this machine, without the busy handler's sleeps).
     DATABASES["default"]["ENGINE"] = "core.sqlite_backend"
     DATABASES["default"]["OPTIONS"] = {
-        "timeout": 20,
+        "timeout": float(os.environ.get("ERRP_SQLITE_TIMEOUT_S", "20")),  # wait for a turn
         "transaction_mode": "IMMEDIATE",
         "init_command": f"PRAGMA journal_mode={SQLITE_JOURNAL};",
     }
@@ -278,6 +278,9 @@ RECORDINGS_MAX_UPLOAD_BYTES = int(os.environ.get("ERRP_MAX_UPLOAD_MB", "2048")) 
 # Request bodies (core.body_limits): larger than this only with a credential checked first.
 ANONYMOUS_MAX_BODY_BYTES = 64 * 1024
 JOBS_API_MAX_BODY_BYTES = 1024**2  # a jobs-API token's bodies (a job's settings)
+# Anonymous WebSockets open at once (core.ws_limits), per client address and per web process.
+WS_ANONYMOUS_PER_ADDRESS = int(os.environ.get("ERRP_WS_ANONYMOUS_PER_ADDRESS", "64"))
+WS_ANONYMOUS_TOTAL = int(os.environ.get("ERRP_WS_ANONYMOUS_TOTAL", "512"))
 # On a remote storage, downloads of sessions the session page reads again (core.media).
 MEDIA_CACHE_DIR = VAR_DIR / "media-cache"
 MEDIA_CACHE_BYTES = int(os.environ.get("ERRP_MEDIA_CACHE_MB", "4096")) * 1024**2
@@ -414,6 +417,11 @@ API_RATE_LIMITS = {
 HEALTH_ROUNDTRIP_CACHE_S = float(os.environ.get("ERRP_HEALTH_ROUNDTRIP_CACHE_S", "5"))
 """The job round trip of /healthz is made at most this often per web process (one queued
 ping, not one per caller); callers in between get the last answer."""
+# /healthz (core.health): one worker broadcast per this many seconds across web processes;
+# degraded below this much free disk, or when the database takes no write within this.
+HEALTH_WORKERS_CACHE_S = float(os.environ.get("ERRP_HEALTH_WORKERS_CACHE_S", "10"))
+HEALTH_MIN_FREE_MB = float(os.environ.get("ERRP_HEALTH_MIN_FREE_MB", "1024"))
+HEALTH_DB_WRITE_TIMEOUT_S = float(os.environ.get("ERRP_HEALTH_DB_WRITE_TIMEOUT_S", "1"))
 STUDIES_MTURK_SUBMIT_HOSTS = [
     h.strip().rstrip("/")
     for h in os.environ.get(
