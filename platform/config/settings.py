@@ -211,7 +211,7 @@ AXES_COOLOFF_TIME = timedelta(minutes=float(os.environ.get("ERRP_LOGIN_COOLOFF_M
 AXES_LOCKOUT_PARAMETERS = ["username", "ip_address"]  # either one locks: not only the pair
 AXES_RESET_ON_SUCCESS = True
 AXES_USERNAME_CALLABLE = "core.staff_login.throttled_username"
-AXES_CLIENT_IP_CALLABLE = "core.clients.client_address"  # X-Forwarded-For only via a proxy
+AXES_CLIENT_IP_CALLABLE = "core.staff_login.throttled_address"  # XFF only via a trusted proxy
 AXES_LOCKOUT_CALLABLE = "core.views.staff_locked_out"
 AXES_HTTP_RESPONSE_CODE = 429
 AXES_SENSITIVE_PARAMETERS = ["password", "csrfmiddlewaretoken"]

@@ -11,10 +11,13 @@ so a guesser cannot pick a new address per try.
 
 from __future__ import annotations
 
+import ipaddress
 import unicodedata
 
 from axes.backends import AxesStandaloneBackend
 from django.conf import settings
+
+from core.clients import client_address
 
 MAX_USERNAME = 150
 """Django's user name length: longer text is cut before it is counted (and stored)."""
@@ -37,6 +40,17 @@ def throttled_username(request, credentials: dict | None = None) -> str:
         value = getattr(request, "POST", {}).get(field)
     text = unicodedata.normalize("NFKC", str(value or "")).casefold().strip()
     return text[:MAX_USERNAME]
+
+
+def throttled_address(request) -> str | None:
+    """The client address failures are counted under (:func:`core.clients.client_address`),
+    or None for a request that has none (the test client's ``login()``, a shell): axes
+    stores it in an IP address column, which PostgreSQL checks."""
+    address = client_address(request)
+    try:
+        return str(ipaddress.ip_address(address))
+    except ValueError:
+        return None
 
 
 class StaffLoginThrottle(AxesStandaloneBackend):
