@@ -15,7 +15,7 @@ changes that must hold whoever connects.
   is refused. A response sent before its request's body is complete closes the connection.
 - **Slow clients are closed.** The request line and headers must be in within
   :data:`HEADER_TIMEOUT_S` of the connection (or of the previous response: that bounds an
-  idle keep-alive too); a body must arrive at :data:`BODY_MIN_RATE` bytes/s at least over
+  idle keep-alive too, closed without an answer when nothing of a request came); a body must arrive at :data:`BODY_MIN_RATE` bytes/s at least over
   each :data:`BODY_RATE_WINDOW_S`-second window (while the application is not itself holding
   it back), and a body of anonymous size (:data:`SMALL_BODY_BYTES`) within
   :data:`BODY_TIMEOUT_S`. Such a client gets a 408 and its connection is closed (aborted
@@ -401,6 +401,8 @@ class StreamingHTTPFactory(http_protocol.HTTPFactory):
 
     def check_deadlines(self) -> None:
         """Close every connection whose headers or body are overdue."""
+        from twisted.internet import reactor
+
         now = time.monotonic()
         for channel in list(self.channels):
             since = getattr(channel, "errp_waiting_since", None)
@@ -412,6 +414,12 @@ class StreamingHTTPFactory(http_protocol.HTTPFactory):
                     request.check_body_deadline(now)
             if since is not None and now - since > HEADER_TIMEOUT_S:
                 channel.errp_waiting_since = None
+                if not channel.requests and not getattr(channel, "_buffer", b""):
+                    # Nothing of a request yet (a silent or idle keep-alive connection):
+                    # closed without an answer, as a client that reuses it expects.
+                    transport.loseConnection()
+                    reactor.callLater(ABORT_AFTER_S, _abort, transport)
+                    continue
                 logger.info("closing a client whose headers took over %g s", HEADER_TIMEOUT_S)
                 _close_with(
                     transport, 408, "Request Timeout", "timeout",

@@ -180,7 +180,7 @@ def _watch(sockets, drip: bytes, every_s: float, limit_s: float) -> dict:
 @pytest.mark.parametrize(
     "opening, drip, text",
     [
-        (b"", b"", "headers did not arrive within"),  # connects, sends nothing
+        (b"", b"", ""),  # connects, sends nothing: closed without an answer
         (b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\n", b"X-a: b\r\n", "headers did not arrive"),
         (b"GET /", b"a", "headers did not arrive"),  # the request line itself, byte by byte
         (
@@ -208,8 +208,11 @@ def test_slow_clients_are_closed_in_bounded_time_and_others_are_served(web, open
     deadline = max(HEADER_TIMEOUT_S, BODY_TIMEOUT_S) + 1 + 2.5  # + check period + abort grace
     assert max(closed.values()) < deadline, max(closed.values())
     answers = [g for g in results["got"].values() if g]
-    assert answers and all(b" 408 " in g.split(b"\r\n")[0] for g in answers)
-    assert all(text.encode() in g for g in answers)
+    if not text:
+        assert answers == []
+        return
+    assert len(answers) == results["count"]
+    assert all(b" 408 " in g.split(b"\r\n")[0] and text.encode() in g for g in answers)
 
 
 def test_a_slow_upload_with_a_valid_token_is_closed_too(web):
@@ -399,3 +402,18 @@ def test_anonymous_websockets_are_bounded_per_address_and_per_process(ws_web):
     finally:
         for sock in held:
             sock.close()
+
+
+def test_an_idle_keep_alive_connection_is_closed_silently(web):
+    """After an answer, a kept-alive connection has the header deadline again: one that
+    sends nothing more is closed without a word (a client reusing it expects just that)."""
+    from tests.hostile.http_raw import read_answer
+
+    port, _ = web
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as sock:
+        sock.sendall(head("GET", "/"))
+        first = read_answer(sock)
+        assert first is not None and first.status == 200
+        started = time.monotonic()
+        assert sock.recv(1) == b""  # closed by the server, nothing sent
+        assert HEADER_TIMEOUT_S - 0.5 < time.monotonic() - started < HEADER_TIMEOUT_S + 2.5
