@@ -529,7 +529,9 @@ def _decoder(args):
     try:
         return DecoderSettings(**kw).make()
     except (TypeError, ValueError) as exc:
-        option = next((f"--{k.replace('_', '-')}" for k in kw if str(exc).startswith(k)), "decoder")
+        # the longest setting name the message starts with ("C_grid ..." is --C-grid, not --C)
+        names = sorted((k for k in kw if str(exc).startswith(k)), key=len, reverse=True)
+        option = f"--{names[0].replace('_', '-')}" if names else "decoder settings"
         raise CLIError(f"{option}: {exc}") from None
 
 
