@@ -270,6 +270,8 @@ def test_a_paced_participant_completes_even_after_an_outage(daphne_server, trans
 def test_the_completion_code_is_shown_only_to_the_sessions_own_token(daphne_server, hostile_study):
     from studies.models import Participant
 
+    _, _, consent_page = _request(daphne_server, "GET", "/study/hostile/?PROLIFIC_PID=DONE1")
+    saved = re.search(rb'name="entry" value="([^"]+)"', consent_page)[1].decode()  # kept
     _, token, _ = _arrive(daphne_server, "hostile", {"PROLIFIC_PID": "DONE1", "STUDY_ID": "S1"})
     session = _session(token)
     _backdate(session, _span(session) + 5)
@@ -291,6 +293,20 @@ def test_the_completion_code_is_shown_only_to_the_sessions_own_token(daphne_serv
         status, token_again, page = _arrive(daphne_server, "hostile", query)
         assert status == 200 and not token_again, query  # no second session
         assert b"already completed this study" in page and CODE.encode() not in page, query
+    form = {"Content-Type": "application/x-www-form-urlencoded"}
+    for path, fields in (  # the signed consent form of that worker, kept from before
+        ("consent", {"entry": saved, "decision": "accept"}),
+        ("resume", {"entry": saved, "code": "WRONG1"}),
+        ("resume", {"entry": saved, "token": "made-up"}),
+    ):
+        body = urlencode(fields).encode()
+        status, headers, page = _request(
+            daphne_server, "POST", f"/study/hostile/{path}/", form, body
+        )
+        assert status in (200, 400, 403) and "location" not in headers, (path, status)
+        assert CODE.encode() not in page, (path, fields)
+        if path == "consent":
+            assert status == 200 and b"already completed this study" in page
     _, other, _ = _arrive(daphne_server, "hostile", {"PROLIFIC_PID": "OTHER1"})
     state = json.loads(_api(daphne_server, "hostile", "session", other)[2])
     assert state["completion"] is None and CODE not in json.dumps(state)
@@ -417,7 +433,7 @@ def test_hostile_bodies_get_a_json_4xx_naming_the_field_and_store_nothing(
 
 
 # ------------------------------------------------------------------ a room behind one address
-def test_a_room_of_150_behind_one_address_gets_in_within_seconds(daphne_server, hostile_study):
+def test_a_room_of_150_arriving_at_once_from_one_address_all_get_in(daphne_server, hostile_study):
     from studies.models import StudySession
 
     started = time.monotonic()
