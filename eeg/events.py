@@ -12,7 +12,8 @@ The events of a file
 :func:`file_events` lists a recording's events: every annotation (its description, as the
 reader gives it; ``BAD_...`` and ``EDGE ...`` spans and ``New Segment/`` are not events and
 are left out), then every event on each stim channel (:func:`mne.find_events`,
-described by its integer code, e.g. ``"96"``). :func:`event_counts` counts them per
+described by its integer code, e.g. ``"96"``; on BioSemi's ``Status`` channel the low 16 bits,
+the trigger bits). :func:`event_counts` counts them per
 description, which is what ``errp decode events FILE`` prints so a user can choose.
 
 Matching a pattern to an event (documented rules, in this order of care)
@@ -141,13 +142,18 @@ def file_events(raw) -> list[tuple[float, str]]:
     if len(stim):
         sfreq = float(raw.info["sfreq"])
         for pick in stim:
+            name = raw.ch_names[pick]
+            # BioSemi's Status: triggers are the low 16 bits, the bits above are the
+            # amplifier's own (CMS in range, battery, ...)
+            mask = {"mask": 0xFFFF, "mask_type": "and"} if name == "Status" else {}
             found = mne.find_events(
                 raw,
-                stim_channel=raw.ch_names[pick],
+                stim_channel=name,
                 shortest_event=1,
                 consecutive=True,
                 initial_event=True,
                 verbose="error",
+                **mask,
             )
             for sample, _, code in found:
                 out.append(((int(sample) - raw.first_samp) / sfreq, str(int(code))))

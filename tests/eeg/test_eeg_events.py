@@ -121,6 +121,17 @@ def test_file_events_skip_bad_spans_and_read_stim_channels():
     assert 1.35 < first < 1.65  # seconds from the first sample
 
 
+def test_biosemi_status_channel_keeps_the_trigger_bits():
+    raw = oddball_raw(n_events=10, error=96, correct=1, stim=True, seed=2)
+    data = raw.get_data()
+    data[-1] += 1 << 16  # BioSemi's "CMS in range" bit, set throughout
+    info = mne.create_info([*raw.ch_names[:-1], "Status"], raw.info["sfreq"],
+                           ["eeg"] * (len(raw.ch_names) - 1) + ["stim"])  # fmt: skip
+    status = mne.io.RawArray(data, info, verbose="error")
+    assert set(event_counts(status)) == {"96", "1"}
+    assert sum(event_counts(status).values()) == 10
+
+
 def test_sap_markers_are_counted_per_game_and_outcome(small_raw):
     counts = event_counts(small_raw)
     assert all(k.startswith("sap/v1 game=maze o=") for k in counts)
