@@ -386,6 +386,7 @@ LOGGING = {
 # ERRP_STUDY_API_ADDRESS_RATE  participant API requests per client address (default 12000/60).
 # ERRP_STUDY_ENTRY_RATE        entry/consent/resume requests per client address (default
 #                              1200/60: a room of a few hundred behind one NAT gets in).
+# ERRP_STUDY_START_RATE        new sessions (consents) per client address (default 300/60).
 # ERRP_STUDY_MTURK_SUBMIT_HOSTS comma-separated origins allowed as turkSubmitTo.
 # ERRP_STUDY_DB_CONCURRENCY    participant requests that use the database at once, per web
 #                              process (default 16; the rest wait, see studies/db_gate.py).
@@ -406,6 +407,8 @@ STUDIES_RATE_LIMITS = {
     # one address (each an entry page, a consent and a reload or two) gets in; those past it
     # see "please retry in N s", never a failed start (deploy/README.md).
     "entry": _rate(os.environ.get("ERRP_STUDY_ENTRY_RATE", "1200/60")),
+    # New sessions (consents) per address: a room of 300 a minute behind one NAT.
+    "start": _rate(os.environ.get("ERRP_STUDY_START_RATE", "300/60")),
     # anonymous /healthz (monitoring probes): a minimal status, a few per second per address
     "health": _rate(os.environ.get("ERRP_HEALTH_RATE", "60/60")),
 }

@@ -3,6 +3,7 @@
 Limits come from ``settings.STUDIES_RATE_LIMITS`` as ``(requests, seconds)`` per scope:
 ``api`` per session token, ``api_address`` per client address on the participant API,
 ``entry`` per client address on the pages that admit people (entry, consent, resume),
+``start`` per address on the sessions those pages create (consents accepted),
 ``health`` per address on the anonymous ``/healthz``. When Redis cannot be reached the
 request is let through (and a warning logged): a participant in the middle of a study must
 not lose their session to an outage of the limiter.

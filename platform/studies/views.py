@@ -276,6 +276,11 @@ def consent(request, slug: str):
             },
             status=400,
         )
+    # New sessions per address (each draws a plan): a room behind one NAT fits, a script
+    # minting sessions does not; past it the same "please retry" page.
+    verdict = ratelimit.hit("start", _client_address(request))
+    if not verdict.allowed:
+        return _limited(request, verdict)
     try:
         session, token = services.session_start(
             study=study, source=entry_data.source, key=entry_data.key, crowd=entry_data.crowd,

@@ -492,3 +492,27 @@ def test_past_the_arrival_limit_people_are_told_when_to_retry(client, settings, 
     limited = client.get("/study/hostile/api/session", **auth)
     assert limited.status_code == 429 and limited.json()["error"] == "rate_limited"
     assert limited.json()["retry_after"] == int(limited["Retry-After"]) >= 1
+
+
+def test_a_script_minting_sessions_from_one_address_is_told_to_wait(
+    client, settings, hostile_study
+):
+    from studies.models import StudySession
+
+    settings.STUDIES_RATE_LIMITS = {**settings.STUDIES_RATE_LIMITS, "start": (2, 10**6)}
+    answers = []
+    for n in range(4):  # anonymous links (a new person each time), then Prolific ids
+        query = "" if n % 2 else f"?PROLIFIC_PID=MINT{n}"
+        page = client.get(f"/study/hostile/{query}").content.decode()
+        entry = re.search(r'name="entry" value="([^"]+)"', page)[1]
+        answers.append(
+            client.post("/study/hostile/consent/", {"entry": entry, "decision": "accept"})
+        )
+    assert [a.status_code for a in answers] == [303, 303, 429, 429]
+    for refused in answers[2:]:
+        assert "please retry in" in refused.content.decode() and int(refused["Retry-After"]) >= 1
+    assert StudySession.objects.count() == 2  # the refused ones were not started
+    declined = client.post(
+        "/study/hostile/consent/", {"entry": entry, "decision": "decline"}
+    )  # declining starts nothing, so it is not counted
+    assert declined.status_code == 200
