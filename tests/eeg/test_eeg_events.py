@@ -208,13 +208,45 @@ def _write(kind, tmp_path):
         raw = oddball_raw(seed=4, error="96", correct="1")
         mne.export.export_raw(path, raw, fmt="edf", verbose="error")
         return path, EventMapping.parse("96", "1")
+    if kind == "bdf":
+        path = tmp_path / "oddball.bdf"
+        _write_bdf_plus(path, oddball_raw(seed=6, error="96", correct="1"))
+        return path, EventMapping.parse("96", "1")
     path = tmp_path / "oddball.vhdr"
     raw = oddball_raw(seed=5, error="Stimulus/S 96", correct="Stimulus/S  1")
     mne.export.export_raw(path, raw, fmt="brainvision", verbose="error")
     return path, EventMapping.parse("96", "S 1")
 
 
-@pytest.mark.parametrize("kind", ["fif", "fif-stim", "edf", "brainvision"])
+def _write_bdf_plus(path, raw):
+    """A BDF+ (24-bit) file with TAL annotations, written by EDFlib (the EDF+/BDF+ reference
+    writer; MNE cannot write BDF), µV, one-second data records."""
+    from EDFlib.edfwriter import EDFwriter
+
+    sfreq = int(raw.info["sfreq"])
+    data = raw.get_data() * 1e6
+    n_sec = data.shape[1] // sfreq
+    writer = EDFwriter(str(path), EDFwriter.EDFLIB_FILETYPE_BDFPLUS, len(raw.ch_names))
+    for i, name in enumerate(raw.ch_names):
+        writer.setSampleFrequency(i, sfreq)
+        writer.setPhysicalMaximum(i, 3000.0)
+        writer.setPhysicalMinimum(i, -3000.0)
+        writer.setDigitalMaximum(i, 8388607)
+        writer.setDigitalMinimum(i, -8388608)
+        writer.setPhysicalDimension(i, "uV")
+        writer.setSignalLabel(i, name)
+    for sec in range(n_sec):
+        for i in range(len(raw.ch_names)):
+            assert (
+                writer.writeSamples(np.ascontiguousarray(data[i, sec * sfreq : (sec + 1) * sfreq]))
+                == 0
+            )
+    for onset, desc in zip(raw.annotations.onset, raw.annotations.description, strict=True):
+        writer.writeAnnotation(int(round(onset * 10000)), -1, str(desc))
+    assert writer.close() == 0
+
+
+@pytest.mark.parametrize("kind", ["fif", "fif-stim", "edf", "bdf", "brainvision"])
 def test_external_files_decode_with_a_mapping(kind, tmp_path):
     path, mapping = _write(kind, tmp_path)
     ep = epochs_from_events(read_recording(path), mapping)
