@@ -164,10 +164,14 @@ def file_events(raw) -> list[tuple[float, str]]:
 def event_counts(raw) -> dict[str, int]:
     """Number of events per description (``sap/v1`` markers grouped per game and outcome:
     ``"sap/v1 game=maze o=correct"``), most frequent first."""
+    return _grouped_counts(desc for _, desc in file_events(raw))
+
+
+def _grouped_counts(descriptions) -> dict[str, int]:
     from eeg.markers import is_sap_marker
 
     counts: Counter[str] = Counter()
-    for _, desc in file_events(raw):
+    for desc in descriptions:
         if is_sap_marker(desc):
             fields = dict(kv.split("=", 1) for kv in desc.split()[1:] if "=" in kv)
             desc = f"sap/v1 game={fields.get('game', '?')} o={fields.get('o', '?')}"
@@ -329,9 +333,7 @@ class EventMapping:
         for cls_name, patterns in (("error", self.error), ("correct", self.correct)):
             for p in patterns:
                 if not any(_matches(p, d) for d in counts):
-                    listing = format_event_counts(
-                        dict(sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])))
-                    )
+                    listing = format_event_counts(_grouped_counts(d for _, d in events))
                     raise RecordingError(
                         path,
                         f"{cls_name} event {p!r} matches no event of the file; its events: "

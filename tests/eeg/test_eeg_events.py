@@ -136,6 +136,18 @@ def test_sap_markers_are_counted_per_game_and_outcome(small_raw):
     counts = event_counts(small_raw)
     assert all(k.startswith("sap/v1 game=maze o=") for k in counts)
     assert sum(counts.values()) == 40
+    # a mapping on an ErrP Lab recording: globs over the marker text work, and an unknown
+    # code lists the markers grouped, not one line per SAP
+    ep = epochs_from_events(
+        small_raw, EventMapping.parse("sap/v1 * o=commission", "sap/v1 * o=correct")
+    )
+    assert (
+        set(ep.y.tolist()) == {0, 1}
+        and len(ep)
+        == counts.get("sap/v1 game=maze o=commission", 0) + counts["sap/v1 game=maze o=correct"]
+    )
+    with pytest.raises(RecordingError, match=r"its events: 'sap/v1 game=maze o=correct' x \d+"):
+        epochs_from_events(small_raw, EventMapping.parse("target", "sap/v1 *"))
 
 
 def test_unknown_event_names_it_and_lists_the_files_events(tmp_path):
