@@ -108,3 +108,71 @@ def test_timing_statistics_are_the_same_whether_sent_in_one_batch_or_many(
         "browser", "os", "timer_resolution_ms", "poor_timing",
     ):  # fmt: skip
         assert getattr(pieces, field) == getattr(whole, field), field
+
+
+def _ingest_all(session, records):
+    from studies import services
+    from studies.validation import parse_batch
+
+    _, parsed = parse_batch({"batch": 1, "records": records})
+    services.records_ingest(session=session, batch=1, records=parsed)
+
+
+def _start_back(session, seconds):
+    from datetime import timedelta
+
+    started = session.started_at - timedelta(seconds=seconds)
+    StudySession.objects.filter(pk=session.pk).update(started_at=started)
+    session.started_at = started
+
+
+def test_the_server_clock_bound_is_half_the_plans_own_schedule(small_study, browser_records):
+    """Moves that reached the server 3 s before half their earliest time are refused; 3 s
+    after it they pass: the bound comes from this session's plan, not from a constant."""
+    from studies import services
+    from studies.plausibility import SCHEDULE_SLACK, earliest_offsets_s
+    from studies.selectors import plan_index
+
+    spans = []
+    for margin, completes in ((-3.0, False), (3.0, True)):
+        session, _ = services.session_start(study=small_study, source="anonymous")
+        span = max(earliest_offsets_s(plan_index(session)).values())
+        spans.append(span)
+        _ingest_all(session, browser_records(session))  # all of it now
+        _start_back(session, SCHEDULE_SLACK * span + margin)
+        if completes:
+            assert services.session_complete(session=session).status == "completed"
+        else:
+            with pytest.raises(services.Implausible) as refused:
+                services.session_complete(session=session)
+            assert "reached the server before their schedule" in refused.value.reasons[0]
+    assert all(span > 8 for span in spans)  # two paces, two trials of up to 6 moves, practice
+
+
+def test_a_fast_plan_has_a_small_minimum(db, browser_records):
+    """A study whose whole schedule is a couple of seconds (a quick pilot, a test) completes
+    at once: half its schedule is inside the tolerance for clocks."""
+    from studies import services
+    from studies.models import Study
+    from studies.plausibility import ARRIVAL_TOLERANCE_S, SCHEDULE_SLACK, earliest_offsets_s
+    from studies.selectors import plan_index
+
+    study = Study.objects.create(
+        slug="quick", title="Quick", intervals_s=[0.5], trials_per_instance=1,
+        max_moves_per_trial=4, practice_moves=0,
+    )  # fmt: skip
+    session, _ = services.session_start(study=study, source="anonymous")
+    span = max(earliest_offsets_s(plan_index(session)).values())
+    assert SCHEDULE_SLACK * span <= ARRIVAL_TOLERANCE_S
+    _ingest_all(session, browser_records(session))
+    assert services.session_complete(session=session).status == "completed"
+
+
+def test_late_moves_are_never_held_against_a_session(started, browser_records):
+    """An outage: every move arrives long after its schedule (the start dated back an hour)."""
+    from studies import services
+
+    session, _ = started
+    _ingest_all(session, browser_records(session))
+    _start_back(session, 3600)
+    assert services.session_complete(session=session).status == "completed"
