@@ -13,7 +13,8 @@ in **one** call on a thread of its own pool: the signals (so database connection
 checked out and back exactly as Django does it), the ``Host`` check against
 ``ALLOWED_HOSTS`` (what ``CommonMiddleware`` checks first), ``SecurityMiddleware``'s HTTPS
 redirect and headers, and the view itself, with Django's conversion of an uncaught error
-into a 400/403/404/500 (``response_for_exception``). The views are the same functions the URL map names (``studies.api``), with
+into a 400/403/404/500 (``response_for_exception``), answered as JSON like every other
+reply of the API (``_json_only``: a script never gets an HTML error page). The views are the same functions the URL map names (``studies.api``), with
 their decorators: the database gate, method checks, ``Server-Timing``.
 
 Every other path goes to Django's usual handler.
