@@ -212,6 +212,11 @@ def test_a_lying_content_length_gets_no_more_than_it_declared(small_limit_server
         assert answer.status == 400, bad
     raw = head("POST", "/api/recordings/", {**MULTIPART, "Content-Length": "5"}, length=MIB)
     assert send(port, raw, filler(KIB)).status == 400
+    # A length and chunking at once (request smuggling), or a coding other than chunked.
+    raw = head("POST", "/api/recordings/", MULTIPART, length=10, chunked=True)
+    assert send(port, raw, filler(KIB, chunked=True)).status == 400
+    raw = head("POST", "/api/recordings/", {**MULTIPART, "Transfer-Encoding": "gzip, chunked"})
+    assert send(port, raw, filler(KIB, chunked=True)).status == 400
 
 
 def test_expect_100_continue_is_answered_only_once_the_body_is_wanted(
