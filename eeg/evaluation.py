@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -41,6 +41,9 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 Sessions = Mapping[str, Mapping[str, EpochSet]]
+StepCallback = Callable[[int, int, str], None]
+"""``on_step(done, total, label)``: called after each fold / subject-game of a long
+evaluation, for a caller's progress report (it may raise to stop the evaluation there)."""
 
 
 def _known(ep: EpochSet) -> EpochSet:
@@ -69,6 +72,7 @@ def cross_validate(
     n_splits: int = 10,
     seed: int = 0,
     decoder=None,
+    on_step: StepCallback | None = None,
 ) -> dict:
     """Stratified k-fold cross-validation of the decoder on one set of epochs.
 
@@ -83,6 +87,8 @@ def cross_validate(
         Shuffling of the folds.
     decoder : estimator or None
         Cloned per fold; default :class:`eeg.decoding.ErrPDecoder` with default settings.
+    on_step : callable or None
+        ``on_step(folds_done, n_splits, "fold k/n")`` after each fold.
 
     Returns
     -------
@@ -109,6 +115,8 @@ def cross_validate(
         s, p = _rates(y[test], predicted[test])
         sens.append(s)
         spec.append(p)
+        if on_step is not None:
+            on_step(len(fold_auc), n_splits, f"fold {len(fold_auc)}/{n_splits}")
     return {
         "auc": float(np.mean(fold_auc)),
         "auc_pooled": float(roc_auc_score(y, decision)),
@@ -130,10 +138,34 @@ def _progress(iterable, desc: str, total: int | None = None, enabled: bool = Fal
     return tqdm(iterable, desc=desc, total=total, leave=False)
 
 
+def _nested(
+    on_step: StepCallback | None, index: int, n_splits: int, items: int, label: str
+) -> StepCallback | None:
+    """The folds of item ``index`` (of ``items``, ``n_splits`` folds each) counted among
+    all items' folds."""
+    if on_step is None:
+        return None
+    total = items * n_splits
+
+    def step(done: int, _n: int, fold: str) -> None:
+        on_step(index * n_splits + done, total, f"{label} {fold}")
+
+    return step
+
+
 def within_game(
-    sessions: Sessions, *, n_splits: int = 10, seed: int = 0, decoder=None, progress: bool = False
+    sessions: Sessions,
+    *,
+    n_splits: int = 10,
+    seed: int = 0,
+    decoder=None,
+    progress: bool = False,
+    on_step: StepCallback | None = None,
 ) -> dict:
     """10-fold CV per subject and game; mean +/- std over subjects per game.
+
+    ``on_step(folds_done, total_folds, "<subject> <game> fold k/n")`` after each fold of
+    every subject and game.
 
     Returns
     -------
@@ -144,9 +176,12 @@ def within_game(
     """
     per_subject: dict = {}
     items = [(s, g) for s in sessions for g in sessions[s]]
-    for subject, game in _progress(items, "10-fold CV", len(items), progress):
+    for index, (subject, game) in enumerate(_progress(items, "10-fold CV", len(items), progress)):
         ep = _known(sessions[subject][game])
-        r = cross_validate(ep.X, ep.y, n_splits=n_splits, seed=seed, decoder=decoder)
+        r = cross_validate(
+            ep.X, ep.y, n_splits=n_splits, seed=seed, decoder=decoder,
+            on_step=_nested(on_step, index, n_splits, len(items), f"{subject} {game}"),
+        )  # fmt: skip
         per_subject.setdefault(subject, {})[game] = {
             k: r[k]
             for k in ("auc", "auc_pooled", "sensitivity", "specificity", "n_epochs", "n_errors")
@@ -170,6 +205,7 @@ def zero_shot(
     decoder=None,
     within: dict | None = None,
     progress: bool = False,
+    on_step: StepCallback | None = None,
 ) -> dict:
     """Zero-shot transfer: train on all epochs of one game, test on another game.
 
@@ -179,6 +215,9 @@ def zero_shot(
         ``sessions[subject][game] -> EpochSet``; a subject's games must share channels.
     within : dict or None
         A :func:`within_game` result to reuse for the diagonal (computed if None).
+    on_step : callable or None
+        ``on_step(done, total, "<subject> trained on <game>")`` after each model trained on
+        one subject's game (and passed to :func:`within_game` when ``within`` is None).
 
     Returns
     -------
@@ -190,11 +229,14 @@ def zero_shot(
     from sklearn.metrics import roc_auc_score
 
     within = within or within_game(
-        sessions, n_splits=n_splits, seed=seed, decoder=decoder, progress=progress
-    )
+        sessions, n_splits=n_splits, seed=seed, decoder=decoder, progress=progress,
+        on_step=on_step,
+    )  # fmt: skip
     per_subject: dict = {}
     items = [(s, a) for s in sessions for a in sessions[s]]
-    for subject, train_game in _progress(items, "zero-shot", len(items), progress):
+    for index, (subject, train_game) in enumerate(
+        _progress(items, "zero-shot", len(items), progress), 1
+    ):
         games = sessions[subject]
         tr = _known(games[train_game])
         model = None
@@ -207,6 +249,8 @@ def zero_shot(
                 te = _known(games[test_game])
                 auc = float(roc_auc_score(te.y, model.decision_function(te.X)))
             per_subject.setdefault(subject, {}).setdefault(train_game, {})[test_game] = auc
+        if on_step is not None:
+            on_step(index, len(items), f"{subject} trained on {train_game}")
     games = sorted({g for s in sessions.values() for g in s}, key=paper_order)
     matrix = {
         a: {
@@ -294,6 +338,7 @@ def subjectivity(
     decoder=None,
     grid_shape: tuple[int, int] | None = (10, 10),
     progress: bool = False,
+    on_step: StepCallback | None = None,
 ) -> dict:
     """The paper's four subjectivity analyses on one game (Maze in the paper).
 
@@ -308,6 +353,9 @@ def subjectivity(
         ``subject -> EpochSet`` (one game).
     grid_shape : (int, int) or None
         Shape of the per-state maps (states are (row, col) for Maze); None skips the maps.
+    on_step : callable or None
+        ``on_step(folds_done, total_folds, "<subject> fold k/n")`` after each fold of the
+        per-subject CV.
 
     Returns
     -------
@@ -322,9 +370,15 @@ def subjectivity(
     from scipy import stats
 
     trials = []  # (subject, sap_key, state, outcome, accurate)
-    for subject in _progress(list(sessions), "subjectivity CV", len(sessions), progress):
+    subjects = list(sessions)
+    for index, subject in enumerate(
+        _progress(subjects, "subjectivity CV", len(subjects), progress)
+    ):
         ep = _known(sessions[subject])
-        r = cross_validate(ep.X, ep.y, n_splits=n_splits, seed=seed, decoder=decoder)
+        r = cross_validate(
+            ep.X, ep.y, n_splits=n_splits, seed=seed, decoder=decoder,
+            on_step=_nested(on_step, index, n_splits, len(subjects), subject),
+        )  # fmt: skip
         acc = np.asarray(r["predicted"]) == ep.y
         for sap, a in zip(ep.saps, acc, strict=True):
             trials.append((subject, _state_action(sap), tuple(sap.state), sap.outcome, bool(a)))

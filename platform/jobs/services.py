@@ -394,18 +394,16 @@ def job_succeed(
         now = timezone.now()
         late = attempt is not None and (job.attempts != attempt or job.status != Job.Status.RUNNING)
         if late:
-            other = job.task_id if job.task_id and job.attempts != attempt else ""
             lost = f"{job.lost_at:%Y-%m-%d %H:%M:%S} UTC" if job.lost_at else "?"
             line = (
                 f"worker was thought lost at {lost}, result of attempt {attempt} arrived at "
                 f"{now:%Y-%m-%d %H:%M:%S} UTC and is kept"
             )
-            if job.status in (Job.Status.QUEUED, Job.Status.RUNNING) and job.attempts != attempt:
-                line += (
-                    f"; attempt {job.attempts} stopped"
-                    if job.status == Job.Status.RUNNING
-                    else ("; the attempt queued again will not run")
-                )
+            other = ""  # the task of the attempt this result makes needless
+            if job.status == Job.Status.RUNNING and job.attempts != attempt:
+                line, other = line + f"; attempt {job.attempts} stopped", job.task_id
+            elif job.status == Job.Status.QUEUED:
+                line, other = line + "; the attempt queued again will not run", job.task_id
             _note(job, line, now)
             job.error = ""
             if other:

@@ -79,3 +79,32 @@ def test_compare_pipelines(sessions):
     for r in res.values():
         assert 0.6 < r["auc"] <= 1 and r["fit_time_s"] > 0
     assert np.isfinite([r["auc_std"] for r in res.values()]).all()
+
+
+def test_long_evaluations_report_every_fold_and_stop_where_the_caller_raises(sessions):
+    steps: list[tuple[int, int, str]] = []
+
+    def record(done: int, total: int, label: str) -> None:
+        steps.append((done, total, label))
+
+    within = within_game(sessions, n_splits=3, on_step=record)
+    items = sum(len(games) for games in sessions.values())  # subject-games
+    assert [s[0] for s in steps] == list(range(1, 3 * items + 1))
+    assert {s[1] for s in steps} == {3 * items} and steps[0][2].endswith("fold 1/3")
+    steps.clear()
+    zero_shot(sessions, within=within, on_step=record)
+    assert [s[:2] for s in steps] == [(k, items) for k in range(1, items + 1)]
+    assert "trained on" in steps[0][2]
+    steps.clear()
+    subjectivity({s: g["maze"] for s, g in sessions.items()}, n_splits=3, on_step=record)
+    assert [s[0] for s in steps] == list(range(1, 3 * len(sessions) + 1))
+
+    class Stop(Exception):
+        pass
+
+    def stop_at_second(done: int, total: int, label: str) -> None:
+        if done == 2:
+            raise Stop
+
+    with pytest.raises(Stop):  # a cancelled job stops at its next fold
+        within_game(sessions, n_splits=3, on_step=stop_at_second)

@@ -8,7 +8,7 @@ from __future__ import annotations
 from games.sap import paper_order
 from jobs.kinds.base import JobKind, RunContext, Setting
 from jobs.kinds.fields import int_field, recording_ids, reject_unknown
-from jobs.kinds.sessions import example_recordings, load_sessions
+from jobs.kinds.sessions import example_recordings, load_sessions, progress_between
 from jobs.results import DecoderResult, ZeroShotResult
 
 MODEL_SUFFIX = ".errp.npz"
@@ -34,23 +34,28 @@ def run_decoder(settings: dict, context: RunContext) -> DecoderResult:
 
     progress = context.progress
     sessions, loaded = load_sessions(settings["recordings"], progress, 0.2)
-    progress(0.25, "cross-validating")
-    within = within_game(sessions, n_splits=settings["n_splits"], seed=settings["seed"])
+    within = within_game(
+        sessions, n_splits=settings["n_splits"], seed=settings["seed"],
+        on_step=progress_between(progress, 0.2, 0.9, "cross-validation: fold"),
+    )  # fmt: skip
     models = []
     decode_ms: dict[str, list[float]] = {}
-    progress(0.9, "fitting the final models on all epochs")
-    for subject, games in sessions.items():
-        for game, epochs in games.items():
-            known = epochs.y >= 0
-            model = ErrPDecoder().fit(epochs.X[known], epochs.y[known])
-            decode_ms.setdefault(game, []).append(decode_time_ms(model, epochs.X[known]))
-            if context.artifact_dir is not None:
-                name = f"decoder-{subject}-{game}{MODEL_SUFFIX}"
-                save_model(
-                    context.artifact_dir / name, model, ch_names=epochs.ch_names, sfreq=epochs.sfreq,
-                    provenance={"subject": subject, "game": game, "epochs": int(known.sum()), "job": context.job_id},
-                )  # fmt: skip
-                models.append(name)
+    final = [(subject, game) for subject, games in sessions.items() for game in games]
+    for index, (subject, game) in enumerate(final, 1):
+        epochs = sessions[subject][game]
+        known = epochs.y >= 0
+        model = ErrPDecoder().fit(epochs.X[known], epochs.y[known])
+        decode_ms.setdefault(game, []).append(decode_time_ms(model, epochs.X[known]))
+        if context.artifact_dir is not None:
+            name = f"decoder-{subject}-{game}{MODEL_SUFFIX}"
+            save_model(
+                context.artifact_dir / name, model, ch_names=epochs.ch_names, sfreq=epochs.sfreq,
+                provenance={"subject": subject, "game": game, "epochs": int(known.sum()), "job": context.job_id},
+            )  # fmt: skip
+            models.append(name)
+        progress(
+            0.9 + 0.08 * index / len(final), f"final models {index}/{len(final)} ({subject} {game})"
+        )
     figures = []
     for game in sorted(decode_ms, key=paper_order):
         subjects = [s for s in within["per_subject"] if game in within["per_subject"][s]]
@@ -83,12 +88,14 @@ def run_zeroshot(settings: dict, context: RunContext) -> ZeroShotResult:
 
     progress = context.progress
     sessions, loaded = load_sessions(settings["recordings"], progress, 0.15)
-    progress(0.2, "10-fold cross-validation per subject and game")
-    within = within_game(sessions, n_splits=settings["n_splits"], seed=settings["seed"])
-    progress(0.7, "zero-shot transfer between games")
+    within = within_game(
+        sessions, n_splits=settings["n_splits"], seed=settings["seed"],
+        on_step=progress_between(progress, 0.15, 0.7, "cross-validation: fold"),
+    )  # fmt: skip
     matrix = zero_shot(
-        sessions, n_splits=settings["n_splits"], seed=settings["seed"], within=within
-    )
+        sessions, n_splits=settings["n_splits"], seed=settings["seed"], within=within,
+        on_step=progress_between(progress, 0.7, 0.95, "zero-shot: model"),
+    )  # fmt: skip
     progress(0.95, "grand averages")
     return {
         "recordings": loaded,

@@ -56,6 +56,19 @@ def load_sessions(ids: list[int], progress: ProgressFn, share: float) -> tuple[d
     return sessions, loaded
 
 
+def progress_between(progress: ProgressFn, start: float, end: float, what: str):
+    """An ``on_step(done, total, label)`` for :mod:`eeg.evaluation` that reports from
+    ``start`` to ``end`` of the job as "<what> <done>/<total> (<label>)": one report per
+    fold or subject-game, each a cancel check (the progress callable raises when the job
+    must stop)."""
+
+    def on_step(done: int, total: int, label: str) -> None:
+        fraction = start + (end - start) * done / max(total, 1)
+        progress(fraction, f"{what} {done}/{total} ({label})")
+
+    return on_step
+
+
 def example_recordings(*, kind: str) -> list[int] | None:
     """Ids of stored recordings a start-form example can use (None when there are none):
 

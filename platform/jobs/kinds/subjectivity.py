@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from jobs.kinds.base import JobKind, RunContext, Setting, SettingsError
 from jobs.kinds.fields import int_field, recording_ids, reject_unknown
-from jobs.kinds.sessions import example_recordings, load_sessions
+from jobs.kinds.sessions import example_recordings, load_sessions, progress_between
 from jobs.results import SubjectivityResult
 
 
@@ -67,21 +67,27 @@ def run(settings: dict, context: RunContext) -> SubjectivityResult:
     n_splits, seed = settings["n_splits"], settings["seed"]
     grid = _grid_shape(game)
 
-    progress(0.25, f"subjectivity analyses ({n_splits}-fold CV per subject)")
-    analyses = subjectivity(per_subject, n_splits=n_splits, seed=seed, grid_shape=grid)
+    analyses = subjectivity(
+        per_subject, n_splits=n_splits, seed=seed, grid_shape=grid,
+        on_step=progress_between(progress, 0.2, 0.6, "subjectivity analyses: fold"),
+    )  # fmt: skip
 
     # The same CV again, for the per-trial decoded labels the analyses do not return.
     states: dict[tuple, dict] = {}
     decoded, rates, decode_ms = {}, [], []
-    for index, (subject, epochs) in enumerate(sorted(per_subject.items()), 1):
-        progress(
-            0.6 + 0.35 * (index - 1) / len(per_subject),
-            f"decoded labels of subject {index}/{len(per_subject)}",
-        )
+    subjects = sorted(per_subject.items())
+    for index, (subject, epochs) in enumerate(subjects):
         known = epochs.y >= 0
         X, y = epochs.X[known], epochs.y[known]
         saps = [s for s, k in zip(epochs.saps, known, strict=True) if k]
-        cv = cross_validate(X, y, n_splits=n_splits, seed=seed)
+        start = 0.6 + 0.35 * index / len(subjects)
+        cv = cross_validate(
+            X, y, n_splits=n_splits, seed=seed,
+            on_step=progress_between(
+                progress, start, start + 0.35 / len(subjects),
+                f"decoded labels: subject {index + 1}/{len(subjects)}, fold",
+            ),
+        )  # fmt: skip
         predicted = np.asarray(cv["predicted"])
         tpr_correct = float((predicted[y == 0] == 0).mean()) if (y == 0).any() else None
         tpr_incorrect = float((predicted[y == 1] == 1).mean()) if (y == 1).any() else None

@@ -204,3 +204,56 @@ def test_a_fanned_out_job_is_alive_while_a_part_waits_in_the_queue(
     parent.refresh_from_db()
     assert parent.status == "running" and parent.heartbeat_at > old
     assert len(callbacks) == 1  # the gather's task, sent after the commit
+
+
+def test_cancelling_a_fanned_out_job_cancels_its_parts_at_once():
+    parent = Job.objects.create(kind="rl", settings={}, status="running")
+    running = Job.objects.create(kind="rl_run", settings={}, parent=parent, status="running")
+    queued = Job.objects.create(kind="rl_run", settings={}, parent=parent)
+    done = Job.objects.create(kind="rl_run", settings={}, parent=parent, status="succeeded")
+    job_cancel(job=parent)
+    for job in (parent, running, queued, done):
+        job.refresh_from_db()
+    assert [parent.status, running.status, queued.status] == ["cancelled"] * 3
+    assert running.error == "cancelled by staff" and "during attempt" in running.history
+    assert queued.error == "cancelled before it started"
+    assert done.status == "succeeded"  # a finished part keeps its result
+    # The running part's result, arriving after the cancel, is not kept.
+    job_succeed(job_id=running.pk, result={"late": True}, attempt=running.attempts)
+    running.refresh_from_db()
+    assert running.status == "cancelled" and running.result is None
+
+
+def test_when_two_attempts_run_the_first_result_wins_and_the_other_is_ignored():
+    job = _job()
+    job_claim(job_id=job.pk, task_id="t1")  # attempt 1, then judged lost and queued again
+    Job.objects.filter(pk=job.pk).update(status="queued", lost_at=timezone.now())
+    Job.objects.filter(pk=job.pk).update(task_id="t2")
+    second = job_claim(job_id=job.pk, task_id="t2")  # attempt 2 runs
+    assert second.attempts == 2
+    job_succeed(job_id=job.pk, result={"from": 2}, attempt=2)
+    job_succeed(job_id=job.pk, result={"from": 1}, attempt=1)  # the thawed first attempt
+    job.refresh_from_db()
+    assert job.status == "succeeded" and job.result == {"from": 2}
+
+
+def test_a_result_of_an_attempt_given_up_on_is_kept_while_another_waits():
+    job = _job()
+    job_claim(job_id=job.pk, task_id="t1")
+    Job.objects.filter(pk=job.pk).update(
+        status="queued", lost_at=timezone.now(), task_id="t2"
+    )  # the reaper queued attempt 2; attempt 1 was only slow
+    job_succeed(job_id=job.pk, result={"from": 1}, attempt=1)
+    job.refresh_from_db()
+    assert job.status == "succeeded" and job.result == {"from": 1}
+    assert "result of attempt 1 arrived at" in job.history
+    assert "the attempt queued again will not run" in job.history
+    assert job_claim(job_id=job.pk, task_id="t2") is None  # attempt 2's message: nothing
+
+
+def test_a_stray_copy_of_a_message_does_not_start_a_second_attempt_beside_a_live_one():
+    job = _job()
+    job_claim(job_id=job.pk, task_id="t1")
+    assert job_claim(job_id=job.pk, task_id="t-old") is None  # attempt 1 beats: alive
+    job.refresh_from_db()
+    assert job.attempts == 1 and job.task_id == "t1"
