@@ -127,8 +127,12 @@ TOKEN_API_PREFIXES = ("/api/recordings/", "/api/jobs/")
 
 
 def token_ident(header: str) -> str:
-    """How a credential is counted: the first 32 hex digits of the header's SHA-256."""
-    return hashlib.sha256(header.encode("utf-8", "surrogatepass")).hexdigest()[:32]
+    """How a credential is counted: the first 32 hex digits of the SHA-256 of the credential
+    itself, without its scheme and spaces, so ``Token t``, ``token  t`` and ``Bearer t`` are
+    one caller (spelling the header anew earns no fresh budget)."""
+    scheme, _, credential = header.strip().partition(" ")
+    secret = credential.strip() or scheme
+    return hashlib.sha256(secret.encode("utf-8", "surrogatepass")).hexdigest()[:32]
 
 
 class TokenRateLimitMiddleware:

@@ -205,9 +205,13 @@ def test_the_admin_login_form_is_throttled_by_the_same_counts(client, staff):
 def test_token_apis_answer_429_per_token_and_per_address(client, settings, staff, path):
     # windows far longer than the test: a fixed window's boundary never falls inside it
     settings.API_RATE_LIMITS = {"token": (3, 10**6), "address": (6, 10**6)}
-    same = {"HTTP_AUTHORIZATION": "Token made-up", "REMOTE_ADDR": "10.1.0.1"}
-    statuses = [client.get(path, **same).status_code for _ in range(4)]
+    spellings = ["Token made-up", "token  made-up", "Bearer made-up ", "TOKEN made-up"]
+    statuses = [
+        client.get(path, HTTP_AUTHORIZATION=header, REMOTE_ADDR="10.1.0.1").status_code
+        for header in spellings  # one token, however the header is spelt
+    ]
     assert statuses[:3] == [401] * 3 and statuses[3] == 429
+    same = {"HTTP_AUTHORIZATION": "Token made-up", "REMOTE_ADDR": "10.1.0.1"}
     limited = client.get(path, **same)
     assert limited.json()["error"] == "rate_limited"
     assert limited.json()["retry_after"] == int(limited["Retry-After"]) >= 1
