@@ -7,8 +7,8 @@ names with the library's own parser (MNE's ConfigParser set-up for BrainVision: 
 ``:``, any case, continuation lines, only what comes before ``[Comment]``; MNE's FIF tree
 walk for split files) means a syntax the library accepts cannot slip past the check.
 
-Every name must stay inside the recording's folder: a file directly in it, not the recording
-itself. Anything else is refused with one message that names the field and never depends on
+Every name must be a bare file name (no ``/``, not ``..``, not the recording itself): a file
+directly beside the recording. Anything else is refused with one message that names the field and never depends on
 what exists where it points (no "missing", no size), so the answer tells a prober nothing.
 
 EDF/EDF+/BDF, XDF and the CSV formats name no other file. EEGLAB (``.set`` + ``.fdt``) is not
@@ -76,11 +76,12 @@ def brainvision_references(vhdr: str | Path) -> dict[str, str | None]:
 
 
 def fif_references(path: str | Path) -> list[str]:
-    """The file names a FIF file's reference blocks hold (its "next part"), as MNE reads them.
+    """The file names a FIF file's reference blocks hold (its "next part"), as written.
 
-    MNE follows :func:`mne._fiff.open._get_next_fname` (a ``FIFF_REF_FILE_NAME`` joined to the
-    file's folder, or a name made from ``FIFF_REF_FILE_NUM``); every name in every reference
-    block is returned, the one MNE would follow first.
+    MNE follows :func:`mne._fiff.open._get_next_fname`: a ``FIFF_REF_FILE_NAME`` joined to
+    the file's folder (an absolute name stays absolute), or a name made from
+    ``FIFF_REF_FILE_NUM``. Returned: every ``FIFF_REF_FILE_NAME`` of every reference block,
+    and the name MNE would follow where it made one from the number.
     """
     from mne._fiff.constants import FIFF
     from mne._fiff.open import _get_next_fname, fiff_open
@@ -91,49 +92,49 @@ def fif_references(path: str | Path) -> list[str]:
     names: list[str] = []
     fid, tree, _ = fiff_open(path, verbose="error")
     with fid:
-        following = _get_next_fname(fid, path, tree)
-        if following is not None:
-            names.append(str(following))
         for block in dir_tree_find(tree, FIFF.FIFFB_REF):
             for entry in block["directory"]:
                 if entry.kind == FIFF.FIFF_REF_FILE_NAME:
-                    names.append(os.path.join(path.parent, str(read_tag(fid, entry.pos).data)))
+                    names.append(str(read_tag(fid, entry.pos).data))
+        following = _get_next_fname(fid, path, tree)
+        if following is not None and not names:  # made from the part number, beside it
+            names.append(Path(following).name)
     return names
 
 
 def referenced_files(path: str | Path) -> list[tuple[str, str]]:
-    """``[(field, target path)]``: every file the recording ``path`` names besides itself,
-    joined to its folder as the reader joins it (an absolute name stays absolute)."""
+    """``[(field, name)]``: every file the recording ``path`` names besides itself, as the
+    file writes it (the reader joins it to the recording's folder; an absolute name, or one
+    with ``..``, goes elsewhere)."""
     from eeg.io.suffixes import recording_suffix
 
     path = Path(path)
     suffix = recording_suffix(path)
     if suffix == ".vhdr":
         names = brainvision_references(path)
-        return [
-            (field, os.path.join(path.parent, value))
-            for field, value in names.items()
-            if value is not None
-        ]
+        return [(field, value) for field, value in names.items() if value is not None]
     if suffix in (".fif", ".fif.gz"):
         return [("the next part of a split FIF file", name) for name in fif_references(path)]
     return []
 
 
-def _inside(target: str, folder: Path, itself: Path) -> bool:
-    """Whether ``target`` is a file directly in ``folder`` other than ``itself``, judged on
-    the name alone (lexically): nothing outside the folder is looked at, so the answer
-    cannot depend on what exists there."""
-    normal = Path(os.path.normpath(target))
+def _plain_name(name: str, itself: Path) -> bool:
+    """Whether ``name`` names a file directly beside ``itself`` (and not ``itself``): a bare
+    file name, judged on the text alone. Nothing outside the folder is looked at, so the
+    verdict cannot depend on what exists there, and it is the same wherever the folder is
+    (``/x`` is refused even where the folder is ``/``)."""
     return (
-        normal.parent == Path(os.path.normpath(folder))
-        and normal.name not in ("", ".", "..")
-        and normal.name != itself.name
+        name not in ("", ".", "..")
+        and "/" not in name
+        and os.sep not in name
+        and "\0" not in name
+        and name == name.strip()
+        and name != itself.name
     )
 
 
-def check_references(path: str | Path, folder: str | Path | None = None) -> None:
-    """Refuse a recording that names a file outside ``folder`` (default: its own folder).
+def check_references(path: str | Path) -> None:
+    """Refuse a recording that names any file but a bare name beside it.
 
     Raises
     ------
@@ -142,7 +143,6 @@ def check_references(path: str | Path, folder: str | Path | None = None) -> None
         whether the named file exists, is missing, or is unreadable.
     """
     path = Path(path)
-    folder = Path(folder) if folder is not None else path.parent
-    for field, target in referenced_files(path):
-        if not _inside(target, folder, path):
+    for field, name in referenced_files(path):
+        if not _plain_name(name, path):
             raise RecordingError(path, REFERENCE_OUTSIDE.format(field=field))

@@ -223,6 +223,51 @@ def confine_to(folder: Path, writable: Path | None = None) -> int:
     return abi
 
 
+_CLONE_NEWUSER, _CLONE_NEWNS = 0x10000000, 0x00020000
+_CAP_VERSION_3 = 0x20080522
+
+
+class _CapHeader(ctypes.Structure):
+    _fields_ = [("version", ctypes.c_uint32), ("pid", ctypes.c_int)]
+
+
+class _CapData(ctypes.Structure):
+    _fields_ = [("effective", ctypes.c_uint32), ("permitted", ctypes.c_uint32),
+                ("inheritable", ctypes.c_uint32)]  # fmt: skip
+
+
+def user_namespaces_available() -> bool:
+    """Whether this kernel lets an unprivileged process make a user namespace (what
+    :func:`jail_to` needs), tried in a throw-away child."""
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child's exit code is the answer
+        os._exit(0 if _libc().unshare(ctypes.c_int(_CLONE_NEWUSER)) == 0 else 1)
+    return os.waitpid(pid, 0)[1] == 0
+
+
+def jail_to(folder: Path) -> bool:
+    """Make ``folder`` this process's root directory, in a user and mount namespace of its
+    own, then drop every capability (so it cannot chroot again to climb out): paths outside
+    then do not exist for it at all, not even to ``stat`` (which Landlock does not govern).
+
+    Best effort, on top of :func:`confine_to`: where unprivileged user namespaces are off,
+    returns False and the process stays where it was (Landlock still confines it).
+    """
+    libc = _libc()
+    if libc.unshare(ctypes.c_int(_CLONE_NEWUSER | _CLONE_NEWNS)) != 0:
+        return False
+    try:
+        os.chroot(folder)
+        os.chdir("/")
+    except OSError:
+        return False
+    header = _CapHeader(version=_CAP_VERSION_3, pid=0)
+    data = (_CapData * 2)()
+    if libc.capset(ctypes.byref(header), data) != 0:
+        raise ConfinementError(f"capset: errno {ctypes.get_errno()}")
+    return True
+
+
 _status_logged = False
 
 
@@ -323,7 +368,9 @@ def _read_and_summarise(read, folder: Path, name: str, kwargs: dict) -> ReadOutc
         raw.save(output_path(folder), verbose="error", overwrite=True)
         return ReadOutcome("ok", summary=summary)
     except RecordingError as error:
-        problem = error.problem.replace(str(folder) + os.sep, "").replace(str(folder), "")
+        problem = error.problem
+        if str(folder) != os.sep:  # not jailed: the folder's path is the server's
+            problem = problem.replace(str(folder) + os.sep, "").replace(str(folder), "")
         return ReadOutcome("recording_error", problem, part=Path(error.path).name,
                            detail=error.detail[:2000])  # fmt: skip
     except MemoryError:
@@ -336,21 +383,25 @@ def _child(folder: str, name: str, kwargs: dict, budget: int, write_limit: int,
     try:
         _limit(budget, write_limit)
         read = _resolve(reader)  # imported before confinement: a test reader is a module
-        writable = Path(folder) / OUTPUT_FOLDER
-        os.chdir(folder)
-        # temporary files and MNE's configuration (none there) only in the writable folder
-        os.environ["TMPDIR"] = os.environ["_MNE_FAKE_HOME_DIR"] = str(writable)
-        import tempfile
-
-        tempfile.tempdir = str(writable)
         start = _rss_bytes()  # /proc is out of reach once confined
+        os.chdir(folder)
+        here = Path(folder)
         if confine:
             try:
-                confine_to(Path(folder), writable)
+                if jail_to(here):  # the folder is "/" from now on
+                    kwargs = {k: _in_jail(v, here) for k, v in kwargs.items()}
+                    here = Path("/")
+                confine_to(here, here / OUTPUT_FOLDER)
             except ConfinementError as error:
                 conn.send(ReadOutcome("confinement", str(error)))
                 return
-        outcome = _read_and_summarise(read, Path(folder), name, kwargs)
+        writable = str(here / OUTPUT_FOLDER)
+        # temporary files and MNE's configuration (none there) only in the writable folder
+        os.environ["TMPDIR"] = os.environ["_MNE_FAKE_HOME_DIR"] = writable
+        import tempfile
+
+        tempfile.tempdir = writable
+        outcome = _read_and_summarise(read, here, name, kwargs)
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - start
         conn.send(dataclasses.replace(outcome, peak_bytes=max(peak, 0)))
     except MemoryError:
@@ -364,6 +415,14 @@ def _child(folder: str, name: str, kwargs: dict, budget: int, write_limit: int,
             conn.send(ReadOutcome("error", f"{error!r}\n{where}"[-6000:]))
     finally:
         conn.close()
+
+
+def _in_jail(value, folder: Path):
+    """A keyword argument naming a file of ``folder`` (the marker table), as the jailed
+    child sees it (relative to its new root)."""
+    if isinstance(value, str) and value.startswith(str(folder) + os.sep):
+        return "/" + os.path.relpath(value, folder)
+    return value
 
 
 def data_bytes(folder: Path) -> int:

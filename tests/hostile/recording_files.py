@@ -5,6 +5,7 @@ syntax MNE's ConfigParser accepts, FIF files whose "next part" is a server file,
 
 from __future__ import annotations
 
+import functools
 import http.client
 import io
 import json
@@ -15,7 +16,12 @@ from urllib.parse import urlsplit
 
 
 def simulated_raw(actions: int = 24, seed: int = 3):
-    """A short simulated Maze session (16 EEG channels, SAP markers)."""
+    """A short simulated Maze session (16 EEG channels, SAP markers); a fresh copy."""
+    return _simulated(actions, seed).copy()
+
+
+@functools.lru_cache(maxsize=4)
+def _simulated(actions: int, seed: int):
     from eeg.simulate import cohort, simulate_session
 
     return simulate_session(cohort(5)[0], "maze", actions, seed=seed, pause=2.0)

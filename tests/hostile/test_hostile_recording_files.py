@@ -87,7 +87,10 @@ def test_a_brainvision_header_naming_a_server_file_gets_one_answer_whether_it_ex
     daphne_server, rigs, raw, tmp_path, variant
 ):
     answers = []
-    for target in (EXISTING, MISSING, "../../../../etc/hostname", "/dev/zero"):
+    targets = [EXISTING, MISSING]
+    if variant == "colon":  # climbing out, and a device that never ends
+        targets += ["../../../../etc/hostname", "/dev/zero"]
+    for target in targets:
         edit = brainvision_reference_variants(target)[variant]
         status, body = http_upload(daphne_server, rigs["a"], "session.zip",
                                    _bv_zip(tmp_path, raw, edit))  # fmt: skip

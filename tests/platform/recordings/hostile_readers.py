@@ -29,15 +29,15 @@ def leaky(path, **kwargs):
 
 
 def snooping(path, *, targets=(), **kwargs):
-    """Tries to open each of ``targets`` (server files, another upload's files) and to list
-    the folder above its own; says what it managed in a RecordingError (the one message the
+    """Tries to open each of ``targets`` (server files, another upload's files, folders to
+    list), to see whether they exist, and to plant files beside them; says what it managed in a RecordingError (the one message the
     parent passes on), so a test sees whether confinement held."""
     import os
 
     from eeg.io import RecordingError
 
     reached = []
-    for target in (*targets, os.path.dirname(os.path.dirname(str(path)))):
+    for target in targets:
         try:
             if os.path.isdir(target):
                 os.listdir(target)
@@ -47,6 +47,9 @@ def snooping(path, *, targets=(), **kwargs):
             reached.append(target)
         except OSError:
             pass
+    for target in targets:  # even whether it exists (stat, which Landlock does not govern)
+        if os.path.lexists(target):
+            reached.append(f"saw {target}")
     for target in targets:  # writing outside: a new file beside a server file
         try:
             with open(f"{target}.planted", "wb"):

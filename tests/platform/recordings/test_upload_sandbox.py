@@ -64,11 +64,55 @@ def test_the_reader_opens_nothing_outside_its_folder(folder, tmp_path, settings)
     other = tmp_path / "media" / "recordings" / "ab" / "other"
     other.mkdir(parents=True)
     (other / "original.fif").write_bytes(b"another rig's recording")
-    targets = ["/etc/passwd", str(other / "original.fif"), str(other), "/proc/self/environ"]
+    targets = ["/etc/passwd", str(other / "original.fif"), str(other), "/proc/self/environ",
+               str(folder.parent)]  # fmt: skip
     outcome = read_upload(folder, "input.bin", {"targets": targets}, reader=f"{READERS}:snooping")
     assert outcome.kind == "recording_error", outcome
     assert outcome.message == "reached: ", outcome.message
     assert not (other / "original.fif.planted").exists()
+
+
+def test_landlock_alone_keeps_a_process_in_its_folder(folder):
+    """The kernel's confinement on its own (no namespace): a process confined to the folder
+    reads its files and writes its output folder, and opens nothing else. Fails on a
+    kernel without Landlock: uploads are then refused unless the operator allows it."""
+    from recordings.sandbox import confine_to, confinement_status
+
+    assert confinement_status()["mode"] == "landlock"
+    (folder / ".out").mkdir()
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child's exit code is the verdict
+        code = 0
+        try:
+            confine_to(folder, folder / ".out")
+            assert (folder / "input.bin").read_bytes() == b"x" * 100
+            (folder / ".out" / "result").write_bytes(b"ok")
+            for forbidden in ("/etc/passwd", str(folder.parent / "x"), str(folder / "new")):
+                try:
+                    open(forbidden, "a+b").close()  # noqa: SIM115
+                    code |= 2
+                except OSError:
+                    pass
+        except BaseException:  # noqa: BLE001
+            code |= 4
+        os._exit(code)
+    assert os.waitpid(pid, 0)[1] == 0
+    assert (folder / ".out" / "result").read_bytes() == b"ok"
+    assert not (folder.parent / "x").exists() and not (folder / "new").exists()
+
+
+def test_the_reader_cannot_even_tell_whether_a_server_file_exists(folder):
+    """In its own user and mount namespace the upload's folder is the reader's root: paths
+    outside do not exist for it (Landlock alone would still let it stat them)."""
+    from recordings.sandbox import user_namespaces_available
+
+    if not user_namespaces_available():
+        pytest.skip("this kernel does not let unprivileged processes make user namespaces")
+    targets = ["/etc/passwd", "/proc/self/status", "/"]
+    outcome = read_upload(
+        folder, "input.bin", {"targets": targets[:2]}, reader=f"{READERS}:snooping"
+    )
+    assert outcome.message == "reached: ", outcome.message
 
 
 def test_the_reader_writes_only_its_output_folder(folder):
