@@ -288,3 +288,31 @@ def test_the_labels_bar_moves_once_per_observer_and_seed_not_per_worker(
     with shared_labels(tmp_path):
         done = labels_stage(settings, workers=2, show_progress=True)
     assert len(done) == 4 and updates == [1, 1, 1, 1]  # two workers, two jobs each
+
+
+def test_a_tiny_reproduction_with_a_seed_list_writes_a_speedup_interval_for_every_method(tmp_path):
+    from rl.reproduce import Plan, reproduce
+
+    # Flip-oracle observers only (no EEG decoding), a 2-episode cap: the plumbing, fast.
+    plan = Plan(
+        protocol="authors",
+        n_seeds=2,
+        subjects=(),
+        robustness_subjects=(),
+        calibration=(0.8,),
+        max_episodes=2,
+        oracle_accuracy=0.8,
+        trajectory_counts=(20,),
+    )
+    reproduce(
+        tmp_path, plan=plan, workers=1, show_progress=False, skip_decoding=True, seed_list=[7, 8]
+    )
+    saved = json.loads((tmp_path / "results.json").read_text())
+    entries = {**saved["oracle_shaping"]}
+    entries.update({k: v for k, v in saved["calibration"].items() if k.startswith("oracle_")})
+    assert set(entries) == {"robust_20-oracle_p0.80", "advantage_20-oracle_p0.80", "oracle_p0.80"}
+    for name, entry in entries.items():
+        speedup = entry["speedup_vs_no_feedback"]
+        assert {"median", "low", "high"} <= set(speedup), name
+        assert speedup["paired"]  # seeds 7 and 8 in every arm
+    assert "speed-up vs no feedback" in (tmp_path / "report.md").read_text()
