@@ -32,21 +32,43 @@ BUDGET_S = 600.0
 logger = logging.getLogger("bench_reproduce_quick")
 
 
-def run_quick(protocol: str) -> dict:
-    """``errp reproduce --quick --protocol PROTOCOL`` in a new process; its wall time and the
-    stage timings of its ``results.json``."""
+def speedup_intervals(results: dict) -> dict:
+    """``{method: [low, high]}`` of every method's ``speedup_vs_no_feedback`` in a
+    reproduction's ``results.json`` (None where a method has none)."""
+    out = {}
+    entries = dict(results.get("rl", {}).get("maze", {}))
+    entries.update({f"oracle {k}": v for k, v in results.get("oracle_shaping", {}).items()})
+    for label, entry in entries.items():
+        if label == "no_feedback":
+            continue
+        sp = entry.get("speedup_vs_no_feedback")
+        out[label] = [sp.get("low"), sp.get("high")] if sp else None
+    return out
+
+
+def run_quick(protocol: str, seed_list: str | None = None) -> dict:
+    """``errp reproduce --quick --protocol PROTOCOL [--seed-list ...]`` in a new process; its
+    wall time, the stage timings of its ``results.json`` and every method's speed-up
+    interval."""
     out = Path(tempfile.mkdtemp(prefix=f"errp-bench-quick-{protocol}-"))
     load_before = os.getloadavg()[0]
     started = time.perf_counter()
+    extra = ["--seed-list", seed_list] if seed_list else []
     subprocess.run(
         [sys.executable, "-m", "errp.cli", "reproduce", "--quick", "--protocol", protocol,
-         "--out", str(out)],
+         "--out", str(out), *extra],
         cwd=REPO, check=True, stdout=subprocess.DEVNULL,
     )  # fmt: skip
     wall = time.perf_counter() - started
-    meta = json.loads((out / "results.json").read_text())["meta"]
+    results = json.loads((out / "results.json").read_text())
+    meta = results["meta"]
+    intervals = speedup_intervals(results)
     shutil.rmtree(out, ignore_errors=True)
     return {
+        "seed_list": seed_list,
+        "speedup_intervals": intervals,
+        "every_method_has_a_speedup_interval": bool(intervals)
+        and all(v is not None for v in intervals.values()),
         "protocol": protocol,
         "wall_s": round(wall, 1),
         "stages_s": {k: round(v, 1) for k, v in meta.get("timings_s", {}).items()},
@@ -64,10 +86,11 @@ def main(argv=None) -> int:
         default=None,
         help="also time the quick reproduction of this protocol in the same run",
     )
+    parser.add_argument("--seed-list", default=None, help="passed to errp reproduce")
     parser.add_argument("--output", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    runs = [run_quick("authors")]
+    runs = [run_quick("authors", args.seed_list)]
     if args.reference_protocol:
         runs.append(run_quick(args.reference_protocol))
     logger.info("%-10s %8s %8s  %s", "protocol", "wall s", "budget", "stages (s)")
