@@ -5,17 +5,32 @@ in a web process. Staff connections (job progress) pass; anonymous ones (the clo
 against ``WS_ANONYMOUS_PER_ADDRESS`` per client address and ``WS_ANONYMOUS_TOTAL`` per web
 process, and past either the handshake is refused (HTTP 403, before anything is accepted).
 The per-address bound is generous on purpose: a class of participants behind one lab's
-address shares it.
+address shares it. Behind a reverse proxy the address is the client's as ``core.clients``
+reads it (``ERRP_TRUSTED_PROXIES``), not the proxy's.
 """
 
 from __future__ import annotations
 
 import logging
 from collections import Counter
+from types import SimpleNamespace
 
 from django.conf import settings
 
 logger = logging.getLogger(__name__)
+
+
+def scope_address(scope) -> str:
+    """The client's address as ``core.clients`` counts it (``X-Forwarded-For`` only from a
+    trusted proxy): behind nginx every socket comes from nginx's address."""
+    from core.clients import client_address
+
+    headers = dict(scope.get("headers") or [])
+    meta = {
+        "REMOTE_ADDR": (scope.get("client") or ["unknown"])[0],
+        "HTTP_X_FORWARDED_FOR": headers.get(b"x-forwarded-for", b"").decode("latin-1"),
+    }
+    return client_address(SimpleNamespace(META=meta))
 
 
 class AnonymousWebSocketLimit:
@@ -32,7 +47,7 @@ class AnonymousWebSocketLimit:
         user = scope.get("user")
         if user is not None and user.is_authenticated:
             return await self.app(scope, receive, send)
-        address = (scope.get("client") or ["unknown"])[0]
+        address = scope_address(scope)
         per_address = int(getattr(settings, "WS_ANONYMOUS_PER_ADDRESS", 64))
         total = int(getattr(settings, "WS_ANONYMOUS_TOTAL", 512))
         if self.per_address[address] >= per_address or self.total >= total:

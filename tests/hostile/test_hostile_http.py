@@ -340,7 +340,13 @@ def ws_web(process_env, tmp_path_factory):
     process.stop()
 
 
-def _websocket(port: int, path: str = "/ws/clock/", source: str = "127.0.0.1", cookie: str = ""):
+def _websocket(
+    port: int,
+    path: str = "/ws/clock/",
+    source: str = "127.0.0.1",
+    cookie: str = "",
+    forwarded_for: str = "",
+):
     """A raw WebSocket handshake from ``source`` (any 127/8 address is this machine); returns
     the HTTP status and the socket (kept open by the caller)."""
     import base64
@@ -355,6 +361,8 @@ def _websocket(port: int, path: str = "/ws/clock/", source: str = "127.0.0.1", c
     ]  # fmt: skip
     if cookie:
         lines.append(f"Cookie: {cookie}")
+    if forwarded_for:
+        lines.append(f"X-Forwarded-For: {forwarded_for}")
     sock.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
     answer = b""
     while b"\r\n\r\n" not in answer:
@@ -377,6 +385,10 @@ def test_anonymous_websockets_are_bounded_per_address_and_per_process(ws_web):
             held.append(sock)
             assert status == 101
         status, refused = _websocket(port)  # one more from the same address
+        refused.close()
+        assert status == 403
+        # A made-up X-Forwarded-For (no trusted proxy is configured) is not a new address.
+        status, refused = _websocket(port, forwarded_for="203.0.113.7")
         refused.close()
         assert status == 403
         # Other addresses have their own count, up to the process's total.
