@@ -11,13 +11,15 @@ down.
 :class:`TokenRateLimitMiddleware` bounds the rig API (``/api/recordings/...``) and the jobs
 API (``/api/jobs/...``) per token (``Authorization`` header, counted by its SHA-256, so a
 made-up token is counted as well as a real one) and per client address
-(:func:`core.clients.client_address`, through trusted proxies only), before any view or
+(:func:`caller_address`: through trusted proxies only, an IPv6 client by its /64), before
+any view or
 database work: a caller past either limit gets a JSON 429 with ``Retry-After``.
 """
 
 from __future__ import annotations
 
 import hashlib
+import ipaddress
 import logging
 import time
 from dataclasses import dataclass
@@ -93,6 +95,31 @@ def reset() -> int:
     return client.delete(*keys) if keys else 0
 
 
+IPV6_PREFIX = 64
+"""An IPv6 client is counted by its /64: one host usually holds a whole /64 and can pick a
+new address in it for every request."""
+
+
+def address_bucket(address: str) -> str:
+    """What an address is counted as: itself for IPv4, its /64 network for IPv6 (written as
+    the network's first address, still a valid IP), unchanged when it is not an IP."""
+    try:
+        ip = ipaddress.ip_address(address)
+    except ValueError:
+        return address
+    if ip.version == 4:
+        return str(ip)
+    if ip.ipv4_mapped is not None:  # ::ffff:192.0.2.1 is the IPv4 client 192.0.2.1
+        return str(ip.ipv4_mapped)
+    return str(ipaddress.ip_network(f"{ip}/{IPV6_PREFIX}", strict=False).network_address)
+
+
+def caller_address(request) -> str:
+    """The client address the limits count (:func:`core.clients.client_address`, through
+    trusted proxies only), bucketed by :func:`address_bucket`."""
+    return address_bucket(client_address(request))
+
+
 def parse_rate(value: str) -> tuple[int, int]:
     """``"N/SECONDS"`` (or ``"N"``: per minute) -> ``(N, SECONDS)``.
 
@@ -155,7 +182,7 @@ class TokenRateLimitMiddleware:
         its address."""
         header = request.headers.get("Authorization", "")
         limit, window = settings.API_RATE_LIMITS["address"]
-        by_address = hit("api-address", client_address(request), limit=limit, window=window)
+        by_address = hit("api-address", caller_address(request), limit=limit, window=window)
         by_token = None
         if header:
             limit, window = settings.API_RATE_LIMITS["token"]

@@ -5,8 +5,9 @@ address, after ``AXES_FAILURE_LIMIT`` wrong passwords for ``AXES_COOLOFF_TIME``;
 password resets the count, a locked one is refused without its password being checked (no
 password hash is computed for it), and the answer is a 429 page saying when to retry
 (:func:`core.views.staff_locked_out`). Addresses are the project's own
-(:func:`core.clients.client_address`): ``X-Forwarded-For`` counts only behind a trusted proxy,
-so a guesser cannot pick a new address per try.
+(:func:`core.ratelimit.caller_address`): ``X-Forwarded-For`` counts only behind a trusted
+proxy and an IPv6 client is counted by its /64, so a guesser cannot pick a new address per
+try.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import unicodedata
 from axes.backends import AxesStandaloneBackend
 from django.conf import settings
 
-from core.clients import client_address
+from core.ratelimit import caller_address
 
 MAX_USERNAME = 150
 """Django's user name length: longer text is cut before it is counted (and stored)."""
@@ -43,10 +44,11 @@ def throttled_username(request, credentials: dict | None = None) -> str:
 
 
 def throttled_address(request) -> str | None:
-    """The client address failures are counted under (:func:`core.clients.client_address`),
-    or None for a request that has none (the test client's ``login()``, a shell): axes
-    stores it in an IP address column, which PostgreSQL checks."""
-    address = client_address(request)
+    """The client address failures are counted under (:func:`core.ratelimit.caller_address`:
+    through trusted proxies only, an IPv6 client by its /64), or None for a request that has
+    none (the test client's ``login()``, a shell): axes stores it in an IP address column,
+    which PostgreSQL checks."""
+    address = caller_address(request)
     try:
         return str(ipaddress.ip_address(address))
     except ValueError:

@@ -10,8 +10,8 @@ from django.shortcuts import render
 from django.views.decorators.cache import never_cache
 from django.views.decorators.http import require_GET
 
-from core.clients import client_address
 from core.health import platform_health
+from core.ratelimit import caller_address
 
 
 @require_GET
@@ -33,7 +33,7 @@ def healthz(request):
     if not staff:
         from studies import ratelimit
 
-        verdict = ratelimit.hit("health", client_address(request))
+        verdict = ratelimit.hit("health", caller_address(request))
         if not verdict.allowed:
             response = JsonResponse({"status": "rate_limited"}, status=429)
             response["Retry-After"] = str(verdict.retry_after)

@@ -21,8 +21,7 @@ from django.views.decorators.cache import never_cache
 from django.views.decorators.csrf import csrf_exempt
 from django.views.decorators.http import require_GET, require_POST
 
-from core.clients import client_address
-from core.ratelimit import limited_response
+from core.ratelimit import caller_address, limited_response
 from studies import ratelimit, selectors, services
 from studies.db_gate import db_gate
 from studies.keys import token_hash
@@ -59,7 +58,7 @@ def _bearer(request) -> str:
 def _authorise(request, slug: str, *, with_plan: bool = True) -> StudySession | JsonResponse:
     """The token's session, or the JSON answer why not: 429 past the limit per address
     (generous: a room behind one NAT shares one) or per token, 401 for no or a wrong token."""
-    verdict = ratelimit.hit("api_address", client_address(request))
+    verdict = ratelimit.hit("api_address", caller_address(request))
     if not verdict.allowed:
         return limited_response(verdict, "too many requests from this address; retry later")
     token = _bearer(request)

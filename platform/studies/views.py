@@ -27,7 +27,7 @@ from django.views.decorators.cache import never_cache
 from django.views.decorators.csrf import csrf_exempt
 from django.views.decorators.http import require_GET, require_POST
 
-from core.clients import client_address
+from core.ratelimit import caller_address
 from studies import ratelimit, selectors, services
 from studies.crowd import Entry, EntryError, parse_entry, pilot_entry
 from studies.db_gate import db_gate, wait_page
@@ -103,7 +103,7 @@ def same_site_post(view):
 
 
 def _client_address(request) -> str:
-    return client_address(request)  # through trusted proxies (core.clients)
+    return caller_address(request)  # through trusted proxies; an IPv6 client by its /64
 
 
 def _page(request, template: str, context: dict, status: int = 200):

@@ -159,6 +159,13 @@ def test_forged_forwarded_for_headers_do_not_make_new_addresses(client, settings
     )
 
 
+def test_new_ipv6_addresses_in_one_64_are_one_address(client, staff):
+    for n in range(10):
+        _login(client, f"name{n}", "x", address=f"2001:db8:7:7::{n + 1:x}")
+    _assert_locked(_login(client, "staff", PASSWORD, address="2001:db8:7:7:ffff:1:2:3"))
+    _assert_logged_in(_login(client, "staff", PASSWORD, address="2001:db8:7:8::1"))
+
+
 @pytest.mark.parametrize(
     "variants",
     [
@@ -230,3 +237,9 @@ def test_token_apis_answer_429_per_token_and_per_address(client, settings, staff
     assert forged.status_code == 429
     other = client.get(path, HTTP_AUTHORIZATION="Token t9", REMOTE_ADDR="10.1.0.2")
     assert other.status_code == 401  # counted apart, and answered by the API itself
+    # IPv6: a new address per request from one /64 is one address
+    rotating = [
+        client.get(path, HTTP_AUTHORIZATION=f"Token v{n}", REMOTE_ADDR=f"2001:db8::{n + 1:x}")
+        for n in range(7)
+    ]
+    assert [r.status_code for r in rotating] == [401] * 6 + [429]
