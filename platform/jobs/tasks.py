@@ -210,7 +210,7 @@ def reconcile_once() -> bool:
     return True
 
 
-def recover_at_start() -> None:
+def recover_at_start(stop: threading.Event | None = None) -> None:
     """What a starting worker does once: queue again the jobs that were running or queued
     when the platform stopped (their worker is gone and the private broker kept nothing).
 
@@ -219,10 +219,14 @@ def recover_at_start() -> None:
     """
     from datetime import timedelta
 
-    from jobs.services import job_recover_interrupted, job_requeue_lost
+    from jobs.services import beat_every, job_recover_interrupted, job_requeue_lost
 
     requeued = job_recover_interrupted()
     sent = job_requeue_lost(older_than=timedelta(seconds=10))
+    # A quick restart finds the stopped job's last beat too recent to judge: look again once
+    # three beat periods have passed since it (rather than a whole threshold later).
+    if not (stop or threading.Event()).wait(3 * beat_every() + 1):
+        requeued += job_recover_interrupted()
     if requeued or sent:
         logger.warning(
             "at start: %s interrupted job(s) queued again, %s lost message(s) sent again",
@@ -234,7 +238,7 @@ def _reconcile_forever(stop: threading.Event, every: float) -> None:
     from django.db import connections
 
     try:
-        recover_at_start()
+        recover_at_start(stop)
     except Exception:  # noqa: BLE001 - a database or broker blink; the periods go on
         logger.warning("recovering interrupted jobs at start failed", exc_info=True)
     finally:

@@ -204,8 +204,7 @@ def test_a_job_running_when_the_platform_stops_succeeds_after_the_next_start(
     Job.objects.filter(pk=waiting.pk).update(created_at=timezone.now() - timedelta(minutes=1))
     running.refresh_from_db()
     assert running.status == "running"  # nothing knows it stopped yet
-    time.sleep(STALE_S)
-    start_worker("liveR2")  # the next start; nobody runs the reconciler but the worker
+    start_worker("liveR2")  # the next start, at once; nobody reconciles but the worker
     running = _wait(running, lambda j: j.finished, timeout=60)
     assert running.status == "succeeded", running.error
     assert running.attempts == 2 and running.result["steps"] == 60

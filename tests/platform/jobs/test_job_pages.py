@@ -110,3 +110,19 @@ def test_duration_reads_like_a_person_would_say_it():
     assert duration(None) == "—" and duration(4.24) == "4.2 s" and duration(42) == "42 s"
     assert duration(95) == "1 min 35 s" and duration(3725) == "1 h 02 min"
     assert file_size(None) == "—" and file_size(512) == "512 B" and file_size(1800) == "1.8 kB"
+
+
+def test_a_jobs_page_says_what_happened_to_its_attempts(admin_client, jobs):
+    from jobs.models import Job
+
+    quiet = admin_client.get(f"/jobs/{jobs['done'].pk}/").content.decode()
+    assert 'id="job-history"' not in quiet  # nothing happened: nothing to say
+    Job.objects.filter(pk=jobs["done"].pk).update(
+        attempts=2,
+        history="2026-12-23 10:00:00 UTC: the platform stopped while it ran (no worker runs "
+        "its task): attempt 1 given up, queued again\n"
+        "2026-12-23 10:01:00 UTC: attempt 2 started on host:42\n",
+    )
+    page = admin_client.get(f"/jobs/{jobs['done'].pk}/").content.decode()
+    history = page.split('id="job-history"')[1].split("</pre>")[0]
+    assert "the platform stopped while it ran" in history and "attempt 2 started" in history
