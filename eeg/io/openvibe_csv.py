@@ -66,17 +66,40 @@ def read_openvibe_csv(
     check_lines(path, max_line_bytes=MAX_LINE_BYTES, what="OpenViBE CSV")
     try:
         with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
+            rows = csv.reader(f)  # streamed: the samples go to flat float arrays
+            sfreq, ch_names, times, values, events = _parse_rows(rows, path)
     except (UnicodeDecodeError, csv.Error) as exc:
         raise RecordingError(
             path,
             "not an OpenViBE CSV: the file is not UTF-8 comma-separated text",
             detail=str(exc),
         ) from None
-    if not rows:
+    n_ch = len(ch_names)
+    if len(times) < 2:
+        raise RecordingError(path, f"only {len(times)} sample line(s)")
+    times_a = np.frombuffer(times, dtype=float)
+    check_regular(times_a, sfreq, path)
+    data = np.frombuffer(values, dtype=float).reshape(len(times), n_ch).T * scale
+    t0 = times_a[0]
+    table = resolve_table(path, markers)
+    events.sort()
+    texts = codes_to_texts([c for _, c in events], table, path, strict=strict_codes)
+    onsets = np.array([d - t0 for d, _ in events])
+    raw = make_raw(data, sfreq, ch_names)
+    set_annotations(raw, onsets, texts, path)
+    return validate_raw(raw, path, require_markers=require_markers)
+
+
+def _parse_rows(rows, path):
+    """``(sfreq, ch_names, times, values, events)`` of an OpenViBE CSV's rows: times and
+    values as flat ``array('d')`` (8 bytes a sample, not a Python float in a list each),
+    events as ``(date, code)``."""
+    from array import array
+
+    header = [h.strip() for h in next(rows, [])]
+    if not header:
         raise RecordingError(path, "empty file")
-    header = [h.strip() for h in rows[0]]
-    m = _TIME_RE.match(header[0]) if header else None
+    m = _TIME_RE.match(header[0])
     if not m or len(header) < 6 or header[1] != "Epoch" or header[-3:] != _TAIL:
         raise RecordingError(
             path,
@@ -88,8 +111,8 @@ def read_openvibe_csv(
         raise RecordingError(path, f"the header's sampling rate {m.group(1)} Hz is not a rate")
     ch_names = header[2:-3]
     n_ch = len(ch_names)
-    times, values, events = [], [], []
-    for lineno, row in enumerate(rows[1:], start=2):
+    times, values, events = array("d"), array("d"), []
+    for lineno, row in enumerate(rows, start=2):
         if not row:
             continue
         if len(row) != len(header):
@@ -99,7 +122,7 @@ def read_openvibe_csv(
         sig = row[2 : 2 + n_ch]
         if any(v.strip() for v in sig):
             try:
-                values.append([float(v) for v in sig])
+                values.extend([float(v) for v in sig])
                 times.append(float(row[0]))
             except ValueError:
                 raise RecordingError(path, f"line {lineno}: non-numeric sample") from None
@@ -115,19 +138,7 @@ def read_openvibe_csv(
                     raise RecordingError(
                         path, f"line {lineno}: an event code or date is not a number"
                     ) from None
-    if len(values) < 2:
-        raise RecordingError(path, f"only {len(values)} sample line(s)")
-    times_a = np.asarray(times)
-    check_regular(times_a, sfreq, path)
-    data = np.asarray(values, dtype=float).T * scale
-    t0 = times_a[0]
-    table = resolve_table(path, markers)
-    events.sort()
-    texts = codes_to_texts([c for _, c in events], table, path, strict=strict_codes)
-    onsets = np.array([d - t0 for d, _ in events])
-    raw = make_raw(data, sfreq, ch_names)
-    set_annotations(raw, onsets, texts, path)
-    return validate_raw(raw, path, require_markers=require_markers)
+    return sfreq, ch_names, times, values, events
 
 
 def write_openvibe_csv(
