@@ -120,7 +120,8 @@ def records_view(request, slug: str):
         return error(
             415,
             "unsupported_media_type",
-            f"send 'Content-Type: application/json' in UTF-8, not {media_type or 'none'!r}",
+            "send 'Content-Type: application/json' (UTF-8), not "
+            f"{request.headers.get('Content-Type', 'none')!r}"[:200],
             field="body",
         )
     body = request.body
