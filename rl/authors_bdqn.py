@@ -332,6 +332,8 @@ class _Run:
     slot_of_cell: np.ndarray | None = None
     ep_return: float = 0.0
     ep_steps: int = 0
+    ep_shaping: float = 0.0
+    """Sum over the episode's steps of what shaping added to the environment reward."""
     seconds: float = 0.0
 
 
@@ -455,6 +457,7 @@ def train_runs_authors(
                 else:
                     greedy = np.einsum("cd,ad->ca", phi_cells[j], mean_w[j]).argmax(axis=1)
                 complete = wins_from_every_cell(run.env.unwrapped, greedy[slot_of_cell])
+                _record_check(run, greedy[slot_of_cell])
             _end_episode(run, complete, progress)
         share = (time.perf_counter() - tick) / len(active)
         for run in active:
@@ -496,6 +499,7 @@ def _step(run: _Run, action: int) -> bool:
         _, r_env, terminated, _, info = run.env.step(action)
         sap = SAP("maze", run.episode, run.ep_steps, state, action, u.symbolic_state(), outcome)
         reward, aux = run.shaper.reward_parts(sap, float(r_env), bool(terminated), run.episode)
+        run.ep_shaping += reward - float(r_env)
     else:
         _, r_env, terminated, _, info = run.env.step(action)
         reward, aux = float(r_env), 0.0
@@ -653,6 +657,49 @@ def wins_from_every_cell(env: Any, greedy: np.ndarray) -> bool:
     return True
 
 
+def greedy_check_failures(env: Any, greedy: np.ndarray) -> dict[str, int]:
+    """Why the completion check fails: from how many free cells the deterministic policy
+    ``greedy`` does not reach the target, by the loop its walk ends in.
+
+    Returns
+    -------
+    counts : dict
+        ``failing_cells`` (0 exactly when :func:`wins_from_every_cell`), and of those,
+        ``wall`` (the walk ends pushing into a wall: a loop of one cell), ``two_cycle`` (two
+        cells back and forth) and ``longer_loop`` (a loop of three or more cells).
+    """
+    counts = {"failing_cells": 0, "wall": 0, "two_cycle": 0, "longer_loop": 0}
+    target = env._target_cell
+    for start in env.free_cells:
+        at: dict[int, int] = {}
+        cell = start
+        while cell != target:
+            if cell in at:
+                loop = len(at) - at[cell]
+                kind = "wall" if loop == 1 else "two_cycle" if loop == 2 else "longer_loop"
+                counts[kind] += 1
+                counts["failing_cells"] += 1
+                break
+            at[cell] = len(at)
+            cell = env.next_cell(cell, int(greedy[cell]))
+    return counts
+
+
+def _record_check(run: _Run, greedy: np.ndarray) -> None:
+    """The mechanism diagnostic of the completion wait: every episode whose completion check
+    runs (the streak holds) appends to ``info["check_diagnostic"]`` its 1-based episode,
+    :func:`greedy_check_failures`, beta(e) of the shaping schedule and the mean per step of
+    what shaping added to the environment reward (``beta r_a`` for Algorithm 2). Changes no
+    number of the run."""
+    from rl.shaping import beta
+
+    entry: dict[str, Any] = {"episode": run.episode + 1}
+    entry.update(greedy_check_failures(run.env.unwrapped, greedy))
+    entry["beta"] = beta(run.episode, run.settings.shaping)
+    entry["shaping_mean"] = run.ep_shaping / run.ep_steps if run.ep_steps else 0.0
+    run.result.info.setdefault("check_diagnostic", []).append(entry)
+
+
 def _end_episode(run: _Run, complete: bool, progress: Callable[[int], None] | None) -> None:
     res = run.result
     s = run.settings
@@ -664,6 +711,7 @@ def _end_episode(run: _Run, complete: bool, progress: Callable[[int], None] | No
     run.episode += 1
     run.ep_return = 0.0
     run.ep_steps = 0
+    run.ep_shaping = 0.0
     finished = False
     if complete and res.complete_episode is None:
         res.complete_episode = run.episode

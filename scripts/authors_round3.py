@@ -316,6 +316,9 @@ def report(out: Path) -> Path:
         if a["times"]:
             entry["complete_episode"] = complete_episode_summary(a["complete"], a["cap"])
             entry["queries_mean"] = sum(a["queries"]) / len(a["queries"])
+        wait = _wait_diagnostic(saved[name])
+        if wait:
+            entry["check_wait_diagnostic"] = wait
         base = cond["baseline"]
         if a["times"] and base and arm(base)["times"]:
             b = arm(base)
@@ -367,6 +370,36 @@ def report(out: Path) -> Path:
     (out / "report.md").write_text(_markdown(entries, verdicts, walls))
     _figure(entries, out / "fig_speedups.png")
     return out / "report.md"
+
+
+def _wait_diagnostic(results) -> dict[str, Any] | None:
+    """The completion wait, from the runs' ``info["check_diagnostic"]``
+    (:func:`rl.authors_bdqn.greedy_check_failures` at every episode the check ran): over the
+    failed checks, the mean number of failing cells and the shares of those that end pushing
+    into a wall, in a two-cycle or in a longer loop; the mean beta and mean shaping per step
+    over those episodes; the median number of failed checks per run."""
+    import numpy as np
+
+    failed, per_run = [], []
+    for res in results:
+        for r in res.runs:
+            checks = [d for d in r.info.get("check_diagnostic", []) if d["failing_cells"] > 0]
+            if "check_diagnostic" in r.info:
+                per_run.append(len(checks))
+            failed.extend(checks)
+    if not per_run:
+        return None
+    cells = sum(d["failing_cells"] for d in failed)
+    return {
+        "n_runs": len(per_run),
+        "failed_checks_per_run_median": float(np.median(per_run)),
+        "failing_cells_mean": cells / len(failed) if failed else 0.0,
+        "share_wall": sum(d["wall"] for d in failed) / cells if cells else None,
+        "share_two_cycle": sum(d["two_cycle"] for d in failed) / cells if cells else None,
+        "share_longer_loop": sum(d["longer_loop"] for d in failed) / cells if cells else None,
+        "beta_mean": float(np.mean([d["beta"] for d in failed])) if failed else None,
+        "shaping_mean": float(np.mean([d["shaping_mean"] for d in failed])) if failed else None,
+    }
 
 
 def _stage_done(entries, stage):
@@ -477,6 +510,32 @@ def _markdown(entries, verdicts, walls) -> str:
             f"{_interval_text(e.get('speedup_vs_no_feedback')) if 'speedup_vs_no_feedback' in e else '-'} | "
             f"{_interval_text(e.get('queries_saved_vs_full_access'), '%') if 'queries_saved_vs_full_access' in e else '-'} |"
         )
+    waits = {
+        n: e["check_wait_diagnostic"] for n, e in entries.items() if "check_wait_diagnostic" in e
+    }
+    if waits:
+        lines += [
+            "",
+            "## The completion wait, measured (every episode whose greedy check ran and failed)",
+            "",
+            "| condition | runs | failed checks per run (median) | failing cells (mean) "
+            "| into a wall | two-cycle | longer loop | beta (mean) | shaping per step (mean) |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+
+        def pct(v):
+            return "-" if v is None else f"{100 * v:.0f} %"
+
+        def num(v, d=3):
+            return "-" if v is None else f"{v:.{d}f}"
+
+        for n, w in waits.items():
+            lines.append(
+                f"| {n} | {w['n_runs']} | {w['failed_checks_per_run_median']:g} "
+                f"| {w['failing_cells_mean']:.1f} | {pct(w['share_wall'])} "
+                f"| {pct(w['share_two_cycle'])} | {pct(w['share_longer_loop'])} "
+                f"| {num(w['beta_mean'], 2)} | {num(w['shaping_mean'])} |"
+            )
     remaining = [n for n, e in entries.items() if not e["complete"]]
     lines += [
         "",
