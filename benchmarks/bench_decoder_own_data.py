@@ -20,6 +20,8 @@ On the same epochs and the same 5 stratified folds:
   covariances, electrode selection 8, log-Euclidean tangent space, L1, elastic net with its
   strength chosen by an inner 3-fold CV, threshold);
 - ``errp_lr``: the same features, ``classifier="lr"`` (logistic regression, C by inner CV);
+- ``errp_paper_riemann_ts``: the paper's decoder with the tangent space at pyRiemann's
+  default metric (``--ts-metric riemann``) instead of the paper's log-Euclidean one;
 - ``pyriemann_ref`` (the reference, independent of ErrP Lab's code):
   ``XdawnCovariances(nfilter=4, estimator="lwf") -> TangentSpace(metric="riemann") ->
   LogisticRegression()``, pyRiemann's and scikit-learn's defaults otherwise.
@@ -136,6 +138,7 @@ def pipelines():
     return {
         "errp_paper": lambda: ErrPDecoder(),
         "errp_lr": lambda: ErrPDecoder(classifier="lr"),
+        "errp_paper_riemann_ts": lambda: ErrPDecoder(ts_metric="riemann"),
         "pyriemann_ref": lambda: make_pipeline(
             XdawnCovariances(nfilter=4, estimator="lwf"),
             TangentSpace(metric="riemann"),
@@ -198,7 +201,7 @@ def main() -> int:
     shapes = QUICK if args.quick else SHAPES
     rows = []
     header = f"{'ch':>3} {'Hz':>5} {'n':>5} {'err':>4} | " + " | ".join(
-        f"{name:>22}" for name in pipelines()
+        f"{name[:22]:>22}" for name in pipelines()
     )
     logger.info("AUC (mean of 5 folds) and time to fit + decode the 5 folds\n%s", header)
     with threadpool_limits(limits=1, user_api="blas"):

@@ -337,6 +337,11 @@ def _decoder_args(p: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     g.add_argument("--nfilter", type=int, default=None, help="xDAWN filters per class (default 4)")
     g.add_argument(
+        "--ts-metric", choices=["logeuclid", "riemann"], default=None, dest="ts_metric",
+        help="metric of the tangent space (default logeuclid, the paper's; riemann is "
+        "pyRiemann's default)",
+    )  # fmt: skip
+    g.add_argument(
         "--nelec", type=int, default=None,
         help="virtual electrodes kept by the electrode selection (default 8; no selection when "
         "it is at least 4 x nfilter)",
@@ -507,7 +512,16 @@ def _decoder(args):
 
     kw = {
         k: getattr(args, k)
-        for k in ("nfilter", "nelec", "alpha", "alpha_grid", "classifier", "C", "C_grid")
+        for k in (
+            "nfilter",
+            "nelec",
+            "ts_metric",
+            "alpha",
+            "alpha_grid",
+            "classifier",
+            "C",
+            "C_grid",
+        )
         if getattr(args, k, None) is not None
     }
     classifier = kw.get("classifier", "paper")

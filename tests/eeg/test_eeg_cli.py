@@ -208,6 +208,7 @@ def test_decode_cv_with_a_mapping_and_settings_in_json(oddball, capsys):
     assert payload["decoder"]["classifier"] == "paper"
     code, out, err = run(["decode", "cv", str(edf), "--error-events", "96", "--correct-events", "1",
                           "--classifier", "lr", "--C", "1", "--channels", "EEG00,EEG01,EEG02",
+                          "--ts-metric", "riemann",
                           "--nfilter", "2", "--folds", "4", "--json", "--quiet"], capsys)  # fmt: skip
     assert code == 0, err
     payload = json.loads(out)
@@ -217,6 +218,7 @@ def test_decode_cv_with_a_mapping_and_settings_in_json(oddball, capsys):
         "EEG02",
     ]
     assert payload["decoder"]["classifier"] == "lr" and payload["decoder"]["nfilter"] == 2
+    assert payload["decoder"]["ts_metric"] == "riemann"
     assert payload["results"][0]["tasks"] == ["cursor"]
 
 
