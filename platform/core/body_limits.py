@@ -165,10 +165,28 @@ async def send_json(send, answer: tuple[int, bytes], headers: tuple = ()) -> Non
 
 
 class BodyLimitMiddleware:
-    """ASGI middleware: the body limits above, decided before the body is read."""
+    """ASGI middleware: the body limits above, decided before the body is read.
 
-    def __init__(self, app) -> None:
+    Parameters
+    ----------
+    app
+        The ASGI app behind.
+    open_paths : sequence of (re.Pattern, int), optional
+        Paths whose callers have no credential this middleware can check (the participant
+        API: a participant's token is checked by its handler) with the largest body they
+        may send: a body up to that size goes through counted, a larger one is 413, never
+        a request for a credential.
+    """
+
+    def __init__(self, app, open_paths=()) -> None:
         self.app = app
+        self.open_paths = tuple(open_paths)
+
+    def _open_limit(self, path: str) -> int | None:
+        for pattern, limit in self.open_paths:
+            if pattern.match(path):
+                return max(int(limit), anonymous_limit())
+        return None
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
@@ -185,6 +203,13 @@ class BodyLimitMiddleware:
             declared = int(raw_length)
         if declared is None and not chunked:
             return await self.app(scope, receive, send)  # no body
+        open_limit = self._open_limit(scope.get("path", ""))
+        if open_limit is not None:
+            if declared is not None and declared > open_limit:
+                return await send_json(send, too_large(open_limit))
+            return await self._counted(
+                scope, receive, send, open_limit, refusal=too_large(open_limit)
+            )
         limit = anonymous_limit()
         if declared is not None and declared <= limit:
             return await self._counted(scope, receive, send, limit, refusal=too_large(limit))

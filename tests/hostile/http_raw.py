@@ -24,7 +24,20 @@ class Answer:
     interim: list[int] = field(default_factory=list)  # 1xx statuses before the answer
 
     def json(self) -> dict:
-        return json.loads(self.body or b"{}")
+        return json.loads(self.content() or b"{}")
+
+    def content(self) -> bytes:
+        """The body with a chunked transfer coding taken off."""
+        if "chunked" not in self.headers.get("transfer-encoding", "").lower():
+            return self.body
+        content, rest = b"", self.body
+        while rest:
+            size_line, _, rest = rest.partition(b"\r\n")
+            size = int(size_line.split(b";")[0] or b"0", 16)
+            if size == 0:
+                break
+            content, rest = content + rest[:size], rest[size + 2 :]
+        return content
 
 
 def head(

@@ -130,6 +130,34 @@ def test_a_genuine_upload_is_streamed_not_held(web):
     assert grown <= 150, f"the web process grew {grown:.0f} MB for a {size // MB} MB upload"
 
 
+@pytest.mark.parametrize(
+    "size, chunked, status",
+    [(100 * 1024, False, None), (100 * 1024, True, None), (300 * 1024, False, 413),
+     (300 * 1024, True, 413)],
+    ids=["batch-100k", "batch-100k-chunked", "batch-300k", "batch-300k-chunked"],
+)  # fmt: skip
+def test_a_records_batch_is_bounded_by_the_batch_limit_not_by_a_credential(
+    web, size, chunked, status
+):
+    """The participant API's callers carry a participant token, which its own handler
+    checks: a batch up to ``STUDIES_MAX_BATCH_BYTES`` (256 KiB) reaches the handler (here
+    its own 401 for a token that opens no session), a larger one is 413,
+    never a request for a rig or staff credential."""
+    port, _ = web
+    headers = {"Authorization": "Bearer made-up", "Content-Type": "application/json"}
+    path = "/study/no-such-study/api/records"
+    if chunked:
+        answer = send(port, head("POST", path, headers, chunked=True), filler(size, chunked=True))
+    else:
+        answer = send(port, head("POST", path, headers, length=size), filler(size))
+    if status is None:
+        assert answer.status == 401, answer
+        assert answer.json()["error"] == "unknown_token"  # the handler's own answer
+    else:
+        assert answer.status == status, answer
+        assert answer.json()["error"] == "too_large"
+
+
 # --- slow clients -----------------------------------------------------------------------
 
 
