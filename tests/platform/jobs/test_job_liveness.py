@@ -113,7 +113,7 @@ def test_a_job_silent_for_three_times_the_threshold_succeeds_with_its_result(wor
 
 
 def test_a_frozen_worker_is_found_out_and_its_job_runs_again_on_another(workers):
-    job = _queued({"steps": 50, "seconds_per_step": 0.1})
+    job = _queued({"steps": 80, "seconds_per_step": 0.1})
     job = _wait(job, lambda j: j.status == "running" and j.progress > 0.05)
     frozen = _worker_of(job, workers)
     os.killpg(frozen.pid, signal.SIGSTOP)  # main process and pool: no beat, no answer
@@ -131,12 +131,12 @@ def test_a_frozen_worker_is_found_out_and_its_job_runs_again_on_another(workers)
     # Thawed, the first attempt ends too: its result is the second and is not kept.
     time.sleep(6)
     job.refresh_from_db()
-    assert job.status == "succeeded" and job.attempts == 2 and job.result["steps"] == 50
+    assert job.status == "succeeded" and job.attempts == 2 and job.result["steps"] == 80
 
 
 def test_a_result_arriving_after_a_mistaken_reap_is_kept(workers):
     # One attempt allowed: the reap fails the job "worker lost"; the worker was only frozen.
-    job = _queued({"steps": 40, "seconds_per_step": 0.1}, max_attempts=1)
+    job = _queued({"steps": 80, "seconds_per_step": 0.1}, max_attempts=1)
     job = _wait(job, lambda j: j.status == "running" and j.progress > 0.05)
     frozen = _worker_of(job, workers)
     os.killpg(frozen.pid, signal.SIGSTOP)
@@ -146,7 +146,7 @@ def test_a_result_arriving_after_a_mistaken_reap_is_kept(workers):
     finally:
         os.killpg(frozen.pid, signal.SIGCONT)
     job = _wait(job, lambda j: j.status == "succeeded", timeout=30)
-    assert job.result["steps"] == 40 and job.error == "" and job.attempts == 1
+    assert job.result["steps"] == 80 and job.error == "" and job.attempts == 1
     assert "worker was thought lost at " in job.history
     assert "result of attempt 1 arrived at " in job.history and "is kept" in job.history
 
