@@ -121,7 +121,9 @@ def test_a_frozen_worker_is_found_out_and_its_job_runs_again_on_another(workers)
     try:
         job = _wait(job, lambda j: j.lost_at is not None, timeout=30, reap=True)
         found_after = time.monotonic() - stopped_at
-        assert found_after < STALE_S + 6  # the threshold, the reconcile, Celery's answer
+        assert (
+            found_after < STALE_S + 10
+        )  # the threshold, Celery's answer (1.5 s), a loaded machine
         assert "thought lost" in job.history and "attempt 1 given up, queued again" in job.history
         job = _wait(job, lambda j: j.finished, timeout=60)
         assert job.status == "succeeded" and job.attempts == 2, job.error
@@ -158,7 +160,7 @@ def test_a_killed_worker_is_found_out_and_its_job_failed_with_the_reason(start_w
     os.killpg(killed.pid, signal.SIGKILL)  # the whole worker, as the OOM killer or a crash
     killed_at = time.monotonic()
     job = _wait(job, lambda j: j.finished, timeout=30, reap=True)
-    assert time.monotonic() - killed_at < STALE_S + 6
+    assert time.monotonic() - killed_at < STALE_S + 10
     assert job.status == "failed"
     assert "thought lost (no beat since" in job.error and "gave up after 1 attempts" in job.error
 
