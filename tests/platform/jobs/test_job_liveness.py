@@ -121,9 +121,8 @@ def test_a_frozen_worker_is_found_out_and_its_job_runs_again_on_another(workers)
     try:
         job = _wait(job, lambda j: j.lost_at is not None, timeout=30, reap=True)
         found_after = time.monotonic() - stopped_at
-        assert (
-            found_after < STALE_S + 10
-        )  # the threshold, Celery's answer (1.5 s), a loaded machine
+        # Within about the threshold: plus Celery's answer (1.5 s) and a loaded machine.
+        assert found_after < STALE_S + 10
         assert "thought lost" in job.history and "attempt 1 given up, queued again" in job.history
         job = _wait(job, lambda j: j.finished, timeout=60)
         assert job.status == "succeeded" and job.attempts == 2, job.error
