@@ -33,7 +33,7 @@ pytestmark = pytest.mark.integration
 EXISTING = "/etc/passwd"
 MISSING = "/etc/passwd-no-such-file-7f3a"
 LEAKS = ("root:", "/etc/", "passwd", "no-such-file", "/var/", "/tmp/", "/work/", "Traceback",
-         "Errno", "Permission", "No such file", "exists")  # fmt: skip
+         "Errno", "Permission", "No such file", "exists", "secret")  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -88,8 +88,8 @@ def test_a_brainvision_header_naming_a_server_file_gets_one_answer_whether_it_ex
 ):
     answers = []
     targets = [EXISTING, MISSING]
-    if variant == "colon":  # climbing out, and a device that never ends
-        targets += ["../../../../etc/hostname", "/dev/zero"]
+    if variant == "colon":  # climbing out, a device that never ends, a path under the root
+        targets += ["../../../../etc/hostname", "/dev/zero", "var/secret_key"]
     for target in targets:
         edit = brainvision_reference_variants(target)[variant]
         status, body = http_upload(daphne_server, rigs["a"], "session.zip",
