@@ -239,7 +239,19 @@ def power_spectrum(raw, channel: str | None = None) -> dict:
         "channel": names[index],
         "channel_db": [round(float(v), 2) for v in db[index]],
         "median_db": [round(float(v), 2) for v in np.median(db, axis=0)],
+        "by_channel": {
+            name: [round(float(v), 2) for v in row] for name, row in zip(names, db, strict=True)
+        },
     }
+
+
+def spectrum_at(spectrum: dict, channel: str | None) -> dict:
+    """The spectrum of :func:`power_spectrum` shown at another ``channel`` (from its
+    ``by_channel``, computed with the rest: nothing is read again)."""
+    by_channel = spectrum.get("by_channel") or {}
+    if channel is None or channel not in by_channel:
+        return spectrum
+    return {**spectrum, "channel": channel, "channel_db": by_channel[channel]}
 
 
 def raw_window(raw, start_s: float, span_s: float = RAW_WINDOW_S, max_points: int = 800) -> dict:

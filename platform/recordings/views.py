@@ -68,6 +68,7 @@ def _summary_views(recording: Recording, raw, channel: str | None) -> dict:
     if stored is not None and channel is None:
         return {"erp": stored["erp"], "spectrum": stored["spectrum"],
                 "topography": stored["topography"]}  # fmt: skip
+    stored_spectrum = (stored or {}).get("spectrum") or {}
     key = f"recordings:session-views:{recording.pk}:{recording.sha256[:16]}"
     topography = (
         stored["topography"]
@@ -81,7 +82,9 @@ def _summary_views(recording: Recording, raw, channel: str | None) -> dict:
     if at_channel is None:
         at_channel = {
             "erp": analysis.erp_with_bands(raw, channel),
-            "spectrum": analysis.power_spectrum(raw, channel),
+            "spectrum": analysis.spectrum_at(stored_spectrum, channel)
+            if "by_channel" in stored_spectrum
+            else analysis.power_spectrum(raw, channel),
         }
         cache.set(f"{key}:{channel or ''}", at_channel, SESSION_VIEWS_CACHE_S)
     return {**at_channel, "topography": topography}

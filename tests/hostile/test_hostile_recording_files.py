@@ -391,3 +391,53 @@ def test_a_compressed_fif_is_budgeted_at_the_ceiling_not_its_size(
     status, body = http_upload(daphne_server, rigs["a"], "g_raw.fif.gz", packed)
     assert status == 201, body
     assert body["n_markers"] == 24
+
+
+def _get(base_url: str, path: str, cookie: str) -> tuple[int, bytes]:
+    import http.client
+    from urllib.parse import urlsplit
+
+    where = urlsplit(base_url)
+    connection = http.client.HTTPConnection(where.hostname, where.port, timeout=120)
+    try:
+        connection.request("GET", path, headers={"Cookie": cookie})
+        response = connection.getresponse()
+        return response.status, response.read()
+    finally:
+        connection.close()
+
+
+def test_concurrent_uploads_and_the_session_page_never_load_a_recording_in_the_web_process(
+    daphne_server, rigs, tmp_path, web
+):
+    """Two rigs upload 20-minute sessions at once, then staff open one's session page and
+    page through it: the web process's memory stays flat (the readers hold the samples, the
+    page reads its 10 s), far below one recording's samples."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from errp.testing import staff_session_cookie
+    from tests.hostile.recording_memory import peak_memory
+
+    files = {}
+    for rig, seed in (("a", 11), ("b", 12)):
+        path = tmp_path / f"{rig}_raw.fif"
+        simulated_raw(actions=790, seed=seed).save(path, verbose="error")
+        files[rig] = path.read_bytes()
+    samples_mib = len(files["a"]) * 2 / 1024**2  # float64 in memory of float32 on disk
+    with peak_memory(web) as upload_peaks, ThreadPoolExecutor(2) as pool:
+        answers = list(pool.map(
+            lambda rig: http_upload(daphne_server, rigs[rig], f"{rig}_raw.fif", files[rig]),
+            ("a", "b"),
+        ))  # fmt: skip
+    assert [status for status, _ in answers] == [201, 201], answers
+    cookie = staff_session_cookie()
+    recording, other = answers[0][1]["id"], answers[1][1]["id"]
+    # the first page a web process shows imports MNE and the charts (once per process)
+    assert _get(daphne_server, f"/recordings/{other}/?channel=Cz", cookie)[0] == 200
+    with peak_memory(web) as page_peaks:
+        for query in ("", "?t=600", "?channel=Pz"):  # the page, another page, a channel
+            status, page = _get(daphne_server, f"/recordings/{recording}/{query}", cookie)
+            assert status == 200 and b"Raw signal" in page, query
+    assert samples_mib > 15
+    assert upload_peaks.web_mib < 2 * len(files["a"]) / 1024**2 + 32, upload_peaks
+    assert page_peaks.web_mib < samples_mib / 2, (page_peaks, samples_mib)  # measured: +6 MiB
