@@ -192,7 +192,11 @@ def job_heartbeat(*, job_id: int, attempt: int) -> str:
 
 
 def _beat_for(row: dict | None) -> str:
-    if row is None or row["cancel_requested"]:
+    if row is None:
+        # Not visible from here (deleted, or a test's uncommitted row): nothing says stop;
+        # storing the result will tell.
+        return Beat.ORPHANED
+    if row["cancel_requested"]:
         return Beat.STOP
     if row["status"] in (Job.Status.SUCCEEDED, Job.Status.CANCELLED):
         return Beat.STOP
