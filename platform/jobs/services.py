@@ -574,7 +574,7 @@ def job_reap_stale(
         return 0
     count = 0
     for candidate in stale:
-        if candidate.task_id and candidate.task_id in active:
+        if candidate.task_id and candidate.task_id in active and not _stopped_here(candidate):
             logger.warning(
                 "job %s: no beat since %s, but its task runs on a worker: left running",
                 candidate.pk, candidate.heartbeat_at,
@@ -582,6 +582,21 @@ def job_reap_stale(
             continue
         count += _reap(candidate.pk, cutoff=cutoff, reason=reason, now=now)
     return count
+
+
+def _stopped_here(job: Job) -> bool:
+    """Whether the process running ``job`` is on this machine and stopped (SIGSTOP): its
+    worker's main process still lists the task, but the process doing it is frozen."""
+    import socket
+
+    host, _, pid = job.worker.rpartition(":")
+    if host != socket.gethostname() or not pid.isdigit():
+        return False
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False  # gone: its worker's main process will notice and redeliver
+    return stat.rsplit(")", 1)[-1].split()[0] in ("T", "t")
 
 
 def _reap(job_id: int, *, cutoff, reason: str, now) -> int:

@@ -212,3 +212,18 @@ def test_a_job_running_when_the_platform_stops_succeeds_after_the_next_start(
     assert "the platform stopped while it ran" in running.history
     waiting = _wait(waiting, lambda j: j.finished, timeout=30)
     assert waiting.status == "succeeded" and waiting.attempts == 1
+
+
+def test_a_frozen_pool_process_counts_as_gone_though_its_worker_answers(workers):
+    job = _queued({"steps": 80, "seconds_per_step": 0.1})
+    job = _wait(job, lambda j: j.status == "running" and j.progress > 0.05)
+    pool_process = int(job.worker.rsplit(":", 1)[1])
+    os.kill(pool_process, signal.SIGSTOP)  # only the process running the job
+    try:
+        job = _wait(job, lambda j: j.lost_at is not None, timeout=30, reap=True)
+        assert "attempt 1 given up, queued again" in job.history
+    finally:
+        os.kill(pool_process, signal.SIGCONT)
+    # Whichever attempt ends first gives the result; the job ends succeeded, once.
+    job = _wait(job, lambda j: j.finished, timeout=60)
+    assert job.status == "succeeded" and job.result["steps"] == 80, job.error
