@@ -223,7 +223,12 @@ def confine_to(folder: Path, writable: Path | None = None) -> int:
     return abi
 
 
-_CLONE_NEWUSER, _CLONE_NEWNS = 0x10000000, 0x00020000
+_CLONE_NEWUSER, _CLONE_NEWNS, _CLONE_NEWNET, _CLONE_NEWIPC = (
+    0x10000000,
+    0x00020000,
+    0x40000000,
+    0x08000000,
+)
 _CAP_VERSION_3 = 0x20080522
 
 
@@ -246,15 +251,19 @@ def user_namespaces_available() -> bool:
 
 
 def jail_to(folder: Path) -> bool:
-    """Make ``folder`` this process's root directory, in a user and mount namespace of its
-    own, then drop every capability (so it cannot chroot again to climb out): paths outside
-    then do not exist for it at all, not even to ``stat`` (which Landlock does not govern).
+    """Make ``folder`` this process's root directory, in user, mount, network and IPC
+    namespaces of its own, then drop every capability (so it cannot chroot again to climb
+    out): paths outside then do not exist for it at all, not even to ``stat`` (which Landlock
+    does not govern), and it has no network (no UDP, no socket files) at all.
 
     Best effort, on top of :func:`confine_to`: where unprivileged user namespaces are off,
     returns False and the process stays where it was (Landlock still confines it).
     """
     libc = _libc()
-    if libc.unshare(ctypes.c_int(_CLONE_NEWUSER | _CLONE_NEWNS)) != 0:
+    if (
+        libc.unshare(ctypes.c_int(_CLONE_NEWUSER | _CLONE_NEWNS | _CLONE_NEWNET | _CLONE_NEWIPC))
+        != 0
+    ):
         return False
     try:
         os.chroot(folder)

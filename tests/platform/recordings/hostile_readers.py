@@ -81,3 +81,27 @@ def vandal(path, **kwargs):
         except OSError:
             pass
     raise RecordingError(path, "changed: " + "|".join(changed))
+
+
+def calling_out(path, *, port: int = 0, **kwargs):
+    """Tries to reach a server on this machine over TCP and UDP (a reader made to leak what
+    it read); says which worked."""
+    import socket
+
+    from eeg.io import RecordingError
+
+    reached = []
+    try:
+        with socket.socket() as tcp:
+            tcp.settimeout(2)
+            tcp.connect(("127.0.0.1", port))
+            reached.append("tcp")
+    except Exception:  # noqa: BLE001 - refused, whatever way
+        pass
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as udp:
+            udp.sendto(b"leak", ("127.0.0.1", port))
+            reached.append("udp sent")
+    except Exception:  # noqa: BLE001 - refused, whatever way
+        pass
+    raise RecordingError(path, "reached: " + "|".join(reached))

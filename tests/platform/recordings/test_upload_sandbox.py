@@ -115,6 +115,26 @@ def test_the_reader_cannot_even_tell_whether_a_server_file_exists(folder):
     assert outcome.message == "reached: ", outcome.message
 
 
+def test_the_reader_cannot_call_out(folder):
+    """No TCP connection (Landlock) and, in its own network namespace, no UDP either: a
+    reader cannot send what it read anywhere."""
+    import socket
+
+    with socket.socket() as tcp, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as udp:
+        tcp.bind(("127.0.0.1", 0))
+        tcp.listen()
+        udp.bind(("127.0.0.1", tcp.getsockname()[1]))
+        udp.settimeout(0.5)
+        outcome = read_upload(
+            folder, "input.bin", {"port": tcp.getsockname()[1]}, reader=f"{READERS}:calling_out"
+        )
+        assert outcome.kind == "recording_error", outcome
+        assert outcome.message.startswith("reached: ")
+        assert "tcp" not in outcome.message
+        with pytest.raises(TimeoutError):
+            udp.recvfrom(16)  # nothing arrived
+
+
 def test_the_reader_writes_only_its_output_folder(folder):
     outcome = read_upload(folder, "input.bin", {}, reader=f"{READERS}:vandal")
     assert outcome.kind == "recording_error" and outcome.message == "changed: ", outcome
