@@ -11,10 +11,15 @@ before it looks at a byte of the upload:
 
 * limits its address space to what it has plus :func:`memory_budget` of the upload's real
   size (the data file, not the header) with a ceiling, and the size of files it may write;
-* confines itself with **Landlock** (Linux >= 5.13) to the upload's private folder, which
-  holds the upload's own files and nothing else: every open, create, rename or delete
-  outside it fails, whatever path the file names (TCP connect/bind and signals to other
-  processes are denied too where the kernel's Landlock ABI has them). What a reader is
+* enters user, mount, network and IPC namespaces of its own with the upload's private
+  folder as its root directory and every capability dropped (:func:`jail_to`; best effort:
+  where unprivileged user namespaces are off it stays put): nothing outside exists for it,
+  not even to ``stat``, and it has no network;
+* confines itself with **Landlock** (Linux >= 5.13) to that folder, which holds the
+  upload's own files and nothing else: reading them and writing its ``.out/`` is all it may
+  do; every other open, create, rename or delete fails, whatever path the file names (TCP
+  connect/bind and signals to other processes are denied too where the kernel's Landlock
+  ABI has them). What a reader is
   refused is never told apart from what does not exist: the child's messages are ErrP Lab's
   own (:class:`eeg.io.RecordingError` ``problem``), never a reader's exception text;
 * reads, validates, computes what the session page shows of the whole recording
