@@ -45,6 +45,7 @@ import multiprocessing as mp
 import os
 import resource
 import threading
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -322,16 +323,13 @@ def _forkserver():
 
             context = mp.get_context("forkserver")
             context.set_forkserver_preload(["recordings.sandbox_preload"])
+            # kept in this process's environment: a forkserver that died is started again
+            # by the next read, and it must find the apps too
             apps = str(Path(__file__).resolve().parents[1])
-            before = os.environ.get("PYTHONPATH")
-            os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (apps, before) if p)
-            try:
-                forkserver.ensure_running()
-            finally:
-                if before is None:
-                    os.environ.pop("PYTHONPATH", None)
-                else:
-                    os.environ["PYTHONPATH"] = before
+            before = os.environ.get("PYTHONPATH", "")
+            if apps not in before.split(os.pathsep):
+                os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (apps, before) if p)
+            forkserver.ensure_running()
             _context = context
         return _context
 
@@ -486,13 +484,25 @@ def read_upload(
         budget if name.lower().endswith(COMPRESSED_SUFFIXES) else size
     )
     context = _forkserver()
-    receive, send = context.Pipe(duplex=False)
-    child = context.Process(
-        target=_child,
-        args=(str(folder), name, kwargs, budget, write_limit, reader, confine, send),
-        daemon=True,
-    )
-    child.start()
+    for attempt in range(3):
+        receive, send = context.Pipe(duplex=False)
+        child = context.Process(
+            target=_child,
+            args=(str(folder), name, kwargs, budget, write_limit, reader, confine, send),
+            daemon=True,
+        )
+        try:
+            child.start()
+            break
+        except (EOFError, OSError) as error:
+            # the forkserver died (the OOM killer, an operator): multiprocessing starts a new
+            # one once it sees the old one gone
+            receive.close()
+            send.close()
+            logger.warning("upload reader forkserver gone (%r); starting another", error)
+            if attempt == 2:
+                return ReadOutcome("crashed")
+            time.sleep(0.2 * (attempt + 1))
     send.close()
     outcome = ReadOutcome("timeout")
     try:

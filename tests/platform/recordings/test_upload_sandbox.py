@@ -167,3 +167,20 @@ def test_a_celery_worker_stores_sessions_through_the_same_reader(celery_worker):
     assert job.status == "succeeded", job.error
     assert Recording.objects.filter(pk__in=job.result["recordings"]).count() == 3
     job_cancel(job=Job.objects.get(pk=job.result["queued_jobs"]["zeroshot"]))  # not needed here
+
+
+def test_a_forkserver_that_died_is_started_again_with_every_reader(folder, maze_fif):
+    """Killing the readers' forkserver (out of memory, an operator) costs one restart: the
+    next read starts it again, with the readers imported, and still confined."""
+    import os
+    import shutil
+    import signal
+    from multiprocessing import forkserver
+
+    shutil.copy(maze_fif, folder / "s_raw.fif")
+    assert read_upload(folder, "s_raw.fif", {}).kind == "ok"
+    os.kill(forkserver._forkserver._forkserver_pid, signal.SIGKILL)
+    assert read_upload(folder, "s_raw.fif", {}).kind == "ok"
+    outcome = read_upload(folder, "input.bin", {"targets": ["/etc/passwd"]},
+                          reader=f"{READERS}:snooping")  # fmt: skip
+    assert outcome.message == "reached: "
