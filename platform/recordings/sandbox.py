@@ -395,6 +395,9 @@ def _child(folder: str, name: str, kwargs: dict, budget: int, write_limit: int,
     try:
         _limit(budget, write_limit)
         read = _resolve(reader)  # imported before confinement: a test reader is a module
+        # a no-op where the forkserver preloaded it; else this child warms up itself (slower,
+        # still correct: nothing may need importing once confined)
+        importlib.import_module("recordings.sandbox_preload")
         start = _rss_bytes()  # /proc is out of reach once confined
         os.chdir(folder)
         here = Path(folder)
