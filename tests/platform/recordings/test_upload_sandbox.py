@@ -184,3 +184,63 @@ def test_a_forkserver_that_died_is_started_again_with_every_reader(folder, maze_
     outcome = read_upload(folder, "input.bin", {"targets": ["/etc/passwd"]},
                           reader=f"{READERS}:snooping")  # fmt: skip
     assert outcome.message == "reached: "
+
+
+_WITHOUT_LANDLOCK = """
+import ctypes, json, os, sys
+from pathlib import Path
+
+# A kernel without Landlock, made real for this process and its children: a seccomp filter
+# answers landlock_create_ruleset (444) with ENOSYS, as a kernel before 5.13 does.
+class Filter(ctypes.Structure):
+    _fields_ = [("code", ctypes.c_ushort), ("jt", ctypes.c_ubyte), ("jf", ctypes.c_ubyte),
+                ("k", ctypes.c_uint)]
+class Program(ctypes.Structure):
+    _fields_ = [("len", ctypes.c_ushort), ("filter", ctypes.POINTER(Filter))]
+rules = (Filter * 4)(Filter(0x20, 0, 0, 0), Filter(0x15, 0, 1, 444),
+                     Filter(0x06, 0, 0, 0x00050000 | 38), Filter(0x06, 0, 0, 0x7FFF0000))
+libc = ctypes.CDLL(None, use_errno=True)
+assert libc.prctl(38, 1, 0, 0, 0) == 0
+assert libc.prctl(22, 2, ctypes.byref(Program(4, rules)), 0, 0) == 0
+
+def main():
+    from recordings import sandbox
+    folder = Path(sys.argv[1])
+    readers = "tests.platform.recordings.hostile_readers:snooping"
+    answer = {"abi": sandbox.landlock_abi(), "status": sandbox.confinement_status()["mode"]}
+    answer["refused"] = sandbox.read_upload(folder, "input.bin", {}).kind
+    os.environ["ERRP_UPLOAD_ALLOW_UNCONFINED"] = "1"
+    answer["allowed"] = sandbox.confinement_status()["mode"]
+    answer["weaker"] = sandbox.read_upload(
+        folder, "input.bin", {"targets": [sys.argv[2]]}, reader=readers).message
+    print(json.dumps(answer))
+
+if __name__ == "__main__":
+    main()
+"""
+
+
+def test_a_kernel_without_landlock_refuses_uploads_unless_the_operator_allows_it(folder):
+    """On a kernel without Landlock (made real here by a seccomp filter that answers its
+    syscall with ENOSYS) an upload is refused; ERRP_UPLOAD_ALLOW_UNCONFINED=1 reads it in
+    the weaker sandbox, which, as the setting's name warns, then reaches server files."""
+    import json
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[3]
+    script = folder.parent / "without_landlock.py"
+    script.write_text(_WITHOUT_LANDLOCK)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root / "platform"), str(root)])}
+    env.pop("ERRP_UPLOAD_ALLOW_UNCONFINED", None)
+    secret = folder.parent / "server_secret"
+    secret.write_text("a server file")
+    done = subprocess.run([sys.executable, str(script), str(folder), str(secret)], capture_output=True,
+                          text=True, env=env, cwd=root, timeout=120)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    answer = json.loads(done.stdout.strip().splitlines()[-1])
+    assert answer["abi"] == 0 and answer["status"] == "refused"
+    assert answer["refused"] == "confinement"
+    assert answer["allowed"].startswith("unconfined")
+    assert answer["weaker"] == f"reached: {secret}|saw {secret}|{secret}.planted"
+    assert "upload readers: refused" in done.stderr  # said in the log, at ERROR
