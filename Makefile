@@ -34,10 +34,10 @@ run: system-run $(STAMP)
 test: system-test $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
-	$(PY) -m pytest
+	$(PY) -m pytest --durations=15
 	@if $(PY) scripts/database_answers.py "$${DATABASE_URL:-$(PG_URL)}"; then \
 	  echo "== database-backed tests again on PostgreSQL ($${DATABASE_URL:-$(PG_URL)})"; \
-	  DATABASE_URL="$${DATABASE_URL:-$(PG_URL)}" $(PY) -m pytest tests/platform; \
+	  DATABASE_URL="$${DATABASE_URL:-$(PG_URL)}" $(PY) -m pytest --durations=15 tests/platform; \
 	else echo "== no PostgreSQL answers at $${DATABASE_URL:-$(PG_URL)}: database tests ran on SQLite only"; fi
 
 # --- the rest -----------------------------------------------------------------------------
