@@ -47,9 +47,13 @@ def _platform(var: Path) -> tuple[dict, str]:
         "from recordings.services import rig_create_token;"
         "print(rig_create_token(name='bench-rig')[1])"
     )
-    token = subprocess.run(
-        [*manage, "shell", "-c", code], env=env, check=True, capture_output=True, text=True
-    ).stdout.strip().splitlines()[-1]  # after whatever the start-up logs
+    token = (
+        subprocess.run(
+            [*manage, "shell", "-c", code], env=env, check=True, capture_output=True, text=True
+        )
+        .stdout.strip()
+        .splitlines()[-1]
+    )  # after whatever the start-up logs
     return env, token
 
 
