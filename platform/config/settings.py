@@ -355,13 +355,17 @@ CELERY_WORKER_PREFETCH_MULTIPLIER = 1  # long jobs: do not hoard tasks another w
 # (jobs.kinds.JobKind.queue), so a long RL sweep waits in its own queue and decoder jobs are
 # not stuck behind it.
 CELERY_TASK_DEFAULT_QUEUE = DEFAULT_QUEUE
-JOBS_RECONCILE_EVERY_S = float(os.environ.get("ERRP_JOBS_RECONCILE_EVERY_S", "60"))
-"""Every worker checks this often (one at a time, by a lease in Redis) for jobs whose worker
-was lost and queued jobs whose broker message vanished (jobs.tasks.reconcile_once)."""
 JOBS_STALE_AFTER_S = float(os.environ.get("ERRP_JOB_STALE_AFTER", "600"))
 """A running job whose worker process has not beaten for this long (it beats every few
 seconds, whatever the job does) is checked with Celery and, if its task runs nowhere, queued
 again or failed (jobs.services.job_reap_stale)."""
+JOBS_RECONCILE_EVERY_S = float(
+    os.environ.get("ERRP_JOBS_RECONCILE_EVERY_S", str(min(60.0, max(1.0, JOBS_STALE_AFTER_S / 4))))
+)
+"""Every worker checks this often (one at a time, by a lease in Redis) for jobs whose worker
+was lost and queued jobs whose broker message vanished (jobs.tasks.reconcile_once). By
+default a quarter of ``JOBS_STALE_AFTER_S``, at most 60 s: a lost worker is found out within
+about 1.25 times the threshold, not the threshold plus a fixed minute."""
 CELERY_TASK_TRACK_STARTED = True
 CELERY_RESULT_EXPIRES = 24 * 3600
 CELERY_BROKER_CONNECTION_RETRY_ON_STARTUP = True
