@@ -23,6 +23,6 @@ def test_staff_reach_the_dashboards_from_the_landing_page(page, daphne_server, c
     page.wait_for_url(f"{daphne_server}/dashboards/")
     rows = page.locator("table.status tbody tr")
     parts = rows.locator("td:nth-child(1)").all_inner_texts()
-    assert parts == ["database", "redis", "worker", "channel_layer", "web"]
+    assert parts == ["database", "disk", "redis", "worker", "channel_layer", "web", "supervisor"]
     assert set(rows.locator("td:nth-child(2)").all_inner_texts()) == {"up"}
-    assert "1 web process on" in rows.nth(4).inner_text()  # daphne_server beats in Redis
+    assert "1 web process on" in rows.nth(5).inner_text()  # daphne_server beats in Redis
