@@ -93,6 +93,21 @@ def _wait(job: Job, predicate, timeout: float = 60.0, reap: bool = False) -> Job
     raise AssertionError(f"timed out; job is {job.status} {job.progress} {job.error!r}")
 
 
+def _freeze(pid: int, *, group: bool = True) -> None:
+    """SIGSTOP ``pid`` (its whole process group by default) at a moment it holds no write.
+
+    On SQLite every writer of the machine takes turns through one ``flock``: a process
+    frozen in the middle of a write keeps the turn, and every other writer (this test's
+    reaper too) waits until it is thawed. That is SQLite's nature, not what these tests are
+    about, so the freeze happens while this process holds the turn (the frozen process can
+    then at most be waiting for it). On PostgreSQL a write locks only its rows.
+    """
+    from django.db import transaction
+
+    with transaction.atomic():  # BEGIN IMMEDIATE: this process has the writer turn
+        (os.killpg if group else os.kill)(pid, signal.SIGSTOP)
+
+
 def _worker_of(job: Job, processes: list[ManagedProcess]) -> ManagedProcess:
     """The worker (main process) whose pool process runs ``job``."""
     pid = int(job.worker.rsplit(":", 1)[1])
@@ -116,7 +131,7 @@ def test_a_frozen_worker_is_found_out_and_its_job_runs_again_on_another(workers)
     job = _queued({"steps": 80, "seconds_per_step": 0.1})
     job = _wait(job, lambda j: j.status == "running" and j.progress > 0.05)
     frozen = _worker_of(job, workers)
-    os.killpg(frozen.pid, signal.SIGSTOP)  # main process and pool: no beat, no answer
+    _freeze(frozen.pid)  # main process and pool: no beat, no answer
     stopped_at = time.monotonic()
     try:
         job = _wait(job, lambda j: j.lost_at is not None, timeout=30, reap=True)
@@ -140,7 +155,7 @@ def test_a_result_arriving_after_a_mistaken_reap_is_kept(workers):
     job = _queued({"steps": 80, "seconds_per_step": 0.1}, max_attempts=1)
     job = _wait(job, lambda j: j.status == "running" and j.progress > 0.05)
     frozen = _worker_of(job, workers)
-    os.killpg(frozen.pid, signal.SIGSTOP)
+    _freeze(frozen.pid)
     try:
         job = _wait(job, lambda j: j.finished, timeout=30, reap=True)
         assert job.status == "failed" and "thought lost" in job.error
@@ -218,7 +233,7 @@ def test_a_frozen_pool_process_counts_as_gone_though_its_worker_answers(workers)
     job = _queued({"steps": 80, "seconds_per_step": 0.1})
     job = _wait(job, lambda j: j.status == "running" and j.progress > 0.05)
     pool_process = int(job.worker.rsplit(":", 1)[1])
-    os.kill(pool_process, signal.SIGSTOP)  # only the process running the job
+    _freeze(pool_process, group=False)  # only the process running the job
     try:
         job = _wait(job, lambda j: j.lost_at is not None, timeout=30, reap=True)
         assert "attempt 1 given up, queued again" in job.history
