@@ -1,7 +1,7 @@
 """A job is judged by its worker's own beat, never by its progress: a silent job lives, a
 frozen or killed worker is found out within about the threshold, a result that arrives after
-a mistaken judgement is kept, a cancelled job frees its slot at once, and a job running when
-the platform stops runs again at the next start.
+a mistaken judgement is kept, and a cancelled job frees its slot at once (a job running when
+the platform stops: ``test_job_restart``).
 
 Real Celery workers (their own, on a queue of this module's, with a 3-second threshold) and
 the session's Redis; this test process plays the reconciler (``job_reap_stale``).
@@ -9,21 +9,17 @@ the session's Redis; this test process plays the reconciler (``job_reap_stale``)
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import time
 from collections.abc import Callable, Iterator
-from datetime import timedelta
 
 import pytest
-from django.utils import timezone
 
-import errp.testing
-from errp.processes import ManagedProcess, worker_process
-from jobs.kinds import validate_settings
+from errp.processes import ManagedProcess
 from jobs.models import Job
-from jobs.services import job_cancel, job_enqueue, job_reap_stale
+from jobs.services import job_cancel
+from tests.platform.jobs.liveness import STALE_S, queued_job, start_worker_process, wait_for
 
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 
@@ -31,7 +27,6 @@ QUEUE = "errp-live"
 """Only this module's two shared workers consume it (the session's worker never takes these)."""
 OWN_QUEUE = "errp-live-own"
 """The queue of the workers a test starts for itself (and kills)."""
-STALE_S = 3.0
 
 
 @pytest.fixture(autouse=True)
@@ -40,9 +35,7 @@ def _short_threshold(settings):
 
 
 def _start_worker(process_env, name: str, queue: str = QUEUE) -> ManagedProcess:
-    env = {**process_env, "ERRP_JOB_STALE_AFTER": str(STALE_S)}
-    run_dir = errp.testing.TEST_VAR_DIR / f"liveness-{name}"
-    return worker_process(run_dir, env, name=name, queues=queue).start(timeout=90)
+    return start_worker_process(process_env, name, queue)
 
 
 @pytest.fixture
@@ -73,24 +66,10 @@ def workers(process_env) -> Iterator[list[ManagedProcess]]:
 
 
 def _queued(settings: dict, *, max_attempts: int = 3, queue: str = QUEUE) -> Job:
-    clean = validate_settings("diagnostic", settings)
-    job = Job.objects.create(
-        kind="diagnostic", settings=clean, queue=queue, max_attempts=max_attempts
-    )
-    job_enqueue(job=job)
-    return job
+    return queued_job(settings, queue=queue, max_attempts=max_attempts)
 
 
-def _wait(job: Job, predicate, timeout: float = 60.0, reap: bool = False) -> Job:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if reap:
-            job_reap_stale()
-        job.refresh_from_db()
-        if predicate(job):
-            return job
-        time.sleep(0.2)
-    raise AssertionError(f"timed out; job is {job.status} {job.progress} {job.error!r}")
+_wait = wait_for
 
 
 def _freeze(pid: int, *, group: bool = True) -> None:
@@ -198,35 +177,6 @@ def test_cancel_stops_a_silent_job_and_frees_its_slot_within_10_s(workers):
     assert busy.status == "cancelled" and busy.result is None
     job_cancel(job=other)
     assert _wait(other, lambda j: j.finished).status == "cancelled"
-
-
-def test_a_job_running_when_the_platform_stops_succeeds_after_the_next_start(
-    start_worker, redis_server
-):
-    import redis
-
-    first = start_worker("liveR1")
-    running = _queued({"steps": 60, "seconds_per_step": 0.1}, queue=OWN_QUEUE)
-    _wait(running, lambda j: j.status == "running" and j.progress > 0.02)
-    waiting = _queued({"steps": 2, "seconds_per_step": 0}, queue=OWN_QUEUE)  # in the broker
-    first.stop(grace=0.5)  # the platform stops (its worker is ended, as make run does)
-    # ... and its private Redis keeps nothing across the restart.
-    client = redis.Redis.from_url(redis_server)
-    client.delete(OWN_QUEUE)
-    ours = {running.task_id, waiting.task_id}
-    for tag, raw in client.hgetall("unacked").items():
-        if json.loads(raw)[0].get("headers", {}).get("id") in ours:
-            client.hdel("unacked", tag)
-    Job.objects.filter(pk=waiting.pk).update(created_at=timezone.now() - timedelta(minutes=1))
-    running.refresh_from_db()
-    assert running.status == "running"  # nothing knows it stopped yet
-    start_worker("liveR2")  # the next start, at once; nobody reconciles but the worker
-    running = _wait(running, lambda j: j.finished, timeout=60)
-    assert running.status == "succeeded", running.error
-    assert running.attempts == 2 and running.result["steps"] == 60
-    assert "the platform stopped while it ran" in running.history
-    waiting = _wait(waiting, lambda j: j.finished, timeout=30)
-    assert waiting.status == "succeeded" and waiting.attempts == 1
 
 
 def test_a_frozen_pool_process_counts_as_gone_though_its_worker_answers(workers):

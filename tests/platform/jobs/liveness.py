@@ -1,0 +1,46 @@
+"""What the liveness tests share: a real worker with a short threshold, a diagnostic job
+queued as the platform queues one, and a wait for the job to reach a state."""
+
+from __future__ import annotations
+
+import time
+
+import errp.testing
+from errp.processes import ManagedProcess, worker_process
+from jobs.kinds import validate_settings
+from jobs.models import Job
+from jobs.services import job_enqueue, job_reap_stale
+
+STALE_S = 3.0
+"""The tests' threshold (``ERRP_JOB_STALE_AFTER``): a worker without a beat this long is lost."""
+
+
+def start_worker_process(process_env: dict, name: str, queue: str) -> ManagedProcess:
+    """A Celery worker of ``queue`` with the tests' threshold, started and answering."""
+    env = {**process_env, "ERRP_JOB_STALE_AFTER": str(STALE_S)}
+    run_dir = errp.testing.TEST_VAR_DIR / f"liveness-{name}"
+    return worker_process(run_dir, env, name=name, queues=queue).start(timeout=90)
+
+
+def queued_job(settings: dict, *, queue: str, max_attempts: int = 3) -> Job:
+    """A diagnostic job with ``settings``, stored and sent to ``queue``."""
+    clean = validate_settings("diagnostic", settings)
+    job = Job.objects.create(
+        kind="diagnostic", settings=clean, queue=queue, max_attempts=max_attempts
+    )
+    job_enqueue(job=job)
+    return job
+
+
+def wait_for(job: Job, predicate, timeout: float = 60.0, reap: bool = False) -> Job:
+    """``job`` fresh from the database once ``predicate(job)`` holds (reaping on each look if
+    ``reap``, as the reconciler would); fails the test after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if reap:
+            job_reap_stale()
+        job.refresh_from_db()
+        if predicate(job):
+            return job
+        time.sleep(0.2)
+    raise AssertionError(f"timed out; job is {job.status} {job.progress} {job.error!r}")

@@ -1,0 +1,78 @@
+"""A job running when the platform stops runs again at the next start, and one waiting in
+the broker is not lost with the broker's memory.
+
+Its own module so that, as when ``make run`` stops, no worker of a short threshold is alive
+while the platform is down: the module of the other liveness tests keeps two for itself, and
+their reconcilers would find the job first (as they should) and so hide what a starting
+worker does. The session's worker reconciles too, but its threshold is far longer.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+from collections.abc import Callable, Iterator
+from datetime import timedelta
+
+import pytest
+from django.utils import timezone
+
+from errp.processes import ManagedProcess
+from jobs.models import Job
+from tests.platform.jobs.liveness import STALE_S, queued_job, start_worker_process, wait_for
+
+pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
+
+QUEUE = "errp-restart"
+"""Only this module's workers consume it."""
+
+
+@pytest.fixture(autouse=True)
+def _short_threshold(settings):
+    settings.JOBS_STALE_AFTER_S = STALE_S
+
+
+@pytest.fixture
+def start_worker(process_env) -> Iterator[Callable[[str], ManagedProcess]]:
+    """Start workers of :data:`QUEUE`; each is stopped at the end."""
+    started: list[ManagedProcess] = []
+
+    def start(name: str) -> ManagedProcess:
+        started.append(start_worker_process(process_env, name, QUEUE))
+        return started[-1]
+
+    yield start
+    for process in started:
+        if process.alive():
+            os.killpg(process.pid, signal.SIGCONT)
+            process.stop(grace=5)
+
+
+def test_a_job_running_when_the_platform_stops_succeeds_after_the_next_start(
+    start_worker, redis_server
+):
+    import redis
+
+    first = start_worker("liveR1")
+    running = queued_job({"steps": 60, "seconds_per_step": 0.1}, queue=QUEUE)
+    wait_for(running, lambda j: j.status == "running" and j.progress > 0.02)
+    waiting = queued_job({"steps": 2, "seconds_per_step": 0}, queue=QUEUE)  # in the broker
+    first.stop(grace=0.5)  # the platform stops (its worker is ended, as make run does)
+    # ... and its private Redis keeps nothing across the restart.
+    client = redis.Redis.from_url(redis_server)
+    client.delete(QUEUE)
+    ours = {running.task_id, waiting.task_id}
+    for tag, raw in client.hgetall("unacked").items():
+        if json.loads(raw)[0].get("headers", {}).get("id") in ours:
+            client.hdel("unacked", tag)
+    Job.objects.filter(pk=waiting.pk).update(created_at=timezone.now() - timedelta(minutes=1))
+    running.refresh_from_db()
+    assert running.status == "running"  # nothing knows it stopped yet
+    start_worker("liveR2")  # the next start, at once; nobody reconciles but the worker
+    running = wait_for(running, lambda j: j.finished, timeout=60)
+    assert running.status == "succeeded", running.error
+    assert running.attempts == 2 and running.result["steps"] == 60
+    assert "the platform stopped while it ran" in running.history
+    waiting = wait_for(waiting, lambda j: j.finished, timeout=30)
+    assert waiting.status == "succeeded" and waiting.attempts == 1
