@@ -116,6 +116,8 @@ def write_brainvision(path: str | Path, raw, *, overwrite: bool = False) -> Path
     Through :func:`mne.export.export_raw` (which writes with pybv, the BrainVision writer MNE
     maintains): EEG channels only, float32 samples, one ``Comment`` marker per annotation
     (commas coded as ``\\1``, as the format says), the measurement date in the header.
+    Every marker is written on its nearest sample (:func:`_onsets_on_their_samples`: MNE's
+    export alone truncates, putting markers one sample early at rates such as 256 Hz).
     """
     import mne
 
@@ -133,5 +135,33 @@ def write_brainvision(path: str | Path, raw, *, overwrite: bool = False) -> Path
     for description in eeg_only.annotations.description:
         if "\n" in description or "\r" in description:
             raise RecordingError(path, f"marker {description!r} contains a line break")
+    _onsets_on_their_samples(eeg_only)
     mne.export.export_raw(path, eeg_only, fmt="brainvision", overwrite=overwrite, verbose="error")
     return path
+
+
+def _onsets_on_their_samples(raw) -> None:
+    """Move each annotation onset of ``raw`` (a copy) a quarter sample past its nearest sample.
+
+    MNE's export turns an onset into a sample by truncation (``raw.time_as_index``), and
+    onsets are held to the microsecond: ``k / 256`` s becomes a hair below sample ``k`` and
+    is written on ``k - 1`` (39 % of markers at 256 Hz). The nearest sample plus a quarter
+    is written on that sample whether the export truncates or rounds.
+
+    Parameters
+    ----------
+    raw : mne.io.BaseRaw
+        Changed in place; annotation onsets in seconds (MNE's ``first_time`` included).
+    """
+    import mne
+
+    ann = raw.annotations
+    if not len(ann):
+        return
+    sfreq = float(raw.info["sfreq"])
+    samples = np.round((np.asarray(ann.onset, dtype=float) - raw.first_time) * sfreq)
+    onsets = raw.first_time + (samples + 0.25) / sfreq
+    raw.set_annotations(
+        mne.Annotations(onsets, ann.duration, ann.description, orig_time=ann.orig_time),
+        verbose="error",
+    )
