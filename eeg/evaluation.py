@@ -161,17 +161,20 @@ def within_game(
     decoder=None,
     progress: bool = False,
     on_step: StepCallback | None = None,
+    keep_decisions: bool = False,
 ) -> dict:
     """10-fold CV per subject and game; mean +/- std over subjects per game.
 
     ``on_step(folds_done, total_folds, "<subject> <game> fold k/n")`` after each fold of
-    every subject and game.
+    every subject and game. ``keep_decisions``: also keep each subject-game's out-of-fold
+    ``decision`` and its ``labels`` (what :mod:`eeg.figures` draws ROC curves and confusion
+    matrices from).
 
     Returns
     -------
     result : dict
         ``per_subject[subject][game]`` = ``{auc, sensitivity, specificity, n_epochs,
-        n_errors}`` and ``summary[game]`` = ``{auc, sensitivity, specificity}`` each
+        n_errors, fold_auc}`` and ``summary[game]`` = ``{auc, sensitivity, specificity}`` each
         ``{mean, std, n}`` (std over subjects, ddof 1).
     """
     per_subject: dict = {}
@@ -182,10 +185,10 @@ def within_game(
             ep.X, ep.y, n_splits=n_splits, seed=seed, decoder=decoder,
             on_step=_nested(on_step, index, n_splits, len(items), f"{subject} {game}"),
         )  # fmt: skip
-        per_subject.setdefault(subject, {})[game] = {
-            k: r[k]
-            for k in ("auc", "auc_pooled", "sensitivity", "specificity", "n_epochs", "n_errors")
-        }
+        kept = ("auc", "auc_pooled", "sensitivity", "specificity", "n_epochs", "n_errors")
+        per_subject.setdefault(subject, {})[game] = {k: r[k] for k in kept + ("fold_auc",)}
+        if keep_decisions:
+            per_subject[subject][game].update(decision=r["decision"], labels=ep.y.tolist())
     games = sorted({g for s in per_subject.values() for g in s}, key=paper_order)
     summary = {
         g: {
