@@ -216,16 +216,3 @@ def finish_dataset(
         (root / "sourcedata").mkdir(exist_ok=True)
         (root / "sourcedata" / "errp-lab.json").write_text(json.dumps(source_metadata, indent=1))
     return root
-
-
-def validator_command() -> list[str] | None:
-    """The official BIDS validator's command, when installed (``pip install
-    bids-validator-deno``, part of ``make test``'s dev tools), else None."""
-    import shutil
-    import sys
-
-    for name in ("bids-validator-deno", "bids-validator"):
-        found = shutil.which(name) or shutil.which(name, path=str(Path(sys.executable).parent))
-        if found:
-            return [found]
-    return None

@@ -43,7 +43,6 @@ __all__ = [
     "ModelError",
     "library_versions",
     "load_model",
-    "read_model_meta",
     "save_model",
 ]
 
@@ -200,13 +199,6 @@ def _open(path: Path):
             f"{path}: unsupported model format {meta.get('format') if isinstance(meta, dict) else None!r} (expected {FORMAT!r})"
         )
     return z, meta
-
-
-def read_model_meta(path: str | Path) -> dict:
-    """The JSON metadata of a model file (settings, provenance, versions), without loading it."""
-    z, meta = _open(Path(path))
-    z.close()
-    return meta
 
 
 def _get(z, path: Path, name: str, ndim: int) -> np.ndarray:

@@ -280,13 +280,18 @@ def redis_process(port: int, run_dir: Path) -> ManagedProcess:
     return ManagedProcess("redis", argv, run_dir, ready=lambda: _redis_ping(port))
 
 
-def job_queues() -> tuple[str, ...]:
-    """The platform's job queues, from the module that owns them (``jobs.broker``)."""
-    if str(PLATFORM_DIR) not in sys.path:
-        sys.path.append(str(PLATFORM_DIR))  # appended: never ahead of the standard library
-    from jobs.broker import JOB_QUEUES
-
-    return JOB_QUEUES
+def told_queues(text: str) -> dict[str, int]:
+    """The job queues the platform tells (``manage.py job_queues``: ``queue size`` a line),
+    each with the pool size of its worker. The supervisor and the test fixtures are told
+    them; nothing here imports the platform."""
+    pools = {}
+    for line in text.splitlines():
+        if line.strip():
+            queue, size = line.split()
+            pools[queue] = int(size)
+    if not pools:
+        raise ProcessError(f"the platform told no job queue: {text!r}")
+    return pools
 
 
 def worker_process(
@@ -294,15 +299,14 @@ def worker_process(
     env: dict[str, str],
     *,
     name: str = "worker",
-    queues: str | None = None,
+    queues: str,
     concurrency: int = 1,
     ready_timeout: float = 60.0,
 ) -> ManagedProcess:
     """A Celery worker of the platform's app, ready once it answers a control ping.
 
-    ``queues``: comma-separated queue names (default: every job queue).
+    ``queues``: comma-separated queue names (what the platform told: :func:`told_queues`).
     """
-    queues = queues or ",".join(job_queues())
     hostname = f"{name}-{os.getpid()}@%h"
     argv = [
         sys.executable, "-m", "celery", "-A", "config", "worker",

@@ -39,13 +39,13 @@ from errp.paths import REPO_ROOT, var_dir
 from errp.processes import (
     ManagedProcess,
     ProcessError,
-    job_queues,
     listening_sockets,
     platform_env,
     port_is_open,
     process_is_ours,
     redis_process,
     stop_stale,
+    told_queues,
     web_process,
     worker_process,
 )
@@ -96,7 +96,7 @@ def add_serve_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--queues", default=None,
         help="--role worker: comma-separated queues, a worker for each (default every job "
-        "queue: default,rl)",
+        "queue, as 'manage.py job_queues' tells them)",
     )  # fmt: skip
     parser.add_argument(
         "--no-worker", action="store_true", help="do not start a Celery worker on this machine"
@@ -121,9 +121,10 @@ def _manage(*args: str, env: dict[str, str]) -> str:
     return result.stdout
 
 
-MANAGED = ("redis", "worker", "worker-rl")
-"""The fixed processes ``errp serve`` starts (pid files ``var/<name>.pid``); the web
-processes are ``web-1`` ... ``web-N`` (:func:`left_behind`)."""
+MANAGED = ("redis", "worker")
+"""The fixed processes ``errp serve`` starts (pid files ``var/<name>.pid``); the workers of
+the other queues are ``worker-<queue>`` and the web processes ``web-1`` ... ``web-N``
+(:func:`left_behind`)."""
 RESTART_BACKOFF_S = float(os.environ.get("ERRP_RESTART_BACKOFF_S", "1"))
 """Seconds before the first restart of a process that died; doubled with each death in a
 row (a crash loop costs little and its log stays readable)."""
@@ -364,29 +365,20 @@ def serve(args: argparse.Namespace) -> int:
         if not shared:
             processes.append(redis_process(args.redis_port, run_dir).start())
         if args.role == "worker" and args.queues:
-            for queue in args.queues.split(","):
-                processes.append(
-                    worker_process(
-                        run_dir, env, name=f"worker-{queue}", queues=queue,
-                        concurrency=int(os.environ.get("ERRP_WORKER_CONCURRENCY", "2")),
-                    ).start(timeout=90)
-                )  # fmt: skip
-        elif args.role in ("all", "worker") and not args.no_worker:
-            # One worker per queue, so a long RL sweep or reproduction (queue rl) never
-            # starves decoder jobs (queue default). Two pool processes on default: a long
-            # decoder job still leaves one for short tasks (the health round trip). Add
-            # workers on other machines for more (README, "Lab jobs, workers and storage").
-            default_queue, rl_queue = job_queues()
             concurrency = int(os.environ.get("ERRP_WORKER_CONCURRENCY", "2"))
-            rl_concurrency = int(os.environ.get("ERRP_RL_WORKER_CONCURRENCY", "1"))
-            processes.append(
-                worker_process(run_dir, env, queues=default_queue, concurrency=concurrency).start(
-                    timeout=90
-                )
-            )
+            pools = dict.fromkeys(args.queues.split(","), concurrency)
+        elif args.role in ("all", "worker") and not args.no_worker:
+            # One worker per queue the platform tells (manage.py job_queues), so a long RL
+            # sweep or reproduction (queue rl) never starves decoder jobs (queue default).
+            # Add workers on other machines for more (README, "Lab jobs, workers and storage").
+            pools = told_queues(_manage("job_queues", env=env))
+        else:
+            pools = {}
+        for number, (queue, concurrency) in enumerate(pools.items()):
+            name = "worker" if number == 0 and not args.queues else f"worker-{queue}"
             processes.append(
                 worker_process(
-                    run_dir, env, name="worker-rl", queues=rl_queue, concurrency=rl_concurrency
+                    run_dir, env, name=name, queues=queue, concurrency=concurrency
                 ).start(timeout=90)
             )
         if args.role in ("all", "web"):

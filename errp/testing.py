@@ -29,6 +29,7 @@ from errp.processes import (
     free_port,
     platform_env,
     redis_process,
+    told_queues,
     web_process,
     worker_process,
 )
@@ -106,10 +107,23 @@ def process_env(redis_server, django_db_setup, django_db_blocker) -> dict[str, s
     return platform_env({"REDIS_URL": redis_server, "DATABASE_URL": database_url})
 
 
+def job_queues() -> list[str]:
+    """Every job queue, as the platform tells them (``manage.py job_queues``, in-process)."""
+    import io
+
+    from django.core.management import call_command
+
+    told = io.StringIO()
+    call_command("job_queues", stdout=told)
+    return list(told_queues(told.getvalue()))
+
+
 @pytest.fixture(scope="session")
 def celery_worker(process_env) -> Iterator[str]:
     """One real Celery worker consuming the platform's queues; yields its node-name prefix."""
-    process = worker_process(TEST_VAR_DIR / "worker", process_env, name="testworker")
+    process = worker_process(
+        TEST_VAR_DIR / "worker", process_env, name="testworker", queues=",".join(job_queues())
+    )
     process.start(timeout=90)
     try:
         yield "testworker"
@@ -177,3 +191,13 @@ def staff_session_cookie(username: str = "health-staff") -> str:
     session["_auth_user_hash"] = user.get_session_auth_hash()
     session.create()
     return f"sessionid={session.session_key}"
+
+
+def bids_validator_command() -> list[str] | None:
+    """The official BIDS validator's command, when installed (``bids-validator-deno``, one of
+    the dev tools ``make test`` installs), else None: the tests of the BIDS exports run it."""
+    for name in ("bids-validator-deno", "bids-validator"):
+        found = shutil.which(name) or shutil.which(name, path=str(Path(sys.executable).parent))
+        if found:
+            return [found]
+    return None

@@ -173,14 +173,6 @@ def state_nvec(settings: Settings) -> np.ndarray:
         env.close()
 
 
-def episode_step_limit(env: gym.Env) -> int:
-    """The step limit of ``env`` (its ``TimeLimit``), or a generous bound when it has none."""
-    spec = env.spec
-    if spec is not None and spec.max_episode_steps is not None:
-        return int(spec.max_episode_steps)
-    return 10_000
-
-
 def rounds_to_win(env: gym.Env) -> int:
     """Rounds an episode must win to be a success (``info["won"]`` of the rounds): maze 1
     (the target), catch every egg, wobble every target. Independent of the reward, so a

@@ -23,7 +23,6 @@ import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -49,7 +48,6 @@ __all__ = [
     "make_shaper",
     "seed_streams",
     "train",
-    "train_json",
     "train_runs",
     "write_episodes_csv",
 ]
@@ -280,40 +278,3 @@ def train(
     started = time.perf_counter()
     runs = train_runs([(settings, seed) for seed in settings.seeds], progress, feedback)
     return Result(settings, runs, time.perf_counter() - started)
-
-
-def train_json(
-    settings: dict[str, Any],
-    out_dir: str | Path | None = None,
-    progress: Callable[[int, int], None] | None = None,
-) -> dict[str, Any]:
-    """JSON in, JSON out: what a Celery task calls.
-
-    Parameters
-    ----------
-    settings : dict
-        :meth:`Settings.to_dict` output (unknown keys are refused).
-    out_dir : path, optional
-        Where to write ``settings.json``, ``result.json`` and ``episodes.csv``.
-    progress : callable, optional
-        ``progress(done, total)`` in episode units (total = seeds x max_episodes).
-
-    Returns
-    -------
-    result : dict
-        :meth:`Result.to_dict`.
-    """
-    parsed = Settings.from_dict(settings)
-    total = parsed.max_episodes * len(parsed.seeds)
-    done = 0
-
-    def advance(units: int) -> None:
-        nonlocal done
-        done += units
-        if progress is not None:
-            progress(done, total)
-
-    result = train(parsed, advance)
-    if out_dir is not None:
-        result.write(out_dir)
-    return result.to_dict()

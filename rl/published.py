@@ -34,14 +34,6 @@ AUTHORS_RUNS: dict[str, tuple[int, ...]] = {
 """Complete episode of each published run, by condition: ``"no_feedback"`` or the flip-oracle
 accuracy ``p`` of full access as ``"0.XX"``. Every published run completed."""
 
-AUTHORS_ACCURACIES: tuple[float, ...] = tuple(float(k) for k in AUTHORS_RUNS if k != "no_feedback")
-"""The flip-oracle accuracies of their full-access runs, ascending."""
-
-
-def authors_condition(accuracy: float | None) -> str:
-    """Key of :data:`AUTHORS_RUNS` for a full-access accuracy (None: no feedback)."""
-    return "no_feedback" if accuracy is None else f"{accuracy:.2f}"
-
 
 def authors_summary(condition: str) -> dict[str, float | int]:
     """Their runs of one condition: n, mean, population std (``ddof=0``, as their plot script's

@@ -55,7 +55,6 @@ if str(REPO_ROOT) not in sys.path:  # the science packages (games, eeg, rl) live
     sys.path.insert(0, str(REPO_ROOT))
 
 from errp.paths import var_dir  # noqa: E402
-from jobs.broker import DEFAULT_QUEUE  # noqa: E402
 
 VAR_DIR = var_dir()
 
@@ -351,10 +350,9 @@ CELERY_RESULT_ACCEPT_CONTENT = ["json"]
 CELERY_TASK_ACKS_LATE = True  # a task is acknowledged after it ran, so a dead worker's is redone
 CELERY_TASK_REJECT_ON_WORKER_LOST = True
 CELERY_WORKER_PREFETCH_MULTIPLIER = 1  # long jobs: do not hoard tasks another worker could run
-# Queues (jobs.broker owns their names): each job is sent to its kind's queue
-# (jobs.kinds.JobKind.queue), so a long RL sweep waits in its own queue and decoder jobs are
-# not stuck behind it.
-CELERY_TASK_DEFAULT_QUEUE = DEFAULT_QUEUE
+# Queues: jobs.broker owns their names and gives the app its default queue (jobs.apps); each
+# job is sent to its kind's queue (jobs.kinds.JobKind.queue), so a long RL sweep waits in its
+# own queue and decoder jobs are not stuck behind it.
 JOBS_STALE_AFTER_S = float(os.environ.get("ERRP_JOB_STALE_AFTER", "600"))
 """A running job whose worker process has not beaten for this long (it beats every few
 seconds, whatever the job does) is checked with Celery and, if its task runs nowhere, queued

@@ -181,15 +181,22 @@ def check_workers() -> dict:
     return report
 
 
+def web_processes() -> list[dict]:
+    """The web processes that beat in the platform's Redis, every host's: the one reader of
+    the web tier's heartbeats (``errp.web_registry``, the lower floor that writes them) in
+    the platform; ``jobs.workers`` reads them here. Raises what Redis raises."""
+    from errp.web_registry import web_processes as beating
+
+    return beating(settings.REDIS_URL)
+
+
 def check_web_processes() -> dict:
-    """The web processes that beat in Redis (``errp.web_registry``), every host's.
+    """The web processes that beat in Redis (:func:`web_processes`), every host's.
 
     Informational: the process answering is up whatever the list says (a Django test client
     beats nowhere), so this check fails only when Redis cannot be read.
     """
-    from errp.web_registry import web_processes
-
-    found = web_processes(settings.REDIS_URL)
+    found = web_processes()
     return {
         "count": len(found),
         "hosts": sorted({p["host"] for p in found}),

@@ -10,6 +10,7 @@ from django.shortcuts import render
 from django.views.decorators.cache import never_cache
 from django.views.decorators.http import require_GET
 
+from core import ratelimit
 from core.health import platform_health
 from core.ratelimit import caller_address
 
@@ -31,9 +32,8 @@ def healthz(request):
     """
     staff = request.user.is_authenticated and request.user.is_staff
     if not staff:
-        from studies import ratelimit
-
-        verdict = ratelimit.hit("health", caller_address(request))
+        limit, window = settings.STUDIES_RATE_LIMITS["health"]
+        verdict = ratelimit.hit("health", caller_address(request), limit=limit, window=window)
         if not verdict.allowed:
             response = JsonResponse({"status": "rate_limited"}, status=429)
             response["Retry-After"] = str(verdict.retry_after)

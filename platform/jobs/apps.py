@@ -7,4 +7,7 @@ class JobsConfig(AppConfig):
     name = "jobs"
 
     def ready(self) -> None:
-        from jobs import checks  # noqa: F401 - registers the system check
+        from config.celery import app
+        from jobs import broker, checks  # noqa: F401 - checks registers the system check
+
+        broker.configure_celery(app)

@@ -1,8 +1,9 @@
 """Everything the platform knows about its broker: the queue names, kombu's Redis layout, and
 asking the workers what they do. Nothing else reads Redis keys or names a queue.
 
-Importable without Django settings (``errp serve`` reads the queue names); the functions that
-talk to Redis or the workers take the Redis URL or read the settings when called.
+Importable without Django settings; the functions that talk to Redis or the workers take the
+Redis URL or read the settings when called. ``errp serve`` is told the queues by
+``manage.py job_queues`` (it imports nothing of the platform).
 """
 
 from __future__ import annotations
@@ -20,6 +21,30 @@ RL_QUEUE = "rl"
 decoder jobs are not stuck behind it."""
 JOB_QUEUES = (DEFAULT_QUEUE, RL_QUEUE)
 """Every queue a job may be sent to (``jobs.kinds.JobKind.queue``); each needs a consumer."""
+WORKER_POOLS = {
+    DEFAULT_QUEUE: ("ERRP_WORKER_CONCURRENCY", 2),
+    RL_QUEUE: ("ERRP_RL_WORKER_CONCURRENCY", 1),
+}
+"""Pool processes of the worker ``errp serve`` starts for each queue: (environment variable,
+default). Two on ``default``: a long decoder job still leaves one for short tasks (the health
+round trip); one on ``rl``."""
+
+
+def worker_pools() -> dict[str, int]:
+    """Each job queue and the pool size of its worker, what ``manage.py job_queues`` tells
+    ``errp serve`` (the supervisor is told its queues; it does not import them)."""
+    import os
+
+    return {
+        queue: int(os.environ.get(var, default)) for queue, (var, default) in WORKER_POOLS.items()
+    }
+
+
+def configure_celery(app) -> None:
+    """Give the Celery app the default queue (tasks sent without a queue: the health ping);
+    run from ``jobs.apps.JobsConfig.ready`` so config names no queue of its own."""
+    app.conf.task_default_queue = DEFAULT_QUEUE
+
 
 # kombu's Redis transport keeps priority levels in lists "<queue>\x06\x16<priority>" beside
 # the plain "<queue>" list, and the messages delivered but not yet acknowledged in a hash.

@@ -70,10 +70,3 @@ def rerun_settings(job: Job) -> dict:
         return dict(job.settings)
     documented = {s.name for s in kind.settings}
     return {k: v for k, v in job.settings.items() if k in documented}
-
-
-def job_status_counts() -> dict[str, int]:
-    from django.db.models import Count
-
-    rows = Job.objects.values("status").annotate(n=Count("id"))
-    return {row["status"]: row["n"] for row in rows}

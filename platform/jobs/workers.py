@@ -111,15 +111,14 @@ def workers_overview(*, timeout: float = TIMEOUT_S) -> dict:
 
 def web_overview() -> dict:
     """The web processes serving the platform, every host's (their heartbeats in Redis,
-    ``errp.web_registry``): ``ok``, ``processes`` (``host``, ``pid``, ``name``, ``listen``,
-    ``up_s``) or ``error``."""
+    read by ``core.health.web_processes``): ``ok``, ``processes`` (``host``, ``pid``,
+    ``name``, ``listen``, ``up_s``) or ``error``."""
     import redis
-    from django.conf import settings
 
-    from errp.web_registry import web_processes
+    from core.health import web_processes
 
     try:
-        found = web_processes(settings.REDIS_URL)
+        found = web_processes()
     except redis.RedisError as error:
         return {"ok": False, "error": f"{type(error).__name__}: {error}", "processes": []}
     now = time.time()

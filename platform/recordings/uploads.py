@@ -15,10 +15,6 @@ from django.core.files.uploadedfile import TemporaryUploadedFile
 from django.core.files.uploadhandler import FileUploadHandler, StopUpload
 
 
-class UploadTooLarge(Exception):
-    """Raised by the view when the handler stopped an upload for its size."""
-
-
 class HashingTemporaryFileUploadHandler(FileUploadHandler):
     """Write every uploaded file to a temporary file, with ``file.sha256`` set at the end."""
 

@@ -1,7 +1,13 @@
 """The import graph of ErrP Lab's own code, read from the source (every ``import``, at the top
 of a module or inside a function): the layers and the one allowed circle.
 
-- ``games < eeg < rl < rig``: the science packages never import Django or the platform;
+- the floors, ``science (games, eeg, rl) < rig and errp (CLI, supervisor) < the platform
+  apps``: a lower floor never imports a higher one (the supervisor is told its queues by
+  ``manage.py job_queues``; it imports nothing of the platform);
+- ``games``, ``eeg``, ``rl`` and ``rig`` never import Django or the platform;
+- the platform's foundation (``config``, ``config.settings``, ``config.celery``) imports no
+  app; the apps import it. ``config``'s composition modules (urls, asgi, routing) wire the
+  apps together and sit on the apps' floor;
 - the only circle is ``jobs.services <-> jobs.tasks`` (a service queues a task; a task calls
   services), which Celery's task registration makes hard to avoid.
 """
@@ -15,6 +21,10 @@ ROOT = Path(__file__).resolve().parents[2]
 SCIENCE = ("games", "eeg", "rl", "rig")
 PLATFORM_APPS = ("config", "core", "dashboards", "jobs", "recordings", "studies")
 ALLOWED_CIRCLES = [{"jobs.services", "jobs.tasks"}]
+FLOORS = (("games", "eeg", "rl"), ("rig", "errp"), PLATFORM_APPS)
+"""Lowest first: a module may import its own floor and those below, never one above."""
+CONFIG_FOUNDATION = ("config", "config.settings", "config.celery")
+"""What every app imports (the settings, the Celery app): none of it imports an app."""
 
 
 def _modules() -> dict[str, Path]:
@@ -134,3 +144,38 @@ def test_the_science_packages_never_import_django_or_the_platform():
 def test_the_checker_sees_a_circle_when_there_is_one():
     graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}
     assert _circles(graph) == [{"a", "b", "c"}]
+
+
+def _floor(module: str) -> int:
+    top = module.split(".")[0]
+    return next(level for level, tops in enumerate(FLOORS) if top in tops)
+
+
+def _upward(graph: dict[str, set[str]]) -> list[tuple[str, str]]:
+    return sorted(
+        (name, imported)
+        for name, imports in graph.items()
+        for imported in imports
+        if _floor(imported) > _floor(name)
+    )
+
+
+def test_a_lower_floor_never_imports_a_higher_one():
+    assert _upward(_graph()) == []
+
+
+def test_the_platform_foundation_imports_no_app():
+    graph = _graph()
+    apps = {top for top in PLATFORM_APPS if top != "config"}
+    found = sorted(
+        (name, imported)
+        for name in CONFIG_FOUNDATION
+        for imported in graph[name]
+        if imported.split(".")[0] in apps
+    )
+    assert found == []
+
+
+def test_the_floor_checker_sees_an_upward_import():
+    graph = {"eeg.io": {"games.sap"}, "errp.serve": {"jobs.broker"}, "jobs.workers": {"errp"}}
+    assert _upward(graph) == [("errp.serve", "jobs.broker")]

@@ -17,11 +17,11 @@ from eeg.bids import (
     EXTRA_COLUMNS,
     OUTCOME_CODES,
     finish_dataset,
-    validator_command,
     write_bids_recording,
 )
 from eeg.io import saps_from_raw
 from eeg.simulate import cohort, simulate_session
+from errp.testing import bids_validator_command as validator_command
 
 
 @pytest.fixture(scope="module")

@@ -223,7 +223,7 @@ def test_decode_cv_with_a_mapping_and_settings_in_json(oddball, capsys):
 
 
 def test_decode_fit_apply_keep_the_settings_and_the_mapping(oddball, tmp_path, capsys):
-    from eeg.models import read_model_meta
+    from eeg.models import load_model
 
     vhdr, _, _ = oddball
     model = tmp_path / "odd.errp.npz"
@@ -233,7 +233,7 @@ def test_decode_fit_apply_keep_the_settings_and_the_mapping(oddball, tmp_path, c
                           "--json", "--quiet"], capsys)  # fmt: skip
     assert code == 0, err
     assert json.loads(out)["tasks"] == ["p300"] and json.loads(out)["games"] == []
-    meta = read_model_meta(model)
+    meta = load_model(model).metadata_
     assert meta["settings"]["classifier"] == "lr" and meta["preprocessing"]["h_freq"] == 12
     assert meta["ch_names"] == ["EEG00", "EEG01", "EEG02", "EEG03"]
     assert meta["provenance"]["events"] == {"error": ["S 96"], "correct": ["S 1"]}

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from eeg.decoding import ErrPDecoder
-from eeg.models import FORMAT, ModelError, load_model, read_model_meta, save_model
+from eeg.models import FORMAT, ModelError, load_model, save_model
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +34,7 @@ def test_round_trip_same_decisions(tmp_path, fitted):
     assert meta["format"] == FORMAT and meta["provenance"]["game"] == "catch"
     assert meta["ch_names"] == ep.ch_names and meta["sfreq"] == 125.0
     assert {"numpy", "scikit-learn", "pyriemann", "mne"} <= set(meta["versions"])
-    assert read_model_meta(path)["settings"] == model.get_settings().to_dict()
+    assert load_model(path).metadata_["settings"] == model.get_settings().to_dict()
 
 
 def test_file_holds_no_pickle(tmp_path, fitted):
@@ -94,7 +94,7 @@ def test_lr_model_round_trip_and_settings(tmp_path, sessions):
     )
     np.testing.assert_allclose(back.predict_proba(ep.X), model.predict_proba(ep.X), rtol=1e-12)
     assert back.get_params() == model.get_params() and back.C_ == model.C_
-    meta = read_model_meta(path)
+    meta = load_model(path).metadata_
     assert meta["settings"]["classifier"] == "lr" and meta["C"] == model.C_
     from eeg.models import model_preprocessing
 

@@ -120,19 +120,6 @@ def test_result_round_trip_and_files(tiny, tmp_path):
     }
 
 
-def test_train_json_is_json_in_json_out(tiny, tmp_path):
-    from rl.experiment import train_json
-
-    calls = []
-    settings = tiny(max_episodes=3, seeds=(0,))
-    data = train_json(
-        settings.to_dict(), tmp_path, progress=lambda done, total: calls.append((done, total))
-    )
-    assert json.loads(json.dumps(data))["summary"]["n_runs"] == 1
-    assert calls[-1] == (3, 3)
-    assert (tmp_path / "result.json").exists()
-
-
 def test_finished_runs_are_compacted_away_without_changing_the_others(tiny):
     long = tiny(max_episodes=14)
     short = long.replace(max_episodes=2)

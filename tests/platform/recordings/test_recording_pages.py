@@ -156,7 +156,7 @@ def test_selected_sessions_export_as_an_eeg_bids_dataset(admin_client, stored, t
     assert {"trial_type", "value", "state", "action", "next_state", "outcome"} <= set(header)
     sidecar = json.loads(archive.read("errp-lab-bids/sub-S01/eeg/sub-S01_task-maze_run-1_eeg.json"))
     assert sidecar["PowerLineFrequency"] == "n/a"  # not configured here: not guessed
-    from eeg.bids import validator_command
+    from errp.testing import bids_validator_command as validator_command
 
     if validator_command() is not None:  # the official validator (make test installs it)
         import subprocess
