@@ -338,7 +338,7 @@ def bars_svg(
         y = height - bottom - plot_h * tick / 4
         parts.append(
             f'<line x1="{left}" y1="{y:.1f}" x2="{width - 10}" y2="{y:.1f}" stroke="#e3e6ee"/>'
-            f'<text x="{left - 6}" y="{y + 4:.1f}" font-size="10" text-anchor="end">'
+            f'<text x="{left - 6}" y="{y + 4:.1f}" font-size="11" text-anchor="end">'
             f"{value:.0f}{escape(unit)}</text>"
         )
     for g_index, group in enumerate(groups):

@@ -22,6 +22,7 @@ from dataclasses import asdict, dataclass
 
 from eeg.stats import mean_of
 from studies.models import MoveEvent, Study, StudySession, SurveyResponse
+from studies.numbers import seconds_text
 
 PAPER_TABLE = [
     # Interval (s), subjects, TPR correct %, TPR incorrect %, latency correct ms, incorrect ms
@@ -33,6 +34,9 @@ PAPER_TABLE = [
      "latency_correct": 177, "latency_incorrect": 203},
 ]  # fmt: skip
 """The paper's Table (after removing participants under 50 % feedback), for reference."""
+
+TEXT_ANSWERS_SHOWN = 200
+"""Free-text answers the dashboard lists per item and interval (the export holds all)."""
 
 
 @dataclass
@@ -70,8 +74,10 @@ class IntervalRow:
         return {**asdict(self), "removed_pct": self.removed_pct}
 
 
-def _sessions(study: Study, *, completed_only: bool, exclude_poor_timing: bool):
-    sessions = StudySession.objects.filter(study=study, pilot=False)  # pilots are not data
+def _sessions(
+    study: Study, *, completed_only: bool, exclude_poor_timing: bool, include_pilot: bool = False
+):
+    sessions = StudySession.objects.filter(study=study).data(include_pilot=include_pilot)
     if completed_only:
         sessions = sessions.filter(status=StudySession.Status.COMPLETED)
     if exclude_poor_timing:
@@ -80,11 +86,19 @@ def _sessions(study: Study, *, completed_only: bool, exclude_poor_timing: bool):
 
 
 def load_moves(
-    study: Study, *, completed_only: bool = False, exclude_poor_timing: bool = False
+    study: Study,
+    *,
+    completed_only: bool = False,
+    exclude_poor_timing: bool = False,
+    include_pilot: bool = False,
 ) -> list[Move]:
-    """The main-phase moves of a study, as plain records."""
+    """The main-phase moves of a study, as plain records (pilot sessions only with
+    ``include_pilot``)."""
     sessions = _sessions(
-        study, completed_only=completed_only, exclude_poor_timing=exclude_poor_timing
+        study,
+        completed_only=completed_only,
+        exclude_poor_timing=exclude_poor_timing,
+        include_pilot=include_pilot,
     )
     rows = MoveEvent.objects.filter(session__in=sessions, phase=MoveEvent.Phase.MAIN).values_list(
         "session_id", "instance", "interval_s", "correct", "response", "latency_ms"
@@ -176,14 +190,20 @@ def survey_summary(
     *,
     completed_only: bool = False,
     exclude_poor_timing: bool = False,
+    include_pilot: bool = False,
 ) -> list[dict]:
-    """Per interval, per survey item: mean/SD and distribution (Likert), % yes, % per option.
+    """Per interval, per survey item: mean/SD and distribution (Likert), % yes, % per option,
+    and the answers themselves for free-text items (``answers``, the first
+    :data:`TEXT_ANSWERS_SHOWN`, blank ones left out; the export has all).
 
     Likert items also get the paper's three-way split: below the midpoint ("decrease"), at it
     ("no change") and above it ("increase"), in percent.
     """
     sessions = _sessions(
-        study, completed_only=completed_only, exclude_poor_timing=exclude_poor_timing
+        study,
+        completed_only=completed_only,
+        exclude_poor_timing=exclude_poor_timing,
+        include_pilot=include_pilot,
     )
     answers: dict[float, list[dict]] = defaultdict(list)
     for interval, data in SurveyResponse.objects.filter(session__in=sessions).values_list(
@@ -222,6 +242,9 @@ def survey_summary(
                 entry.update(
                     distribution={o: _pct(values.count(o), len(values)) for o in item["options"]}
                 )
+            elif item["type"] == "text":
+                texts = [str(v).strip() for v in values if str(v or "").strip()]
+                entry.update(answers=texts[:TEXT_ANSWERS_SHOWN], answered=len(texts))
             items.append(entry)
         summary.append({"interval_s": interval, "n": len(responses), "items": items})
     return summary
@@ -269,22 +292,34 @@ def radar_axes(rows: list[IntervalRow], surveys: list[dict]) -> tuple[list[str],
         if has_able:
             able = items.get("able_all", {})
             values.append(able["yes"] / 100 if "yes" in able else None)
-        series.append({"label": f"{row.interval_s:g} s", "values": values})
+        series.append({"label": f"{seconds_text(row.interval_s)} s", "values": values})
     return axes, series
 
 
 def study_analysis(
-    study: Study, *, completed_only: bool = False, exclude_poor_timing: bool = False
+    study: Study,
+    *,
+    completed_only: bool = False,
+    exclude_poor_timing: bool = False,
+    include_pilot: bool = False,
 ) -> dict:
-    """Everything the dashboard shows: both tables, the survey summary and the radar data."""
+    """Everything the dashboard shows: both tables, the survey summary and the radar data
+    (pilot sessions only with ``include_pilot``)."""
     intervals = [float(v) for v in study.intervals_s]
     moves = load_moves(
-        study, completed_only=completed_only, exclude_poor_timing=exclude_poor_timing
+        study,
+        completed_only=completed_only,
+        exclude_poor_timing=exclude_poor_timing,
+        include_pilot=include_pilot,
     )
     all_rows = interval_table(moves, intervals)
     active_rows = interval_table(moves, intervals, min_feedback_rate=0.5)
     surveys = survey_summary(
-        study, intervals, completed_only=completed_only, exclude_poor_timing=exclude_poor_timing
+        study,
+        intervals,
+        completed_only=completed_only,
+        exclude_poor_timing=exclude_poor_timing,
+        include_pilot=include_pilot,
     )
     axes, series = radar_axes(active_rows, surveys)
     return {
@@ -297,7 +332,7 @@ def study_analysis(
     }
 
 
-def manual_vs_errp(study: Study) -> dict:
+def manual_vs_errp(study: Study, *, include_pilot: bool = False) -> dict:
     """Manual labelling (this study) beside ErrP decoding (stored decoder evaluations).
 
     The manual side is the table after removing participants under 50 % feedback (as the
@@ -307,10 +342,12 @@ def manual_vs_errp(study: Study) -> dict:
     from studies.selectors import errp_decoding_figures
 
     intervals = [float(v) for v in study.intervals_s]
-    rows = interval_table(load_moves(study), intervals, min_feedback_rate=0.5)
+    rows = interval_table(
+        load_moves(study, include_pilot=include_pilot), intervals, min_feedback_rate=0.5
+    )
     manual = [
         {
-            "label": f"manual, {row.interval_s:g} s interval",
+            "label": f"manual, {seconds_text(row.interval_s)} s interval",
             "source": f"this study ({row.subjects} participant-instances)",
             "tpr_correct": row.tpr_correct,
             "tpr_incorrect": row.tpr_incorrect,

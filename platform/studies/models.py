@@ -134,8 +134,33 @@ class Participant(models.Model):
         return f"{self.source}:{self.key[:12]}"
 
 
+class StudySessionQuerySet(models.QuerySet):
+    """The one home of the pilot filter: staff's pilot sessions (started from the signed
+    pilot link) are not data, so every read of real data goes through :meth:`data` (or
+    :func:`pilot_q` where a query reaches sessions through a relation). A test fails if a
+    module of the app spells the filter out itself."""
+
+    def data(self, *, include_pilot: bool = False) -> StudySessionQuerySet:
+        """Real sessions only, or every session with ``include_pilot`` (then each row's
+        ``pilot`` says which)."""
+        return self if include_pilot else self.filter(pilot_q())
+
+    def pilots(self) -> StudySessionQuerySet:
+        return self.filter(pilot_q(pilot=True))
+
+
+def pilot_q(prefix: str = "", *, pilot: bool = False, include_pilot: bool = False) -> models.Q:
+    """The pilot filter as a ``Q`` through a relation: ``pilot_q("session__")`` keeps rows of
+    real sessions (``pilot=True``: of pilot sessions; ``include_pilot``: no filter)."""
+    if include_pilot:
+        return models.Q()
+    return models.Q(**{f"{prefix}pilot": pilot})
+
+
 class StudySession(models.Model):
     """A participant's one run through the study."""
+
+    objects = StudySessionQuerySet.as_manager()
 
     class Status(models.TextChoices):
         IN_PROGRESS = "in_progress", "in progress"

@@ -25,8 +25,10 @@ from studies.models import (
     StudySession,
     SurveyResponse,
     TimingReport,
+    pilot_q,
 )
 from studies.move_plans import maze_spec
+from studies.numbers import seconds_text
 
 ACTIVE_WITHIN = timedelta(minutes=2)
 """A session whose browser was in touch this recently counts as "active now"."""
@@ -82,7 +84,7 @@ def study_duration(study: Study) -> dict:
         "minutes": max(1, math.ceil(seconds / 60.0)),
         "parts": len(plan["instances"]),
         "moves_per_part": round(sum(moves) / max(1, len(moves))),
-        "paces": " or ".join(f"{p:g} s" for p in paces),
+        "paces": " or ".join(f"{seconds_text(p)} s" for p in paces),
     }
     if len(_durations) >= 256:  # configurations edited over a long uptime: keep it bounded
         _durations.pop(next(iter(_durations)))
@@ -359,22 +361,32 @@ def completion_target(session: StudySession) -> dict:
 
 # ------------------------------------------------------------------ staff
 def studies_overview() -> list[dict]:
+    """One row per study: real sessions, completed ones, and pilot sessions apart."""
     rows = []
     for study in Study.objects.annotate(
-        n_sessions=Count("sessions", filter=Q(sessions__pilot=False)),
+        n_sessions=Count("sessions", filter=pilot_q("sessions__")),
         n_completed=Count(
             "sessions",
-            filter=Q(sessions__status=StudySession.Status.COMPLETED, sessions__pilot=False),
+            filter=Q(sessions__status=StudySession.Status.COMPLETED) & pilot_q("sessions__"),
         ),
+        n_pilot=Count("sessions", filter=pilot_q("sessions__", pilot=True)),
     ).order_by("slug"):
-        rows.append({"study": study, "sessions": study.n_sessions, "completed": study.n_completed})
+        rows.append(
+            {
+                "study": study,
+                "sessions": study.n_sessions,
+                "completed": study.n_completed,
+                "pilot": study.n_pilot,
+            }
+        )
     return rows
 
 
-def study_live_counts(study: Study, *, now=None) -> dict:
-    """Counts for the dashboard's live panel (polled every few seconds)."""
+def study_live_counts(study: Study, *, now=None, include_pilot: bool = False) -> dict:
+    """Counts for the dashboard's live panel (polled every few seconds): real sessions, or
+    with ``include_pilot`` the pilot sessions too; ``pilot_sessions`` counts those apart."""
     now = now or timezone.now()
-    sessions = StudySession.objects.filter(study=study, pilot=False)
+    sessions = StudySession.objects.filter(study=study).data(include_pilot=include_pilot)
     in_progress = sessions.filter(status=StudySession.Status.IN_PROGRESS)
     window = timedelta(minutes=study.resume_window_minutes)
     return {
@@ -386,12 +398,15 @@ def study_live_counts(study: Study, *, now=None) -> dict:
         "declined": ConsentRefusal.objects.filter(study=study).count(),
         "poor_timing": sessions.filter(poor_timing=True).count(),
         "moves": MoveEvent.objects.filter(
-            session__study=study, session__pilot=False, phase=MoveEvent.Phase.MAIN
+            pilot_q("session__", include_pilot=include_pilot),
+            session__study=study,
+            phase=MoveEvent.Phase.MAIN,
         ).count(),
         "surveys": SurveyResponse.objects.filter(
-            session__study=study, session__pilot=False
+            pilot_q("session__", include_pilot=include_pilot), session__study=study
         ).count(),
-        "pilot_sessions": StudySession.objects.filter(study=study, pilot=True).count(),
+        "pilot_sessions": StudySession.objects.filter(study=study).pilots().count(),
+        "include_pilot": include_pilot,
         "at": now.isoformat(),
     }
 
@@ -431,8 +446,7 @@ empty)."""
 
 
 def _export_sessions(study: Study, include_pilot: bool):
-    sessions = StudySession.objects.filter(study=study)
-    return sessions if include_pilot else sessions.filter(pilot=False)
+    return StudySession.objects.filter(study=study).data(include_pilot=include_pilot)
 
 
 def study_export_rows(
@@ -578,6 +592,7 @@ def participants_of(study: Study, limit: int = 500) -> list[dict]:
                 "status": "withdrawn" if p.withdrawn_at else (session.status if session else "—"),
                 "withdrawn_at": p.withdrawn_at,
                 "moves": session.moves.count() if session else 0,
+                "pilot": bool(session and session.pilot),
             }
         )
     return rows
@@ -589,7 +604,7 @@ def quota_use(study: Study) -> list[dict]:
 
     counts = dict(
         Participant.objects.filter(study=study, withdrawn_at__isnull=True)
-        .exclude(session__pilot=True)
+        .exclude(pilot_q("session__", pilot=True))
         .values_list("source")
         .annotate(n=Count("id"))
         .values_list("source", "n")

@@ -38,6 +38,7 @@ from studies.models import (
     StudySession,
     SurveyResponse,
     TimingReport,
+    pilot_q,
 )
 from studies.move_plans import session_plan
 from studies.plausibility import arrival_reasons, implausible_reasons
@@ -280,7 +281,7 @@ def session_start(
                     Participant.objects.filter(
                         study=study, source=source, withdrawn_at__isnull=True
                     )
-                    .exclude(session__pilot=True)
+                    .exclude(pilot_q("session__", pilot=True))
                     .count()
                 )
                 if (

@@ -7,6 +7,7 @@ import csv
 import json
 from datetime import date, datetime
 from decimal import Decimal
+from functools import wraps
 
 from django.contrib.admin.views.decorators import staff_member_required
 from django.http import Http404, JsonResponse, StreamingHttpResponse
@@ -16,9 +17,35 @@ from django.views.decorators.http import require_GET, require_POST
 from core import svg as charts
 from core.csv_cells import spreadsheet_safe
 from studies import analysis, selectors
-from studies.models import Study
+from studies.models import Study, StudySession
+from studies.numbers import seconds_text
 
 staff_only = staff_member_required(login_url="login")
+
+
+def staff_or_api_token(view):
+    """A staff page that a script may also fetch with a jobs-API token.
+
+    With an ``Authorization`` header the request is the token's, checked by the jobs API's
+    own authentication (:func:`jobs.api._caller`: an active token of active staff; a JSON
+    401 otherwise, never the login page): it then acts with its owner's rights. Without
+    one it is a browser's, and needs a staff session as every staff page does. A token in
+    the query string is not read (it would end up in logs and histories).
+    """
+
+    @wraps(view)
+    def wrapped(request, *args, **kwargs):
+        if "Authorization" not in request.headers:
+            return staff_only(view)(request, *args, **kwargs)
+        from jobs.api import _caller
+
+        user, error = _caller(request)
+        if error is not None:
+            return error
+        request.user = user
+        return view(request, *args, **kwargs)
+
+    return wrapped
 
 
 def _study(slug: str) -> Study:
@@ -30,6 +57,23 @@ def _study(slug: str) -> Study:
 
 def _flag(request, name: str) -> bool:
     return request.GET.get(name) == "1"
+
+
+def _export_name(study: Study, stem: str, suffix: str, *, pilot: bool, practice: bool = False):
+    """An export's file name: what it holds is in it, so a download with pilot sessions
+    (``?pilot=1``) or practice moves never overwrites, or passes for, the real data."""
+    parts = [study.slug, stem]
+    if practice:
+        parts.append("with-practice")
+    if pilot:
+        parts.append("with-pilot")
+    return f"{'-'.join(parts)}.{suffix}"
+
+
+def _legend_width(labels: list[str], minimum: int) -> int:
+    """A bar chart's width so that its legend (one row, ``core.svg.bars_svg``: 30 px plus
+    6.5 px a character per entry) fits inside it."""
+    return max(minimum, int(48 + sum(30 + 6.5 * len(label) for label in labels) + 40))
 
 
 @staff_only
@@ -44,24 +88,26 @@ def study_dashboard(request, slug: str):
     study = _study(slug)
     completed_only = _flag(request, "completed")
     exclude_poor = _flag(request, "good_timing")
+    include_pilot = _flag(request, "pilot")
     result = analysis.study_analysis(
-        study, completed_only=completed_only, exclude_poor_timing=exclude_poor
+        study,
+        completed_only=completed_only,
+        exclude_poor_timing=exclude_poor,
+        include_pilot=include_pilot,
     )
-    groups = [f"{v:g} s" for v in result["intervals"]]
+    groups = [f"{seconds_text(v)} s" for v in result["intervals"]]
+    tpr_series = [
+        {"label": "correct, all", "values": [r.tpr_correct for r in result["all"]]},
+        {"label": "incorrect, all", "values": [r.tpr_incorrect for r in result["all"]]},
+        {"label": "correct, ≥ 50 %", "values": [r.tpr_correct for r in result["active"]]},
+        {"label": "incorrect, ≥ 50 %", "values": [r.tpr_incorrect for r in result["active"]]},
+    ]
     tpr_chart = charts.bars_svg(
         groups,
-        [
-            {"label": "TPR correct (all)", "values": [r.tpr_correct for r in result["all"]]},
-            {"label": "TPR incorrect (all)", "values": [r.tpr_incorrect for r in result["all"]]},
-            {"label": "TPR correct (>=50 %)", "values": [r.tpr_correct for r in result["active"]]},
-            {
-                "label": "TPR incorrect (>=50 %)",
-                "values": [r.tpr_incorrect for r in result["active"]],
-            },
-        ],
+        tpr_series,
         unit=" %",
         maximum=100,
-        width=640,
+        width=_legend_width([s["label"] for s in tpr_series], 560),
         title="True-positive rates per interval",
     )
     latency_chart = charts.bars_svg(
@@ -77,15 +123,19 @@ def study_dashboard(request, slug: str):
             },
         ],
         unit=" ms",
+        width=_legend_width(["correct moves", "incorrect moves"], 480),
         title="Mean latency per interval (participants with >= 50 % feedback)",
     )
+    pilot_query = "?pilot=1" if include_pilot else ""
     context = {
         "study": study,
         "result": result,
         "completed_only": completed_only,
         "exclude_poor": exclude_poor,
-        "live": selectors.study_live_counts(study),
-        "sessions": selectors.study_sessions_table(study)[:200],
+        "include_pilot": include_pilot,
+        "pilot_query": pilot_query,
+        "live": selectors.study_live_counts(study, include_pilot=include_pilot),
+        "sessions": selectors.study_sessions_table(study, include_pilot=include_pilot)[:200],
         "radar": charts.radar_svg(result["radar"]["axes"], result["radar"]["series"]),
         "tpr_chart": tpr_chart,
         "latency_chart": latency_chart,
@@ -97,14 +147,17 @@ def study_dashboard(request, slug: str):
 @staff_only
 @require_GET
 def study_live(request, slug: str):
-    return JsonResponse(selectors.study_live_counts(_study(slug)))
+    return JsonResponse(
+        selectors.study_live_counts(_study(slug), include_pilot=_flag(request, "pilot"))
+    )
 
 
 @staff_only
 @require_GET
 def study_comparison(request, slug: str):
     study = _study(slug)
-    comparison = analysis.manual_vs_errp(study)
+    include_pilot = _flag(request, "pilot")
+    comparison = analysis.manual_vs_errp(study, include_pilot=include_pilot)
     rows = comparison["manual"] + comparison["errp"]
     groups = [row["label"] for row in rows]
     tpr_chart = charts.bars_svg(
@@ -115,7 +168,7 @@ def study_comparison(request, slug: str):
         ],
         unit=" %",
         maximum=100,
-        width=max(560, 150 * len(groups)),
+        width=max(560, 150 * len(groups), _legend_width(["TPR correct", "TPR incorrect"], 0)),
         title="Manual labelling versus ErrP decoding: true-positive rates",
     )
     latency_chart = charts.bars_svg(
@@ -130,6 +183,8 @@ def study_comparison(request, slug: str):
         "studies/staff_comparison.html",
         {
             "study": study,
+            "include_pilot": include_pilot,
+            "pilot_sessions": StudySession.objects.filter(study=study).pilots().count(),
             "comparison": comparison,
             "tpr_chart": tpr_chart,
             "latency_chart": latency_chart,
@@ -160,7 +215,7 @@ def _json_default(value):
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
-@staff_only
+@staff_or_api_token
 @require_GET
 def study_export_csv(request, slug: str):
     """Long format: one row per move and per survey answer (see ``EXPORT_COLUMNS``)."""
@@ -181,11 +236,12 @@ def study_export_csv(request, slug: str):
             yield writer.writerow([_cell(row.get(column)) for column in columns])
 
     response = StreamingHttpResponse(rows(), content_type="text/csv; charset=utf-8")
-    response["Content-Disposition"] = f'attachment; filename="{study.slug}-long.csv"'
+    name = _export_name(study, "long", "csv", pilot=include_pilot, practice=include_practice)
+    response["Content-Disposition"] = f'attachment; filename="{name}"'
     return response
 
 
-@staff_only
+@staff_or_api_token
 @require_GET
 def study_export_sessions_csv(request, slug: str):
     """One row per session: order, status, browser, OS and timing quality."""
@@ -209,16 +265,17 @@ def study_export_sessions_csv(request, slug: str):
                 "session": str(s.public_id),
                 **{c: getattr(s, c, None) for c in columns[3:]},
             }
-            values["order"] = " ".join(f"{v:g}" for v in s.order)
+            values["order"] = " ".join(seconds_text(v) for v in s.order)
             values["timing_notes"] = "; ".join(s.timing_notes)
             yield writer.writerow([_cell(values[c]) for c in columns])
 
     response = StreamingHttpResponse(rows(), content_type="text/csv; charset=utf-8")
-    response["Content-Disposition"] = f'attachment; filename="{study.slug}-sessions.csv"'
+    name = _export_name(study, "sessions", "csv", pilot=include_pilot)
+    response["Content-Disposition"] = f'attachment; filename="{name}"'
     return response
 
 
-@staff_only
+@staff_or_api_token
 @require_GET
 def study_export_json(request, slug: str):
     """The study's settings and every move and survey answer (long format), as JSON."""
@@ -237,6 +294,7 @@ def study_export_json(request, slug: str):
             "survey_items": study.survey_items,
         },
         "columns": selectors.EXPORT_COLUMNS,
+        "includes": {"pilot_sessions": include_pilot, "practice_moves": include_practice},
     }
 
     def chunks():
@@ -250,7 +308,8 @@ def study_export_json(request, slug: str):
         yield "]}"
 
     response = StreamingHttpResponse(chunks(), content_type="application/json")
-    response["Content-Disposition"] = f'attachment; filename="{study.slug}-long.json"'
+    name = _export_name(study, "long", "json", pilot=include_pilot, practice=include_practice)
+    response["Content-Disposition"] = f'attachment; filename="{name}"'
     return response
 
 
@@ -258,7 +317,12 @@ def study_export_json(request, slug: str):
 @require_GET
 def study_participants(request, slug: str):
     """Participants of a study, what each gave, withdraw / erase, quotas and the audit log."""
-    study = _study(slug)
+    return _participants_page(request, _study(slug))
+
+
+def _participants_page(request, study: Study, *, refused: dict | None = None):
+    """The participants page; ``refused`` (``{"participant": id, "reason": text}``) shows why
+    a withdrawal was not done, beside that participant's row, with a 400."""
     return render(
         request,
         "studies/staff_participants.html",
@@ -267,7 +331,9 @@ def study_participants(request, slug: str):
             "participants": selectors.participants_of(study),
             "quotas": selectors.quota_use(study),
             "audit": study.audit_entries.all()[:200],
+            "refused": refused,
         },
+        status=400 if refused else 200,
     )
 
 
@@ -277,7 +343,6 @@ def participant_withdraw_view(request, slug: str, participant_id: int):
     """Withdraw (``action=withdraw``) or erase (``action=erase``) one participant's data; the
     form repeats the participant's reference as a confirmation."""
     from django.contrib import messages
-    from django.http import HttpResponseBadRequest
     from django.shortcuts import redirect
 
     from studies import services
@@ -289,10 +354,20 @@ def participant_withdraw_view(request, slug: str, participant_id: int):
         raise Http404(f"no participant {participant_id} in this study")
     action = request.POST.get("action")
     if action not in ("withdraw", "erase"):
-        return HttpResponseBadRequest("action must be 'withdraw' or 'erase'")
+        return _participants_page(
+            request,
+            study,
+            refused={"participant": participant.pk, "reason": "choose withdraw or erase"},
+        )
     if request.POST.get("confirm", "").strip() != str(participant.pk):
-        return HttpResponseBadRequest(
-            f"confirm: type the participant's number ({participant.pk}) to confirm"
+        return _participants_page(
+            request,
+            study,
+            refused={
+                "participant": participant.pk,
+                "reason": f"nothing was {'erased' if action == 'erase' else 'withdrawn'}: "
+                f"type the participant number ({participant.pk}) in the box to confirm",
+            },
         )
     entry = services.participant_withdraw(
         participant=participant,
@@ -349,7 +424,7 @@ def _builder(request, study: Study | None):
         "study": study,
         "preview": preview,
         "pilot_url": pilot_url(request, study) if study is not None else None,
-        "n_sessions": study.sessions.filter(pilot=False).count() if study is not None else 0,
+        "n_sessions": study.sessions.data().count() if study is not None else 0,
     }
     return render(request, "studies/staff_builder.html", context, status=status)
 

@@ -11,6 +11,18 @@ register = template.Library()
 
 
 @register.filter
+def seconds(value) -> str:
+    """A configured number of seconds exactly (``0.75``, never ``0.8``): see
+    :func:`studies.numbers.seconds_text`."""
+    from studies.numbers import seconds_text
+
+    try:
+        return seconds_text(value)
+    except (TypeError, ValueError):
+        return ""
+
+
+@register.filter
 def paragraphs(text: str):
     """``text`` as ``<p>`` elements, escaped: blank lines part paragraphs, single newlines
     are spaces."""

@@ -39,7 +39,13 @@ def test_withdrawal_deletes_the_data_keeps_the_key_and_logs_it(staff, client, ta
     participant = taken.participant
     url = f"/staff/studies/{small_study.slug}/participants/{participant.pk}/withdraw/"
     wrong = staff.post(url, {"action": "withdraw", "confirm": "999"})
-    assert wrong.status_code == 400 and "type the participant's number" in wrong.content.decode()
+    assert wrong.status_code == 400 and wrong["Content-Type"].startswith("text/html")
+    page = wrong.content.decode()
+    # a styled page (the staff layout, the participants table) with the reason beside it
+    refused = page.split('id="withdraw-refused"')[1].split("</p>")[0]
+    assert f"Participant #{participant.pk}" in refused and "nothing was withdrawn" in refused
+    assert "type the participant number" in refused and 'id="participants"' in page
+    assert "<footer>" in page
     assert StudySession.objects.filter(pk=taken.pk).exists()  # nothing deleted on a refusal
     moves, surveys = taken.moves.count(), taken.surveys.count()
     done = staff.post(
