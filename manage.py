@@ -1,20 +1,19 @@
 #!/usr/bin/env python
 """Django's command-line utility for the ErrP Lab platform.
 
-``platform/`` is put on ``sys.path`` (it is a plain folder, not a package, so the standard
-library's ``platform`` module stays importable), and the repository root for the science
-packages.
+``platform/`` and the repository root go on ``sys.path`` through ``errp.paths.put_on_path``
+(``platform/`` is a plain folder, not a package, so the standard library's ``platform``
+module stays importable).
 """
 
 import os
 import sys
-from pathlib import Path
-
-ROOT = Path(__file__).resolve().parent
 
 
 def main() -> None:
-    sys.path[:0] = [str(ROOT / "platform"), str(ROOT)]
+    from errp.paths import put_on_path
+
+    put_on_path()
     os.environ.setdefault("DJANGO_SETTINGS_MODULE", "config.settings")
     from django.core.management import execute_from_command_line
 

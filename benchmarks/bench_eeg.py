@@ -24,7 +24,6 @@ import argparse
 import json
 import logging
 import platform
-import sys
 import time
 import warnings
 from pathlib import Path
@@ -32,7 +31,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 from eeg.published import PAPER_CV_AUC, PAPER_SUBJECTIVITY, PAPER_ZERO_SHOT  # noqa: E402
 from games.sap import PAPER_GAME_ORDER  # noqa: E402

@@ -22,7 +22,6 @@ import logging
 import os
 import platform
 import statistics
-import sys
 import time
 from pathlib import Path
 
@@ -30,8 +29,6 @@ import gymnasium as gym
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-if str(REPO) not in sys.path:  # run as a script from anywhere
-    sys.path.insert(0, str(REPO))
 
 import games  # noqa: E402  (registers the errp/* ids)
 from games.mcts import MCTSSettings, generate_trajectories  # noqa: E402

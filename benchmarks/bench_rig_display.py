@@ -60,7 +60,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 ERRP = Path(sys.executable).parent / "errp"
 
 import rig.lsl  # noqa: E402, F401  (LSLAPICFG before pylsl)

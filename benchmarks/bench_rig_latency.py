@@ -55,7 +55,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
 
 def _amplifier(name: str, source_id: str, ch_names, sfreq, data_uv, chunk, t_start, ready, done):

@@ -32,8 +32,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from errp.paths import put_on_path
+
 REPO = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(REPO / "platform"), str(REPO)]
+put_on_path()  # the Django apps (platform/) importable
 RESULTS = REPO / "benchmarks" / "results" / "rl_sweep.json"
 logger = logging.getLogger("bench_rl_sweep")
 

@@ -20,14 +20,15 @@ import argparse
 import json
 import logging
 import os
-import sys
 import tempfile
 import time
 import tracemalloc
 from pathlib import Path
 
+from errp.paths import put_on_path
+
 REPO = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(REPO / "platform"), str(REPO)]
+put_on_path()  # the Django apps (platform/) importable
 RESULTS = REPO / "benchmarks" / "results" / "session_page.json"
 logger = logging.getLogger("bench_session_page")
 

@@ -52,7 +52,6 @@ from pathlib import Path
 from urllib.parse import parse_qs, urlencode, urlsplit
 
 REPO = Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(REPO)]
 
 from errp.processes import (  # noqa: E402
     free_port,

@@ -34,8 +34,10 @@ import tempfile
 import zipfile
 from pathlib import Path
 
+from errp.paths import put_on_path
+
 REPO = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(REPO / "platform"), str(REPO)]
+put_on_path()  # the Django apps (platform/) importable
 logger = logging.getLogger("bench_upload_memory")
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-from errp.paths import PLATFORM_DIR, REPO_ROOT
+from errp.paths import put_on_path
 from errp.processes import (
     free_port,
     platform_env,
@@ -43,9 +43,7 @@ os.environ["ERRP_RIG_OUTBOX"] = str(TEST_VAR_DIR / "rig-outbox")  # never the us
 os.environ.setdefault("DJANGO_SETTINGS_MODULE", "config.settings")
 os.environ.pop("DJANGO_DEBUG", None)
 os.environ["ERRP_TEST_FAST_PASSWORD_HASHER"] = "1"  # processes started by tests inherit it
-for path in (str(REPO_ROOT), str(PLATFORM_DIR)):
-    if path not in sys.path:
-        sys.path.insert(0, path)
+put_on_path()  # the Django apps, before pytest-django reads the settings
 
 RESTARTED_REDIS: list = []
 """Redis processes a fault test started in place of the session's one; stopped with it."""

@@ -47,14 +47,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 GRID_NO_FEEDBACK_MEDIAN = 127
 """The grid's no-feedback median when these rules were fixed (the first run of its primary

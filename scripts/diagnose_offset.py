@@ -13,11 +13,6 @@ potential -beta V_B). Nothing here is used by the experiments.
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the science packages
-
 import argparse
 import time
 

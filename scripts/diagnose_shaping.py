@@ -19,11 +19,6 @@ It prints a table; nothing here is used by the experiments.
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the science packages
-
 import argparse
 import logging
 

@@ -43,18 +43,11 @@ AWS_ACCESS_KEY_ID, AWS_SECRET_ACCESS_KEY (and AWS_SESSION_TOKEN, AWS_PROFILE ...
 
 import os
 import secrets
-import sys
 from datetime import timedelta
-from pathlib import Path
 
 import dj_database_url
 
-PLATFORM_DIR = Path(__file__).resolve().parent.parent
-REPO_ROOT = PLATFORM_DIR.parent
-if str(REPO_ROOT) not in sys.path:  # the science packages (games, eeg, rl) live at the root
-    sys.path.insert(0, str(REPO_ROOT))
-
-from errp.paths import var_dir  # noqa: E402
+from errp.paths import REPO_ROOT, var_dir
 
 VAR_DIR = var_dir()
 
