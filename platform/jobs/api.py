@@ -9,7 +9,12 @@ rig API. The schema of every JSON endpoint is ``GET /api/openapi.json`` (:mod:`c
 - ``POST /api/jobs/`` ``{"kind": ..., "settings": {...}}``: start one (201, its record);
 - ``GET /api/jobs/<id>/``: its record with settings, result and files;
 - ``POST /api/jobs/<id>/cancel``: ask it to stop (202);
-- ``GET /api/jobs/<id>/files/<name>``: one of its files.
+- ``GET /api/jobs/<id>/files/<name>``: one of its files (each file entry of a record has
+  its ``size_bytes``).
+
+The same token reads the recordings a job can start on: ``GET /api/recordings/`` (filters
+``subject``, ``task``, ``format``), ``GET /api/recordings/<id>/`` and its original file,
+``GET /api/recordings/<id>/file`` (:mod:`recordings.api`).
 """
 
 from __future__ import annotations
@@ -69,12 +74,23 @@ def job_record(request, job: Job, *, full: bool) -> dict:
         record["parts"] = list(job.children.order_by("pk").values_list("pk", flat=True))
         record["files"] = [
             {
-                "name": name,
-                "url": request.build_absolute_uri(reverse("jobs-api:file", args=[job.pk, name])),
+                "name": artifact.name,
+                "size_bytes": _size(artifact),
+                "url": request.build_absolute_uri(
+                    reverse("jobs-api:file", args=[job.pk, artifact.name])
+                ),
             }
-            for name in job.artifacts.order_by("name").values_list("name", flat=True)
+            for artifact in job.artifacts.order_by("name")
         ]
     return record
+
+
+def _size(artifact) -> int | None:
+    """The file's size in bytes (None when storage has lost it)."""
+    try:
+        return int(artifact.file.size)
+    except (OSError, ValueError):
+        return None
 
 
 @csrf_exempt  # token callers only: no cookie is read

@@ -1,19 +1,46 @@
-"""The rig API: ``POST /api/recordings/`` (multipart ``file`` + metadata), reads of one's own.
+"""The recordings API: ``POST /api/recordings/`` (multipart ``file`` + metadata), reads.
 
-Authentication: ``Authorization: Token <token>`` (a rig) or a staff session (with CSRF).
-Errors are JSON ``{"error": code, "field": name, "message": text}`` with a 4xx status.
+Authentication: ``Authorization: Token <token>``: a rig's token (uploads; reads what the rig
+uploaded), a jobs-API token (reads every recording, as its staff user may; no uploads), or a
+staff session (with CSRF for uploads). Errors are JSON ``{"error": code, "field": name,
+"message": text}`` with a 4xx status.
+
+- ``GET /api/recordings/?subject=&task=&format=&limit=``: the caller's recordings, newest
+  first (``task``: a game or a dataset's task);
+- ``POST /api/recordings/``: upload one (201; 409 for a copy of a stored file or session);
+- ``GET /api/recordings/<id>/``: one;
+- ``GET /api/recordings/<id>/file``: its original file, as uploaded.
 """
 
 from __future__ import annotations
 
-from django.http import JsonResponse
+from django.http import FileResponse, JsonResponse
 from django.middleware.csrf import CsrfViewMiddleware
 from django.views.decorators.csrf import csrf_exempt
 
 from recordings.auth import api_caller
-from recordings.selectors import recording_as_json, recordings_visible_to
+from recordings.selectors import (
+    RecordingFilterError,
+    recording_as_json,
+    recording_filters,
+    recordings_visible_to,
+)
 from recordings.services import UploadRejected, recording_upload
 from recordings.uploads import HashingTemporaryFileUploadHandler
+
+UNAUTHORISED = "send 'Authorization: Token <rig token or jobs-API token>' or log in as staff"
+
+
+def _bool_field(text: str):
+    """A form field's true/false: True, False, None (absent) or ``"bad"``."""
+    value = (text or "").strip().lower()
+    if not value:
+        return None
+    if value in ("1", "true", "yes", "on"):
+        return True
+    if value in ("0", "false", "no", "off"):
+        return False
+    return "bad"
 
 
 def _error(status: int, code: str, message: str, field: str = "") -> JsonResponse:
@@ -31,16 +58,22 @@ def recordings_collection(request):
     request.upload_handlers = [HashingTemporaryFileUploadHandler(request)]
     caller = api_caller(request)
     if caller is None:
-        return _error(
-            401, "unauthorised", "send 'Authorization: Token <rig token>' or log in as staff"
-        )
-    if caller.rig is None and request.method == "POST" and _csrf_failure(request) is not None:
-        return _error(403, "csrf", "CSRF token missing or wrong (send X-CSRFToken)")
+        return _error(401, "unauthorised", UNAUTHORISED)
     if request.method == "GET":
-        recordings = recordings_visible_to(caller)[:200]
+        try:
+            filters, limit = recording_filters(request.GET)
+        except RecordingFilterError as error:
+            return _error(400, "bad_field", str(error), error.field)
+        recordings = recordings_visible_to(caller, **filters)[:limit]
         return JsonResponse({"recordings": [recording_as_json(r) for r in recordings]})
     if request.method != "POST":
         return _error(405, "method_not_allowed", "use GET or POST")
+    if caller.jobs_token:
+        return _error(
+            403, "read_only", "a jobs-API token reads recordings; uploads need a rig token"
+        )
+    if caller.rig is None and _csrf_failure(request) is not None:
+        return _error(403, "csrf", "CSRF token missing or wrong (send X-CSRFToken)")
 
     files = request.FILES  # parses the body through the handler above
     too_large = getattr(request, "upload_too_large", None)
@@ -68,6 +101,9 @@ def recordings_collection(request):
             expected_sfreq = float(fields["sfreq"])
         except ValueError:
             return _error(400, "bad_field", "sfreq must be a number (Hz)", "sfreq")
+    simulated = _bool_field(fields.get("simulated", ""))
+    if simulated == "bad":
+        return _error(400, "bad_field", "simulated must be true or false", "simulated")
     try:
         recording = recording_upload(
             upload=upload,
@@ -78,19 +114,44 @@ def recordings_collection(request):
             expected_sfreq=expected_sfreq,
             marker_table=files.get("markers"),
             board=fields.get("board") or None,
+            error_events=fields.get("error_events") or None,
+            correct_events=fields.get("correct_events") or None,
+            task=fields.get("task") or None,
+            simulated=simulated,
         )
     except UploadRejected as rejection:
         return JsonResponse(rejection.as_json(), status=rejection.status)
     return JsonResponse(recording_as_json(recording), status=201)
 
 
-def recording_item(request, recording_id: int):
+def _visible(request, recording_id: int):
+    """The caller's recording ``recording_id``, or the refusal (another rig's recording is
+    as absent as a missing one)."""
     caller = api_caller(request)
     if caller is None:
-        return _error(
-            401, "unauthorised", "send 'Authorization: Token <rig token>' or log in as staff"
-        )
+        return None, _error(401, "unauthorised", UNAUTHORISED)
+    if request.method != "GET":
+        return None, _error(405, "method_not_allowed", "use GET")
     recording = recordings_visible_to(caller).filter(pk=recording_id).first()
-    if recording is None:  # another rig's recording is as absent as a missing one
-        return _error(404, "not_found", f"no recording {recording_id} for this caller")
+    if recording is None:
+        return None, _error(404, "not_found", f"no recording {recording_id} for this caller")
+    return recording, None
+
+
+@csrf_exempt  # reads only: no cookie-authenticated write
+def recording_item(request, recording_id: int):
+    recording, refusal = _visible(request, recording_id)
+    if refusal is not None:
+        return refusal
     return JsonResponse(recording_as_json(recording))
+
+
+@csrf_exempt
+def recording_file(request, recording_id: int):
+    """The original file exactly as uploaded (a BrainVision recording: its ``.zip``)."""
+    recording, refusal = _visible(request, recording_id)
+    if refusal is not None:
+        return refusal
+    return FileResponse(
+        recording.original.open("rb"), as_attachment=True, filename=recording.original_name
+    )

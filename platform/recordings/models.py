@@ -60,7 +60,25 @@ class Recording(models.Model):
     what validation found."""
 
     subject = models.ForeignKey(Subject, on_delete=models.PROTECT, related_name="recordings")
-    game = models.CharField(max_length=10, choices=GAMES)
+    game = models.CharField(
+        max_length=10,
+        choices=GAMES,
+        blank=True,
+        help_text="the game of ErrP Lab's own markers; empty for a recording of another task",
+    )
+    task = models.CharField(
+        max_length=64,
+        blank=True,
+        db_index=True,
+        help_text="the dataset's own task (e.g. 'oddball') of a recording whose events are "
+        "mapped; empty for ErrP Lab's games",
+    )
+    event_mapping = models.JSONField(
+        null=True,
+        blank=True,
+        help_text="{'error': [codes], 'correct': [codes]}: which of the file's own events are "
+        "errors and which correct (eeg.events.EventMapping); null for sap/v1 markers",
+    )
     rig = models.ForeignKey(Rig, null=True, blank=True, on_delete=models.SET_NULL)
     uploaded_by = models.ForeignKey(
         django_settings.AUTH_USER_MODEL, null=True, blank=True, on_delete=models.SET_NULL
@@ -77,6 +95,28 @@ class Recording(models.Model):
         default=0, help_text="bytes this recording occupies in storage (original + FIF copy)"
     )
     sha256 = models.CharField(max_length=64, unique=True)
+    fingerprint = models.CharField(
+        max_length=64,
+        blank=True,
+        db_index=True,
+        help_text="hash of what every copy of the session shares (sampling rate, EEG channel "
+        "names), whatever its format; the signal sketch tells copies apart from sessions",
+    )
+    signal_sketch = models.JSONField(
+        default=dict,
+        blank=True,
+        help_text="samples at fixed positions (0.1 uV) and event onsets (samples): "
+        "recordings.fingerprint compares them within the writers' resolution",
+    )
+    simulated = models.BooleanField(
+        default=False, help_text="written by ErrP Lab's simulated observer (eeg.simulate)"
+    )
+    provenance = models.JSONField(
+        default=dict,
+        blank=True,
+        help_text="where the recording comes from: 'source' (file or uploader), the file's "
+        "description, the simulator's parameters when the file says them",
+    )
 
     sfreq = models.FloatField()
     n_channels = models.PositiveIntegerField()
@@ -90,4 +130,9 @@ class Recording(models.Model):
         ordering = ["-uploaded_at", "-id"]
 
     def __str__(self) -> str:
-        return f"{self.subject} {self.game} ({self.original_name})"
+        return f"{self.subject} {self.task_name} ({self.original_name})"
+
+    @property
+    def task_name(self) -> str:
+        """What the recording's epochs are grouped by: its game, or its task."""
+        return self.game or self.task or "custom"

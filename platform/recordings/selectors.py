@@ -2,37 +2,149 @@
 
 from __future__ import annotations
 
-from recordings.models import Recording
+from django.db.models import Q
+
+from recordings.models import Recording, subject_code_validator
+
+MAX_LIST = 500
+"""Most recordings one list answer holds."""
+LIST_FIELDS = ("subject", "task", "format", "limit")
+"""The query parameters of ``GET /api/recordings/``."""
 
 
-def recordings_visible_to(caller):
-    """Staff see every recording; a rig only those it uploaded."""
+class RecordingFilterError(ValueError):
+    """A bad filter of a recordings list; ``field`` names the parameter."""
+
+    def __init__(self, message: str, field: str):
+        super().__init__(message)
+        self.field = field
+
+
+def recording_filters(query) -> tuple[dict, int]:
+    """``(filters, limit)`` of a list request's query (``subject``, ``task``, ``format``,
+    ``limit``); raises :class:`RecordingFilterError` for anything else, a value given twice
+    or a malformed one (an id, a rig, a path in the query are refused, never ignored)."""
+    from eeg.events import TASK_RE
+    from recordings.services import upload_suffixes
+
+    unknown = sorted(set(query) - set(LIST_FIELDS))
+    if unknown:
+        raise RecordingFilterError(
+            f"unknown parameter(s) {', '.join(u[:40] for u in unknown)}; filters are "
+            f"{', '.join(LIST_FIELDS)}",
+            unknown[0][:40],
+        )
+    for name in LIST_FIELDS:
+        if len(query.getlist(name)) > 1:
+            raise RecordingFilterError(f"{name} is given more than once", name)
+    filters: dict = {}
+    subject = query.get("subject", "")
+    if subject:
+        try:
+            subject_code_validator(subject)
+        except Exception:  # noqa: BLE001 - ValidationError
+            raise RecordingFilterError(
+                "subject must be a code of 1-32 letters, digits, '_' or '-'", "subject"
+            ) from None
+        filters["subject"] = subject
+    task = query.get("task", "")
+    if task:
+        if not TASK_RE.match(task):
+            raise RecordingFilterError(
+                "task must be a game or a task name (letters, digits, '_ . -')", "task"
+            )
+        filters["task"] = task
+    file_format = query.get("format", "")
+    if file_format:
+        formats = sorted(set(upload_suffixes().values()))
+        if file_format not in formats:
+            raise RecordingFilterError(f"format must be one of {', '.join(formats)}", "format")
+        filters["file_format"] = file_format
+    text = query.get("limit", "200")
+    if not text.isdigit() or not 1 <= int(text) <= MAX_LIST:
+        raise RecordingFilterError(f"limit must be an integer in [1, {MAX_LIST}]", "limit")
+    return filters, int(text)
+
+
+def _filtered(recordings, *, subject=None, task=None, game=None, file_format=None):
+    if subject:
+        recordings = recordings.filter(subject__code=subject)
+    if task:
+        recordings = recordings.filter(Q(game=task) | Q(game="", task=task))
+    if game:
+        recordings = recordings.filter(game=game)
+    if file_format:
+        recordings = recordings.filter(file_format=file_format)
+    return recordings
+
+
+def recordings_visible_to(caller, **filters):
+    """Staff (a session, or a jobs-API token acting with its staff user's rights) see every
+    recording; a rig only those it uploaded. ``filters``: ``subject``, ``task`` (a game or
+    a dataset's task), ``game``, ``file_format``."""
     recordings = Recording.objects.select_related("subject", "rig")
     if caller.is_staff:
-        return recordings
+        return _filtered(recordings, **filters)
     if caller.rig is not None:
-        return recordings.filter(rig=caller.rig)
+        return _filtered(recordings.filter(rig=caller.rig), **filters)
     return recordings.none()
 
 
-def recording_list(*, game: str | None = None, subject: str | None = None):
+def recording_list(
+    *,
+    game: str | None = None,
+    subject: str | None = None,
+    task: str | None = None,
+    file_format: str | None = None,
+):
     recordings = Recording.objects.select_related("subject", "rig")
-    if game:
-        recordings = recordings.filter(game=game)
-    if subject:
-        recordings = recordings.filter(subject__code=subject)
-    return recordings
+    return _filtered(recordings, subject=subject, task=task, game=game, file_format=file_format)
+
+
+def recording_tasks() -> list[str]:
+    """The tasks of stored recordings that are not games, sorted (for the list's filter)."""
+    return sorted(set(Recording.objects.exclude(task="").values_list("task", flat=True).distinct()))
+
+
+def overlapping_recordings(ids) -> list[tuple[Recording, Recording]]:
+    """Pairs ``(first, copy)`` among the recordings ``ids`` that are one session (same
+    fingerprint and signal sketch, :mod:`recordings.fingerprint`), e.g. the FIF and the
+    BrainVision copy of a session stored before the platform refused copies."""
+    from recordings.fingerprint import LENGTH_SLACK_S, same_session
+
+    rows = list(
+        Recording.objects.filter(pk__in=ids)
+        .exclude(fingerprint="")
+        .order_by("pk")
+        .only("pk", "fingerprint", "signal_sketch", "sfreq", "duration_s", "original_name")
+    )
+    by_key: dict[str, list[Recording]] = {}
+    for row in rows:
+        by_key.setdefault(row.fingerprint, []).append(row)
+    pairs = []
+    for group in by_key.values():
+        for index, later in enumerate(group):
+            for earlier in group[:index]:
+                if abs(earlier.duration_s - later.duration_s) <= LENGTH_SLACK_S and same_session(
+                    earlier.signal_sketch, later.signal_sketch, later.sfreq
+                ):
+                    pairs.append((earlier, later))
+                    break
+    return pairs
 
 
 def recording_as_json(recording: Recording) -> dict:
     return {
         "id": recording.pk,
         "subject": recording.subject.code,
-        "game": recording.game,
+        "game": recording.game or None,
+        "task": recording.task_name,
+        "event_mapping": recording.event_mapping,
         "rig": recording.rig.name if recording.rig else None,
         "format": recording.file_format,
         "original_name": recording.original_name,
         "sha256": recording.sha256,
+        "fingerprint": recording.fingerprint or None,
         "size_bytes": recording.size_bytes,
         "sfreq": recording.sfreq,
         "n_channels": recording.n_channels,
@@ -40,7 +152,10 @@ def recording_as_json(recording: Recording) -> dict:
         "duration_s": round(recording.duration_s, 3),
         "n_markers": recording.n_markers,
         "error_fraction": round(recording.error_fraction, 4),
+        "simulated": recording.simulated,
+        "provenance": recording.provenance or {},
         "recorded_at": recording.recorded_at.isoformat() if recording.recorded_at else None,
         "uploaded_at": recording.uploaded_at.isoformat(),
         "url": f"/recordings/{recording.pk}/",
+        "file_url": f"/api/recordings/{recording.pk}/file",
     }

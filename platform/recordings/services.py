@@ -78,6 +78,9 @@ class UploadRejected(Exception):
     existing_visible: bool = False
     """Whether the caller may see ``existing`` (its own rig's, or staff): only then does the
     answer name it; another rig's recording is as absent as a missing one."""
+    events: dict | None = None
+    """The file's events with counts (description -> count), for a file whose events need a
+    mapping: the client shows them and asks which are errors and which correct."""
 
     def __str__(self) -> str:
         return self.message
@@ -86,18 +89,26 @@ class UploadRejected(Exception):
         body = {"error": self.code, "field": self.field, "message": self.message}
         if self.existing is not None and self.existing_visible:
             body["recording"] = self.existing.pk
+            body["recording_url"] = f"/recordings/{self.existing.pk}/"
+        if self.events is not None:
+            body["events"] = self.events
         return body
 
 
-def _duplicate(existing: Recording | None, rig: Rig | None, user, when: str) -> UploadRejected:
-    """The 409 for a file stored before; names the recording only to a caller who may see it."""
+def _duplicate(
+    existing: Recording | None, rig: Rig | None, user, when: str, *, what: str = "this file"
+) -> UploadRejected:
+    """The 409 for a file (or session) stored before; names the recording only to a caller
+    who may see it."""
     visible = existing is not None and (
         bool(getattr(user, "is_staff", False)) or (rig is not None and existing.rig_id == rig.pk)
     )
     where = f"recording {existing.pk}" if visible else "by another rig"
+    if visible and what != "this file":
+        where += f", {existing.file_format} file {existing.original_name!r}"
     return UploadRejected(
         "duplicate",
-        f"this file was uploaded {when} ({where})",
+        f"{what} was uploaded {when} ({where})",
         status=409,
         existing=existing,
         existing_visible=visible,
@@ -290,7 +301,8 @@ GAME_FROM_MARKERS = "auto"
 
 
 def _check_content(summary: dict, *, game: str, expected_sfreq: float | None) -> str:
-    """Check what the reader found against what the upload said; return the game."""
+    """Check what the reader found against what the upload said; return the game (``""``
+    for a recording without SAP markers: its events are mapped, :func:`_events_facts`)."""
     sfreq = float(summary["sfreq"])
     if expected_sfreq is not None and abs(sfreq - expected_sfreq) > 1e-6:
         raise UploadRejected(
@@ -304,9 +316,7 @@ def _check_content(summary: dict, *, game: str, expected_sfreq: float | None) ->
         shown = ", ".join(_clean_display_name(name)[:20] for name in unknown[:10])
         raise UploadRejected("unknown_channels", f"channel names not in the 10-05 system: {shown}")
     if not summary["n_markers"]:
-        raise UploadRejected(
-            "no_markers", "the recording carries no SAP markers (sap/v1 annotations)"
-        )
+        return ""
     games = list(summary["games"])
     if game == GAME_FROM_MARKERS:
         if len(games) != 1:
@@ -323,6 +333,220 @@ def _check_content(summary: dict, *, game: str, expected_sfreq: float | None) ->
             field="game",
         )
     return game
+
+
+def _mapping_of(error_events: str | None, correct_events: str | None, task: str | None, game: str):
+    """The upload's :class:`eeg.events.EventMapping` and task (``(None, None)`` without a
+    mapping), or a rejection naming the field."""
+    from eeg.events import EventMapping, check_task
+
+    error_events = (error_events or "").strip() or None
+    correct_events = (correct_events or "").strip() or None
+    task = (task or "").strip() or None
+    if error_events is None and correct_events is None:
+        if task is not None:
+            raise UploadRejected(
+                "bad_field",
+                "task names the task of a recording whose events are mapped: give "
+                "error_events and correct_events too (ErrP Lab's own markers carry their game)",
+                field="task",
+            )
+        return None, None
+    for name, value, other in (
+        ("error_events", error_events, "correct_events"),
+        ("correct_events", correct_events, "error_events"),
+    ):
+        if value is None:
+            raise UploadRejected(
+                "bad_field",
+                f"{other} needs {name} too (which events are the other class)",
+                field=name,
+            )
+    if game != GAME_FROM_MARKERS:
+        raise UploadRejected(
+            "bad_field",
+            "game applies to ErrP Lab's own markers; a recording with mapped events belongs "
+            "to a task (the field 'task') instead",
+            field="game",
+        )
+    for name, value in (("error_events", error_events), ("correct_events", correct_events)):
+        if len(value) > 1000:
+            raise UploadRejected("bad_field", f"{name} is longer than 1000 characters", field=name)
+        if any(not ch.isprintable() for ch in value):
+            raise UploadRejected("bad_field", f"{name} holds a control character", field=name)
+    try:
+        mapping = EventMapping.parse(error_events, correct_events)
+    except ValueError as error:
+        text = (
+            str(error)
+            .replace("--error-events", "error_events")
+            .replace("--correct-events", "correct_events")
+        )
+        field = "correct_events" if text.startswith("correct_events") else "error_events"
+        raise UploadRejected("bad_mapping", text, field=field) from None
+    if len(mapping.error) + len(mapping.correct) > 100:
+        raise UploadRejected("bad_mapping", "at most 100 event codes in all", field="error_events")
+    if task is not None:
+        try:
+            check_task(task)
+        except ValueError as error:
+            raise UploadRejected("bad_field", str(error), field="task") from None
+    return mapping, task
+
+
+SIMULATOR_DESCRIPTION = (
+    r"simulated observer (?P<subject>\S+) \(seed (?P<seed>\d+)\), montage (?P<montage>\S+)"
+)
+"""What :mod:`eeg.simulate` writes into ``raw.info["description"]`` after its prefix."""
+
+
+def _provenance(description: str | None, simulated: bool | None, display_name: str):
+    """``(simulated, provenance)`` from the file's description and the uploader's word."""
+    import re
+
+    from eeg.simulate import is_simulated
+
+    description = "".join(ch for ch in (description or "") if ch.isprintable())[:500]
+    from_file = is_simulated(description)
+    if from_file and simulated is False:
+        raise UploadRejected(
+            "bad_field",
+            f"{display_name}: the file says ErrP Lab's simulator wrote it ({description[:80]!r}); "
+            "the upload said simulated=false",
+            field="simulated",
+        )
+    provenance: dict = {"source": "file" if from_file else "uploader" if simulated else "none"}
+    if description:
+        provenance["description"] = description
+    match = re.search(SIMULATOR_DESCRIPTION, description) if from_file else None
+    if match:
+        provenance["simulator"] = {
+            "subject": match["subject"],
+            "seed": int(match["seed"]),
+            "montage": match["montage"].rstrip(","),
+        }
+    return bool(from_file or simulated), provenance
+
+
+def _events_facts(
+    normalised: Path,
+    summary: dict,
+    *,
+    mapping,
+    task: str | None,
+    display_name: str,
+    simulated: bool | None,
+) -> dict:
+    """What the normalised copy says beyond the reader's summary: the file's events (and
+    their labels under ``mapping``), the fingerprint (:mod:`recordings.fingerprint`) and
+    the provenance. The copy is ErrP Lab's own FIF, read lazily (its events, the sketch's
+    samples).
+
+    Raises
+    ------
+    UploadRejected
+        No SAP markers and no mapping (the message lists the file's events with counts,
+        and ``events`` holds them); a mapping for a file with SAP markers; a bad mapping
+        (an unknown event, overlapping classes, a class with no epochs), naming the event.
+    """
+    import mne
+
+    from eeg.events import _grouped_counts, format_event_counts, task_from_filename
+    from eeg.io.base import RecordingError
+    from eeg.preprocessing import PreprocessingSettings
+    from recordings import fingerprint
+
+    raw = mne.io.read_raw_fif(normalised, preload=False, verbose="error")
+    try:
+        events = _file_events(raw)
+        facts: dict = {}
+        counts = _grouped_counts(desc for _, desc in events)
+        if mapping is None and not summary["n_markers"]:
+            shown = {name[:100]: n for name, n in list(counts.items())[:100]}
+            raise UploadRejected(
+                "no_markers",
+                f"{display_name}: no ErrP Lab markers (sap/v1); its events: "
+                f"{format_event_counts(counts, limit=20)}. Say which are errors and which "
+                "are correct (error_events, correct_events: comma-separated codes as the "
+                "file has them, * patterns allowed) and name its task",
+                field="error_events",
+                events=shown,
+            )
+        if mapping is not None and summary["n_markers"]:
+            raise UploadRejected(
+                "bad_mapping",
+                f"{display_name}: the file carries ErrP Lab markers (sap/v1, game "
+                f"{', '.join(summary['games'])}): their outcomes are the labels, so leave "
+                "error_events and correct_events empty",
+                field="error_events",
+            )
+        if mapping is not None:
+            try:
+                labelled = mapping.label_events(events, path=display_name)
+            except RecordingError as error:
+                raise UploadRejected(
+                    "bad_mapping", _public_problem(error.problem)[:600], field="error_events"
+                ) from None
+            window = PreprocessingSettings()
+            duration = raw.n_times / float(raw.info["sfreq"])
+            for label, name, patterns in (
+                (1, "error", mapping.error),
+                (0, "correct", mapping.correct),
+            ):
+                of_class = [e for e in labelled if e.label == label]
+                complete = [
+                    e
+                    for e in of_class
+                    if e.onset + window.window_start >= 0 and e.onset + window.tmax <= duration
+                ]
+                if not complete:
+                    why = (
+                        f"its {len(of_class)} event(s) lie too near the start or end of the "
+                        f"data for the {window.window_start:g} to {window.tmax:g} s epoch"
+                        if of_class
+                        else "no event"
+                    )
+                    raise UploadRejected(
+                        "bad_mapping",
+                        f"{display_name}: the {name} class "
+                        f"({', '.join(map(repr, patterns))}) has no epochs: {why}",
+                        field="error_events" if label else "correct_events",
+                    )
+            facts["n_markers"] = len(labelled)
+            facts["error_fraction"] = sum(e.label for e in labelled) / len(labelled)
+            facts["task"] = task or task_from_filename(display_name)
+            facts["event_mapping"] = mapping.to_dict()
+        facts["fingerprint"], facts["signal_sketch"] = fingerprint.compute(
+            raw, [onset for onset, _ in events]
+        )
+        facts["simulated"], facts["provenance"] = _provenance(
+            raw.info.get("description"), simulated, display_name
+        )
+        facts["event_counts"] = {name[:100]: n for name, n in list(counts.items())[:100]}
+        return facts
+    finally:
+        raw.close()
+
+
+def _file_events(raw) -> list[tuple[float, str]]:
+    from eeg.events import file_events
+
+    return file_events(raw)
+
+
+def _same_session(facts: dict, sfreq: float, duration_s: float) -> Recording | None:
+    """The stored recording that is a copy of this session (same fingerprint and sketch)."""
+    from recordings.fingerprint import LENGTH_SLACK_S, same_session
+
+    candidates = Recording.objects.filter(
+        fingerprint=facts["fingerprint"],
+        duration_s__gte=duration_s - LENGTH_SLACK_S,
+        duration_s__lte=duration_s + LENGTH_SLACK_S,
+    ).order_by("pk")
+    for candidate in candidates.iterator():
+        if same_session(candidate.signal_sketch, facts["signal_sketch"], sfreq):
+            return candidate
+    return None
 
 
 def _stored_bytes(rig: Rig | None) -> tuple[int, int]:
@@ -389,6 +613,10 @@ def recording_upload(
     expected_sfreq: float | None = None,
     marker_table=None,
     board: str | None = None,
+    error_events: str | None = None,
+    correct_events: str | None = None,
+    task: str | None = None,
+    simulated: bool | None = None,
 ) -> Recording:
     """Validate and store one uploaded session file.
 
@@ -408,11 +636,26 @@ def recording_upload(
         OpenViBE CSV).
     board : str or None
         BrainFlow board of a BrainFlow CSV (e.g. ``CYTON_BOARD``); default Cyton+Daisy.
+    error_events, correct_events : str or None
+        For a file whose events are not ErrP Lab markers: which of its events are errors
+        and which correct (comma-separated codes as the file has them, ``*`` patterns; see
+        :mod:`eeg.events`), stored with the recording (``event_mapping``). Without them
+        such a file is refused (``no_markers``) with its events and their counts.
+    task : str or None
+        The task of such a recording (``"oddball"``; default: the file name's BIDS
+        ``task-<label>``, else ``"custom"``).
+    simulated : bool or None
+        The uploader's word that the session is simulated (the file's description says so
+        for ErrP Lab's simulator, whatever the uploader says; ``False`` for such a file is
+        refused).
 
     Raises
     ------
     UploadRejected
-        With a code and a message naming the problem; nothing is stored. A 507 when the
+        With a code and a message naming the problem; nothing is stored. A 409 for a file
+        stored before, or for a copy of a stored session in any format (same signals within
+        0.1 µV and the same events, :mod:`recordings.fingerprint`), naming the first when
+        the caller may see it. A 507 when the
         rig's or the platform's storage quota (:func:`rig_quota_bytes`,
         :func:`storage_quota_bytes`) would be passed, checked before anything is stored.
     """
@@ -433,6 +676,7 @@ def recording_upload(
             "subject must be a pseudonymous code of 1-32 letters, digits, '_' or '-'",
             field="subject",
         ) from None
+    mapping, task = _mapping_of(error_events, correct_events, task, game)
     display_name = _clean_display_name(upload.name or "")
     suffix = recording_suffix(display_name)
     file_format = upload_suffixes().get(suffix)
@@ -494,6 +738,14 @@ def recording_upload(
         normalised = staging / "normalised_raw.fif"
         os.replace(output_path(folder), normalised)
         shutil.rmtree(folder)  # the zip (or the file) is the original; the FIF is the copy
+        facts = _events_facts(
+            normalised, summary, mapping=mapping, task=task, display_name=display_name,
+            simulated=simulated,
+        )  # fmt: skip
+        sfreq, duration_s = float(summary["sfreq"]), float(summary["duration_s"])
+        copy_of = _same_session(facts, sfreq, duration_s)
+        if copy_of is not None:
+            raise _duplicate(copy_of, rig, user, "before", what="this session")
         stored_bytes = original.stat().st_size + normalised.stat().st_size
         _check_quota(rig, stored_bytes, where=staging if media.is_local() else None)
         meas_date = summary["meas_date"] and datetime.fromisoformat(summary["meas_date"])
@@ -501,7 +753,11 @@ def recording_upload(
             if rig is not None:  # one upload of a rig at a time past the quota check
                 Rig.objects.select_for_update().filter(pk=rig.pk).first()
                 _check_quota(rig, stored_bytes)
+            copy_of = _same_session(facts, sfreq, duration_s)  # one that came meanwhile
+            if copy_of is not None:
+                raise _duplicate(copy_of, rig, user, "at the same time", what="this session")
             subject, _ = Subject.objects.get_or_create(code=subject_code)
+            n_markers = int(facts.get("n_markers", summary["n_markers"]))
             recording = Recording.objects.create(
                 subject=subject,
                 game=game,
@@ -519,9 +775,17 @@ def recording_upload(
                 n_channels=len(summary["ch_names"]),
                 channel_names=list(summary["ch_names"]),
                 duration_s=float(summary["duration_s"]),
-                n_markers=int(summary["n_markers"]),
-                error_fraction=int(summary["n_errors"]) / int(summary["n_markers"]),
-                report=summary["report"],
+                n_markers=n_markers,
+                error_fraction=float(
+                    facts.get("error_fraction", int(summary["n_errors"]) / max(n_markers, 1))
+                ),
+                report={**summary["report"], "event_counts": facts["event_counts"]},
+                task=facts.get("task", ""),
+                event_mapping=facts.get("event_mapping"),
+                fingerprint=facts["fingerprint"],
+                signal_sketch=facts["signal_sketch"],
+                simulated=facts["simulated"],
+                provenance=facts["provenance"],
             )
             # Our row was created, so no committed row owns files already stored there: they
             # are left over from a crash between storing and committing, and are replaced.

@@ -73,6 +73,7 @@ def test_the_same_file_twice_is_recognised_not_duplicated(client, maze_fif):
         "field": "file",
         "message": f"this file was uploaded before (recording {first['id']})",
         "recording": first["id"],
+        "recording_url": f"/recordings/{first['id']}/",
     }
     assert Recording.objects.count() == 1
 
