@@ -10,14 +10,17 @@ format                    reader                       writer
 ========================  ===========================  ============================
 FIF (``.fif``)            :func:`read_fif`             :func:`write_fif`
 EDF/EDF+/BDF/BDF+         :func:`read_edf`             :func:`write_edf` (EDF+)
+GDF (``.gdf``)            :func:`read_gdf`             --
 BrainVision (``.vhdr``)   :func:`read_brainvision`     :func:`write_brainvision`
+EEGLAB (``.set``/.fdt)    :func:`read_eeglab`          --
 BrainFlow CSV             :func:`read_brainflow_csv`   :func:`write_brainflow_csv`
 OpenViBE CSV              :func:`read_openvibe_csv`    :func:`write_openvibe_csv`
 XDF (LabRecorder)         :func:`read_xdf`             --
 ========================  ===========================  ============================
 
-:func:`read_recording` picks the reader by extension (``.csv``: OpenViBE when the header
-starts with ``Time:``, else BrainFlow) and :func:`write_recording` the writer by ``fmt``.
+:func:`read_recording` picks the reader by extension and a CSV's by its dialect (both from
+:mod:`eeg.io.suffixes`, the one table of recording files), and :func:`write_recording` the
+writer by ``fmt``.
 """
 
 from __future__ import annotations
@@ -29,10 +32,11 @@ from typing import Any
 from eeg.io.base import RecordingError, annotation_onsets, saps_from_raw, validate_raw
 from eeg.io.brainflow_csv import read_brainflow_csv, write_brainflow_csv
 from eeg.io.brainvision import read_brainvision, write_brainvision
-from eeg.io.edf import read_edf, write_edf
+from eeg.io.edf import read_edf, read_gdf, write_edf
+from eeg.io.eeglab import read_eeglab
 from eeg.io.fif import read_fif, write_fif
 from eeg.io.openvibe_csv import read_openvibe_csv, write_openvibe_csv
-from eeg.io.suffixes import READ_SUFFIXES, WRITE_SUFFIXES, recording_suffix
+from eeg.io.suffixes import READ_SUFFIXES, WRITE_SUFFIXES, csv_dialect, recording_suffix
 from eeg.io.xdf import read_xdf
 
 __all__ = [
@@ -43,6 +47,8 @@ __all__ = [
     "read_brainflow_csv",
     "read_brainvision",
     "read_edf",
+    "read_eeglab",
+    "read_gdf",
     "read_fif",
     "read_openvibe_csv",
     "read_recording",
@@ -71,20 +77,29 @@ FORMATS: dict[str, tuple[str, Callable[..., Any]]] = {
 """Writable formats: ``name -> (suffix, writer)`` (suffixes from :mod:`eeg.io.suffixes`)."""
 
 
+CSV_READERS: dict[str, Callable[..., Any]] = {
+    "openvibe": read_openvibe_csv,
+    "brainflow": read_brainflow_csv,
+}
+"""The reader of each CSV dialect (:data:`eeg.io.suffixes.CSV_DIALECTS`)."""
+
+
 def _read_csv(path: Path, **kwargs):
-    """OpenViBE when the header starts with ``Time:``, else BrainFlow."""
-    with open(path, encoding="utf-8", errors="replace") as f:
-        first = f.readline(64)  # enough for "Time:"; a 60 MB first line is never read whole
-    if first.startswith("Time:"):
-        return read_openvibe_csv(path, **kwargs)
-    return read_brainflow_csv(path, **kwargs)
+    """The reader of the file's dialect (:func:`eeg.io.suffixes.csv_dialect`)."""
+    try:
+        dialect = csv_dialect(path)
+    except OSError as exc:
+        raise RecordingError(path, "cannot open the file", detail=str(exc)) from None
+    return CSV_READERS[dialect](path, **kwargs)
 
 
 READERS: dict[str, Callable[..., Any]] = {
     "fif": read_fif,
     "edf": read_edf,
     "bdf": read_edf,
+    "gdf": read_gdf,
     "brainvision": read_brainvision,
+    "eeglab": read_eeglab,
     "xdf": read_xdf,
     "csv": _read_csv,
 }
@@ -98,7 +113,8 @@ def read_recording(path: str | Path, **kwargs):
     Parameters
     ----------
     path : str or Path
-        ``.fif``, ``.edf``, ``.bdf``, ``.vhdr``, ``.csv`` (OpenViBE or BrainFlow) or ``.xdf``.
+        Any ending of :data:`eeg.io.suffixes.READ_SUFFIXES` (FIF, EDF, BDF, GDF, BrainVision
+        ``.vhdr``, EEGLAB ``.set``, OpenViBE or BrainFlow ``.csv``, XDF).
     **kwargs
         Passed to the format's reader (e.g. ``board=`` for BrainFlow, ``unit=`` for XDF).
 

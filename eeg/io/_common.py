@@ -93,12 +93,10 @@ def check_lines(path, *, max_line_bytes: int, max_lines: int | None = None, what
 
 
 def sidecar_path(path: Path) -> Path | None:
-    """``<name>.markers.json`` or ``<name>.markers.tsv`` beside ``path``, if one exists."""
-    for ext in (".markers.json", ".markers.tsv"):
-        p = path.with_name(path.stem + ext)
-        if p.exists():
-            return p
-    return None
+    """The marker code table beside ``path`` (:func:`eeg.io.suffixes.marker_sidecar`)."""
+    from eeg.io.suffixes import marker_sidecar
+
+    return marker_sidecar(path)
 
 
 def resolve_table(path: Path, markers) -> MarkerTable | None:

@@ -17,6 +17,7 @@ import numpy as np
 
 from eeg.io._common import check_exists, codes_to_texts, make_raw, resolve_table, set_annotations
 from eeg.io.base import RecordingError, annotation_onsets, validate_raw
+from eeg.io.suffixes import MARKER_SIDECARS
 from eeg.markers import MarkerTable
 
 __all__ = ["board_description", "read_brainflow_csv", "write_brainflow_csv"]
@@ -176,7 +177,7 @@ def write_brainflow_csv(
     from brainflow.data_filter import DataFilter
 
     path = Path(path)
-    side = path.with_name(path.stem + ".markers.json")
+    side = path.with_name(path.stem + MARKER_SIDECARS[0])
     for p in (path, side):
         if p.exists() and not overwrite:
             raise RecordingError(p, "exists (pass overwrite=True)")

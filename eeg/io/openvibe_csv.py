@@ -28,6 +28,7 @@ from eeg.io._common import (
     unit_scale,
 )
 from eeg.io.base import RecordingError, annotation_onsets, validate_raw
+from eeg.io.suffixes import MARKER_SIDECARS
 from eeg.markers import MarkerTable
 
 __all__ = ["read_openvibe_csv", "write_openvibe_csv"]
@@ -157,7 +158,7 @@ def write_openvibe_csv(
     import mne
 
     path = Path(path)
-    side = path.with_name(path.stem + ".markers.json")
+    side = path.with_name(path.stem + MARKER_SIDECARS[0])
     for p in (path, side):
         if p.exists() and not overwrite:
             raise RecordingError(p, "exists (pass overwrite=True)")

@@ -11,8 +11,8 @@ Every name must be a bare file name (no ``/``, not ``..``, not the recording its
 directly beside the recording. Anything else is refused with one message that names the field and never depends on
 what exists where it points (no "missing", no size), so the answer tells a prober nothing.
 
-EDF/EDF+/BDF, XDF and the CSV formats name no other file. EEGLAB (``.set`` + ``.fdt``) is not
-a format ErrP Lab reads.
+An EEGLAB ``.set`` names its ``.fdt`` in its ``data`` field (or itself, when the samples are
+inside; :mod:`eeg.io.eeglab`). EDF/EDF+/BDF, GDF, XDF and the CSV formats name no other file.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ __all__ = [
     "brainvision_references",
     "check_references",
     "fif_references",
+    "plain_name",
     "referenced_files",
 ]
 
@@ -115,10 +116,15 @@ def referenced_files(path: str | Path) -> list[tuple[str, str]]:
         return [(field, value) for field, value in names.items() if value is not None]
     if suffix in (".fif", ".fif.gz"):
         return [("the next part of a split FIF file", name) for name in fif_references(path)]
+    if suffix == ".set":
+        from eeg.io.eeglab import data_file_name, eeglab_header
+
+        name = data_file_name(path, eeglab_header(path))
+        return [] if name is None else [("the data field", name)]
     return []
 
 
-def _plain_name(name: str, itself: Path) -> bool:
+def plain_name(name: str, itself: Path) -> bool:
     """Whether ``name`` names a file directly beside ``itself`` (and not ``itself``): a bare
     file name, judged on the text alone. Nothing outside the folder is looked at, so the
     verdict cannot depend on what exists there, and it is the same wherever the folder is
@@ -144,5 +150,5 @@ def check_references(path: str | Path) -> None:
     """
     path = Path(path)
     for field, name in referenced_files(path):
-        if not _plain_name(name, path):
+        if not plain_name(name, path):
             raise RecordingError(path, REFERENCE_OUTSIDE.format(field=field))

@@ -1,0 +1,138 @@
+"""EEGLAB (``.set``, its samples in the ``.set`` itself or in a partner ``.fdt``), read with MNE.
+
+A ``.set`` is a MATLAB file holding the ``EEG`` structure: channel count ``nbchan``, samples
+``pnts``, ``trials`` (1 for a continuous recording), the rate ``srate``, the events
+(``type`` and ``latency`` in samples) and ``data``: the samples, or the *name* of a
+``.fdt`` file of float32 samples (multiplexed) in the ``.set``'s folder. MNE opens whatever
+that name says (``../../other/x.fdt``, ``/etc/passwd``): the name is read here with MNE's own
+parser and must be a bare name beside the ``.set`` (:mod:`eeg.io.references`), and the
+``.fdt`` must hold exactly the declared samples. Events become annotations named by their
+``type`` as the file has them (``"S 96"``, ``"12"``, ``"target"``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from eeg.io._common import check_exists, check_no_dropped_annotations, wrap_errors
+from eeg.io.base import RecordingError, validate_raw
+
+__all__ = ["data_file_name", "eeglab_header", "read_eeglab"]
+
+MAX_SET_BYTES = 4 * 1024**3
+"""Largest ``.set`` read (a single-file ``.set`` holds its samples: hours of 64 channels)."""
+MAX_CHANNELS = 4096
+
+
+def eeglab_header(path: str | Path):
+    """The ``EEG`` structure of a ``.set`` without its samples, as MNE reads it.
+
+    Returns
+    -------
+    eeg : mne.utils.Bunch
+        ``nbchan``, ``pnts``, ``trials``, ``srate``, ``data`` (a file name, or the samples of
+        a single-file ``.set``), ``event``, ...
+
+    Raises
+    ------
+    RecordingError
+        Not a MATLAB file of an EEGLAB structure.
+    """
+    from mne.io.eeglab.eeglab import _check_load_mat
+    from scipy.io.matlab import MatReadError
+
+    path = Path(path)
+    with wrap_errors(path, "EEGLAB"):
+        try:
+            eeg = _check_load_mat(str(path), None, preload=False)
+        except MatReadError as exc:  # not one of the exceptions wrap_errors knows
+            raise ValueError(str(exc)) from exc
+    return eeg
+
+
+def data_file_name(path: str | Path, eeg) -> str | None:
+    """The name of the file the ``.set`` ``path`` keeps its samples in, as written in its
+    ``data`` field; None when they are inside the ``.set`` (MNE's header read, without the
+    samples, puts the ``.set``'s own path there)."""
+    name = eeg.get("data")
+    if not isinstance(name, str) or name in (str(path), Path(path).name):
+        return None
+    return name
+
+
+def _check_header(path: Path, eeg) -> Path | None:
+    """The checks MNE does not make: a continuous recording of a sane shape, its data file
+    beside it (a bare name) holding exactly the declared samples. Returns the ``.fdt``
+    path, or None for a single-file ``.set``."""
+    from eeg.io.references import REFERENCE_OUTSIDE, plain_name
+
+    if eeg.trials != 1:
+        raise RecordingError(
+            path, f"an epoched EEGLAB file ({eeg.trials} trials): a recording must be continuous"
+        )
+    if not 0 < eeg.nbchan <= MAX_CHANNELS:
+        raise RecordingError(path, f"the header's nbchan {eeg.nbchan} is not a channel count")
+    if eeg.pnts <= 0:
+        raise RecordingError(path, f"the header's pnts {eeg.pnts} is not a sample count")
+    name = data_file_name(path, eeg)
+    if name is None:
+        return None
+    if not plain_name(name, path):
+        raise RecordingError(path, REFERENCE_OUTSIDE.format(field="the data field"))
+    fdt = path.with_name(name)
+    if not fdt.is_file():
+        # MNE falls back on <name>.fdt when the named file is missing: so does this check
+        fdt = path.with_suffix(".fdt")
+        if not fdt.is_file():
+            raise RecordingError(path, f"data file {name[:60]} is missing (the .set names it)")
+    expected = eeg.nbchan * eeg.pnts * 4
+    size = fdt.stat().st_size
+    if size != expected:
+        raise RecordingError(
+            path,
+            f"the data file {fdt.name[:60]} holds {size} bytes; the header declares "
+            f"{eeg.nbchan} channels x {eeg.pnts} float32 samples ({expected} bytes)",
+        )
+    return fdt
+
+
+def read_eeglab(path: str | Path, *, require_markers: bool = False):
+    """Read a continuous EEGLAB recording (give the ``.set``) and validate it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.set``; its ``.fdt`` (when the samples are not inside) beside it.
+    require_markers : bool
+        Fail if the recording has no SAP marker.
+
+    Returns
+    -------
+    raw : mne.io.Raw
+        Preloaded, volts; one annotation per event, named by its ``type``.
+
+    Raises
+    ------
+    RecordingError
+        Not a ``.set``, an epoched file, a data file named outside the folder, missing or of
+        the wrong size, or any check of :func:`eeg.io.validate_raw`.
+    """
+    import mne
+
+    path = check_exists(path)
+    if path.suffix.lower() != ".set":
+        raise RecordingError(path, "give the EEGLAB file (.set)")
+    if path.stat().st_size > MAX_SET_BYTES:
+        raise RecordingError(path, f"the .set is larger than {MAX_SET_BYTES // 1024**3} GiB")
+    eeg = eeglab_header(path)
+    _check_header(path, eeg)
+    with wrap_errors(path, "EEGLAB"):
+        raw = mne.io.read_raw_eeglab(path, preload=True, verbose="error")
+        check_no_dropped_annotations(raw, path)
+    if raw.n_times != eeg.pnts or len(raw.ch_names) != eeg.nbchan:
+        raise RecordingError(
+            path,
+            f"read {len(raw.ch_names)} channels x {raw.n_times} samples; the header declares "
+            f"{eeg.nbchan} x {eeg.pnts}",
+        )
+    return validate_raw(raw, path, require_markers=require_markers)
