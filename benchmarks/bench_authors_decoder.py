@@ -18,8 +18,8 @@ CV on the Maze session, for
   chain with ErrP Lab's preprocessing and an ElasticNet);
 - ``moabb``: :func:`eeg.decoding.moabb_pipeline`.
 
-The reference in the same run is the paper's figures (zero-shot Catch -> Maze 0.81 +- 0.02,
-Maze CV 0.89 +- 0.05). Writes ``benchmarks/results/authors_decoder.json``.
+The reference in the same run is the paper's figures (zero-shot Catch -> Maze, Maze CV;
+``eeg.published``). Writes ``benchmarks/results/authors_decoder.json``.
 """
 
 from __future__ import annotations
@@ -33,8 +33,14 @@ ROOT = Path(__file__).resolve().parent.parent
 
 import numpy as np  # noqa: E402
 
+from eeg.published import PAPER_CV_AUC, PAPER_ZERO_SHOT  # noqa: E402
+
 RESULTS = ROOT / "benchmarks" / "results" / "authors_decoder.json"
-PAPER = {"zero_shot_catch_maze": (0.81, 0.02), "cv_maze": (0.89, 0.05)}
+PAPER = {
+    "zero_shot_catch_maze": PAPER_ZERO_SHOT[("catch", "maze")],
+    "cv_maze": PAPER_CV_AUC["maze"],
+}
+"""The paper's figures this benchmark compares with, from their one home (eeg.published)."""
 
 
 def _cv_auc(make, X, y, seed=0) -> float:

@@ -8,11 +8,23 @@ Everything else is installed (the science packages, ``errp``) or goes through ``
 from __future__ import annotations
 
 import ast
+import os
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 ALLOWED = {"errp/paths.py", "benchmarks/bench_records_path.py", "scripts/authors_round3.py"}
-SKIPPED = {".venv", "var", "tests", ".git", "node_modules"}
+SKIPPED = {".venv", "var", "tests", ".git", "node_modules", "__pycache__"}
+
+
+def python_sources() -> list[Path]:
+    """Every ``.py`` file of the tree outside the tests (and the venv, git, run-time state)."""
+    found = []
+    for folder, subfolders, files in os.walk(ROOT):
+        subfolders[:] = [s for s in subfolders if s not in SKIPPED and not s.startswith(".")]
+        found.extend(Path(folder) / f for f in files if f.endswith(".py"))
+    return found
+
+
 MUTATORS = {"insert", "append", "extend", "remove", "pop", "clear", "__setitem__"}
 
 
@@ -48,10 +60,8 @@ def edits_sys_path(source: str) -> bool:
 
 def _editors() -> set[str]:
     found = set()
-    for path in ROOT.rglob("*.py"):
+    for path in python_sources():
         relative = path.relative_to(ROOT)
-        if SKIPPED & set(relative.parts[:-1]):
-            continue
         if edits_sys_path(path.read_text()):
             found.add(relative.as_posix())
     return found

@@ -1,0 +1,102 @@
+"""The paper's published figures are written in one home: ``eeg/published.py`` (decoding,
+subjectivity) and ``rl/published.py`` (RL, the authors' runs). A second copy in another
+Python module, exact or rounded as a report prints it, fails here: a (mean, std) pair, a
+series of runs or per-subject values, or a figure with three or more decimals."""
+
+from __future__ import annotations
+
+import ast
+import os
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+HOMES = {"eeg/published.py", "rl/published.py"}
+SKIPPED = {".venv", "var", "tests", ".git", "node_modules", "__pycache__"}
+
+
+def python_sources() -> list[Path]:
+    """Every ``.py`` file of the tree outside the tests (and the venv, git, run-time state)."""
+    found = []
+    for folder, subfolders, files in os.walk(ROOT):
+        subfolders[:] = [s for s in subfolders if s not in SKIPPED and not s.startswith(".")]
+        found.extend(Path(folder) / f for f in files if f.endswith(".py"))
+    return found
+
+
+def _numbers(value) -> tuple | None:
+    if (
+        isinstance(value, tuple | list)
+        and value
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+    ):
+        return tuple(float(v) for v in value)
+    return None
+
+
+def _walk(value):
+    yield value
+    if isinstance(value, dict):
+        for item in value.values():
+            yield from _walk(item)
+    elif isinstance(value, tuple | list):
+        for item in value:
+            yield from _walk(item)
+
+
+def published_figures() -> tuple[set[tuple], set[float]]:
+    """Every sequence of numbers (pairs and longer) and every figure with 3+ decimals that
+    the two homes publish."""
+    import eeg.published
+    import rl.published
+
+    sequences, precise = set(), set()
+    for module in (eeg.published, rl.published):
+        for name in dir(module):
+            if not name.isupper():
+                continue
+            for value in _walk(getattr(module, name)):
+                numbers = _numbers(value)
+                if numbers is not None and len(numbers) >= 2:
+                    sequences.add(numbers)
+                    sequences.add(tuple(round(v, 2) for v in numbers))
+                if isinstance(value, float) and len(repr(value).split(".")[-1]) >= 3:
+                    precise.add(value)
+    return sequences, precise
+
+
+def copies_in(source: str, sequences: set[tuple], precise: set[float]) -> list[str]:
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Tuple | ast.List):
+            values = [e.value if isinstance(e, ast.Constant) else None for e in node.elts]
+            numbers = _numbers(values)
+            if numbers is not None and len(numbers) >= 2 and numbers in sequences:
+                found.append(f"line {node.lineno}: {numbers}")
+        elif (
+            isinstance(node, ast.Constant)
+            and isinstance(node.value, float)
+            and node.value in precise
+        ):
+            found.append(f"line {node.lineno}: {node.value}")
+    return found
+
+
+def test_no_second_copy_of_a_published_figure_in_python():
+    sequences, precise = published_figures()
+    assert len(sequences) > 10 and precise  # the homes were read
+    copies = {}
+    for path in python_sources():
+        relative = path.relative_to(ROOT)
+        if relative.as_posix() in HOMES:
+            continue
+        found = copies_in(path.read_text(), sequences, precise)
+        if found:
+            copies[relative.as_posix()] = found
+    assert copies == {}
+
+
+def test_the_checker_sees_a_rounded_copy():
+    sequences, precise = published_figures()
+    assert copies_in('PAPER = {"cv": (0.81, 0.02)}', sequences, precise)
+    assert copies_in("x = 0.7556", sequences, precise)
+    assert not copies_in("x = (0.5, 0.25)", sequences, precise)
