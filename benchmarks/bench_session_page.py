@@ -52,7 +52,7 @@ def reference_views(path: Path, start_s: float) -> dict:
         "erp": analysis.erp_with_bands(raw, None),
         "spectrum": analysis.power_spectrum(raw, None),
         "window": analysis.raw_window(raw, start_s),
-        "topography": analysis.errp_topography(raw),
+        "topography": analysis.topography_data(raw),
     }
 
 

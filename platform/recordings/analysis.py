@@ -65,16 +65,18 @@ def upload_summary(raw) -> dict:
             (raw.filenames or [None])[0], f"holds more than {MAX_MARKERS} SAP markers"
         )
     meas_date = raw.info.get("meas_date")
+    quality = channel_quality(raw)
     report = {
         "checks": "passed",
-        "channel_quality": channel_quality(raw),
+        "channel_quality": quality.pop("rows"),
+        "quality_summary": quality,
         "timeline": marker_timeline(saps),
         "erp": error_minus_correct(raw) if saps else None,
         "dropped_markers": 0,
         "views": {
             "erp": _figure(erp_with_bands, raw) if saps else None,
             "spectrum": _figure(power_spectrum, raw),
-            "topography": _figure(errp_topography, raw) if saps else None,
+            "topography": _figure(topography_data, raw) if saps else None,
         },
     }
     return {
@@ -90,40 +92,77 @@ def upload_summary(raw) -> dict:
     }
 
 
-FLAT_VOLTS = 0.5e-6
-"""A channel whose standard deviation is below 0.5 µV carries no EEG (disconnected / flat)."""
-NOISY_FACTOR = 5.0
-"""A channel whose robust amplitude is this many times the montage median is noisy."""
-FRONTOCENTRAL = ("FCz", "Cz", "Fz", "FC1", "FC2", "C3", "C4", "F3", "F4")
-"""Channels averaged for the ErrP waveform, where the error negativity is largest; the first
-ones present are used."""
+FRONTOCENTRAL = ("Fz", "FCz", "Cz", "FC1", "FC2")
+"""Channels averaged for the ErrP waveform (the fronto-central mean), where the error
+negativity and positivity are largest: the midline and its symmetric neighbours, every one
+present used."""
+FRONTOCENTRAL_PAIRS = (("FC1", "FC2"), ("F1", "F2"), ("C1", "C2"), ("F3", "F4"), ("C3", "C4"))
+"""Where none of :data:`FRONTOCENTRAL` is recorded: symmetric left/right pairs, a pair only
+when both sides are present (never C3 without C4)."""
 
 
-def channel_quality(raw) -> list[dict]:
-    """Per-channel standard deviation (µV) and a ``flat`` / ``noisy`` / ``ok`` verdict.
+def frontocentral(names) -> tuple[list[str], str]:
+    """The channels of the fronto-central mean among ``names`` (matched in any case, returned
+    as the recording spells them) and a sentence saying which were used and why.
 
-    Amplitudes are measured after a 1 Hz high-pass so slow drift does not count as noise.
-    """
+    ``([], sentence)`` when the recording has none of them (the page asks for a channel)."""
+    by_lower = {}
+    for name in names:
+        by_lower.setdefault(str(name).lower(), str(name))
+    present = [by_lower[n.lower()] for n in FRONTOCENTRAL if n.lower() in by_lower]
+    if present:
+        missing = [n for n in FRONTOCENTRAL if n.lower() not in by_lower]
+        note = f"mean of {', '.join(present)}"
+        if missing:
+            note += f" ({', '.join(missing)} not in this recording)"
+        return present, note
+    pairs = [
+        [by_lower[a.lower()], by_lower[b.lower()]]
+        for a, b in FRONTOCENTRAL_PAIRS
+        if a.lower() in by_lower and b.lower() in by_lower
+    ]
+    if pairs:
+        used = [n for pair in pairs for n in pair]
+        return used, (
+            f"mean of {', '.join(used)}: none of {', '.join(FRONTOCENTRAL)} is in this "
+            "recording, so symmetric pairs around them are used"
+        )
+    return [], f"none of {', '.join(FRONTOCENTRAL)} nor a symmetric pair is in this recording"
+
+
+def channel_quality(raw) -> dict:
+    """Channel quality by robust statistics across channels (:func:`eeg.quality.channel_quality`:
+    flat, noisy, line noise or ok, with the reason), measured after a 1 Hz high-pass so slow
+    drift does not count as noise. Returns ``{"rows": [...], "median_sd_uv", "line_freq",
+    "median_line_db"}``."""
     import mne
 
+    from eeg.quality import channel_quality as judge_channels
+
     picks = mne.pick_types(raw.info, eeg=True, exclude=[])
-    data = raw.get_data(picks=picks)
+    data = raw.get_data(picks=picks) * 1e6
     data = mne.filter.filter_data(data, raw.info["sfreq"], 1.0, None, verbose="error")
-    std = data.std(axis=1)
-    median = float(np.median(std)) or 1e-12
-    rows = []
-    for index, value in zip(picks, std, strict=True):
-        verdict = (
-            "flat" if value < FLAT_VOLTS else "noisy" if value > NOISY_FACTOR * median else "ok"
-        )
-        rows.append(
-            {
-                "channel": raw.ch_names[index],
-                "std_uv": round(float(value) * 1e6, 2),
-                "verdict": verdict,
-            }
-        )
-    return rows
+    return judge_channels(data, [raw.ch_names[i] for i in picks], float(raw.info["sfreq"]))
+
+
+def quality_of(report: dict) -> dict:
+    """The channel quality a stored ``report`` shows: as judged at upload, or, for a report
+    stored before the robust rules (rows without a ``reason``), judged again from its stored
+    SDs by the same rules (line noise was not measured then, and the summary says so)."""
+    from eeg.quality import judge
+
+    rows = list(report.get("channel_quality") or [])
+    summary = dict(report.get("quality_summary") or {})
+    if rows and any("reason" not in row for row in rows):
+        rows = judge([r["channel"] for r in rows], [float(r["std_uv"]) for r in rows])
+        sds = sorted(r["std_uv"] for r in rows)
+        summary = {
+            "median_sd_uv": float(np.median(sds)),
+            "line_freq": None,
+            "median_line_db": None,
+            "note": "judged again from the SDs stored at upload; line noise was not measured",
+        }
+    return {"rows": rows, **summary}
 
 
 def marker_timeline(saps) -> list[dict]:
@@ -139,7 +178,7 @@ def error_minus_correct(raw) -> dict | None:
     """
     from eeg.preprocessing import PreprocessingSettings, epochs_from_raw
 
-    present = [name for name in FRONTOCENTRAL if name in raw.ch_names][:3]
+    present = frontocentral(raw.ch_names)[0]
     if not present:
         return None
     settings = PreprocessingSettings(tmin=-0.2, tmax=0.8)
@@ -163,60 +202,95 @@ def error_minus_correct(raw) -> dict | None:
 # --------------------------------------------------------------------------- session views
 RAW_WINDOW_S = 10.0
 """Seconds of signal one page of the raw view shows."""
-TOPO_WINDOW_S = (0.2, 0.4)
-"""Window of the ErrP topography (s after the action): where error - correct peaks."""
+TOPO_WINDOW_MS = (200, 400)
+"""Default window of the ErrP topography (ms after the action): where error - correct peaks."""
+EPOCH_MS = (-200, 800)
+"""The epoch of the session page's averages and topography (ms around the action)."""
+TOPO_MAX_TIMES = 128
+"""Time points kept per channel for the topography (the window is chosen on view)."""
 SPECTRUM_CHANNELS_AT_ONCE = 8
 """Channels read from the file per step of the power spectrum (bounds its memory)."""
+CLASSES = ("commission", "omission", "correct")
+"""The outcomes averaged apart on the session page (errors are never pooled there)."""
+RAW_FILTERS = {
+    "hp1": (1.0, None, "high-pass 1 Hz"),
+    "1-40": (1.0, 40.0, "band-pass 1–40 Hz"),
+    "1-10": (1.0, 10.0, "band-pass 1–10 Hz"),
+    "off": (None, None, "no filter (each channel's median on the page removed)"),
+}
+"""The raw view's display filters: ``key -> (low Hz, high Hz, words)``."""
 
 
 def _epochs(raw, picks):
     from eeg.preprocessing import PreprocessingSettings, epochs_from_raw
 
-    return epochs_from_raw(raw, PreprocessingSettings(tmin=-0.2, tmax=0.8), picks=picks)
+    settings = PreprocessingSettings(tmin=EPOCH_MS[0] / 1000, tmax=EPOCH_MS[1] / 1000)
+    return epochs_from_raw(raw, settings, picks=picks)
+
+
+def _rounded(values, digits: int = 3) -> list[float]:
+    return [round(float(v), digits) for v in values]
+
+
+def _mean_band(rows: np.ndarray) -> tuple[list[float], list[float]]:
+    """The mean of ``rows`` and its 95 % confidence half-width (1.96 standard errors; 0 for
+    a single row)."""
+    mean = rows.mean(axis=0)
+    sem = rows.std(axis=0, ddof=1) / np.sqrt(len(rows)) if len(rows) > 1 else 0 * mean
+    return _rounded(mean), _rounded(1.96 * sem)
 
 
 def erp_with_bands(raw, channel: str | None = None) -> dict | None:
-    """Error and correct averages with 95 % confidence bands (1.96 standard errors), at one
-    ``channel`` or (None) the mean of the fronto-central ones; the epochs dropped and why.
-    None when the session lacks either class."""
-    picks = [channel] if channel else [n for n in FRONTOCENTRAL if n in raw.ch_names][:3]
+    """Commission, omission and correct averages with 95 % confidence bands (1.96 standard
+    errors) and each error class minus correct, at one ``channel`` or (None) the
+    fronto-central mean (:func:`frontocentral`); n per class, the epochs dropped and why.
+
+    ``classes`` holds the outcomes present (``{"n", "mean_uv", "ci_uv"}``), ``differences``
+    each error class present minus correct. ``times_ms`` is empty when the session lacks
+    correct actions or errors of both kinds. None when no channel can be averaged."""
+    if channel:
+        picks, note = [channel], f"channel {channel}"
+    else:
+        picks, note = frontocentral(raw.ch_names)
     if not picks:
         return None
     epochs = _epochs(raw, picks)
-    y = np.asarray(epochs.y)
+    outcomes = np.array([sap.outcome for sap in epochs.saps])
     dropped = [
         {"t": round(float(sap.onset or 0.0), 3), "outcome": sap.outcome, "reason": reason}
         for sap, reason in epochs.dropped
     ]
-    if not (y == 1).any() or not (y == 0).any():
-        return {"channels": picks, "dropped": dropped, "n_error": int((y == 1).sum()),
-                "n_correct": int((y == 0).sum()), "times_ms": []}  # fmt: skip
-    X = epochs.X.mean(axis=1) * 1e6
-
-    def mean_band(rows):
-        mean = rows.mean(axis=0)
-        sem = rows.std(axis=0, ddof=1) / np.sqrt(len(rows)) if len(rows) > 1 else 0 * mean
-        return [round(float(v), 3) for v in mean], [round(float(v), 3) for v in 1.96 * sem]
-
-    error, error_ci = mean_band(X[y == 1])
-    correct, correct_ci = mean_band(X[y == 0])
-    return {
+    counts = {name: int((outcomes == name).sum()) for name in CLASSES}
+    result = {
         "channels": picks,
-        "times_ms": [round(float(t) * 1000, 1) for t in epochs.times],
-        "error_uv": error,
-        "error_ci_uv": error_ci,
-        "correct_uv": correct,
-        "correct_ci_uv": correct_ci,
-        "difference_uv": [round(a - b, 3) for a, b in zip(error, correct, strict=True)],
-        "n_error": int((y == 1).sum()),
-        "n_correct": int((y == 0).sum()),
+        "note": note,
+        "counts": counts,
+        "n_error": counts["commission"] + counts["omission"],
+        "n_correct": counts["correct"],
         "dropped": dropped,
+        "times_ms": [],
+        "classes": {},
+        "differences": {},
     }
+    if not counts["correct"] or not result["n_error"]:
+        return result
+    X = epochs.X.mean(axis=1) * 1e6  # mean over the chosen channels, µV
+    for name in CLASSES:
+        if counts[name]:
+            mean, ci = _mean_band(X[outcomes == name])
+            result["classes"][name] = {"n": counts[name], "mean_uv": mean, "ci_uv": ci}
+    correct = X[outcomes == "correct"].mean(axis=0)
+    for name in ("commission", "omission"):
+        if counts[name]:
+            result["differences"][name] = _rounded(X[outcomes == name].mean(axis=0) - correct)
+    result["times_ms"] = [round(float(t) * 1000, 1) for t in epochs.times]
+    return result
 
 
 def power_spectrum(raw, channel: str | None = None) -> dict:
-    """Welch power spectral density, 1-45 Hz, in dB re 1 µV²/Hz: of ``channel`` (or the first
-    EEG channel) and the median over every EEG channel."""
+    """Welch power spectral density, 1-45 Hz, in dB re 1 µV²/Hz: of every EEG channel
+    (``by_channel``), their median, and (:func:`spectrum_at`) ``channel`` or, None, the
+    fronto-central mean."""
     import mne
 
     picks = mne.pick_types(raw.info, eeg=True, exclude=[])
@@ -233,47 +307,72 @@ def power_spectrum(raw, channel: str | None = None) -> dict:
         spectra.append(psd)
     db = 10 * np.log10(np.maximum(np.concatenate(spectra), 1e-12))
     names = [raw.ch_names[i] for i in picks]
-    index = names.index(channel) if channel in names else 0
-    return {
+    spectrum = {
         "freqs": [round(float(f), 2) for f in freqs],
-        "channel": names[index],
-        "channel_db": [round(float(v), 2) for v in db[index]],
         "median_db": [round(float(v), 2) for v in np.median(db, axis=0)],
         "by_channel": {
             name: [round(float(v), 2) for v in row] for name, row in zip(names, db, strict=True)
         },
     }
+    return spectrum_at(spectrum, channel)
 
 
 def spectrum_at(spectrum: dict, channel: str | None) -> dict:
-    """The spectrum of :func:`power_spectrum` shown at another ``channel`` (from its
-    ``by_channel``, computed with the rest: nothing is read again)."""
+    """The spectrum of :func:`power_spectrum` at ``channel`` or (None) at the fronto-central
+    mean: the mean *power* of its channels, in dB (from ``by_channel``, computed with the
+    rest: nothing is read again). ``channel`` says which, ``note`` how."""
     by_channel = spectrum.get("by_channel") or {}
-    if channel is None or channel not in by_channel:
-        return spectrum
-    return {**spectrum, "channel": channel, "channel_db": by_channel[channel]}
+    if channel is not None and channel in by_channel:
+        return {**spectrum, "channel": channel, "channel_db": by_channel[channel], "note": ""}
+    picks, note = frontocentral(list(by_channel))
+    if not picks:  # no fronto-central channel: the first channel, said so
+        first = next(iter(by_channel), None)
+        if first is None:
+            return {**spectrum, "channel": "—", "channel_db": [], "note": note}
+        return {**spectrum, "channel": first, "channel_db": by_channel[first],
+                "note": f"{note}: {first} shown"}  # fmt: skip
+    power = np.mean([10 ** (np.asarray(by_channel[n]) / 10) for n in picks], axis=0)
+    return {
+        **spectrum,
+        "channel": "fronto-central mean",
+        "channel_db": _rounded(10 * np.log10(power), 2),
+        "note": f"{note}; the mean of their power",
+    }
 
 
-def raw_window(raw, start_s: float, span_s: float = RAW_WINDOW_S, max_points: int = 800) -> dict:
+def raw_window(
+    raw,
+    start_s: float,
+    span_s: float = RAW_WINDOW_S,
+    max_points: int = 800,
+    filter_key: str = "hp1",
+) -> dict:
     """``span_s`` seconds of every EEG channel from ``start_s`` (clamped into the recording),
-    high-passed at 1 Hz for display, decimated to at most ``max_points`` per channel, with
-    the markers inside the window."""
+    filtered for display by :data:`RAW_FILTERS` ``[filter_key]`` (a band's upper edge at or
+    over the Nyquist frequency is left out, and ``filter`` says so), decimated to at most
+    ``max_points`` per channel, with the markers inside the window."""
     import mne
 
     from eeg.io import saps_from_raw
 
+    low, high, words = RAW_FILTERS[filter_key]
     duration = float(raw.times[-1])
     span_s = float(min(max(span_s, 1.0), 60.0))
     start_s = float(min(max(start_s, 0.0), max(duration - span_s, 0.0)))
     sfreq = float(raw.info["sfreq"])
+    if high is not None and high >= sfreq / 2:
+        high, words = None, f"high-pass {low:g} Hz ({words}: {high:g} Hz is over the Nyquist)"
     first, last = int(start_s * sfreq), int(min(start_s + span_s, duration) * sfreq) + 1
     picks = mne.pick_types(raw.info, eeg=True, exclude=[])
-    pad = int(sfreq)  # a second each side, so the filter's edges fall outside the window
+    # The filter's edges fall outside the window: MNE's filter for a 1 Hz edge is 3.3 s long.
+    pad = int(sfreq * 3.5) if low is not None else 0
     lo, hi = max(first - pad, 0), min(last + pad, raw.n_times)
     data = raw.get_data(picks=picks, start=lo, stop=hi) * 1e6
-    data = mne.filter.filter_data(data, sfreq, 1.0, None, verbose="error")[
-        :, first - lo : first - lo + (last - first)
-    ]
+    if low is not None:
+        data = mne.filter.filter_data(data, sfreq, low, high, verbose="error")
+    data = data[:, first - lo : first - lo + (last - first)]
+    if low is None:
+        data = data - np.median(data, axis=1, keepdims=True)
     step = max(1, int(np.ceil(data.shape[1] / max_points)))
     times = (first + np.arange(0, data.shape[1], step)) / sfreq
     markers = [
@@ -285,6 +384,7 @@ def raw_window(raw, start_s: float, span_s: float = RAW_WINDOW_S, max_points: in
         "start_s": start_s,
         "span_s": span_s,
         "duration_s": duration,
+        "filter": words,
         "times": [round(float(t), 3) for t in times],
         "channels": [
             {"name": raw.ch_names[i], "uv": [round(float(v), 2) for v in row[::step]]}
@@ -294,11 +394,15 @@ def raw_window(raw, start_s: float, span_s: float = RAW_WINDOW_S, max_points: in
     }
 
 
-def errp_topography(raw) -> dict | None:
-    """Mean error - correct amplitude (µV) per EEG channel in :data:`TOPO_WINDOW_S`, with each
-    channel's position on the head (standard 10-05 montage, azimuthal projection, unit
-    circle). None when a class is missing or no channel has a known position."""
+def topography_data(raw) -> dict | None:
+    """What any window's topography needs: each EEG channel with a known position (standard
+    10-05 montage) projected on the head (:func:`eeg.topomap.project`), and per outcome
+    (:data:`CLASSES`) the average of every such channel over the epoch (µV, at most
+    :data:`TOPO_MAX_TIMES` time points). None when no channel has a known position or the
+    session lacks errors or correct actions."""
     import mne
+
+    from eeg.topomap import project
 
     names = [raw.ch_names[i] for i in mne.pick_types(raw.info, eeg=True, exclude=[])]
     lower = _montage_positions()
@@ -306,22 +410,89 @@ def errp_topography(raw) -> dict | None:
     if not placed:
         return None
     epochs = _epochs(raw, placed)
-    y = np.asarray(epochs.y)
-    if not (y == 1).any() or not (y == 0).any():
+    outcomes = np.array([sap.outcome for sap in epochs.saps])
+    if not (outcomes == "correct").any() or not np.isin(outcomes, ["commission", "omission"]).any():
         return None
-    window = (epochs.times >= TOPO_WINDOW_S[0]) & (epochs.times <= TOPO_WINDOW_S[1])
-    diff = (epochs.X[y == 1].mean(axis=0) - epochs.X[y == 0].mean(axis=0))[:, window].mean(axis=1)
-    points = []
-    for name, value in zip(placed, diff * 1e6, strict=True):
-        x, yy, z = lower[name.lower()]
-        radius = np.sqrt(x * x + yy * yy + z * z) or 1.0
-        theta = np.arccos(np.clip(z / radius, -1, 1))  # from the vertex
-        phi = np.arctan2(yy, x)
-        r = theta / (np.pi / 2) * 0.85  # the ear-line (90 degrees from Cz) at 0.85
-        points.append(
-            {"name": name, "x": float(r * np.cos(phi)), "y": float(r * np.sin(phi)), "uv": round(float(value), 3)}
-        )  # fmt: skip
+    step = max(1, int(np.ceil(len(epochs.times) / TOPO_MAX_TIMES)))
+    xy = project([lower[n.lower()] for n in placed])
+    classes = {}
+    for name in CLASSES:
+        rows = epochs.X[outcomes == name]
+        if len(rows):
+            mean = rows.mean(axis=0)[:, ::step] * 1e6  # channels x times
+            classes[name] = {"n": len(rows), "uv": [_rounded(row) for row in mean]}
     return {
-        "window_ms": [int(TOPO_WINDOW_S[0] * 1000), int(TOPO_WINDOW_S[1] * 1000)],
-        "points": points,
+        "names": placed,
+        "xy": [[round(float(x), 4), round(float(y), 4)] for x, y in xy],
+        "times_ms": [round(float(t) * 1000, 1) for t in epochs.times[::step]],
+        "classes": classes,
     }
+
+
+def topography_at(data: dict, from_ms: float, to_ms: float, *, size: int = 48) -> dict:
+    """Errors (commission and omission together, weighted by their n) minus correct, mean
+    over ``from_ms``-``to_ms`` per channel, and its interpolation on the head
+    (:func:`eeg.topomap.interpolate`; ``grid`` None with fewer than three channels).
+
+    Raises
+    ------
+    ValueError
+        No stored time point falls within the window."""
+    from eeg.topomap import interpolate
+
+    times = np.asarray(data["times_ms"], dtype=float)
+    inside = (times >= from_ms) & (times <= to_ms)
+    if not inside.any():
+        raise ValueError(f"no time point between {from_ms:g} and {to_ms:g} ms")
+    classes = data["classes"]
+    errors = [classes[c] for c in ("commission", "omission") if c in classes]
+    n_error = sum(c["n"] for c in errors)
+    error = sum(np.asarray(c["uv"]) * c["n"] for c in errors) / n_error
+    diff = (error - np.asarray(classes["correct"]["uv"]))[:, inside].mean(axis=1)
+    points = [
+        {"name": name, "x": x, "y": y, "uv": round(float(v), 3)}
+        for name, (x, y), v in zip(data["names"], data["xy"], diff, strict=True)
+    ]
+    grid = centres = None
+    if len(points) >= 3:
+        centres, grid = interpolate(data["xy"], diff, size=size)
+    return {
+        "window_ms": [from_ms, to_ms],
+        "points": points,
+        "centres": None if centres is None else centres.tolist(),
+        "grid": None if grid is None else grid.tolist(),
+        "n_error": n_error,
+        "n_correct": classes["correct"]["n"],
+        "n_times": int(inside.sum()),
+    }
+
+
+FORMAT_LABELS = {
+    "fif": "FIF",
+    "edf": "EDF/EDF+",
+    "bdf": "BDF/BDF+",
+    "gdf": "GDF",
+    "brainvision": "BrainVision",
+    "eeglab": "EEGLAB",
+    "xdf": "XDF",
+}
+"""What people call each stored ``file_format`` (a CSV's name depends on its dialect)."""
+CSV_DIALECT_LABELS = {"openvibe": "OpenViBE CSV", "brainflow": "BrainFlow CSV"}
+
+
+def csv_dialect_of(head: bytes) -> str:
+    """``"openvibe"`` when a CSV's first bytes start ``Time:`` (OpenViBE's header, as
+    :mod:`eeg.io` tells the dialects apart), else ``"brainflow"`` (headerless)."""
+    return "openvibe" if head.startswith(b"Time:") else "brainflow"
+
+
+def format_label(file_format: str, head: bytes | None = None) -> str:
+    """How the session page names a stored recording's format: a CSV by its dialect (from
+    ``head``, the original's first bytes; "CSV (dialect unknown)" without them)."""
+    if file_format in ("csv", "openvibe", "brainflow"):
+        if file_format != "csv":
+            return CSV_DIALECT_LABELS[file_format]
+        if head is None:
+            return "CSV (dialect unknown)"
+        return CSV_DIALECT_LABELS[csv_dialect_of(head)]
+    return FORMAT_LABELS.get(file_format, file_format.upper() or "unknown")

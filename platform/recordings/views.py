@@ -40,6 +40,82 @@ def recording_upload_page(request):
     return render(request, "recordings/upload.html", {"games": GAMES})
 
 
+SESSION_VIEWS_CACHE_S = 24 * 3600
+"""How long a session's averages, spectrum and topography are kept once computed."""
+SESSION_VIEWS_VERSION = 2
+"""Part of the cache keys: figures cached in an older shape are never shown."""
+
+
+class _BadQuery(ValueError):
+    """A query parameter of the session page that cannot be used: the reason in words."""
+
+
+def _query_number(request, name: str, default: float, low: float, high: float, unit: str):
+    """``request.GET[name]`` as a plain decimal number within ``[low, high]`` (``default``
+    when absent or empty). Only ASCII digits, one sign and one point, 32 characters at most:
+    no exponent, ``nan``, ``inf``, hexadecimal or other scripts' digits."""
+    import re
+
+    text = request.GET.get(name, "")
+    if text == "":
+        return default
+    if len(text) > 32 or not re.fullmatch(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)", text):
+        raise _BadQuery(f"{name} must be a plain number of {unit} (like 12.5)")
+    value = float(text)
+    if not low <= value <= high:
+        raise _BadQuery(f"{name} must be between {low:g} and {high:g} {unit}")
+    return value
+
+
+def _session_query(request, recording: Recording) -> dict:
+    """The session page's choices from its query, each checked: ``channel`` (one of the
+    recording's, or empty: the fronto-central mean), ``t`` (s), ``from``/``to`` (ms of the
+    topography's window), ``filter`` (the raw view's) and ``scale`` (µV a lane, or auto).
+
+    Raises
+    ------
+    _BadQuery
+        With the reason, shown on the styled 400 page."""
+    from recordings import analysis
+    from recordings.session_svg import NICE_SCALES_UV
+
+    channel = request.GET.get("channel") or None
+    if channel is not None and channel not in (recording.channel_names or []):
+        shown = "".join(c if c.isprintable() else "?" for c in channel[:40])
+        raise _BadQuery(f"channel: no channel {shown!r} in this session")
+    duration = max(float(recording.duration_s or 0.0), 0.0)
+    start_s = _query_number(request, "t", 0.0, 0.0, duration, "seconds from the start")
+    low, high = analysis.EPOCH_MS
+    from_ms = _query_number(request, "from", analysis.TOPO_WINDOW_MS[0], low, high, "ms")
+    to_ms = _query_number(request, "to", analysis.TOPO_WINDOW_MS[1], low, high, "ms")
+    if not from_ms < to_ms:
+        raise _BadQuery("from must be before to (ms after the action)")
+    filter_key = request.GET.get("filter") or "hp1"
+    if filter_key not in analysis.RAW_FILTERS:
+        raise _BadQuery(f"filter must be one of {', '.join(analysis.RAW_FILTERS)}")
+    scale = request.GET.get("scale") or "auto"
+    if scale != "auto" and scale not in {str(s) for s in NICE_SCALES_UV}:
+        raise _BadQuery(
+            f"scale must be auto or one of {', '.join(str(s) for s in NICE_SCALES_UV)} µV"
+        )
+    return {"channel": channel, "t": start_s, "from": from_ms, "to": to_ms,
+            "filter": filter_key, "scale": None if scale == "auto" else int(scale)}  # fmt: skip
+
+
+def _bad_request(request, recording: Recording | None, reason: str):
+    """The styled 400 page (the site's own template) with ``reason``."""
+    return render(
+        request,
+        "core/bad_request.html",
+        {
+            "reason": reason,
+            "recording": recording,
+            "back": f"/recordings/{recording.pk}/" if recording else "/recordings/",
+        },  # fmt: skip
+        status=400,
+    )
+
+
 def _recording_or_404(recording_id: int) -> Recording:
     recording = Recording.objects.select_related("subject", "rig").filter(pk=recording_id).first()
     if recording is None:
@@ -47,91 +123,107 @@ def _recording_or_404(recording_id: int) -> Recording:
     return recording
 
 
-SESSION_VIEWS_CACHE_S = 24 * 3600
-"""How long a session's averages, spectrum and topography are kept once computed."""
-
-
 def _summary_views(recording: Recording, raw, channel: str | None) -> dict:
-    """The error/correct averages and spectrum at ``channel`` and the topography.
+    """The averages (per outcome) and spectrum at ``channel`` (None: the fronto-central mean)
+    and what any window's topography needs.
 
-    Those of the whole recording at the default channels were computed where the upload was
-    read (``report["views"]``, :func:`recordings.analysis.upload_summary`): this process
-    only loads them. A chosen channel's average reads that one channel, its spectrum a few
-    channels at a time; they are kept in the cache (keyed by the recording's content hash,
-    so a different file is never shown another's figures). Recordings stored before the
-    views were computed at upload get them here once, the same way."""
+    Those of the whole recording at the fronto-central mean were computed where the upload
+    was read (``report["views"]``, :func:`recordings.analysis.upload_summary`): this process
+    only loads them; the spectrum at any channel comes from its stored per-channel spectra.
+    A chosen channel's average reads that one channel; it is kept in the cache (keyed by the
+    recording's content hash, so a different file is never shown another's figures).
+    Recordings stored before a figure had its present shape get it here once, the same way."""
     from django.core.cache import cache
 
     from recordings import analysis
 
-    stored = (recording.report or {}).get("views")
-    if stored is not None and channel is None:
-        return {"erp": stored["erp"], "spectrum": stored["spectrum"],
-                "topography": stored["topography"]}  # fmt: skip
-    stored_spectrum = (stored or {}).get("spectrum") or {}
-    key = f"recordings:session-views:{recording.pk}:{recording.sha256[:16]}"
-    topography = (
-        stored["topography"]
-        if stored is not None
-        else cache.get(f"{key}:topography", default=False)
+    stored = (recording.report or {}).get("views") or {}
+    key = (
+        f"recordings:session-views:v{SESSION_VIEWS_VERSION}:{recording.pk}:{recording.sha256[:16]}"
     )
-    if topography is False:  # None is a valid, cached answer (a class is missing)
-        topography = analysis.errp_topography(raw)
-        cache.set(f"{key}:topography", topography, SESSION_VIEWS_CACHE_S)
-    at_channel = cache.get(f"{key}:{channel or ''}")
-    if at_channel is None:
-        at_channel = {
-            "erp": analysis.erp_with_bands(raw, channel),
-            "spectrum": analysis.spectrum_at(stored_spectrum, channel)
-            if "by_channel" in stored_spectrum
-            else analysis.power_spectrum(raw, channel),
-        }
-        cache.set(f"{key}:{channel or ''}", at_channel, SESSION_VIEWS_CACHE_S)
-    return {**at_channel, "topography": topography}
+
+    def cached(name: str, compute):
+        value = cache.get(f"{key}:{name}", default=False)
+        if value is False:  # None is a valid, cached answer (a class is missing)
+            value = compute()
+            cache.set(f"{key}:{name}", value, SESSION_VIEWS_CACHE_S)
+        return value
+
+    stored_erp = stored.get("erp")
+    if channel is None and stored_erp is not None and "classes" in stored_erp:
+        erp = stored_erp
+    else:
+        erp = cached(f"erp:{channel or ''}", lambda: analysis.erp_with_bands(raw, channel))
+    whole = stored.get("spectrum") or {}
+    if "by_channel" not in whole:
+        whole = cached("spectrum", lambda: analysis.power_spectrum(raw))
+    topography = stored.get("topography")
+    if topography is None or "classes" not in topography:
+        if "topography" in stored and topography is None:
+            pass  # computed at upload: none (a class is missing, no known position)
+        else:
+            topography = cached("topography", lambda: analysis.topography_data(raw))
+    return {"erp": erp, "spectrum": analysis.spectrum_at(whole, channel),
+            "topography": topography}  # fmt: skip
 
 
-def _session_views(recording: Recording, channel: str | None, start_s: float) -> dict:
+ERP_COLOURS = {
+    "commission": svg.OUTCOME_COLOURS["commission"],
+    "omission": svg.OUTCOME_COLOURS["omission"],
+    "correct": svg.OUTCOME_COLOURS["correct"],
+    "commission − correct": "#7a2604",
+    "omission − correct": "#2f1d73",
+}
+"""The averages' colours: each outcome's, and a darker one for each difference."""
+RAW_LANE_SDS = 8
+"""The raw view's lane, by default: this many times the recording's median channel SD."""
+
+
+def _session_views(recording: Recording, query: dict) -> dict:
     """The session page's views computed from the stored recording (on S3 a download kept for
     the next views, :func:`core.media.kept_local_copy`).
 
     The file is opened without loading it: the raw page reads its 10 s, the averages read
-    their channels, the spectrum a few channels at a time, and what covers the whole
-    recording is computed once (:func:`_summary_views`)."""
+    their channels, and what covers the whole recording is computed once
+    (:func:`_summary_views`). The raw view's scale is one per recording (``query["scale"]``
+    or :data:`RAW_LANE_SDS` times the median channel's SD at upload), never the page's."""
     import mne
 
     from core import media
     from recordings import analysis
+    from recordings.session_svg import nice_scale, topomap, traces
 
+    channel = query["channel"]
     with media.kept_local_copy(recording.normalised.name, recording.sha256) as path:
         raw = mne.io.read_raw_fif(path, preload=False, verbose="error")
         summary = _summary_views(recording, raw, channel)
-        window = analysis.raw_window(raw, start_s)
+        window = analysis.raw_window(raw, query["t"], filter_key=query["filter"])
         raw.close()
-    erp, spectrum, topo = summary["erp"], summary["spectrum"], summary["topography"]
-    views: dict = {"erp": erp, "window": window, "spectrum": spectrum, "topography": topo}
+    erp, spectrum, topo_data = summary["erp"], summary["spectrum"], summary["topography"]
+    quality = analysis.quality_of(recording.report or {})
+    median_sd = quality.get("median_sd_uv") or 0.0
+    auto_lane = nice_scale(RAW_LANE_SDS * median_sd) if median_sd else 100
+    lane_uv = query["scale"] or auto_lane
+    views: dict = {"erp": erp, "window": window, "spectrum": spectrum, "quality": quality,
+                   "lane_uv": lane_uv, "auto_lane_uv": auto_lane}  # fmt: skip
     where = channel or ", ".join((erp or {}).get("channels", [])) or "—"
     if erp and erp.get("times_ms"):
+        series = [
+            {
+                "label": f"{name} (n={c['n']})",
+                "y": c["mean_uv"],
+                "band": c["ci_uv"],
+                "colour": ERP_COLOURS[name],
+            }  # fmt: skip
+            for name, c in erp["classes"].items()
+        ]
+        series += [
+            {"label": f"{name} − correct", "y": values, "colour": ERP_COLOURS[f"{name} − correct"]}
+            for name, values in erp["differences"].items()
+        ]
         views["erp_chart"] = svg.line_chart(
             erp["times_ms"],
-            [
-                {
-                    "label": f"error (n={erp['n_error']})",
-                    "y": erp["error_uv"],
-                    "band": erp["error_ci_uv"],
-                    "colour": svg.OUTCOME_COLOURS["error"],
-                },
-                {
-                    "label": f"correct (n={erp['n_correct']})",
-                    "y": erp["correct_uv"],
-                    "band": erp["correct_ci_uv"],
-                    "colour": svg.OUTCOME_COLOURS["correct"],
-                },
-                {
-                    "label": "error − correct",
-                    "y": erp["difference_uv"],
-                    "colour": svg.OUTCOME_COLOURS["difference"],
-                },
-            ],  # fmt: skip
+            series,
             x_label="ms after the action (bands: 95 % confidence of each mean)",
             y_label=f"µV ({where})",
             zero_line=True,
@@ -147,69 +239,105 @@ def _session_views(recording: Recording, channel: str | None, start_s: float) ->
         y_label="dB re 1 µV²/Hz",
         height=260,
     )
-    views["traces"] = svg.stacked_traces(window["times"], window["channels"], window["markers"])
-    if topo:
-        views["scalp"] = svg.scalp_map(
-            topo["points"],
-            title=f"error − correct, {topo['window_ms'][0]}-{topo['window_ms'][1]} ms",
+    views["traces"] = traces(window["times"], window["channels"], window["markers"],
+                             lane_uv=lane_uv)  # fmt: skip
+    if topo_data:
+        try:
+            topo = analysis.topography_at(topo_data, query["from"], query["to"])
+        except ValueError as error:
+            raise _BadQuery(f"from/to: {error}") from None
+        views["topography"] = topo
+        views["scalp"] = topomap(
+            topo,
+            title=f"errors − correct, {query['from']:g} to {query['to']:g} ms "
+            f"(n={topo['n_error']} / {topo['n_correct']})",
         )
     return views
+
+
+def _format_label(recording: Recording) -> str:
+    """The recording's format as people call it; a CSV's dialect read from the original's
+    first bytes (kept in the cache: the original is not opened again)."""
+    from django.core.cache import cache
+
+    from recordings import analysis
+
+    if recording.file_format != "csv":
+        return analysis.format_label(recording.file_format)
+    key = f"recordings:format:{recording.pk}:{recording.sha256[:16]}"
+    label = cache.get(key)
+    if label is None:
+        try:
+            with recording.original.open("rb") as handle:
+                head = handle.read(16)
+        except (OSError, ValueError):
+            head = None
+        label = analysis.format_label("csv", head)
+        cache.set(key, label, SESSION_VIEWS_CACHE_S)
+    return label
 
 
 @staff_required
 @require_GET
 def recording_detail(request, recording_id: int):
-    """A session: metadata, marker timeline, the error and correct averages with confidence
-    bands at a chosen channel (``?channel=``), the power spectrum, the ErrP topography, a
-    page of raw signal (``?t=`` seconds from the start, 10 s a page), the epochs dropped and
-    why, and channel quality."""
-    from django.http import HttpResponseBadRequest
+    """A session: metadata, marker timeline, the commission, omission and correct averages
+    with confidence bands at a chosen channel or the fronto-central mean (``?channel=``; the
+    spectrum at the same choice), the ErrP topomap of a chosen window (``?from=&to=`` ms), a
+    page of raw signal (``?t=`` seconds from the start, 10 s a page, ``?filter=``,
+    ``?scale=`` µV a lane), the epochs dropped and why, and channel quality with reasons.
+    A query that cannot be used is a styled 400 page saying why."""
+    from recordings import analysis
 
     recording = _recording_or_404(recording_id)
     report = recording.report or {}
-    channel = request.GET.get("channel") or None
-    if channel is not None and channel not in (recording.channel_names or []):
-        return HttpResponseBadRequest(f"channel: no channel {channel[:40]!r} in this session")
     try:
-        start_s = float(request.GET.get("t") or 0.0)
-    except ValueError:
-        return HttpResponseBadRequest("t must be a number of seconds from the start")
-    if not 0.0 <= start_s <= max(recording.duration_s, 0.0) or start_s != start_s:
-        return HttpResponseBadRequest(
-            f"t must be between 0 and {recording.duration_s:.0f} s (the session's length)"
-        )
+        query = _session_query(request, recording)
+    except _BadQuery as error:
+        return _bad_request(request, recording, str(error))
+    base = {
+        "recording": recording,
+        "format_label": _format_label(recording),
+        "quality": analysis.quality_of(report),
+        "timeline": svg.timeline(report.get("timeline", []), duration=recording.duration_s),
+        "channels": recording.channel_names or [],
+        "query": query,
+        "channel": query["channel"],
+        "filters": [(key, words) for key, (_, _, words) in analysis.RAW_FILTERS.items()],
+    }
     try:
-        views = _session_views(recording, channel, start_s)
+        views = _session_views(recording, query)
+    except _BadQuery as error:
+        return _bad_request(request, recording, str(error))
     except (OSError, ValueError, RuntimeError) as error:  # a file gone from storage, unreadable
         logger.warning("session %s: the stored file is unreadable: %s", recording.pk, error)
         return render(
             request,
             "recordings/detail.html",
-            {
-                "recording": recording,
-                "quality": report.get("channel_quality", []),
-                "timeline": svg.timeline(report.get("timeline", []), duration=recording.duration_s),
-                "unreadable": f"{type(error).__name__}: {error}"[:300],
-                "channels": recording.channel_names or [],
-            },
+            {**base, "unreadable": f"{type(error).__name__}: {error}"[:300]},
         )
+    from recordings.session_svg import NICE_SCALES_UV
+
     window = views["window"]
     context = {
-        "recording": recording,
-        "quality": report.get("channel_quality", []),
-        "timeline": svg.timeline(report.get("timeline", []), duration=recording.duration_s),
+        **base,
+        "quality": views["quality"],
         "erp": views["erp"],
         "erp_chart": views.get("erp_chart"),
+        "spectrum": views["spectrum"],
         "psd_chart": views["psd_chart"],
         "traces": views["traces"],
         "scalp": views.get("scalp"),
+        "topography": views.get("topography"),
         "window": window,
+        "window_end": min(window["start_s"] + window["span_s"], window["duration_s"]),
+        "lane_uv": views["lane_uv"],
+        "auto_lane_uv": views["auto_lane_uv"],
+        "lane_sds": RAW_LANE_SDS,
+        "scales": NICE_SCALES_UV,
         "previous_t": max(window["start_s"] - window["span_s"], 0.0),
         "next_t": window["start_s"] + window["span_s"]
         if window["start_s"] + window["span_s"] < window["duration_s"]
         else None,
-        "channel": channel,
-        "channels": recording.channel_names or [],
         "dropped": (views["erp"] or {}).get("dropped", []),
     }
     return render(request, "recordings/detail.html", context)

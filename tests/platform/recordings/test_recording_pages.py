@@ -41,28 +41,127 @@ def test_session_pages_need_staff(client, django_user_model, stored, url):
 def test_the_session_page_shows_metadata_timeline_erp_and_channel_quality(admin_client, stored):
     html = admin_client.get(f"/recordings/{stored.pk}/").content.decode()
     assert stored.sha256 in html and "S01" in html and "24 SAPs" in html
-    # timeline, averages, power spectrum, ErrP topography, raw signal
+    # timeline, averages, power spectrum, ErrP topomap, raw signal
     assert html.count("<svg") == 5
-    assert "error − correct" in html and "95 % confidence" in html
+    assert "commission − correct" in html and "95 % confidence" in html
     for row in stored.report["channel_quality"]:
         assert f"<td>{row['channel']}</td>" in html
     assert 'id="scalp-figure"' in html and "Cz: " in html  # a channel's value on hover
     assert "dB re 1 µV²/Hz" in html and 'id="raw-next"' in html and 'id="raw-previous"' not in html
+    assert '<span id="file-format">FIF</span>' in html
+
+
+def test_the_averages_and_the_spectrum_share_one_symmetric_fronto_central_choice(
+    admin_client, stored
+):
+    """The simulated cap has Fz and Cz of Fz, FCz, Cz, FC1, FC2 (no C3 without C4): the page
+    says which were used and which are missing, and the spectrum is at the same mean."""
+    html = admin_client.get(f"/recordings/{stored.pk}/").content.decode()
+    assert "mean of Fz, Cz (FCz, FC1, FC2 not in this recording)" in html
+    assert "µV (Fz, Cz)" in html and "C3" not in html.split('id="erp-figure"')[1].split("</div>")[0]
+    assert "Power spectrum at the fronto-central mean" in html
+    assert "■ fronto-central mean" in html  # the spectrum's line is the same choice
+    pz = admin_client.get(f"/recordings/{stored.pk}/?channel=Pz").content.decode()
+    assert "µV (Pz)" in pz and "Power spectrum at Pz" in pz and "■ Pz" in pz
+
+
+def test_errors_are_split_into_commission_and_omission_with_n_per_class(admin_client, stored):
+    html = admin_client.get(f"/recordings/{stored.pk}/").content.decode()
+    erp = stored.report["views"]["erp"]
+    counts = erp["counts"]
+    assert sum(counts.values()) + len(erp["dropped"]) == 24
+    assert f'<span id="n-commission">{counts["commission"]}</span>' in html
+    assert f'<span id="n-omission">{counts["omission"]}</span>' in html
+    assert f'<span id="n-correct">{counts["correct"]}</span>' in html
+    for name in erp["classes"]:
+        assert f"{name} (n={counts[name]})" in html
+    assert "error (n=" not in html  # never pooled
+    outcomes = [event["outcome"] for event in stored.report["timeline"]]
+    for name in ("commission", "omission", "correct"):
+        dropped = sum(d["outcome"] == name for d in erp["dropped"])
+        assert counts[name] == outcomes.count(name) - dropped
+
+
+def test_the_topography_window_is_chosen_and_shown_with_a_colour_bar(admin_client, stored):
+    from recordings import analysis
+
+    html = admin_client.get(f"/recordings/{stored.pk}/?from=300&to=500").content.decode()
+    assert "ErrP topography, 300 to 500 ms" in html and 'class="colour-bar-tick"' in html
+    expected = analysis.topography_at(stored.report["views"]["topography"], 300, 500)
+    limit = max(abs(p["uv"]) for p in expected["points"])
+    assert f"{limit:+.2f}" in html and f"{-limit:+.2f}" in html  # the bar's ends
+    for point in expected["points"]:
+        assert f'data-name="{point["name"]}" data-uv="{point["uv"]:.3f}"' in html
+    default = admin_client.get(f"/recordings/{stored.pk}/").content.decode()
+    assert "ErrP topography, 200 to 400 ms" in default
+
+
+def test_the_raw_view_keeps_one_scale_across_pages_and_offers_filters(admin_client, stored):
+    import re
+
+    pages = [
+        admin_client.get(f"/recordings/{stored.pk}/?t={t}").content.decode() for t in (0, 10, 20)
+    ]
+    lanes = {re.search(r'data-lane-uv="([0-9.]+)"', page).group(1) for page in pages}
+    assert len(lanes) == 1  # one scale, whatever the page holds
+    from recordings.session_svg import nice_scale
+
+    median_sd = sorted(r["std_uv"] for r in stored.report["channel_quality"])
+    assert float(lanes.pop()) == nice_scale(8 * stored.report["quality_summary"]["median_sd_uv"])
+    assert median_sd
+    chosen = admin_client.get(f"/recordings/{stored.pk}/?t=10&scale=5&filter=1-40").content
+    chosen = chosen.decode()
+    assert 'data-lane-uv="5"' in chosen and "band-pass 1–40 Hz" in chosen
+    assert "✂" in chosen  # 5 µV lanes clip the traces, which say so
+    assert 'name="t"' in chosen and 'id="raw-form"' in chosen  # go to a time
+    assert "µV</text>" in chosen and ">1 s</text>" in chosen  # the scale bar
+    off = admin_client.get(f"/recordings/{stored.pk}/?filter=off").content.decode()
+    assert "no filter" in off
+
+
+@pytest.mark.parametrize(
+    "query, problem",
+    [
+        ("channel=Nope", "no channel"),
+        ("channel=%3Cscript%3E", "no channel"),
+        ("channel=Cz%00", "no channel"),
+        ("t=abc", "t must be a plain number"),
+        ("t=-5", "t must be between"),
+        ("t=99999", "t must be between"),
+        ("t=nan", "t must be a plain number"),
+        ("t=1e3", "t must be a plain number"),
+        ("t=%EF%BC%95", "t must be a plain number"),  # a full-width digit
+        ("t=" + "1" * 40, "t must be a plain number"),
+        ("from=abc", "from must be a plain number"),
+        ("from=-900", "from must be between"),
+        ("to=inf", "to must be a plain number"),
+        ("from=500&to=300", "from must be before to"),
+        ("from=300&to=300", "from must be before to"),
+        ("from=301&to=302", "no time point"),
+        ("filter=2-3", "filter must be one of"),
+        ("filter=%3Cb%3E", "filter must be one of"),
+        ("filter=HP1", "filter must be one of"),
+        ("scale=7", "scale must be auto or one of"),
+        ("scale=-10", "scale must be auto or one of"),
+        ("scale=1e9", "scale must be auto or one of"),
+    ],
+)
+def test_a_query_that_cannot_be_used_is_a_styled_400_with_the_reason(
+    admin_client, stored, query, problem
+):
+    response = admin_client.get(f"/recordings/{stored.pk}/?{query}")
+    page = response.content.decode()
+    assert response.status_code == 400 and problem in page, (query, page[-600:])
+    assert response["Content-Type"].startswith("text/html")
+    assert '<header class="topbar">' in page and 'id="bad-request-reason"' in page
+    assert f'href="/recordings/{stored.pk}/"' in page  # back to the page's defaults
+    assert "<script>" not in page and "<b>" not in page
 
 
 def test_a_channel_and_a_page_of_raw_signal_are_chosen_from_the_page(admin_client, stored):
     page = admin_client.get(f"/recordings/{stored.pk}/?channel=Pz&t=10").content.decode()
     assert "µV (Pz)" in page and '<option value="Pz" selected>' in page
     assert "Raw signal, 10.0–20.0 s" in page and 'id="raw-previous"' in page
-    for query, problem in (
-        ("channel=Nope", "no channel"),
-        ("t=abc", "t must be a number"),
-        ("t=-5", "t must be between"),
-        ("t=99999", "t must be between"),
-        ("t=nan", "t must be between"),
-    ):
-        response = admin_client.get(f"/recordings/{stored.pk}/?{query}")
-        assert response.status_code == 400 and problem in response.content.decode(), query
 
 
 def test_the_page_loads_the_figures_computed_at_upload_and_reads_only_its_page(
@@ -77,10 +176,10 @@ def test_the_page_loads_the_figures_computed_at_upload_and_reads_only_its_page(
     from recordings import analysis
 
     cache.clear()  # an earlier test may have viewed the same file under the same id
-    calls = {"topography": 0, "erp": 0}
+    calls = {"topography": 0, "erp": 0, "spectrum": 0}
     opened = []
     real_topography, real_erp, real_read = (
-        analysis.errp_topography, analysis.erp_with_bands, mne.io.read_raw_fif
+        analysis.topography_data, analysis.erp_with_bands, mne.io.read_raw_fif
     )  # fmt: skip
 
     def topography(raw):
@@ -91,51 +190,87 @@ def test_the_page_loads_the_figures_computed_at_upload_and_reads_only_its_page(
         calls["erp"] += 1
         return real_erp(raw, channel)
 
+    def spectrum(*args, **kwargs):
+        calls["spectrum"] += 1
+        raise AssertionError("the spectrum is read from the upload's")
+
     def read(*args, **kwargs):
         opened.append(real_read(*args, **kwargs))
         return opened[-1]
 
-    monkeypatch.setattr(analysis, "errp_topography", topography)
+    monkeypatch.setattr(analysis, "topography_data", topography)
     monkeypatch.setattr(analysis, "erp_with_bands", erp)
+    monkeypatch.setattr(analysis, "power_spectrum", spectrum)
     monkeypatch.setattr(mne.io, "read_raw_fif", read)
     first = admin_client.get(f"/recordings/{stored.pk}/?t=0").content.decode()
-    second = admin_client.get(f"/recordings/{stored.pk}/?t=10").content.decode()
+    second = admin_client.get(f"/recordings/{stored.pk}/?t=10&from=100&to=300").content.decode()
     assert "Raw signal, 0.0–10.0 s" in first and "Raw signal, 10.0–20.0 s" in second
-    assert calls == {"topography": 0, "erp": 0}  # stored at upload; the pages read their 10 s
-    assert stored.report["views"]["topography"]["points"]
+    assert calls == {"topography": 0, "erp": 0, "spectrum": 0}  # stored at upload
+    assert stored.report["views"]["topography"]["classes"]
     assert opened and not any(raw.preload for raw in opened)  # never loaded whole
-    # the averages at another channel are computed for it; the topography is not
-    assert "µV (Pz)" in admin_client.get(f"/recordings/{stored.pk}/?channel=Pz").content.decode()
-    assert calls == {"topography": 0, "erp": 1}
+    # the averages at another channel are computed for it, once; the rest are not
+    for _ in range(2):
+        page = admin_client.get(f"/recordings/{stored.pk}/?channel=Pz").content.decode()
+        assert "µV (Pz)" in page
+    assert calls == {"topography": 0, "erp": 1, "spectrum": 0}
 
 
-def test_the_spectrum_read_a_few_channels_at_a_time_equals_the_spectrum_of_all(monkeypatch):
+def test_a_report_stored_before_the_present_figures_is_shown_in_their_shape(admin_client, stored):
+    """A session stored with the old report (pooled average, fixed-window topography,
+    quality rows without reasons) gets the present figures computed once from its file, and
+    its channel quality judged again from the stored SDs, saying so."""
+    from django.core.cache import cache
+
+    cache.clear()
+    report = dict(stored.report)
+    rows = [{"channel": r["channel"], "std_uv": r["std_uv"], "verdict": "ok"}
+            for r in report["channel_quality"]]  # fmt: skip
+    rows[0]["std_uv"] = 4 * sorted(r["std_uv"] for r in rows)[len(rows) // 2]  # 4x the median
+    report["channel_quality"] = rows
+    report.pop("quality_summary")
+    report["views"] = {
+        "erp": {"channels": ["Cz", "Fz", "C3"], "times_ms": [0.0], "error_uv": [1.0]},
+        "spectrum": {"freqs": [1.0], "channel": "Pz", "channel_db": [0.0], "median_db": [0.0]},
+        "topography": {
+            "window_ms": [200, 400],
+            "points": [{"name": "Cz", "x": 0, "y": 0, "uv": 1}],
+        },
+    }
+    Recording.objects.filter(pk=stored.pk).update(report=report)
+    html = admin_client.get(f"/recordings/{stored.pk}/").content.decode()
+    assert "commission (n=" in html and "mean of Fz, Cz" in html
+    assert "ErrP topography, 200 to 400 ms" in html and 'class="colour-bar-tick"' in html
+    assert "line noise was not measured" in html
+    first = rows[0]["channel"]
+    assert f'data-channel="{first}" data-verdict="noisy"' in html
+    import statistics
+
+    ratio = rows[0]["std_uv"] / statistics.median(r["std_uv"] for r in rows)
+    assert ratio > 3.5 and f"SD {ratio:.1f}× the median channel" in html
+
+
+def test_the_format_of_each_csv_dialect_is_named(admin_client, client, tmp_path):
+    from eeg.io import write_recording
     from eeg.simulate import cohort, simulate_session
-    from recordings import analysis
 
-    raw = simulate_session(cohort(5)[0], "maze", 20, seed=3)
-    monkeypatch.setattr(analysis, "SPECTRUM_CHANNELS_AT_ONCE", 64)
-    whole = analysis.power_spectrum(raw, "Cz")
-    monkeypatch.setattr(analysis, "SPECTRUM_CHANNELS_AT_ONCE", 3)
-    assert analysis.power_spectrum(raw, "Cz") == whole
-
-
-def test_the_session_views_say_what_they_show():
-    from eeg.simulate import cohort, simulate_session
-    from recordings import analysis
-
-    raw = simulate_session(cohort(5)[0], "maze", 40, seed=8)
-    erp = analysis.erp_with_bands(raw, "Cz")
-    assert erp["channels"] == ["Cz"] and len(erp["error_ci_uv"]) == len(erp["times_ms"])
-    assert all(v >= 0 for v in erp["error_ci_uv"])
-    window = analysis.raw_window(raw, 1e9)  # past the end: the last page
-    assert window["start_s"] == window["duration_s"] - window["span_s"]
-    assert len(window["times"]) <= 800 and len(window["channels"]) == 16
-    spectrum = analysis.power_spectrum(raw, "Fz")
-    assert spectrum["channel"] == "Fz" and spectrum["freqs"][0] >= 1.0
-    topo = analysis.errp_topography(raw)
-    assert {p["name"] for p in topo["points"]} == set(raw.ch_names)
-    assert all(p["x"] ** 2 + p["y"] ** 2 <= 1.0 for p in topo["points"])
+    token = rig_create_token(name="bench")[1]
+    shown = {}
+    for dialect, seed in (("openvibe", 4), ("brainflow", 5)):
+        raw = simulate_session(cohort(5)[0], "maze", 12, seed=seed, pause=2.0)
+        path = write_recording(tmp_path / f"S01_{dialect}.csv", raw, dialect)
+        files = {"file": SimpleUploadedFile(path.name, path.read_bytes())}
+        sidecar = path.with_name(path.name.replace(".csv", ".markers.json"))
+        if sidecar.exists():
+            files["markers"] = SimpleUploadedFile("codes.json", sidecar.read_bytes())
+        response = client.post(
+            "/api/recordings/",
+            {**files, "subject": "S01", "game": "maze"},
+            HTTP_AUTHORIZATION=f"Token {token}",
+        )
+        assert response.status_code == 201, response.content
+        page = admin_client.get(f"/recordings/{response.json()['id']}/").content.decode()
+        shown[dialect] = page.split('<span id="file-format">')[1].split("</span>")[0]
+    assert shown == {"openvibe": "OpenViBE CSV", "brainflow": "BrainFlow CSV"}
 
 
 def test_the_original_downloads_byte_for_byte(admin_client, stored, maze_fif):
