@@ -85,9 +85,6 @@ def _body_chunks(parts: list, on_bytes: Callable[[int], None]) -> Iterator[bytes
                 yield chunk
 
 
-SIDECAR_SUFFIXES = (".markers.json", ".markers.tsv")
-
-
 def subject_from_name(name: str) -> str:
     """The subject code a file name carries, or ``""``: BIDS ``sub-<label>``, else a token
     like ``S01`` / ``P07`` between ``_ - . `` separators (the upload page's rule)."""
@@ -104,39 +101,57 @@ def subject_from_name(name: str) -> str:
 
 
 def marker_sidecar(path: Path) -> Path | None:
-    """``<name>.markers.json`` (or ``.tsv``) beside a CSV recording, as ErrP Lab writes it."""
-    if path.suffix.lower() != ".csv":
-        return None
-    for suffix in SIDECAR_SUFFIXES:
-        candidate = path.with_name(path.stem + suffix)
-        if candidate.is_file():
-            return candidate
-    return None
+    """The marker code table beside a recording whose format takes one
+    (:func:`eeg.io.suffixes.marker_sidecar`: ``<name>.markers.json`` beside a CSV or XDF)."""
+    from eeg.io.suffixes import marker_sidecar as beside
+
+    return beside(path)
 
 
-def brainvision_zip(vhdr: Path, into: Path) -> Path:
-    """A zip of a BrainVision header and the data and marker files it names (what the
-    server takes as one recording), written into folder ``into``.
+def partner_files(main: Path) -> list[Path]:
+    """The files that travel with the recording ``main`` in one zip (the table of
+    :mod:`eeg.io.suffixes`): the partners its header names (BrainVision's data and marker
+    files, EEGLAB's ``.fdt``), as its reader reads the names, and a BIDS recording's
+    ``_events.tsv`` / ``_channels.tsv``. Empty: the file goes alone.
 
     Raises
     ------
     UploadError
-        When a partner named in the header (or, failing that, of the same name) is missing.
+        A partner is named outside the recording's folder, or a required one is missing.
     """
-    import re
+    from eeg.io import RecordingError
+    from eeg.io.references import REFERENCE_OUTSIDE, plain_name, referenced_files
+    from eeg.io.suffixes import bids_sidecars, file_format
+
+    fmt = file_format(main.name)
+    if fmt is None:
+        return []
+    try:
+        named = dict(referenced_files(main)) if fmt.partners else {}
+    except RecordingError as error:
+        raise UploadError(f"{main}: {error.problem}") from None
+    partners = []
+    for partner in fmt.partners:
+        name = named.get(partner.field) or main.stem + partner.suffix
+        if not plain_name(name, main):
+            raise UploadError(f"{main}: " + REFERENCE_OUTSIDE.format(field=partner.field))
+        path = main.with_name(name)
+        if path.is_file():
+            partners.append(path)
+        elif partner.required or partner.field in named:
+            raise UploadError(f"{main}: its {partner.field} {name} is not beside it")
+    return partners + list(bids_sidecars(main).values())
+
+
+def recording_zip(main: Path, into: Path, partners: list[Path] | None = None) -> Path:
+    """A zip of ``main`` and its :func:`partner_files` (what the server takes as one
+    recording), written into folder ``into``."""
     import zipfile
 
-    text = vhdr.read_text(encoding="utf-8", errors="replace")
-    partners = []
-    for key, suffix in (("DataFile", ".eeg"), ("MarkerFile", ".vmrk")):
-        named = re.search(rf"^{key}=(.+?)\s*$", text, flags=re.MULTILINE)
-        partner = vhdr.with_name(Path(named.group(1)).name if named else vhdr.stem + suffix)
-        if not partner.is_file():
-            raise UploadError(f"{vhdr}: its {key} {partner.name} is not beside it")
-        partners.append(partner)
-    archive = into / (vhdr.stem + ".zip")
+    partners = partner_files(main) if partners is None else partners
+    archive = into / (main.stem + ".zip")
     with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zf:
-        for member in (vhdr, *partners):
+        for member in (main, *partners):
             zf.write(member, member.name)
     return archive
 
@@ -160,8 +175,9 @@ def upload_file(
     Parameters
     ----------
     path : path-like
-        The session file (FIF, EDF, BDF, BrainVision .vhdr (zipped with its partners here) or
-        .zip, .csv, XDF).
+        The session file: any recording of :mod:`eeg.io.suffixes` (one with partners, a
+        BrainVision ``.vhdr`` or an EEGLAB ``.set`` with its ``.fdt``, is zipped with them
+        here), or such a ``.zip``.
     game : str
         ``wobble``, ``catch``, ``maze``, or ``auto``: the game the markers say.
     markers : path-like or None
@@ -185,11 +201,12 @@ def upload_file(
     path = Path(path)
     if not path.is_file():
         raise UploadError(f"{path}: no such file")
-    if path.suffix.lower() == ".vhdr":
+    partners = partner_files(path)
+    if partners:
         import tempfile
 
         with tempfile.TemporaryDirectory(prefix="errp-upload-") as folder:
-            archive = brainvision_zip(path, Path(folder))
+            archive = recording_zip(path, Path(folder), partners)
             result = upload_file(
                 archive, server=server, token=token, subject=subject, game=game, sfreq=sfreq,
                 retries=retries, backoff=backoff, timeout=timeout, progress=progress,

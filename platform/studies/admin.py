@@ -16,6 +16,11 @@ class StudyAdmin(admin.ModelAdmin):
     search_fields = ("slug", "title")
     prepopulated_fields = {"slug": ("title",)}
     formfield_overrides = {models.URLField: {"assume_scheme": "https"}}
+
+    def get_changeform_initial_data(self, request):
+        """A study added here is a draft too, until staff tick "active"."""
+        return {**super().get_changeform_initial_data(request), "is_active": False}
+
     fieldsets = (
         (None, {"fields": ("slug", "title", "is_active")}),
         (

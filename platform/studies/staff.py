@@ -395,9 +395,57 @@ def pilot_url(request, study: Study) -> str:
     return request.build_absolute_uri(reverse("studies:entry", args=[study.slug]) + "?" + query)
 
 
+PREVIEW_TRIAL_MOVES = 16
+"""Moves of the builder preview's playable trial (the first trial of the first part)."""
+
+
+def _preview_trial(candidate: Study) -> dict:
+    """One trial as the preview plays it: the maze, the first part's pace, the keys and the
+    first moves of the plan drawn for seed 0, each with whether it is correct."""
+    from studies.move_plans import maze_spec, session_plan
+
+    plan = session_plan(
+        maze=candidate.maze, intervals_s=candidate.intervals_s, order=[0],
+        trials_per_instance=1, p_correct=candidate.p_correct,
+        max_moves=min(candidate.max_moves_per_trial, PREVIEW_TRIAL_MOVES), practice_moves=0,
+        seed=0,
+    )  # fmt: skip
+    instance = plan["instances"][0]
+    return {
+        "maze": {
+            "layout": candidate.maze["layout"],
+            "start": candidate.maze["start"],
+            "target": candidate.maze["target"],
+            "colours": maze_spec()["colours"],
+        },
+        "interval_s": float(instance["interval_s"]),
+        "lead_in_s": float(candidate.lead_in_s),
+        "keys": {"correct": candidate.key_correct, "wrong": candidate.key_wrong},
+        "moves": [
+            {"from": m["from"], "to": m["to"], "correct": m["outcome"] == "correct"}
+            for m in instance["trials"][0]
+        ],
+    }
+
+
+def _preview(candidate: Study) -> dict:
+    """What the builder shows beside the form: the participant's texts, the duration, the
+    warnings where the texts contradict the plan, and one playable trial."""
+    from studies.consistency import text_warnings
+
+    duration = selectors.study_duration(candidate)
+    return {
+        "study": candidate,
+        **duration,
+        "warnings": text_warnings(candidate, parts=duration["parts"], minutes=duration["minutes"]),
+        "trial": _preview_trial(candidate),
+    }
+
+
 def _builder(request, study: Study | None):
-    """New study (``study`` None) or edit: the form, a preview of what participants will
-    read (consent, duration, instructions, keys, questions) without saving, and save."""
+    """New study (``study`` None) or edit: the form, beside it a preview of what
+    participants will read and one trial to play (never saved), and save. A new study is
+    saved inactive unless staff tick "active" (the form starts unticked)."""
     from django.contrib import messages
     from django.shortcuts import redirect
 
@@ -411,20 +459,25 @@ def _builder(request, study: Study | None):
             candidate = form.save(commit=False)
             if "save" in request.POST:
                 candidate.save()
-                messages.info(request, f"Study {candidate.slug} saved.")
+                state = "active" if candidate.is_active else "a draft (inactive)"
+                messages.info(request, f"Study {candidate.slug} saved: {state}.")
                 return redirect("studies:staff-edit", slug=candidate.slug)
-            preview = {
-                "study": candidate,
-                **selectors.study_duration(candidate),
-            }
+            preview = _preview(candidate)
         else:
             status = 400
+    else:
+        candidate = study if study is not None else Study(is_active=False)
+        try:
+            preview = _preview(candidate)
+        except (ValueError, TypeError, KeyError, IndexError):  # a stored study that no longer runs
+            preview = None
     context = {
         "form": form,
         "study": study,
         "preview": preview,
         "pilot_url": pilot_url(request, study) if study is not None else None,
         "n_sessions": study.sessions.data().count() if study is not None else 0,
+        "structured": StudyForm.STRUCTURED,
     }
     return render(request, "studies/staff_builder.html", context, status=status)
 
