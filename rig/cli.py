@@ -109,6 +109,28 @@ def add_upload_parser(subparsers: argparse._SubParsersAction) -> None:
         "<name>.markers.json beside it); one recording file only",
     )
     parser.add_argument("--sfreq", type=float, help="refuse files not sampled at this rate (Hz)")
+    events = parser.add_argument_group(
+        "recordings of another dataset (events that are not ErrP Lab markers)"
+    )
+    events.add_argument(
+        "--error-events", metavar="CODES",
+        help="comma-separated event codes (as the file has them; * patterns) that are errors, "
+        "e.g. target or 'S 96'; stored with the recording",
+    )  # fmt: skip
+    events.add_argument(
+        "--correct-events", metavar="CODES",
+        help="comma-separated event codes that are correct, e.g. standard or 'S 1*'",
+    )  # fmt: skip
+    events.add_argument(
+        "--task",
+        help="the dataset's task, e.g. oddball (default: task-<label> in the file's name, "
+        "else custom); the recording is decoded per task",
+    )
+    parser.add_argument(
+        "--simulated", action=argparse.BooleanOptionalAction, default=None,
+        help="say the sessions are simulated (or, --no-simulated, recorded from people); "
+        "default: what the file says",
+    )  # fmt: skip
     parser.add_argument(
         "--retries", type=int, default=5, help="retries on network errors (default %(default)s)"
     )
@@ -148,6 +170,18 @@ def upload_command(args: argparse.Namespace) -> int:
         logger.error("no token: pass --token or set ERRP_RIG_TOKEN")
         return 2
     files = recordings_of(args.files)
+    if (args.error_events is None) != (args.correct_events is None):
+        given, missing = (
+            ("--error-events", "--correct-events")
+            if args.correct_events is None
+            else ("--correct-events", "--error-events")
+        )
+        logger.error("%s needs %s too (which events are the other class)", given, missing)
+        return 2
+    if args.task is not None and args.error_events is None:
+        logger.error("--task names the task of mapped events: give --error-events and "
+                     "--correct-events too")  # fmt: skip
+        return 2
     if args.markers and len(files) != 1:
         logger.error("--markers goes with one recording file, got %d", len(files))
         return 2
@@ -172,7 +206,8 @@ def upload_command(args: argparse.Namespace) -> int:
             result = upload_file(
                 path, server=args.server, token=args.token, game=args.game, markers=args.markers,
                 subject=args.subject or subject_from_name(path), sfreq=args.sfreq,
-                retries=args.retries, progress=lambda sent, total, bar=bar: bar.update(sent - bar.n),
+                error_events=args.error_events, correct_events=args.correct_events,
+                task=args.task, simulated=args.simulated, retries=args.retries, progress=lambda sent, total, bar=bar: bar.update(sent - bar.n),
             )  # fmt: skip
         except UploadError as error:
             bar.close()
@@ -184,7 +219,11 @@ def upload_command(args: argparse.Namespace) -> int:
         verdict = "already on the server" if result.duplicate else "stored"
         results.append({"file": path, "status": result.status, **result.body})
         if not args.json:
-            print(f"{path}: {verdict} as recording {result.recording_id}")
+            where = (
+                f" as recording {result.recording_id}" if result.recording_id is not None else ""
+            )
+            said = f" ({result.body.get('message')})" if result.duplicate else ""
+            print(f"{path}: {verdict}{where}{said}")
     if args.json:
         print(json.dumps(results, indent=2))
     return 1 if failures else 0

@@ -165,6 +165,10 @@ def upload_file(
     game: str = "auto",
     sfreq: float | None = None,
     markers: str | os.PathLike | None = None,
+    error_events: str | None = None,
+    correct_events: str | None = None,
+    task: str | None = None,
+    simulated: bool | None = None,
     retries: int = 5,
     backoff: float = 1.0,
     timeout: float = 120.0,
@@ -182,6 +186,16 @@ def upload_file(
         ``wobble``, ``catch``, ``maze``, or ``auto``: the game the markers say.
     markers : path-like or None
         Marker code table of a CSV recording; default ``<name>.markers.json`` beside it.
+    error_events, correct_events : str or None
+        For a file whose events are not ErrP Lab markers: which of its events are errors
+        and which correct (comma-separated codes as the file has them, ``*`` patterns);
+        stored with the recording. Without them the server refuses such a file, listing its
+        events with their counts.
+    task : str or None
+        The task of such a recording (e.g. ``oddball``; default the name's ``task-<label>``).
+    simulated : bool or None
+        Tell the server the session is simulated (a FIF of ErrP Lab's simulator says so
+        itself).
     server : str
         Base URL, e.g. ``http://127.0.0.1:8000``.
     token : str
@@ -209,7 +223,9 @@ def upload_file(
             archive = recording_zip(path, Path(folder), partners)
             result = upload_file(
                 archive, server=server, token=token, subject=subject, game=game, sfreq=sfreq,
-                retries=retries, backoff=backoff, timeout=timeout, progress=progress,
+                error_events=error_events, correct_events=correct_events, task=task,
+                simulated=simulated, retries=retries, backoff=backoff, timeout=timeout,
+                progress=progress,
             )  # fmt: skip
             return UploadResult(path, result.status, result.body)
     markers = Path(markers) if markers is not None else marker_sidecar(path)
@@ -221,6 +237,13 @@ def upload_file(
     fields = {"subject": subject, "game": game}
     if sfreq is not None:
         fields["sfreq"] = f"{sfreq:g}"
+    for name, value in (
+        ("error_events", error_events), ("correct_events", correct_events), ("task", task),
+    ):  # fmt: skip
+        if value is not None:
+            fields[name] = value
+    if simulated is not None:
+        fields["simulated"] = "true" if simulated else "false"
     last_error = ""
     for attempt in range(retries + 1):
         boundary = secrets.token_hex(16)

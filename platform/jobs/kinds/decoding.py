@@ -1,12 +1,23 @@
 """Kinds ``decoder`` and ``zeroshot``: thin adapters over :mod:`eeg.evaluation`.
 
-Settings of both: ``{"recordings": [ids...], "n_splits": 10, "seed": 0}``.
+Settings of both: ``{"recordings": [ids...], "n_splits": 10, "seed": 0}`` and the decoder's
+settings, the paper's by default (:data:`DECODER_DEFAULTS`): ``band`` ``[lo, hi]`` Hz,
+``window`` ``[t0, t1]`` s, ``baseline`` ``[t0, t1]`` s or null, ``channels`` (names, or
+null: every EEG channel), ``classifier`` ``"paper"`` (Algorithm 1's elastic net) or
+``"lr"`` (logistic regression on the tangent space), ``nfilter`` (xDAWN filters per class),
+``nelec`` (electrodes kept), ``ts_metric``, and the regularisation: ``alpha_grid`` /
+``alpha`` (paper) or ``C_grid`` / ``C`` (lr); an empty grid fixes the strength. Recordings
+are grouped per subject and task (a game, or a dataset's own task); a job whose recordings
+overlap (one session stored twice, :func:`recordings.selectors.overlapping_recordings`) is
+refused.
 """
 
 from __future__ import annotations
 
+import re
+
 from games.sap import paper_order
-from jobs.kinds.base import JobKind, RunContext, Setting
+from jobs.kinds.base import JobKind, RunContext, Setting, SettingsError
 from jobs.kinds.fields import int_field, recording_ids, reject_unknown
 from jobs.kinds.sessions import example_recordings, load_sessions, progress_between
 from jobs.results import DecoderResult, ZeroShotResult
@@ -15,41 +26,252 @@ MODEL_SUFFIX = ".errp.npz"
 """The decoder models a decoder job writes (``eeg.models`` files): what a rig may fetch."""
 
 
+DECODER_DEFAULTS: dict = {
+    "band": [0.5, 40.0],
+    "window": [0.0, 0.8],
+    "baseline": [-0.2, 0.0],
+    "channels": None,
+    "classifier": "paper",
+    "nfilter": 4,
+    "nelec": 8,
+    "ts_metric": "logeuclid",
+    "alpha_grid": [1e-4, 1e-3, 1e-2],
+    "alpha": 1e-4,
+    "C_grid": [0.1, 1.0, 10.0],
+    "C": 1.0,
+}
+"""The paper's decoder (Algorithm 1) and preprocessing: what a job leaves out.
+The same values as :class:`eeg.decoding.DecoderSettings` and
+:class:`eeg.preprocessing.PreprocessingSettings` (a test holds them equal)."""
+MAX_CHANNELS = 256
+MAX_GRID = 10
+_CHANNEL_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 _.\-]{0,31}$")
+
+
+def _pair(settings: dict, name: str, low: float, high: float, *, nullable: bool = False):
+    value = settings.get(name, DECODER_DEFAULTS[name])
+    if value is None and nullable:
+        return None
+    ok = (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+        and all(low <= v <= high for v in value)
+        and value[0] < value[1]
+    )
+    if not ok:
+        shown = "or null " if nullable else ""
+        raise SettingsError(
+            f"settings.{name} must be [start, end] {shown}with {low:g} <= start < end <= "
+            f"{high:g}, got {value!r:.60}",
+            field=name,
+        )
+    return [float(value[0]), float(value[1])]
+
+
+def _grid(settings: dict, name: str) -> list[float]:
+    value = settings.get(name, DECODER_DEFAULTS[name])
+    ok = (
+        isinstance(value, list)
+        and len(value) <= MAX_GRID
+        and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and 1e-8 <= v <= 1e6
+            for v in value
+        )
+    )
+    if not ok:
+        raise SettingsError(
+            f"settings.{name} must be a list of at most {MAX_GRID} numbers in [1e-8, 1e6] "
+            f"(empty: the fixed strength), got {value!r:.60}",
+            field=name,
+        )
+    return sorted({float(v) for v in value})
+
+
+def _choice(settings: dict, name: str, choices: tuple[str, ...]) -> str:
+    value = settings.get(name, DECODER_DEFAULTS[name])
+    if value not in choices:
+        raise SettingsError(
+            f"settings.{name} must be one of {', '.join(choices)}, got {value!r:.60}", field=name
+        )
+    return value
+
+
+def decoder_settings(settings: dict) -> dict:
+    """The decoder options of ``settings`` (defaults :data:`DECODER_DEFAULTS`), checked
+    field by field and then by the EEG package's own settings classes, so what a job
+    stores is what ``errp decode`` would accept."""
+    from eeg.decoding import DecoderSettings
+    from eeg.preprocessing import PreprocessingError
+
+    classifier = _choice(settings, "classifier", ("paper", "lr"))
+    other = ("C", "C_grid") if classifier == "paper" else ("alpha", "alpha_grid")
+    for name in other:
+        if name in settings and settings[name] != DECODER_DEFAULTS[name]:
+            raise SettingsError(
+                f"settings.{name} applies to the other classifier, not {classifier!r}",
+                field=name,
+            )
+    channels = settings.get("channels")
+    if channels is not None:
+        if (
+            not isinstance(channels, list)
+            or not 1 <= len(channels) <= MAX_CHANNELS
+            or not all(isinstance(c, str) and _CHANNEL_NAME.match(c) for c in channels)
+        ):
+            raise SettingsError(
+                f"settings.channels must be null (every EEG channel) or a list of 1-"
+                f"{MAX_CHANNELS} channel names, got {channels!r:.60}",
+                field="channels",
+            )
+        twice = sorted({c for c in channels if channels.count(c) > 1})
+        if twice:
+            raise SettingsError(
+                f"settings.channels: {', '.join(twice)} given twice", field="channels"
+            )
+    options = {
+        "band": _pair(settings, "band", 0.01, 500.0),
+        "window": _pair(settings, "window", -2.0, 5.0),
+        "baseline": _pair(settings, "baseline", -2.0, 5.0, nullable=True),
+        "channels": list(channels) if channels is not None else None,
+        "classifier": classifier,
+        "nfilter": int_field(settings, "nfilter", DECODER_DEFAULTS["nfilter"], 1, 16),
+        "nelec": int_field(settings, "nelec", DECODER_DEFAULTS["nelec"], 1, 64),
+        "ts_metric": _choice(settings, "ts_metric", ("logeuclid", "riemann")),
+        "alpha_grid": _grid(settings, "alpha_grid"),
+        "alpha": _strength(settings, "alpha"),
+        "C_grid": _grid(settings, "C_grid"),
+        "C": _strength(settings, "C"),
+    }
+    try:
+        preprocessing_of(options)
+    except PreprocessingError as error:
+        field = "baseline" if "baseline" in str(error) else "window"
+        raise SettingsError(f"settings: {error}", field=field) from None
+    try:
+        DecoderSettings(**_decoder_kwargs(options))
+    except (TypeError, ValueError) as error:
+        raise SettingsError(f"settings: {error}", field="classifier") from None
+    return options
+
+
+def _strength(settings: dict, name: str) -> float:
+    value = settings.get(name, DECODER_DEFAULTS[name])
+    if isinstance(value, bool) or not isinstance(value, int | float) or not 1e-8 <= value <= 1e6:
+        raise SettingsError(
+            f"settings.{name} must be a number in [1e-8, 1e6], got {value!r:.60}", field=name
+        )
+    return float(value)
+
+
+def _decoder_kwargs(options: dict) -> dict:
+    keys = ("classifier", "nfilter", "nelec", "ts_metric", "alpha_grid", "alpha", "C_grid", "C")
+    kw = {k: options.get(k, DECODER_DEFAULTS[k]) for k in keys}
+    kw["alpha_grid"], kw["C_grid"] = tuple(kw["alpha_grid"]), tuple(kw["C_grid"])
+    return kw
+
+
+def preprocessing_of(options: dict):
+    """The :class:`eeg.preprocessing.PreprocessingSettings` of a job's (stored) settings; a
+    job stored before the options existed gets the paper's."""
+    from eeg.preprocessing import PreprocessingSettings
+
+    band = options.get("band", DECODER_DEFAULTS["band"])
+    window = options.get("window", DECODER_DEFAULTS["window"])
+    baseline = options.get("baseline", DECODER_DEFAULTS["baseline"])
+    return PreprocessingSettings(
+        l_freq=band[0], h_freq=band[1], tmin=window[0], tmax=window[1],
+        baseline=tuple(baseline) if baseline is not None else None,
+    )  # fmt: skip
+
+
+def decoder_of(options: dict):
+    """A new unfitted :class:`eeg.decoding.ErrPDecoder` of a job's (stored) settings."""
+    from eeg.decoding import DecoderSettings
+
+    return DecoderSettings(**_decoder_kwargs(options)).make()
+
+
+def _check_recordings(ids: list[int], options: dict) -> None:
+    """Refuse recordings one job cannot decode together: two copies of one session (their
+    epochs would fall in training and test folds), a band edge at or above a recording's
+    Nyquist frequency, a kept channel a recording lacks."""
+    from recordings.models import Recording
+    from recordings.selectors import overlapping_recordings
+
+    overlaps = overlapping_recordings(ids)
+    if overlaps:
+        first, copy = overlaps[0]
+        raise SettingsError(
+            f"settings.recordings: recording {copy.pk} ({copy.original_name}) is a copy of "
+            f"recording {first.pk} ({first.original_name}), the same session (same signals "
+            "and events): its epochs would be counted twice; keep one of them",
+            field="recordings",
+        )
+    rows = Recording.objects.filter(pk__in=ids).order_by("pk")
+    high = options["band"][1]
+    for row in rows.only("pk", "sfreq", "channel_names", "original_name"):
+        if high >= row.sfreq / 2:
+            raise SettingsError(
+                f"settings.band: the high edge {high:g} Hz is not below the Nyquist frequency "
+                f"of recording {row.pk} ({row.sfreq / 2:g} Hz at {row.sfreq:g} Hz)",
+                field="band",
+            )
+        if options["channels"]:
+            missing = [c for c in options["channels"] if c not in row.channel_names]
+            if missing:
+                raise SettingsError(
+                    f"settings.channels: recording {row.pk} ({row.original_name}) has no "
+                    f"channel {', '.join(missing[:5])}",
+                    field="channels",
+                )
+
+
 def validate(settings: dict) -> dict:
-    reject_unknown(settings, {"recordings", "n_splits", "seed"})
+    reject_unknown(settings, {"recordings", "n_splits", "seed", *DECODER_DEFAULTS})
+    ids = recording_ids(settings)
+    options = decoder_settings(settings)
+    _check_recordings(ids, options)
     return {
-        "recordings": recording_ids(settings),
+        "recordings": ids,
         "n_splits": int_field(settings, "n_splits", 10, 2, 20),
         "seed": int_field(settings, "seed", 0, 0, 2**31 - 1),
+        **options,
     }
 
 
 def run_decoder(settings: dict, context: RunContext) -> DecoderResult:
     """10-fold CV of the decoder per subject and game (AUC, sensitivity, specificity), the
     final models, and per game the figures the manual-vs-ErrP comparison shows."""
-    from eeg.decoding import ErrPDecoder
     from eeg.evaluation import within_game
     from eeg.models import save_model
-    from jobs.decoded import decode_time_ms, errp_figure, session_source
+    from jobs.decoded import decode_time_ms, errp_figure, figures_of, session_source
 
     progress = context.progress
-    sessions, loaded = load_sessions(settings["recordings"], progress, 0.2)
+    sessions, loaded = load_sessions(
+        settings["recordings"], progress, 0.2, preprocessing=preprocessing_of(settings),
+        channels=settings.get("channels"),
+    )  # fmt: skip
     within = within_game(
         sessions, n_splits=settings["n_splits"], seed=settings["seed"],
+        decoder=decoder_of(settings),
         on_step=progress_between(progress, 0.2, 0.9, "cross-validation: fold"),
+        keep_decisions=True,
     )  # fmt: skip
+    decoder_figures = figures_of(sessions, within)  # ROC, confusion, waveform per game
     models = []
     decode_ms: dict[str, list[float]] = {}
     final = [(subject, game) for subject, games in sessions.items() for game in games]
     for index, (subject, game) in enumerate(final, 1):
         epochs = sessions[subject][game]
         known = epochs.y >= 0
-        model = ErrPDecoder().fit(epochs.X[known], epochs.y[known])
+        model = decoder_of(settings).fit(epochs.X[known], epochs.y[known])
         decode_ms.setdefault(game, []).append(decode_time_ms(model, epochs.X[known]))
         if context.artifact_dir is not None:
             name = f"decoder-{subject}-{game}{MODEL_SUFFIX}"
             save_model(
                 context.artifact_dir / name, model, ch_names=epochs.ch_names, sfreq=epochs.sfreq,
+                preprocessing=preprocessing_of(settings).to_dict(),
                 provenance={"subject": subject, "game": game, "epochs": int(known.sum()), "job": context.job_id},
             )  # fmt: skip
             models.append(name)
@@ -68,6 +290,7 @@ def run_decoder(settings: dict, context: RunContext) -> DecoderResult:
         ]
         source = session_source([e for e in loaded if e["game"] == game])
         epochs = next(sessions[s][game] for s in subjects)
+        pace_s = decoder_figures.get(game, {}).get("pace_s")
         figures.append(
             errp_figure(
                 game=game,
@@ -76,24 +299,38 @@ def run_decoder(settings: dict, context: RunContext) -> DecoderResult:
                 per_subject_rates=rates,
                 epoch_end_s=float(epochs.times[-1]),
                 decode_ms=decode_ms[game],
+                pace_s=pace_s,
+                settings=settings,
             )
         )
-    return {"recordings": loaded, "within_game": within, "models": models, "errp_figures": figures}
+    return {
+        "recordings": loaded, "within_game": within, "models": models, "errp_figures": figures,
+        "figures": decoder_figures,
+    }  # fmt: skip
 
 
 def run_zeroshot(settings: dict, context: RunContext) -> ZeroShotResult:
     """The zero-shot matrix (train on one game, test on another), with the within-game CV on
     its diagonal, and the grand-average error-minus-correct waveforms per game."""
     from eeg.evaluation import grand_average, within_game, zero_shot
+    from jobs.decoded import figures_of
 
     progress = context.progress
-    sessions, loaded = load_sessions(settings["recordings"], progress, 0.15)
+    sessions, loaded = load_sessions(
+        settings["recordings"], progress, 0.15, preprocessing=preprocessing_of(settings),
+        channels=settings.get("channels"),
+    )  # fmt: skip
+    _check_shared_channels(sessions)
     within = within_game(
         sessions, n_splits=settings["n_splits"], seed=settings["seed"],
+        decoder=decoder_of(settings),
         on_step=progress_between(progress, 0.15, 0.7, "cross-validation: fold"),
+        keep_decisions=True,
     )  # fmt: skip
+    decoder_figures = figures_of(sessions, within)
     matrix = zero_shot(
         sessions, n_splits=settings["n_splits"], seed=settings["seed"], within=within,
+        decoder=decoder_of(settings),
         on_step=progress_between(progress, 0.7, 0.95, "zero-shot: model"),
     )  # fmt: skip
     progress(0.95, "grand averages")
@@ -102,7 +339,23 @@ def run_zeroshot(settings: dict, context: RunContext) -> ZeroShotResult:
         "within_game": within,
         "zero_shot": matrix,
         "grand_average": grand_average(sessions),
+        "figures": decoder_figures,
     }
+
+
+def _check_shared_channels(sessions: dict) -> None:
+    """Zero-shot transfer between a subject's tasks needs the same channels and rate."""
+    for subject, tasks in sessions.items():
+        names = list(tasks)
+        for task in names[1:]:
+            a, b = tasks[names[0]], tasks[task]
+            if a.ch_names != b.ch_names or a.sfreq != b.sfreq or a.X.shape[2] != b.X.shape[2]:
+                raise SettingsError(
+                    f"{subject}: tasks {names[0]} and {task} differ in channels or sampling "
+                    "rate; zero-shot transfer between them needs the same (keep common "
+                    "channels with settings.channels)",
+                    field="channels",
+                )
 
 
 SETTINGS = (
@@ -112,6 +365,27 @@ SETTINGS = (
     ),
     Setting("n_splits", "folds of the cross-validation (2-20)", default=10),
     Setting("seed", "seed of the fold split", default=0),
+    Setting("band", "band-pass edges [lo, hi], Hz (the paper's 0.5-40; hi below every "
+            "recording's Nyquist frequency)", default=DECODER_DEFAULTS["band"]),
+    Setting("window", "epoch window [t0, t1], s relative to each action or event (paper: "
+            "0-0.8)", default=DECODER_DEFAULTS["window"]),
+    Setting("baseline", "baseline interval [t0, t1] (s) whose mean is subtracted, or null "
+            "for none (paper: the 0.2 s before)", default=DECODER_DEFAULTS["baseline"]),
+    Setting("channels", "channel names to keep, or null for every EEG channel",
+            default=None),
+    Setting("classifier", "paper: Algorithm 1's elastic net and threshold; lr: logistic "
+            "regression on the tangent-space features", default="paper"),
+    Setting("nfilter", "xDAWN filters per class (1-16)", default=DECODER_DEFAULTS["nfilter"]),
+    Setting("nelec", "virtual electrodes kept by the electrode selection (1-64; none when "
+            "at least 4 x nfilter)", default=DECODER_DEFAULTS["nelec"]),
+    Setting("ts_metric", "metric of the tangent space: logeuclid (paper) or riemann",
+            default="logeuclid"),
+    Setting("alpha_grid", "paper: elastic-net strengths chosen among by an inner CV (empty: "
+            "alpha fixed)", default=DECODER_DEFAULTS["alpha_grid"]),
+    Setting("alpha", "paper: the fixed elastic-net strength", default=DECODER_DEFAULTS["alpha"]),
+    Setting("C_grid", "lr: inverse regularisation strengths chosen among by an inner CV "
+            "(empty: C fixed)", default=DECODER_DEFAULTS["C_grid"]),
+    Setting("C", "lr: the fixed inverse regularisation strength", default=DECODER_DEFAULTS["C"]),
 )  # fmt: skip
 DECODER = JobKind(
     "decoder", validate, run_decoder, on_sessions=True, rig_files=(MODEL_SUFFIX,),

@@ -5,9 +5,22 @@ from __future__ import annotations
 from jobs.kinds.base import ProgressFn, SettingsError
 
 
-def load_sessions(ids: list[int], progress: ProgressFn, share: float) -> tuple[dict, list[dict]]:
-    """``sessions[subject][game] -> EpochSet`` of the stored recordings ``ids`` (several
-    recordings of one subject and game are pooled), and a description of what was loaded.
+def load_sessions(
+    ids: list[int],
+    progress: ProgressFn,
+    share: float,
+    *,
+    preprocessing=None,
+    channels: list[str] | None = None,
+) -> tuple[dict, list[dict]]:
+    """``sessions[subject][task] -> EpochSet`` of the stored recordings ``ids``, and a
+    description of what was loaded.
+
+    ``task`` is the recording's game (ErrP Lab's sap/v1 markers) or the dataset's own task
+    (a recording whose events are mapped, ``Recording.event_mapping``): several recordings
+    of one subject and task are pooled; zero-shot transfer runs between tasks.
+    ``preprocessing`` (:class:`eeg.preprocessing.PreprocessingSettings`, default the
+    paper's) and ``channels`` (default every EEG channel) are the job's decoder settings.
 
     Progress goes from 0 to ``share`` as the recordings are read.
     """
@@ -15,7 +28,14 @@ def load_sessions(ids: list[int], progress: ProgressFn, share: float) -> tuple[d
     import numpy as np
 
     from core import media
-    from eeg.preprocessing import EpochSet, epochs_from_raw
+    from eeg.events import EventMapping
+    from eeg.io.base import RecordingError
+    from eeg.preprocessing import (
+        EpochSet,
+        PreprocessingError,
+        epochs_from_events,
+        epochs_from_raw,
+    )
     from eeg.simulate import is_simulated
     from recordings.models import Recording
 
@@ -24,32 +44,52 @@ def load_sessions(ids: list[int], progress: ProgressFn, share: float) -> tuple[d
     recordings = list(
         Recording.objects.filter(pk__in=ids)
         .select_related("subject")
-        .order_by("subject__code", "game", "pk")
+        .order_by("subject__code", "game", "task", "pk")
     )
+    picks = list(channels) if channels else "eeg"
     for index, recording in enumerate(recordings, 1):
         with media.local_copy(recording.normalised.name) as path:  # a download on S3
             raw = mne.io.read_raw_fif(path, preload=True, verbose="error")
-        epochs = epochs_from_raw(raw)
-        subject, game = recording.subject.code, recording.game
-        previous = sessions.setdefault(subject, {}).get(game)
+        try:
+            if recording.event_mapping:
+                epochs = epochs_from_events(
+                    raw, EventMapping.from_dict(recording.event_mapping), preprocessing,
+                    picks=picks, task=recording.task_name,
+                    source=f"recording {recording.pk}",
+                )  # fmt: skip
+            else:
+                epochs = epochs_from_raw(raw, preprocessing, picks=picks)
+        except (RecordingError, PreprocessingError) as error:
+            problem = getattr(error, "problem", None) or str(error)
+            raise SettingsError(
+                f"recording {recording.pk} ({recording.original_name}): {problem}"
+            ) from None
+        subject, task = recording.subject.code, recording.task_name
+        previous = sessions.setdefault(subject, {}).get(task)
         if previous is not None:
             if previous.ch_names != epochs.ch_names or previous.sfreq != epochs.sfreq:
                 raise SettingsError(
-                    f"recordings of {subject}/{game} differ in channels or sampling rate; decode them separately"
+                    f"recordings of {subject}/{task} differ in channels or sampling rate; decode them separately"
                 )
             epochs = EpochSet(
                 np.concatenate([previous.X, epochs.X]), np.concatenate([previous.y, epochs.y]),
                 previous.saps + epochs.saps, epochs.times, epochs.ch_names, epochs.sfreq,
+                events=(previous.events + epochs.events)
+                if previous.events is not None and epochs.events is not None else None,
+                task=epochs.task,
             )  # fmt: skip
-        sessions[subject][game] = epochs
+        sessions[subject][task] = epochs
         loaded.append(
             {
                 "recording": recording.pk,
                 "subject": subject,
-                "game": game,
-                "epochs": len(epochs.saps),
+                "game": task,
+                "task": task,
+                "epochs": len(epochs.y),
                 "description": raw.info.get("description") or "",
-                "simulated": is_simulated(raw.info.get("description")),
+                # provenance as data: set at upload from the file or the uploader, so an
+                # EDF or BrainVision copy of a simulated session counts as simulated too
+                "simulated": bool(recording.simulated) or is_simulated(raw.info.get("description")),
             }
         )
         progress(share * index / len(recordings), f"loaded recording {index}/{len(recordings)}")
