@@ -8,10 +8,10 @@ hide themselves by inflating the reference, as a mean and standard deviation wou
 - ``flat``: SD under :data:`FLAT_UV` µV, or under :data:`FLAT_RATIO` of the median channel;
 - ``noisy``: SD over :data:`NOISY_RATIO` times the median channel, or a robust z over
   :data:`NOISY_Z` of its robust amplitude (1.4826 x the MAD over time, which a few blinks
-  do not raise; the MAD across channels floored at :data:`MAD_FLOOR` of the median, so near-identical
-  channels do not make a small difference look huge);
-- ``line noise``: the mains peak (50 or 60 Hz, the one standing highest on the median
-  channel) :data:`LINE_EXCESS_DB` dB or more above the median channel's peak (and above 5
+  do not raise; the MAD across channels floored at :data:`MAD_FLOOR` of the median, so
+  near-identical channels do not make a small difference look huge);
+- ``line noise``: the mains peak (50 or 60 Hz, the one standing highest on some channel)
+  :data:`LINE_EXCESS_DB` dB or more above the median channel's peak (and above 5
   robust spreads);
 - ``ok`` otherwise. Every verdict but ``ok`` comes with its reason in words.
 
@@ -59,7 +59,7 @@ def line_peak_db(data_uv: np.ndarray, sfreq: float) -> tuple[float | None, np.nd
     """``(mains frequency, per-channel peak in dB above its neighbours)``: for each of
     :data:`LINE_FREQS` under the Nyquist frequency (with 6 Hz to spare), the highest power
     within 1 Hz of it over the median power 2-6 Hz either side; the frequency whose peak is
-    higher on the median channel is returned. ``(None, None)`` when none can be measured
+    highest on some channel is returned. ``(None, None)`` when none can be measured
     (too low a sampling rate, or a recording shorter than 2 s)."""
     from scipy.signal import welch
 
@@ -76,8 +76,8 @@ def line_peak_db(data_uv: np.ndarray, sfreq: float) -> tuple[float | None, np.nd
         peak = psd[:, np.abs(freqs - f0) <= 1.0].max(axis=1)
         near = (np.abs(freqs - f0) >= 2.0) & (np.abs(freqs - f0) <= 6.0)
         db = 10 * np.log10(peak / np.median(psd[:, near], axis=1))
-        if float(np.median(db)) > best[2]:
-            best = (f0, db, float(np.median(db)))
+        if float(db.max()) > best[2]:
+            best = (f0, db, float(db.max()))
     return best[0], best[1]
 
 

@@ -21,6 +21,7 @@ from django.conf import settings
 from django.db import IntegrityError, transaction
 from django.utils import timezone
 
+from eeg.io import suffixes as recording_files
 from eeg.io.suffixes import READ_SUFFIXES, recording_suffix
 from recordings.models import GAMES, Recording, Rig, Subject, hash_token
 
@@ -29,11 +30,11 @@ logger = logging.getLogger(__name__)
 
 # Client file name suffix -> format name. The suffix is the only thing taken from the name.
 def upload_suffixes() -> dict[str, str]:
-    """The endings an upload may have -> format: every single-file recording ErrP Lab reads
-    (:data:`eeg.io.suffixes.READ_SUFFIXES`), and BrainVision as a ``.zip`` of its three files
-    (a ``.vhdr`` alone lacks its data)."""
-    single = {s: f for s, f in READ_SUFFIXES.items() if f != "brainvision"}
-    return {**single, ".zip": "brainvision"}
+    """The endings an upload may have -> format, from the one table of recording files
+    (:func:`eeg.io.suffixes.upload_suffixes`): every recording that is one file, and
+    ``.zip`` (format ``"zip"``) for one with its partners (a BrainVision ``.vhdr`` alone lacks
+    its data), whose format is its main member's (:func:`_extract_zip`)."""
+    return recording_files.upload_suffixes()
 
 
 MAX_ZIP_MEMBERS = 8
@@ -159,8 +160,11 @@ def _too_compressed(ratio: float) -> UploadRejected:
     )
 
 
-def _extract_brainvision(archive: Path, into: Path) -> str:
-    """Unpack a BrainVision triplet from a zip into ``into``, flat; return the .vhdr's name.
+def _extract_zip(archive: Path, into: Path) -> tuple[str, str]:
+    """Unpack a recording and its partners (a BrainVision triplet, an EEGLAB ``.set`` and its
+    ``.fdt``, a BIDS recording and its side-cars) from a zip into ``into``, flat; return the
+    main member's name and format (the one member whose ending is a recording's, by
+    :data:`eeg.io.suffixes.READ_SUFFIXES`).
 
     The budget is what the members really expand to together, whatever their headers say:
     at most :func:`zip_max_ratio` times the zip and the upload limit.
@@ -174,7 +178,7 @@ def _extract_brainvision(archive: Path, into: Path) -> str:
             if len(members) > MAX_ZIP_MEMBERS:
                 raise UploadRejected(
                     "bad_archive",
-                    f"the zip holds {len(members)} files; expected the 3 of a BrainVision recording",
+                    f"the zip holds {len(members)} files; expected one recording and its partners",
                 )
             declared = sum(m.file_size for m in members)
             if declared > limit:
@@ -203,12 +207,15 @@ def _extract_brainvision(archive: Path, into: Path) -> str:
     except (OSError, RuntimeError) as error:  # e.g. an encrypted member, a CRC error
         logger.info("zip upload refused: %s", error)
         raise UploadRejected("bad_archive", "the zip could not be unpacked") from None
-    headers = sorted(p.name for p in into.glob("*.vhdr"))
-    if len(headers) != 1:
+    mains = sorted(p.name for p in into.iterdir() if recording_suffix(p.name) in READ_SUFFIXES)
+    if len(mains) != 1:
+        with_partners = [s for f in recording_files.FILE_FORMATS if f.partners for s in f.suffixes]
         raise UploadRejected(
-            "bad_archive", f"the zip must hold exactly one .vhdr header, found {len(headers)}"
+            "bad_archive",
+            f"the zip must hold exactly one recording (e.g. {' or '.join(with_partners)}) with "
+            f"its partners, found {len(mains)}",
         )
-    return headers[0]
+    return mains[0], READ_SUFFIXES[recording_suffix(mains[0])]
 
 
 def _public_problem(problem: str, *private: Path) -> str:
@@ -238,7 +245,8 @@ def _read(
     from recordings.sandbox import read_timeout_s, read_upload
 
     kwargs = {"markers": str(marker_table)} if marker_table is not None else {}
-    if board and name.endswith(".csv") and not _starts_with(folder / name, b"Time:"):
+    fmt = READ_SUFFIXES.get(recording_suffix(name))
+    if board and fmt == "csv" and recording_files.csv_dialect(folder / name) == "brainflow":
         kwargs["board"] = board  # BrainFlow CSVs (not OpenViBE's) do not say which board wrote them
     outcome = read_upload(folder, name, kwargs)
     logger.info("upload %s read: %s, the reader's peak %.1f MiB above its start", display_name,
@@ -247,9 +255,10 @@ def _read(
         if outcome.detail:
             logger.info("upload %s: the reader said: %s", display_name, outcome.detail)
         part = display_name
-        if file_format == "brainvision" and outcome.part and outcome.part != name:
+        zipped = recording_suffix(display_name) == recording_files.ZIP_SUFFIX
+        if zipped and outcome.part and outcome.part != name:
             part = f"{display_name} ({_clean_display_name(outcome.part)})"
-        elif file_format == "brainvision" and outcome.part:
+        elif zipped and outcome.part:
             part = f"{display_name} ({name})"
         problem = _public_problem(outcome.message, folder, staging)
         raise UploadRejected("invalid_recording", f"{part}: {problem}")
@@ -283,11 +292,6 @@ def _read(
     summary = outcome.summary
     summary["report"]["read"] = {"reader_peak_mib": round(outcome.peak_bytes / 1024**2, 1)}
     return summary
-
-
-def _starts_with(path: Path, prefix: bytes) -> bool:
-    with open(path, "rb") as handle:
-        return handle.read(len(prefix)) == prefix
 
 
 def _known_channel_names() -> set[str]:
@@ -709,8 +713,8 @@ def recording_upload(
         # child is confined to it, recordings.sandbox); it writes into its .out/ only.
         folder = staging / "reader"
         folder.mkdir(mode=0o700)
-        if file_format == "brainvision":
-            name = _extract_brainvision(original, folder)
+        if file_format == "zip":
+            name, file_format = _extract_zip(original, folder)
         else:
             name = original.name
             os.link(original, folder / name)  # read-only to the reader: a link, not a copy
