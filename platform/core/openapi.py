@@ -55,11 +55,46 @@ SCHEMAS: dict[str, Any] = {
         {
             "id": {"type": "integer"},
             "subject": {"type": "string"},
-            "game": {"type": "string", "enum": ["wobble", "catch", "maze"]},
+            "game": {
+                "type": ["string", "null"],
+                "enum": ["wobble", "catch", "maze", None],
+                "description": "the game of ErrP Lab's sap/v1 markers; null for a recording "
+                "of another task (its events mapped at upload)",
+            },
+            "task": {
+                "type": "string",
+                "description": "what its epochs are grouped by: the game, or the dataset's "
+                "task (e.g. 'oddball')",
+            },
+            "event_mapping": {
+                "type": ["object", "null"],
+                "properties": {
+                    "error": {"type": "array", "items": {"type": "string"}},
+                    "correct": {"type": "array", "items": {"type": "string"}},
+                },
+                "description": "which of the file's own events are errors and which correct; "
+                "null for sap/v1 markers",
+            },
             "rig": STRING_OR_NULL,
             "format": {"type": "string"},
             "original_name": {"type": "string"},
             "sha256": {"type": "string", "pattern": "^[0-9a-f]{64}$"},
+            "fingerprint": {
+                "type": ["string", "null"],
+                "description": "SHA-256 of the rate and EEG channel names, shared by every "
+                "copy of the session in any format (copies are told by their signals)",
+            },
+            "simulated": {
+                "type": "boolean",
+                "description": "written by ErrP Lab's simulated observer (from the file, or "
+                "the uploader's word)",
+            },
+            "provenance": {
+                "type": "object",
+                "description": "'source' (file, uploader or none), the file's description, "
+                "'simulator' (subject, seed, montage) when the file says them",
+            },
+            "file_url": {"type": "string", "description": "the original file"},
             "size_bytes": {"type": "integer"},
             "sfreq": {"type": "number", "description": "Hz"},
             "n_channels": {"type": "integer"},
@@ -71,8 +106,19 @@ SCHEMAS: dict[str, Any] = {
             "uploaded_at": {"type": "string", "format": "date-time"},
             "url": {"type": "string"},
         },
-        ("id", "subject", "game", "format", "sha256", "sfreq", "n_channels", "n_markers"),
-    ),
+        (
+            "id",
+            "subject",
+            "game",
+            "task",
+            "format",
+            "sha256",
+            "sfreq",
+            "n_channels",
+            "n_markers",
+            "simulated",
+        ),
+    ),  # fmt: skip
     "UploadRejected": _obj(
         {
             "error": {"type": "string"},
@@ -80,10 +126,26 @@ SCHEMAS: dict[str, Any] = {
             "message": {"type": "string"},
             "recording": {
                 "type": "integer",
-                "description": "the stored one, if the caller may see it",
+                "description": "the stored one (the same file, or the same session in any "
+                "format), if the caller may see it",
+            },
+            "recording_url": {"type": "string", "description": "its page, with 'recording'"},
+            "events": {
+                "type": "object",
+                "additionalProperties": {"type": "integer"},
+                "description": "error 'no_markers': the file's events and their counts; send "
+                "error_events and correct_events naming them",
             },
         },
         ("error", "message"),
+    ),
+    "RateLimited": _obj(
+        {
+            "error": {"type": "string", "enum": ["rate_limited"]},
+            "detail": {"type": "string"},
+            "retry_after": {"type": "integer", "description": "seconds (also Retry-After)"},
+        },
+        ("error", "detail", "retry_after"),
     ),
     "JobSummary": _obj(
         {
@@ -123,8 +185,15 @@ SCHEMAS: dict[str, Any] = {
                     "files": {
                         "type": "array",
                         "items": _obj(
-                            {"name": {"type": "string"}, "url": {"type": "string"}},
-                            ("name", "url"),
+                            {
+                                "name": {"type": "string"},
+                                "size_bytes": {
+                                    **INT_OR_NULL,
+                                    "description": "null when storage has lost the file",
+                                },
+                                "url": {"type": "string"},
+                            },
+                            ("name", "size_bytes", "url"),
                         ),
                     },
                 },
@@ -259,6 +328,13 @@ def _errors(*codes: int, schema: str = "Error") -> dict:
 
 
 TOKEN = [{"token": []}]
+RATE_LIMITED = {"429": _json("RateLimited", "too many requests with this token or address")}
+RECORDING_ID = {
+    "name": "recording_id",
+    "in": "path",
+    "required": True,
+    "schema": {"type": "integer"},
+}
 STAFF = [{"staffSession": []}]
 STAFF_ONLY = {"302": {"description": "not logged in as staff: to the login page"}}
 BEARER = [{"sessionBearer": []}]
@@ -310,8 +386,29 @@ PATHS: dict[str, Any] = {
     },
     "/api/recordings/": {
         "get": {
-            "summary": "The caller's recordings (a rig: its own; staff: all), newest first",
+            "summary": "The caller's recordings (a rig: its own; a jobs-API token or staff: "
+            "all), newest first; any other parameter is refused",
             "security": TOKEN,
+            "parameters": [
+                {"name": "subject", "in": "query", "schema": {"type": "string"}},
+                {
+                    "name": "task",
+                    "in": "query",
+                    "schema": {"type": "string"},
+                    "description": "a game or a dataset's task",
+                },
+                {
+                    "name": "format",
+                    "in": "query",
+                    "schema": {"type": "string"},
+                    "description": "fif, edf, brainvision, ...",
+                },
+                {
+                    "name": "limit",
+                    "in": "query",
+                    "schema": {"type": "integer", "minimum": 1, "maximum": 500},
+                },
+            ],
             "responses": {
                 "200": {
                     "description": "recordings",
@@ -324,11 +421,14 @@ PATHS: dict[str, Any] = {
                         }
                     },
                 },
-                **_errors(401),
+                **_errors(400, 401),
+                **RATE_LIMITED,
             },
         },
         "post": {
-            "summary": "Upload a recording (validated, normalised, stored once by SHA-256)",
+            "summary": "Upload a recording (validated, normalised, stored once: once per file "
+            "by SHA-256, once per session by its signals and events); a rig token or a staff "
+            "session, not a jobs-API token",
             "security": TOKEN,
             "requestBody": {
                 "required": True,
@@ -346,6 +446,27 @@ PATHS: dict[str, Any] = {
                                 },
                                 "sfreq": {"type": "number"},
                                 "board": {"type": "string"},
+                                "error_events": {
+                                    "type": "string",
+                                    "description": "a file without sap/v1 markers: its events "
+                                    "that are errors, comma-separated codes as the file has "
+                                    "them ('target', 'S 96', '9*')",
+                                },
+                                "correct_events": {
+                                    "type": "string",
+                                    "description": "its events that are correct",
+                                },
+                                "task": {
+                                    "type": "string",
+                                    "description": "the dataset's task (default: the file "
+                                    "name's task-<label>, else 'custom')",
+                                },
+                                "simulated": {
+                                    "type": "string",
+                                    "enum": ["true", "false"],
+                                    "description": "the uploader's word (a simulator's FIF "
+                                    "says so itself)",
+                                },
                             },
                             ("file", "subject"),
                         )
@@ -354,10 +475,21 @@ PATHS: dict[str, Any] = {
             },
             "responses": {
                 "201": _json("Recording", "stored"),
-                **_errors(400, 401, 403),
-                "409": _json("UploadRejected", "this file is stored already"),
+                **_errors(401, 403),
+                "400": _json(
+                    "UploadRejected",
+                    "refused: the field and the problem are named (a file without markers "
+                    "lists its events)",
+                ),
+                "409": _json(
+                    "UploadRejected",
+                    "this file, or this session in another file or format, is stored already",
+                ),
                 "413": _json("Error", "larger than the upload limit"),
                 "422": _json("UploadRejected", "not a valid recording: the problem is named"),
+                **RATE_LIMITED,
+                "503": _json("UploadRejected", "the server cannot read uploads safely now"),
+                "507": _json("UploadRejected", "a storage quota would be passed"),
             },
         },
     },
@@ -365,15 +497,28 @@ PATHS: dict[str, Any] = {
         "get": {
             "summary": "One of the caller's recordings",
             "security": TOKEN,
-            "parameters": [
-                {
-                    "name": "recording_id",
-                    "in": "path",
-                    "required": True,
-                    "schema": {"type": "integer"},
-                }
-            ],
-            "responses": {"200": _json("Recording", "the recording"), **_errors(401, 404)},
+            "parameters": [RECORDING_ID],
+            "responses": {
+                "200": _json("Recording", "the recording"),
+                **_errors(401, 404, 405),
+                **RATE_LIMITED,
+            },
+        }
+    },
+    "/api/recordings/{recording_id}/file": {
+        "get": {
+            "summary": "One of the caller's recordings: the original file, as uploaded (a "
+            "BrainVision recording: its .zip)",
+            "security": TOKEN,
+            "parameters": [RECORDING_ID],
+            "responses": {
+                "200": {
+                    "description": "the file",
+                    "content": {"application/octet-stream": {"schema": {"type": "string"}}},
+                },
+                **_errors(401, 404, 405),
+                **RATE_LIMITED,
+            },
         }
     },
     "/study/{slug}/api/session": {
@@ -435,16 +580,22 @@ PATHS: dict[str, Any] = {
                     },
                 },
                 **_errors(400, 401),
+                **RATE_LIMITED,
             },
         },
         "post": {
-            "summary": "Start a job",
+            "summary": "Start a job (a decoder or zero-shot job on two copies of one session "
+            "is refused, 400 naming both)",
             "security": TOKEN,
             "requestBody": {
                 "required": True,
                 "content": {"application/json": {"schema": _ref("JobStart")}},
             },
-            "responses": {"201": _json("Job", "started"), **_errors(400, 401, 405, 413)},
+            "responses": {
+                "201": _json("Job", "started"),
+                **_errors(400, 401, 405, 413),
+                **RATE_LIMITED,
+            },
         },
     },
     "/api/jobs/{job_id}/": {
@@ -452,7 +603,11 @@ PATHS: dict[str, Any] = {
             "summary": "A job: status, progress, settings, result, files",
             "security": TOKEN,
             "parameters": [JOB_ID],
-            "responses": {"200": _json("Job", "the job"), **_errors(401, 404, 405)},
+            "responses": {
+                "200": _json("Job", "the job"),
+                **_errors(401, 404, 405),
+                **RATE_LIMITED,
+            },
         }
     },
     "/api/jobs/{job_id}/cancel": {
@@ -463,6 +618,7 @@ PATHS: dict[str, Any] = {
             "responses": {
                 "202": _json("JobSummary", "cancellation asked"),
                 **_errors(401, 404, 405),
+                **RATE_LIMITED,
             },
         }
     },
@@ -480,6 +636,7 @@ PATHS: dict[str, Any] = {
                     "content": {"application/octet-stream": {"schema": {"type": "string"}}},
                 },
                 **_errors(401, 404, 405),
+                **RATE_LIMITED,
             },
         }
     },

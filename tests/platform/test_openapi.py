@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import re
+import zipfile
 
 import jsonschema
 import pytest
@@ -185,6 +186,79 @@ def test_the_rig_api_matches_the_schema(client, check, maze_fif, settings, tmp_p
     item = f"/api/recordings/{stored.json()['id']}/"
     check(client.get(item, **auth), item, "get")
     check(client.get("/api/recordings/999999/", **auth), "/api/recordings/999999/", "get")
+    # the filters, the file, a refused filter, another method
+    listed = check(client.get("/api/recordings/?task=maze&format=fif", **auth),
+                   "/api/recordings/", "get")  # fmt: skip
+    assert [r["id"] for r in listed.json()["recordings"]] == [stored.json()["id"]]
+    bad = check(client.get("/api/recordings/?rig=bench-2", **auth), "/api/recordings/", "get")
+    assert bad.status_code == 400 and bad.json()["field"] == "rig"
+    file_url = f"{item}file"
+    assert check(client.get(file_url, **auth), file_url, "get").status_code == 200
+    assert check(client.post(item, **auth), item, "get").status_code == 405
+    missing_file = "/api/recordings/999999/file"
+    assert check(client.get(missing_file, **auth), missing_file, "get").status_code == 404
+    # a copy of the session in another format: 409 naming the first
+    from eeg.io import write_brainvision
+
+    header = write_brainvision(tmp_path / "copy.vhdr", mne_read(maze_fif))
+    archive = tmp_path / "copy.zip"
+    with zipfile.ZipFile(archive, "w") as zf:
+        for part in header.parent.glob("copy.*"):
+            zf.write(part, part.name)
+    copy = {**upload, "file": SimpleUploadedFile("copy.zip", archive.read_bytes())}
+    copied = check(client.post("/api/recordings/", copy, **auth), "/api/recordings/", "post")
+    assert copied.status_code == 409 and copied.json()["recording"] == stored.json()["id"]
+    # a file without ErrP Lab markers: 400 with its events
+    raw = mne_read(maze_fif)
+    raw.set_annotations(None)
+    raw.set_annotations(mne_annotations([5.0, 9.0], ["target", "standard"]))
+    plain = tmp_path / "plain_raw.fif"
+    raw.save(plain, verbose="error")
+    unmarked = {"file": SimpleUploadedFile(plain.name, plain.read_bytes()), "subject": "S09"}
+    asked = check(client.post("/api/recordings/", unmarked, **auth), "/api/recordings/", "post")
+    assert asked.status_code == 400 and asked.json()["events"] == {"standard": 1, "target": 1}
+
+
+def mne_read(path):
+    import mne
+
+    return mne.io.read_raw_fif(path, preload=True, verbose="error")
+
+
+def mne_annotations(onsets, descriptions):
+    import mne
+
+    return mne.Annotations(onsets, [0.0] * len(onsets), descriptions)
+
+
+def test_a_jobs_token_reads_recordings_by_the_schema(client, check, maze_fif, settings, tmp_path,
+                                                     staff_token):  # fmt: skip
+    from recordings.services import rig_create_token
+
+    settings.MEDIA_ROOT = tmp_path / "media"
+    rig = {"HTTP_AUTHORIZATION": f"Token {rig_create_token(name='bench-1')[1]}"}
+    upload = {"file": SimpleUploadedFile("s01_maze_raw.fif", maze_fif.read_bytes()),
+              "subject": "S01"}  # fmt: skip
+    stored = client.post("/api/recordings/", upload, **rig).json()
+    auth = {"HTTP_AUTHORIZATION": f"Token {staff_token}"}
+    listed = check(client.get("/api/recordings/?subject=S01", **auth), "/api/recordings/", "get")
+    assert [r["id"] for r in listed.json()["recordings"]] == [stored["id"]]
+    item = f"/api/recordings/{stored['id']}/"
+    assert check(client.get(item, **auth), item, "get").json()["simulated"] is True
+    file_url = f"{item}file"
+    assert check(client.get(file_url, **auth), file_url, "get").status_code == 200
+    again = {**upload, "file": SimpleUploadedFile("s01_maze_raw.fif", maze_fif.read_bytes())}
+    refused = check(client.post("/api/recordings/", again, **auth), "/api/recordings/", "post")
+    assert refused.status_code == 403 and refused.json()["error"] == "read_only"
+
+
+def test_the_token_apis_document_their_429(client, check, settings, redis_server):
+    settings.API_RATE_LIMITS = {"token": (1, 10**6), "address": (100, 10**6)}
+    for path in ("/api/recordings/", "/api/jobs/", "/api/recordings/1/", "/api/jobs/1/"):
+        header = {"HTTP_AUTHORIZATION": f"Token made-up-{path}", "REMOTE_ADDR": "10.9.0.1"}
+        client.get(path, **header)
+        limited = check(client.get(path, **header), path, "get")
+        assert limited.status_code == 429, path
 
 
 @pytest.fixture
