@@ -20,16 +20,35 @@ staff_required = staff_member_required(login_url="login")
 @staff_required
 @require_GET
 def recording_index(request):
+    from recordings.selectors import recording_tasks
+    from recordings.services import upload_suffixes
+
+    formats = sorted(set(upload_suffixes().values()))
     game = request.GET.get("game") or None
     subject = request.GET.get("subject") or None
+    task = request.GET.get("task") or None
+    file_format = request.GET.get("format") or None
+    if game not in (None, *dict(GAMES)):
+        return HttpResponseBadRequest("game: not one of " + ", ".join(dict(GAMES)))
+    if file_format not in (None, *formats):
+        return HttpResponseBadRequest("format: not one of " + ", ".join(formats))
+    tasks = recording_tasks()
+    if task not in (None, *tasks):
+        task = None  # no recording of that task: the filter shows all, it names none
     return render(
         request,
         "recordings/index.html",
         {
-            "recordings": recording_list(game=game, subject=subject)[:500],
+            "recordings": recording_list(
+                game=game, subject=subject, task=task, file_format=file_format
+            )[:500],
             "games": GAMES,
             "game": game,
             "subject": subject,
+            "tasks": tasks,
+            "task": task,
+            "formats": formats,
+            "format": file_format,
         },
     )
 
@@ -37,7 +56,15 @@ def recording_index(request):
 @staff_required
 @require_GET
 def recording_upload_page(request):
-    return render(request, "recordings/upload.html", {"games": GAMES})
+    """The drag-and-drop upload; a file without ErrP Lab markers is answered with its events
+    and their counts, and the mapping fields here say which are errors and which correct."""
+    from eeg.events import TASK_RE
+
+    return render(
+        request,
+        "recordings/upload.html",
+        {"games": GAMES, "task_pattern": TASK_RE.pattern.strip("^$")},
+    )
 
 
 SESSION_VIEWS_CACHE_S = 24 * 3600

@@ -133,6 +133,12 @@ async function upload(group) {
   if (group.sidecar) data.append("markers", group.sidecar);
   data.append("subject", subject);
   data.append("game", game);
+  // a dataset's own events: which are errors, which correct, its task (issue 22)
+  for (const name of ["error_events", "correct_events", "task"]) {
+    const value = form[name] ? form[name].value.trim() : "";
+    if (value) data.append(name, value);
+  }
+  if (form.simulated && form.simulated.checked) data.append("simulated", "true");
   const xhr = new XMLHttpRequest();
   xhr.open("POST", "/api/recordings/");
   xhr.setRequestHeader("X-CSRFToken", csrf);
@@ -145,7 +151,7 @@ async function upload(group) {
     try { body = JSON.parse(xhr.responseText); } catch { body = { message: xhr.statusText }; }
     if (xhr.status === 201) {
       item.className = "accepted";
-      verdict.innerHTML = `accepted: ${body.n_markers} markers, ${body.n_channels} channels, ${body.game} — <a href="${body.url}">session ${body.id}</a>`;
+      verdict.innerHTML = `accepted: ${body.n_markers} markers, ${body.n_channels} channels, ${body.task}${body.simulated ? " (simulated)" : ""} — <a href="${body.url}">session ${body.id}</a>`;
     } else {
       item.className = "rejected";
       verdict.textContent = `rejected (${xhr.status}): ${body.message || body.error}`;
