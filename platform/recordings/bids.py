@@ -43,14 +43,18 @@ def export_bids_zip(recordings: list[Recording]) -> Path:
     runs: dict[tuple[str, str], int] = {}
     labels = bids_subject_labels(r.subject.code for r in recordings)
     files = {}
-    for recording in sorted(recordings, key=lambda r: (r.subject.code, r.game, r.pk)):
+
+    def task_of(recording) -> str:  # the game, or a dataset's task as a BIDS label
+        return recording.game or "".join(c for c in recording.task_name if c.isalnum()) or "custom"
+
+    for recording in sorted(recordings, key=lambda r: (r.subject.code, task_of(r), r.pk)):
         subject = labels[recording.subject.code]
-        key = (subject, recording.game)
+        key = (subject, task_of(recording))
         runs[key] = runs.get(key, 0) + 1
         with media.local_copy(recording.normalised.name) as path:  # a download on S3
             raw = mne.io.read_raw_fif(path, verbose="error")
             written = write_bids_recording(
-                raw, root, subject=subject, task=recording.game, run=runs[key],
+                raw, root, subject=subject, task=key[1], run=runs[key],
                 line_freq=settings.RECORDINGS_LINE_FREQ_HZ,
                 reference=settings.RECORDINGS_EEG_REFERENCE,
             )  # fmt: skip

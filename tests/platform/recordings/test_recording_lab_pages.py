@@ -65,3 +65,17 @@ def test_the_upload_page_asks_for_the_mapping_of_other_events(admin_client):
     page = admin_client.get("/recordings/upload/").content.decode()
     for name in ("error_events", "correct_events", "task", "simulated"):
         assert f'name="{name}"' in page, name
+
+
+def test_a_mapped_recording_exports_as_bids_under_its_task(admin_client, two):
+    import io
+    import zipfile
+
+    maze, odd = two
+    response = admin_client.post(
+        "/recordings/export-bids/", {"recording": [str(maze["id"]), str(odd["id"])]}
+    )
+    assert response.status_code == 200
+    names = zipfile.ZipFile(io.BytesIO(b"".join(response.streaming_content))).namelist()
+    assert any("task-oddball" in n for n in names), names
+    assert any("task-maze" in n for n in names), names
