@@ -5,9 +5,14 @@ from recordings.models import Recording, Rig, Subject
 
 @admin.register(Recording)
 class RecordingAdmin(admin.ModelAdmin):
-    list_display = ("id", "subject", "game", "file_format", "n_markers", "uploaded_at")
-    list_filter = ("game", "file_format")
-    readonly_fields = ("sha256", "original", "normalised", "report")
+    list_display = (
+        "id", "subject", "game", "task", "simulated", "file_format", "n_markers", "uploaded_at",
+    )  # fmt: skip
+    list_filter = ("game", "task", "simulated", "file_format")
+    readonly_fields = (
+        "sha256", "fingerprint", "signal_sketch", "event_mapping", "provenance", "original",
+        "normalised", "report",
+    )  # fmt: skip
 
 
 @admin.register(Rig)

@@ -8,7 +8,8 @@ not. A recording's *fingerprint* is in two parts:
   folded): what every copy has exactly; an indexed column, so the candidates of an upload
   are found by one query;
 - ``signal_sketch``: the EEG samples at fixed positions (every :func:`sketch_step` samples
-  from the first, at most :data:`SKETCH_POSITIONS` positions, channels in name order),
+  from the first, at most :data:`SKETCH_POSITIONS` positions, the first
+  :data:`SKETCH_CHANNELS` channels in name order),
   quantised to :data:`QUANTUM_V` (0.1 µV, the resolution of BrainVision's and of
   16-bit EDF writers), and the onsets (samples) of the file's events.
 
@@ -34,6 +35,8 @@ QUANTUM_V = 1e-7
 """Resolution of the sketch's samples: 0.1 µV."""
 SKETCH_POSITIONS = 96
 """Most sample positions the sketch holds (times every EEG channel)."""
+SKETCH_CHANNELS = 64
+"""Most EEG channels the sketch holds (the first in name order): a copy has them all."""
 SKETCH_EVENTS = 5000
 """Most event onsets the sketch holds (the first ones)."""
 SAMPLE_TOLERANCE = 3
@@ -74,6 +77,7 @@ def compute(raw, event_onsets_s: list[float]) -> tuple[str, dict]:
     picks = list(mne.pick_types(raw.info, eeg=True, exclude=[]))
     names = [raw.ch_names[i] for i in picks]
     order = [p for _, p in sorted(zip((n.lower() for n in names), picks, strict=True))]
+    order = order[:SKETCH_CHANNELS]
     step = sketch_step(sfreq)
     positions = list(range(0, raw.n_times, step))[:SKETCH_POSITIONS]
     values = []
