@@ -628,23 +628,15 @@ def _task(text: str | None, option: str = "--task") -> str | None:
 def _read(path: Path, args):
     """Read one file with the reader options of the command line."""
     from eeg.io import read_recording
+    from eeg.io.suffixes import READ_SUFFIXES, csv_dialect, recording_suffix
 
-    kw = {}
-    suffix = path.suffix.lower()
-    if suffix == ".csv" and path.is_file():
-        with open(path, encoding="utf-8", errors="replace") as f:
-            is_ov = f.readline(64).startswith("Time:")
-        if is_ov and args.unit:
-            kw["unit"] = args.unit
-        if not is_ov and args.board:
-            kw["board"] = args.board
-        if args.markers:
-            kw["markers"] = args.markers
-    elif suffix == ".xdf":
-        if args.unit:
-            kw["unit"] = args.unit
-        if args.markers:
-            kw["markers"] = args.markers
+    fmt = READ_SUFFIXES.get(recording_suffix(path))
+    kind = csv_dialect(path) if fmt == "csv" and path.is_file() else fmt
+    # the reader options each kind takes (an OpenViBE CSV or XDF its unit, a BrainFlow CSV
+    # its board; those with numeric codes their marker table)
+    options = {"openvibe": ("unit", "markers"), "brainflow": ("board", "markers"),
+               "xdf": ("unit", "markers")}.get(kind, ())  # fmt: skip
+    kw = {name: getattr(args, name) for name in options if getattr(args, name, None)}
     return read_recording(path, **kw)
 
 

@@ -78,7 +78,7 @@ def _check_header(path: Path, eeg) -> Path | None:
     if name is None:
         return None
     if not plain_name(name, path):
-        raise RecordingError(path, REFERENCE_OUTSIDE.format(field="the data field"))
+        raise RecordingError(path, REFERENCE_OUTSIDE.format(field="EEG.data"))
     fdt = path.with_name(name)
     if not fdt.is_file():
         # MNE falls back on <name>.fdt when the named file is missing: so does this check

@@ -120,7 +120,7 @@ def referenced_files(path: str | Path) -> list[tuple[str, str]]:
         from eeg.io.eeglab import data_file_name, eeglab_header
 
         name = data_file_name(path, eeglab_header(path))
-        return [] if name is None else [("the data field", name)]
+        return [] if name is None else [("EEG.data", name)]
     return []
 
 

@@ -52,7 +52,7 @@ class Partner:
     suffix : str
         Its usual ending (the main file's stem + ``suffix`` when the main file does not say).
     field : str
-        Where the main file names it (BrainVision's ``DataFile``; EEGLAB's ``data``).
+        Where the main file names it (BrainVision's ``DataFile``; EEGLAB's ``EEG.data``).
     required : bool
         False where the main file may hold the data itself (EEGLAB's single-file ``.set``).
     """
@@ -113,7 +113,9 @@ FILE_FORMATS: tuple[FileFormat, ...] = (
         partners=(Partner(".eeg", "DataFile"), Partner(".vmrk", "MarkerFile")),
         write_suffix=".vhdr",
     ),
-    FileFormat("eeglab", "EEGLAB", (".set",), partners=(Partner(".fdt", "data", required=False),)),
+    FileFormat(
+        "eeglab", "EEGLAB", (".set",), partners=(Partner(".fdt", "EEG.data", required=False),)
+    ),
     FileFormat("xdf", "XDF (LabRecorder)", (".xdf", ".xdfz"), sidecars=MARKER_SIDECARS),
     FileFormat("csv", "OpenViBE or BrainFlow CSV", (".csv",), sidecars=MARKER_SIDECARS),
 )
@@ -148,20 +150,21 @@ def file_format(name: str) -> FileFormat | None:
 
 
 def recording_suffix(name: str | Path) -> str:
-    """The suffix of ``name`` that :data:`READ_SUFFIXES` (or a side-car) knows, the longest
-    first (``.fif.gz`` before ``.gz``, ``.markers.json`` before ``.json``), else its last
-    suffix; lower case."""
+    """The suffix of ``name`` that :data:`READ_SUFFIXES` knows (the longest: ``.fif.gz``
+    before ``.gz``), else its last suffix; lower case."""
     lower = Path(name).name.lower()
-    for suffix in sorted((*READ_SUFFIXES, *MARKER_SIDECARS), key=len, reverse=True):
-        if lower.endswith(suffix) and len(lower) > len(suffix):
+    for suffix in sorted(READ_SUFFIXES, key=len, reverse=True):
+        if lower.endswith(suffix):
             return suffix
     return Path(lower).suffix
 
 
 def _stem(path: Path) -> str:
-    suffix = recording_suffix(path)
-    name = path.name
-    return name[: len(name) - len(suffix)] if name.lower().endswith(suffix) else path.stem
+    """The name without its recording or side-car ending (``a.markers.json`` -> ``a``)."""
+    name, lower = path.name, path.name.lower()
+    side = [s for s in MARKER_SIDECARS if lower.endswith(s) and len(lower) > len(s)]
+    suffix = side[0] if side else recording_suffix(path)
+    return name[: len(name) - len(suffix)] if suffix and lower.endswith(suffix) else path.stem
 
 
 def csv_dialect(path: str | Path) -> str:

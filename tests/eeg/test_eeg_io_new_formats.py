@@ -145,7 +145,7 @@ def test_a_set_whose_data_field_points_elsewhere(tmp_path, name):
     path = _set(inner, data_field=name)
     (tmp_path / "outside.fdt").write_bytes((inner / "a.fdt").read_bytes())
     (inner / "sub" / "a.fdt").write_bytes((inner / "a.fdt").read_bytes())
-    message = REFERENCE_OUTSIDE.format(field="the data field")
+    message = REFERENCE_OUTSIDE.format(field="EEG.data")
     with pytest.raises(RecordingError) as caught:
         read_recording(path)
     assert caught.value.problem == message

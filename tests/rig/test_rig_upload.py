@@ -24,6 +24,13 @@ def session_file(tmp_path_factory):
     return path
 
 
+@pytest.fixture(scope="module")
+def small_raw():
+    from eeg.simulate import cohort, simulate_session
+
+    return simulate_session(cohort(5)[1], "catch", 6, seed=12, pause=1.0)
+
+
 def _errp_upload(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([str(ERRP), "upload", *args], capture_output=True, text=True, timeout=120)
 
@@ -152,12 +159,30 @@ def test_markers_given_explicitly_and_subjects_that_cannot_be_found(daphne_serve
     assert two.returncode == 2 and "--markers goes with one recording" in two.stderr
 
 
-def test_a_brainvision_header_without_its_partners_is_refused_before_sending(tmp_path):
-    (tmp_path / "lone.vhdr").write_text(
-        "Brain Vision Data Exchange Header File Version 1.0\nDataFile=lone.eeg\n"
-    )
-    with pytest.raises(UploadError, match="its DataFile lone.eeg is not beside it"):
-        upload_file(tmp_path / "lone.vhdr", server="http://127.0.0.1:9", token="x", subject="S01")
+@pytest.mark.parametrize(
+    ("edit", "problem"),
+    [
+        (("DataFile=lone.eeg", "DataFile=lone.eeg"), "its DataFile lone.eeg is not beside it"),
+        (("DataFile=lone.eeg", "datafile: other.eeg"), "its DataFile other.eeg is not beside it"),
+        (("MarkerFile=lone.vmrk", "MarkerFile=gone.vmrk"), "its MarkerFile gone.vmrk is not"),
+        (("DataFile=lone.eeg", "DataFile=../lone.eeg"), "DataFile names a file that is not part"),
+        (("DataFile=lone.eeg", "DataFile=/etc/passwd"), "DataFile names a file that is not part"),
+        (("[Common Infos]", "[Uncommon]"), "the header is not a valid BrainVision header"),
+    ],
+)
+def test_a_brainvision_header_without_its_partners_is_refused_before_sending(
+    tmp_path, small_raw, edit, problem
+):
+    """The partners are the files the header names, read as MNE's reader reads them; a name
+    outside the folder is refused whether or not the file exists there."""
+    from eeg.io import write_brainvision
+
+    vhdr = write_brainvision(tmp_path / "lone.vhdr", small_raw)
+    if "DataFile" in problem:
+        (tmp_path / "lone.eeg").rename(tmp_path.parent / "lone.eeg")  # exists, outside
+    vhdr.write_text(vhdr.read_text().replace(*edit))
+    with pytest.raises(UploadError, match=problem):
+        upload_file(vhdr, server="http://127.0.0.1:9", token="x", subject="S01")
 
 
 def test_subjects_are_read_from_file_names_as_the_upload_page_reads_them():
@@ -193,3 +218,56 @@ def test_every_format_errp_simulate_writes_is_accepted(daphne_server, tmp_path):
     assert stored.count() == 5  # OpenViBE and BrainFlow are both "csv", told apart on reading
     assert {r.file_format for r in stored} == {"fif", "edf", "brainvision", "csv"}
     assert {(r.subject.code, r.game, r.n_markers) for r in stored} == {("S01", "catch", 8)}
+
+
+def _names(paths) -> list[str]:
+    return sorted(p.name for p in paths)
+
+
+def test_the_files_that_travel_with_a_recording_come_from_the_one_table(tmp_path, small_raw):
+    """BrainVision's partners, EEGLAB's .fdt when there is one, a BIDS recording's events and
+    channels side-cars, a CSV's marker code table; nothing for a lone file."""
+    import shutil
+
+    from eeg.io import write_recording
+    from rig.upload import marker_sidecar, partner_files, recording_zip
+
+    vhdr = write_recording(tmp_path / "sub-01_task-x_eeg.vhdr", small_raw, "brainvision")
+    (tmp_path / "sub-01_task-x_events.tsv").write_text("onset\tduration\n")
+    (tmp_path / "sub-01_task-x_channels.tsv").write_text("name\ttype\tunits\n")
+    assert _names(partner_files(vhdr)) == [
+        "sub-01_task-x_channels.tsv", "sub-01_task-x_eeg.eeg", "sub-01_task-x_eeg.vmrk",
+        "sub-01_task-x_events.tsv",
+    ]  # fmt: skip
+    edf = write_recording(tmp_path / "sub-01_task-y_eeg.edf", small_raw, "edf")
+    assert partner_files(edf) == []
+    shutil.copy(tmp_path / "sub-01_task-x_events.tsv", tmp_path / "sub-01_task-y_events.tsv")
+    assert _names(partner_files(edf)) == ["sub-01_task-y_events.tsv"]
+    csv = write_recording(tmp_path / "s.csv", small_raw, "openvibe")
+    assert partner_files(csv) == [] and marker_sidecar(csv) == tmp_path / "s.markers.json"
+    assert marker_sidecar(edf) is None
+    (tmp_path / "s.markers.json").rename(tmp_path / "s.markers.tsv")
+    assert marker_sidecar(csv) == tmp_path / "s.markers.tsv"
+    import zipfile
+
+    out = tmp_path / "out"
+    out.mkdir()
+    with zipfile.ZipFile(recording_zip(vhdr, out)) as zf:
+        assert sorted(zf.namelist()) == sorted([vhdr.name, *(p.name for p in partner_files(vhdr))])
+
+
+@pytest.mark.parametrize("fdt", [True, False])
+def test_an_eeglab_set_travels_with_its_fdt_when_it_has_one(tmp_path, fdt):
+    sys.path.insert(0, str(Path(__file__).parents[1] / "eeg"))
+    from external_files import events, signals, write_eeglab
+
+    from rig.upload import partner_files
+
+    data, names = signals(4, 256.0, seconds=4)
+    path = write_eeglab(tmp_path / "a.set", data, 256.0, names,
+                        events(data.shape[1], 256.0, codes=("S 1",), n=2), fdt=fdt)  # fmt: skip
+    assert _names(partner_files(path)) == (["a.fdt"] if fdt else [])
+    if fdt:
+        (tmp_path / "a.fdt").unlink()
+        with pytest.raises(UploadError, match="its EEG.data a.fdt is not beside it"):
+            partner_files(path)
