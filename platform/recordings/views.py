@@ -392,3 +392,16 @@ def recording_export_bids(request):
     handle = open(archive, "rb")  # noqa: SIM115 - FileResponse closes it
     discard(archive)  # nothing stays under var/tmp: the open handle still reads the zip
     return FileResponse(handle, as_attachment=True, filename="errp-lab-bids.zip")
+
+
+@staff_required
+@require_GET
+def recording_file_formats(request):
+    """The one table of recording files (:func:`eeg.io.suffixes.as_json`: each format's
+    endings, partners and side-cars, the endings an upload takes) for the upload page, which
+    groups dropped files by it instead of keeping rules of its own."""
+    from django.http import JsonResponse
+
+    from eeg.io.suffixes import as_json
+
+    return JsonResponse(as_json())
