@@ -8,6 +8,8 @@ as CSV alike.
 from __future__ import annotations
 
 from core.csv_cells import spreadsheet_safe
+from dashboards.labels import flat_settings, label, setting_text
+from eeg.figures import chance_auc, mean_interval
 from eeg.published import PAPER_CV_AUC, PAPER_ZERO_SHOT
 from eeg.stats import mean_of
 from games.sap import paper_order
@@ -44,16 +46,18 @@ def compare_rows(
     """Two jobs' rows side by side: one row per key present in either, each value of job A,
     of job B and B - A (None where a side lacks it or it is not a number).
 
-    Returns ``{"columns": [...], "rows": [[...], ...]}`` for display and CSV alike."""
+    Returns ``{"columns": [...], "rows": [[...], ...], "keys": [...], "metrics": [...]}``:
+    ``keys`` and ``metrics`` are the human labels (:mod:`dashboards.labels`) of the key
+    columns and of each compared value (whose three columns are A, B and B − A)."""
 
     def by_key(rows):
         return {tuple(r.get(k) for k in keys): r for r in rows}
 
     a, b = by_key(rows_a), by_key(rows_b)
     order = list(a) + [k for k in b if k not in a]
-    columns = list(keys)
+    columns = [label(k) for k in keys]
     for v in values:
-        columns += [f"{v} (A)", f"{v} (B)", f"{v} (B − A)"]
+        columns += [f"{label(v)} (A)", f"{label(v)} (B)", f"{label(v)} (B − A)"]
     out = []
     for key in order:
         row = list(key)
@@ -62,7 +66,51 @@ def compare_rows(
             numbers = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in (va, vb))
             row += [va, vb, (vb - va) if numbers else None]
         out.append(row)
-    return {"columns": columns, "rows": out}
+    return {
+        "columns": columns,
+        "rows": out,
+        "keys": [label(k) for k in keys],
+        "metrics": [label(v) for v in values],
+    }
+
+
+def settings_diff(job_a: Job, job_b: Job) -> dict:
+    """How two jobs' settings differ: one row per setting whose value differs (or that one
+    job lacks: "not set" = the kind's default), labelled through :mod:`dashboards.labels`;
+    the kinds first when they differ; and the labels of the settings they share.
+
+    Whatever keys the jobs' settings have are compared (nested ones by their path)."""
+    a, b = flat_settings(job_a.settings or {}), flat_settings(job_b.settings or {})
+    rows = []
+    if job_a.kind != job_b.kind:
+        rows.append(
+            {"key": "kind", "label": "job kind", "a": job_a.get_kind_display(),
+             "b": job_b.get_kind_display()}
+        )  # fmt: skip
+    same = []
+    for key in list(a) + [k for k in b if k not in a]:
+        if key in a and key in b and a[key] == b[key]:
+            same.append(label(key))
+            continue
+        rows.append(
+            {
+                "key": key,
+                "label": label(key),
+                "a": setting_text(a[key]) if key in a else "not set",
+                "b": setting_text(b[key]) if key in b else "not set",
+            }
+        )
+    return {"rows": rows, "same": same}
+
+
+def _auc_interval(cells: list[dict]) -> dict:
+    """Mean AUC with its 95 % t-interval: across subjects, or one subject's folds."""
+    if len(cells) > 1:
+        return {**mean_interval(c["auc"] for c in cells), "across": "subjects"}
+    folds = cells[0].get("fold_auc") if cells else None
+    if folds:
+        return {**mean_interval(folds), "across": "folds"}
+    return {**mean_interval(c["auc"] for c in cells), "across": "subjects"}
 
 
 def _ordered(games) -> list[str]:
@@ -73,15 +121,28 @@ def decoding_summary_rows(result: dict) -> list[dict]:
     """Per game: AUC, sensitivity, specificity as mean ± std over subjects, beside the paper."""
     rows = []
     summary = result["within_game"]["summary"]
+    per_subject = result["within_game"]["per_subject"]
     for game in _ordered(summary):
         metrics = summary[game]
         paper = PAPER_CV_AUC.get(game)
+        cells = [per_subject[s][game] for s in sorted(per_subject) if game in per_subject[s]]
+        interval = _auc_interval(cells)
+        chance = chance_auc(
+            min((c["n_errors"] for c in cells), default=0),
+            min((c["n_epochs"] - c["n_errors"] for c in cells), default=0),
+        )
         rows.append(
             {
                 "game": game,
                 "subjects": metrics["auc"]["n"],
                 "auc_mean": metrics["auc"]["mean"],
                 "auc_std": metrics["auc"]["std"],
+                "auc_low": interval["low"],
+                "auc_high": interval["high"],
+                "auc_interval_across": interval["across"],
+                "auc_interval_n": interval["n"],
+                "chance_auc": chance["chance"],
+                "chance_auc_upper": chance["upper"],
                 "sensitivity_mean": metrics["sensitivity"]["mean"],
                 "specificity_mean": metrics["specificity"]["mean"],
                 "paper_auc_mean": paper[0] if paper else None,
@@ -91,16 +152,27 @@ def decoding_summary_rows(result: dict) -> list[dict]:
     return rows
 
 
+def n_splits_of(job: Job | None, result: dict | None) -> int | None:
+    """The folds a decoding job's cross-validation used (its result's, else its settings')."""
+    folds = ((result or {}).get("within_game") or {}).get("n_splits")
+    if folds is None and job is not None:
+        folds = (job.settings or {}).get("n_splits")
+    return folds
+
+
 def decoding_subject_rows(result: dict) -> list[dict]:
     rows = []
     for subject, games in sorted(result["within_game"]["per_subject"].items()):
         for game in _ordered(games):
             m = games[game]
+            folds = mean_interval(m.get("fold_auc") or [])
             rows.append(
                 {
                     "subject": subject,
                     "game": game,
                     "auc": m["auc"],
+                    "auc_low": folds["low"],
+                    "auc_high": folds["high"],
                     "sensitivity": m["sensitivity"],
                     "specificity": m["specificity"],
                     "epochs": m["n_epochs"],
@@ -201,12 +273,12 @@ def reproduction_rows(result: dict) -> list[dict]:
     rows = []
     methods = result.get("rl", {}).get("maze", {}) or {}
     # A JSON column on PostgreSQL (jsonb) keeps no key order: order as the report does.
-    for label in sorted(
+    for method in sorted(
         methods, key=lambda m: (METHOD_ORDER.index(m) if m in METHOD_ORDER else 99, m)
     ):
-        entry = methods[label]
+        entry = methods[method]
         accuracy = stat(entry.get("label_accuracy"), "mean")
-        rows.append(row(label, "simulated subjects", entry, accuracy))
+        rows.append(row(method, "simulated subjects", entry, accuracy))
     for entry in (result.get("oracle_shaping", {}) or {}).values():
         observer = f"flip oracle p = {entry.get('accuracy')}"
         rows.append(row(entry.get("method"), observer, entry, entry.get("accuracy")))
@@ -255,6 +327,7 @@ def rl_rows(experiments: list[dict]) -> list[dict]:
         s = experiment["summary"]
         mean = s["complete_episode"]["mean"]
         queries = s["queries"]["mean"]
+        queries_interval = mean_interval(experiment.get("queries") or [])
         rows.append(
             {
                 "method": s["label"],
@@ -264,8 +337,12 @@ def rl_rows(experiments: list[dict]) -> list[dict]:
                 "complete_episode_mean": mean,
                 "complete_episode_std": s["complete_episode"]["std"],
                 "complete_episode_median": s["complete_episode"].get("median"),
+                "complete_episode_median_low": s["complete_episode"].get("median_low"),
+                "complete_episode_median_high": s["complete_episode"].get("median_high"),
                 "completion_rate": s.get("completion_rate"),
                 "queries_mean": queries,
+                "queries_low": queries_interval["low"],
+                "queries_high": queries_interval["high"],
                 "speed_up_vs_no_feedback": (base / mean) if base and mean else None,
                 "query_reduction_vs_full_access": (1 - queries / full_queries)
                 if full_queries and queries is not None and s["label"] != "full_access"
@@ -417,3 +494,33 @@ def state_grid(result: dict, value: str) -> list[list[float | None]] | None:
         if 0 <= r < shape[0] and 0 <= c < shape[1]:
             grid[r][c] = row[value]
     return grid
+
+
+def settings_rows(job: Job | None) -> list[dict]:
+    """A job's settings as labelled rows (:func:`dashboards.labels.settings_rows`)."""
+    from dashboards.labels import settings_rows as rows_of
+
+    return rows_of(job.settings or {}) if job is not None else []
+
+
+def success_window_note(experiments: list[dict]) -> dict:
+    """What the success-rate curve is and why it starts late: the share of the last
+    ``success_window`` episodes won (the authors' rule, 32), which cannot reach 1 before that
+    episode; the authors' protocol counts it only once the window is full (0 before)."""
+    settings = [e.get("settings") or {} for e in experiments]
+    windows = sorted({int(s.get("success_window", 32)) for s in settings})
+    protocols = {s.get("protocol", "errp-lab") for s in settings}
+    window = windows[0] if len(windows) == 1 else max(windows)
+    text = (
+        f"Success rate = share of the last {window} episodes won (the authors' completion "
+        f"rule: a run is complete when it wins {window} episodes in a row), so it cannot "
+        f"reach 1 before episode {window}"
+    )
+    if "authors" in protocols:
+        text += (
+            f"; under the authors' protocol it is counted only once {window} episodes are "
+            f"played, so the curve is 0 until episode {window}"
+        )
+    else:
+        text += f"; before episode {window} it is wins so far ÷ {window}"
+    return {"window": window, "windows": windows, "text": text + "."}

@@ -10,7 +10,7 @@ from django.shortcuts import render
 
 from core import svg
 from core.health import platform_health
-from dashboards import selectors
+from dashboards import charts, selectors
 from eeg.published import PAPER_SUBJECTIVITY
 from jobs.results import NoSuchResult
 
@@ -24,6 +24,23 @@ def _picked(results_of, request, name: str = "job"):
         return results_of(request.GET.get(name) or None)
     except NoSuchResult as error:
         raise Http404(str(error)) from None
+
+
+def _compared(results_of, request, job):
+    """The job ``?compare=`` names and its result; (None, None) unless one is asked for, and
+    a job is never compared with itself (``same`` is then True: the page says so)."""
+    wanted = request.GET.get("compare")
+    if not wanted:
+        return None, None, False
+    compare_job, compare_result = _picked(results_of, request, "compare")
+    if job is not None and compare_job is not None and compare_job.pk == job.pk:
+        return None, None, True
+    return compare_job, compare_result, False
+
+
+def _chart(drawing, width: int) -> dict:
+    """A chart and its own width (the page keeps it as the smallest: text stays >= 11 px)."""
+    return {"svg": drawing, "width": width}
 
 
 def _picker(request, kinds, job, compare_job) -> dict:
@@ -49,20 +66,25 @@ def _decoding_figures(result: dict) -> dict:
             [zero["matrix"][a][b]["mean"] if b in zero["matrix"][a] else None for b in games]
             for a in games
         ]
-        figures["zero_shot"] = svg.heatmap(
-            games, games, values, row_title="trained on", column_title="tested on"
+        figures["zero_shot"] = _chart(
+            svg.heatmap(games, games, values, row_title="trained on", column_title="tested on"),
+            90 + 64 * len(games) + 10,
         )
     average = result.get("grand_average")
     if average and average.get("per_game"):
         times_ms = [t * 1000 for t in average["times"]]
         figures["waveforms"] = {
-            game: svg.line_chart(
-                times_ms,
-                [{"label": ch, "y": wave} for ch, wave in data["grand_average_uv"].items()],
-                x_label="ms after the action",
-                y_label="error − correct (µV)",
-                zero_line=True,
-                height=240,
+            game: _chart(
+                svg.line_chart(
+                    times_ms,
+                    [{"label": ch, "y": wave} for ch, wave in data["grand_average_uv"].items()],
+                    x_label="ms after the action",
+                    y_label="error − correct (µV)",
+                    zero_line=True,
+                    width=480,
+                    height=260,
+                ),
+                480,
             )
             for game, data in average["per_game"].items()
         }
@@ -77,7 +99,7 @@ def rl(request):
     """RL experiments: ``?job=`` picks one (default: the newest), ``?compare=`` puts a second
     beside it; ``?reproduction=`` picks the paper reproduction shown below."""
     job, experiments = _picked(selectors.rl_results, request)
-    compare_job, compare_experiments = _picked(selectors.rl_results, request, "compare")
+    compare_job, compare_experiments, same = _compared(selectors.rl_results, request, job)
     rows = selectors.rl_rows(experiments) if experiments else []
     context = {
         "job": job,
@@ -85,11 +107,15 @@ def rl(request):
         "reproduction": _picked(selectors.reproduction, request, "reproduction"),
         "reproductions": selectors.job_choices(selectors.REPRODUCTION_KINDS),
         "picker": _picker(request, selectors.RL_KINDS, job, compare_job),
+        "compare_same": same,
     }
     if compare_job is not None:
         context["comparison"] = selectors.compare_rows(
             rows, selectors.rl_rows(compare_experiments), ("method",), RL_COMPARED
         )
+        context["settings_diff"] = selectors.settings_diff(job, compare_job)
+    if experiments:
+        context["window_note"] = selectors.success_window_note(experiments)
     if experiments:
         length = max(len(e["success_rate_mean"]) for e in experiments)
         series = []
@@ -103,13 +129,17 @@ def rl(request):
                     "band": std + [std[-1]] * pad if std else [],
                 }
             )
-        context["curves"] = svg.line_chart(
-            list(range(1, length + 1)),
-            series,
-            x_label="episode",
-            y_label="success rate (last 32 episodes)",
-            y_range=(0.0, 1.0),
-            height=320,
+        window = context["window_note"]["window"]
+        context["curves"] = _chart(
+            svg.line_chart(
+                list(range(1, length + 1)),
+                series,
+                x_label="episode",
+                y_label=f"success rate (last {window} episodes)",
+                y_range=(0.0, 1.0),
+                height=320,
+            ),
+            640,
         )
     return render(request, "dashboards/rl.html", context)
 
@@ -173,13 +203,15 @@ def subjectivity(request):
     """``?job=`` picks the subjectivity job shown (default: the newest); ``?compare=`` puts a
     second one's per-subject figures beside it."""
     job, result = _picked(selectors.subjectivity_results, request)
-    compare_job, compare_result = _picked(selectors.subjectivity_results, request, "compare")
+    compare_job, compare_result, same = _compared(selectors.subjectivity_results, request, job)
     context = {
         "job": job,
         "paper": PAPER_SUBJECTIVITY,
         "picker": _picker(request, selectors.SUBJECTIVITY_KINDS, job, compare_job),
+        "compare_same": same,
     }
     if result and compare_result:
+        context["settings_diff"] = selectors.settings_diff(job, compare_job)
         context["comparison"] = selectors.compare_rows(
             selectors.subjectivity_subject_rows(result),
             selectors.subjectivity_subject_rows(compare_result),
@@ -237,9 +269,16 @@ def decoding(request):
     """``?job=`` picks the zero-shot or decoder job shown (default: the newest zero-shot
     job); ``?compare=`` puts a second one's figures beside it, game by game."""
     job, result = _picked(selectors.decoding_results, request)
-    compare_job, compare_result = _picked(selectors.decoding_results, request, "compare")
-    context = {"job": job, "picker": _picker(request, selectors.DECODING_KINDS, job, compare_job)}
+    compare_job, compare_result, same = _compared(selectors.decoding_results, request, job)
+    context = {
+        "job": job,
+        "picker": _picker(request, selectors.DECODING_KINDS, job, compare_job),
+        "compare_same": same,
+        "n_splits": selectors.n_splits_of(job, result),
+    }
     if result and compare_result:
+        context["settings_diff"] = selectors.settings_diff(job, compare_job)
+        context["compare_n_splits"] = selectors.n_splits_of(compare_job, compare_result)
         context["comparison"] = selectors.compare_rows(
             selectors.decoding_summary_rows(result),
             selectors.decoding_summary_rows(compare_result),
@@ -258,6 +297,8 @@ def decoding(request):
             subjects=selectors.decoding_subject_rows(result),
             zero_shot=selectors.zero_shot_rows(result),
             figures=_decoding_figures(result),
+            decoder_charts=charts.decoder_charts(result),
+            settings=selectors.settings_rows(job),
         )
     return render(request, "dashboards/decoding.html", context)
 

@@ -47,6 +47,60 @@ def decode_time_ms(model, X) -> float:
     return float(statistics.median(times))
 
 
+def figures_of(sessions, within: dict) -> dict:
+    """:func:`eeg.figures.decoder_figures` of a ``within_game(..., keep_decisions=True)``
+    result, which then loses the per-epoch decisions again (the job stores the figures'
+    data, not one number per epoch)."""
+    from eeg.figures import decoder_figures
+
+    figures = decoder_figures(sessions, within)
+    for games in within["per_subject"].values():
+        for cell in games.values():
+            cell.pop("decision", None)
+            cell.pop("labels", None)
+    return figures
+
+
+COMPARED_SETTINGS_IGNORED = ("recordings", "seed")
+"""Settings that do not make two decoder evaluations different rows of the manual-vs-ErrP
+comparison (which sessions, the fold shuffle): the newest evaluation of a game, pace and
+the other settings stands for the others."""
+
+
+def comparison_key(figure: dict) -> tuple:
+    """What tells manual-vs-ErrP rows apart: game, pace, source and the decoding settings."""
+    import json
+
+    settings = {
+        k: v
+        for k, v in (figure.get("settings") or {}).items()
+        if k not in COMPARED_SETTINGS_IGNORED
+    }
+    return (
+        figure.get("game"),
+        figure.get("pace_s"),
+        figure.get("source"),
+        json.dumps(settings, sort_keys=True),
+    )
+
+
+def newest_per_setting(figures: list[dict]) -> list[dict]:
+    """The first (newest, when ``figures`` are newest first) of each :func:`comparison_key`:
+    not every decoder job ever run adds a row."""
+    seen, kept = set(), []
+    for figure in figures:
+        key = comparison_key(figure)
+        if key not in seen:
+            seen.add(key)
+            kept.append(figure)
+    return kept
+
+
+def pace_text(pace_s: float | None) -> str:
+    """``"1.5 s pace"``, ``"0.75 s pace"``; ``"pace unknown"`` without one."""
+    return "pace unknown" if pace_s is None else f"{pace_s:g} s pace"
+
+
 def errp_figure(
     *,
     game: str,
@@ -55,6 +109,8 @@ def errp_figure(
     per_subject_rates: list[tuple[float, float]],
     epoch_end_s: float,
     decode_ms: list[float],
+    pace_s: float | None = None,
+    settings: dict | None = None,
 ) -> ErrpFigure:
     """One comparison row: mean over subjects of the decoded TPRs and the label latency.
 
@@ -67,6 +123,10 @@ def errp_figure(
         End of the decoded window after the move's onset (s): the label cannot exist earlier.
     decode_ms : list of float
         Measured single-epoch decoding times (ms), one per fitted model.
+    pace_s : float or None
+        Time between the actions of the decoded sessions (:func:`eeg.figures.median_pace_s`).
+    settings : dict or None
+        The job's settings (what :func:`comparison_key` tells evaluations apart by).
     """
 
     decode = float(statistics.median(decode_ms)) if decode_ms else None
@@ -74,7 +134,11 @@ def errp_figure(
     return {
         "game": game,
         "source": source,
-        "label": label,
+        "label": f"{game}, {pace_text(pace_s)}, {label}" if pace_s else f"{game}, {label}",
+        "pace_s": pace_s,
+        "settings": {
+            k: v for k, v in (settings or {}).items() if k not in COMPARED_SETTINGS_IGNORED
+        },
         "n_subjects": len(per_subject_rates),
         "tpr_correct": mean_of(r[0] for r in per_subject_rates),
         "tpr_incorrect": mean_of(r[1] for r in per_subject_rates),

@@ -128,13 +128,36 @@ def _blocks(title: str, value: Any, depth: int, out: list[dict]) -> None:
                 _blocks(f"{title}[{i}]", inner, depth + 1, out)
 
 
+def decoder_block(result: Any) -> dict | None:
+    """A decoding result's settings and figures (ROC, confusion, waveform per game), drawn as
+    the decoding dashboard draws them; None for other results and for decoder results from
+    before they stored their figures' data."""
+    if not isinstance(result, dict) or not result.get("figures") or "within_game" not in result:
+        return None
+    from dashboards.charts import decoder_charts
+    from dashboards.labels import settings_rows
+
+    return {
+        "type": "decoder",
+        "title": "figures",
+        "settings": settings_rows(result.get("settings") or {}),
+        "charts": decoder_charts(result),
+    }
+
+
 def result_blocks(result: Any) -> list[dict]:
     """Display blocks of a job's result (see the module docstring).
 
     Returns a list of ``{"type": "table", "title", "columns", "rows", "more"}`` (cells are
-    display strings) and ``{"type": "chart", "title", "svg"}``.
+    display strings) and ``{"type": "chart", "title", "svg"}``; a decoding result's figures
+    come first as one ``{"type": "decoder", "settings", "charts"}`` block
+    (:func:`decoder_block`), and its figures' data are not shown again as tables.
     """
     out: list[dict] = []
+    decoder = decoder_block(result)
+    if decoder is not None:
+        out.append(decoder)
+        result = {k: v for k, v in result.items() if k not in ("figures", "settings")}
     if result is not None:
         _blocks("", result, 0, out)
     return out

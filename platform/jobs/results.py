@@ -8,7 +8,7 @@ the kind and here, and nowhere else.
 
 from __future__ import annotations
 
-from typing import Any, TypedDict
+from typing import Any, NotRequired, TypedDict
 
 from jobs.models import Job
 
@@ -25,6 +25,10 @@ class ErrpFigure(TypedDict):
     epoch_end_ms: float
     decode_ms: float | None
     latency_ms: float | None
+    pace_s: NotRequired[float | None]
+    """Time between the decoded sessions' actions (s); absent in results from before."""
+    settings: NotRequired[dict[str, Any]]
+    """The job's settings but its recordings and seed (:func:`jobs.decoded.comparison_key`)."""
 
 
 class LoadedRecording(TypedDict):
@@ -43,6 +47,10 @@ class DecoderResult(TypedDict):
     within_game: dict[str, Any]
     models: list[str]
     errp_figures: list[ErrpFigure]
+    figures: NotRequired[dict[str, Any]]
+    """Per game :func:`eeg.figures.decoder_figures` (ROC, confusion, waveform, AUC interval)."""
+    settings: NotRequired[dict[str, Any]]
+    """The validated settings the result was computed with (defaults filled in)."""
 
 
 class ZeroShotResult(TypedDict):
@@ -52,6 +60,9 @@ class ZeroShotResult(TypedDict):
     within_game: dict[str, Any]
     zero_shot: dict[str, Any]
     grand_average: dict[str, Any]
+    figures: NotRequired[dict[str, Any]]
+    """As :class:`DecoderResult`'s."""
+    settings: NotRequired[dict[str, Any]]
 
 
 class SubjectivityResult(TypedDict):

@@ -305,7 +305,7 @@ def run_decoder(settings: dict, context: RunContext) -> DecoderResult:
         )
     return {
         "recordings": loaded, "within_game": within, "models": models, "errp_figures": figures,
-        "figures": decoder_figures,
+        "figures": decoder_figures, "settings": settings,
     }  # fmt: skip
 
 
@@ -340,6 +340,7 @@ def run_zeroshot(settings: dict, context: RunContext) -> ZeroShotResult:
         "zero_shot": matrix,
         "grand_average": grand_average(sessions),
         "figures": decoder_figures,
+        "settings": settings,
     }
 
 

@@ -47,9 +47,14 @@ def test_the_page_shows_tables_heatmap_and_waveforms_from_the_job(
     html = admin_client.get("/dashboards/decoding/").content.decode()
     assert f"/jobs/{finished_zero_shot_job.pk}/" in html
     assert "0.89 ± 0.05" in html  # the paper's Maze AUC printed beside ours
-    assert html.count("<svg") == 3  # heatmap + one waveform chart per game
+    # heatmap + one grand-average chart per game + ROC, confusion, waveform per game
+    assert html.count("<svg") == 1 + 2 + 3 * 2
     summary = finished_zero_shot_job.result["within_game"]["summary"]
     assert f"{summary['maze']['auc']['mean']:.2f}" in html
+    # the heading reads the job's folds (3), never a fixed "10-fold"
+    heading = html.split('id="cv-heading">')[1].split("<a")[0]
+    assert heading.strip() == "3-fold cross-validation per game"
+    assert "10-fold" not in html
 
 
 def test_every_table_downloads_as_csv(admin_client, finished_zero_shot_job):
@@ -107,8 +112,13 @@ def test_compare_puts_two_jobs_side_by_side_with_the_difference(
     table = html.split('id="decoding-comparison"')[1].split("</table>")[0]
     assert f"A = job {finished_zero_shot_job.pk}, B = job {other.pk}" in table
     maze = table.split("<td>maze</td>")[1].split("</tr>")[0]
-    assert "<td>-0.125</td>" in maze  # B - A of the Maze AUC
+    assert '<td class="num">-0.125</td>' in maze  # B - A of the Maze AUC
     assert 'id="zero-shot-comparison"' in html
+    header = table.split("</thead>")[0]
+    assert '<th colspan="3">AUC</th>' in header and "auc_mean" not in header
+    assert 'id="settings-diff"' in html and "The two jobs have the same settings." in html
+    alone = admin_client.get(f"/dashboards/decoding/?job={other.pk}").content.decode()
+    assert 'id="decoding-comparison"' not in alone  # no ?compare=: nothing compared
 
 
 @pytest.mark.parametrize("value", ["abc", "999999", "-1", "1 OR 1=1"])
