@@ -299,6 +299,27 @@ SCHEMAS: dict[str, Any] = {
         {"status": {"type": "string"}, "checks": {"type": "object"}},
         ("status",),
     ),
+    "FileFormats": _obj(
+        {
+            "formats": {
+                "type": "array",
+                "items": _obj(
+                    {
+                        "name": {"type": "string"},
+                        "label": {"type": "string"},
+                        "suffixes": {"type": "array", "items": {"type": "string"}},
+                        "partners": {"type": "array", "items": {"type": "object"}},
+                        "sidecars": {"type": "array", "items": {"type": "string"}},
+                    },
+                    ("name", "label", "suffixes", "partners", "sidecars"),
+                ),
+            },
+            "upload_suffixes": {"type": "array", "items": {"type": "string"}},
+            "zip_suffix": {"type": "string"},
+            "bids": {"type": "object"},
+        },
+        ("formats", "upload_suffixes", "zip_suffix", "bids"),
+    ),
 }
 
 
@@ -370,6 +391,14 @@ PATHS: dict[str, Any] = {
             "summary": "Celery workers, queue lengths and web processes, staff session",
             "security": STAFF,
             "responses": {"200": _json("Workers", "what is online"), **STAFF_ONLY},
+        }
+    },
+    "/recordings/file-formats.json": {
+        "get": {
+            "summary": "The one table of recording files (endings, partners, side-cars) the "
+            "upload page groups dropped files by, staff session",
+            "security": STAFF,
+            "responses": {"200": _json("FileFormats", "the table"), **STAFF_ONLY},
         }
     },
     "/staff/studies/{slug}/live.json": {
