@@ -25,6 +25,7 @@ __all__ = [
     "BIDS_EEG_SUFFIX",
     "BIDS_SIDECARS",
     "CSV_DIALECTS",
+    "CSV_HEAD_BYTES",
     "FILE_FORMATS",
     "MARKER_SIDECARS",
     "READ_SUFFIXES",
@@ -35,6 +36,7 @@ __all__ = [
     "as_json",
     "bids_sidecars",
     "csv_dialect",
+    "csv_dialect_of",
     "file_format",
     "files_of",
     "marker_sidecar",
@@ -167,23 +169,30 @@ def _stem(path: Path) -> str:
     return name[: len(name) - len(suffix)] if suffix and lower.endswith(suffix) else path.stem
 
 
-def csv_dialect(path: str | Path) -> str:
+CSV_HEAD_BYTES = max(len(p) for p in CSV_DIALECTS.values() if p)
+"""How many first bytes of a CSV tell its dialect."""
+
+
+def csv_dialect_of(head: bytes) -> str:
     """``"openvibe"`` or ``"brainflow"``: the :data:`CSV_DIALECTS` entry a CSV's first bytes
-    match (at most 64 bytes are read; a 60 MB first line is never read whole).
+    ``head`` (at least :data:`CSV_HEAD_BYTES` of them where the file has them) start with."""
+    fallback = next(name for name, prefix in CSV_DIALECTS.items() if prefix is None)
+    return next(
+        (name for name, prefix in CSV_DIALECTS.items() if prefix and head.startswith(prefix)),
+        fallback,
+    )
+
+
+def csv_dialect(path: str | Path) -> str:
+    """:func:`csv_dialect_of` the file's first bytes (a 60 MB first line is never read whole).
 
     Raises
     ------
     OSError
         The file cannot be opened.
     """
-    longest = max(len(p) for p in CSV_DIALECTS.values() if p)
     with open(path, "rb") as handle:
-        head = handle.read(longest)
-    fallback = next(name for name, prefix in CSV_DIALECTS.items() if prefix is None)
-    return next(
-        (name for name, prefix in CSV_DIALECTS.items() if prefix and head.startswith(prefix)),
-        fallback,
-    )
+        return csv_dialect_of(handle.read(CSV_HEAD_BYTES))
 
 
 def marker_sidecar(path: str | Path) -> Path | None:
