@@ -481,9 +481,11 @@ CSV_DIALECT_LABELS = {"openvibe": "OpenViBE CSV", "brainflow": "BrainFlow CSV"}
 
 
 def csv_dialect_of(head: bytes) -> str:
-    """``"openvibe"`` when a CSV's first bytes start ``Time:`` (OpenViBE's header, as
-    :mod:`eeg.io` tells the dialects apart), else ``"brainflow"`` (headerless)."""
-    return "openvibe" if head.startswith(b"Time:") else "brainflow"
+    """``"openvibe"`` or ``"brainflow"``: a CSV's dialect from its first bytes, by the one
+    table of recording files (:func:`eeg.io.suffixes.csv_dialect_of`)."""
+    from eeg.io.suffixes import csv_dialect_of as dialect
+
+    return dialect(head)
 
 
 def format_label(file_format: str, head: bytes | None = None) -> str:
