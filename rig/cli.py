@@ -139,26 +139,12 @@ def add_upload_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def recordings_of(paths: list[str]) -> list[str]:
-    """The recordings among ``paths``: side-cars of a recording also given (a .vhdr's .vmrk
-    and .eeg, a .csv's .markers.json) travel with it, not on their own."""
+    """The recordings among ``paths``: the partners and side-cars of a recording also given
+    (a .vhdr's .vmrk and .eeg, a .set's .fdt, a .csv's .markers.json, a BIDS recording's
+    _events.tsv) travel with it, not on their own (:func:`eeg.io.suffixes.files_of`)."""
+    from eeg.io.suffixes import files_of
 
-    def stem(p: str) -> str:
-        return os.path.splitext(p)[0].lower()
-
-    headers = {stem(p) for p in paths if p.lower().endswith(".vhdr")}
-    csvs = {stem(p) for p in paths if p.lower().endswith(".csv")}
-    out = []
-    for p in paths:
-        low = p.lower()
-        if low.endswith((".vmrk", ".eeg")) and stem(p) in headers:
-            continue
-        if (
-            low.endswith((".markers.json", ".markers.tsv"))
-            and low.rsplit(".markers.", 1)[0] in csvs
-        ):
-            continue
-        out.append(p)
-    return out
+    return list(files_of(paths))
 
 
 def upload_command(args: argparse.Namespace) -> int:

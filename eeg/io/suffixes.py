@@ -226,28 +226,40 @@ def bids_sidecars(path: str | Path) -> dict[str, Path]:
 
 
 def files_of(names: list[str]) -> dict[str, list[str]]:
-    """Group file names into recordings: ``{main name: [its partner and side-car names]}``.
+    """Group file names (paths) into recordings: ``{main name: [its partners and side-cars]}``.
 
-    A partner or side-car travels with the recording of the same stem that is among
-    ``names``; one without its recording is a recording of its own (whose reader or upload
-    then says what is missing). The order of ``names`` is kept.
+    A partner or side-car travels with the recording of the same folder and stem that is
+    among ``names`` (a BIDS ``_events.tsv`` / ``_channels.tsv`` with the ``_eeg`` recording
+    of its entities); one without its recording stays a recording of its own (whose reader or
+    upload then says what is missing). The order of ``names`` is kept.
     """
-    mains = {}
+
+    def key(name: str) -> str:
+        path = Path(name)
+        return str(path.with_name(_stem(path))).lower()
+
+    mains: dict[str, list[tuple[str, FileFormat]]] = {}
+    bids: dict[str, str] = {}  # a BIDS side-car's name (lower case) -> its recording
     for name in names:
         fmt = file_format(name)
         if fmt is not None and recording_suffix(name) in fmt.suffixes:
-            mains.setdefault(_stem(Path(name)).lower(), []).append((name, fmt))
+            stem = key(name)
+            mains.setdefault(stem, []).append((name, fmt))
+            if stem.endswith(BIDS_EEG_SUFFIX):
+                for ending in BIDS_SIDECARS:
+                    bids.setdefault(stem[: -len(BIDS_EEG_SUFFIX)] + ending, name)
     out: dict[str, list[str]] = {}
-    taken: set[str] = set()
     for name in names:
         low = name.lower()
-        stem = _stem(Path(name)).lower()
-        for main, fmt in mains.get(stem, ()):
+        owner = bids.get(low)
+        for main, fmt in mains.get(key(name), []):
             endings = [p.suffix for p in fmt.partners] + list(fmt.sidecars)
             if main != name and any(low.endswith(e) for e in endings):
-                out.setdefault(main, []).append(name)
-                taken.add(name)
+                owner = main
                 break
+        if owner is not None:
+            out.setdefault(owner, []).append(name)
+    taken = {n for others in out.values() for n in others}
     return {name: out.get(name, []) for name in names if name not in taken}
 
 
