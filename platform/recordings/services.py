@@ -538,6 +538,18 @@ def _file_events(raw) -> list[tuple[float, str]]:
     return file_events(raw)
 
 
+def _lock_fingerprint(fingerprint: str) -> None:
+    """Serialise, until the transaction ends, the uploads of one fingerprint, so two copies
+    of a session sent at once are not both stored: on PostgreSQL a transaction-level
+    advisory lock; SQLite's writers take turns already (its transactions begin IMMEDIATE)."""
+    from django.db import connection
+
+    if connection.vendor == "postgresql":
+        key = int(fingerprint[:15], 16)  # 60 bits: a bigint
+        with connection.cursor() as cursor:
+            cursor.execute("SELECT pg_advisory_xact_lock(%s)", [key])
+
+
 def _same_session(facts: dict, sfreq: float, duration_s: float) -> Recording | None:
     """The stored recording that is a copy of this session (same fingerprint and sketch)."""
     from recordings.fingerprint import LENGTH_SLACK_S, same_session
@@ -757,6 +769,7 @@ def recording_upload(
             if rig is not None:  # one upload of a rig at a time past the quota check
                 Rig.objects.select_for_update().filter(pk=rig.pk).first()
                 _check_quota(rig, stored_bytes)
+            _lock_fingerprint(facts["fingerprint"])  # one upload of a montage at a time
             copy_of = _same_session(facts, sfreq, duration_s)  # one that came meanwhile
             if copy_of is not None:
                 raise _duplicate(copy_of, rig, user, "at the same time", what="this session")

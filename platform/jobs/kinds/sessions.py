@@ -121,15 +121,18 @@ def example_recordings(*, kind: str) -> list[int] | None:
 
     from recordings.models import Recording
 
-    rows = Recording.objects.order_by("pk").values_list("pk", "subject__code", "game")
-    if kind == "one_subject":
+    if kind == "one_subject":  # the games and tasks of one subject
+        rows = Recording.objects.order_by("pk").values_list("pk", "subject__code", "game", "task")
         by_subject: dict = defaultdict(dict)
-        for pk, subject, game in rows:
-            by_subject[subject].setdefault(game, pk)
+        for pk, subject, game, task in rows:
+            by_subject[subject].setdefault(game or task or "custom", pk)
         if not by_subject:
             return None
         best = max(by_subject.values(), key=len)
         return sorted(best.values())
+    rows = (  # the subjectivity analyses read the games' SAPs: ErrP Lab's recordings only
+        Recording.objects.exclude(game="").order_by("pk").values_list("pk", "subject__code", "game")
+    )
     by_game: dict = defaultdict(dict)
     for pk, subject, game in rows:
         by_game[game].setdefault(subject, pk)

@@ -57,7 +57,9 @@ def test_an_export_of_lookalike_subjects_writes_one_folder_each(
     raw = mne.io.read_raw_fif(maze_fif, preload=True, verbose="error")
     ids = []
     for i, code in enumerate(["S07", "s07", "S-07", LOOKALIKE_X]):
-        raw.info["description"] = f"person {i}"  # other bytes: not a duplicate
+        raw.info["description"] = f"person {i}"
+        # another session, not a copy (one session is stored once, whatever its bytes)
+        raw.apply_function(lambda x: x + 5e-6, picks="eeg")
         path = tmp_path / f"{i}_raw.fif"
         raw.save(path, verbose="error", overwrite=True)
         response = post_recording(client, path, token, subject=code)

@@ -41,8 +41,8 @@ def test_session_pages_need_staff(client, django_user_model, stored, url):
 def test_the_session_page_shows_metadata_timeline_erp_and_channel_quality(admin_client, stored):
     html = admin_client.get(f"/recordings/{stored.pk}/").content.decode()
     assert stored.sha256 in html and "S01" in html and "24 SAPs" in html
-    # timeline, averages, power spectrum, ErrP topomap, raw signal
-    assert html.count("<svg") == 5
+    # timeline, averages, their differences, power spectrum, ErrP topomap, raw signal
+    assert html.count("<svg") == 6
     assert "commission − correct" in html and "95 % confidence" in html
     for row in stored.report["channel_quality"]:
         assert f"<td>{row['channel']}</td>" in html
@@ -116,7 +116,7 @@ def test_the_raw_view_keeps_one_scale_across_pages_and_offers_filters(admin_clie
     assert 'name="t"' in chosen and 'id="raw-form"' in chosen  # go to a time
     assert "µV</text>" in chosen and ">1 s</text>" in chosen  # the scale bar
     off = admin_client.get(f"/recordings/{stored.pk}/?filter=off").content.decode()
-    assert "no filter" in off
+    assert "none (median removed)" in off
 
 
 @pytest.mark.parametrize(
@@ -125,6 +125,8 @@ def test_the_raw_view_keeps_one_scale_across_pages_and_offers_filters(admin_clie
         ("channel=Nope", "no channel"),
         ("channel=%3Cscript%3E", "no channel"),
         ("channel=Cz%00", "no channel"),
+        ("channel=" + "Cz" * 3000, "no channel"),
+        ("channel=Cz&channel=Nope", "no channel"),  # the last one counts
         ("t=abc", "t must be a plain number"),
         ("t=-5", "t must be between"),
         ("t=99999", "t must be between"),
@@ -156,6 +158,20 @@ def test_a_query_that_cannot_be_used_is_a_styled_400_with_the_reason(
     assert '<header class="topbar">' in page and 'id="bad-request-reason"' in page
     assert f'href="/recordings/{stored.pk}/"' in page  # back to the page's defaults
     assert "<script>" not in page and "<b>" not in page
+
+
+def test_a_channel_that_is_not_eeg_is_refused_and_not_offered(admin_client, stored):
+    report = dict(stored.report)
+    spectrum = dict(report["views"]["spectrum"])
+    spectrum["by_channel"] = {k: v for k, v in spectrum["by_channel"].items() if k != "Pz"}
+    report["views"] = {**report["views"], "spectrum": spectrum}
+    Recording.objects.filter(pk=stored.pk).update(report=report)
+    response = admin_client.get(f"/recordings/{stored.pk}/?channel=Pz")
+    assert (
+        response.status_code == 400 and "no EEG channel &#x27;Pz&#x27;" in response.content.decode()
+    )
+    page = admin_client.get(f"/recordings/{stored.pk}/").content.decode()
+    assert '<option value="Pz"' not in page and '<option value="Cz"' in page
 
 
 def test_a_channel_and_a_page_of_raw_signal_are_chosen_from_the_page(admin_client, stored):
@@ -325,7 +341,9 @@ def test_two_codes_that_bids_would_merge_stay_two_subjects_and_no_file_is_left(
     import mne
 
     raw = mne.io.read_raw_fif(maze_fif, preload=True, verbose="error")
-    raw.info["description"] = "another person"  # other bytes: not a duplicate
+    raw.info["description"] = "another person"
+    # another session, not a copy (one session is stored once, whatever its bytes)
+    raw.apply_function(lambda x: x + 5e-6, picks="eeg")
     other = Path(settings.FILE_UPLOAD_TEMP_DIR) / "S-01_maze_raw.fif"
     raw.save(other, verbose="error", overwrite=True)
     response = post_recording(client, other, rig_create_token(name="bench")[1], subject="S-01")
