@@ -27,7 +27,9 @@ def _modules() -> None:
 
     import mne
     import numpy  # noqa: F401
+    import pymatreader  # noqa: F401 - EEGLAB's .set (MNE imports it on use)
     import pyxdf  # noqa: F401
+    import scipy.io  # noqa: F401
     import scipy.signal  # noqa: F401
 
     import eeg.io  # noqa: F401
@@ -40,6 +42,7 @@ def _modules() -> None:
     from mne._fiff import constants, open, tag, tree  # noqa: F401
     from mne.io.brainvision import brainvision  # noqa: F401
     from mne.io.edf import edf  # noqa: F401
+    from mne.io.eeglab import _eeglab, eeglab  # noqa: F401
     from mne.io.fiff import raw  # noqa: F401
 
 
@@ -54,6 +57,7 @@ def _exercise_formats() -> None:
 
     from eeg.io import read_recording, write_recording
     from eeg.io.references import check_references
+    from eeg.io.suffixes import MARKER_SIDECARS
     from eeg.markers import MarkerTable
     from eeg.simulate import cohort, simulate_session
     from recordings.analysis import _montage_positions, upload_summary
@@ -73,7 +77,8 @@ def _exercise_formats() -> None:
         gz = folder / "z_raw.fif.gz"
         gz.write_bytes(gzip.compress((folder / "s_raw.fif").read_bytes()))
         written.append(gz)
-        (folder / "t.markers.json").write_text(json.dumps({"1": "x"}))
+        table = folder / ("t" + MARKER_SIDECARS[0])
+        table.write_text(json.dumps({"1": "x"}))
         for path in written:
             try:
                 check_references(path)
@@ -83,8 +88,52 @@ def _exercise_formats() -> None:
         with zipfile.ZipFile(folder / "x.zip", "w") as archive:
             archive.writestr("x", b"x")
         with contextlib.suppress(Exception):  # only the import path matters
-            MarkerTable.read(folder / "t.markers.json")
+            MarkerTable.read(table)
     _exercise_xdf()
+    _exercise_eeglab_and_gdf()
+
+
+def _exercise_eeglab_and_gdf() -> None:
+    """EEGLAB (a single-file ``.set`` and one with its ``.fdt``) and GDF files built here (no
+    writer of ErrP Lab's writes them), read through :func:`eeg.io.read_recording`."""
+    import struct
+
+    import numpy as np
+    import scipy.io
+
+    from eeg.io import read_recording
+
+    n_ch, n, sfreq = 2, 512, 256
+    samples = np.zeros((n_ch, n), dtype="<f4")
+    fields = {
+        "setname": "x", "nbchan": float(n_ch), "pnts": float(n), "trials": 1.0,
+        "srate": float(sfreq), "xmin": 0.0, "xmax": (n - 1) / sfreq, "ref": "common",
+        "icawinv": np.zeros((0, 0)), "icasphere": np.zeros((0, 0)),
+        "icaweights": np.zeros((0, 0)),
+        "chanlocs": np.array([(f"C{i}",) for i in range(n_ch)], dtype=[("labels", "O")]),
+        "event": np.array([("1", 10.0, 0.0)],
+                          dtype=[("type", "O"), ("latency", "f8"), ("duration", "f8")]),
+    }  # fmt: skip
+    # a GDF 1.25: one int16 record per second, a mode-1 event table of one event
+    head = b"GDF 1.25" + b" " * 160 + b"20240101120000" + b"00" + struct.pack("<q", 256 * 3)
+    head += b"\0" * 44 + struct.pack("<qIII", n // sfreq, 1, 1, n_ch)
+    var = b"".join((b"C%d" % i).ljust(16) for i in range(n_ch)) + b" " * 80 * n_ch
+    var += b"uV".ljust(8) * n_ch + struct.pack(f"<{2 * n_ch}d", *[-1.0] * n_ch, *[1.0] * n_ch)
+    var += struct.pack(f"<{2 * n_ch}q", *[-32767] * n_ch, *[32767] * n_ch) + b" " * 80 * n_ch
+    var += struct.pack(f"<{2 * n_ch}i", *[sfreq] * n_ch, *[3] * n_ch) + b"\0" * 32 * n_ch
+    table = bytes([1]) + sfreq.to_bytes(3, "little") + struct.pack("<IIH", 1, 11, 1)
+    gdf = head + var + b"\0" * (2 * n_ch * n) + table
+    with tempfile.TemporaryDirectory(prefix="errp-preload-") as folder:
+        folder = Path(folder)
+        scipy.io.savemat(folder / "single.set", {**fields, "data": samples}, appendmat=False)
+        scipy.io.savemat(folder / "split.set", {**fields, "data": "split.fdt"}, appendmat=False)
+        samples.T.tofile(folder / "split.fdt")
+        (folder / "x.gdf").write_bytes(gdf)
+        for name in ("single.set", "split.set", "x.gdf"):
+            try:
+                read_recording(folder / name)
+            except Exception as error:  # noqa: BLE001 - only the imports matter
+                logger.debug("preload: reading %s: %r", name, error)
 
 
 def _exercise_xdf() -> None:

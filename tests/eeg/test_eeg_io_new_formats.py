@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,9 +13,7 @@ import pytest
 
 from eeg.io import RecordingError, read_recording
 from eeg.io.references import REFERENCE_OUTSIDE
-
-sys.path.insert(0, str(Path(__file__).parent))
-from external_files import (  # noqa: E402
+from tests.eeg.external_files import (
     events,
     oddball,
     signals,

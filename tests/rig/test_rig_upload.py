@@ -258,10 +258,8 @@ def test_the_files_that_travel_with_a_recording_come_from_the_one_table(tmp_path
 
 @pytest.mark.parametrize("fdt", [True, False])
 def test_an_eeglab_set_travels_with_its_fdt_when_it_has_one(tmp_path, fdt):
-    sys.path.insert(0, str(Path(__file__).parents[1] / "eeg"))
-    from external_files import events, signals, write_eeglab
-
     from rig.upload import partner_files
+    from tests.eeg.external_files import events, signals, write_eeglab
 
     data, names = signals(4, 256.0, seconds=4)
     path = write_eeglab(tmp_path / "a.set", data, 256.0, names,
