@@ -216,7 +216,7 @@ RAW_FILTERS = {
     "hp1": (1.0, None, "high-pass 1 Hz"),
     "1-40": (1.0, 40.0, "band-pass 1–40 Hz"),
     "1-10": (1.0, 10.0, "band-pass 1–10 Hz"),
-    "off": (None, None, "no filter (each channel's median on the page removed)"),
+    "off": (None, None, "none (median removed)"),
 }
 """The raw view's display filters: ``key -> (low Hz, high Hz, words)``."""
 
@@ -429,7 +429,7 @@ def topography_data(raw) -> dict | None:
     }
 
 
-def topography_at(data: dict, from_ms: float, to_ms: float, *, size: int = 48) -> dict:
+def topography_at(data: dict, from_ms: float, to_ms: float, *, size: int = 64) -> dict:
     """Errors (commission and omission together, weighted by their n) minus correct, mean
     over ``from_ms``-``to_ms`` per channel, and its interpolation on the head
     (:func:`eeg.topomap.interpolate`; ``grid`` None with fewer than three channels).

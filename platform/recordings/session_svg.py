@@ -32,7 +32,7 @@ def traces(
     markers: Sequence[dict] = (),
     *,
     lane_uv: float,
-    width: int = 960,
+    width: int = 900,
     row_height: int = 30,
 ) -> SafeString:
     """Channels one under another over a shared time axis at one fixed scale: ``lane_uv`` µV

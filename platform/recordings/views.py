@@ -107,9 +107,10 @@ def _session_query(request, recording: Recording) -> dict:
     from recordings.session_svg import NICE_SCALES_UV
 
     channel = request.GET.get("channel") or None
-    if channel is not None and channel not in (recording.channel_names or []):
+    if channel is not None and channel not in _eeg_channels(recording):
         shown = "".join(c if c.isprintable() else "?" for c in channel[:40])
-        raise _BadQuery(f"channel: no channel {shown!r} in this session")
+        where = "EEG channel" if channel in (recording.channel_names or []) else "channel"
+        raise _BadQuery(f"channel: no {where} {shown!r} in this session")
     duration = max(float(recording.duration_s or 0.0), 0.0)
     start_s = _query_number(request, "t", 0.0, 0.0, duration, "seconds from the start")
     low, high = analysis.EPOCH_MS
@@ -127,6 +128,14 @@ def _session_query(request, recording: Recording) -> dict:
         )
     return {"channel": channel, "t": start_s, "from": from_ms, "to": to_ms,
             "filter": filter_key, "scale": None if scale == "auto" else int(scale)}  # fmt: skip
+
+
+def _eeg_channels(recording: Recording) -> list[str]:
+    """The EEG channels of a recording (those with a spectrum stored at upload; every
+    channel of a recording stored before the spectra were)."""
+    views = (recording.report or {}).get("views") or {}
+    by_channel = (views.get("spectrum") or {}).get("by_channel")
+    return list(by_channel) if by_channel else list(recording.channel_names or [])
 
 
 def _bad_request(request, recording: Recording | None, reason: str):
@@ -244,10 +253,6 @@ def _session_views(recording: Recording, query: dict) -> dict:
             }  # fmt: skip
             for name, c in erp["classes"].items()
         ]
-        series += [
-            {"label": f"{name} − correct", "y": values, "colour": ERP_COLOURS[f"{name} − correct"]}
-            for name, values in erp["differences"].items()
-        ]
         views["erp_chart"] = svg.line_chart(
             erp["times_ms"],
             series,
@@ -255,6 +260,21 @@ def _session_views(recording: Recording, query: dict) -> dict:
             y_label=f"µV ({where})",
             zero_line=True,
             empty="needs both error and correct actions",
+        )
+        views["difference_chart"] = svg.line_chart(
+            erp["times_ms"],
+            [
+                {
+                    "label": f"{name} − correct",
+                    "y": values,
+                    "colour": ERP_COLOURS[f"{name} − correct"],
+                }  # fmt: skip
+                for name, values in erp["differences"].items()
+            ],
+            x_label="ms after the action",
+            y_label=f"µV ({where})",
+            zero_line=True,
+            height=260,
         )
     views["psd_chart"] = svg.line_chart(
         spectrum["freqs"],
@@ -326,7 +346,7 @@ def recording_detail(request, recording_id: int):
         "format_label": _format_label(recording),
         "quality": analysis.quality_of(report),
         "timeline": svg.timeline(report.get("timeline", []), duration=recording.duration_s),
-        "channels": recording.channel_names or [],
+        "channels": _eeg_channels(recording),
         "query": query,
         "channel": query["channel"],
         "filters": [(key, words) for key, (_, _, words) in analysis.RAW_FILTERS.items()],
@@ -350,6 +370,7 @@ def recording_detail(request, recording_id: int):
         "quality": views["quality"],
         "erp": views["erp"],
         "erp_chart": views.get("erp_chart"),
+        "difference_chart": views.get("difference_chart"),
         "spectrum": views["spectrum"],
         "psd_chart": views["psd_chart"],
         "traces": views["traces"],
