@@ -406,7 +406,6 @@ def study_live_counts(study: Study, *, now=None, include_pilot: bool = False) ->
             pilot_q("session__", include_pilot=include_pilot), session__study=study
         ).count(),
         "pilot_sessions": StudySession.objects.filter(study=study).pilots().count(),
-        "include_pilot": include_pilot,
         "at": now.isoformat(),
     }
 
