@@ -121,7 +121,9 @@ def offsets(display_kind: str, n_actions: int, interval: float, folder: Path) ->
         display=display,
         sinks=SinkSettings(lsl_name=name, openvibe=f"127.0.0.1:{server.port}"),
     )
-    session.recorder.table_paths.append(board_csv.with_name(board_csv.stem + ".markers.json"))
+    from eeg.io.suffixes import MARKER_SIDECARS
+
+    session.recorder.table_paths.append(board_csv.with_name(board_csv.stem + MARKER_SIDECARS[0]))
     session.sinks = [_TimedSink(s) for s in session.sinks]
     inlet = pylsl.StreamInlet(rig.lsl.resolve_stream(name=name, timeout=10))
     inlet.open_stream(timeout=10)

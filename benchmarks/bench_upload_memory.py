@@ -118,11 +118,13 @@ def _files(raw, folder: Path) -> dict[str, tuple[Path, Path | None, str]]:
 
     out = {"fif": (Path(write_fif(folder / "session_raw.fif", raw)), None, "fif")}
     out["edf"] = (Path(write_edf(folder / "session.edf", raw)), None, "edf")
+    from rig.upload import partner_files
+
     header = write_brainvision(folder / "session.vhdr", raw)
     archive = folder / "session.zip"
     with zipfile.ZipFile(archive, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for suffix in (".vhdr", ".vmrk", ".eeg"):
-            zf.write(header.with_suffix(suffix), f"session{suffix}")
+        for member in (header, *partner_files(header)):  # the table's partners
+            zf.write(member, member.name)
     out["brainvision-zip"] = (archive, None, "brainvision")
     csv, table = write_brainflow_csv(folder / "brainflow.csv", raw)
     out["brainflow-csv"] = (Path(csv), Path(table), "csv")

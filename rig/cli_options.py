@@ -232,8 +232,10 @@ def session_from_args(args: argparse.Namespace, *, game: str, description: str =
     if args.brainflow_file:
         # the code table beside BrainFlow's own file, kept current as the session runs, so
         # that eeg.io.read_brainflow_csv reads it with the SAP annotations
+        from eeg.io.suffixes import MARKER_SIDECARS
+
         bf = Path(args.brainflow_file)
-        session.recorder.table_paths.append(bf.with_name(bf.stem + ".markers.json"))
+        session.recorder.table_paths.append(bf.with_name(bf.stem + MARKER_SIDECARS[0]))
     return session
 
 

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from eeg.io.suffixes import MARKER_SIDECARS
 from eeg.markers import MarkerTable
 from games.sap import SAP
 from rig.errors import RigError
@@ -59,7 +60,7 @@ def continuous_paths(out: str | Path) -> tuple[Path, Path]:
             stem = stem[: -len(suffix)]
             break
     csv = out.with_name(f"{stem}.openvibe.csv")
-    return csv, csv.with_name(f"{stem}.openvibe.markers.json")
+    return csv, csv.with_name(f"{stem}.openvibe{MARKER_SIDECARS[0]}")
 
 
 @dataclass(frozen=True)
