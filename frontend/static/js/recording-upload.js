@@ -1,23 +1,28 @@
 // Drag-and-drop upload of EEG sessions. The files of one drop are grouped into recordings by
-// base name: a BrainVision .vhdr/.vmrk/.eeg triplet is zipped here (stored, no compression)
-// and sent as one .zip; an OpenViBE/BrainFlow .csv goes with its <name>.markers.json (or
-// .tsv) side-car. Each recording gets its subject from its file name when the name carries
-// one (sub-01, S01, P07), else the form's; its game from the form, or from its markers.
-// One XHR per recording (for upload progress); the server's verdict is shown per recording.
+// the server's one table of recording files (recording-files.js reads it from
+// /recordings/file-formats.json): a recording with its partners (a BrainVision .vhdr/.vmrk/.eeg
+// triplet, an EEGLAB .set and its .fdt, a BIDS recording and its events/channels side-cars) is
+// zipped here (stored, no compression) and sent as one .zip; a recording with a marker side-car
+// (a CSV's <name>.markers.json) sends it beside. Each recording gets its subject from its file
+// name when the name carries one (sub-01, S01, P07), else the form's; its game from the form, or
+// from its markers. One XHR per recording (for upload progress); the server's verdict is shown
+// per recording.
+import { groupFiles, zipName } from "./recording-files.js";
+
 const form = document.getElementById("upload-form");
 const zone = document.getElementById("drop-zone");
 const input = document.getElementById("file-input");
 const list = document.getElementById("upload-list");
 const csrf = form.querySelector("input[name=csrfmiddlewaretoken]").value;
 
-const SIDECAR = /\.markers\.(json|tsv)$/i;
-const BRAINVISION = [".vhdr", ".vmrk", ".eeg"];
-
-function lower(name) { return name.toLowerCase(); }
-function stem(name) {  // "a.markers.json" -> "a", "a_raw.fif" -> "a_raw", "a.vhdr" -> "a"
-  return lower(name).replace(SIDECAR, "").replace(/\.[^.]+$/, "");
+let tableRequest = null;
+function fileTable() {  // fetched once per page, when the first files are dropped
+  tableRequest ||= fetch("/recordings/file-formats.json", { credentials: "same-origin" }).then((r) => {
+    if (!r.ok) throw new Error(`the table of recording files answered ${r.status}`);
+    return r.json();
+  });
+  return tableRequest;
 }
-function suffix(name) { const m = lower(name).match(/\.[^.]+$/); return m ? m[0] : ""; }
 
 export function subjectFromName(name) {
   const base = name.replace(/\.[^.]*$/, "");
@@ -25,41 +30,6 @@ export function subjectFromName(name) {
   if (bids) return bids[1];
   const token = base.split(/[_.\s-]+/).find((t) => /^[SsPp]\d{1,4}$/.test(t));
   return token ? token[0].toUpperCase() + token.slice(1) : "";
-}
-
-// Group the dropped files into recordings: [{name, files, sidecar, problem}].
-export function groupFiles(files) {
-  const byStem = new Map();
-  for (const file of files) {
-    const key = stem(file.name);
-    if (!byStem.has(key)) byStem.set(key, []);
-    byStem.get(key).push(file);
-  }
-  const groups = [];
-  for (const members of byStem.values()) {
-    const bv = members.filter((f) => BRAINVISION.includes(suffix(f.name)));
-    const sidecars = members.filter((f) => SIDECAR.test(f.name));
-    const rest = members.filter((f) => !bv.includes(f) && !sidecars.includes(f));
-    if (bv.length) {
-      const have = new Set(bv.map((f) => suffix(f.name)));
-      const missing = BRAINVISION.filter((s) => !have.has(s));
-      const header = bv.find((f) => suffix(f.name) === ".vhdr") || bv[0];
-      groups.push({
-        name: header.name, files: bv, kind: "brainvision",
-        problem: missing.length ? `a BrainVision recording needs its ${BRAINVISION.join(", ")} together; missing ${missing.join(", ")}` : "",
-      });
-    }
-    for (const file of rest) {
-      const csv = suffix(file.name) === ".csv";
-      groups.push({ name: file.name, files: [file], sidecar: csv ? sidecars[0] : undefined, kind: "file", problem: "" });
-    }
-    if (sidecars.length && !rest.some((f) => suffix(f.name) === ".csv")) {
-      for (const file of sidecars) {
-        groups.push({ name: file.name, files: [file], kind: "sidecar", problem: `a marker side-car without its recording (${stem(file.name)}.csv): drop them together` });
-      }
-    }
-  }
-  return groups;
 }
 
 // A zip of the files, stored without compression (what the server unpacks; no library).
@@ -125,8 +95,8 @@ async function upload(group) {
     return refuse(item, `subject ${subject} is not a code of 1-32 letters, digits, '_' or '-'`);
   }
   const data = new FormData();
-  if (group.kind === "brainvision") {
-    data.append("file", await storedZip(group.files), group.name.replace(/\.vhdr$/i, "") + ".zip");
+  if (group.kind === "zip") {
+    data.append("file", await storedZip(group.files), zipName(await fileTable(), group));
   } else {
     data.append("file", group.files[0]);
   }
@@ -169,7 +139,12 @@ async function upload(group) {
   xhr.send(data);
 }
 
-function take(files) { groupFiles([...files]).forEach(upload); }
+function take(files) {
+  const dropped = [...files];
+  fileTable().then((table) => groupFiles(dropped, table).forEach(upload)).catch((error) => {
+    for (const file of dropped) refuse(row({ name: file.name, files: [file] }, "", form.game.value), String(error.message || error));
+  });
+}
 
 zone.addEventListener("dragover", (event) => { event.preventDefault(); zone.classList.add("over"); });
 zone.addEventListener("dragleave", () => zone.classList.remove("over"));
