@@ -65,7 +65,7 @@ def line_peak_db(data_uv: np.ndarray, sfreq: float) -> tuple[float | None, np.nd
 
     data = np.atleast_2d(np.asarray(data_uv, dtype=float))
     nperseg = int(min(data.shape[1], round(2 * sfreq)))  # 0.5 Hz resolution
-    if nperseg < sfreq:
+    if nperseg < sfreq or data.shape[0] == 0:
         return None, None
     freqs, psd = welch(data, fs=sfreq, nperseg=nperseg, axis=-1)
     psd = np.maximum(psd, 1e-30)
@@ -149,6 +149,8 @@ def channel_quality(data_uv: np.ndarray, names: Sequence[str], sfreq: float) -> 
 
     Returns ``{"rows": judge(...), "median_sd_uv", "line_freq", "median_line_db"}``."""
     data = np.atleast_2d(np.asarray(data_uv, dtype=float))
+    if not len(names) or data.size == 0:
+        return {"rows": [], "median_sd_uv": None, "line_freq": None, "median_line_db": None}
     sd = data.std(axis=1)
     robust = MAD_TO_SD * np.median(np.abs(data - np.median(data, axis=1, keepdims=True)), axis=1)
     line_freq, line_db = line_peak_db(data, sfreq)

@@ -138,8 +138,8 @@ def _eeg_channels(recording: Recording) -> list[str]:
     return list(by_channel) if by_channel else list(recording.channel_names or [])
 
 
-def _bad_request(request, recording: Recording | None, reason: str):
-    """The styled 400 page (the site's own template) with ``reason``."""
+def _bad_request(request, recording: Recording | None, reason: str, *, status: int = 400):
+    """The styled error page (the site's own template) with ``reason``: a 400 by default."""
     return render(
         request,
         "core/bad_request.html",
@@ -147,8 +147,8 @@ def _bad_request(request, recording: Recording | None, reason: str):
             "reason": reason,
             "recording": recording,
             "back": f"/recordings/{recording.pk}/" if recording else "/recordings/",
-        },  # fmt: skip
-        status=400,
+        },
+        status=status,
     )
 
 
@@ -394,10 +394,19 @@ def recording_detail(request, recording_id: int):
 @staff_required
 @require_GET
 def recording_original(request, recording_id: int):
+    """The file as uploaded, byte for byte; a styled 404 saying so when storage lost it."""
     recording = _recording_or_404(recording_id)
-    return FileResponse(
-        recording.original.open("rb"), as_attachment=True, filename=recording.original_name
-    )
+    try:
+        handle = recording.original.open("rb")
+    except OSError:
+        logger.warning("session %s: the original file is gone from storage", recording.pk)
+        return _bad_request(
+            request,
+            recording,
+            "the original file of this session is no longer in storage",
+            status=404,
+        )
+    return FileResponse(handle, as_attachment=True, filename=recording.original_name)
 
 
 @staff_required

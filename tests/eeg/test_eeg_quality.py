@@ -99,3 +99,12 @@ def test_blinks_on_a_frontal_channel_do_not_make_it_noisy():
         data[0, start : start + 75] += 150 * np.hanning(75)
     rows = channel_quality(data, _names(16), SFREQ)["rows"]
     assert rows[0]["ratio"] > 1.5 and rows[0]["verdict"] == "ok"
+
+
+def test_no_channel_one_channel_and_an_all_flat_cap():
+    empty = channel_quality(np.zeros((0, 1000)), [], SFREQ)
+    assert empty == {"rows": [], "median_sd_uv": None, "line_freq": None, "median_line_db": None}
+    one = channel_quality(_cap(1), ["Cz"], SFREQ)["rows"]
+    assert [r["verdict"] for r in one] == ["ok"]
+    flat = channel_quality(np.zeros((3, 5000)), ["a", "b", "c"], SFREQ)["rows"]
+    assert [r["verdict"] for r in flat] == ["flat"] * 3

@@ -377,3 +377,13 @@ def test_a_session_whose_stored_file_is_gone_still_shows_what_is_known(
     page = response.content.decode()
     assert 'id="unreadable"' in page and "could not be read" in page
     assert stored.sha256 in page and "Channel quality" in page
+
+
+def test_an_original_gone_from_storage_is_a_styled_404(admin_client, stored, settings):
+    from pathlib import Path
+
+    (Path(settings.MEDIA_ROOT) / stored.original.name).unlink()
+    response = admin_client.get(f"/recordings/{stored.pk}/original")
+    page = response.content.decode()
+    assert response.status_code == 404 and "no longer in storage" in page
+    assert '<header class="topbar">' in page
