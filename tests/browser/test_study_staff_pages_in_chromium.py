@@ -205,9 +205,22 @@ def test_the_dashboard_numbers_are_the_exports(page, daphne_server, study):
 
 
 def test_the_builder_preview_beside_the_form_with_a_playable_trial(page, daphne_server, study):
+    errors = []  # script errors and CSP refusals (the staff pages' CSP allows no inline code)
+    page.on("pageerror", lambda error: errors.append(str(error)))
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    missing = []
+    page.on("response", lambda r: missing.append(r.url) if r.status == 404 else None)
     log_in_as_staff(page, daphne_server, "/staff/studies/pages/edit/", "builder-pages")
     page.set_viewport_size({"width": 1400, "height": 900})
     page.reload()
+    page.wait_for_selector("#maze-grid button")  # the structured editors are up
+    drawn = page.evaluate(
+        """() => { const c = document.getElementById('preview-canvas');
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+        const colours = new Set(); for (let i = 0; i < d.length; i += 4 * 7) colours.add(d[i] << 16 | d[i + 1] << 8 | d[i + 2]);
+        return { width: c.width, colours: colours.size }; }"""
+    )
+    assert drawn["width"] > 50 and drawn["colours"] >= 3  # walls, free cells, agent/target
     form = page.locator("#study-builder").bounding_box()
     preview = page.locator("#builder-preview").bounding_box()
     assert preview["x"] >= form["x"] + form["width"] - 1  # beside, not below
@@ -249,3 +262,6 @@ def test_the_builder_preview_beside_the_form_with_a_playable_trial(page, daphne_
     preview = page.locator("#builder-preview").bounding_box()
     assert preview["y"] >= form["y"] + form["height"] - 1
     _check_layout(page, "builder with an error at 390 px")
+    missing = [url for url in missing if not url.endswith("/favicon.ico")]
+    assert not missing, missing
+    assert not [e for e in errors if "400" not in e and "404" not in e], errors

@@ -160,3 +160,28 @@ def test_a_text_that_contradicts_the_plan_is_named(text, expected):
 )
 def test_a_text_that_agrees_with_the_plan_is_not_flagged(text):
     assert text_warnings(_study(consent_text=text), parts=2, minutes=3) == []
+
+
+@pytest.mark.parametrize(
+    "hostile",
+    [
+        "<script>alert(1)</script>",
+        '"><img src=x onerror=alert(1)>',
+        "</script><script>alert(2)</script>",
+        "{{ request.user }} {% csrf_token %}",
+    ],
+)
+def test_texts_in_the_preview_and_its_trial_are_inert(staff, hostile):
+    items = defaults.default_survey_items()[:1]
+    items[0]["text"] = hostile
+    values = _form(
+        title=hostile, consent_text=hostile, instructions_text=hostile,
+        survey_items=json.dumps(items),
+    )  # fmt: skip
+    html = staff.post("/staff/studies/new/", {**values, "preview": "1"}).content.decode()
+    preview = html.split('id="builder-preview"')[1].split("</section>")[0]
+    assert hostile not in preview or hostile.startswith("{{")
+    assert "<script>alert" not in preview and "<img src=x" not in preview
+    assert "request.user }}" in preview or not hostile.startswith("{{")  # not evaluated
+    trial = preview.split('id="preview-trial-data"')[1].split("</script>")[0]
+    assert "alert" not in trial  # the trial's data holds no text of the study
