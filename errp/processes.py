@@ -30,8 +30,32 @@ class ProcessError(RuntimeError):
     """A managed process failed to start, died, or did not become ready in time."""
 
 
+XDIST_PORTS = 3000
+"""Under pytest-xdist, worker ``gwN`` hands out ports from ``ERRP_TEST_PORT_BASE + 3000 N``
+on (base 20000; ``make test`` gives the PostgreSQL run beside it another), 3000 of them, below
+the kernel's ephemeral range: two test processes never pick the same free port for processes
+they start later."""
+_next_port: list[int] = []
+
+
 def free_port(host: str = "127.0.0.1") -> int:
     """Return a TCP port on ``host`` that nothing listens on right now."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    first = int(os.environ.get("ERRP_TEST_PORT_BASE", "20000"))
+    if worker.startswith("gw") and worker[2:].isdigit():
+        first += XDIST_PORTS * int(worker[2:])
+    if worker and first + XDIST_PORTS <= 32768:
+        if not _next_port:  # a random start: a child process of this worker picks elsewhere
+            _next_port.append(int.from_bytes(os.urandom(2), "big") % XDIST_PORTS)
+        for _ in range(XDIST_PORTS):
+            port = first + _next_port[0] % XDIST_PORTS
+            _next_port[0] += 1
+            with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+                try:
+                    sock.bind((host, port))
+                except OSError:
+                    continue
+                return port
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
         sock.bind((host, 0))
         return sock.getsockname()[1]
