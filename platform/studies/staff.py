@@ -461,6 +461,8 @@ def _builder(request, study: Study | None):
                 candidate.save()
                 state = "active" if candidate.is_active else "a draft (inactive)"
                 messages.info(request, f"Study {candidate.slug} saved: {state}.")
+                for warning in _preview(candidate)["warnings"]:
+                    messages.warning(request, f"Check the texts: {warning['message']}.")
                 return redirect("studies:staff-edit", slug=candidate.slug)
             preview = _preview(candidate)
         else:

@@ -129,6 +129,12 @@ def test_the_default_consent_text_is_flagged_for_a_two_part_study(staff):
     )
     warnings = response.content.decode().split('id="builder-warnings"')[1].split("</div>")[0]
     assert "“three parts”" in warnings and "the study has 2 parts" in warnings
+    saved = staff.post(
+        "/staff/studies/new/", {**_form(consent_text=defaults.CONSENT_TEXT), "save": "1"}
+    )
+    assert saved.status_code == 302  # a warning does not stop a save, but it is repeated
+    edit = staff.get(saved["Location"]).content.decode()
+    assert "Check the texts: the consent text says “three parts”" in edit
 
 
 @pytest.mark.parametrize(
