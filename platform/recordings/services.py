@@ -465,6 +465,13 @@ def _events_facts(
         events = _file_events(raw)
         facts: dict = {}
         counts = _grouped_counts(desc for _, desc in events)
+        if mapping is None and not summary["n_markers"] and not counts:
+            raise UploadRejected(
+                "no_markers",
+                f"{display_name}: no events at all (no ErrP Lab sap/v1 marker, no annotation, "
+                "no stim-channel trigger): there is nothing to label, so nothing to decode",
+                events={},
+            )
         if mapping is None and not summary["n_markers"]:
             shown = {name[:100]: n for name, n in list(counts.items())[:100]}
             raise UploadRejected(

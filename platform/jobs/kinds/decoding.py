@@ -18,7 +18,15 @@ import re
 
 from games.sap import paper_order
 from jobs.kinds.base import JobKind, RunContext, Setting, SettingsError
-from jobs.kinds.fields import int_field, recording_ids, reject_unknown
+from jobs.kinds.fields import (
+    choice_field,
+    float_field,
+    int_field,
+    number_list_field,
+    pair_field,
+    recording_ids,
+    reject_unknown,
+)
 from jobs.kinds.sessions import example_recordings, load_sessions, progress_between
 from jobs.results import DecoderResult, ZeroShotResult
 
@@ -45,56 +53,9 @@ The same values as :class:`eeg.decoding.DecoderSettings` and
 :class:`eeg.preprocessing.PreprocessingSettings` (a test holds them equal)."""
 MAX_CHANNELS = 256
 MAX_GRID = 10
+STRENGTHS = (1e-8, 1e6)
+"""Regularisation strengths a job may ask for (alpha, C and their grids)."""
 _CHANNEL_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 _.\-]{0,31}$")
-
-
-def _pair(settings: dict, name: str, low: float, high: float, *, nullable: bool = False):
-    value = settings.get(name, DECODER_DEFAULTS[name])
-    if value is None and nullable:
-        return None
-    ok = (
-        isinstance(value, list)
-        and len(value) == 2
-        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-        and all(low <= v <= high for v in value)
-        and value[0] < value[1]
-    )
-    if not ok:
-        shown = "or null " if nullable else ""
-        raise SettingsError(
-            f"settings.{name} must be [start, end] {shown}with {low:g} <= start < end <= "
-            f"{high:g}, got {value!r:.60}",
-            field=name,
-        )
-    return [float(value[0]), float(value[1])]
-
-
-def _grid(settings: dict, name: str) -> list[float]:
-    value = settings.get(name, DECODER_DEFAULTS[name])
-    ok = (
-        isinstance(value, list)
-        and len(value) <= MAX_GRID
-        and all(
-            isinstance(v, int | float) and not isinstance(v, bool) and 1e-8 <= v <= 1e6
-            for v in value
-        )
-    )
-    if not ok:
-        raise SettingsError(
-            f"settings.{name} must be a list of at most {MAX_GRID} numbers in [1e-8, 1e6] "
-            f"(empty: the fixed strength), got {value!r:.60}",
-            field=name,
-        )
-    return sorted({float(v) for v in value})
-
-
-def _choice(settings: dict, name: str, choices: tuple[str, ...]) -> str:
-    value = settings.get(name, DECODER_DEFAULTS[name])
-    if value not in choices:
-        raise SettingsError(
-            f"settings.{name} must be one of {', '.join(choices)}, got {value!r:.60}", field=name
-        )
-    return value
 
 
 def decoder_settings(settings: dict) -> dict:
@@ -104,13 +65,13 @@ def decoder_settings(settings: dict) -> dict:
     from eeg.decoding import DecoderSettings
     from eeg.preprocessing import PreprocessingError
 
-    classifier = _choice(settings, "classifier", ("paper", "lr"))
+    d = DECODER_DEFAULTS
+    classifier = choice_field(settings, "classifier", d["classifier"], ("paper", "lr"))
     other = ("C", "C_grid") if classifier == "paper" else ("alpha", "alpha_grid")
     for name in other:
         if name in settings and settings[name] != DECODER_DEFAULTS[name]:
             raise SettingsError(
                 f"settings.{name} applies to the other classifier, not {classifier!r}",
-                field=name,
             )
     channels = settings.get("channels")
     if channels is not None:
@@ -122,46 +83,39 @@ def decoder_settings(settings: dict) -> dict:
             raise SettingsError(
                 f"settings.channels must be null (every EEG channel) or a list of 1-"
                 f"{MAX_CHANNELS} channel names, got {channels!r:.60}",
-                field="channels",
+                field="settings.channels",
             )
         twice = sorted({c for c in channels if channels.count(c) > 1})
         if twice:
             raise SettingsError(
-                f"settings.channels: {', '.join(twice)} given twice", field="channels"
+                f"settings.channels: {', '.join(twice)} given twice", field="settings.channels"
             )
     options = {
-        "band": _pair(settings, "band", 0.01, 500.0),
-        "window": _pair(settings, "window", -2.0, 5.0),
-        "baseline": _pair(settings, "baseline", -2.0, 5.0, nullable=True),
+        "band": pair_field(settings, "band", d["band"], 0.01, 500.0),
+        "window": pair_field(settings, "window", d["window"], -2.0, 5.0),
+        "baseline": pair_field(settings, "baseline", d["baseline"], -2.0, 5.0, nullable=True),
         "channels": list(channels) if channels is not None else None,
         "classifier": classifier,
-        "nfilter": int_field(settings, "nfilter", DECODER_DEFAULTS["nfilter"], 1, 16),
-        "nelec": int_field(settings, "nelec", DECODER_DEFAULTS["nelec"], 1, 64),
-        "ts_metric": _choice(settings, "ts_metric", ("logeuclid", "riemann")),
-        "alpha_grid": _grid(settings, "alpha_grid"),
-        "alpha": _strength(settings, "alpha"),
-        "C_grid": _grid(settings, "C_grid"),
-        "C": _strength(settings, "C"),
+        "nfilter": int_field(settings, "nfilter", d["nfilter"], 1, 16),
+        "nelec": int_field(settings, "nelec", d["nelec"], 1, 64),
+        "ts_metric": choice_field(settings, "ts_metric", d["ts_metric"], ("logeuclid", "riemann")),
+        "alpha_grid": number_list_field(
+            settings, "alpha_grid", d["alpha_grid"], *STRENGTHS, longest=MAX_GRID
+        ),
+        "alpha": float_field(settings, "alpha", d["alpha"], *STRENGTHS),
+        "C_grid": number_list_field(settings, "C_grid", d["C_grid"], *STRENGTHS, longest=MAX_GRID),
+        "C": float_field(settings, "C", d["C"], *STRENGTHS),
     }
     try:
         preprocessing_of(options)
     except PreprocessingError as error:
         field = "baseline" if "baseline" in str(error) else "window"
-        raise SettingsError(f"settings: {error}", field=field) from None
+        raise SettingsError(f"settings.{field}: {error}") from None
     try:
         DecoderSettings(**_decoder_kwargs(options))
     except (TypeError, ValueError) as error:
-        raise SettingsError(f"settings: {error}", field="classifier") from None
+        raise SettingsError(f"settings.classifier: {error}") from None
     return options
-
-
-def _strength(settings: dict, name: str) -> float:
-    value = settings.get(name, DECODER_DEFAULTS[name])
-    if isinstance(value, bool) or not isinstance(value, int | float) or not 1e-8 <= value <= 1e6:
-        raise SettingsError(
-            f"settings.{name} must be a number in [1e-8, 1e6], got {value!r:.60}", field=name
-        )
-    return float(value)
 
 
 def _decoder_kwargs(options: dict) -> dict:
@@ -206,7 +160,7 @@ def _check_recordings(ids: list[int], options: dict) -> None:
             f"settings.recordings: recording {copy.pk} ({copy.original_name}) is a copy of "
             f"recording {first.pk} ({first.original_name}), the same session (same signals "
             "and events): its epochs would be counted twice; keep one of them",
-            field="recordings",
+            field="settings.recordings",
         )
     rows = Recording.objects.filter(pk__in=ids).order_by("pk")
     high = options["band"][1]
@@ -215,7 +169,7 @@ def _check_recordings(ids: list[int], options: dict) -> None:
             raise SettingsError(
                 f"settings.band: the high edge {high:g} Hz is not below the Nyquist frequency "
                 f"of recording {row.pk} ({row.sfreq / 2:g} Hz at {row.sfreq:g} Hz)",
-                field="band",
+                field="settings.band",
             )
         if options["channels"]:
             missing = [c for c in options["channels"] if c not in row.channel_names]
@@ -223,7 +177,7 @@ def _check_recordings(ids: list[int], options: dict) -> None:
                 raise SettingsError(
                     f"settings.channels: recording {row.pk} ({row.original_name}) has no "
                     f"channel {', '.join(missing[:5])}",
-                    field="channels",
+                    field="settings.channels",
                 )
 
 
@@ -355,7 +309,7 @@ def _check_shared_channels(sessions: dict) -> None:
                     f"{subject}: tasks {names[0]} and {task} differ in channels or sampling "
                     "rate; zero-shot transfer between them needs the same (keep common "
                     "channels with settings.channels)",
-                    field="channels",
+                    field="settings.channels",
                 )
 
 

@@ -40,6 +40,62 @@ def float_field(settings: dict, name: str, default: float, low: float, high: flo
     return float(value)
 
 
+def pair_field(
+    settings: dict, name: str, default, low: float, high: float, *, nullable: bool = False
+) -> list[float] | None:
+    """``settings[name]`` (or ``default``) as ``[start, end]`` with ``low <= start < end <=
+    high`` (a band, a window); ``None`` too when ``nullable``."""
+    value = settings.get(name, default)
+    if value is None and nullable:
+        return None
+    ok = (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+        and all(math.isfinite(v) and low <= v <= high for v in value)
+        and value[0] < value[1]
+    )
+    if not ok:
+        shown = "or null " if nullable else ""
+        raise SettingsError(
+            f"settings.{name} must be [start, end] {shown}with {low:g} <= start < end <= "
+            f"{high:g}, got {value!r:.60}",
+        )
+    return [float(value[0]), float(value[1])]
+
+
+def number_list_field(
+    settings: dict, name: str, default: list, low: float, high: float, *, longest: int
+) -> list[float]:
+    """``settings[name]`` (or ``default``) as a list of at most ``longest`` numbers in
+    ``[low, high]`` (possibly empty), sorted, each once (a regularisation grid)."""
+    value = settings.get(name, default)
+    ok = (
+        isinstance(value, list)
+        and len(value) <= longest
+        and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and low <= v <= high
+            for v in value
+        )
+    )
+    if not ok:
+        raise SettingsError(
+            f"settings.{name} must be a list of at most {longest} numbers in [{low:g}, {high:g}] "
+            f"(empty: the fixed strength), got {value!r:.60}",
+        )
+    return sorted({float(v) for v in value})
+
+
+def choice_field(settings: dict, name: str, default: str, choices: tuple[str, ...]) -> str:
+    """``settings[name]`` (or ``default``), one of ``choices``."""
+    value = settings.get(name, default)
+    if not isinstance(value, str) or value not in choices:
+        raise SettingsError(
+            f"settings.{name} must be one of {', '.join(choices)}, got {value!r:.60}"
+        )
+    return value
+
+
 def bool_field(settings: dict, name: str, default: bool) -> bool:
     value = settings.get(name, default)
     if not isinstance(value, bool):

@@ -122,7 +122,7 @@ def test_chosen_settings_are_stored_and_built(stored):
         ({"C_grid": [1.0]}, "C_grid", "other classifier"),
         ({"classifier": "lr", "alpha": 0.1}, "alpha", "other classifier"),
         ({"alpha_grid": [0.1] * 11}, "alpha_grid", "at most 10"),
-        ({"alpha_grid": [-1]}, "alpha_grid", "1e-8"),
+        ({"alpha_grid": [-1]}, "alpha_grid", "numbers in [1e-08"),
         ({"alpha": True}, "alpha", "number"),
         ({"nfilter": 0}, "nfilter", "[1, 16]"),
         ({"nelec": 1.5}, "nelec", "[1, 64]"),
@@ -133,7 +133,9 @@ def test_bad_decoder_settings_are_refused_naming_the_field(stored, change, field
     for kind in ("decoder", "zeroshot"):
         with pytest.raises(SettingsError) as refused:
             job_create(kind=kind, settings={"recordings": [stored.pk], **change})
-        assert field in str(refused.value) and says in str(refused.value), refused.value
+        assert f"settings.{field}" in str(refused.value), refused.value
+        assert says in str(refused.value), refused.value
+        assert refused.value.field == f"settings.{field}", refused.value.field
     assert Job.objects.count() == 0
 
 

@@ -167,7 +167,7 @@ def renamed_channels_fif(tmp_path, maze_raw):
         ),
         (lambda t, f, r: _write(t, "notes.txt", b"hello"), {}, 400, "unsupported_format", ".txt"),
         ("truncated_fif", {}, 400, None, ""),
-        ("unmarked_fif", {}, 400, "no_markers", "no ErrP Lab markers (sap/v1)"),
+        ("unmarked_fif", {}, 400, "no_markers", "no ErrP Lab sap/v1 marker"),
         ("renamed_channels_fif", {}, 400, "unknown_channels", "X0"),
         (lambda t, f, r: f, {"sfreq": "250"}, 400, "sfreq_mismatch", "125 Hz"),
         (lambda t, f, r: f, {"game": "catch"}, 400, "game_mismatch", "markers are from maze"),

@@ -199,9 +199,18 @@ def test_the_task_defaults_to_the_bids_name_of_the_file(client, tmp_path, maze_r
         ({"error_events": "target", "correct_events": "standard", "game": "maze"}, "game",
          "task"),
         ({"task": "oddball"}, "task", "error_events"),
+        ({"error_events": "tar\x00get", "correct_events": "standard"}, "error_events",
+         "control character"),
+        ({"error_events": "target," * 200, "correct_events": "standard"}, "error_events",
+         "longer than 1000"),
+        ({"error_events": ",".join(f"e{i}" for i in range(101)), "correct_events": "standard"},
+         "error_events", "at most 100"),
+        ({"error_events": "target", "correct_events": "standard", "task": "x" * 65}, "task",
+         "1-64"),
     ],
     ids=["unknown", "unknown-glob", "overlap-globs", "overlap-codes", "no-epochs",
-         "no-correct", "no-error", "empty", "bad-task", "game-and-mapping", "task-alone"],
+         "no-correct", "no-error", "empty", "bad-task", "game-and-mapping", "task-alone",
+         "nul", "overlong", "too-many-codes", "long-task"],
 )  # fmt: skip
 def test_a_bad_mapping_gets_a_clear_error_naming_the_event(
     client, tmp_path, other_raw, fields, field, names
