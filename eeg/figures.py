@@ -27,6 +27,8 @@ from games.sap import paper_order
 
 __all__ = [
     "FRONTO_CENTRAL",
+    "MIN_SUBJECTS_ACROSS",
+    "auc_interval",
     "chance_auc",
     "combine_waves",
     "confusion_at",
@@ -72,6 +74,32 @@ def mean_interval(values: Iterable[float | None], *, level: float = 0.95) -> dic
     sd = float(kept.std(ddof=1))
     half = float(stats.t.ppf(0.5 + level / 2, len(kept) - 1)) * sd / math.sqrt(len(kept))
     out.update(sd=sd, low=out["mean"] - half, high=out["mean"] + half)
+    return out
+
+
+MIN_SUBJECTS_ACROSS = 5
+"""From this many subjects on, intervals are across subjects (Student's t on the subjects'
+values); with fewer, a t-interval on so few values says little (two subjects: t = 12.7), so
+the AUC's interval is across all their folds and the waveform's band is by epochs."""
+
+
+def auc_interval(cells: Sequence[dict], *, level: float = 0.95) -> dict:
+    """The mean AUC of subjects' cross-validations with its ``level`` t-interval, clipped
+    to [0, 1]: across subjects (:data:`MIN_SUBJECTS_ACROSS` or more), else across every
+    fold of every subject (``fold_auc``); ``across`` names which, ``n`` how many values.
+
+    ``cells``: :func:`eeg.evaluation.within_game`'s ``per_subject[subject][game]`` entries.
+    """
+    folds = [a for c in cells for a in (c.get("fold_auc") or [])]
+    if len(cells) >= MIN_SUBJECTS_ACROSS or not folds:
+        out = {**mean_interval((c["auc"] for c in cells), level=level), "across": "subjects"}
+    else:
+        out = mean_interval(folds, level=level)
+        out["across"] = f"folds of {len(cells)} subject{'s' if len(cells) != 1 else ''}"
+        # the mean AUC shown is the subjects' (each the mean of its folds), as in the tables
+        out["mean"] = mean_interval(c["auc"] for c in cells)["mean"]
+    if out["low"] is not None:
+        out["low"], out["high"] = max(0.0, out["low"]), min(1.0, out["high"])
     return out
 
 
@@ -197,10 +225,13 @@ def difference_wave(epochs: EpochSet, *, channels: Sequence[str] = FRONTO_CENTRA
     }
 
 
-def combine_waves(waves: Sequence[dict], *, level: float = 0.95) -> dict | None:
+def combine_waves(
+    waves: Sequence[dict], *, level: float = 0.95, min_subjects: int = MIN_SUBJECTS_ACROSS
+) -> dict | None:
     """The mean of subjects' :func:`difference_wave` with a ``level`` band: across subjects
-    (t-interval of the mean) when there are two or more, else the one subject's interval by
-    epochs (normal). ``band_uv`` is the band's half-width at each time; ``band`` says which.
+    (t-interval of the mean) from ``min_subjects`` on, else by epochs (normal; the standard
+    error of the mean of the subjects' differences, sqrt(sum se_i^2) / n). ``band_uv`` is the
+    band's half-width at each time; ``band`` says which.
     """
     from scipy import stats
 
@@ -210,13 +241,15 @@ def combine_waves(waves: Sequence[dict], *, level: float = 0.95) -> dict | None:
     length = min(len(w["difference_uv"]) for w in waves)
     array = np.asarray([w["difference_uv"][:length] for w in waves])
     mean = array.mean(axis=0)
-    if len(waves) > 1:
+    if len(waves) >= max(2, min_subjects):
         t = float(stats.t.ppf(0.5 + level / 2, len(waves) - 1))
         half = t * array.std(axis=0, ddof=1) / math.sqrt(len(waves))
-        band = f"{level:.0%} interval of the mean over {len(waves)} subjects"
+        band = f"{level:.0%} interval of the mean across {len(waves)} subjects"
     else:
-        half = float(stats.norm.ppf(0.5 + level / 2)) * np.asarray(waves[0]["se_uv"][:length])
-        band = f"{level:.0%} interval by epochs (one subject)"
+        se = np.sqrt(np.sum([np.asarray(w["se_uv"][:length]) ** 2 for w in waves], axis=0))
+        half = float(stats.norm.ppf(0.5 + level / 2)) * se / len(waves)
+        who = "one subject" if len(waves) == 1 else f"{len(waves)} subjects"
+        band = f"{level:.0%} interval by epochs ({who})"
     return {
         "times": waves[0]["times"][:length],
         "channels": sorted({c for w in waves for c in w["channels"]}, key=FRONTO_CENTRAL.index),
@@ -269,12 +302,7 @@ def decoder_figures(
             if len(set(labels)) == 2:
                 curves.append(roc_points(labels, decision))
             confusions.append(confusion_at(labels, decision))
-        if len(cells) > 1:
-            auc = mean_interval((c["auc"] for _s, c in cells), level=level)
-            auc["across"] = "subjects"
-        else:
-            auc = mean_interval(cells[0][1].get("fold_auc") or [cells[0][1]["auc"]], level=level)
-            auc["across"] = "folds"
+        auc = auc_interval([c for _s, c in cells], level=level)
         n_errors = sum(c["n_errors"] for _s, c in cells)
         n_epochs = sum(c["n_epochs"] for _s, c in cells)
         waves = [

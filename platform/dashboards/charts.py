@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from core import svg
 
-ROC_WIDTH, WAVE_WIDTH, CONFUSION_CELL = 440, 440, 84
+ROC_WIDTH, WAVE_WIDTH, CONFUSION_CELL = 400, 400, 72
 
 
 def chart(drawing, width: int) -> dict:
@@ -47,7 +47,7 @@ def roc_chart(figure: dict) -> dict:
         x_label="false-positive rate (correct moves decoded as errors)",
         y_label="true-positive rate",
         width=ROC_WIDTH,
-        height=400,
+        height=380,
         y_range=(0.0, 1.0),
     )
     return chart(drawing, ROC_WIDTH)

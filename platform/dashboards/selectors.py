@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from core.csv_cells import spreadsheet_safe
 from dashboards.labels import flat_settings, label, setting_text
-from eeg.figures import chance_auc, mean_interval
+from eeg.figures import auc_interval, chance_auc, mean_interval
 from eeg.published import PAPER_CV_AUC, PAPER_ZERO_SHOT
 from eeg.stats import mean_of
 from games.sap import paper_order
@@ -103,16 +103,6 @@ def settings_diff(job_a: Job, job_b: Job) -> dict:
     return {"rows": rows, "same": same}
 
 
-def _auc_interval(cells: list[dict]) -> dict:
-    """Mean AUC with its 95 % t-interval: across subjects, or one subject's folds."""
-    if len(cells) > 1:
-        return {**mean_interval(c["auc"] for c in cells), "across": "subjects"}
-    folds = cells[0].get("fold_auc") if cells else None
-    if folds:
-        return {**mean_interval(folds), "across": "folds"}
-    return {**mean_interval(c["auc"] for c in cells), "across": "subjects"}
-
-
 def _ordered(games) -> list[str]:
     return sorted(games, key=paper_order)
 
@@ -126,7 +116,7 @@ def decoding_summary_rows(result: dict) -> list[dict]:
         metrics = summary[game]
         paper = PAPER_CV_AUC.get(game)
         cells = [per_subject[s][game] for s in sorted(per_subject) if game in per_subject[s]]
-        interval = _auc_interval(cells)
+        interval = auc_interval(cells)
         chance = chance_auc(
             min((c["n_errors"] for c in cells), default=0),
             min((c["n_epochs"] - c["n_errors"] for c in cells), default=0),
@@ -165,7 +155,7 @@ def decoding_subject_rows(result: dict) -> list[dict]:
     for subject, games in sorted(result["within_game"]["per_subject"].items()):
         for game in _ordered(games):
             m = games[game]
-            folds = mean_interval(m.get("fold_auc") or [])
+            folds = auc_interval([m]) if m.get("fold_auc") else {"low": None, "high": None}
             rows.append(
                 {
                     "subject": subject,

@@ -81,10 +81,10 @@ def _decoding_figures(result: dict) -> dict:
                     x_label="ms after the action",
                     y_label="error − correct (µV)",
                     zero_line=True,
-                    width=480,
+                    width=400,
                     height=260,
                 ),
-                480,
+                400,
             )
             for game, data in average["per_game"].items()
         }

@@ -94,13 +94,36 @@ def test_combine_waves_band_across_subjects_or_by_epochs():
     se = difference_wave(_epochs(1))["se_uv"]
     assert one["band_uv"][10] == pytest.approx(1.95996 * se[10], rel=1e-3)
     waves = [difference_wave(_epochs(s)) for s in (1, 2, 3)]
-    three = combine_waves(waves)
-    assert three["n_subjects"] == 3 and three["n_error"] == 60 and "3 subjects" in three["band"]
+    three = combine_waves(waves, min_subjects=3)
+    assert three["n_subjects"] == 3 and three["n_error"] == 60
+    assert "across 3 subjects" in three["band"]
     stack = np.array([w["difference_uv"] for w in waves])
     assert three["mean_uv"][25] == pytest.approx(stack[:, 25].mean(), abs=1e-3)
     half = 4.3027 * stack[:, 25].std(ddof=1) / np.sqrt(3)
     assert three["band_uv"][25] == pytest.approx(half, rel=1e-3)
+    # fewer than MIN_SUBJECTS_ACROSS (5): by epochs, the SE of the mean of the differences
+    few = combine_waves(waves)
+    assert "by epochs (3 subjects)" in few["band"] and few["mean_uv"] == three["mean_uv"]
+    se = np.sqrt(sum(np.asarray(w["se_uv"][25]) ** 2 for w in waves)) / 3
+    assert few["band_uv"][25] == pytest.approx(1.95996 * se, rel=1e-3)
     assert combine_waves([None]) is None
+
+
+def test_auc_interval_across_subjects_or_their_folds_clipped_to_0_1():
+    from eeg.figures import auc_interval
+
+    five = [{"auc": a, "fold_auc": [a, a]} for a in (0.6, 0.7, 0.8, 0.9, 0.95)]
+    across = auc_interval(five)
+    assert across["across"] == "subjects" and across["n"] == 5
+    assert across["mean"] == pytest.approx(0.79)
+    two = [{"auc": 0.9, "fold_auc": [0.8, 1.0, 0.9]}, {"auc": 0.7, "fold_auc": [0.6, 0.8, 0.7]}]
+    folds = auc_interval(two)
+    assert folds["across"] == "folds of 2 subjects" and folds["n"] == 6
+    assert folds["mean"] == pytest.approx(0.8)
+    sd = np.std([0.8, 1.0, 0.9, 0.6, 0.8, 0.7], ddof=1)
+    assert folds["high"] - 0.8 == pytest.approx(2.5706 * sd / np.sqrt(6), rel=1e-3)
+    wide = auc_interval([{"auc": 0.95, "fold_auc": [0.9, 1.0]}])
+    assert wide["high"] == 1.0  # t(0.975, 1) * 0.07 would pass 1: clipped
 
 
 def test_median_pace_ignores_pauses_between_episodes():
@@ -122,7 +145,7 @@ def test_decoder_figures_per_game_from_the_out_of_fold_decisions(sessions, withi
     assert list(figures) == ["catch", "maze"] or set(figures) == {"catch", "maze"}
     maze = figures["maze"]
     cells = [within_with_decisions["per_subject"][s]["maze"] for s in ("S01", "S02")]
-    assert maze["auc"]["across"] == "subjects" and maze["auc"]["n"] == 2
+    assert maze["auc"]["across"] == "folds of 2 subjects" and maze["auc"]["n"] == 2 * 3
     assert maze["auc"]["mean"] == pytest.approx(np.mean([c["auc"] for c in cells]))
     assert maze["auc"]["low"] < maze["auc"]["mean"] < maze["auc"]["high"]
     confusion = maze["confusion"]
@@ -148,7 +171,7 @@ def test_one_subject_gets_an_interval_across_its_folds(sessions, within_with_dec
     one = {"per_subject": {"S01": within_with_decisions["per_subject"]["S01"]}}
     figures = decoder_figures({"S01": sessions["S01"]}, one)
     auc = figures["maze"]["auc"]
-    assert auc["across"] == "folds" and auc["n"] == 3
+    assert auc["across"] == "folds of 1 subject" and auc["n"] == 3
     assert auc["mean"] == pytest.approx(np.mean(one["per_subject"]["S01"]["maze"]["fold_auc"]))
     assert "one subject" in figures["maze"]["waveform"]["band"]
 

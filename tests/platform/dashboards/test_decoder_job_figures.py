@@ -61,7 +61,7 @@ def test_the_job_stores_figure_data_and_the_dashboard_draws_them(admin_client, d
     assert n == f"n = {wave['n_error']} error and {wave['n_correct']} correct epochs, 2 subjects"
     # the summary row: the interval across the two subjects and the chance level
     row = html.split('id="decoding-summary"')[1].split('data-game="maze">')[1].split("</tr>")[0]
-    assert f"[{auc['low']:.2f}, {auc['high']:.2f}] across 2 subjects" in row
+    assert f"[{auc['low']:.2f}, {auc['high']:.2f}] across 8 folds of 2 subjects" in row
     assert "0.5 (guessing &lt; 0." in row
     assert "4-fold cross-validation per game" in html
     settings = html.split('id="job-settings"')[1].split("</table>")[0]
