@@ -5,6 +5,7 @@
 // _channels.tsv. No rule is typed here; no DOM either (the upload page and the tests import it).
 
 function lower(name) { return name.toLowerCase(); }
+function an(label) { return `${/^[AEIOU]/.test(label) ? "an" : "a"} ${label}`; }
 
 function longest(endings, name) {
   const low = lower(name);
@@ -63,20 +64,34 @@ export function groupFiles(files, table) {
     groups.push({
       name: main.name, files: together, sidecar, kind: together.length > 1 ? "zip" : "file",
       problem: missing.length
-        ? `a ${format.label} recording needs its ${[main.name.slice(key.length), ...format.partners.filter((p) => p.required).map((p) => p.suffix)].join(", ")} together; missing ${missing.join(", ")}`
+        ? `${an(format.label)} recording needs its ${[main.name.slice(key.length), ...format.partners.filter((p) => p.required).map((p) => p.suffix)].join(", ")} together; missing ${missing.join(", ")}`
         : "",
     });
   }
   for (const file of files) {
-    if (taken.has(file)) continue;
-    const known = table.formats.some((f) => f.sidecars.some((s) => lower(file.name).endsWith(s)) || f.partners.some((p) => lower(file.name).endsWith(p.suffix)))
-      || table.bids.sidecars.some((s) => lower(file.name).endsWith(s));
-    groups.push({
-      name: file.name, files: [file], kind: known ? "sidecar" : "file",
-      problem: known ? `${file.name} is a part of a recording, not one: drop it together with its recording (${stem(table, file.name)}.…)` : "",
-    });
+    if (!taken.has(file)) groups.push(leftOver(table, file, files));
   }
   return groups;
+}
+
+// A file that is no recording's main file: a part without its recording (refused here, with
+// what is missing), or a file of no known format (the server says so).
+function leftOver(table, file, files) {
+  const low = lower(file.name), key = stem(table, file.name);
+  const owner = table.formats.find((f) => f.partners.some((p) => low.endsWith(p.suffix)) && !mainFormat(table, file.name));
+  const sidecarOf = table.formats.filter((f) => f.sidecars.some((s) => low.endsWith(s)));
+  const bids = table.bids.sidecars.find((s) => low.endsWith(s));
+  let problem = "";
+  if (owner) {
+    const parts = [owner.suffixes[0], ...owner.partners.filter((p) => p.required).map((p) => p.suffix)];
+    const have = new Set(files.filter((f) => stem(table, f.name) === key).map((f) => parts.find((p) => lower(f.name).endsWith(p))));
+    problem = `${an(owner.label)} recording needs its ${parts.join(", ")} together; missing ${parts.filter((p) => !have.has(p)).join(", ")}`;
+  } else if (sidecarOf.length) {
+    problem = `a marker side-car without its recording (${key}${sidecarOf.flatMap((f) => f.suffixes).join(" or ")}): drop them together`;
+  } else if (bids) {
+    problem = `a BIDS side-car without its recording (${low.slice(0, low.length - bids.length)}${table.bids.eeg_suffix}.…): drop them together`;
+  }
+  return { name: file.name, files: [file], kind: problem ? "sidecar" : "file", problem };
 }
 
 // The name the zip of a group is sent under: its main file's stem and the table's zip ending.
