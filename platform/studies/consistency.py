@@ -1,8 +1,8 @@
 """Warnings when a study's texts contradict its plan: the builder shows them beside the
 preview (they do not stop a save; a researcher may mean it).
 
-The default consent text says "After each of three parts"; a study with two paces has two
-parts, and a participant reading "three" is told something untrue. Checked: the number of
+The default consent text said "After each of three parts" (until migration 0008); a study
+with two paces has two parts, and a participant reading "three" is told something untrue. Checked: the number of
 parts (words or digits before "part(s)", "block(s)", "round(s)", "section(s)"), the minutes
 a text quotes against the estimated duration, the keys a text names against the study's
 keys, and the paces a text quotes in seconds against the configured ones.

@@ -34,7 +34,7 @@ CONSENT_TEXT = """\
 You are invited to take part in a research study on how people judge the actions of an
 artificial agent. You will watch an agent walk through a small maze and press a key for every
 move it makes: one key when the move brings it closer to the goal, another when it does not.
-After each of three parts you answer a few questions about how it felt.
+After each part you answer a few questions about how it felt.
 
 Taking part is voluntary: you may stop at any time.
 We record your key presses, their timing, your answers to the questions, and technical

@@ -122,16 +122,23 @@ def _study(**changes) -> Study:
     return Study(**{**values, "practice_interval_s": 1.0, "lead_in_s": 3.0, **changes})
 
 
-def test_the_default_consent_text_is_flagged_for_a_two_part_study(staff):
+OLD_CONSENT = defaults.CONSENT_TEXT.replace("After each part", "After each of three parts")
+"""The consent text new studies got until migration 0008 (many studies still have it)."""
+
+
+def test_the_default_consent_text_fits_any_number_of_parts(staff):
+    assert "three" not in defaults.CONSENT_TEXT and "After each part" in defaults.CONSENT_TEXT
+    assert text_warnings(_study(consent_text=defaults.CONSENT_TEXT), parts=2, minutes=3) == []
+
+
+def test_the_old_default_consent_text_is_flagged_for_a_two_part_study(staff):
     response = staff.post(
         "/staff/studies/new/",
-        {**_form(consent_text=defaults.CONSENT_TEXT), "preview": "1"},
+        {**_form(consent_text=OLD_CONSENT), "preview": "1"},
     )
     warnings = response.content.decode().split('id="builder-warnings"')[1].split("</div>")[0]
     assert "“three parts”" in warnings and "the study has 2 parts" in warnings
-    saved = staff.post(
-        "/staff/studies/new/", {**_form(consent_text=defaults.CONSENT_TEXT), "save": "1"}
-    )
+    saved = staff.post("/staff/studies/new/", {**_form(consent_text=OLD_CONSENT), "save": "1"})
     assert saved.status_code == 302  # a warning does not stop a save, but it is repeated
     edit = staff.get(saved["Location"]).content.decode()
     assert "Check the texts: the consent text says “three parts”" in edit
