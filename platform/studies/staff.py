@@ -160,6 +160,8 @@ def study_comparison(request, slug: str):
     comparison = analysis.manual_vs_errp(study, include_pilot=include_pilot)
     rows = comparison["manual"] + comparison["errp"]
     groups = [row["label"] for row in rows]
+    # each group as wide as its label (core.svg centres it under the bars, 11 px text)
+    group_w = max([150] + [int(6.2 * len(label)) + 24 for label in groups])
     tpr_chart = charts.bars_svg(
         groups,
         [
@@ -168,14 +170,14 @@ def study_comparison(request, slug: str):
         ],
         unit=" %",
         maximum=100,
-        width=max(560, 150 * len(groups), _legend_width(["TPR correct", "TPR incorrect"], 0)),
+        width=max(560, group_w * len(groups), _legend_width(["TPR correct", "TPR incorrect"], 0)),
         title="Manual labelling versus ErrP decoding: true-positive rates",
     )
     latency_chart = charts.bars_svg(
         groups,
         [{"label": "latency", "values": [r["latency_ms"] for r in rows]}],
         unit=" ms",
-        width=max(560, 150 * len(groups)),
+        width=max(560, group_w * len(groups)),
         title="Manual labelling versus ErrP decoding: latency",
     )
     return render(
