@@ -429,15 +429,26 @@ def topography_data(raw) -> dict | None:
     }
 
 
-def topography_at(data: dict, from_ms: float, to_ms: float, *, size: int = 64) -> dict:
-    """Errors (commission and omission together, weighted by their n) minus correct, mean
-    over ``from_ms``-``to_ms`` per channel, and its interpolation on the head
+TOPO_ERRORS = {
+    "errors": ("commission", "omission"),
+    "commission": ("commission",),
+    "omission": ("omission",),
+}
+"""The topography's error classes (minus correct): both together, or one."""
+
+
+def topography_at(
+    data: dict, from_ms: float, to_ms: float, *, errors: str = "errors", size: int = 64
+) -> dict:
+    """The :data:`TOPO_ERRORS` ``[errors]`` classes (together, weighted by their n) minus
+    correct, mean over ``from_ms``-``to_ms`` per channel, and its interpolation on the head
     (:func:`eeg.topomap.interpolate`; ``grid`` None with fewer than three channels).
 
     Raises
     ------
     ValueError
-        No stored time point falls within the window."""
+        No stored time point falls within the window, or the session has no error of the
+        class asked for."""
     from eeg.topomap import interpolate
 
     times = np.asarray(data["times_ms"], dtype=float)
@@ -445,9 +456,11 @@ def topography_at(data: dict, from_ms: float, to_ms: float, *, size: int = 64) -
     if not inside.any():
         raise ValueError(f"no time point between {from_ms:g} and {to_ms:g} ms")
     classes = data["classes"]
-    errors = [classes[c] for c in ("commission", "omission") if c in classes]
-    n_error = sum(c["n"] for c in errors)
-    error = sum(np.asarray(c["uv"]) * c["n"] for c in errors) / n_error
+    chosen = [classes[c] for c in TOPO_ERRORS[errors] if c in classes]
+    n_error = sum(c["n"] for c in chosen)
+    if not n_error:
+        raise ValueError(f"this session has no {errors} error")
+    error = sum(np.asarray(c["uv"]) * c["n"] for c in chosen) / n_error
     diff = (error - np.asarray(classes["correct"]["uv"]))[:, inside].mean(axis=1)
     points = [
         {"name": name, "x": x, "y": y, "uv": round(float(v), 3)}
@@ -461,6 +474,7 @@ def topography_at(data: dict, from_ms: float, to_ms: float, *, size: int = 64) -
         "points": points,
         "centres": None if centres is None else centres.tolist(),
         "grid": None if grid is None else grid.tolist(),
+        "errors": errors,
         "n_error": n_error,
         "n_correct": classes["correct"]["n"],
         "n_times": int(inside.sum()),

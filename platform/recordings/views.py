@@ -118,6 +118,9 @@ def _session_query(request, recording: Recording) -> dict:
     to_ms = _query_number(request, "to", analysis.TOPO_WINDOW_MS[1], low, high, "ms")
     if not from_ms < to_ms:
         raise _BadQuery("from must be before to (ms after the action)")
+    errors = request.GET.get("topo") or "errors"
+    if errors not in analysis.TOPO_ERRORS:
+        raise _BadQuery(f"topo must be one of {', '.join(analysis.TOPO_ERRORS)}")
     filter_key = request.GET.get("filter") or "hp1"
     if filter_key not in analysis.RAW_FILTERS:
         raise _BadQuery(f"filter must be one of {', '.join(analysis.RAW_FILTERS)}")
@@ -126,7 +129,7 @@ def _session_query(request, recording: Recording) -> dict:
         raise _BadQuery(
             f"scale must be auto or one of {', '.join(str(s) for s in NICE_SCALES_UV)} µV"
         )
-    return {"channel": channel, "t": start_s, "from": from_ms, "to": to_ms,
+    return {"channel": channel, "t": start_s, "from": from_ms, "to": to_ms, "topo": errors,
             "filter": filter_key, "scale": None if scale == "auto" else int(scale)}  # fmt: skip
 
 
@@ -290,13 +293,15 @@ def _session_views(recording: Recording, query: dict) -> dict:
                              lane_uv=lane_uv)  # fmt: skip
     if topo_data:
         try:
-            topo = analysis.topography_at(topo_data, query["from"], query["to"])
+            topo = analysis.topography_at(
+                topo_data, query["from"], query["to"], errors=query["topo"]
+            )
         except ValueError as error:
-            raise _BadQuery(f"from/to: {error}") from None
+            raise _BadQuery(f"topography: {error}") from None
         views["topography"] = topo
         views["scalp"] = topomap(
             topo,
-            title=f"errors − correct, {query['from']:g} to {query['to']:g} ms "
+            title=f"{query['topo']} − correct, {query['from']:g} to {query['to']:g} ms "
             f"(n={topo['n_error']} / {topo['n_correct']})",
         )
     return views
@@ -320,7 +325,7 @@ def _format_label(recording: Recording) -> str:
         except (OSError, ValueError):
             head = None
         label = analysis.format_label("csv", head)
-        cache.set(key, label, SESSION_VIEWS_CACHE_S)
+        cache.set(key, label, None)  # the bytes of a stored original never change
     return label
 
 
@@ -350,6 +355,11 @@ def recording_detail(request, recording_id: int):
         "query": query,
         "channel": query["channel"],
         "filters": [(key, words) for key, (_, _, words) in analysis.RAW_FILTERS.items()],
+        "topo_choices": [
+            ("errors", "errors − correct"),
+            ("commission", "commission − correct"),
+            ("omission", "omission − correct"),
+        ],
     }
     try:
         views = _session_views(recording, query)
@@ -365,8 +375,13 @@ def recording_detail(request, recording_id: int):
     from recordings.session_svg import NICE_SCALES_UV
 
     window = views["window"]
+    from urllib.parse import urlencode
+
+    kept = {"channel": query["channel"], "topo": query["topo"], "from": f"{query['from']:g}",
+            "to": f"{query['to']:g}", "filter": query["filter"], "scale": query["scale"]}  # fmt: skip
     context = {
         **base,
+        "kept_query": urlencode({k: v for k, v in kept.items() if v is not None}),
         "quality": views["quality"],
         "erp": views["erp"],
         "erp_chart": views.get("erp_chart"),

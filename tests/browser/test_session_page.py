@@ -102,10 +102,23 @@ def test_the_session_page_at_desktop_and_phone_widths(browser, daphne_server, tm
         # The topography's window.
         page.fill("#channel-form input[name=from]", "300")
         page.fill("#channel-form input[name=to]", "500")
+        page.select_option("#channel-form select[name=topo]", "omission")
         page.locator("#channel-form button").click()
         page.wait_for_url("**from=300**")
         caption = page.locator("#scalp-figure figcaption").inner_text()
         assert caption == "ErrP topography, 300 to 500 ms"
+        omission = analysis.topography_at(
+            report["views"]["topography"], 300, 500, errors="omission"
+        )
+        title = page.locator("#scalp-figure svg > text").last.text_content()
+        assert (
+            title
+            == f"omission − correct, 300 to 500 ms (n={counts['omission']} / {counts['correct']})"
+        )
+        dots = page.locator("#scalp-figure circle.electrode")
+        assert {
+            d.get_attribute("data-name"): float(d.get_attribute("data-uv")) for d in dots.all()
+        } == {p["name"]: round(p["uv"], 3) for p in omission["points"]}
 
         # Go to a time, a filter: the lane's scale stays the recording's.
         page.fill("#raw-form input[name=t]", "20")
@@ -115,7 +128,7 @@ def test_the_session_page_at_desktop_and_phone_widths(browser, daphne_server, tm
         assert "Raw signal, 20.0–30.0 s" in page.locator("#raw").inner_text()
         assert "band-pass 1–40 Hz" in page.locator("#raw-settings").inner_text()
         assert page.locator("#raw-figure svg").get_attribute("data-lane-uv") == str(lane)
-        assert "Pz" in page.url and "from=300" in page.url  # the other choices are kept
+        assert "Pz" in page.url and "from=300" in page.url and "topo=omission" in page.url
         page.locator("#raw-next").click()
         page.wait_for_url("**t=30**")
         assert page.locator("#raw-figure svg").get_attribute("data-lane-uv") == str(lane)

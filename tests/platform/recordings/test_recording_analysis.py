@@ -108,6 +108,17 @@ def test_the_topography_of_any_window_is_errors_minus_correct_per_channel(raw):
     )
     with pytest.raises(ValueError, match="no time point"):
         analysis.topography_at(data, 301, 302)
+    for name in ("commission", "omission"):
+        one = analysis.topography_at(data, 250, 450, errors=name)
+        rows = epochs.X[outcomes == name].mean(axis=0) - epochs.X[outcomes == "correct"].mean(
+            axis=0
+        )
+        expected = rows[:, window].mean(axis=1) * 1e6
+        assert np.allclose([p["uv"] for p in one["points"]], expected, atol=2e-3)
+        assert one["n_error"] == (outcomes == name).sum() and one["errors"] == name
+    without = {**data, "classes": {k: v for k, v in data["classes"].items() if k != "omission"}}
+    with pytest.raises(ValueError, match="no omission error"):
+        analysis.topography_at(without, 250, 450, errors="omission")
 
 
 def test_the_raw_window_filters_as_asked_and_says_so(raw):

@@ -94,6 +94,22 @@ def test_the_topography_window_is_chosen_and_shown_with_a_colour_bar(admin_clien
         assert f'data-name="{point["name"]}" data-uv="{point["uv"]:.3f}"' in html
     default = admin_client.get(f"/recordings/{stored.pk}/").content.decode()
     assert "ErrP topography, 200 to 400 ms" in default
+    counts = stored.report["views"]["erp"]["counts"]
+    for errors in ("commission", "omission"):
+        response = admin_client.get(f"/recordings/{stored.pk}/?topo={errors}&t=10&filter=1-40")
+        if not counts[errors]:
+            assert response.status_code == 400 and f"no {errors} error" in response.content.decode()
+            continue
+        page = response.content.decode()
+        one = analysis.topography_at(stored.report["views"]["topography"], 200, 400, errors=errors)
+        assert f"{errors} − correct, 200 to 400 ms (n={counts[errors]} / " in page
+        for point in one["points"]:
+            assert f'data-name="{point["name"]}" data-uv="{point["uv"]:.3f}"' in page
+        # paging the raw view keeps every other choice
+        later = page.split('id="raw-next"')[0].rsplit('href="', 1)[1].split('"')[0]
+        assert later.startswith("?t=20&amp;") and later.endswith("#raw")
+        for kept in (f"topo={errors}", "from=200", "to=400", "filter=1-40"):
+            assert kept in later.removesuffix("#raw").split("&amp;"), (kept, later)
 
 
 def test_the_raw_view_keeps_one_scale_across_pages_and_offers_filters(admin_client, stored):
@@ -140,6 +156,10 @@ def test_the_raw_view_keeps_one_scale_across_pages_and_offers_filters(admin_clie
         ("from=500&to=300", "from must be before to"),
         ("from=300&to=300", "from must be before to"),
         ("from=301&to=302", "no time point"),
+        ("topo=bogus", "topo must be one of"),
+        ("topo=%3Cscript%3E", "topo must be one of"),
+        ("topo=Errors", "topo must be one of"),
+        ("topo=errors%00", "topo must be one of"),
         ("filter=2-3", "filter must be one of"),
         ("filter=%3Cb%3E", "filter must be one of"),
         ("filter=HP1", "filter must be one of"),
