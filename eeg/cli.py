@@ -424,7 +424,13 @@ def add_decode_parser(subparsers) -> argparse.ArgumentParser:
         "cv", help="k-fold cross-validation within each file", epilog=EVENTS_EPILOG,
         formatter_class=fmt,
     )  # fmt: skip
-    cv.add_argument("files", nargs="+", type=Path, help="session files, each one subject x task")
+    cv.add_argument(
+        "files",
+        nargs="+",
+        type=Path,
+        action=_RecordingFiles,
+        help="session files (a folder: its BIDS dataset's recordings), each one subject x task",
+    )
     cv.add_argument(
         "--folds", type=int, default=10, help="folds of the cross-validation (default 10)"
     )
@@ -441,10 +447,15 @@ def add_decode_parser(subparsers) -> argparse.ArgumentParser:
         epilog=EVENTS_EPILOG, formatter_class=fmt,
     )  # fmt: skip
     zs.add_argument(
-        "--train", nargs="+", type=Path, required=True, help="session files to train on"
+        "--train",
+        nargs="+",
+        type=Path,
+        action=_RecordingFiles,
+        required=True,
+        help="session files to train on",
     )
     zs.add_argument(
-        "--test", nargs="+", type=Path, required=True,
+        "--test", nargs="+", type=Path, action=_RecordingFiles, required=True,
         help="session files to test on (the same subject in another game or task: zero-shot)",
     )  # fmt: skip
     zs.add_argument("--json", action="store_true", help=JSON_HELP)
@@ -458,7 +469,13 @@ def add_decode_parser(subparsers) -> argparse.ArgumentParser:
         "fit", help="fit a decoder on files and save it", epilog=EVENTS_EPILOG,
         formatter_class=fmt,
     )  # fmt: skip
-    fit.add_argument("files", nargs="+", type=Path, help="session files to fit on")
+    fit.add_argument(
+        "files",
+        nargs="+",
+        type=Path,
+        action=_RecordingFiles,
+        help="session files (or BIDS dataset folders) to fit on",
+    )
     fit.add_argument("--out", type=Path, required=True, help="model file (e.g. s01.errp.npz)")
     fit.add_argument("--json", action="store_true", help=JSON_HELP)
     fit.add_argument("--quiet", action="store_true", help=QUIET_HELP)
@@ -475,7 +492,9 @@ def add_decode_parser(subparsers) -> argparse.ArgumentParser:
         "--error-events/--correct-events, else the model's own event mapping.",
     )
     ap.add_argument("model", type=Path, help="a model file written by 'errp decode fit'")
-    ap.add_argument("files", nargs="+", type=Path, help="session files to label")
+    ap.add_argument(
+        "files", nargs="+", type=Path, action=_RecordingFiles, help="session files to label"
+    )
     ap.add_argument("--json", action="store_true", help=JSON_HELP)
     ap.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     _reader_args(ap)
@@ -491,7 +510,13 @@ def add_decode_parser(subparsers) -> argparse.ArgumentParser:
         epilog=EVENTS_EPILOG,
         formatter_class=fmt,
     )
-    ev.add_argument("files", nargs="+", type=Path, help="recording files")
+    ev.add_argument(
+        "files",
+        nargs="+",
+        type=Path,
+        action=_RecordingFiles,
+        help="recording files or BIDS dataset folders",
+    )
     ev.add_argument("--json", action="store_true", help=JSON_HELP)
     _reader_args(ev)
     ev.set_defaults(func=_run(decode_events_handler))
@@ -623,6 +648,26 @@ def _task(text: str | None, option: str = "--task") -> str | None:
         return check_task(text)
     except ValueError as exc:
         raise CLIError(f"{option}: {exc}") from None
+
+
+class _RecordingFiles(argparse.Action):
+    """Recording files as given; a folder stands for the recordings of the BIDS dataset in it
+    (:func:`eeg.io.bids_dataset.bids_recordings`, each with its events and channels)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from eeg.io import RecordingError
+        from eeg.io.bids_dataset import bids_recordings
+
+        files: list[Path] = []
+        for value in values:
+            if not value.is_dir():
+                files.append(value)
+                continue
+            try:
+                files += bids_recordings(value)
+            except RecordingError as exc:
+                raise argparse.ArgumentError(self, str(exc)) from None
+        setattr(namespace, self.dest, files)
 
 
 def _read(path: Path, args):

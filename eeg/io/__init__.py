@@ -36,7 +36,13 @@ from eeg.io.edf import read_edf, read_gdf, write_edf
 from eeg.io.eeglab import read_eeglab
 from eeg.io.fif import read_fif, write_fif
 from eeg.io.openvibe_csv import read_openvibe_csv, write_openvibe_csv
-from eeg.io.suffixes import READ_SUFFIXES, WRITE_SUFFIXES, csv_dialect, recording_suffix
+from eeg.io.suffixes import (
+    READ_SUFFIXES,
+    WRITE_SUFFIXES,
+    bids_sidecars,
+    csv_dialect,
+    recording_suffix,
+)
 from eeg.io.xdf import read_xdf
 
 __all__ = [
@@ -121,7 +127,9 @@ def read_recording(path: str | Path, **kwargs):
     Returns
     -------
     raw : mne.io.Raw
-        Volts, SAP marker annotations.
+        Volts, SAP marker annotations (or the file's own events). A BIDS recording
+        (``<entities>_eeg.<ext>``) with ``_events.tsv`` / ``_channels.tsv`` beside it takes
+        its events and channel types from them (:mod:`eeg.io.bids_dataset`).
 
     Raises
     ------
@@ -136,7 +144,13 @@ def read_recording(path: str | Path, **kwargs):
         raise RecordingError(
             path, f"unknown recording format {suffix!r} (known: {' '.join(READ_SUFFIXES)})"
         )
-    return READERS[READ_SUFFIXES[suffix]](path, **kwargs)
+    raw = READERS[READ_SUFFIXES[suffix]](path, **kwargs)
+    sidecars = bids_sidecars(path)
+    if sidecars:  # a BIDS recording: its events and channels tables are the dataset's word
+        from eeg.io.bids_dataset import apply_bids_sidecars
+
+        raw = validate_raw(apply_bids_sidecars(raw, path, sidecars), path)
+    return raw
 
 
 def write_recording(

@@ -220,7 +220,7 @@ def bids_sidecars(path: str | Path) -> dict[str, Path]:
     out = {}
     for ending in BIDS_SIDECARS:
         candidate = path.with_name(base + ending)
-        if candidate.is_file():
+        if candidate.is_file() or candidate.is_symlink():  # a link: its reader judges it
             out[ending] = candidate
     return out
 
