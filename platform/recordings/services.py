@@ -852,3 +852,57 @@ def _sha256_of(upload) -> str:
         digest.update(chunk)
     upload.seek(0)
     return digest.hexdigest()
+
+
+def recording_fingerprint_backfill(recording: Recording) -> Recording:
+    """Compute the fingerprint, signal sketch and provenance of a recording stored before
+    uploads computed them (from its normalised copy, read lazily) and save them; the
+    recording's own ``simulated`` is kept when already set.
+
+    Raises
+    ------
+    OSError
+        The stored copy cannot be read (the recording is left as it was).
+    """
+    import mne
+
+    from core import media
+    from eeg.simulate import is_simulated
+    from recordings import fingerprint
+
+    with media.local_copy(recording.normalised.name) as path:
+        raw = mne.io.read_raw_fif(path, preload=False, verbose="error")
+        try:
+            onsets = [onset for onset, _ in _file_events(raw)]
+            recording.fingerprint, recording.signal_sketch = fingerprint.compute(raw, onsets)
+            description = raw.info.get("description")
+        finally:
+            raw.close()
+    if not recording.provenance:
+        simulated, recording.provenance = _provenance(description, None, recording.original_name)
+        recording.simulated = recording.simulated or simulated
+    elif is_simulated(description):
+        recording.simulated = True
+    Recording.objects.filter(pk=recording.pk).update(
+        fingerprint=recording.fingerprint,
+        signal_sketch=recording.signal_sketch,
+        simulated=recording.simulated,
+        provenance=recording.provenance,
+    )
+    return recording
+
+
+def recordings_fingerprint_missing(ids=None) -> list[int]:
+    """Backfill (:func:`recording_fingerprint_backfill`) the recordings ``ids`` (all when
+    None) that have no fingerprint; return the ids that could not be read."""
+    rows = Recording.objects.filter(fingerprint="")
+    if ids is not None:
+        rows = rows.filter(pk__in=list(ids))
+    unreadable = []
+    for recording in rows.order_by("pk").iterator():
+        try:
+            recording_fingerprint_backfill(recording)
+        except Exception as error:  # noqa: BLE001 - a lost or broken old file blocks nothing
+            logger.warning("recording %s: no fingerprint (%r)", recording.pk, error)
+            unreadable.append(recording.pk)
+    return unreadable

@@ -152,7 +152,9 @@ def _check_recordings(ids: list[int], options: dict) -> None:
     Nyquist frequency, a kept channel a recording lacks."""
     from recordings.models import Recording
     from recordings.selectors import overlapping_recordings
+    from recordings.services import recordings_fingerprint_missing
 
+    recordings_fingerprint_missing(ids)  # those stored before uploads computed them
     overlaps = overlapping_recordings(ids)
     if overlaps:
         first, copy = overlaps[0]

@@ -54,14 +54,14 @@ def stored(db):
     return _upload(_session(3), "S01_maze_raw.fif", "S01", game="maze")
 
 
-def _copy_of(recording):
+def _copy_of(recording, digit: str = "0"):
     """The same session stored a second time, as the platform did before it compared
     fingerprints (a BrainVision copy of a FIF: other bytes, the same signals)."""
     from recordings.models import Recording
 
     copy = Recording.objects.get(pk=recording.pk)
     copy.pk = None
-    copy.sha256 = "0" * 64
+    copy.sha256 = digit * 64
     copy.file_format = "brainvision"
     copy.original_name = "S01_maze.zip"
     copy.save()
@@ -222,3 +222,38 @@ def test_a_task_recording_decodes_with_chosen_settings_and_transfers_between_tas
     matrix = zeroshot.result["zero_shot"]["matrix"]
     assert set(matrix) == {"maze", "oddball"}
     assert matrix["oddball"]["maze"]["n"] == 1
+
+
+def test_copies_stored_before_fingerprints_are_found_when_a_job_starts(stored):
+    """Recordings stored before uploads computed fingerprints get theirs when a job names
+    them: the job on the two copies is refused, and the fields are filled."""
+    from recordings.models import Recording
+
+    copy = _copy_of(stored)
+    Recording.objects.update(fingerprint="", signal_sketch={}, simulated=False, provenance={})
+    with pytest.raises(SettingsError, match="same session"):
+        job_create(kind="zeroshot", settings={"recordings": [stored.pk, copy.pk]})
+    for row in Recording.objects.all():
+        assert row.fingerprint and row.signal_sketch["values"]
+        assert row.simulated is True and row.provenance["source"] == "file"
+
+
+def test_the_fingerprint_command_backfills_and_names_the_copies(stored):
+    from io import StringIO
+
+    from django.core.management import call_command
+
+    from recordings.models import Recording
+
+    copy = _copy_of(stored)
+    broken = _copy_of(stored, "1")
+    Recording.objects.update(fingerprint="", signal_sketch={})
+    Recording.objects.filter(pk=broken.pk).update(normalised="recordings/gone/normalised_raw.fif")
+    out, err = StringIO(), StringIO()
+    call_command("recording_fingerprints", stdout=out, stderr=err)
+    assert "fingerprints computed: 2" in out.getvalue()
+    assert f"unreadable (no fingerprint): {broken.pk}" in err.getvalue()
+    assert f"recording {copy.pk} (S01_maze.zip) is a copy of recording {stored.pk}" in (
+        out.getvalue()
+    )
+    assert "copies of a session stored: 1" in out.getvalue()
