@@ -31,14 +31,29 @@ system-test:
 run: system-run $(STAMP)
 	@$(VENV)/bin/errp serve
 
+# The whole suite on SQLite in TEST_WORKERS processes (pytest-xdist; errp.testing gives each
+# its own var folder, Redis, database, ports and processes, a module stays on one worker), and
+# beside it, at the same time, the database-backed tests again on PostgreSQL when one answers
+# (its report is printed after the first one's). Both print their 15 slowest tests.
+TEST_WORKERS ?= 2
+PG_TEST_WORKERS ?= 1
+
 test: system-test $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
-	$(PY) -m pytest --durations=15
-	@if $(PY) scripts/database_answers.py "$${DATABASE_URL:-$(PG_URL)}"; then \
-	  echo "== database-backed tests again on PostgreSQL ($${DATABASE_URL:-$(PG_URL)})"; \
-	  DATABASE_URL="$${DATABASE_URL:-$(PG_URL)}" $(PY) -m pytest --durations=15 tests/platform; \
-	else echo "== no PostgreSQL answers at $${DATABASE_URL:-$(PG_URL)}: database tests ran on SQLite only"; fi
+	@pg="$${DATABASE_URL:-$(PG_URL)}"; pg_log=$$(mktemp -t errp-test-postgresql.XXXXXX); pg_pid=; \
+	trap '[ -n "$$pg_pid" ] && kill $$pg_pid 2>/dev/null; rm -f "$$pg_log"' EXIT; \
+	if $(PY) scripts/database_answers.py "$$pg"; then \
+	  echo "== database-backed tests on PostgreSQL ($$pg) run beside the SQLite run; report below"; \
+	  DATABASE_URL="$$pg" ERRP_TEST_PORT_BASE=26000 $(PY) -m pytest -n $(PG_TEST_WORKERS) --dist loadgroup --durations=15 \
+	    tests/platform > "$$pg_log" 2>&1 & pg_pid=$$!; \
+	else echo "== no PostgreSQL answers at $$pg: database tests run on SQLite only"; fi; \
+	env -u DATABASE_URL $(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup --durations=15; status=$$?; \
+	if [ -n "$$pg_pid" ]; then \
+	  wait $$pg_pid; pg_status=$$?; \
+	  echo "== database-backed tests again on PostgreSQL ($$pg)"; cat "$$pg_log"; \
+	  status=$$(( status || pg_status )); \
+	fi; exit $$status
 
 # --- the rest -----------------------------------------------------------------------------
 lint: $(STAMP)
