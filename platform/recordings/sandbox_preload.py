@@ -22,6 +22,7 @@ logger = logging.getLogger(__name__)
 
 def _modules() -> None:
     import csv  # noqa: F401
+    import encodings.utf_8_sig  # noqa: F401 - BIDS tables are read with it (a BOM is allowed)
     import gzip  # noqa: F401
     import json  # noqa: F401
 
@@ -33,6 +34,7 @@ def _modules() -> None:
     import scipy.signal  # noqa: F401
 
     import eeg.io  # noqa: F401
+    import eeg.io.bids_dataset  # noqa: F401 - a BIDS recording's events/channels tables
     import eeg.io.references  # noqa: F401
     import eeg.preprocessing  # noqa: F401
     import recordings.analysis  # noqa: F401
@@ -129,7 +131,11 @@ def _exercise_eeglab_and_gdf() -> None:
         scipy.io.savemat(folder / "split.set", {**fields, "data": "split.fdt"}, appendmat=False)
         samples.T.tofile(folder / "split.fdt")
         (folder / "x.gdf").write_bytes(gdf)
-        for name in ("single.set", "split.set", "x.gdf"):
+        # the same as a BIDS recording with its events and channels tables
+        (folder / "sub-x_task-y_eeg.gdf").write_bytes(gdf)
+        (folder / "sub-x_task-y_events.tsv").write_text("onset\ttrial_type\n0.5\ta\n")
+        (folder / "sub-x_task-y_channels.tsv").write_text("name\ttype\nC0\tEEG\nC1\tEEG\n")
+        for name in ("single.set", "split.set", "x.gdf", "sub-x_task-y_eeg.gdf"):
             try:
                 read_recording(folder / name)
             except Exception as error:  # noqa: BLE001 - only the imports matter

@@ -126,3 +126,51 @@ def test_a_gdf_whose_header_lies_is_refused_by_the_reader(client, tmp_path, reco
     assert response.status_code == 400
     body = response.json()
     assert body["error"] == "invalid_recording" and "data records" in body["message"]
+
+
+def _bids_zip(tmp_path, events_tsv: str | None = None) -> Path:
+    """A BIDS recording zipped with its events and channels tables (as errp upload sends
+    it): an EDF whose own annotations are numbers, the table naming them target/standard."""
+    import mne
+
+    data, names, evts = oddball(SFREQ, n_events=40, seed=8, codes=(96, 1))
+    raw = mne.io.RawArray(data, mne.create_info(names, float(SFREQ), "eeg"), verbose="error")
+    raw.set_annotations(mne.Annotations([s / SFREQ for s, _ in evts], [0.0] * 40, ["7"] * 40))
+    edf = tmp_path / "sub-03_task-oddball_eeg.edf"
+    mne.export.export_raw(edf, raw, fmt="edf", verbose="error")
+    label = {96: "target", 1: "standard"}
+    events = tmp_path / "sub-03_task-oddball_events.tsv"
+    events.write_text(events_tsv or "onset\tduration\tsample\ttrial_type\n" + "".join(
+        f"{s / SFREQ}\t0\t{s}\t{label[c]}\n" for s, c in evts))  # fmt: skip
+    channels = tmp_path / "sub-03_task-oddball_channels.tsv"
+    channels.write_text("name\ttype\tstatus\n" + "".join(f"{n}\tEEG\tgood\n" for n in names))
+    return _zip(edf, edf, events, channels)
+
+
+def test_a_bids_recording_with_its_tables_is_stored_with_their_events(client, tmp_path):
+    from recordings.models import Recording
+
+    mapping = {**MAPPING, "error_events": "target", "correct_events": "standard"}
+    response = post_recording(client, _bids_zip(tmp_path), rig_create_token(name="b")[1],
+                              **mapping)  # fmt: skip
+    assert response.status_code == 201, response.json()
+    recording = Recording.objects.get()
+    assert recording.file_format == "edf" and recording.n_markers == 40
+
+
+@pytest.mark.parametrize(
+    ("events", "problem"),
+    [
+        ("onset\ttrial_type\n999\ttarget\n", "lies outside the data"),
+        ("onset\ttrial_type\nsoon\ttarget\n", "is not a number"),
+        ("duration\ttrial_type\n1\ttarget\n", "no 'onset' column"),
+    ],
+)
+def test_a_bids_recording_with_a_lying_events_table_is_refused(client, tmp_path, events,
+                                                               problem):  # fmt: skip
+    response = post_recording(client, _bids_zip(tmp_path, events), rig_create_token(name="b")[1],
+                              **MAPPING)  # fmt: skip
+    assert response.status_code == 400
+    body = response.json()
+    assert body["error"] == "invalid_recording" and problem in body["message"]
+    assert "sub-03_task-oddball_events.tsv" in body["message"] and "/tmp" not in body["message"]
