@@ -206,8 +206,10 @@ TOPO_WINDOW_MS = (200, 400)
 """Default window of the ErrP topography (ms after the action): where error - correct peaks."""
 EPOCH_MS = (-200, 800)
 """The epoch of the session page's averages and topography (ms around the action)."""
-TOPO_MAX_TIMES = 128
-"""Time points kept per channel for the topography (the window is chosen on view)."""
+TOPO_BIN_MS = 20
+"""The topography's time resolution: each channel's averages are kept as means over 20 ms
+bins (51 over the epoch, whatever the sampling rate: the report stays small), and a
+window takes the bins whose centres it covers."""
 SPECTRUM_CHANNELS_AT_ONCE = 8
 """Channels read from the file per step of the power spectrum (bounds its memory)."""
 CLASSES = ("commission", "omission", "correct")
@@ -398,7 +400,7 @@ def topography_data(raw) -> dict | None:
     """What any window's topography needs: each EEG channel with a known position (standard
     10-05 montage) projected on the head (:func:`eeg.topomap.project`), and per outcome
     (:data:`CLASSES`) the average of every such channel over the epoch (µV, at most
-    :data:`TOPO_MAX_TIMES` time points). None when no channel has a known position or the
+    :data:`TOPO_BIN_MS` bins, ``times_ms`` their centres). None when no channel has a known position or the
     session lacks errors or correct actions."""
     import mne
 
@@ -413,18 +415,24 @@ def topography_data(raw) -> dict | None:
     outcomes = np.array([sap.outcome for sap in epochs.saps])
     if not (outcomes == "correct").any() or not np.isin(outcomes, ["commission", "omission"]).any():
         return None
-    step = max(1, int(np.ceil(len(epochs.times) / TOPO_MAX_TIMES)))
+    # Bin b holds the samples nearest its centre EPOCH_MS[0] + b * TOPO_BIN_MS.
+    bins = np.rint((epochs.times * 1000 - EPOCH_MS[0]) / TOPO_BIN_MS).astype(int)
+    n_bins = int(bins.max()) + 1
+    per_bin = np.bincount(bins, minlength=n_bins)
+    filled = per_bin > 0
     xy = project([lower[n.lower()] for n in placed])
     classes = {}
     for name in CLASSES:
         rows = epochs.X[outcomes == name]
         if len(rows):
-            mean = rows.mean(axis=0)[:, ::step] * 1e6  # channels x times
-            classes[name] = {"n": len(rows), "uv": [_rounded(row) for row in mean]}
+            mean = rows.mean(axis=0) * 1e6  # channels x samples
+            binned = np.stack([np.bincount(bins, row, n_bins) for row in mean])
+            binned = binned[:, filled] / per_bin[filled]
+            classes[name] = {"n": len(rows), "uv": [_rounded(row, 2) for row in binned]}
     return {
         "names": placed,
         "xy": [[round(float(x), 4), round(float(y), 4)] for x, y in xy],
-        "times_ms": [round(float(t) * 1000, 1) for t in epochs.times[::step]],
+        "times_ms": [float(EPOCH_MS[0] + b * TOPO_BIN_MS) for b in np.flatnonzero(filled)],
         "classes": classes,
     }
 
@@ -454,7 +462,10 @@ def topography_at(
     times = np.asarray(data["times_ms"], dtype=float)
     inside = (times >= from_ms) & (times <= to_ms)
     if not inside.any():
-        raise ValueError(f"no time point between {from_ms:g} and {to_ms:g} ms")
+        raise ValueError(
+            f"no time point between {from_ms:g} and {to_ms:g} ms (the topography's time points "
+            f"are every {TOPO_BIN_MS} ms from {EPOCH_MS[0]} ms)"
+        )
     classes = data["classes"]
     chosen = [classes[c] for c in TOPO_ERRORS[errors] if c in classes]
     n_error = sum(c["n"] for c in chosen)

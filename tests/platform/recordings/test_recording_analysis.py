@@ -91,30 +91,35 @@ def test_the_topography_of_any_window_is_errors_minus_correct_per_channel(raw):
     data = analysis.topography_data(raw)
     assert set(data["names"]) == set(raw.ch_names)
     assert all(x * x + y * y <= 1.0 for x, y in data["xy"])
+    assert data["times_ms"][:2] == [-200.0, -180.0] and data["times_ms"][-1] == 800.0
     topo = analysis.topography_at(data, 250, 450)
     epochs = epochs_from_raw(raw, PreprocessingSettings(tmin=-0.2, tmax=0.8), picks=data["names"])
     outcomes = np.array([s.outcome for s in epochs.saps])
     errors = np.isin(outcomes, ["commission", "omission"])
-    window = (epochs.times >= 0.25) & (epochs.times <= 0.45)
-    expected = epochs.X[errors].mean(axis=0) - epochs.X[outcomes == "correct"].mean(axis=0)
-    expected = expected[:, window].mean(axis=1) * 1e6
-    assert np.allclose([p["uv"] for p in topo["points"]], expected, atol=2e-3)
+    # 20 ms bins centred every 20 ms from -200 ms: the window takes the centres 260..440 ms,
+    # each the mean of the samples nearest it
+    centre = np.rint(epochs.times * 1000 / 20) * 20
+    chosen = list(range(260, 441, 20))
+    assert topo["n_times"] == len(chosen)
+
+    def in_window(rows):
+        return np.mean([rows[:, centre == c].mean(axis=1) for c in chosen], axis=0) * 1e6
+
+    correct = epochs.X[outcomes == "correct"].mean(axis=0)
+    expected = in_window(epochs.X[errors].mean(axis=0) - correct)
+    assert np.allclose([p["uv"] for p in topo["points"]], expected, atol=0.02)
     assert topo["n_error"] == errors.sum() and topo["n_correct"] == (outcomes == "correct").sum()
     grid = np.array(topo["grid"], dtype=float)
     inside = ~np.isnan(grid)
     assert inside.sum() > 0.7 * grid.size * np.pi / 4
-    assert (
-        grid[inside].min() >= expected.min() - 1e-3 and grid[inside].max() <= expected.max() + 1e-3
-    )
+    values = [p["uv"] for p in topo["points"]]
+    assert min(values) - 1e-3 <= grid[inside].min() and grid[inside].max() <= max(values) + 1e-3
     with pytest.raises(ValueError, match="no time point"):
         analysis.topography_at(data, 301, 302)
     for name in ("commission", "omission"):
         one = analysis.topography_at(data, 250, 450, errors=name)
-        rows = epochs.X[outcomes == name].mean(axis=0) - epochs.X[outcomes == "correct"].mean(
-            axis=0
-        )
-        expected = rows[:, window].mean(axis=1) * 1e6
-        assert np.allclose([p["uv"] for p in one["points"]], expected, atol=2e-3)
+        expected = in_window(epochs.X[outcomes == name].mean(axis=0) - correct)
+        assert np.allclose([p["uv"] for p in one["points"]], expected, atol=0.02)
         assert one["n_error"] == (outcomes == name).sum() and one["errors"] == name
     without = {**data, "classes": {k: v for k, v in data["classes"].items() if k != "omission"}}
     with pytest.raises(ValueError, match="no omission error"):
