@@ -114,7 +114,7 @@ TOPO_LEVELS = 16
 """Colour steps of the topomap (and of its colour bar)."""
 
 
-def topomap(topography: dict, *, size: int = 320, title: str = "") -> SafeString:
+def topomap(topography: dict, *, size: int = 264, title: str = "") -> SafeString:
     """The interpolated scalp map of :func:`recordings.analysis.topography_at` (nose up, left
     ear left): its grid in :data:`TOPO_LEVELS` steps of a diverging scale symmetric about 0
     (blue negative, red positive), each channel a dot with its value on hover (and its name
@@ -124,12 +124,12 @@ def topomap(topography: dict, *, size: int = 320, title: str = "") -> SafeString
         return line_chart([], [], empty="no channel with a known position")
     grid, centres = topography.get("grid"), topography.get("centres")
     limit = max((abs(p["uv"]) for p in points), default=0.0) or 1.0
-    margin = 30
+    margin = 22
     radius = size / 2 - margin
     cx = cy = size / 2
-    bar_w, bar_x = 14, size + 10
-    width = size + 90
-    height = size + 40
+    bar_w, bar_x = 12, size + 4
+    width = size + 70
+    height = size + 36
     parts = [
         f'<svg viewBox="0 0 {width} {height}" width="{width}" class="chart topomap" role="img" '
         f'data-limit-uv="{limit:.3f}" xmlns="http://www.w3.org/2000/svg">',
@@ -190,7 +190,7 @@ def topomap(topography: dict, *, size: int = 320, title: str = "") -> SafeString
         )
     parts.append(
         f'<text x="{bar_x + bar_w + 4}" y="{top - 10:.1f}" font-size="11">µV</text>'
-        f'<text x="{size / 2:.0f}" y="{size + 24}" text-anchor="middle" font-size="12">{escape(title)}</text>'
+        f'<text x="{width / 2:.0f}" y="{size + 24}" text-anchor="middle" font-size="12">{escape(title)}</text>'
         "</svg>"
     )
     return mark_safe("".join(parts))

@@ -221,12 +221,24 @@ def test_reader_errors_are_told_in_our_words_never_the_readers(daphne_server, ri
     assert _stored_count() == 0
 
 
-@pytest.mark.parametrize("name", ["session.set", "session.fdt", "session.vhdr", "session.vmrk"])
+@pytest.mark.parametrize("name", ["session.fdt", "session.vhdr", "session.vmrk"])
 def test_formats_whose_files_name_other_files_are_not_read_alone(daphne_server, rigs, name):
-    """EEGLAB's .set names its .fdt; a BrainVision header alone names files it lacks: neither
-    is read as a single upload (a BrainVision recording comes as a zip of its files)."""
+    """A BrainVision header alone names files it lacks, and an EEGLAB .fdt or a .vmrk is only
+    a part: none is read as a single upload (such a recording comes as a zip of its files)."""
     status, body = http_upload(daphne_server, rigs["a"], name, b"DataFile=/etc/passwd\n" * 4)
     _assert_clean(status, body, code="unsupported_format")
+    assert _stored_count() == 0
+
+
+@pytest.mark.parametrize(
+    "data", [b"DataFile=/etc/passwd\n" * 4, b"MATLAB 5.0 MAT-file" + b"\0" * 200, b"\0" * 600]
+)
+def test_a_set_alone_is_read_as_a_single_file_eeglab_recording(daphne_server, rigs, data):
+    """A single-file .set (its samples inside) is a recording; bytes that are not one are
+    refused in ErrP Lab's words (a .set that names its .fdt: tests/eeg, tests/platform)."""
+    status, body = http_upload(daphne_server, rigs["a"], "session.set", data)
+    _assert_clean(status, body, extra=("MatReadError", "scipy"))
+    assert body["error"] in ("invalid_recording", "not_eeg"), body
     assert _stored_count() == 0
 
 
