@@ -37,7 +37,7 @@ class _Stored:
     """What the view reads of a ``Recording`` row."""
 
     def __init__(self, path: Path) -> None:
-        self.pk, self.sha256 = 1, "0" * 64
+        self.pk, self.sha256, self.report = 1, "0" * 64, {}
         self.normalised = type("F", (), {"name": str(path)})()
 
 
