@@ -167,3 +167,50 @@ def test_channel_quality_of_a_recording_and_of_an_old_report(raw):
 )
 def test_the_format_is_named_as_people_call_it(file_format, head, label):
     assert analysis.format_label(file_format, head) == label
+
+
+def test_a_trace_never_leaves_its_lane_and_the_scale_is_the_one_given():
+    import re
+
+    from recordings.session_svg import nice_scale, traces
+
+    times = [i / 10 for i in range(101)]
+    channels = [
+        {"name": "Fp1", "uv": [(-1) ** i * 500.0 for i in range(101)]},  # far beyond ±25 µV
+        {"name": "Fz", "uv": [10.0 * ((i % 7) - 3) / 3 for i in range(101)]},
+    ]
+    svg = str(
+        traces(times, channels, [{"t": 5.0, "outcome": "omission"}], lane_uv=50, row_height=30)
+    )
+    assert 'data-lane-uv="50"' in svg and ">50 µV</text>" in svg and ">1 s</text>" in svg
+    top = 8  # the traces' top margin
+    for row, name in enumerate(("Fp1", "Fz")):
+        points = re.search(
+            rf'points="([^"]+)" fill="none" stroke="#1d2330" stroke-width="0.8" data-channel="{name}"',
+            svg,
+        )
+        ys = [float(p.split(",")[1]) for p in points.group(1).split()]
+        assert top + 30 * row <= min(ys) and max(ys) <= top + 30 * (row + 1)  # within its lane
+    assert 'data-channel="Fp1" data-clipped="101"' in svg and "✂ Fp1" in svg
+    assert 'data-channel="Fz" data-clipped="0"' in svg and "✂ Fz" not in svg
+    assert [nice_scale(v) for v in (0.5, 7, 50, 51, 1e9)] == [1, 10, 50, 100, 5000]
+
+
+def test_the_topomap_colour_bar_is_symmetric_about_zero_and_every_text_is_11_px_or_more():
+    import re
+
+    from recordings.session_svg import topomap
+
+    topo = {
+        "points": [
+            {"name": "Cz", "x": 0, "y": 0, "uv": -3.0},
+            {"name": "Fz", "x": 0, "y": 0.4, "uv": 1.5},
+        ],
+        "grid": [[None, -3.0], [1.5, 0.0]],
+        "centres": [-0.5, 0.5],
+    }
+    svg = str(topomap(topo, title="errors − correct"))
+    ticks = re.findall(r'class="colour-bar-tick">([^<]+)<', svg)
+    assert ticks == ["+3.00", "+0.00", "-3.00"]
+    assert all(float(size) >= 11 for size in re.findall(r'font-size="([0-9.]+)"', svg))
+    assert 'data-name="Cz" data-uv="-3.000"' in svg and "errors − correct" in svg
