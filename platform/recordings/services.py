@@ -495,8 +495,10 @@ def _events_facts(
             try:
                 labelled = mapping.label_events(events, path=display_name)
             except RecordingError as error:
+                problem = "".join(ch for ch in error.problem if ch.isprintable())
+                field = "correct_events" if problem.startswith("correct ") else "error_events"
                 raise UploadRejected(
-                    "bad_mapping", _public_problem(error.problem)[:600], field="error_events"
+                    "bad_mapping", f"{display_name}: {problem}"[:800], field=field
                 ) from None
             window = PreprocessingSettings()
             duration = raw.n_times / float(raw.info["sfreq"])

@@ -185,7 +185,7 @@ def test_the_task_defaults_to_the_bids_name_of_the_file(client, tmp_path, maze_r
     ("fields", "field", "names"),
     [
         ({"error_events": "tarrget", "correct_events": "standard"}, "error_events", "'tarrget'"),
-        ({"error_events": "target", "correct_events": "S 1*"}, "error_events", "'S 1*'"),
+        ({"error_events": "target", "correct_events": "S 1*"}, "correct_events", "'S 1*'"),
         ({"error_events": "t*", "correct_events": "*et"}, "error_events", "'target'"),
         ({"error_events": "target,standard", "correct_events": "stand*"}, "error_events",
          "'standard'"),
@@ -413,3 +413,15 @@ def test_a_revoked_or_demoted_jobs_token_reads_nothing(client, two_rigs, admin_u
     admin_user.save()
     ApiToken.objects.update(active=False)
     assert _get(client, f"/api/recordings/{id_a}/file", token).status_code == 401
+
+
+def test_an_unknown_event_is_named_with_the_files_events_and_counts(client, tmp_path, other_raw):
+    response = post_recording(
+        client, _oddball(other_raw, tmp_path), rig_create_token(name="bench")[1], game="",
+        error_events="targets", correct_events="standard",
+    )  # fmt: skip
+    body = response.json()
+    assert response.status_code == 400 and body["error"] == "bad_mapping"
+    assert body["message"].startswith("sub-07_task-oddball_eeg.fif: error event 'targets'")
+    errors = sum(1 for d in other_raw.annotations.description if "o=correct" not in d)
+    assert f"'target' x {errors}" in body["message"] and "'boundary' x 1" in body["message"]
