@@ -17,54 +17,18 @@ from pathlib import Path
 from eeg.io._common import check_exists, check_no_dropped_annotations, wrap_errors
 from eeg.io.base import RecordingError, validate_raw
 
-__all__ = ["data_file_name", "eeglab_header", "read_eeglab"]
+__all__ = ["read_eeglab"]
 
 MAX_SET_BYTES = 4 * 1024**3
 """Largest ``.set`` read (a single-file ``.set`` holds its samples: hours of 64 channels)."""
 MAX_CHANNELS = 4096
 
 
-def eeglab_header(path: str | Path):
-    """The ``EEG`` structure of a ``.set`` without its samples, as MNE reads it.
-
-    Returns
-    -------
-    eeg : mne.utils.Bunch
-        ``nbchan``, ``pnts``, ``trials``, ``srate``, ``data`` (a file name, or the samples of
-        a single-file ``.set``), ``event``, ...
-
-    Raises
-    ------
-    RecordingError
-        Not a MATLAB file of an EEGLAB structure.
-    """
-    from mne.io.eeglab.eeglab import _check_load_mat
-    from scipy.io.matlab import MatReadError
-
-    path = Path(path)
-    with wrap_errors(path, "EEGLAB"):
-        try:
-            eeg = _check_load_mat(str(path), None, preload=False)
-        except MatReadError as exc:  # not one of the exceptions wrap_errors knows
-            raise ValueError(str(exc)) from exc
-    return eeg
-
-
-def data_file_name(path: str | Path, eeg) -> str | None:
-    """The name of the file the ``.set`` ``path`` keeps its samples in, as written in its
-    ``data`` field; None when they are inside the ``.set`` (MNE's header read, without the
-    samples, puts the ``.set``'s own path there)."""
-    name = eeg.get("data")
-    if not isinstance(name, str) or name in (str(path), Path(path).name):
-        return None
-    return name
-
-
 def _check_header(path: Path, eeg) -> Path | None:
     """The checks MNE does not make: a continuous recording of a sane shape, its data file
     beside it (a bare name) holding exactly the declared samples. Returns the ``.fdt``
     path, or None for a single-file ``.set``."""
-    from eeg.io.references import REFERENCE_OUTSIDE, plain_name
+    from eeg.io.references import REFERENCE_OUTSIDE, eeglab_data_name, plain_name
 
     if eeg.trials != 1:
         raise RecordingError(
@@ -74,7 +38,7 @@ def _check_header(path: Path, eeg) -> Path | None:
         raise RecordingError(path, f"the header's nbchan {eeg.nbchan} is not a channel count")
     if eeg.pnts <= 0:
         raise RecordingError(path, f"the header's pnts {eeg.pnts} is not a sample count")
-    name = data_file_name(path, eeg)
+    name = eeglab_data_name(path, eeg)
     if name is None:
         return None
     if not plain_name(name, path):
@@ -124,6 +88,8 @@ def read_eeglab(path: str | Path, *, require_markers: bool = False):
         raise RecordingError(path, "give the EEGLAB file (.set)")
     if path.stat().st_size > MAX_SET_BYTES:
         raise RecordingError(path, f"the .set is larger than {MAX_SET_BYTES // 1024**3} GiB")
+    from eeg.io.references import eeglab_header
+
     eeg = eeglab_header(path)
     _check_header(path, eeg)
     with wrap_errors(path, "EEGLAB"):

@@ -26,6 +26,8 @@ __all__ = [
     "REFERENCE_OUTSIDE",
     "brainvision_references",
     "check_references",
+    "eeglab_data_name",
+    "eeglab_header",
     "fif_references",
     "plain_name",
     "referenced_files",
@@ -103,6 +105,44 @@ def fif_references(path: str | Path) -> list[str]:
     return names
 
 
+def eeglab_header(path: str | Path):
+    """The ``EEG`` structure of a ``.set`` without its samples, as MNE reads it.
+
+    Returns
+    -------
+    eeg : mne.utils.Bunch
+        ``nbchan``, ``pnts``, ``trials``, ``srate``, ``data`` (a file name, or the samples of
+        a single-file ``.set``), ``event``, ...
+
+    Raises
+    ------
+    RecordingError
+        Not a MATLAB file of an EEGLAB structure.
+    """
+    from mne.io.eeglab.eeglab import _check_load_mat
+    from scipy.io.matlab import MatReadError
+
+    from eeg.io._common import wrap_errors
+
+    path = Path(path)
+    with wrap_errors(path, "EEGLAB"):
+        try:
+            eeg = _check_load_mat(str(path), None, preload=False)
+        except MatReadError as exc:  # not one of the exceptions wrap_errors knows
+            raise ValueError(str(exc)) from exc
+    return eeg
+
+
+def eeglab_data_name(path: str | Path, eeg) -> str | None:
+    """The name of the file the ``.set`` ``path`` keeps its samples in, as written in its
+    ``data`` field; None when they are inside the ``.set`` (MNE's header read, without the
+    samples, puts the ``.set``'s own path there)."""
+    name = eeg.get("data")
+    if not isinstance(name, str) or name in (str(path), Path(path).name):
+        return None
+    return name
+
+
 def referenced_files(path: str | Path) -> list[tuple[str, str]]:
     """``[(field, name)]``: every file the recording ``path`` names besides itself, as the
     file writes it (the reader joins it to the recording's folder; an absolute name, or one
@@ -117,9 +157,7 @@ def referenced_files(path: str | Path) -> list[tuple[str, str]]:
     if suffix in (".fif", ".fif.gz"):
         return [("the next part of a split FIF file", name) for name in fif_references(path)]
     if suffix == ".set":
-        from eeg.io.eeglab import data_file_name, eeglab_header
-
-        name = data_file_name(path, eeglab_header(path))
+        name = eeglab_data_name(path, eeglab_header(path))
         return [] if name is None else [("EEG.data", name)]
     return []
 
