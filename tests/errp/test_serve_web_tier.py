@@ -90,7 +90,7 @@ def test_a_web_process_that_keeps_dying_is_restarted_with_back_off_while_the_res
 
     web_port, redis_port = free_port(), free_port()
     env = {k: v for k, v in os.environ.items() if k not in ("DATABASE_URL", "REDIS_URL")}
-    env.update(ERRP_RESTART_BACKOFF_S="0.2", ERRP_RESTART_BACKOFF_MAX_S="5",
+    env.update(ERRP_RESTART_BACKOFF_S="0.2", ERRP_RESTART_BACKOFF_MAX_S="3",
                ERRP_RESTART_STABLE_S="3")  # fmt: skip
     serve = start_serve(
         tmp_path, "--no-worker", "--no-demo", "--port", str(web_port),
@@ -131,7 +131,7 @@ def test_a_web_process_that_keeps_dying_is_restarted_with_back_off_while_the_res
         assert "error" not in check_supervisors()
         out = (tmp_path / "serve.out").read_text()
         assert "web-2 stopped (code -9); starting it again in 0.2 s (1 death in a row)" in out
-        assert "(8 deaths in a row)" in out and "starting it again in 5.0 s" in out
+        assert "(8 deaths in a row)" in out and "starting it again in 3.0 s" in out
         assert "web-1 stopped" not in out
     finally:
         serve.send_signal(signal.SIGINT)
