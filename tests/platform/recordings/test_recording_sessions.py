@@ -425,3 +425,20 @@ def test_an_unknown_event_is_named_with_the_files_events_and_counts(client, tmp_
     assert body["message"].startswith("sub-07_task-oddball_eeg.fif: error event 'targets'")
     errors = sum(1 for d in other_raw.annotations.description if "o=correct" not in d)
     assert f"'target' x {errors}" in body["message"] and "'boundary' x 1" in body["message"]
+
+
+def test_a_mapped_brainvision_session_is_stored_once_in_any_format(client, tmp_path, other_raw):
+    """A dataset's own events through BrainVision (MNE names them 'Comment/target'): the
+    mapping matches them by name; its FIF copy is then refused as the same session."""
+    import mne
+
+    fif = _oddball(other_raw, tmp_path)
+    raw = mne.io.read_raw_fif(fif, preload=True, verbose="error")
+    token = rig_create_token(name="bench")[1]
+    mapping = {"error_events": "target", "correct_events": "standard", "task": "oddball"}
+    first = post_recording(client, _brainvision_zip(tmp_path, raw), token, game="", **mapping)
+    assert first.status_code == 201, first.json()
+    assert first.json()["n_markers"] == len(other_raw.annotations)
+    again = post_recording(client, fif, token, game="", **mapping)
+    assert again.status_code == 409, again.json()
+    assert again.json()["recording"] == first.json()["id"]
