@@ -141,10 +141,20 @@ def add_upload_parser(subparsers: argparse._SubParsersAction) -> None:
 def recordings_of(paths: list[str]) -> list[str]:
     """The recordings among ``paths``: the partners and side-cars of a recording also given
     (a .vhdr's .vmrk and .eeg, a .set's .fdt, a .csv's .markers.json, a BIDS recording's
-    _events.tsv) travel with it, not on their own (:func:`eeg.io.suffixes.files_of`)."""
+    _events.tsv) travel with it, not on their own (:func:`eeg.io.suffixes.files_of`); a
+    folder stands for the recordings of its BIDS dataset (one that has none stays, and its
+    upload says why)."""
+    from eeg.io import RecordingError
+    from eeg.io.bids_dataset import bids_recordings
     from eeg.io.suffixes import files_of
 
-    return list(files_of(paths))
+    given = []
+    for p in paths:
+        try:
+            given += [str(r) for r in bids_recordings(p)] if os.path.isdir(p) else [p]
+        except RecordingError:
+            given.append(p)
+    return list(files_of(given))
 
 
 def upload_command(args: argparse.Namespace) -> int:

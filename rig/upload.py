@@ -213,6 +213,15 @@ def upload_file(
         failed.
     """
     path = Path(path)
+    if path.is_dir():  # errp upload gives a BIDS dataset's recordings one by one
+        from eeg.io import RecordingError
+        from eeg.io.bids_dataset import bids_recordings
+
+        try:
+            bids_recordings(path)
+        except RecordingError as error:
+            raise UploadError(str(error)) from None
+        raise UploadError(f"{path}: a BIDS dataset folder: upload its recordings")
     if not path.is_file():
         raise UploadError(f"{path}: no such file")
     partners = partner_files(path)
