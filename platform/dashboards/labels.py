@@ -23,6 +23,13 @@ LABELS = {
     "channels": "channels",
     "picks": "channels",
     "classifier": "classifier",
+    "nfilter": "xDAWN filters per class",
+    "nelec": "virtual electrodes kept",
+    "ts_metric": "tangent-space metric",
+    "alpha": "elastic-net strength (fixed)",
+    "alpha_grid": "elastic-net strengths tried (inner CV)",
+    "C": "inverse regularisation C (fixed)",
+    "C_grid": "inverse regularisation C tried (inner CV)",
     "resample": "resampled to (Hz)",
     "reject_uv": "rejection threshold (µV)",
     "game": "game",
@@ -91,13 +98,27 @@ def flat_settings(value, prefix: str = "") -> dict:
     return {prefix: value}
 
 
-def setting_text(value) -> str:
-    """A setting as a person reads it: lists joined, ``None`` as "none"."""
+NONE_TEXT = {"channels": "every EEG channel", "baseline": "no baseline"}
+"""What an unset (null) setting means, where "none" would mislead."""
+RANGES = ("band", "window", "baseline")
+"""Settings that are a [low, high] pair, shown as "low – high"."""
+
+
+def setting_text(value, key: str = "") -> str:
+    """A setting as a person reads it: lists joined, ranges as "low – high", ``None`` as
+    what it means for ``key`` (:data:`NONE_TEXT`) or "none"."""
+    name = str(key).rsplit(".", 1)[-1]
     if value is None:
-        return "none"
+        return NONE_TEXT.get(name, "none")
     if isinstance(value, bool):
         return "yes" if value else "no"
     if isinstance(value, list):
+        if name in RANGES and len(value) == 2 and not any(isinstance(v, list) for v in value):
+            return (
+                f"{value[0]:g} – {value[1]:g}"
+                if all(isinstance(v, (int, float)) for v in value)
+                else " – ".join(str(v) for v in value)
+            )
         return ", ".join(setting_text(v) for v in value) if value else "none"
     return str(value)
 
@@ -106,4 +127,4 @@ def settings_rows(settings: dict) -> list[dict]:
     """Settings as labelled rows (nested ones by their path), the sessions first."""
     flat = flat_settings(settings or {})
     order = sorted(flat, key=lambda k: (k != "recordings", k))
-    return [{"key": k, "label": label(k), "value": setting_text(flat[k])} for k in order]
+    return [{"key": k, "label": label(k), "value": setting_text(flat[k], k)} for k in order]

@@ -96,8 +96,8 @@ def settings_diff(job_a: Job, job_b: Job) -> dict:
             {
                 "key": key,
                 "label": label(key),
-                "a": setting_text(a[key]) if key in a else "not set",
-                "b": setting_text(b[key]) if key in b else "not set",
+                "a": setting_text(a[key], key) if key in a else "not set",
+                "b": setting_text(b[key], key) if key in b else "not set",
             }
         )
     return {"rows": rows, "same": same}
@@ -331,7 +331,9 @@ def rl_rows(experiments: list[dict]) -> list[dict]:
                 "complete_episode_median_high": s["complete_episode"].get("median_high"),
                 "completion_rate": s.get("completion_rate"),
                 "queries_mean": queries,
-                "queries_low": queries_interval["low"],
+                "queries_low": None  # a count: its interval does not go below 0
+                if queries_interval["low"] is None
+                else max(0.0, queries_interval["low"]),
                 "queries_high": queries_interval["high"],
                 "speed_up_vs_no_feedback": (base / mean) if base and mean else None,
                 "query_reduction_vs_full_access": (1 - queries / full_queries)
