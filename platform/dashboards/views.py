@@ -177,6 +177,7 @@ def _subjectivity_figures(result: dict) -> dict:
             {
                 "key": key,
                 "title": title,
+                "width": 90 + 32 * len(columns) + 10,
                 "svg": svg.heatmap(
                     rows,
                     columns,

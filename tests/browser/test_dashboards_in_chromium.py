@@ -203,3 +203,42 @@ def test_decoding_and_rl_dashboards_fit_both_widths_and_show_the_stored_numbers(
         settings_row = page.locator("#decoder-settings tr", has_text="cross-validation folds")
         assert settings_row.locator("td").inner_text() == "3"
         _check(page, "decoder-job", width, within="#decoder-figures")
+
+
+def test_the_subjectivity_dashboard_fits_both_widths(page, daphne_server, tmp_path, settings):
+    from eeg.simulate import cohort12, simulate_session
+    from jobs.models import Job
+    from jobs.services import job_create
+    from jobs.tasks import run_job
+    from recordings.services import recording_upload
+
+    settings.MEDIA_ROOT = tmp_path / "media"
+    ids = []
+    for index, subject in enumerate(cohort12()[:3]):
+        path = tmp_path / f"{subject.subject_id}_maze_raw.fif"
+        simulate_session(subject, "maze", 60, seed=40 + index, pause=2.0).save(
+            path, verbose="error"
+        )
+        upload = SimpleUploadedFile(path.name, path.read_bytes())
+        ids.append(recording_upload(upload=upload, subject_code=subject.subject_id, game="maze").pk)
+    job = job_create(kind="subjectivity", settings={"recordings": ids, "n_splits": 3})
+    run_job.run(job.pk)
+    job.refresh_from_db()
+    assert job.status == "succeeded", job.error
+    other = Job.objects.create(
+        kind="subjectivity", status="succeeded", settings={**job.settings, "n_splits": 4},
+        result=job.result, finished_at=timezone.now(),
+    )  # fmt: skip
+    log_in_as_staff(page, daphne_server, "/dashboards/subjectivity/", "subjectivity-staff")
+    per_subject = job.result["analyses"]["experiment1"]["per_subject"]
+    for width in WIDTHS:
+        page.set_viewport_size({"width": width, "height": 900})
+        page.goto(f"{daphne_server}/dashboards/subjectivity/?job={job.pk}&compare={other.pk}")
+        folds = page.locator('#settings-diff tr[data-key="n_splits"]').inner_text().split("\t")
+        assert folds == ["cross-validation folds", "3", "4"]
+        for subject, values in per_subject.items():
+            row = page.locator("#subjects-table tbody tr", has_text=subject).first
+            errp = values["errp"]
+            expected = f"{errp['mean']:.2f} ± {errp['std']:.2f}"
+            assert row.locator("td").nth(1).inner_text().startswith(expected)
+        _check(page, "subjectivity-compare", width)
