@@ -200,11 +200,12 @@ def test_every_format_errp_simulate_writes_is_accepted(daphne_server, tmp_path):
 
     errp = ERRP.parent / "errp"
     files = []
-    for fmt in ("fif", "edf", "brainvision", "openvibe", "brainflow"):
+    for i, fmt in enumerate(("fif", "edf", "brainvision", "openvibe", "brainflow")):
         out = tmp_path / fmt
+        # a session of its own each (one session in two formats is a duplicate: the 409)
         done = subprocess.run(
             [str(errp), "simulate", "--subjects", "1", "--games", "catch", "--n-actions", "8",
-             "--format", fmt, "--seed", str(len(fmt)), "--out", str(out), "--quiet"],
+             "--format", fmt, "--seed", str(10 + i), "--out", str(out), "--quiet"],
             capture_output=True, text=True, timeout=120,
         )  # fmt: skip
         assert done.returncode == 0, done.stderr
@@ -269,3 +270,32 @@ def test_an_eeglab_set_travels_with_its_fdt_when_it_has_one(tmp_path, fdt):
         (tmp_path / "a.fdt").unlink()
         with pytest.raises(UploadError, match="its EEG.data a.fdt is not beside it"):
             partner_files(path)
+
+
+def test_errp_upload_of_a_bids_dataset_folder(daphne_server, tmp_path):
+    """Each recording of the dataset is sent zipped with its events and channels tables and
+    stored with the mapping; a folder without recordings is refused naming it."""
+    from recordings.models import Recording
+    from recordings.services import rig_create_token
+    from rig.cli import recordings_of
+    from tests.eeg.test_eeg_io_bids_dataset import _dataset
+
+    (tmp_path / "ds").mkdir()
+    root = _dataset(tmp_path / "ds")
+    assert [Path(p).name for p in recordings_of([str(root)])] == [
+        "sub-01_task-oddball_eeg.edf", "sub-02_ses-1_task-oddball_eeg.bdf",
+    ]  # fmt: skip
+    token = rig_create_token(name="bench-bids")[1]
+    common = ["--server", daphne_server, "--token", token, "--error-events", "target",
+              "--correct-events", "standard", "--json"]  # fmt: skip
+    upload = _errp_upload(str(root), *common)
+    assert upload.returncode == 0, upload.stderr
+    assert [a["status"] for a in json.loads(upload.stdout)] == [201, 201]
+    stored = Recording.objects.filter(rig__name="bench-bids")
+    assert {(r.subject.code, r.task, r.n_markers) for r in stored} == {
+        ("01", "oddball", 80), ("02", "oddball", 80),
+    }  # fmt: skip
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    refused = _errp_upload(str(empty), *common, "--subject", "S09")
+    assert refused.returncode != 0 and "no EEG recording in the folder" in refused.stderr
