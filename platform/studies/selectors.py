@@ -537,21 +537,24 @@ def errp_decoding_figures(*, game: str = "maze") -> list[dict]:
 
     The evaluations are the ``errp_figures`` that finished decoder and subjectivity jobs
     store with their result (:mod:`jobs.decoded`: out-of-fold decoded labels, the epoch's
-    end after the onset plus the measured single-epoch decoding time), newest first. With
+    end after the onset plus the measured single-epoch decoding time), newest first, the
+    newest only of each game, pace and settings (:func:`jobs.decoded.comparison_key`). With
     none stored this is an empty list and the comparison page says so; nothing is made up
     in their place.
     """
+    from jobs.decoded import comparison_key
     from jobs.models import Job
     from jobs.results import errp_figures
 
     jobs = Job.objects.filter(
         kind__in=[Job.Kind.DECODER, Job.Kind.SUBJECTIVITY], status=Job.Status.SUCCEEDED
     ).order_by("-finished_at", "-id")[:20]
-    figures = []
+    figures, seen = [], set()  # the newest evaluation per game, pace and settings
     for job in jobs:
         for figure in errp_figures(job):
-            if figure.get("game") != game:
+            if figure.get("game") != game or comparison_key(figure) in seen:
                 continue
+            seen.add(comparison_key(figure))
             figures.append(
                 {
                     "source": figure["source"],
