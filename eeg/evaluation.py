@@ -26,7 +26,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from eeg.preprocessing import EpochSet
-from eeg.stats import mean_std
+from eeg.stats import error_minus_correct, mean_of, mean_std, std_of
 from games.sap import paper_order
 
 __all__ = [
@@ -300,7 +300,7 @@ def grand_average(sessions: Sessions, *, channels: tuple[str, ...] = ("Fz", "Cz"
             idx = [ep.ch_names.index(c) for c in present]
             if not ((ep.y == 1).any() and (ep.y == 0).any()):
                 continue
-            diff = ep.X[ep.y == 1][:, idx].mean(0) - ep.X[ep.y == 0][:, idx].mean(0)
+            diff = error_minus_correct(ep.X[:, idx], ep.y == 1, ep.y == 0)
             by_game.setdefault(game, {})[subject] = diff * 1e6
     for game in sorted(by_game, key=paper_order):
         subj = by_game[game]
@@ -401,8 +401,8 @@ def subjectivity(
                     per_sap.setdefault(key, []).append(a)
             accs = [float(np.mean(v)) for v in per_sap.values()]
             res[kind] = {
-                "mean": float(np.mean(accs)) if accs else None,
-                "std": float(np.std(accs)) if accs else None,
+                "mean": mean_of(accs),
+                "std": std_of(accs, ddof=0),
                 "n_saps": len(accs),
                 "n_trials": int(sum(len(v) for v in per_sap.values())),
             }
@@ -419,10 +419,10 @@ def subjectivity(
         if ps[s]["errp"]["std"] is not None and ps[s]["non_errp"]["std"] is not None
     ]
     exp1["average"] = {
-        "errp_mean": _avg(ps[s]["errp"]["mean"] for s in ps),
-        "errp_std": _avg(ps[s]["errp"]["std"] for s in ps),
-        "non_errp_mean": _avg(ps[s]["non_errp"]["mean"] for s in ps),
-        "non_errp_std": _avg(ps[s]["non_errp"]["std"] for s in ps),
+        "errp_mean": mean_of(ps[s]["errp"]["mean"] for s in ps),
+        "errp_std": mean_of(ps[s]["errp"]["std"] for s in ps),
+        "non_errp_mean": mean_of(ps[s]["non_errp"]["mean"] for s in ps),
+        "non_errp_std": mean_of(ps[s]["non_errp"]["std"] for s in ps),
     }
     exp1["std_difference_test"] = (
         _test(
@@ -433,8 +433,8 @@ def subjectivity(
         else None
     )
     exp1["std_over_subjects"] = {
-        "errp": _sd([ps[s]["errp"]["mean"] for s in ps]),
-        "non_errp": _sd([ps[s]["non_errp"]["mean"] for s in ps]),
+        "errp": std_of([ps[s]["errp"]["mean"] for s in ps]),
+        "non_errp": std_of([ps[s]["non_errp"]["mean"] for s in ps]),
     }
 
     # Experiment 2: per SAP, accuracy pooled over all users' trials
@@ -448,8 +448,8 @@ def subjectivity(
     e_acc = [sap_acc[k] for k in err_keys]
     c_acc = [sap_acc[k] for k in ok_keys]
     exp2 = {
-        "errp": {"mean": _avg(e_acc), "std": _sd0(e_acc), "n_saps": len(e_acc)},
-        "non_errp": {"mean": _avg(c_acc), "std": _sd0(c_acc), "n_saps": len(c_acc)},
+        "errp": {"mean": mean_of(e_acc), "std": std_of(e_acc, ddof=0), "n_saps": len(e_acc)},
+        "non_errp": {"mean": mean_of(c_acc), "std": std_of(c_acc, ddof=0), "n_saps": len(c_acc)},
         "levene": _test(
             stats.levene(e_acc, c_acc), "Levene's test, ErrP vs non-ErrP per-SAP accuracy"
         )
@@ -482,8 +482,8 @@ def subjectivity(
     exp4 = {
         "n_saps": {"commission": len(com), "omission": len(om)},
         "mean_accuracy": {
-            "commission": _avg(sap_acc[k] for k in com),
-            "omission": _avg(sap_acc[k] for k in om),
+            "commission": mean_of(sap_acc[k] for k in com),
+            "omission": mean_of(sap_acc[k] for k in om),
         },
         "top5_commission": sum(per_sap[k]["outcome"] == "commission" for k in ranked[:5]),
         "top10_commission": sum(per_sap[k]["outcome"] == "commission" for k in ranked[:10]),
@@ -502,21 +502,6 @@ def subjectivity(
         "experiment3": exp3,
         "experiment4": exp4,
     }
-
-
-def _avg(values) -> float | None:
-    v = [x for x in values if x is not None]
-    return float(np.mean(v)) if v else None
-
-
-def _sd(values) -> float | None:
-    v = [x for x in values if x is not None]
-    return float(np.std(v, ddof=1)) if len(v) > 1 else None
-
-
-def _sd0(values) -> float | None:
-    v = [x for x in values if x is not None]
-    return float(np.std(v)) if v else None
 
 
 def _nanmean(a: np.ndarray) -> float | None:

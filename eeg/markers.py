@@ -64,7 +64,9 @@ from pathlib import Path
 from games.sap import GAMES, OUTCOMES, SAP
 
 __all__ = [
+    "FIRST_MARKER_CODE",
     "MARKER_PREFIX",
+    "MAX_MARKER_CODE",
     "MarkerError",
     "MarkerTable",
     "format_marker",
@@ -78,6 +80,11 @@ __all__ = [
 
 MARKER_PREFIX = "sap/v1"
 """Grammar name and version, the first token of every SAP marker."""
+FIRST_MARKER_CODE = 1
+"""The code of a session's first distinct marker text; the next texts count up from it
+(:meth:`MarkerTable.from_texts`, the rig's ``rig.markers_out.MarkerCodebook``)."""
+MAX_MARKER_CODE = 2**53 - 1
+"""The largest event code: exact in BrainFlow's float64 marker row and OpenViBE's uint64."""
 
 _KEYS = ("game", "ep", "step", "s", "a", "s2", "o")
 _INT_RE = re.compile(r"^-?\d+$")
@@ -222,8 +229,11 @@ class MarkerTable:
         clean: dict[int, str] = {}
         for code, text in self.codes.items():
             c = int(code)
-            if c <= 0 or c >= 2**53:
-                raise MarkerError(f"marker code {code!r} must be an integer in 1..2**53-1")
+            if c < FIRST_MARKER_CODE or c > MAX_MARKER_CODE:
+                raise MarkerError(
+                    f"marker code {code!r} must be an integer in "
+                    f"{FIRST_MARKER_CODE}..{MAX_MARKER_CODE}"
+                )
             if text in seen:
                 raise MarkerError(f"marker text {text!r} has two codes ({seen[text]} and {c})")
             seen[text] = c
@@ -235,7 +245,7 @@ class MarkerTable:
         return len(self.codes)
 
     @classmethod
-    def from_texts(cls, texts: Iterable[str], *, start: int = 1) -> MarkerTable:
+    def from_texts(cls, texts: Iterable[str], *, start: int = FIRST_MARKER_CODE) -> MarkerTable:
         """Number distinct texts ``start, start+1, ...`` in order of first appearance."""
         codes: dict[int, str] = {}
         seen: set[str] = set()

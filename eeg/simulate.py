@@ -70,6 +70,8 @@ from eeg.simulate_params import (
     draw_subject_params,
     model_digest,
 )
+from games.observed_agent import ACTION_INTERVAL_S, INITIAL_PAUSE_S, P_ERR, observation_session
+from games.registration import GAME_SPECS
 from games.sap import SAP
 
 __all__ = [
@@ -108,8 +110,6 @@ COHORT12_IDS = ("S01", "S02", "S03", "S04", "S05", "S06", "S07", "S08", "S09", "
 """Subject ids of the 12-subject cohort (the ids of the paper's per-subject table)."""
 CALIBRATION_FILE = Path(__file__).parent / "data" / "calibration.json"
 
-# Which components of the SAP state are the agent's position (did the agent move?).
-_AGENT_INDEX = {"wobble": (0,), "catch": (2,), "maze": (0, 1)}
 _EVOKED_WINDOW_S = 1.1
 W = WAVEFORMS
 
@@ -378,8 +378,9 @@ class _Generator:
 
 
 def _agent_moved(sap: SAP) -> bool:
-    idx = _AGENT_INDEX[sap.game]
-    if len(sap.state) <= max(idx) or len(sap.next_state) <= max(idx):
+    # which components of the SAP state are the agent's position (did the agent move?)
+    idx = GAME_SPECS[sap.game].agent_state_index
+    if idx is None or len(sap.state) <= max(idx) or len(sap.next_state) <= max(idx):
         return sap.state != sap.next_state
     return any(sap.state[i] != sap.next_state[i] for i in idx)
 
@@ -642,9 +643,9 @@ def simulate_session(
     *,
     montage: str | Montage = "cyton_daisy",
     seed: int | None = None,
-    p_err: float = 0.2,
-    interval: float = 1.5,
-    pause: float = 10.0,
+    p_err: float = P_ERR,
+    interval: float = ACTION_INTERVAL_S,
+    pause: float = INITIAL_PAUSE_S,
     return_truth: bool = False,
 ):
     """Simulate an open-loop observation session of ``game`` (the paper's protocol).
@@ -659,8 +660,6 @@ def simulate_session(
     raw : mne.io.RawArray
         (and the truth dict if ``return_truth``; see :func:`simulate_recording`).
     """
-    from games.observed_agent import observation_session
-
     agent_seed, eeg_seed = np.random.SeedSequence(seed).spawn(2)
     saps = observation_session(
         game,

@@ -28,6 +28,8 @@ STEPS_PER_EGG = CART_ROW
 """An egg appears in row 0 and lands 9 steps later, so an episode lasts 90 steps."""
 CATCH_REWARD = 1.0
 MISS_REWARD = -1.0
+AGENT_STATE_INDEX: tuple[int, ...] = (2,)
+"""Which components of the symbolic state are the agent's position (the cart's column)."""
 
 
 class CatchEnv(GridGameEnv):

@@ -47,6 +47,8 @@ needed more than 20000 trajectories to find a first win for half of the seeds tr
 about 100 with 200 steps; one limit serves both, so "lose" means the same everywhere."""
 
 WIN_REWARD = 1.0
+AGENT_STATE_INDEX: tuple[int, ...] = (0, 1)
+"""Which components of the symbolic state are the agent's position (its row and column)."""
 SHAPED_STEP_REWARD = -0.01
 """Shaped variant only: reward of a step that neither wins nor bumps."""
 SHAPED_BUMP_REWARD = -0.1

@@ -28,6 +28,9 @@ class GameSpec:
     """Gymnasium's ``TimeLimit`` (None: the env ends its episodes itself)."""
     reward_threshold: float
     """The best return an episode can have, reached by always following the oracle."""
+    agent_state_index: tuple[int, ...] | None = None
+    """Which components of the symbolic state are the agent's position (did the agent
+    move?); None: the whole state."""
 
 
 GAME_SPECS: dict[str, GameSpec] = {
@@ -36,13 +39,24 @@ GAME_SPECS: dict[str, GameSpec] = {
         "games.wobble:WobbleEnv",
         wobble.MAX_EPISODE_STEPS,
         wobble.N_TARGETS * wobble.TARGET_REWARD,
+        wobble.AGENT_STATE_INDEX,
     ),
     # Catch episodes last exactly n_eggs * 9 steps, so a TimeLimit would only ever fire at the
     # same step as termination; none is registered.
     "catch": GameSpec(
-        "errp/Catch-v0", "games.catch:CatchEnv", None, catch.N_EGGS * catch.CATCH_REWARD
+        "errp/Catch-v0",
+        "games.catch:CatchEnv",
+        None,
+        catch.N_EGGS * catch.CATCH_REWARD,
+        catch.AGENT_STATE_INDEX,
     ),
-    "maze": GameSpec("errp/Maze-v0", "games.maze:MazeEnv", maze.MAX_EPISODE_STEPS, maze.WIN_REWARD),
+    "maze": GameSpec(
+        "errp/Maze-v0",
+        "games.maze:MazeEnv",
+        maze.MAX_EPISODE_STEPS,
+        maze.WIN_REWARD,
+        maze.AGENT_STATE_INDEX,
+    ),
 }
 """Every game by the name its SAPs carry (``SAP.game``): the one table a new game joins."""
 

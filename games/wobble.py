@@ -27,6 +27,8 @@ MAX_EPISODE_STEPS = 200
 one that errs one action in five about 32 (at most 65 in 616 seeded episodes); 200 leaves room
 for a learning agent and matches the Maze's limit."""
 TARGET_REWARD = 1.0
+AGENT_STATE_INDEX: tuple[int, ...] = (0,)
+"""Which components of the symbolic state are the agent's position (the cursor)."""
 
 _DISPLAY_ROWS = 3
 """The frame shows the line as the middle row of three, like the original "middle plane"."""

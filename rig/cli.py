@@ -19,6 +19,7 @@ import sys
 import threading
 
 from errp.subcommands import add_subcommands
+from games.observed_agent import ACTION_INTERVAL_S, INITIAL_PAUSE_S, P_ERR
 from games.sap import GAMES
 from rig.cli_options import (
     _stop_on_signals,
@@ -251,13 +252,22 @@ def add_observe_parser(rig_subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--game", required=True, choices=GAMES)
     g = parser.add_argument_group("protocol")
     g.add_argument(
-        "--interval", type=positive_float, default=1.5, help="s between actions (default 1.5)"
+        "--interval",
+        type=positive_float,
+        default=ACTION_INTERVAL_S,
+        help="s between actions (default %(default)g)",
     )
     g.add_argument(
-        "--p-err", type=probability, default=0.2, help="probability of a wrong action (0.2)"
+        "--p-err",
+        type=probability,
+        default=P_ERR,
+        help="probability of a wrong action (%(default)g)",
     )
     g.add_argument(
-        "--pause", type=non_negative_float, default=10.0, help="s of fixation first (default 10)"
+        "--pause",
+        type=non_negative_float,
+        default=INITIAL_PAUSE_S,
+        help="s of fixation first (default %(default)g)",
     )
     g.add_argument(
         "--n-actions",

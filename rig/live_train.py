@@ -4,9 +4,9 @@ Full access on a rig (the paper's "full access" condition): the agent of :mod:`r
 every action it takes is shown to the observer (:class:`rig.session.ObservationSession`,
 one action every ``interval`` s after a fixation ``pause``), the online decoder
 (:class:`rig.online.OnlineDecoder`) labels the EEG epoch of that action as soon as its
-0.8 s window has arrived, and the label becomes the agent's reward
-(``r_env - penalty * errp``, :class:`rl.shaping.FullAccessShaper`) before the agent takes
-its next step. The observer is :class:`LiveFeedback`, a :class:`rl.feedback.FeedbackSource`
+window (the model's ``tmax``, :class:`eeg.preprocessing.PreprocessingSettings`) has
+arrived, and the label becomes the agent's reward (``r_env - penalty * errp``,
+:class:`rl.shaping.FullAccessShaper`) before the agent takes its next step. The observer is :class:`LiveFeedback`, a :class:`rl.feedback.FeedbackSource`
 handed to :func:`rl.experiment.train` as ``feedback=``; the RL package itself is unchanged.
 
 What a session leaves (``--out FILE``, FIF by default):
@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from games.observed_agent import ACTION_INTERVAL_S, INITIAL_PAUSE_S
 from games.sap import SAP
 from rl.feedback import LABELS_FORMAT, FeedbackSource
 
@@ -201,8 +202,8 @@ def run_live_training(
     decoder,
     settings,
     *,
-    interval: float = 1.5,
-    pause: float = 10.0,
+    interval: float = ACTION_INTERVAL_S,
+    pause: float = INITIAL_PAUSE_S,
     progress: bool = True,
 ) -> LiveTrainingResult:
     """Train ``settings`` (one seed, method ``full_access``) with the live observer.
@@ -343,7 +344,7 @@ def add_train_parser(rig_subparsers: argparse._SubParsersAction) -> None:
             "Live full-access training: the Bayesian DQN agent of the RL package plays the "
             "game; every action is shown full screen at --interval with its SAP marker "
             "stamped on every sink, the online decoder labels its EEG epoch as soon as the "
-            "0.8-s window has arrived (with the --model trained offline, e.g. by the "
+            "model's epoch window has arrived (with the --model trained offline, e.g. by the "
             "platform's decoder job), and each decoded ErrP costs the agent --penalty before "
             "its next step. The EEG is recorded continuously; at the end --out holds the "
             "recording with SAP and label annotations, beside it FILE.labels.json and the "
@@ -371,10 +372,16 @@ def add_train_parser(rig_subparsers: argparse._SubParsersAction) -> None:
     )  # fmt: skip
     g = parser.add_argument_group("training")
     g.add_argument(
-        "--interval", type=positive_float, default=1.5, help="s between actions (default 1.5)"
+        "--interval",
+        type=positive_float,
+        default=ACTION_INTERVAL_S,
+        help="s between actions (default %(default)g)",
     )
     g.add_argument(
-        "--pause", type=non_negative_float, default=10.0, help="s of fixation first (default 10)"
+        "--pause",
+        type=non_negative_float,
+        default=INITIAL_PAUSE_S,
+        help="s of fixation first (default %(default)g)",
     )
     g.add_argument(
         "--max-episodes", type=positive_int, default=200, help="episode cap (default 200)"

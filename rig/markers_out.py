@@ -25,7 +25,7 @@ import threading
 from pathlib import Path
 from typing import Protocol
 
-from eeg.markers import MarkerTable, pack_sap_code
+from eeg.markers import FIRST_MARKER_CODE, MarkerTable, pack_sap_code
 from games.sap import SAP
 from rig.errors import RigError
 
@@ -43,8 +43,9 @@ logger = logging.getLogger(__name__)
 class MarkerCodebook:
     """Numeric codes for the marker texts of one session, and their side-car table.
 
-    Codes are ``1, 2, 3, ...`` in order of first appearance (exact in BrainFlow's float64
-    marker row and OpenViBE's uint64 codes). Thread-safe.
+    Codes count up from :data:`eeg.markers.FIRST_MARKER_CODE` (``1, 2, 3, ...``) in order of
+    first appearance, as :meth:`eeg.markers.MarkerTable.from_texts` numbers texts (exact in
+    BrainFlow's float64 marker row and OpenViBE's uint64 codes). Thread-safe.
     """
 
     def __init__(self) -> None:
@@ -56,7 +57,7 @@ class MarkerCodebook:
         with self._lock:
             code = self._codes.get(text)
             if code is None:
-                code = self._codes[text] = len(self._codes) + 1
+                code = self._codes[text] = FIRST_MARKER_CODE + len(self._codes)
             return code
 
     def __len__(self) -> int:

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from eeg.io.openvibe_csv import header_fields
 from eeg.io.suffixes import MARKER_SIDECARS
 from eeg.markers import MarkerTable
 from games.sap import SAP
@@ -47,8 +48,6 @@ from rig.markers_out import MarkerCodebook
 __all__ = ["RecordedMarker", "SampleClock", "SessionRecorder", "continuous_paths"]
 
 logger = logging.getLogger(__name__)
-
-_TAIL = "Event Id,Event Date,Event Duration"
 
 
 def continuous_paths(out: str | Path) -> tuple[Path, Path]:
@@ -240,7 +239,7 @@ class SessionRecorder:
     # ---------------------------------------------------------------- input
     def open(self) -> None:
         """Create the continuous file (header line)."""
-        header = f"Time:{self.sfreq:g}Hz,Epoch,{','.join(self.ch_names)},{_TAIL}\n"
+        header = ",".join(header_fields(self.sfreq, self.ch_names)) + "\n"
         flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_BINARY", 0)
         self._fd = os.open(self.csv_path, flags, 0o644)
         os.write(self._fd, header.encode())

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from eeg.stats import mean_std
+from eeg.stats import mean_and_std
 from rl.settings import Settings
 from rl.survival import complete_episode_summary
 
@@ -86,8 +86,7 @@ class RunResult:
 
 def _stats(values: Sequence[float]) -> dict[str, float | None]:
     """Mean and SD over runs (population SD, ``ddof=0``)."""
-    summary = mean_std(values, ddof=0)
-    return {"mean": summary["mean"], "std": summary["std"]}
+    return mean_and_std(values, ddof=0)
 
 
 @dataclass

@@ -31,10 +31,16 @@ from eeg.io.base import RecordingError, annotation_onsets, validate_raw
 from eeg.io.suffixes import MARKER_SIDECARS
 from eeg.markers import MarkerTable
 
-__all__ = ["read_openvibe_csv", "write_openvibe_csv"]
+__all__ = ["header_fields", "read_openvibe_csv", "write_openvibe_csv"]
 
 _TIME_RE = re.compile(r"^Time:(\d+(?:\.\d+)?)Hz$")
 _TAIL = ["Event Id", "Event Date", "Event Duration"]
+
+
+def header_fields(sfreq: float, ch_names) -> list[str]:
+    """The header row of an OpenViBE CSV (the one home of its shape, also for the rig's
+    continuous file): ``Time:<rate>Hz``, ``Epoch``, the channels, the three event columns."""
+    return [f"Time:{float(sfreq):g}Hz", "Epoch", *ch_names, *_TAIL]
 
 
 def read_openvibe_csv(
@@ -172,10 +178,9 @@ def write_openvibe_csv(
     by_sample: dict[int, list[tuple[int, float]]] = {}
     for t, text in zip(onsets, texts, strict=True):
         by_sample.setdefault(int(round(t * sfreq)), []).append((table.code_for(text), t))
-    rate = f"{sfreq:g}"
     with open(path, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f, lineterminator="\n")
-        w.writerow([f"Time:{rate}Hz", "Epoch", *names, *_TAIL])
+        w.writerow(header_fields(sfreq, names))
         for i in range(data.shape[1]):
             ev = by_sample.get(i, [])
             w.writerow(
