@@ -45,10 +45,10 @@ test: system-test $(STAMP)
 	trap '[ -n "$$pg_pid" ] && kill $$pg_pid 2>/dev/null; rm -f "$$pg_log"' EXIT; \
 	if $(PY) scripts/database_answers.py "$$pg"; then \
 	  echo "== database-backed tests on PostgreSQL ($$pg) run beside the SQLite run; report below"; \
-	  DATABASE_URL="$$pg" ERRP_TEST_PORT_BASE=26000 $(PY) -m pytest -n $(PG_TEST_WORKERS) --dist loadgroup --durations=15 \
+	  DATABASE_URL="$$pg" ERRP_TEST_PORT_BASE=26000 $(PY) -m pytest -n $(PG_TEST_WORKERS) --dist loadfile --durations=15 \
 	    tests/platform > "$$pg_log" 2>&1 & pg_pid=$$!; \
 	else echo "== no PostgreSQL answers at $$pg: database tests run on SQLite only"; fi; \
-	env -u DATABASE_URL $(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup --durations=15; status=$$?; \
+	env -u DATABASE_URL $(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile --durations=15; status=$$?; \
 	if [ -n "$$pg_pid" ]; then \
 	  wait $$pg_pid; pg_status=$$?; \
 	  echo "== database-backed tests again on PostgreSQL ($$pg)"; cat "$$pg_log"; \

@@ -4,10 +4,11 @@ Loaded with ``-p errp.testing`` (pyproject ``addopts``) so that it is imported *
 pytest-django reads the Django settings: at import it points ``ERRP_VAR_DIR`` at a fresh
 temporary folder and ``REDIS_URL`` at a free loopback port, so a test run never touches the
 ``var/`` folder or the Redis of a ``make run`` going on beside it. Under pytest-xdist
-(``make test`` runs ``-n 2 --dist loadgroup``) every worker is a process of its own that
+(``make test`` runs ``-n 2 --dist loadfile``) every worker is a process of its own that
 imports this module, so each gets its own var folder, Redis, test database (pytest-django
 suffixes its name) and ports (``errp.processes.free_port`` hands each worker its own range);
-:func:`pytest_collection_modifyitems` keeps a module on one worker.
+:func:`pytest_xdist_make_scheduler` keeps a module on one worker, the rig's LSL modules
+together.
 
 Fixtures (all start real processes, on loopback, and stop them by pid):
 
@@ -73,20 +74,26 @@ SHARED_GROUPS = {"tests/rig/": "lsl"}
 pytest-xdist group: the rig's LSL streams are visible to every process of the machine."""
 
 
-@pytest.hookimpl(tryfirst=True)
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Under ``-n N --dist loadgroup`` (``make test``): every module is one group, so its
-    module fixtures start once, on one worker; the modules of :data:`SHARED_GROUPS` share
-    one. Each xdist worker is a process with its own var folder, Redis port, database and
-    processes (this module's import-time isolation), so the groups cannot see each other."""
-    if not getattr(config.option, "loadgroup", False):
-        return
-    for item in items:
-        module = item.nodeid.split("::")[0]
-        group = next(
-            (g for prefix, g in SHARED_GROUPS.items() if module.startswith(prefix)), module
-        )
-        item.add_marker(pytest.mark.xdist_group(group))
+def scope_of(module: str) -> str:
+    """The pytest-xdist scope of a test module: its own path, or its shared group's name."""
+    return next((g for prefix, g in SHARED_GROUPS.items() if module.startswith(prefix)), module)
+
+
+@pytest.hookimpl(tryfirst=True, optionalhook=True)
+def pytest_xdist_make_scheduler(config: pytest.Config, log):
+    """Under ``-n N --dist loadfile`` (``make test``): xdist's file scheduling, with the
+    modules of :data:`SHARED_GROUPS` in one scope. A module's tests stay on one worker, so
+    its module fixtures start once; each worker is a process with its own var folder, Redis
+    port, database and processes (this module's import-time isolation)."""
+    if config.getvalue("dist") != "loadfile":
+        return None
+    from xdist.scheduler import LoadFileScheduling
+
+    class ModuleScheduling(LoadFileScheduling):
+        def _split_scope(self, nodeid: str) -> str:
+            return scope_of(super()._split_scope(nodeid))
+
+    return ModuleScheduling(config, log)
 
 
 def _test_database_url() -> str:
