@@ -7,7 +7,10 @@ staff session (with CSRF for uploads). Errors are JSON ``{"error": code, "field"
 
 - ``GET /api/recordings/?subject=&task=&format=&limit=``: the caller's recordings, newest
   first (``task``: a game or a dataset's task);
-- ``POST /api/recordings/``: upload one (201; 409 for a copy of a stored file or session);
+- ``POST /api/recordings/``: upload one (201; 409 for a copy of a stored file or session,
+  in any format, naming the first to a caller who may see it); a file whose events are not
+  ErrP Lab markers needs ``error_events``, ``correct_events`` (and ``task``), else 400
+  ``no_markers`` lists its events with their counts; ``simulated`` is the uploader's word;
 - ``GET /api/recordings/<id>/``: one;
 - ``GET /api/recordings/<id>/file``: its original file, as uploaded.
 """
