@@ -41,6 +41,7 @@ __all__ = [
     "files_of",
     "marker_sidecar",
     "recording_suffix",
+    "upload_help",
     "upload_suffixes",
 ]
 
@@ -273,6 +274,21 @@ def upload_suffixes() -> dict[str, str]:
         if not any(p.required for p in (file_format(f) or FileFormat(f, f, ())).partners)
     }
     return {**single, ZIP_SUFFIX: "zip"}
+
+
+def upload_help() -> str:
+    """The formats an upload takes, for people: each one's label and endings, a recording
+    with required partners as a zip of its files."""
+    parts = []
+    for f in FILE_FORMATS:
+        zipped = any(p.required for p in f.partners)
+        endings = ZIP_SUFFIX if zipped else "/".join(f.suffixes)
+        partners = "+".join([f.suffixes[0], *(p.suffix for p in f.partners)])
+        optional = "+".join(p.suffix for p in f.partners)
+        also = f" of {partners}" if zipped else (f" (or a {ZIP_SUFFIX} with its {optional})"
+                                                  if f.partners else "")  # fmt: skip
+        parts.append(f"{f.label} {endings}{also}")
+    return ", ".join(parts)
 
 
 def as_json() -> dict:
