@@ -708,7 +708,8 @@ def recording_upload(
     if file_format is None:
         raise UploadRejected(
             "unsupported_format",
-            f"files ending in '{suffix or display_name}' are not EEG recordings ErrP Lab reads (FIF, EDF, BDF, BrainVision .zip, BrainFlow/OpenViBE .csv, XDF)",
+            f"files ending in '{suffix or display_name}' are not EEG recordings ErrP Lab reads "
+            f"({recording_files.upload_help()})",
         )
     sha256 = getattr(upload, "sha256", None) or _sha256_of(upload)
     existing = Recording.objects.filter(sha256=sha256).first()
