@@ -23,11 +23,19 @@ from pathlib import Path
 import numpy as np
 
 from eeg.io.base import RecordingError
-from eeg.io.suffixes import BIDS_EEG_SUFFIX, READ_SUFFIXES, bids_sidecars, recording_suffix
+from eeg.io.suffixes import (
+    BIDS_EEG_SUFFIX,
+    BIDS_SIDECARS,
+    READ_SUFFIXES,
+    bids_sidecars,
+    recording_suffix,
+)
 
 __all__ = ["apply_bids_sidecars", "bids_recordings", "read_tsv"]
 
 logger = logging.getLogger(__name__)
+
+EVENTS, CHANNELS = BIDS_SIDECARS
 
 MAX_TSV_BYTES = 32 * 1024 * 1024
 MAX_TSV_ROWS = 500_000
@@ -219,10 +227,10 @@ def apply_bids_sidecars(raw, path: str | Path, sidecars: dict[str, Path] | None 
 
     path = Path(path)
     sidecars = bids_sidecars(path) if sidecars is None else sidecars
-    if "_channels.tsv" in sidecars:
-        _channels(raw, sidecars["_channels.tsv"])
-    if "_events.tsv" in sidecars:
-        onsets, texts = _events(raw, path, sidecars["_events.tsv"])
+    if CHANNELS in sidecars:
+        _channels(raw, sidecars[CHANNELS])
+    if EVENTS in sidecars:
+        onsets, texts = _events(raw, path, sidecars[EVENTS])
         raw.set_annotations(
             # orig_time None: onsets from the first sample, as the table has them
             mne.Annotations(np.asarray(onsets, dtype=float), np.zeros(len(onsets)), texts),
@@ -231,5 +239,5 @@ def apply_bids_sidecars(raw, path: str | Path, sidecars: dict[str, Path] | None 
         stim = [raw.ch_names[i] for i in mne.pick_types(raw.info, stim=True, exclude=[])]
         if stim and texts:
             raw.set_channel_types(dict.fromkeys(stim, "misc"), verbose="error")
-        logger.info("%s: %d event(s) from %s", path, len(texts), sidecars["_events.tsv"].name)
+        logger.info("%s: %d event(s) from %s", path, len(texts), sidecars[EVENTS].name)
     return raw
