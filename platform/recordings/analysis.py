@@ -12,6 +12,8 @@ import warnings
 
 import numpy as np
 
+from eeg import stats as eeg_stats
+
 MAX_MARKERS = 200_000
 """Most SAP markers one recording may hold (a day of one action every 1.5 s is 57 600)."""
 
@@ -193,7 +195,9 @@ def error_minus_correct(raw) -> dict | None:
         "times_ms": [round(float(t) * 1000, 1) for t in epochs.times],
         "error_uv": [round(float(v), 3) for v in error],
         "correct_uv": [round(float(v), 3) for v in correct],
-        "difference_uv": [round(float(v), 3) for v in error - correct],
+        "difference_uv": [
+            round(float(v), 3) for v in eeg_stats.error_minus_correct(X, y == 1, y == 0)
+        ],
         "n_error": int((y == 1).sum()),
         "n_correct": int((y == 0).sum()),
     }
@@ -281,10 +285,11 @@ def erp_with_bands(raw, channel: str | None = None) -> dict | None:
         if counts[name]:
             mean, ci = _mean_band(X[outcomes == name])
             result["classes"][name] = {"n": counts[name], "mean_uv": mean, "ci_uv": ci}
-    correct = X[outcomes == "correct"].mean(axis=0)
+    is_correct = outcomes == "correct"
     for name in ("commission", "omission"):
         if counts[name]:
-            result["differences"][name] = _rounded(X[outcomes == name].mean(axis=0) - correct)
+            difference = eeg_stats.error_minus_correct(X, outcomes == name, is_correct)
+            result["differences"][name] = _rounded(difference)
     result["times_ms"] = [round(float(t) * 1000, 1) for t in epochs.times]
     return result
 
