@@ -5,7 +5,9 @@ A dataset folder holds ``sub-<label>/[ses-<label>/]eeg/<entities>_eeg.<ext>`` re
 (EDF, BDF, BrainVision, EEGLAB, FIF...), each with its side-cars beside it. The events table
 is the dataset's word on the events: its rows replace the data file's own annotations (a
 ``sample`` column, where there is one, puts each on its exact sample; else ``onset`` in
-seconds), named by ``trial_type`` (else ``value``) as the table has them. The channels table
+seconds), named by ``trial_type`` (else ``value``) as the table has them; ErrP Lab's own
+export (:mod:`eeg.bids`) keeps each ``sap/v1`` marker in a ``sap`` column, which then names
+the event. A data file that holds ``sap/v1`` markers itself keeps them. The channels table
 gives each channel its type (EEG, EOG, ECG, EMG, MISC, TRIG...) and marks ``bad`` ones.
 
 Every byte is the dataset author's: a side-car is a bounded TSV (size, lines, line length),
@@ -30,6 +32,7 @@ from eeg.io.suffixes import (
     bids_sidecars,
     recording_suffix,
 )
+from eeg.markers import is_sap_marker
 
 __all__ = ["apply_bids_sidecars", "bids_recordings", "read_tsv"]
 
@@ -145,6 +148,8 @@ def _events(raw, path: Path, table: Path):
     onsets, texts = [], []
     for i, row in enumerate(rows, start=2):
         name = row.get("trial_type", "n/a")
+        if is_sap_marker(row.get("sap", "")):  # ErrP Lab's own export: the marker itself
+            name = row["sap"]
         if name in ("", "n/a"):
             name = row.get("value", "n/a")
         if name in ("", "n/a"):
@@ -229,7 +234,12 @@ def apply_bids_sidecars(raw, path: str | Path, sidecars: dict[str, Path] | None 
     sidecars = bids_sidecars(path) if sidecars is None else sidecars
     if CHANNELS in sidecars:
         _channels(raw, sidecars[CHANNELS])
-    if EVENTS in sidecars:
+    own = any(is_sap_marker(d) for d in raw.annotations.description)
+    if EVENTS in sidecars and own:
+        # ErrP Lab's own BIDS export: the data file's sap/v1 markers are the events (its
+        # table is derived from them, one outcome per row)
+        logger.info("%s: sap/v1 markers in the file; %s not used", path, sidecars[EVENTS].name)
+    elif EVENTS in sidecars:
         onsets, texts = _events(raw, path, sidecars[EVENTS])
         raw.set_annotations(
             # orig_time None: onsets from the first sample, as the table has them

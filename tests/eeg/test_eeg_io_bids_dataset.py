@@ -201,3 +201,24 @@ def test_a_folder_without_recordings_is_refused(tmp_path, capsys, make):
         _run(["decode", "cv", str(root), "--error-events", "a", "--correct-events", "b"], capsys)
     assert caught.value.code == 2
     assert "no EEG recording in the folder" in capsys.readouterr().err
+
+
+def test_errp_labs_own_bids_export_keeps_its_sap_markers(tmp_path, capsys):
+    """``errp simulate --format bids``: the EDF's sap/v1 markers stay the events (its
+    events.tsv, one outcome per row, is derived from them), so the folder decodes as is."""
+    from eeg.cli import add_simulate_parser
+    from eeg.io.base import saps_from_raw
+
+    parser = argparse.ArgumentParser(prog="errp")
+    add_simulate_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["simulate", "--subjects", "1", "--games", "maze", "--n-actions",
+                              "60", "--format", "bids", "--seed", "3", "--out",
+                              str(tmp_path / "sim"), "--quiet"])  # fmt: skip
+    assert args.func(args) == 0
+    capsys.readouterr()  # what the writer printed
+    (recording,) = bids_recordings(tmp_path / "sim")
+    assert len(saps_from_raw(read_recording(recording))) == 60
+    code, out, err = _run(["decode", "cv", str(tmp_path / "sim"), "--folds", "3", "--json",
+                           "--quiet"], capsys)  # fmt: skip
+    assert code == 0, err
+    assert json.loads(out)["results"][0]["n_epochs"] == 60
