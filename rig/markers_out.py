@@ -28,6 +28,7 @@ from typing import Protocol
 from eeg.markers import FIRST_MARKER_CODE, MarkerTable, pack_sap_code
 from games.sap import SAP
 from rig.errors import RigError
+from rig.openvibe_tcp import DEFAULT_PORT
 
 __all__ = [
     "BrainFlowMarkerSink",
@@ -149,7 +150,8 @@ class LSLMarkerSink:
 
 
 class OpenViBETCPSink:
-    """TCP tagging to OpenViBE's acquisition server (port 15361 by default).
+    """TCP tagging to OpenViBE's acquisition server (port
+    :data:`rig.openvibe_tcp.DEFAULT_PORT` by default).
 
     Parameters
     ----------
@@ -167,7 +169,9 @@ class OpenViBETCPSink:
 
     name = "openvibe"
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 15361, *, code: str = "table") -> None:
+    def __init__(
+        self, host: str = "127.0.0.1", port: int = DEFAULT_PORT, *, code: str = "table"
+    ) -> None:
         from rig.openvibe_tcp import TCPTagClient
 
         if code not in ("table", "packed"):

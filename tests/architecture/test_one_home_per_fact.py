@@ -12,7 +12,8 @@ module reads it from there. Each test scans ErrP Lab's own Python (not the tests
   Gymnasium id outside the registration;
 - marker numbering: ``eeg.markers`` (``FIRST_MARKER_CODE``, ``MAX_MARKER_CODE``); the rig's
   codebook numbers texts as ``MarkerTable.from_texts`` does;
-- the OpenViBE CSV header: ``eeg.io.openvibe_csv.header_fields``.
+- the OpenViBE CSV header: ``eeg.io.openvibe_csv.header_fields``; OpenViBE's TCP tagging
+  port: ``rig.openvibe_tcp.DEFAULT_PORT``.
 
 ``KNOWN_COPIES`` lists the copies still left in modules this change could not touch (each to
 be moved to its home by their owner): the list may only shrink.
@@ -68,10 +69,13 @@ MARKERS_HOME = "eeg/markers.py"
 OPENVIBE_HOME = "eeg/io/openvibe_csv.py"
 OPENVIBE_EVENT_COLUMNS = {"Event Id", "Event Date", "Event Duration"}
 
+OPENVIBE_TCP_HOME = "rig/openvibe_tcp.py"
+
 KNOWN_COPIES: dict[str, set[str]] = {
+    # rig/cli_options.py's --openvibe const "127.0.0.1:15361" (another engineer's file)
+    "openvibe_port": {"rig/cli_options.py"},
     # platform/core/openapi.py types the game names in its enums (platform, not moved here)
     "games": {"platform/core/openapi.py"},
-    # the session page's averages subtract the class means themselves (its owner's file)
     "error_minus_correct": set(),
 }
 
@@ -299,6 +303,22 @@ def _scan(check, *, home: str, fact: str | None = None, **kwargs) -> dict[str, l
     return found
 
 
+def openvibe_port_copies(tree: ast.Module) -> list[str]:
+    """OpenViBE's TCP tagging port written again (as a number or inside an address)."""
+    from rig.openvibe_tcp import DEFAULT_PORT
+
+    return [
+        f"line {node.lineno}: {node.value!r}"
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Constant)
+        and not isinstance(node.value, bool)
+        and (
+            node.value == DEFAULT_PORT
+            or (isinstance(node.value, str) and f":{DEFAULT_PORT}" in node.value)
+        )
+    ]
+
+
 # --------------------------------------------------------------------------- the facts
 def test_the_protocol_timings_have_one_home():
     assert _scan(protocol_copies, home=PROTOCOL_HOME) == {}
@@ -359,12 +379,17 @@ def test_the_rig_writes_the_header_the_reader_reads(tmp_path):
     assert first == "Time:250Hz,Epoch,Fz,Cz,Event Id,Event Date,Event Duration"
 
 
+def test_the_openvibe_tagging_port_has_one_home():
+    assert _scan(openvibe_port_copies, home=OPENVIBE_TCP_HOME, fact="openvibe_port") == {}
+
+
 def test_the_known_copies_are_still_there():
     """A copy moved to its home leaves ``KNOWN_COPIES``: the list only shrinks."""
     from games.sap import GAMES
 
     checks = {"games": lambda tree: game_list_copies(tree, GAMES)}
     checks["error_minus_correct"] = error_minus_correct_copies
+    checks["openvibe_port"] = openvibe_port_copies
     for fact, names in KNOWN_COPIES.items():
         for name in names:
             assert checks[fact](_stripped(name)), f"{name} no longer copies {fact}: drop it"
@@ -424,6 +449,8 @@ def test_the_marker_and_header_checkers_see_a_copy():
     assert marker_range_copies(_parse("ok = code < 2**53"))
     assert openvibe_header_copies(_parse("TAIL = 'Event Id,Event Date,Event Duration'"))
     assert openvibe_header_copies(_parse("h = f'Time:{rate}Hz'"))
+    assert openvibe_port_copies(_parse("def f(port=15361): pass"))
+    assert openvibe_port_copies(_parse("ADDRESS = 'localhost:15361'"))
 
 
 def test_a_docstring_may_name_a_value():
