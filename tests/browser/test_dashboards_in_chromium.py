@@ -198,6 +198,9 @@ def test_decoding_and_rl_dashboards_fit_both_widths_and_show_the_stored_numbers(
         assert page.locator('tr[data-method="robust"] td.median').inner_text() == "80 [72, 91]"
         _check(page, "rl-compare", width)
 
+        page.goto(f"{daphne_server}/dashboards/")
+        _check(page, "index", width)
+
         page.goto(f"{daphne_server}/jobs/{job.pk}/")
         assert page.locator("#decoder-figures svg").count() == 3 * 2
         settings_row = page.locator("#decoder-settings tr", has_text="cross-validation folds")
