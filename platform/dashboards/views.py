@@ -27,8 +27,9 @@ def _picked(results_of, request, name: str = "job"):
 
 
 def _compared(results_of, request, job):
-    """The job ``?compare=`` names and its result; (None, None) unless one is asked for, and
-    a job is never compared with itself (``same`` is then True: the page says so)."""
+    """``(job, result, same)`` of the job ``?compare=`` names: (None, None, False) unless one
+    is asked for (never the newest job by default), and a job is never compared with itself
+    (``same`` is then True: the page says so)."""
     wanted = request.GET.get("compare")
     if not wanted:
         return None, None, False
@@ -36,11 +37,6 @@ def _compared(results_of, request, job):
     if job is not None and compare_job is not None and compare_job.pk == job.pk:
         return None, None, True
     return compare_job, compare_result, False
-
-
-def _chart(drawing, width: int) -> dict:
-    """A chart and its own width (the page keeps it as the smallest: text stays >= 11 px)."""
-    return {"svg": drawing, "width": width}
 
 
 def _picker(request, kinds, job, compare_job) -> dict:
@@ -66,7 +62,7 @@ def _decoding_figures(result: dict) -> dict:
             [zero["matrix"][a][b]["mean"] if b in zero["matrix"][a] else None for b in games]
             for a in games
         ]
-        figures["zero_shot"] = _chart(
+        figures["zero_shot"] = charts.chart(
             svg.heatmap(games, games, values, row_title="trained on", column_title="tested on"),
             90 + 64 * len(games) + 10,
         )
@@ -74,7 +70,7 @@ def _decoding_figures(result: dict) -> dict:
     if average and average.get("per_game"):
         times_ms = [t * 1000 for t in average["times"]]
         figures["waveforms"] = {
-            game: _chart(
+            game: charts.chart(
                 svg.line_chart(
                     times_ms,
                     [{"label": ch, "y": wave} for ch, wave in data["grand_average_uv"].items()],
@@ -130,7 +126,7 @@ def rl(request):
                 }
             )
         window = context["window_note"]["window"]
-        context["curves"] = _chart(
+        context["curves"] = charts.chart(
             svg.line_chart(
                 list(range(1, length + 1)),
                 series,
