@@ -282,12 +282,14 @@ def decoding(request):
             ("game",),
             DECODING_COMPARED,
         )
-        context["zero_shot_comparison"] = selectors.compare_rows(
+        zero_shot_comparison = selectors.compare_rows(
             [r for r in selectors.zero_shot_rows(result) if r["train"] != r["test"]],
             [r for r in selectors.zero_shot_rows(compare_result) if r["train"] != r["test"]],
             ("train", "test"),
             ("auc_mean",),
         )
+        if zero_shot_comparison["rows"]:  # decoder jobs have no zero-shot matrix
+            context["zero_shot_comparison"] = zero_shot_comparison
     if result:
         context.update(
             summary=selectors.decoding_summary_rows(result),

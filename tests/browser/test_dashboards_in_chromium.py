@@ -191,6 +191,7 @@ def test_decoding_and_rl_dashboards_fit_both_widths_and_show_the_stored_numbers(
         assert folds == ["cross-validation folds", "3", "5"]
         maze = page.locator("#decoding-comparison tbody tr", has_text="maze")
         assert maze.locator("td").nth(3).inner_text() == "-0.050"  # B - A of the Maze AUC
+        assert page.locator("#zero-shot-comparison").count() == 0  # decoder jobs: no matrix
         _check(page, "decoding-compare", width)
 
         page.goto(f"{daphne_server}/dashboards/rl/?job={rl_a.pk}&compare={rl_b.pk}")
