@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from eeg.io._common import check_exists, check_no_dropped_annotations, wrap_errors
 from eeg.io.base import RecordingError, validate_raw
 
@@ -60,6 +62,30 @@ def _check_header(path: Path, eeg) -> Path | None:
     return fdt
 
 
+def _check_events(path: Path, eeg, raw) -> None:
+    """Every event of the ``.set`` became an annotation (MNE leaves out, silently, one whose
+    latency is not a number or lies past the data)."""
+    from mne.io.eeglab.eeglab import _read_annotations_eeglab
+
+    events = eeg.get("event")
+    if isinstance(events, dict):  # fields of lists (one event: of scalars)
+        latency = events.get("latency", [])
+        n_declared = 1 if np.isscalar(latency) else len(latency)
+    else:
+        n_declared = len(events) if events is not None and not np.isscalar(events) else 0
+    with wrap_errors(path, "EEGLAB"):
+        declared = _read_annotations_eeglab(eeg)
+    onsets = np.asarray(declared.onset, dtype=float)
+    bad = ~np.isfinite(onsets) | (onsets < 0) | (onsets * raw.info["sfreq"] >= raw.n_times)
+    lost = max(int(bad.sum()), n_declared - len(raw.annotations))
+    if lost > 0:
+        raise RecordingError(
+            path,
+            f"{lost} of the {n_declared} events of the .set have no latency in the data "
+            f"(0-{eeg.pnts} samples): not a number, or past the end",
+        )
+
+
 def read_eeglab(path: str | Path, *, require_markers: bool = False):
     """Read a continuous EEGLAB recording (give the ``.set``) and validate it.
 
@@ -95,6 +121,7 @@ def read_eeglab(path: str | Path, *, require_markers: bool = False):
     with wrap_errors(path, "EEGLAB"):
         raw = mne.io.read_raw_eeglab(path, preload=True, verbose="error")
         check_no_dropped_annotations(raw, path)
+    _check_events(path, eeg, raw)
     if raw.n_times != eeg.pnts or len(raw.ch_names) != eeg.nbchan:
         raise RecordingError(
             path,

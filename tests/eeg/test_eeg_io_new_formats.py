@@ -222,3 +222,24 @@ def test_a_bdf_whose_header_lies_about_its_samples(tmp_path, kw, problem):
     path = write_bdf(tmp_path / "a.bdf", data, SFREQ, names, evts, **kw)
     with pytest.raises(RecordingError, match=problem):
         read_recording(path)
+
+
+@pytest.mark.parametrize(
+    ("latency", "problem"),
+    [
+        (float("nan"), "1 of the 5 events of the .set have no latency in the data"),
+        (10 * SFREQ + 1.0, "1 of the 5 events of the .set have no latency in the data"),
+        (10 * SFREQ * 3.0, r"1 marker\(s\) lie outside the data"),
+        (-300.0, "cannot read EEGLAB"),
+    ],
+)
+def test_a_set_event_without_a_latency_in_the_data_is_refused(tmp_path, latency, problem):
+    """MNE leaves such an event out with a warning at most: no marker may vanish."""
+    import scipy.io
+
+    path = _set(tmp_path)
+    mat = {k: v for k, v in scipy.io.loadmat(path, appendmat=False).items() if k[:2] != "__"}
+    mat["event"][0][-1]["latency"] = np.array([[latency]])  # 1-based samples
+    scipy.io.savemat(path, mat, appendmat=False)
+    with pytest.raises(RecordingError, match=problem):
+        read_recording(path)
