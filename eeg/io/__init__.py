@@ -20,7 +20,10 @@ XDF (LabRecorder)         :func:`read_xdf`             --
 
 :func:`read_recording` picks the reader by extension and a CSV's by its dialect (both from
 :mod:`eeg.io.suffixes`, the one table of recording files), and :func:`write_recording` the
-writer by ``fmt``.
+writer by ``fmt``. A BIDS recording (``<entities>_eeg.<ext>``) takes its events and channel
+types from the ``_events.tsv`` / ``_channels.tsv`` beside it, and
+:func:`eeg.io.bids_dataset.bids_recordings` lists a dataset folder's recordings. Every writer
+and reader keeps each marker on its sample at any rate (256, 500, 512 Hz tested).
 """
 
 from __future__ import annotations
