@@ -154,3 +154,38 @@ def oddball(sfreq: float = 256.0, n_events: int = 120, seed: int = 0, codes=(96,
     names = ["Fz", "Cz", "Pz", "Oz", "C3", "C4", "P3", "P4"][:n_channels]
     evts = [(int(i), codes[0] if e else codes[1]) for i, e in zip(samples, is_error, strict=True)]
     return data, names, evts
+
+
+def write_gdf2(path: Path, data, sfreq: int, names, evts, *, n_records_field: int | None = None):
+    """A GDF 2.20 file (as BioSig writes them): int16 records of one second, physical units
+    as codes (4275 = µV), an event table of mode 1 with a 3-byte count and a float32 rate."""
+    n_ch, n = data.shape
+    rec = int(sfreq)
+    n_records = n // rec
+    data = data[:, : n_records * rec]
+    phys = 500.0
+    digital = np.clip(np.round(data * 1e6 / phys * 32767), -32767, 32767).astype("<i2")
+    head = b"GDF 2.20" + b"X X".ljust(66) + b"\0" * 10 + b"\0" * 4 + b"rec".ljust(64)
+    head += b"\0" * 16 + struct.pack("<QQ", 0, 0)  # location; start date, birthday unknown
+    head += struct.pack("<H", n_ch + 1) + b"\0" * 6 + b"\0" * 8 + b"\0" * 6
+    head += struct.pack("<3H", 0, 0, 0) + struct.pack("<6f", *[0.0] * 6)
+    head += struct.pack("<q", n_records if n_records_field is None else n_records_field)
+    head += struct.pack("<II", 1, 1) + struct.pack("<HH", n_ch, 0)
+    assert len(head) == 256
+    var = b"".join(name.encode().ljust(16) for name in names) + b" " * 80 * n_ch
+    var += b"uV".ljust(6) * n_ch + struct.pack(f"<{n_ch}H", *[4275] * n_ch)
+    var += struct.pack(f"<{n_ch}d", *[-phys] * n_ch) + struct.pack(f"<{n_ch}d", *[phys] * n_ch)
+    var += struct.pack(f"<{n_ch}d", *[-32767.0] * n_ch)
+    var += struct.pack(f"<{n_ch}d", *[32767.0] * n_ch)
+    var += b"\0" * 68 * n_ch + struct.pack(f"<{3 * n_ch}f", *[0.0] * 3 * n_ch)
+    var += struct.pack(f"<{n_ch}i", *[rec] * n_ch) + struct.pack(f"<{n_ch}i", *[3] * n_ch)
+    var += b"\0" * 12 * n_ch + struct.pack(f"<{5 * n_ch}f", *[0.0] * 5 * n_ch)
+    assert len(var) == 256 * n_ch
+    body = b"".join(
+        digital[:, r * rec : (r + 1) * rec].tobytes(order="C") for r in range(n_records)
+    )
+    table = bytes([1]) + len(evts).to_bytes(3, "little") + struct.pack("<f", float(sfreq))
+    table += struct.pack(f"<{len(evts)}I", *[s + 1 for s, _ in evts])
+    table += struct.pack(f"<{len(evts)}H", *[int(c) for _, c in evts])
+    path.write_bytes(head + var + body + table)
+    return path

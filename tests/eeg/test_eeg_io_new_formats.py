@@ -20,6 +20,7 @@ from tests.eeg.external_files import (
     write_bdf,
     write_eeglab,
     write_gdf,
+    write_gdf2,
 )
 
 SFREQ = 256
@@ -35,6 +36,7 @@ def _eeglab_single(path, *args, **kw):
 
 BUILDERS = {
     "a.gdf": write_gdf,
+    "v2.gdf": write_gdf2,
     "a.bdf": write_bdf,
     "a.set": _eeglab_fdt,
     "single.set": _eeglab_single,
@@ -78,6 +80,7 @@ def _run(argv, capsys):
     ("name", "codes", "error", "correct"),
     [
         ("sub-01_task-oddball_eeg.gdf", (768, 769), "768", "769"),
+        ("v2.gdf", (33, 34), "33", "34"),
         ("sub-01_task-oddball_eeg.bdf", (96, 1), "96", "1"),
         ("sub-01_task-oddball_eeg.set", ("S 96", "S  1"), "S 96", "S*1"),
         ("single.set", ("target", "standard"), "target", "standard"),
@@ -190,10 +193,11 @@ def test_a_set_that_is_not_a_mat_file(tmp_path, content):
         (-1, "the header declares -1 data records"),
     ],
 )
-def test_a_gdf_whose_header_lies_about_its_records(tmp_path, field, problem):
+@pytest.mark.parametrize("writer", [write_gdf, write_gdf2], ids=["GDF 1.25", "GDF 2.20"])
+def test_a_gdf_whose_header_lies_about_its_records(tmp_path, field, problem, writer):
     data, names = signals(4, SFREQ, seconds=20)
     evts = events(data.shape[1], SFREQ, codes=(96, 1), n=10)
-    path = write_gdf(tmp_path / "a.gdf", data, SFREQ, names, evts, n_records_field=field)
+    path = writer(tmp_path / "a.gdf", data, SFREQ, names, evts, n_records_field=field)
     with pytest.raises(RecordingError, match=problem):
         read_recording(path)
 
