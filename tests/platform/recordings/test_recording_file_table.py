@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -95,12 +96,20 @@ def _string_constants(tree):
                 yield node.lineno, value
 
 
+SKIPPED = {".venv", ".git", "tests", "var", "node_modules", "__pycache__", "migrations"}
+
+
+def _sources(root: Path, suffix: str):
+    """The tree's own files ending in ``suffix`` (not the environment, tests, run-time state)."""
+    for here, dirs, files in os.walk(root):
+        dirs[:] = sorted(d for d in dirs if d not in SKIPPED and not d.startswith("."))
+        yield from (Path(here) / f for f in sorted(files) if f.endswith(suffix))
+
+
 def _rule_copies(root: Path) -> list[str]:
     found = []
-    for path in sorted(root.rglob("*.py")):
+    for path in _sources(root, ".py"):
         rel = path.relative_to(root).as_posix()
-        if rel.startswith((".venv/", "tests/", "var/")) or "/migrations/" in rel:
-            continue
         if rel == "eeg/io/suffixes.py" or rel in FORMAT_MODULES:
             continue
         tree = ast.parse(path.read_text(encoding="utf-8"))
@@ -110,7 +119,7 @@ def _rule_copies(root: Path) -> list[str]:
             if low.startswith((".", "_")) and any(low.endswith(rule) for rule in RULE_LITERALS):
                 found.append(f"{rel}:{line}: {text!r}")
         found += [f"{rel}:{line}: a CSV dialect sniff" for line in _sniffs(tree)]
-    for path in sorted((root / "frontend").rglob("*.js")):
+    for path in _sources(root, ".js"):
         code = re.sub(r"//[^\n]*|/\*.*?\*/", "", path.read_text(encoding="utf-8"), flags=re.S)
         for rule in [*RULE_LITERALS, *SNIFF]:
             # the ending in a string or a regular expression, not a property (bids.eeg_suffix)
