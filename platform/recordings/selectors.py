@@ -97,7 +97,10 @@ def recording_list(
     task: str | None = None,
     file_format: str | None = None,
 ):
-    recordings = Recording.objects.select_related("subject", "rig")
+    """The recordings for the staff list (in the model's order), without the large fields
+    the list never shows (the session report, tens of kilobytes a
+    recording, and the fingerprint's signal sketch)."""
+    recordings = Recording.objects.select_related("subject", "rig").defer("report", "signal_sketch")
     return _filtered(recordings, subject=subject, task=task, game=game, file_format=file_format)
 
 

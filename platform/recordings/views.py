@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 
 from django.contrib.admin.views.decorators import staff_member_required
-from django.http import FileResponse, Http404, HttpResponseBadRequest
+from django.http import FileResponse, Http404
 from django.shortcuts import render
 from django.views.decorators.http import require_GET, require_POST
 
@@ -29,9 +29,9 @@ def recording_index(request):
     task = request.GET.get("task") or None
     file_format = request.GET.get("format") or None
     if game not in (None, *dict(GAMES)):
-        return HttpResponseBadRequest("game: not one of " + ", ".join(dict(GAMES)))
+        return _bad_request(request, None, "game: not one of " + ", ".join(dict(GAMES)))
     if file_format not in (None, *formats):
-        return HttpResponseBadRequest("format: not one of " + ", ".join(formats))
+        return _bad_request(request, None, "format: not one of " + ", ".join(formats))
     tasks = recording_tasks()
     if task not in (None, *tasks):
         task = None  # no recording of that task: the filter shows all, it names none
@@ -432,7 +432,7 @@ def recording_export_bids(request):
     ids = [int(i) for i in request.POST.getlist("recording") if i.isdigit()]
     recordings = list(Recording.objects.filter(pk__in=ids).select_related("subject"))
     if not recordings:
-        return HttpResponseBadRequest("select at least one recording to export")
+        return _bad_request(request, None, "select at least one recording to export")
     archive = export_bids_zip(recordings)
     handle = open(archive, "rb")  # noqa: SIM115 - FileResponse closes it
     discard(archive)  # nothing stays under var/tmp: the open handle still reads the zip

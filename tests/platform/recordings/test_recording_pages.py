@@ -407,3 +407,35 @@ def test_an_original_gone_from_storage_is_a_styled_404(admin_client, stored, set
     page = response.content.decode()
     assert response.status_code == 404 and "no longer in storage" in page
     assert '<header class="topbar">' in page
+
+
+def test_the_session_page_says_where_the_recording_comes_from(admin_client, stored):
+    """A session written by the simulator says so, with the simulator's parameters read
+    from the file, on the page where its figures are read."""
+    page = admin_client.get(f"/recordings/{stored.pk}/").content.decode()
+    row = page.split('id="provenance">', 1)[1].split("</td>", 1)[0]
+    simulator = stored.provenance["simulator"]
+    assert "simulated" in row and "the file says so" in row
+    assert f"seed {simulator['seed']}" in row and f"subject {simulator['subject']}" in row
+    Recording.objects.filter(pk=stored.pk).update(simulated=False, provenance={"source": "none"})
+    row = admin_client.get(f"/recordings/{stored.pk}/").content.decode()
+    row = row.split('id="provenance">', 1)[1].split("</td>", 1)[0]
+    assert row.startswith("recorded") and "simulated" not in row
+
+
+@pytest.mark.parametrize(
+    "query", ["game=chess", "format=exe", "game=maze%00", "format=FIF", "game=%3Cscript%3E"]
+)
+def test_a_list_filter_that_cannot_be_used_is_a_styled_400(admin_client, query):
+    response = admin_client.get(f"/recordings/?{query}")
+    assert response.status_code == 400
+    page = response.content.decode()
+    assert "<html" in page.lower() and "not one of" in page and "<script>" not in page
+
+
+def test_the_list_does_not_load_the_session_reports(admin_client, stored):
+    from recordings.selectors import recording_list
+
+    (row,) = recording_list()
+    assert {"report", "signal_sketch"} <= row.get_deferred_fields()
+    assert admin_client.get("/recordings/").status_code == 200
