@@ -26,6 +26,17 @@ def validate(settings: dict) -> dict:
     reject_unknown(settings, {"recordings", "n_splits", "seed"})
     ids = recording_ids(settings)
     rows = Recording.objects.filter(pk__in=ids).values_list("game", "subject__code")
+    tasks = sorted(
+        f"{pk} ({task or 'unnamed task'})"
+        for pk, task in Recording.objects.filter(pk__in=ids, game="").values_list("pk", "task")
+    )
+    if tasks:
+        # The analyses are per state of a game's agent (its grid, its actions); a dataset's
+        # own events carry no state, so its sessions cannot be read here.
+        raise SettingsError(
+            "settings.recordings: the subjectivity analyses need sessions of ErrP Lab's "
+            f"games (their states); of a dataset's own task: {', '.join(tasks)}"
+        )
     games = sorted({game for game, _ in rows})
     if len(games) != 1:
         raise SettingsError(

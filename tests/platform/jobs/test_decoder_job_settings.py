@@ -165,6 +165,20 @@ def test_a_copy_among_other_sessions_is_found(stored):
         job_create(kind="decoder", settings={"recordings": [other.pk, copy.pk, stored.pk]})
 
 
+def test_the_subjectivity_job_refuses_sessions_of_a_datasets_own_task(db):
+    """Its analyses are per state of a game's agent; an oddball's events carry no state."""
+    maze = _upload(_session(5), "S01_maze_raw.fif", "S01", game="maze")
+    other = _upload(_session(6), "S02_maze_raw.fif", "S02", game="maze")
+    oddball = _upload(
+        _as_oddball(_session(7)), "sub-S03_task-oddball_eeg.fif", "S03", game="auto",
+        error_events="S 96", correct_events="S 1",
+    )  # fmt: skip
+    assert job_create(kind="subjectivity", settings={"recordings": [maze.pk, other.pk]}).pk
+    with pytest.raises(SettingsError) as refused:
+        job_create(kind="subjectivity", settings={"recordings": [maze.pk, oddball.pk]})
+    assert f"{oddball.pk} (oddball)" in str(refused.value) and "games" in str(refused.value)
+
+
 # ---------------------------------------------------------------------- on a real worker
 def _wait(job: Job, timeout: float = 240.0) -> Job:
     deadline = time.monotonic() + timeout
