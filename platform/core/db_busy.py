@@ -15,9 +15,11 @@ import logging
 import sys
 
 from django.db import OperationalError
-from django.http import HttpResponse, JsonResponse
+from django.http import HttpResponse
 from django.template.loader import render_to_string
 from django.views.defaults import server_error as django_server_error
+
+from core.api_edge import unavailable
 
 logger = logging.getLogger(__name__)
 
@@ -51,12 +53,9 @@ def database_unavailable(request) -> HttpResponse:
     (a template of its own that reads nothing from the database: no user, no session)."""
     message = f"the database is busy: retry in {RETRY_AFTER_S} s"
     if wants_json(request):
-        response = JsonResponse(
-            {"error": "unavailable", "field": "", "message": message}, status=503
-        )
-    else:
-        page = render_to_string("core/unavailable.html", {"retry_after": RETRY_AFTER_S})
-        response = HttpResponse(page, status=503)
+        return unavailable(RETRY_AFTER_S, message)
+    page = render_to_string("core/unavailable.html", {"retry_after": RETRY_AFTER_S})
+    response = HttpResponse(page, status=503)
     response["Retry-After"] = str(RETRY_AFTER_S)
     response["Cache-Control"] = "no-store"
     return response

@@ -28,6 +28,7 @@ import redis
 from django.conf import settings
 from django.http import JsonResponse
 
+from core.api_edge import too_many_requests
 from core.clients import client_address
 
 logger = logging.getLogger(__name__)
@@ -139,14 +140,9 @@ def parse_rate(value: str) -> tuple[int, int]:
 
 
 def limited_response(verdict: Verdict, detail: str) -> JsonResponse:
-    """The JSON 429 every limited API answers: ``retry_after`` in the body and the header."""
-    response = JsonResponse(
-        {"error": "rate_limited", "detail": detail, "retry_after": verdict.retry_after},
-        status=429,
-    )
-    response["Retry-After"] = str(verdict.retry_after)
-    response["Cache-Control"] = "no-store"
-    return response
+    """The JSON 429 every limited API answers (:func:`core.api_edge.too_many_requests`):
+    ``retry_after`` in the body and the header."""
+    return too_many_requests(verdict.retry_after, detail)
 
 
 TOKEN_API_PREFIXES = ("/api/recordings/", "/api/jobs/")

@@ -2,8 +2,8 @@
 
 Authentication: ``Authorization: Token <jobs-API token>`` only (``manage.py api_token USER``;
 no cookies, so no CSRF). A token acts with its staff user's rights. Every response is JSON;
-errors are ``{"error": code, "field": name, "message": text}`` with a 4xx status, as in the
-rig API. The schema of every JSON endpoint is ``GET /api/openapi.json`` (:mod:`core.openapi`).
+errors are the body of :mod:`core.api_edge` (``{"error": code, "field": name, "detail": text,
+"message": text}``) with a 4xx status, as in the rig and participant APIs. The schema of every JSON endpoint is ``GET /api/openapi.json`` (:mod:`core.openapi`).
 
 - ``GET /api/jobs/?kind=&status=&limit=``: top-level jobs, newest first;
 - ``POST /api/jobs/`` ``{"kind": ..., "settings": {...}}``: start one (201, its record);
@@ -25,6 +25,7 @@ from django.http import FileResponse, JsonResponse
 from django.urls import reverse
 from django.views.decorators.csrf import csrf_exempt
 
+from core.api_edge import api_error, bearer_token
 from jobs.kinds import KINDS, SettingsError
 from jobs.models import Job
 from jobs.selectors import JobFilters, job_get, job_list
@@ -34,21 +35,16 @@ MAX_BODY_BYTES = 1024 * 1024
 """A job's settings are small; a larger body is refused before it is parsed."""
 
 
-def _error(status: int, code: str, message: str, field: str = "") -> JsonResponse:
-    return JsonResponse({"error": code, "field": field, "message": message}, status=status)
-
-
 def _caller(request):
     """The staff user of the request's token, or an error response."""
-    header = request.headers.get("Authorization", "")
-    scheme, _, token = header.partition(" ")
-    if not header or scheme.lower() not in ("token", "bearer") or not token.strip():
-        return None, _error(
+    token = bearer_token(request, schemes=("token", "bearer"))
+    if not token:
+        return None, api_error(
             401, "unauthorised", "send 'Authorization: Token <token>' (manage.py api_token USER)"
         )
-    user = api_token_user(token=token.strip())
+    user = api_token_user(token=token)
     if user is None:
-        return None, _error(401, "unauthorised", "invalid, revoked or non-staff API token")
+        return None, api_error(401, "unauthorised", "invalid, revoked or non-staff API token")
     return user, None
 
 
@@ -102,46 +98,50 @@ def jobs_collection(request):
         try:
             limit = int(request.GET.get("limit", "100"))
         except ValueError:
-            return _error(400, "bad_field", "limit must be an integer", "limit")
+            return api_error(400, "bad_field", "limit must be an integer", field="limit")
         if not 1 <= limit <= 500:
-            return _error(400, "bad_field", "limit must be in [1, 500]", "limit")
+            return api_error(400, "bad_field", "limit must be in [1, 500]", field="limit")
         for name, choices in (("kind", Job.Kind.values), ("status", Job.Status.values)):
             value = request.GET.get(name, "")
             if value and value not in choices:
-                return _error(400, "bad_field", f"{name} must be one of {', '.join(choices)}", name)
+                return api_error(
+                    400, "bad_field", f"{name} must be one of {', '.join(choices)}", field=name
+                )
         jobs = job_list(filters=JobFilters.from_query(request.GET), limit=limit)
         return JsonResponse({"jobs": [job_record(request, j, full=False) for j in jobs]})
     if request.method != "POST":
-        return _error(405, "method_not_allowed", "use GET or POST")
+        return api_error(405, "method_not_allowed", "use GET or POST")
     try:
         declared = int(request.META.get("CONTENT_LENGTH") or 0)
     except ValueError:
         declared = 0
     if declared > MAX_BODY_BYTES or len(request.body) > MAX_BODY_BYTES:
-        return _error(413, "too_large", f"the body is over {MAX_BODY_BYTES} bytes")
+        return api_error(413, "too_large", f"the body is over {MAX_BODY_BYTES} bytes")
     try:
         body = json.loads(request.body or b"null")
     except (ValueError, RecursionError) as error:  # not JSON, not UTF-8, too deep or long
         reason = "nested too deeply" if isinstance(error, RecursionError) else error
-        return _error(400, "bad_json", f"the body is not JSON: {reason}"[:300])
+        return api_error(400, "bad_json", f"the body is not JSON: {reason}"[:300])
     if not isinstance(body, dict):
-        return _error(400, "bad_json", 'send an object {"kind": ..., "settings": {...}}')
+        return api_error(400, "bad_json", 'send an object {"kind": ..., "settings": {...}}')
     kind = body.get("kind")
     offered = sorted(name for name, k in KINDS.items() if not k.is_part)
     if kind not in offered:
-        return _error(400, "bad_field", f"kind must be one of {', '.join(offered)}", "kind")
+        return api_error(
+            400, "bad_field", f"kind must be one of {', '.join(offered)}", field="kind"
+        )
     settings = body.get("settings", {})
     if not isinstance(settings, dict):
-        return _error(400, "bad_field", "settings must be a JSON object", "settings")
+        return api_error(400, "bad_field", "settings must be a JSON object", field="settings")
     unknown = set(body) - {"kind", "settings"}
     if unknown:
-        return _error(400, "bad_field", f"unknown field(s) {', '.join(sorted(unknown))}")
+        return api_error(400, "bad_field", f"unknown field(s) {', '.join(sorted(unknown))}")
     try:
         job = job_create(kind=kind, settings=settings, user=user)
     except SettingsError as error:
-        return _error(400, "invalid_settings", str(error), error.field)
+        return api_error(400, "invalid_settings", str(error), field=error.field)
     except ValueError as error:
-        return _error(400, "invalid_settings", str(error), "settings")
+        return api_error(400, "invalid_settings", str(error), field="settings")
     return JsonResponse(job_record(request, job, full=True), status=201)
 
 
@@ -151,10 +151,10 @@ def _job(request, job_id: int, method: str):
     if refusal is not None:
         return None, refusal
     if request.method != method:
-        return None, _error(405, "method_not_allowed", f"use {method}")
+        return None, api_error(405, "method_not_allowed", f"use {method}")
     job = job_get(job_id=job_id)
     if job is None:
-        return None, _error(404, "not_found", f"no job {job_id}")
+        return None, api_error(404, "not_found", f"no job {job_id}")
     return job, None
 
 
@@ -182,5 +182,5 @@ def job_file(request, job_id: int, name: str):
         return refusal
     artifact = job.artifacts.filter(name=name).first()
     if artifact is None:
-        return _error(404, "not_found", f"job {job_id} has no file {name!r}")
+        return api_error(404, "not_found", f"job {job_id} has no file {name!r}")
     return FileResponse(artifact.file.open("rb"), as_attachment=True, filename=artifact.name)

@@ -70,3 +70,24 @@ def rerun_settings(job: Job) -> dict:
         return dict(job.settings)
     documented = {s.name for s in kind.settings}
     return {k: v for k, v in job.settings.items() if k in documented}
+
+
+def decoding_evaluations(*, game: str, scan: int = 20) -> list[tuple[Job, dict]]:
+    """The ErrP decoding evaluations of ``game`` that finished decoder and subjectivity jobs
+    stored (``result["errp_figures"]``, :mod:`jobs.decoded`), each with its job: of the
+    ``scan`` newest such jobs, newest first, the newest only of each game, pace and
+    settings (:func:`jobs.decoded.comparison_key`). Read by the studies' comparison page."""
+    from jobs.decoded import comparison_key
+    from jobs.results import errp_figures
+
+    jobs = Job.objects.filter(
+        kind__in=[Job.Kind.DECODER, Job.Kind.SUBJECTIVITY], status=Job.Status.SUCCEEDED
+    ).order_by("-finished_at", "-id")[:scan]
+    found, seen = [], set()
+    for job in jobs:
+        for figure in errp_figures(job):
+            if figure.get("game") != game or comparison_key(figure) in seen:
+                continue
+            seen.add(comparison_key(figure))
+            found.append((job, figure))
+    return found

@@ -2,8 +2,8 @@
 
 Authentication: ``Authorization: Token <token>``: a rig's token (uploads; reads what the rig
 uploaded), a jobs-API token (reads every recording, as its staff user may; no uploads), or a
-staff session (with CSRF for uploads). Errors are JSON ``{"error": code, "field": name,
-"message": text}`` with a 4xx status.
+staff session (with CSRF for uploads). Errors are the JSON body of :mod:`core.api_edge`
+(``{"error": code, "field": name, "detail": text, "message": text}``) with a 4xx status.
 
 - ``GET /api/recordings/?subject=&task=&format=&limit=``: the caller's recordings, newest
   first (``task``: a game or a dataset's task);
@@ -21,6 +21,7 @@ from django.http import FileResponse, JsonResponse
 from django.middleware.csrf import CsrfViewMiddleware
 from django.views.decorators.csrf import csrf_exempt
 
+from core.api_edge import api_error
 from recordings.auth import api_caller
 from recordings.selectors import (
     RecordingFilterError,
@@ -46,10 +47,6 @@ def _bool_field(text: str):
     return "bad"
 
 
-def _error(status: int, code: str, message: str, field: str = "") -> JsonResponse:
-    return JsonResponse({"error": code, "field": field, "message": message}, status=status)
-
-
 def _csrf_failure(request):
     check = CsrfViewMiddleware(lambda r: None)
     return check.process_view(request, None, (), {})
@@ -61,22 +58,22 @@ def recordings_collection(request):
     request.upload_handlers = [HashingTemporaryFileUploadHandler(request)]
     caller = api_caller(request)
     if caller is None:
-        return _error(401, "unauthorised", UNAUTHORISED)
+        return api_error(401, "unauthorised", UNAUTHORISED)
     if request.method == "GET":
         try:
             filters, limit = recording_filters(request.GET)
         except RecordingFilterError as error:
-            return _error(400, "bad_field", str(error), error.field)
+            return api_error(400, "bad_field", str(error), field=error.field)
         recordings = recordings_visible_to(caller, **filters)[:limit]
         return JsonResponse({"recordings": [recording_as_json(r) for r in recordings]})
     if request.method != "POST":
-        return _error(405, "method_not_allowed", "use GET or POST")
+        return api_error(405, "method_not_allowed", "use GET or POST")
     if caller.jobs_token:
-        return _error(
+        return api_error(
             403, "read_only", "a jobs-API token reads recordings; uploads need a rig token"
         )
     if caller.rig is None and _csrf_failure(request) is not None:
-        return _error(403, "csrf", "CSRF token missing or wrong (send X-CSRFToken)")
+        return api_error(403, "csrf", "CSRF token missing or wrong (send X-CSRFToken)")
 
     files = request.FILES  # parses the body through the handler above
     too_large = getattr(request, "upload_too_large", None)
@@ -84,29 +81,32 @@ def recordings_collection(request):
         from django.conf import settings
 
         limit_mb = settings.RECORDINGS_MAX_UPLOAD_BYTES / 1024**2
-        return _error(
-            413, "too_large", f"'{too_large}' is larger than the {limit_mb:.0f} MiB limit", "file"
+        return api_error(
+            413,
+            "too_large",
+            f"'{too_large}' is larger than the {limit_mb:.0f} MiB limit",
+            field="file",
         )
     upload = files.get("file")
     if upload is None:
-        return _error(
+        return api_error(
             400,
             "missing_field",
             "no file: send the recording as the multipart field 'file'",
-            "file",
+            field="file",
         )
     fields = request.POST
     if not fields.get("subject", "").strip():
-        return _error(400, "missing_field", "the field 'subject' is required", "subject")
+        return api_error(400, "missing_field", "the field 'subject' is required", field="subject")
     expected_sfreq = None
     if fields.get("sfreq"):
         try:
             expected_sfreq = float(fields["sfreq"])
         except ValueError:
-            return _error(400, "bad_field", "sfreq must be a number (Hz)", "sfreq")
+            return api_error(400, "bad_field", "sfreq must be a number (Hz)", field="sfreq")
     simulated = _bool_field(fields.get("simulated", ""))
     if simulated == "bad":
-        return _error(400, "bad_field", "simulated must be true or false", "simulated")
+        return api_error(400, "bad_field", "simulated must be true or false", field="simulated")
     try:
         recording = recording_upload(
             upload=upload,
@@ -123,7 +123,9 @@ def recordings_collection(request):
             simulated=simulated,
         )
     except UploadRejected as rejection:
-        return JsonResponse(rejection.as_json(), status=rejection.status)
+        body = rejection.as_json()  # code, field and message, with what it names
+        code, field, message = body.pop("error"), body.pop("field"), body.pop("message")
+        return api_error(rejection.status, code, message, field=field, **body)
     return JsonResponse(recording_as_json(recording), status=201)
 
 
@@ -132,12 +134,12 @@ def _visible(request, recording_id: int):
     as absent as a missing one)."""
     caller = api_caller(request)
     if caller is None:
-        return None, _error(401, "unauthorised", UNAUTHORISED)
+        return None, api_error(401, "unauthorised", UNAUTHORISED)
     if request.method != "GET":
-        return None, _error(405, "method_not_allowed", "use GET")
+        return None, api_error(405, "method_not_allowed", "use GET")
     recording = recordings_visible_to(caller).filter(pk=recording_id).first()
     if recording is None:
-        return None, _error(404, "not_found", f"no recording {recording_id} for this caller")
+        return None, api_error(404, "not_found", f"no recording {recording_id} for this caller")
     return recording, None
 
 

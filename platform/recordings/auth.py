@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from core.api_edge import authorization
 from recordings.models import Rig
 from recordings.services import rig_authenticate
 
@@ -26,18 +27,17 @@ def api_caller(request) -> Caller | None:
     """The rig of a valid rig token, the staff user of a valid jobs-API token, a logged-in
     staff user, or None (refuse). A header that is present but wrong is refused, whatever
     session the request also carries."""
-    header = request.headers.get("Authorization", "")
-    if header:
-        scheme, _, token = header.partition(" ")
-        token = token.strip()
-        if scheme.lower() not in ("token", "bearer") or not token or len(token) > 256:
+    header = authorization(request)  # the header only, never the query string
+    if header is not None:
+        scheme, token = header.scheme, header.token
+        if scheme not in ("token", "bearer") or not token:
             return None
         from jobs.services import API_TOKEN_PREFIX, api_token_user
 
         if token.startswith(API_TOKEN_PREFIX):
             user = api_token_user(token=token)
             return Caller(user=user, jobs_token=True) if user is not None else None
-        if scheme.lower() != "token":
+        if scheme != "token":
             return None
         rig = rig_authenticate(token=token)
         return Caller(rig=rig) if rig else None

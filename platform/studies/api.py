@@ -7,7 +7,9 @@
 The token reaches only its own session, and only within its study. There are no cookies, so
 cross-site requests carry no credentials and the API needs no CSRF token (a page elsewhere
 cannot set the ``Authorization`` header without a CORS preflight, which is never granted).
-Errors are JSON: ``{"error": code, "field": name, "detail": text}`` with a 4xx status.
+Errors are the JSON body of :mod:`core.api_edge` (``{"error": code, "field": name, "detail":
+text, ...}``: the page reads ``error`` and ``detail``) with a 4xx status; 429 and 503 carry
+``Retry-After``.
 """
 
 from __future__ import annotations
@@ -21,7 +23,8 @@ from django.views.decorators.cache import never_cache
 from django.views.decorators.csrf import csrf_exempt
 from django.views.decorators.http import require_GET, require_POST
 
-from core.ratelimit import caller_address, limited_response
+from core.api_edge import api_error, bearer_token, too_many_requests
+from core.ratelimit import caller_address
 from studies import ratelimit, selectors, services
 from studies.db_gate import db_gate
 from studies.keys import token_hash
@@ -43,33 +46,23 @@ def server_timing(view):
     return wrapped
 
 
-def error(http_status: int, code: str, detail: str, /, **extra) -> JsonResponse:
-    response = JsonResponse({"error": code, "detail": detail, **extra}, status=http_status)
-    response["Cache-Control"] = "no-store"
-    return response
-
-
-def _bearer(request) -> str:
-    header = request.headers.get("Authorization", "")
-    scheme, _, token = header.partition(" ")
-    return token.strip() if scheme.lower() == "bearer" else ""
-
-
 def _authorise(request, slug: str, *, with_plan: bool = True) -> StudySession | JsonResponse:
     """The token's session, or the JSON answer why not: 429 past the limit per address
     (generous: a room behind one NAT shares one) or per token, 401 for no or a wrong token."""
     verdict = ratelimit.hit("api_address", caller_address(request))
     if not verdict.allowed:
-        return limited_response(verdict, "too many requests from this address; retry later")
-    token = _bearer(request)
+        return too_many_requests(
+            verdict.retry_after, "too many requests from this address; retry later"
+        )
+    token = bearer_token(request)  # 'Authorization: Bearer ...' only, never the query string
     if not token:
-        return error(401, "no_token", "send the session token as 'Authorization: Bearer ...'")
+        return api_error(401, "no_token", "send the session token as 'Authorization: Bearer ...'")
     verdict = ratelimit.hit("api", token_hash(token)[:32])
     if not verdict.allowed:
-        return limited_response(verdict, "too many requests; retry later")
+        return too_many_requests(verdict.retry_after, "too many requests; retry later")
     session = selectors.session_for_token_in(slug=slug, token=token, with_plan=with_plan)
     if session is None:
-        return error(401, "unknown_token", "this token opens no session of this study")
+        return api_error(401, "unknown_token", "this token opens no session of this study")
     return session
 
 
@@ -88,7 +81,7 @@ def session_view(request, slug: str):
     if isinstance(session, JsonResponse):
         return session
     if services.session_expire_if_stale(session=session):
-        return error(
+        return api_error(
             410,
             "session_expired",
             "the resume window of this session has passed",
@@ -108,7 +101,7 @@ def records_view(request, slug: str):
         return session
     length = int(request.headers.get("Content-Length") or 0)
     if length > settings.STUDIES_MAX_BATCH_BYTES:
-        return error(
+        return api_error(
             413,
             "too_large",
             f"a batch may hold at most {settings.STUDIES_MAX_BATCH_BYTES} bytes",
@@ -117,7 +110,7 @@ def records_view(request, slug: str):
     media_type = (request.content_type or "").strip().lower()
     charset = (request.content_params or {}).get("charset", "utf-8").strip().lower()
     if media_type != "application/json" or charset not in ("utf-8", "utf8"):
-        return error(
+        return api_error(
             415,
             "unsupported_media_type",
             "send 'Content-Type: application/json' (UTF-8), not "
@@ -126,21 +119,21 @@ def records_view(request, slug: str):
         )
     body = request.body
     if len(body) > settings.STUDIES_MAX_BATCH_BYTES:
-        return error(413, "too_large", "the batch is too large", field="body")
+        return api_error(413, "too_large", "the batch is too large", field="body")
     try:
         payload = parse_json_body(body)
     except PayloadError as exc:
         code = "invalid_json" if exc.field == "body" else "invalid"
-        return error(400, code, exc.message, field=exc.field)
+        return api_error(400, code, exc.message, field=exc.field)
     try:
         batch, records = parse_batch(payload)
         result = services.records_ingest(session=session, batch=batch, records=records)
     except PayloadError as exc:
-        return error(400, "invalid", exc.message, field=exc.field)
+        return api_error(400, "invalid", exc.message, field=exc.field)
     except services.SessionClosed as exc:
-        return error(409, "session_closed", str(exc), status=exc.status)
+        return api_error(409, "session_closed", str(exc), status=exc.status)
     except services.TooManyBatches as exc:
-        return error(409, "too_many_batches", str(exc), field="batch", budget=exc.budget)
+        return api_error(409, "too_many_batches", str(exc), field="batch", budget=exc.budget)
     return _ok(result.as_dict())
 
 
@@ -155,7 +148,7 @@ def complete_view(request, slug: str):
     try:
         session = services.session_complete(session=session)
     except services.Incomplete as exc:
-        return error(
+        return api_error(
             409,
             "incomplete",
             str(exc),
@@ -163,11 +156,11 @@ def complete_view(request, slug: str):
             missing_surveys=exc.missing_surveys,
         )
     except services.SessionClosed as exc:
-        return error(409, "session_closed", str(exc), status=exc.status)
+        return api_error(409, "session_closed", str(exc), status=exc.status)
     except services.Implausible as exc:
         # No completion code; the reasons are for staff (a bot learns nothing from them).
         services.session_flag_implausible(session=session, reasons=exc.reasons)
-        return error(
+        return api_error(
             422,
             "implausible",
             "these moves cannot have been watched on their schedule; the study team will "

@@ -27,7 +27,8 @@ from functools import wraps
 
 from django.conf import settings
 from django.db import InterfaceError, OperationalError
-from django.http import JsonResponse
+
+from core.api_edge import unavailable
 
 logger = logging.getLogger(__name__)
 _gates: dict[int, threading.BoundedSemaphore] = {}
@@ -80,12 +81,7 @@ def wait_page(request, *, retry_after: int, status: int):
 
 def _busy(request, json: bool, detail: str):
     if json:
-        response = JsonResponse(
-            {"error": "busy", "detail": detail, "retry_after": BUSY_RETRY_S}, status=503
-        )
-        response["Retry-After"] = str(BUSY_RETRY_S)
-        response["Cache-Control"] = "no-store"
-        return response
+        return unavailable(BUSY_RETRY_S, detail, code="busy")
     return wait_page(request, retry_after=BUSY_RETRY_S, status=503)
 
 

@@ -542,32 +542,21 @@ def errp_decoding_figures(*, game: str = "maze") -> list[dict]:
     none stored this is an empty list and the comparison page says so; nothing is made up
     in their place.
     """
-    from jobs.decoded import comparison_key
-    from jobs.models import Job
-    from jobs.results import errp_figures
+    from jobs.selectors import decoding_evaluations
 
-    jobs = Job.objects.filter(
-        kind__in=[Job.Kind.DECODER, Job.Kind.SUBJECTIVITY], status=Job.Status.SUCCEEDED
-    ).order_by("-finished_at", "-id")[:20]
-    figures, seen = [], set()  # the newest evaluation per game, pace and settings
-    for job in jobs:
-        for figure in errp_figures(job):
-            if figure.get("game") != game or comparison_key(figure) in seen:
-                continue
-            seen.add(comparison_key(figure))
-            figures.append(
-                {
-                    "source": figure["source"],
-                    "label": f"ErrP, {figure['label']} (job {job.pk})",
-                    "n_subjects": figure["n_subjects"],
-                    "evaluated_at": job.finished_at,
-                    "tpr_correct": figure.get("tpr_correct"),
-                    "tpr_incorrect": figure.get("tpr_incorrect"),
-                    "latency_ms": figure.get("latency_ms"),
-                    "job": job.pk,
-                }
-            )
-    return figures
+    return [
+        {
+            "source": figure["source"],
+            "label": f"ErrP, {figure['label']} (job {job.pk})",
+            "n_subjects": figure["n_subjects"],
+            "evaluated_at": job.finished_at,
+            "tpr_correct": figure.get("tpr_correct"),
+            "tpr_incorrect": figure.get("tpr_incorrect"),
+            "latency_ms": figure.get("latency_ms"),
+            "job": job.pk,
+        }
+        for job, figure in decoding_evaluations(game=game)
+    ]
 
 
 def participant_withdrew(*, study: Study, key: str) -> bool:

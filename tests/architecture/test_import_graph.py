@@ -6,8 +6,12 @@ of a module or inside a function): the layers and the one allowed circle.
   ``manage.py job_queues``; it imports nothing of the platform);
 - ``games``, ``eeg``, ``rl`` and ``rig`` never import Django or the platform;
 - the platform's foundation (``config``, ``config.settings``, ``config.celery``) imports no
-  app; the apps import it. ``config``'s composition modules (urls, asgi, routing) wire the
-  apps together and sit on the apps' floor;
+  app; the apps import it. ``config``'s composition modules (urls, asgi, routing,
+  participant_asgi) wire the apps together and sit on the apps' floor; no other ``config``
+  module imports an app;
+- within the platform an app reads another app through its selectors and services, never
+  its models (``core``, the shared edge, has none); the imports of another app's models that
+  are still there are listed in ``MODEL_IMPORTS_TO_REMOVE``, and no new one may appear;
 - the only circle is ``jobs.services <-> jobs.tasks`` (a service queues a task; a task calls
   services), which Celery's task registration makes hard to avoid.
 """
@@ -25,6 +29,22 @@ FLOORS = (("games", "eeg", "rl"), ("rig", "errp"), PLATFORM_APPS)
 """Lowest first: a module may import its own floor and those below, never one above."""
 CONFIG_FOUNDATION = ("config", "config.settings", "config.celery")
 """What every app imports (the settings, the Celery app): none of it imports an app."""
+CONFIG_COMPOSITION = ("config.urls", "config.asgi", "config.routing", "config.participant_asgi")
+"""The modules of ``config`` that wire the apps together: the only ones that import an app."""
+MODEL_IMPORTS_TO_REMOVE = {
+    ("core.body_limits", "jobs.models"),
+    ("core.body_limits", "recordings.models"),
+    ("dashboards.selectors", "jobs.models"),
+    ("jobs.kinds.decoding", "recordings.models"),
+    ("jobs.kinds.fields", "recordings.models"),
+    ("jobs.kinds.sessions", "recordings.models"),
+    ("jobs.kinds.subjectivity", "recordings.models"),
+    ("jobs.management.commands.seed_demo_lab", "recordings.models"),
+    ("jobs.services", "recordings.models"),
+    ("jobs.views", "recordings.models"),
+}
+"""Imports of another app's models written before the rule (issue 24): each should read
+through the other app's selectors or services. The list only shrinks."""
 
 
 def _modules() -> dict[str, Path]:
@@ -179,3 +199,48 @@ def test_the_platform_foundation_imports_no_app():
 def test_the_floor_checker_sees_an_upward_import():
     graph = {"eeg.io": {"games.sap"}, "errp.serve": {"jobs.broker"}, "jobs.workers": {"errp"}}
     assert _upward(graph) == [("errp.serve", "jobs.broker")]
+
+
+def test_config_outside_its_composition_modules_imports_no_app():
+    graph = _graph()
+    apps = {top for top in PLATFORM_APPS if top != "config"}
+    found = sorted(
+        (name, imported)
+        for name, imports in graph.items()
+        if name.split(".")[0] == "config" and name not in CONFIG_COMPOSITION
+        for imported in imports
+        if imported.split(".")[0] in apps
+    )
+    assert found == []
+
+
+def _other_apps_models(graph: dict[str, set[str]]) -> set[tuple[str, str]]:
+    """``(module, models module)`` for each platform module importing another app's
+    ``models`` (or a module below it)."""
+    apps = set(PLATFORM_APPS)
+    return {
+        (name, imported)
+        for name, imports in graph.items()
+        if name.split(".")[0] in apps
+        for imported in imports
+        if imported.split(".")[0] in apps
+        and imported.split(".")[0] != name.split(".")[0]
+        and imported.split(".")[1:2] == ["models"]
+    }
+
+
+def test_an_app_never_imports_another_apps_models():
+    new = _other_apps_models(_graph()) - MODEL_IMPORTS_TO_REMOVE
+    assert sorted(new) == [], "read another app through its selectors or services"
+
+
+def test_the_model_checker_sees_another_apps_models():
+    graph = {
+        "studies.selectors": {"jobs.selectors", "studies.models", "jobs.models"},
+        "jobs.api": {"core.api_edge", "jobs.models"},
+        "studies.views": {"recordings.models.fields"},
+    }
+    assert _other_apps_models(graph) == {
+        ("studies.selectors", "jobs.models"),
+        ("studies.views", "recordings.models.fields"),
+    }

@@ -337,7 +337,8 @@ def test_a_locked_database_is_a_503_with_retry_after_not_an_html_500(impatient_w
         assert answers[api].headers["content-type"] == "application/json"
         assert answers[api].json() == {
             "error": "unavailable", "field": "",
-            "message": "the database is busy: retry in 5 s",
+            "detail": "the database is busy: retry in 5 s",
+            "message": "the database is busy: retry in 5 s", "retry_after": 5,
         }  # fmt: skip
     page = answers["staff login"]
     assert page.headers["content-type"].startswith("text/html")

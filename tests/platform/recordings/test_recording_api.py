@@ -71,6 +71,7 @@ def test_the_same_file_twice_is_recognised_not_duplicated(client, maze_fif):
     assert again.json() == {
         "error": "duplicate",
         "field": "file",
+        "detail": f"this file was uploaded before (recording {first['id']})",
         "message": f"this file was uploaded before (recording {first['id']})",
         "recording": first["id"],
         "recording_url": f"/recordings/{first['id']}/",
@@ -86,6 +87,7 @@ def test_another_rigs_file_is_a_duplicate_that_names_no_recording(client, maze_f
     assert body == {
         "error": "duplicate",
         "field": "file",
+        "detail": "this file was uploaded before (by another rig)",
         "message": "this file was uploaded before (by another rig)",
     }
     assert str(first["id"]) not in again.content.decode()
