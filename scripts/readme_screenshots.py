@@ -63,7 +63,7 @@ def _save(page, name: str) -> None:
           f"{path.stat().st_size // 1024} KB", flush=True)
 
 
-def test_readme_screenshots(browser, daphne_server, tmp_path, settings):
+def test_readme_screenshots(browser, daphne_server, tmp_path):
     """The pages of the README's "A first look", with data, as a staff user sees them."""
     from django.core.files.uploadedfile import SimpleUploadedFile
 
@@ -73,7 +73,7 @@ def test_readme_screenshots(browser, daphne_server, tmp_path, settings):
     from tests.browser.staff_login import log_in_as_staff
     from tests.browser.test_study_staff_pages_in_chromium import _take
 
-    settings.MEDIA_ROOT = tmp_path / "media"
+    # MEDIA_ROOT stays errp.testing's (a temporary folder): Daphne reads the same files.
     path = tmp_path / "S05_maze_raw.fif"
     simulate_session(cohort(5)[0], "maze", 40, seed=8).save(path, verbose="error")
     recording = recording_upload(
@@ -110,28 +110,31 @@ def test_readme_screenshots(browser, daphne_server, tmp_path, settings):
         log_in_as_staff(page, daphne_server, "/recordings/", "readme-screenshots")
         pages = [
             ("recordings", "/recordings/"),
-            ("session", f"/recordings/{recording.pk}/"),
-            ("session-raw", f"/recordings/{recording.pk}/#raw"),
+            ("session", f"/recordings/{recording.pk}/#channel-form"),
+            ("session-spectrum-scalp", f"/recordings/{recording.pk}/#psd-figure"),
+            ("session-raw", f"/recordings/{recording.pk}/?t=20&filter=1-40#raw"),
+            ("session-quality", f"/recordings/{recording.pk}/#quality-rules"),
             ("upload", "/recordings/upload/"),
             ("jobs", "/jobs/"),
             ("study-list", "/staff/studies/"),
             ("study-dashboard", "/staff/studies/pages/?pilot=1"),
             ("study-builder", "/staff/studies/pages/edit/"),
+            ("study-builder-trial", "/staff/studies/pages/edit/#preview-trial"),
         ]
         if jobs:
             a, b = jobs
-            pages[5:5] = [
+            pages[7:7] = [
                 ("decoding", f"/dashboards/decoding/?job={a.pk}"),
                 ("decoding-figures", f"/dashboards/decoding/?job={a.pk}#figures-maze"),
                 ("decoding-compare", f"/dashboards/decoding/?job={a.pk}&compare={b.pk}#settings-diff"),
             ]
         for name, url in pages:
             page.goto(f"{daphne_server}{url}")
-            if name == "study-builder":
+            if name.startswith("study-builder"):
                 page.wait_for_selector("#maze-grid button")
             anchor = url.partition("#")[2]
-            if anchor and page.locator(f"#{anchor}").count():
-                page.locator(f"#{anchor}").first.scroll_into_view_if_needed()
+            if anchor:  # the part of the page the picture is about, at the window's top
+                page.wait_for_selector(f"#{anchor}")
                 page.evaluate(f"document.getElementById('{anchor}').scrollIntoView()")
             _save(page, name)
     finally:
