@@ -21,8 +21,12 @@ Usage::
     .venv/bin/python scripts/readme_screenshots.py --no-jobs     # skip the decoder job (slow)
     .venv/bin/python scripts/readme_screenshots.py --height 1100 # a taller window
 
-The decoder job runs in this process (a few minutes on two busy cores); with ``--no-jobs``
-the decoding dashboard is left out.
+Pictures: recordings, session (averages; spectrum and scalp map; raw page at 20 s with a
+1-40 Hz filter; channel quality: one picture each, the part scrolled to the window's top),
+upload, jobs, decoding (a job; its figures; two jobs compared with the settings diff),
+study-list, study-dashboard (pilot sessions included), study-builder (the form with the
+preview; the playable trial). The whole run takes about two minutes on two busy cores, most
+of it the decoder job (run in this process); ``--no-jobs`` leaves the decoding pictures out.
 """
 
 from __future__ import annotations
@@ -59,8 +63,11 @@ def _save(page, name: str) -> None:
     page.screenshot(path=str(path), full_page=False)
     image = Image.open(path).convert("RGB")
     image.quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(path, optimize=True)
-    print(f"  {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}: "
-          f"{path.stat().st_size // 1024} KB", flush=True)
+    print(
+        f"  {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}: "
+        f"{path.stat().st_size // 1024} KB",
+        flush=True,
+    )
 
 
 def test_readme_screenshots(browser, daphne_server, tmp_path):
@@ -126,7 +133,10 @@ def test_readme_screenshots(browser, daphne_server, tmp_path):
             pages[7:7] = [
                 ("decoding", f"/dashboards/decoding/?job={a.pk}"),
                 ("decoding-figures", f"/dashboards/decoding/?job={a.pk}#figures-maze"),
-                ("decoding-compare", f"/dashboards/decoding/?job={a.pk}&compare={b.pk}#settings-diff"),
+                (
+                    "decoding-compare",
+                    f"/dashboards/decoding/?job={a.pk}&compare={b.pk}#settings-diff",
+                ),
             ]
         for name, url in pages:
             page.goto(f"{daphne_server}{url}")
@@ -144,7 +154,7 @@ def test_readme_screenshots(browser, daphne_server, tmp_path):
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="readme_screenshots.py",
-        description=__doc__.split("\n\n")[0] + "\n\n" + "\n\n".join(__doc__.split("\n\n")[1:3]),
+        description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument(
