@@ -32,16 +32,17 @@ from django.core import signals
 from django.core.exceptions import DisallowedHost
 from django.core.handlers.asgi import ASGIRequest
 from django.core.handlers.exception import response_for_exception
-from django.http import JsonResponse
 from django.middleware.security import SecurityMiddleware
 from django.urls import set_urlconf
+
+from core.api_edge import api_error
 
 PARTICIPANT_API = re.compile(r"^/study/(?P<slug>[-a-zA-Z0-9_]+)/api/(?P<endpoint>[a-z]+)$")
 """Paths the participant handler serves (``studies.urls``: session, records, complete)."""
 
 
 def _not_found(request, **kwargs):
-    return JsonResponse({"error": "not_found", "detail": "no such participant API"}, status=404)
+    return api_error(404, "not_found", "no such participant API")
 
 
 class ParticipantAPIHandler:
@@ -84,9 +85,7 @@ class ParticipantAPIHandler:
             try:
                 request = ASGIRequest(scope, BytesIO(body))
             except Exception:  # noqa: BLE001 - a request line or headers Django cannot read
-                return JsonResponse(
-                    {"error": "bad_request", "detail": "the request cannot be read"}, status=400
-                )
+                return api_error(400, "bad_request", "the request cannot be read")
             try:
                 response = self._views.get(endpoint, self._not_found)(request, slug=slug)
             except Exception as exc:  # noqa: BLE001 - Django's own 400/403/404/500 answers
@@ -107,12 +106,8 @@ def _json_only(response):
     status = response.status_code
     code = {400: "bad_request", 403: "forbidden", 404: "not_found", 405: "method_not_allowed"}
     detail = "the server could not answer this request" if status >= 500 else response.reason_phrase
-    replaced = JsonResponse(
-        {
-            "error": code.get(status, "server_error" if status >= 500 else "client_error"),
-            "detail": detail,
-        },
-        status=status,
+    replaced = api_error(
+        status, code.get(status, "server_error" if status >= 500 else "client_error"), detail
     )
     for name, value in response.items():  # Allow, Retry-After, the security headers
         if name.lower() not in ("content-type", "content-length"):
@@ -130,9 +125,7 @@ def _secured(view):
         try:
             request.get_host()  # raises on a Host outside ALLOWED_HOSTS
         except DisallowedHost:
-            return JsonResponse(
-                {"error": "bad_host", "detail": "this host name is not served here"}, status=400
-            )
+            return api_error(400, "bad_host", "this host name is not served here")
         redirect = security.process_request(request)
         if redirect is not None:
             return redirect

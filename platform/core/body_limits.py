@@ -33,6 +33,8 @@ from django.conf import settings
 from django.db import DatabaseError
 from django.http.cookie import parse_cookie
 
+from core.api_edge import error_body
+
 logger = logging.getLogger(__name__)
 
 UPLOAD_OVERHEAD_BYTES = 1024**2
@@ -126,7 +128,7 @@ _check_in_thread = database_sync_to_async(check_body_credential, thread_sensitiv
 
 
 def _json(status: int, code: str, message: str) -> tuple[int, bytes]:
-    return status, json.dumps({"error": code, "field": "", "message": message}).encode()
+    return status, json.dumps(error_body(code, message)).encode()
 
 
 def _mib(limit: int) -> str:

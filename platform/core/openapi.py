@@ -31,15 +31,17 @@ SCHEMAS: dict[str, Any] = {
         {
             "error": {"type": "string", "description": "a stable code, e.g. 'not_found'"},
             "field": {"type": "string", "description": "the field at fault ('' if none)"},
-            "message": {"type": "string", "description": "what is wrong, for a person"},
+            "detail": {"type": "string", "description": "what is wrong, for a person"},
+            "message": {"type": "string", "description": "the same text as 'detail'"},
         },
-        ("error", "field", "message"),
+        ("error", "field", "detail", "message"),
     ),
     "ParticipantError": _obj(
         {
             "error": {"type": "string"},
             "detail": {"type": "string"},
             "field": {"type": "string"},
+            "message": {"type": "string", "description": "the same text as 'detail'"},
             "status": {"type": "string"},
             "retry_after": {"type": "integer"},
             "missing_moves": {"type": "integer"},

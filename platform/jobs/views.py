@@ -10,6 +10,7 @@ from django.http import Http404, JsonResponse
 from django.shortcuts import redirect, render
 from django.views.decorators.http import require_GET, require_POST
 
+from core.api_edge import api_error
 from jobs.broker import queue_lengths
 from jobs.kinds import KINDS, SettingsError
 from jobs.models import Job
@@ -195,7 +196,7 @@ def job_artifact(request, job_id: int, name: str):
 
     caller = api_caller(request)
     if caller is None or caller.rig is None:
-        return JsonResponse({"error": "unauthorised", "detail": "invalid rig token"}, status=401)
+        return api_error(401, "unauthorised", "invalid rig token")
     job = _job_or_404(job_id)
     # What a rig token may download is its kind's rig_files (decoder models of decoder jobs,
     # for online decoding: rig.model_source.load_online_model(URL, token=...)); nothing else.
@@ -207,10 +208,7 @@ def job_artifact(request, job_id: int, name: str):
             for k in KINDS.values()
             if k.rig_files
         )
-        return JsonResponse(
-            {"error": "forbidden", "detail": f"a rig token opens {'; '.join(openable)} only"},
-            status=403,
-        )
+        return api_error(403, "forbidden", f"a rig token opens {'; '.join(openable)} only")
     from recordings.models import Recording
 
     ids = job.settings.get("recordings") or []

@@ -127,3 +127,33 @@ def test_the_token_comes_from_the_header_only():
     long = factory.get("/api/x", HTTP_AUTHORIZATION="Bearer " + "a" * 257)
     assert api_edge.bearer_token(long) == ""
     assert api_edge.authorization(factory.get("/", HTTP_AUTHORIZATION="Bearer")).token == ""
+
+
+def _error_bodies(source: str) -> list[int]:
+    """Lines where a dict literal with an ``"error"`` key is handed to ``JsonResponse`` or
+    ``json.dumps``: an error body written by hand."""
+    lines = []
+    for node in ast.walk(ast.parse(source)):
+        if not isinstance(node, ast.Call):
+            continue
+        func = node.func
+        name = func.id if isinstance(func, ast.Name) else getattr(func, "attr", "")
+        first = node.args[0] if node.args else None
+        if (
+            name in ("JsonResponse", "dumps")
+            and isinstance(first, ast.Dict)
+            and any(isinstance(k, ast.Constant) and k.value == "error" for k in first.keys)
+        ):
+            lines.append(node.lineno)
+    return lines
+
+
+def test_no_platform_module_writes_an_error_body_by_hand():
+    """Middleware, handlers and views answer JSON errors with the edge's body too."""
+    found = {
+        path.relative_to(PLATFORM).as_posix(): lines
+        for path in PLATFORM.rglob("*.py")
+        if "migrations" not in path.parts and path.name != "api_edge.py"
+        if (lines := _error_bodies(path.read_text()))
+    }
+    assert found == {}
