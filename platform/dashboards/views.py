@@ -77,10 +77,10 @@ def _decoding_figures(result: dict) -> dict:
                     x_label="ms after the action",
                     y_label="error − correct (µV)",
                     zero_line=True,
-                    width=400,
+                    width=480,  # room for a legend of three channels
                     height=260,
                 ),
-                400,
+                480,
             )
             for game, data in average["per_game"].items()
         }

@@ -156,6 +156,13 @@ def test_decoding_and_rl_dashboards_fit_both_widths_and_show_the_stored_numbers(
     job = _decoder_job(tmp_path)
     other = _variant(job, n_splits=5, classifier="lr", band=[1.0, 10.0])
     rl_a, rl_b = _rl_job((180, 80), "authors"), _rl_job((170, 95), "errp-lab")
+    from jobs.services import job_create
+    from jobs.tasks import run_job
+
+    zero = job_create(kind="zeroshot", settings={"recordings": job.settings["recordings"]})
+    run_job.run(zero.pk)
+    zero.refresh_from_db()
+    assert zero.status == "succeeded", zero.error
     log_in_as_staff(page, daphne_server, "/dashboards/decoding/", "dashboards-staff")
     result = job.result
 
@@ -201,6 +208,11 @@ def test_decoding_and_rl_dashboards_fit_both_widths_and_show_the_stored_numbers(
 
         page.goto(f"{daphne_server}/dashboards/")
         _check(page, "index", width)
+
+        page.goto(f"{daphne_server}/dashboards/decoding/?job={zero.pk}")
+        assert page.locator("#cv-heading").inner_text().startswith("10-fold")  # its default
+        assert page.locator("#zero-shot tbody tr").count() == 2  # catch -> maze, maze -> catch
+        _check(page, "zero-shot", width)
 
         page.goto(f"{daphne_server}/jobs/{job.pk}/")
         assert page.locator("#decoder-figures svg").count() == 3 * 2
