@@ -36,7 +36,6 @@ MODEL_IMPORTS_TO_REMOVE = {
     ("core.body_limits", "recordings.models"),
     ("dashboards.selectors", "jobs.models"),
     ("jobs.kinds.decoding", "recordings.models"),
-    ("jobs.kinds.fields", "recordings.models"),
     ("jobs.kinds.sessions", "recordings.models"),
     ("jobs.kinds.subjectivity", "recordings.models"),
     ("jobs.management.commands.seed_demo_lab", "recordings.models"),

@@ -109,7 +109,7 @@ MAX_RECORDINGS = 500
 
 def recording_ids(settings: dict) -> list[int]:
     """``settings.recordings``: a non-empty list of ids of stored recordings, sorted."""
-    from recordings.models import Recording
+    from recordings.selectors import recording_list
 
     ids = settings.get("recordings")
     if (
@@ -120,7 +120,7 @@ def recording_ids(settings: dict) -> list[int]:
         raise SettingsError("settings.recordings must be a non-empty list of recording ids")
     if len(ids) > MAX_RECORDINGS:
         raise SettingsError(f"settings.recordings: at most {MAX_RECORDINGS} recordings per job")
-    found = set(Recording.objects.filter(pk__in=ids).values_list("pk", flat=True))
+    found = set(recording_list().filter(pk__in=ids).values_list("pk", flat=True))
     missing = sorted(set(ids) - found)
     if missing:
         raise SettingsError(f"settings.recordings: no recording {', '.join(map(str, missing))}")
