@@ -115,27 +115,32 @@ def job_start(request):
 @staff_required
 @require_POST
 def job_start_on_sessions(request):
-    """Start a decoder / zero-shot / subjectivity job on the sessions ticked on the sessions
-    page (``kind`` and ``recording`` ids, as its form posts them)."""
+    """The start form filled for the sessions ticked on the sessions page (``kind`` and
+    ``recording`` ids, as its form posts them), every setting at its default and shown:
+    staff read and change the settings, then start; nothing starts from here."""
     from django.http import HttpResponseBadRequest
+
+    from jobs.kinds import validate_settings
 
     kind = request.POST.get("kind", "")
     on_sessions = sorted(name for name, k in KINDS.items() if k.on_sessions)
     if kind not in on_sessions:
         return HttpResponseBadRequest(f"kind must be one of {', '.join(on_sessions)}, got {kind!r}")
     try:
-        ids = [int(value) for value in request.POST.getlist("recording")]
+        ids = sorted({int(value) for value in request.POST.getlist("recording")})
     except ValueError:
         return HttpResponseBadRequest("recording must be session ids")
     if not ids:
         messages.error(request, "Select at least one session on the sessions page.")
         return redirect("jobs:index")
+    text = json.dumps({"recordings": ids}, indent=1)
     try:
-        job = job_create(kind=kind, settings={"recordings": ids}, user=request.user)
+        text = json.dumps(validate_settings(kind, {"recordings": ids}), indent=1)
     except (SettingsError, ValueError) as error:
-        messages.error(request, str(error))
-        return redirect("jobs:index")
-    return redirect("jobs:detail", job_id=job.pk)
+        context = {**_list_context(request), "problem": str(error), **_start_form(kind, text)}
+        return render(request, "jobs/index.html", context, status=400)
+    context = {**_list_context(request), **_start_form(kind, text), "from_sessions": len(ids)}
+    return render(request, "jobs/index.html", context)
 
 
 def _job_or_404(job_id: int) -> Job:
@@ -221,7 +226,13 @@ def job_artifact(request, job_id: int, name: str):
 @staff_required
 @require_POST
 def job_cancel_view(request, job_id: int):
-    job = job_cancel(job=_job_or_404(job_id))
+    """Cancel, once the page's confirmation (``confirm=yes``) says so: a stray or replayed
+    POST without it cancels nothing."""
+    job = _job_or_404(job_id)
+    if request.POST.get("confirm") != "yes":
+        messages.error(request, f"Job {job.pk} was not cancelled: confirm on its page first.")
+        return redirect("jobs:detail", job_id=job.pk)
+    job = job_cancel(job=job)
     messages.info(request, f"Job {job.pk}: cancellation requested.")
     return redirect("jobs:detail", job_id=job.pk)
 

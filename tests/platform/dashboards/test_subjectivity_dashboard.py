@@ -2,6 +2,7 @@
 dashboard shows its tables and per-state maps, and every table downloads as CSV."""
 
 import csv
+import html
 import io
 
 import pytest
@@ -134,19 +135,33 @@ def test_bad_settings_are_refused_naming_the_problem(tmp_path, settings):
     assert Job.objects.count() == 0
 
 
-def test_the_sessions_page_starts_the_job_on_the_ticked_sessions(admin_client, maze_sessions):
+def test_the_sessions_page_fills_the_start_form_for_the_ticked_sessions(
+    admin_client, maze_sessions
+):
+    """Nothing starts from the sessions page: the start form opens with the ticked sessions
+    and every setting at its default, for staff to read before they start."""
+    import json
+
     page = admin_client.get("/recordings/").content.decode()
     assert 'formaction="/jobs/start-on-sessions/" name="kind" value="subjectivity"' in page
     response = admin_client.post(
         "/jobs/start-on-sessions/", {"kind": "subjectivity", "recording": maze_sessions[::-1]}
     )
+    assert response.status_code == 200 and Job.objects.count() == 0
+    form = response.content.decode()
+    assert 'id="from-sessions"' in form
+    box = form.split('id="job-settings"', 1)[1].split(">", 1)[1].split("</textarea>", 1)[0]
+    shown = json.loads(html.unescape(box))
+    assert shown == {"recordings": sorted(maze_sessions), "n_splits": 10, "seed": 0}
+    started = admin_client.post(
+        "/jobs/start/", {"kind": "subjectivity", "settings": json.dumps(shown)}
+    )
     job = Job.objects.get()
-    assert response.status_code == 302 and response["Location"] == f"/jobs/{job.pk}/"
-    assert job.kind == "subjectivity" and job.settings["recordings"] == sorted(maze_sessions)
+    assert started["Location"] == f"/jobs/{job.pk}/" and job.settings == shown
 
     refused = admin_client.post(
         "/jobs/start-on-sessions/", {"kind": "subjectivity", "recording": maze_sessions[:1]}
     )
-    assert refused["Location"] == "/jobs/" and Job.objects.count() == 1
-    assert "at least two subjects" in admin_client.get("/jobs/").content.decode()
+    assert refused.status_code == 400 and Job.objects.count() == 1
+    assert "at least two subjects" in refused.content.decode()
     assert admin_client.post("/jobs/start-on-sessions/", {"kind": "rl"}).status_code == 400

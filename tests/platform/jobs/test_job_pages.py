@@ -126,3 +126,31 @@ def test_a_jobs_page_says_what_happened_to_its_attempts(admin_client, jobs):
     page = admin_client.get(f"/jobs/{jobs['done'].pk}/").content.decode()
     history = page.split('id="job-history"')[1].split("</pre>")[0]
     assert "the platform stopped while it ran" in history and "attempt 2 started" in history
+
+
+def test_cancel_asks_for_confirmation_and_a_post_without_it_cancels_nothing(admin_client):
+    from jobs.models import Job
+
+    job = Job.objects.create(kind="diagnostic", status="queued", settings={"steps": 3})
+    page = admin_client.get(f"/jobs/{job.pk}/").content.decode()
+    confirm = page.split('id="cancel-job"', 1)[1].split("</details>", 1)[0]
+    assert "<summary>Cancel job…</summary>" in confirm
+    assert 'name="confirm" value="yes"' in confirm and f"Yes, cancel job {job.pk}" in confirm
+    for stray in ({}, {"confirm": "no"}, {"confirm": "YES "}, {"confirm": ""}):
+        response = admin_client.post(f"/jobs/{job.pk}/cancel/", stray)
+        assert response.status_code == 302
+        job.refresh_from_db()
+        assert job.status == "queued", stray
+    assert "was not cancelled" in admin_client.get(f"/jobs/{job.pk}/").content.decode()
+    admin_client.post(f"/jobs/{job.pk}/cancel/", {"confirm": "yes"})
+    job.refresh_from_db()
+    assert job.status == "cancelled"
+
+
+def test_wide_result_tables_scroll_within_their_box(admin_client, jobs):
+    page = admin_client.get(f"/jobs/{jobs['done'].pk}/").content.decode()
+    tables = page.count('<table class="status result-table">')
+    assert (
+        tables
+        and page.count('<div class="table-scroll"><table class="status result-table">') == tables
+    )
