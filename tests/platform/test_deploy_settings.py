@@ -37,6 +37,10 @@ def test_staff_pages_carry_a_content_security_policy(admin_client):
         response = admin_client.get(path)
         assert response.status_code == 200, path
         assert response["Content-Security-Policy"] == STAFF_CSP, path
+    from studies.demo import ensure_demo  # a transactional test may have flushed it
+    from studies.models import Study
+
+    ensure_demo(Study)
     study = admin_client.get("/study/demo/")  # the study sets its own, stricter one
     assert study.status_code == 200
     assert study["Content-Security-Policy"] != STAFF_CSP
