@@ -86,6 +86,14 @@ def _check(page, name: str, width: int, within: str | None = None) -> None:
         assert measured["unfit"] == [], (name, width)
 
 
+def _not_queued():
+    """``job_create`` without its broker message: a Celery worker this process started for
+    another module (a session fixture) would take the job first, without this test's media."""
+    from unittest import mock
+
+    return mock.patch("jobs.services.job_enqueue")
+
+
 def _decoder_job(tmp_path):
     from eeg.simulate import cohort, simulate_session
     from jobs.services import job_create
@@ -103,7 +111,8 @@ def _decoder_job(tmp_path):
             upload = SimpleUploadedFile(path.name, path.read_bytes())
             code = subject.subject_id
             ids.append(recording_upload(upload=upload, subject_code=code, game=game).pk)
-    job = job_create(kind="decoder", settings={"recordings": ids, "n_splits": 3})
+    with _not_queued():  # run below, in this process: never by a worker of another module
+        job = job_create(kind="decoder", settings={"recordings": ids, "n_splits": 3})
     run_job.run(job.pk)  # the task's body, in this process
     job.refresh_from_db()
     assert job.status == "succeeded", job.error
@@ -159,8 +168,9 @@ def test_decoding_and_rl_dashboards_fit_both_widths_and_show_the_stored_numbers(
     from jobs.services import job_create
     from jobs.tasks import run_job
 
-    zero = job_create(kind="zeroshot", settings={"recordings": job.settings["recordings"]})
-    run_job.run(zero.pk)
+    with _not_queued():  # run below, in this process: never by a worker of another module
+        zero = job_create(kind="zeroshot", settings={"recordings": job.settings["recordings"]})
+    run_job.run(zero.pk)  # the task's body, in this process
     zero.refresh_from_db()
     assert zero.status == "succeeded", zero.error
     log_in_as_staff(page, daphne_server, "/dashboards/decoding/", "dashboards-staff")
@@ -237,8 +247,9 @@ def test_the_subjectivity_dashboard_fits_both_widths(page, daphne_server, tmp_pa
         )
         upload = SimpleUploadedFile(path.name, path.read_bytes())
         ids.append(recording_upload(upload=upload, subject_code=subject.subject_id, game="maze").pk)
-    job = job_create(kind="subjectivity", settings={"recordings": ids, "n_splits": 3})
-    run_job.run(job.pk)
+    with _not_queued():  # run below, in this process: never by a worker of another module
+        job = job_create(kind="subjectivity", settings={"recordings": ids, "n_splits": 3})
+    run_job.run(job.pk)  # the task's body, in this process
     job.refresh_from_db()
     assert job.status == "succeeded", job.error
     other = Job.objects.create(
