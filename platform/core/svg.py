@@ -376,66 +376,6 @@ def bars_svg(
 # --- the session page: raw traces and the scalp map ---------------------------------------
 
 
-def stacked_traces(
-    times: Sequence[float],
-    channels: Sequence[dict],
-    markers: Sequence[dict] = (),
-    *,
-    width: int = 960,
-    row_height: int = 34,
-) -> SafeString:
-    """Channels one under another over a shared time axis (a raw-signal page).
-
-    ``channels``: ``{"name": str, "uv": [n floats]}``; each row is scaled to the window's
-    median peak-to-peak so every trace is visible; ``markers``: ``{"t": s, "outcome": str}``
-    drawn as vertical lines in their outcome's colour.
-    """
-    left, right, top, bottom = 56, 10, 8, 40
-    height = top + bottom + row_height * max(len(channels), 1)
-    xs = [float(t) for t in times]
-    if not xs or not channels:
-        return line_chart([], [], x_label="s", empty="no signal in this window")
-    t0, t1 = xs[0], xs[-1] if xs[-1] > xs[0] else xs[0] + 1
-    plot_w = width - left - right
-
-    def px(t: float) -> float:
-        return left + (t - t0) / (t1 - t0) * plot_w
-
-    ranges = [max(c["uv"]) - min(c["uv"]) for c in channels if c["uv"]]
-    scale = sorted(ranges)[len(ranges) // 2] if ranges else 1.0
-    scale = scale or 1.0
-    parts = [
-        f'<svg viewBox="0 0 {width} {height}" class="chart traces" role="img" xmlns="http://www.w3.org/2000/svg">'
-    ]
-    for m in markers:
-        x = px(float(m["t"]))
-        colour = OUTCOME_COLOURS.get(m["outcome"], "#868e96")
-        parts.append(
-            f'<line x1="{x:.1f}" x2="{x:.1f}" y1="{top}" y2="{height - bottom}" stroke="{colour}" stroke-width="1" opacity="0.7"><title>{float(m["t"]):.2f} s {escape(m["outcome"])}</title></line>'
-        )
-    for row, c in enumerate(channels):
-        mid = top + row_height * (row + 0.5)
-        values = c["uv"]
-        mean = sum(values) / len(values) if values else 0.0
-        points = " ".join(
-            f"{px(t):.1f},{mid - (v - mean) / scale * row_height * 0.9:.1f}"
-            for t, v in zip(xs, values, strict=False)
-        )
-        parts.append(
-            f'<text x="{left - 6}" y="{mid + 4:.1f}" text-anchor="end" font-size="11">{escape(c["name"])}</text>'
-            f'<polyline points="{points}" fill="none" stroke="#1d2330" stroke-width="0.8"/>'
-        )
-    for tick in _ticks(t0, t1, 10):
-        parts.append(
-            f'<text x="{px(tick):.1f}" y="{height - 24}" text-anchor="middle" font-size="11">{_fmt(tick)} s</text>'
-        )
-    parts.append(
-        f'<text x="{width - right}" y="{height - 4}" text-anchor="end" font-size="10" fill="#666">row height = {_fmt(scale)} µV</text>'
-    )
-    parts.append("</svg>")
-    return mark_safe("".join(parts))
-
-
 def scalp_map(points: Sequence[dict], *, size: int = 360, title: str = "") -> SafeString:
     """Channel values on a head seen from above (nose up): ``points`` are ``{"name", "x",
     "y", "uv"}`` with x, y in the unit circle; a diverging scale symmetric about 0 (blue

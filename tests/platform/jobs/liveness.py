@@ -3,7 +3,10 @@ queued as the platform queues one, and a wait for the job to reach a state."""
 
 from __future__ import annotations
 
+import os
+import signal
 import time
+from collections.abc import Callable, Iterator
 
 import errp.testing
 from errp.processes import ManagedProcess, worker_process
@@ -20,6 +23,22 @@ def start_worker_process(process_env: dict, name: str, queue: str) -> ManagedPro
     env = {**process_env, "ERRP_JOB_STALE_AFTER": str(STALE_S)}
     run_dir = errp.testing.TEST_VAR_DIR / f"liveness-{name}"
     return worker_process(run_dir, env, name=name, queues=queue).start(timeout=90)
+
+
+def worker_starter(process_env: dict, queue: str) -> Iterator[Callable[[str], ManagedProcess]]:
+    """For a fixture: yields ``start(name)``, which starts a worker of ``queue``; every one
+    started is thawed (a test may have frozen it) and stopped at the end."""
+    started: list[ManagedProcess] = []
+
+    def start(name: str) -> ManagedProcess:
+        started.append(start_worker_process(process_env, name, queue))
+        return started[-1]
+
+    yield start
+    for process in started:
+        if process.alive():
+            os.killpg(process.pid, signal.SIGCONT)
+            process.stop(grace=5)
 
 
 def queued_job(settings: dict, *, queue: str, max_attempts: int = 3) -> Job:

@@ -19,7 +19,13 @@ import pytest
 from errp.processes import ManagedProcess
 from jobs.models import Job
 from jobs.services import job_cancel
-from tests.platform.jobs.liveness import STALE_S, queued_job, start_worker_process, wait_for
+from tests.platform.jobs.liveness import (
+    STALE_S,
+    queued_job,
+    start_worker_process,
+    wait_for,
+    worker_starter,
+)
 
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 
@@ -41,17 +47,7 @@ def _start_worker(process_env, name: str, queue: str = QUEUE) -> ManagedProcess:
 @pytest.fixture
 def start_worker(process_env) -> Iterator[Callable[[str], ManagedProcess]]:
     """Start workers of :data:`OWN_QUEUE`; each is stopped at the end."""
-    started: list[ManagedProcess] = []
-
-    def start(name: str) -> ManagedProcess:
-        started.append(_start_worker(process_env, name, OWN_QUEUE))
-        return started[-1]
-
-    yield start
-    for process in started:
-        if process.alive():
-            os.killpg(process.pid, signal.SIGCONT)
-            process.stop(grace=5)
+    yield from worker_starter(process_env, OWN_QUEUE)
 
 
 @pytest.fixture(scope="module")

@@ -10,8 +10,6 @@ worker does. The session's worker reconciles too, but its threshold is far longe
 from __future__ import annotations
 
 import json
-import os
-import signal
 from collections.abc import Callable, Iterator
 from datetime import timedelta
 
@@ -20,7 +18,12 @@ from django.utils import timezone
 
 from errp.processes import ManagedProcess
 from jobs.models import Job
-from tests.platform.jobs.liveness import STALE_S, queued_job, start_worker_process, wait_for
+from tests.platform.jobs.liveness import (
+    STALE_S,
+    queued_job,
+    wait_for,
+    worker_starter,
+)
 
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 
@@ -36,17 +39,7 @@ def _short_threshold(settings):
 @pytest.fixture
 def start_worker(process_env) -> Iterator[Callable[[str], ManagedProcess]]:
     """Start workers of :data:`QUEUE`; each is stopped at the end."""
-    started: list[ManagedProcess] = []
-
-    def start(name: str) -> ManagedProcess:
-        started.append(start_worker_process(process_env, name, QUEUE))
-        return started[-1]
-
-    yield start
-    for process in started:
-        if process.alive():
-            os.killpg(process.pid, signal.SIGCONT)
-            process.stop(grace=5)
+    yield from worker_starter(process_env, QUEUE)
 
 
 def test_a_job_running_when_the_platform_stops_succeeds_after_the_next_start(
