@@ -1,18 +1,17 @@
-"""What the liveness tests share: a real worker with a short threshold, a diagnostic job
-queued as the platform queues one, and a wait for the job to reach a state."""
+"""What the liveness tests share: real workers with a short threshold, and a diagnostic job
+queued as the platform queues one (waiting for a state: :mod:`tests.platform.jobs.waiting`)."""
 
 from __future__ import annotations
 
 import os
 import signal
-import time
 from collections.abc import Callable, Iterator
 
 import errp.testing
 from errp.processes import ManagedProcess, worker_process
 from jobs.kinds import validate_settings
 from jobs.models import Job
-from jobs.services import job_enqueue, job_reap_stale
+from jobs.services import job_enqueue
 
 STALE_S = 3.0
 """The tests' threshold (``ERRP_JOB_STALE_AFTER``): a worker without a beat this long is lost."""
@@ -49,17 +48,3 @@ def queued_job(settings: dict, *, queue: str, max_attempts: int = 3) -> Job:
     )
     job_enqueue(job=job)
     return job
-
-
-def wait_for(job: Job, predicate, timeout: float = 60.0, reap: bool = False) -> Job:
-    """``job`` fresh from the database once ``predicate(job)`` holds (reaping on each look if
-    ``reap``, as the reconciler would); fails the test after ``timeout`` seconds."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if reap:
-            job_reap_stale()
-        job.refresh_from_db()
-        if predicate(job):
-            return job
-        time.sleep(0.2)
-    raise AssertionError(f"timed out; job is {job.status} {job.progress} {job.error!r}")

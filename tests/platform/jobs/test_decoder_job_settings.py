@@ -4,7 +4,6 @@ recordings per task, and refuse recordings that are one session stored twice (is
 from __future__ import annotations
 
 import tempfile
-import time
 from pathlib import Path
 
 import pytest
@@ -13,6 +12,7 @@ from django.core.files.uploadedfile import SimpleUploadedFile
 from jobs.kinds import SettingsError
 from jobs.models import Job
 from jobs.services import job_create
+from tests.platform.jobs.waiting import wait_finished
 
 
 def _upload(raw, name: str, subject: str, **fields):
@@ -180,14 +180,10 @@ def test_the_subjectivity_job_refuses_sessions_of_a_datasets_own_task(db):
 
 
 # ---------------------------------------------------------------------- on a real worker
+
+
 def _wait(job: Job, timeout: float = 240.0) -> Job:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job.refresh_from_db()
-        if job.finished:
-            return job
-        time.sleep(0.2)
-    raise AssertionError(f"job still {job.status} at {job.progress}: {job.message}")
+    return wait_finished(job, timeout)
 
 
 @pytest.mark.integration

@@ -1,13 +1,12 @@
 """Decoder and zero-shot jobs run the EEG evaluation on stored sessions, on a real worker."""
 
-import time
-
 import pytest
 from django.core.files.uploadedfile import SimpleUploadedFile
 
 from jobs.kinds import SettingsError
 from jobs.models import Job
 from jobs.services import job_create
+from tests.platform.jobs.waiting import wait_finished
 
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 
@@ -29,13 +28,7 @@ def _store(subject_index: int, game: str, seed: int):
 
 
 def _wait(job: Job, timeout: float = 180.0) -> Job:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job.refresh_from_db()
-        if job.finished:
-            return job
-        time.sleep(0.2)
-    raise AssertionError(f"job still {job.status} at {job.progress}: {job.message}")
+    return wait_finished(job, timeout)
 
 
 @pytest.fixture

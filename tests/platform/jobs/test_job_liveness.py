@@ -23,9 +23,9 @@ from tests.platform.jobs.liveness import (
     STALE_S,
     queued_job,
     start_worker_process,
-    wait_for,
     worker_starter,
 )
+from tests.platform.jobs.waiting import wait_for
 
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 

@@ -21,9 +21,9 @@ from jobs.models import Job
 from tests.platform.jobs.liveness import (
     STALE_S,
     queued_job,
-    wait_for,
     worker_starter,
 )
+from tests.platform.jobs.waiting import wait_for
 
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 

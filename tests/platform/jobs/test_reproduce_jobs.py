@@ -2,13 +2,13 @@
 report, results and figures of rl.report, stored as the job's files."""
 
 import json
-import time
 
 import pytest
 
 from jobs.kinds import SettingsError
 from jobs.models import Job
 from jobs.services import job_create
+from tests.platform.jobs.waiting import wait_finished
 
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 
@@ -37,13 +37,7 @@ TINY = {
 
 
 def _wait(job: Job, timeout: float = 300.0) -> Job:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job.refresh_from_db()
-        if job.finished:
-            return job
-        time.sleep(0.3)
-    raise AssertionError(f"job still {job.status} ({job.message}) after {timeout} s")
+    return wait_finished(job, timeout)
 
 
 def test_a_reproduction_runs_in_parts_and_stores_the_report(celery_worker, admin_client):

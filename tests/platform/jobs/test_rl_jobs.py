@@ -1,12 +1,11 @@
 """An RL experiment fans out into parts on the worker(s) and is gathered into one result."""
 
-import time
-
 import pytest
 
 from jobs.kinds import SettingsError
 from jobs.models import Job
 from jobs.services import job_create
+from tests.platform.jobs.waiting import wait_finished
 
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
 
@@ -34,13 +33,7 @@ def _experiment(method: str, feedback: dict | None = None) -> dict:
 
 
 def _wait(job: Job, timeout: float = 240.0) -> Job:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job.refresh_from_db()
-        if job.finished:
-            return job
-        time.sleep(0.3)
-    raise AssertionError(f"job still {job.status} ({job.message}) after {timeout} s")
+    return wait_finished(job, timeout)
 
 
 def test_an_rl_experiment_runs_in_parts_and_is_gathered(celery_worker, admin_client):
