@@ -79,7 +79,7 @@ def test_run_again_fills_the_form_with_the_jobs_kind_and_given_settings(admin_cl
 
 def test_a_jobs_page_renders_its_result_as_tables_and_curves(admin_client, jobs):
     page = admin_client.get(f"/jobs/{jobs['done'].pk}/").content.decode()
-    view = page.split('id="job-result-view"')[1].split("</div>")[0]
+    view = page.split('id="job-result-view"')[1].split("<summary>Raw result")[0]
     assert "<caption>summary</caption>" in view and "<td>fine</td>" in view
     assert "<caption>per_subject</caption>" in view  # one row per subject, a column per metric
     assert "<th>auc</th>" in view and "<td>0.91</td>" in view and "<td>S02</td>" in view
