@@ -16,6 +16,8 @@ ERRP_DB_POOL_SIZE   PostgreSQL: connections each web process keeps in its pool (
 ERRP_PG_SERVER_SIDE_BINDING PostgreSQL: ``1`` (default) binds parameters on the server
                     (psycopg's server-side binding and prepared statements); ``0`` quotes
                     them into the SQL on the client, as Django does by default.
+ERRP_DB_IDLE_IN_TRANSACTION_S PostgreSQL: a session idle this long inside a transaction is
+                    ended, its locks freed (default ``ERRP_JOB_STALE_AFTER``; ``0`` never).
 ERRP_SQLITE_JOURNAL SQLite's journal mode (default ``WAL``; ``DELETE`` is SQLite's own default).
 ERRP_TRUSTED_PROXIES comma-separated proxy addresses / networks whose ``X-Forwarded-For`` names
                     the client for the rate limits (default none: the header is ignored).
@@ -357,6 +359,19 @@ JOBS_RECONCILE_EVERY_S = float(
 was lost and queued jobs whose broker message vanished (jobs.tasks.reconcile_once). By
 default a quarter of ``JOBS_STALE_AFTER_S``, at most 60 s: a lost worker is found out within
 about 1.25 times the threshold, not the threshold plus a fixed minute."""
+if DATABASES["default"]["ENGINE"] == "django.db.backends.postgresql":
+    # A process frozen inside a transaction (SIGSTOP, a debugger, a machine that stalls) keeps
+    # its row locks for ever. PostgreSQL ends a session that has sat in a transaction without
+    # a statement this long: the threshold after which its worker counts as lost anyway. No
+    # part of the platform keeps a transaction open while it computes; set
+    # ERRP_DB_IDLE_IN_TRANSACTION_S=0 to turn it off.
+    _idle_s = float(os.environ.get("ERRP_DB_IDLE_IN_TRANSACTION_S", str(JOBS_STALE_AFTER_S)))
+    if _idle_s > 0:
+        _options = DATABASES["default"].setdefault("OPTIONS", {})
+        _options["options"] = (
+            _options.get("options", "")
+            + f" -c idle_in_transaction_session_timeout={max(1000, int(_idle_s * 1000))}"
+        ).strip()
 CELERY_TASK_TRACK_STARTED = True
 CELERY_RESULT_EXPIRES = 24 * 3600
 CELERY_BROKER_CONNECTION_RETRY_ON_STARTUP = True

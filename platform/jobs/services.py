@@ -601,7 +601,14 @@ def _stopped_here(job: Job) -> bool:
 
 def _reap(job_id: int, *, cutoff, reason: str, now) -> int:
     with transaction.atomic():
-        job = Job.objects.select_for_update().get(pk=job_id)
+        # skip_locked: a row another session holds is left for a later round instead of
+        # waited on. Its holder may be the very process found out here, frozen inside a
+        # transaction: the reaper would wait for ever (PostgreSQL ends such a session after
+        # the threshold, settings' idle_in_transaction_session_timeout). SQLite locks no rows.
+        job = Job.objects.select_for_update(skip_locked=True).filter(pk=job_id).first()
+        if job is None:
+            logger.info("job %s: its row is locked by another session; tried next round", job_id)
+            return 0
         if job.status != Job.Status.RUNNING or not job.heartbeat_at or job.heartbeat_at >= cutoff:
             return 0  # it beat, finished or was reaped meanwhile
         why = reason or (

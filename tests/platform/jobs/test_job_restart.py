@@ -66,6 +66,36 @@ def test_a_job_running_when_the_platform_stops_succeeds_after_the_next_start(
     running = wait_for(running, lambda j: j.finished, timeout=60)
     assert running.status == "succeeded", running.error
     assert running.attempts == 2 and running.result["steps"] == 60
-    assert "the platform stopped while it ran" in running.history
+    # Found by the starting worker's recovery or, if its beat was not yet old enough then,
+    # by that worker's reconciler a moment later (which comes first is timing): either way
+    # attempt 1 is given up and the job runs again on the new worker.
+    assert "attempt 1 given up, queued again" in running.history
+    assert "attempt 2 started" in running.history
     waiting = wait_for(waiting, lambda j: j.finished, timeout=30)
     assert waiting.status == "succeeded" and waiting.attempts == 1
+
+
+def test_a_starting_worker_queues_again_what_ran_when_the_platform_stopped(
+    monkeypatch, redis_server
+):
+    """What each worker does as it starts (:func:`jobs.services.job_recover_interrupted`):
+    a job running with no beat for a few beat periods, its task on no answering worker, is
+    a new attempt, and its history says why."""
+    from jobs import broker
+    from jobs.services import job_recover_interrupted
+
+    monkeypatch.setattr(broker, "active_task_ids", lambda *a, **k: set())
+    quiet_since = timezone.now() - timedelta(minutes=2)
+    job = Job.objects.create(
+        kind="diagnostic", status="running", settings={"steps": 1}, task_id="gone",
+        worker="elsewhere:1", heartbeat_at=quiet_since, started_at=quiet_since, attempts=1,
+    )  # fmt: skip
+    beating = Job.objects.create(
+        kind="diagnostic", status="running", settings={"steps": 1}, task_id="alive",
+        worker="elsewhere:2", heartbeat_at=timezone.now(), started_at=quiet_since, attempts=1,
+    )  # fmt: skip
+    assert job_recover_interrupted() == 1
+    job.refresh_from_db()
+    beating.refresh_from_db()
+    assert job.status == "queued" and "the platform stopped while it ran" in job.history
+    assert beating.status == "running" and beating.history == ""
