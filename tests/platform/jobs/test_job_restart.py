@@ -26,6 +26,9 @@ from tests.platform.jobs.liveness import (
 from tests.platform.jobs.waiting import wait_for
 
 pytestmark = [pytest.mark.integration, pytest.mark.django_db(transaction=True)]
+NO_WORKER = "errp-no-worker"
+"""A queue no worker consumes: a job queued again here stays queued (the session's workers
+would otherwise take it and run it while the test reads it)."""
 
 QUEUE = "errp-restart"
 """Only this module's workers consume it."""
@@ -87,11 +90,11 @@ def test_a_starting_worker_queues_again_what_ran_when_the_platform_stopped(
     monkeypatch.setattr(broker, "active_task_ids", lambda *a, **k: set())
     quiet_since = timezone.now() - timedelta(minutes=2)
     job = Job.objects.create(
-        kind="diagnostic", status="running", settings={"steps": 1}, task_id="gone",
+        kind="diagnostic", status="running", settings={"steps": 1}, queue=NO_WORKER, task_id="gone",
         worker="elsewhere:1", heartbeat_at=quiet_since, started_at=quiet_since, attempts=1,
     )  # fmt: skip
     beating = Job.objects.create(
-        kind="diagnostic", status="running", settings={"steps": 1}, task_id="alive",
+        kind="diagnostic", status="running", settings={"steps": 1}, queue=NO_WORKER, task_id="alive",
         worker="elsewhere:2", heartbeat_at=timezone.now(), started_at=quiet_since, attempts=1,
     )  # fmt: skip
     assert job_recover_interrupted() == 1

@@ -16,6 +16,9 @@ from jobs.models import Job
 from jobs.services import job_reap_stale
 
 pytestmark = pytest.mark.django_db(transaction=True)
+NO_WORKER = "errp-no-worker"
+"""A queue no worker consumes: a job queued again here stays queued (the session's workers
+would otherwise take it and run it while the test reads it)."""
 postgresql_only = pytest.mark.skipif(
     "connection.vendor != 'postgresql'", reason="SQLite locks the database, not rows"
 )
@@ -24,7 +27,7 @@ postgresql_only = pytest.mark.skipif(
 def _stale_running_job() -> Job:
     long_ago = timezone.now() - timedelta(hours=1)
     return Job.objects.create(
-        kind="diagnostic", status="running", settings={"steps": 1}, task_id="gone-task",
+        kind="diagnostic", status="running", settings={"steps": 1}, queue=NO_WORKER, task_id="gone-task",
         worker="elsewhere:1", heartbeat_at=long_ago, started_at=long_ago, attempts=1,
     )  # fmt: skip
 
