@@ -8,21 +8,10 @@ Everything else is installed (the science packages, ``errp``) or goes through ``
 from __future__ import annotations
 
 import ast
-import os
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.architecture.sources import ROOT, python_sources
+
 ALLOWED = {"errp/paths.py", "benchmarks/bench_records_path.py", "scripts/authors_round3.py"}
-SKIPPED = {".venv", "var", "tests", ".git", "node_modules", "__pycache__"}
-
-
-def python_sources() -> list[Path]:
-    """Every ``.py`` file of the tree outside the tests (and the venv, git, run-time state)."""
-    found = []
-    for folder, subfolders, files in os.walk(ROOT):
-        subfolders[:] = [s for s in subfolders if s not in SKIPPED and not s.startswith(".")]
-        found.extend(Path(folder) / f for f in files if f.endswith(".py"))
-    return found
 
 
 MUTATORS = {"insert", "append", "extend", "remove", "pop", "clear", "__setitem__"}

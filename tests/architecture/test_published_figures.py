@@ -6,21 +6,10 @@ series of runs or per-subject values, or a figure with three or more decimals.""
 from __future__ import annotations
 
 import ast
-import os
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
+from tests.architecture.sources import ROOT, python_sources
+
 HOMES = {"eeg/published.py", "rl/published.py"}
-SKIPPED = {".venv", "var", "tests", ".git", "node_modules", "__pycache__"}
-
-
-def python_sources() -> list[Path]:
-    """Every ``.py`` file of the tree outside the tests (and the venv, git, run-time state)."""
-    found = []
-    for folder, subfolders, files in os.walk(ROOT):
-        subfolders[:] = [s for s in subfolders if s not in SKIPPED and not s.startswith(".")]
-        found.extend(Path(folder) / f for f in files if f.endswith(".py"))
-    return found
 
 
 def _numbers(value) -> tuple | None:
