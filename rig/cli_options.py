@@ -11,6 +11,11 @@ import signal
 import sys
 from pathlib import Path
 
+from rig.openvibe_tcp import DEFAULT_PORT
+
+OPENVIBE_LOCAL = f"127.0.0.1:{DEFAULT_PORT}"
+"""Where ``--openvibe`` without a value sends its tags: OpenViBE's acquisition server here."""
+
 logger = logging.getLogger(__name__)
 
 
@@ -106,10 +111,10 @@ def add_marker_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--openvibe",
         nargs="?",
-        const="127.0.0.1:15361",
+        const=OPENVIBE_LOCAL,
         metavar="HOST:PORT",
         help="also send OpenViBE TCP tagging to the acquisition server (default "
-        "127.0.0.1:15361 when given without a value)",
+        f"{OPENVIBE_LOCAL} when given without a value)",
     )
     g.add_argument(
         "--openvibe-code",

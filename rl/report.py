@@ -21,9 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from eeg.stats import mean_std
 from rl.published import AUTHORS_RUNS, PAPER_DECODING, PAPER_RL, authors_summary
-from rl.result import Result, RunResult
+from rl.result import Result, RunResult, run_stats, summarise_runs
 from rl.settings import PRIMARY_METHOD
 from rl.survival import (
     complete_episode_summary,
@@ -47,36 +46,6 @@ METHOD_ORDER = (
     "no_baseline_20",
     "no_beta_20",
 )
-
-
-def _stats(values: Sequence[float]) -> dict[str, float | None]:
-    """Mean and SD over runs (population SD, ``ddof=0``)."""
-    summary = mean_std(values, ddof=0)
-    return {"mean": summary["mean"], "std": summary["std"]}
-
-
-def _summarise_runs(runs: Sequence[RunResult], cap: int) -> dict[str, Any]:
-    complete = [r.complete_episode if r.completed else cap for r in runs]
-    survival = complete_episode_summary([r.complete_episode for r in runs], cap)
-    return {
-        "complete_episode": {
-            **_stats(complete),
-            "median": survival["median"],
-            "median_low": survival["median_low"],
-            "median_high": survival["median_high"],
-        },
-        "completion_rate": survival["completion_rate"],
-        "complete_episode_completed_only": _stats(
-            [r.complete_episode for r in runs if r.completed]
-        ),
-        "queries": _stats([r.queries for r in runs]),
-        "queries_before_training": _stats([r.queries_before_training for r in runs]),
-        "env_steps": _stats([r.env_steps for r in runs]),
-        "n_runs": len(runs),
-        "n_completed": sum(r.completed for r in runs),
-        "n_censored": sum(not r.completed for r in runs),
-        "cap": cap,
-    }
 
 
 def ratio_intervals(
@@ -178,7 +147,7 @@ def _completion_parts(group: Sequence[Result]) -> dict[str, Any]:
                     waits.append(r.complete_episode - streak)
 
     def summary(values):
-        return {**_stats(values), "median": float(np.median(values)) if values else None}
+        return {**run_stats(values), "median": float(np.median(values)) if values else None}
 
     return {
         "streak_window": group[0].settings.success_window,
@@ -208,7 +177,7 @@ def aggregate(results: Sequence[Result]) -> dict[str, Any]:
         if _is_calibration(result):
             calibration[s.feedback.label] = {
                 "accuracy": s.feedback.accuracy,
-                **_summarise_runs(result.runs, s.max_episodes),
+                **summarise_runs(result.runs, s.max_episodes),
             }
             oracle_results[("calibration", s.feedback.label)] = result
             continue
@@ -216,7 +185,7 @@ def aggregate(results: Sequence[Result]) -> dict[str, Any]:
             oracle_shaping[f"{s.label}-{s.feedback.label}"] = {
                 "method": s.label,
                 "accuracy": s.feedback.accuracy,
-                **_summarise_runs(result.runs, s.max_episodes),
+                **summarise_runs(result.runs, s.max_episodes),
             }
             oracle_results[("oracle_shaping", f"{s.label}-{s.feedback.label}")] = result
             continue
@@ -229,22 +198,22 @@ def aggregate(results: Sequence[Result]) -> dict[str, Any]:
         ):
             group = methods[label]
             runs = [r for res in group for r in res.runs]
-            entry = _summarise_runs(runs, group[0].settings.max_episodes)
+            entry = summarise_runs(runs, group[0].settings.max_episodes)
             entry["per_subject"] = {
-                res.settings.feedback.label: _summarise_runs(res.runs, res.settings.max_episodes)
+                res.settings.feedback.label: summarise_runs(res.runs, res.settings.max_episodes)
                 for res in group
             }
             for key in ("label_accuracy", "aux_reward_positive_share", "aux_reward_mean"):
                 values = [r.info.get(key) for res in group for r in res.runs]
                 values = [v for v in values if v is not None]
                 if values:
-                    entry[key] = _stats(values)
+                    entry[key] = run_stats(values)
             first_wins = [
                 r.successes.index(True) + 1 if any(r.successes) else None
                 for res in group
                 for r in res.runs
             ]
-            entry["first_win_episode"] = _stats([w for w in first_wins if w is not None])
+            entry["first_win_episode"] = run_stats([w for w in first_wins if w is not None])
             entry["n_never_won"] = sum(w is None for w in first_wins)
             if group[0].settings.protocol == "authors":
                 entry.update(_completion_parts(group))

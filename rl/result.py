@@ -84,9 +84,42 @@ class RunResult:
         return cls(**data)
 
 
-def _stats(values: Sequence[float]) -> dict[str, float | None]:
+def run_stats(values: Sequence[float]) -> dict[str, float | None]:
     """Mean and SD over runs (population SD, ``ddof=0``)."""
     return mean_and_std(values, ddof=0)
+
+
+def summarise_runs(runs: Sequence[RunResult], cap: int) -> dict[str, Any]:
+    """The complete episode of ``runs`` as survival data, and means over them (``ddof=0``):
+    the one summary of a group of runs (:meth:`Result.summary`, :mod:`rl.report`).
+
+    ``complete_episode``: ``median`` is the Kaplan-Meier median (runs not complete by
+    ``cap`` are censored there, :mod:`rl.survival`), ``median_low`` / ``median_high`` its
+    bootstrap 95 % interval (None: beyond the cap); ``mean`` / ``std`` count censored runs
+    at the cap (a lower bound, flagged by ``n_censored``). ``completion_rate``: share of runs
+    complete within the cap. ``complete_episode_completed_only`` averages the completed runs.
+    """
+    complete = [r.complete_episode if r.completed else cap for r in runs]
+    survival = complete_episode_summary([r.complete_episode for r in runs], cap)
+    return {
+        "complete_episode": {
+            **run_stats(complete),
+            "median": survival["median"],
+            "median_low": survival["median_low"],
+            "median_high": survival["median_high"],
+        },
+        "completion_rate": survival["completion_rate"],
+        "complete_episode_completed_only": run_stats(
+            [r.complete_episode for r in runs if r.completed]
+        ),
+        "queries": run_stats([r.queries for r in runs]),
+        "queries_before_training": run_stats([r.queries_before_training for r in runs]),
+        "env_steps": run_stats([r.env_steps for r in runs]),
+        "n_runs": len(runs),
+        "n_completed": sum(r.completed for r in runs),
+        "n_censored": sum(not r.completed for r in runs),
+        "cap": cap,
+    }
 
 
 @dataclass
@@ -98,45 +131,24 @@ class Result:
     wall_time_s: float = 0.0
 
     def summary(self) -> dict[str, Any]:
-        """The complete episode as survival data, and means over seeds (``ddof=0``).
-
-        ``complete_episode``: ``median`` is the Kaplan-Meier median (runs not complete by the
-        cap are censored there, :mod:`rl.survival`), ``median_low`` / ``median_high`` its
-        bootstrap 95 % interval (None: beyond the cap); ``mean`` / ``std`` count censored runs
-        at the cap (a lower bound, flagged by ``n_censored``). ``completion_rate``: share of
-        runs complete within the cap. ``complete_episode_completed`` averages the completed
-        runs only. ``first_win_episode``: the first won episode (runs that never won count
-        at the cap).
-        """
+        """:func:`summarise_runs` of the runs (``complete_episode_completed`` is its
+        ``complete_episode_completed_only``, under the name older results carry), with the
+        first won episode (runs that never won count at the cap), the final success rate and
+        the wall time."""
         cap = self.settings.max_episodes
-        complete = [r.complete_episode if r.completed else cap for r in self.runs]
-        done = [r.complete_episode for r in self.runs if r.completed]
-        survival = complete_episode_summary([r.complete_episode for r in self.runs], cap)
+        runs = summarise_runs(self.runs, cap)
         first_wins = [r.first_win_episode or cap for r in self.runs]
         return {
             "label": self.settings.label,
             "protocol": self.settings.protocol,
             "feedback": self.settings.feedback.label,
-            "n_runs": len(self.runs),
-            "n_completed": len(done),
-            "n_censored": len(self.runs) - len(done),
-            "cap": cap,
-            "completion_rate": survival["completion_rate"],
-            "complete_episode": {
-                **_stats(complete),
-                "median": survival["median"],
-                "median_low": survival["median_low"],
-                "median_high": survival["median_high"],
-            },
-            "complete_episode_completed": _stats(done),
+            **runs,
+            "complete_episode_completed": runs["complete_episode_completed_only"],
             "first_win_episode": {
-                **_stats(first_wins),
+                **run_stats(first_wins),
                 "median": float(np.median(first_wins)) if first_wins else None,
             },
-            "queries": _stats([r.queries for r in self.runs]),
-            "queries_before_training": _stats([r.queries_before_training for r in self.runs]),
-            "env_steps": _stats([r.env_steps for r in self.runs]),
-            "final_success_rate": _stats(
+            "final_success_rate": run_stats(
                 [r.success_rate[-1] if r.success_rate else 0.0 for r in self.runs]
             ),
             "wall_time_s": self.wall_time_s,

@@ -10,6 +10,8 @@ from typing import Any
 
 from django.http import JsonResponse
 
+from games.sap import GAMES
+
 VERSION = "1"
 
 
@@ -59,7 +61,7 @@ SCHEMAS: dict[str, Any] = {
             "subject": {"type": "string"},
             "game": {
                 "type": ["string", "null"],
-                "enum": ["wobble", "catch", "maze", None],
+                "enum": [*GAMES, None],
                 "description": "the game of ErrP Lab's sap/v1 markers; null for a recording "
                 "of another task (its events mapped at upload)",
             },
@@ -472,7 +474,7 @@ PATHS: dict[str, Any] = {
                                 "subject": {"type": "string"},
                                 "game": {
                                     "type": "string",
-                                    "enum": ["wobble", "catch", "maze", "auto"],
+                                    "enum": [*GAMES, "auto"],
                                     "description": "default auto: the markers' game",
                                 },
                                 "sfreq": {"type": "number"},

@@ -72,10 +72,8 @@ OPENVIBE_EVENT_COLUMNS = {"Event Id", "Event Date", "Event Duration"}
 OPENVIBE_TCP_HOME = "rig/openvibe_tcp.py"
 
 KNOWN_COPIES: dict[str, set[str]] = {
-    # rig/cli_options.py's --openvibe const "127.0.0.1:15361" (another engineer's file)
-    "openvibe_port": {"rig/cli_options.py"},
-    # platform/core/openapi.py types the game names in its enums (platform, not moved here)
-    "games": {"platform/core/openapi.py"},
+    "openvibe_port": set(),
+    "games": set(),
     "error_minus_correct": set(),
 }
 
