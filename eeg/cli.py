@@ -744,29 +744,15 @@ def _labelled(ep, path):
 
 
 def _concat(eps, what: str):
-    import numpy as np
+    from eeg.preprocessing import EpochSetMismatch, pool_epoch_sets
 
-    from eeg.preprocessing import EpochSet
-
-    first = eps[0]
-    for ep in eps[1:]:
-        if (
-            ep.ch_names != first.ch_names
-            or ep.sfreq != first.sfreq
-            or ep.X.shape[2] != first.X.shape[2]
-        ):
-            raise CLIError(
-                f"{ep.source}: channels / sampling rate differ from {first.source} ({what} files must match)"
-            )
-    all_events = all(e.events is not None for e in eps)
-    tasks = sorted({t for e in eps for t in e.tasks})
-    return EpochSet(
-        np.concatenate([e.X for e in eps]), np.concatenate([e.y for e in eps]),
-        [s for e in eps for s in e.saps], first.times, first.ch_names, first.sfreq, [],
-        ",".join(e.source for e in eps),
-        [v for e in eps for v in e.events] if all_events else None,
-        "+".join(tasks) if all_events else None,
-    )  # fmt: skip
+    try:
+        return pool_epoch_sets(eps)
+    except EpochSetMismatch as error:
+        raise CLIError(
+            f"{error.other.source}: channels / sampling rate differ from {error.first.source} "
+            f"({what} files must match)"
+        ) from None
 
 
 def _settings_payload(decoder, settings, channels, mapping, **more) -> dict:

@@ -422,6 +422,70 @@ class EpochSet:
         )  # fmt: skip
 
 
+class EpochSetMismatch(PreprocessingError):
+    """Epoch sets that cannot be pooled: other channels, sampling rate or window.
+
+    Attributes
+    ----------
+    first, other : EpochSet
+        The first set and the one that differs from it.
+    """
+
+    def __init__(self, first: EpochSet, other: EpochSet) -> None:
+        super().__init__(
+            f"{other.source}: channels / sampling rate / window differ from {first.source}"
+        )
+        self.first, self.other = first, other
+
+
+def pool_epoch_sets(epoch_sets) -> EpochSet:
+    """The epochs of several recordings as one set (a subject's sessions of one task, the
+    training files of ``errp decode``), in the order given.
+
+    Parameters
+    ----------
+    epoch_sets : sequence of EpochSet, at least one
+        Of the same channels (names and order), sampling rate and window (``n_times``).
+
+    Returns
+    -------
+    EpochSet
+        ``X`` of shape (sum of n_epochs, n_channels, n_times), the SAPs (or events), dropped
+        SAPs and sources of every set; ``events`` / ``task`` only when every set has events.
+
+    Raises
+    ------
+    EpochSetMismatch
+        When a set differs from the first in channels, sampling rate or window.
+    """
+    sets = list(epoch_sets)
+    if not sets:
+        raise ValueError("pool_epoch_sets needs at least one epoch set")
+    first = sets[0]
+    for other in sets[1:]:
+        if (
+            other.ch_names != first.ch_names
+            or other.sfreq != first.sfreq
+            or other.X.shape[2] != first.X.shape[2]
+        ):
+            raise EpochSetMismatch(first, other)
+    if len(sets) == 1:
+        return first
+    with_events = all(e.events is not None for e in sets)
+    return EpochSet(
+        np.concatenate([e.X for e in sets]),
+        np.concatenate([e.y for e in sets]),
+        [sap for e in sets for sap in e.saps],
+        first.times,
+        first.ch_names,
+        first.sfreq,
+        [d for e in sets for d in e.dropped],
+        ",".join(e.source for e in sets),
+        [event for e in sets for event in e.events] if with_events else None,
+        "+".join(sorted({t for e in sets for t in e.tasks})) if with_events else None,
+    )
+
+
 def epochs_from_raw(
     raw, settings: PreprocessingSettings | None = None, *, picks: str | list[str] = "eeg"
 ) -> EpochSet:

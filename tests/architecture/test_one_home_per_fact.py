@@ -70,6 +70,7 @@ OPENVIBE_HOME = "eeg/io/openvibe_csv.py"
 OPENVIBE_EVENT_COLUMNS = {"Event Id", "Event Date", "Event Duration"}
 
 OPENVIBE_TCP_HOME = "rig/openvibe_tcp.py"
+PREPROCESSING_HOME = "eeg/preprocessing.py"
 
 KNOWN_COPIES: dict[str, set[str]] = {
     "openvibe_port": set(),
@@ -265,6 +266,30 @@ def openvibe_header_copies(tree: ast.Module) -> list[str]:
     return found
 
 
+def _name_of(func: ast.AST) -> str | None:
+    """``f`` of ``f(...)`` or ``m.f(...)``."""
+    if isinstance(func, ast.Name):
+        return func.id
+    return func.attr if isinstance(func, ast.Attribute) else None
+
+
+def epoch_pooling_copies(tree: ast.Module) -> list[str]:
+    """``EpochSet(np.concatenate(...), ...)``: epoch sets pooled by hand (the rule of which
+    sets pool and what the pooled set keeps is :func:`eeg.preprocessing.pool_epoch_sets`)."""
+    found = []
+    for node in ast.walk(tree):
+        if (
+            isinstance(node, ast.Call)
+            and _name_of(node.func) == "EpochSet"
+            and any(
+                isinstance(arg, ast.Call) and _name_of(arg.func) in {"concatenate", "vstack"}
+                for arg in [*node.args, *(k.value for k in node.keywords)]
+            )
+        ):
+            found.append(f"line {node.lineno}: {ast.unparse(node)[:80]}")
+    return found
+
+
 def _stripped_of_docstrings(tree: ast.Module) -> ast.Module:
     """``tree`` without its bare string statements (docstrings, attribute docstrings): prose
     may name a fact's value."""
@@ -381,6 +406,10 @@ def test_the_openvibe_tagging_port_has_one_home():
     assert _scan(openvibe_port_copies, home=OPENVIBE_TCP_HOME, fact="openvibe_port") == {}
 
 
+def test_pooling_epoch_sets_has_one_home():
+    assert _scan(epoch_pooling_copies, home=PREPROCESSING_HOME) == {}
+
+
 def test_the_known_copies_are_still_there():
     """A copy moved to its home leaves ``KNOWN_COPIES``: the list only shrinks."""
     from games.sap import GAMES
@@ -449,6 +478,19 @@ def test_the_marker_and_header_checkers_see_a_copy():
     assert openvibe_header_copies(_parse("h = f'Time:{rate}Hz'"))
     assert openvibe_port_copies(_parse("def f(port=15361): pass"))
     assert openvibe_port_copies(_parse("ADDRESS = 'localhost:15361'"))
+
+
+def test_the_pooling_checker_sees_a_copy():
+    copy = _parse(
+        "import numpy as np\n"
+        "from eeg.preprocessing import EpochSet\n"
+        "def pool(a, b):\n"
+        "    return EpochSet(np.concatenate([a.X, b.X]), np.concatenate([a.y, b.y]), [], a.times,"
+        " a.ch_names, a.sfreq)\n"
+    )
+    assert epoch_pooling_copies(copy)
+    reader = _parse("from eeg.preprocessing import EpochSet\nEpochSet(X, y, [], t, names, 256.0)\n")
+    assert epoch_pooling_copies(reader) == []
 
 
 def test_a_docstring_may_name_a_value():

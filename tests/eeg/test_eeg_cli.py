@@ -317,3 +317,19 @@ def test_bad_grid_is_refused_by_the_parser(oddball, capsys):
         info.value.code == 2
         and "--alpha-grid takes comma-separated numbers" in capsys.readouterr().err
     )
+
+
+def test_training_files_of_another_sampling_rate_are_refused_by_name(simulated, tmp_path, capsys):
+    import mne
+
+    catch, maze = simulated
+    slower = tmp_path / "slower_raw.fif"
+    mne.io.read_raw_fif(maze, preload=True, verbose="error").resample(128).save(
+        slower, verbose="error"
+    )
+    code, out, err = run(
+        ["decode", "fit", str(catch), str(slower), "--out", str(tmp_path / "m.errp.npz")], capsys
+    )
+    assert code == 2 and out == ""
+    assert "slower_raw.fif: channels / sampling rate differ from" in err
+    assert "training files must match" in err and not (tmp_path / "m.errp.npz").exists()

@@ -111,3 +111,52 @@ def test_online_window_matches_offline(small_raw):
         online = epoch_window(data[:, lo:hi], 125.0, onset - lo, s)
         err = np.abs(online - ep.X[k]).max() / np.abs(ep.X[k]).max()
         assert err < 0.05, err
+
+
+# --------------------------------------------------------------------------- pooling epoch sets
+def test_pooled_epoch_sets_keep_every_epoch_in_order(small_raw, maze_saps):
+    from eeg.preprocessing import pool_epoch_sets
+
+    first = epochs_from_raw(small_raw)
+    crop = small_raw.copy().crop(tmax=small_raw.times[-1] - 1.7)
+    second = epochs_from_raw(crop)
+    pooled = pool_epoch_sets([first, second])
+    assert pooled.X.shape == (len(first) + len(second), *first.X.shape[1:])
+    np.testing.assert_array_equal(pooled.X[len(first) :], second.X)
+    assert pooled.y.tolist() == first.y.tolist() + second.y.tolist()
+    assert pooled.saps == first.saps + second.saps
+    assert pooled.dropped == second.dropped  # the dropped SAP of the cropped copy is kept
+    assert pooled.events is None and pooled.task is None
+    assert pool_epoch_sets([first]) is first
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        pytest.param(lambda raw: raw.copy().pick(raw.ch_names[:-1]), id="a channel fewer"),
+        pytest.param(
+            lambda raw: raw.copy().reorder_channels(raw.ch_names[::-1]), id="channel order"
+        ),
+        pytest.param(lambda raw: raw.copy().resample(128), id="sampling rate"),
+    ],
+)
+def test_epoch_sets_of_other_channels_or_rates_are_not_pooled(small_raw, change):
+    from eeg.preprocessing import EpochSetMismatch, pool_epoch_sets
+
+    first = epochs_from_raw(small_raw)
+    other = epochs_from_raw(change(small_raw))
+    other.source = "other.fif"
+    with pytest.raises(EpochSetMismatch, match="other.fif: channels / sampling rate / window") as e:
+        pool_epoch_sets([first, other])
+    assert e.value.first is first and e.value.other is other
+
+
+def test_epoch_sets_of_other_windows_are_not_pooled(small_raw):
+    from eeg.preprocessing import EpochSetMismatch, pool_epoch_sets
+
+    first = epochs_from_raw(small_raw)
+    longer = epochs_from_raw(small_raw, PreprocessingSettings(tmax=1.0))
+    with pytest.raises(EpochSetMismatch):
+        pool_epoch_sets([first, longer])
+    with pytest.raises(ValueError, match="at least one"):
+        pool_epoch_sets([])

@@ -25,16 +25,16 @@ def load_sessions(
     Progress goes from 0 to ``share`` as the recordings are read.
     """
     import mne
-    import numpy as np
 
     from core import media
     from eeg.events import EventMapping
     from eeg.io.base import RecordingError
     from eeg.preprocessing import (
-        EpochSet,
+        EpochSetMismatch,
         PreprocessingError,
         epochs_from_events,
         epochs_from_raw,
+        pool_epoch_sets,
     )
     from eeg.simulate import is_simulated
     from recordings.models import Recording
@@ -65,27 +65,24 @@ def load_sessions(
                 f"recording {recording.pk} ({recording.original_name}): {problem}"
             ) from None
         subject, task = recording.subject.code, recording.task_name
+        n_epochs = len(epochs.y)  # this recording's, before it joins the subject's others
         previous = sessions.setdefault(subject, {}).get(task)
-        if previous is not None:
-            if previous.ch_names != epochs.ch_names or previous.sfreq != epochs.sfreq:
-                raise SettingsError(
-                    f"recordings of {subject}/{task} differ in channels or sampling rate; decode them separately"
-                )
-            epochs = EpochSet(
-                np.concatenate([previous.X, epochs.X]), np.concatenate([previous.y, epochs.y]),
-                previous.saps + epochs.saps, epochs.times, epochs.ch_names, epochs.sfreq,
-                events=(previous.events + epochs.events)
-                if previous.events is not None and epochs.events is not None else None,
-                task=epochs.task,
-            )  # fmt: skip
-        sessions[subject][task] = epochs
+        try:
+            sessions[subject][task] = pool_epoch_sets(
+                [*([previous] if previous is not None else []), epochs]
+            )
+        except EpochSetMismatch:
+            raise SettingsError(
+                f"recordings of {subject}/{task} differ in channels, sampling rate or epoch "
+                "window; decode them separately"
+            ) from None
         loaded.append(
             {
                 "recording": recording.pk,
                 "subject": subject,
                 "game": task,
                 "task": task,
-                "epochs": len(epochs.y),
+                "epochs": n_epochs,
                 "description": raw.info.get("description") or "",
                 # provenance as data: set at upload from the file or the uploader, so an
                 # EDF or BrainVision copy of a simulated session counts as simulated too
