@@ -34,11 +34,17 @@ from django.core.handlers.asgi import ASGIRequest
 from django.core.handlers.exception import response_for_exception
 from django.middleware.security import SecurityMiddleware
 from django.urls import set_urlconf
+from django.urls.resolvers import RoutePattern
 
 from core.api_edge import api_error
+from studies.urls import PARTICIPANT_API_ROUTE, PARTICIPANT_API_VIEWS
 
-PARTICIPANT_API = re.compile(r"^/study/(?P<slug>[-a-zA-Z0-9_]+)/api/(?P<endpoint>[a-z]+)$")
-"""Paths the participant handler serves (``studies.urls``: session, records, complete)."""
+PARTICIPANT_API = re.compile(
+    "^/"
+    + RoutePattern(PARTICIPANT_API_ROUTE + "<slug:endpoint>", is_endpoint=True).regex.pattern[1:]
+)
+"""Paths the participant handler serves: every path under ``studies.urls``'
+``PARTICIPANT_API_ROUTE`` (its endpoints ``PARTICIPANT_API_VIEWS``; another gets a JSON 404)."""
 
 
 def _not_found(request, **kwargs):
@@ -53,10 +59,7 @@ class ParticipantAPIHandler:
     of them wait in the arrival lane, batches still find a thread."""
 
     def __init__(self) -> None:
-        from studies import api
-
-        views = {"session": api.session_view, "records": api.records_view,
-                 "complete": api.complete_view}  # fmt: skip
+        views = PARTICIPANT_API_VIEWS
         self._views = {name: _secured(view) for name, view in views.items()}
         self._arrivals = {name for name, view in views.items() if getattr(view, "arrival", False)}
         self._not_found = _secured(_not_found)

@@ -5,6 +5,18 @@ from django.urls import path
 from studies import api, staff, views
 
 app_name = "studies"
+
+PARTICIPANT_API_ROUTE = "study/<slug:slug>/api/"
+"""Where the participant API lives: every path under it is served by
+``config.participant_asgi`` (bearer tokens, no cookies), an unknown endpoint with a JSON 404."""
+PARTICIPANT_API_VIEWS = {
+    "session": api.session_view,
+    "records": api.records_view,
+    "complete": api.complete_view,
+}
+"""The participant API's endpoints (``api-<name>`` in this namespace): the one table the
+URLs and the participant handler read."""
+
 urlpatterns = [
     # participants
     path("study/<slug:slug>/", views.entry, name="entry"),
@@ -12,9 +24,10 @@ urlpatterns = [
     path("study/<slug:slug>/resume/", views.resume, name="resume"),
     path("study/<slug:slug>/run/", views.run, name="run"),
     # participant API (bearer token)
-    path("study/<slug:slug>/api/session", api.session_view, name="api-session"),
-    path("study/<slug:slug>/api/records", api.records_view, name="api-records"),
-    path("study/<slug:slug>/api/complete", api.complete_view, name="api-complete"),
+    *(
+        path(PARTICIPANT_API_ROUTE + name, view, name=f"api-{name}")
+        for name, view in PARTICIPANT_API_VIEWS.items()
+    ),
     # staff
     path("staff/studies/", staff.studies_index, name="staff-index"),
     path("staff/studies/new/", staff.study_new, name="staff-new"),

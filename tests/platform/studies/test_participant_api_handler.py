@@ -22,11 +22,35 @@ def test_the_api_paths_and_only_they_take_the_participant_handler():
     from django.urls import reverse
 
     from config.participant_asgi import PARTICIPANT_API
+    from studies.urls import PARTICIPANT_API_VIEWS
 
-    for name in ("api-session", "api-records", "api-complete"):
-        assert PARTICIPANT_API.match(reverse(f"studies:{name}", kwargs={"slug": "demo"}))
+    assert set(PARTICIPANT_API_VIEWS) == {"session", "records", "complete"}
+    for name in PARTICIPANT_API_VIEWS:
+        assert PARTICIPANT_API.match(reverse(f"studies:api-{name}", kwargs={"slug": "demo"}))
     for path in ("/study/demo/", "/study/demo/consent/", "/api/recordings/", "/jobs/"):
         assert not PARTICIPANT_API.match(path), path
+    # what a client might try to slip past the handler's match (and so past its body limit)
+    for path in (
+        "/study/demo/api/records\n",  # `$` would match before a final newline
+        "/study/demo/api/records/",
+        "//study/demo/api/records",
+        "/study/demo/api/records/../session",
+        "/study/de mo/api/records",
+    ):
+        assert not PARTICIPANT_API.match(path), repr(path)
+
+
+def test_the_participant_handler_serves_the_urls_views():
+    """One table of endpoints: the handler's views are the URLconf's (no second list)."""
+    from django.urls import resolve
+
+    from config.participant_asgi import ParticipantAPIHandler
+    from studies.urls import PARTICIPANT_API_VIEWS
+
+    handler = ParticipantAPIHandler()
+    assert set(handler._views) == set(PARTICIPANT_API_VIEWS)
+    for name, view in PARTICIPANT_API_VIEWS.items():
+        assert resolve(f"/study/demo/api/{name}").func is view
 
 
 @pytest.mark.django_db(transaction=True)
