@@ -76,9 +76,8 @@ def test_readme_screenshots(browser, daphne_server, tmp_path):
 
     from eeg.simulate import cohort, simulate_session
     from recordings.services import recording_upload
-    from studies.models import Study
     from tests.browser.staff_login import log_in_as_staff
-    from tests.browser.test_study_staff_pages_in_chromium import _take
+    from tests.browser.test_study_staff_pages_in_chromium import paces_study
 
     # MEDIA_ROOT stays errp.testing's (a temporary folder): Daphne reads the same files.
     path = tmp_path / "S05_maze_raw.fif"
@@ -88,18 +87,7 @@ def test_readme_screenshots(browser, daphne_server, tmp_path):
     )
     print(f"  uploaded recording {recording.pk}", flush=True)
 
-    from studies import defaults
-
-    study = Study.objects.create(
-        slug="pages", title="Paces 0.75 and 1.25", intervals_s=[0.75, 1.25],
-        trials_per_instance=1, max_moves_per_trial=5, practice_moves=0, lead_in_s=0.3,
-        survey_items=[
-            *defaults.default_survey_items()[:2],
-            {"key": "remarks", "type": "text", "text": "Anything else?"},
-        ],
-    )  # fmt: skip
-    _take(study, label="mixed")
-    _take(study, pilot=True)
+    paces_study()
 
     jobs = None
     if os.environ.get(JOBS_ENV) == "1":

@@ -108,8 +108,10 @@ def _take(study, *, pilot=False, label="truth"):
     return session
 
 
-@pytest.fixture
-def study(db):
+def paces_study():
+    """A study at paces 0.75 and 1.25 s with a free-text survey item, one session taken
+    (every other answer wrong) and one pilot session: what these tests and the README's
+    screenshots (``scripts/readme_screenshots.py``) show."""
     from studies import defaults
     from studies.models import Study
 
@@ -124,6 +126,11 @@ def study(db):
     _take(study, label="mixed")
     _take(study, pilot=True)
     return study
+
+
+@pytest.fixture
+def study(db):
+    return paces_study()
 
 
 def _check_layout(page, where):
