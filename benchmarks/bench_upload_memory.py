@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import os
 import sys
 import tempfile
 import zipfile
@@ -38,18 +37,9 @@ from errp.paths import put_on_path
 
 REPO = Path(__file__).resolve().parents[1]
 put_on_path()  # the Django apps (platform/) importable
+from bench_uploads import setup_django, write_formats  # noqa: E402  (a sibling: run as a script)
+
 logger = logging.getLogger("bench_upload_memory")
-
-
-def _setup_django(var_dir: Path) -> None:
-    os.environ["ERRP_VAR_DIR"] = str(var_dir)
-    os.environ.setdefault("DJANGO_SETTINGS_MODULE", "config.settings")
-    os.environ.pop("DATABASE_URL", None)
-    import django
-    from django.core.management import call_command
-
-    django.setup()
-    call_command("migrate", verbosity=0)
 
 
 def _status_kib(field: str) -> int:
@@ -107,33 +97,6 @@ def _reference_peak_mib(path: Path, kind: str) -> float:
     return round(int(done.stdout.split()[-1]) / 1024, 1)
 
 
-def _files(raw, folder: Path) -> dict[str, tuple[Path, Path | None, str]]:
-    from eeg.io import (
-        write_brainflow_csv,
-        write_brainvision,
-        write_edf,
-        write_fif,
-        write_openvibe_csv,
-    )
-
-    out = {"fif": (Path(write_fif(folder / "session_raw.fif", raw)), None, "fif")}
-    out["edf"] = (Path(write_edf(folder / "session.edf", raw)), None, "edf")
-    from rig.upload import partner_files
-
-    header = write_brainvision(folder / "session.vhdr", raw)
-    archive = folder / "session.zip"
-    with zipfile.ZipFile(archive, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for member in (header, *partner_files(header)):  # the table's partners
-            zf.write(member, member.name)
-    out["brainvision-zip"] = (archive, None, "brainvision")
-    csv, table = write_brainflow_csv(folder / "brainflow.csv", raw)
-    out["brainflow-csv"] = (Path(csv), Path(table), "csv")
-    written = write_openvibe_csv(folder / "openvibe.csv", raw)
-    ov, ov_table = written if isinstance(written, tuple) else (written, None)
-    out["openvibe-csv"] = (Path(ov), Path(ov_table) if ov_table else None, "csv")
-    return out
-
-
 def _hostile(folder: Path) -> dict[str, Path]:
     import numpy as np
 
@@ -179,13 +142,13 @@ def main(argv: list[str] | None = None) -> int:
     logger.setLevel(logging.INFO)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        _setup_django(tmp / "var")
+        setup_django(tmp / "var")
         from eeg.simulate import cohort, simulate_session
         from recordings.models import Recording
 
         n_actions = int((args.minutes * 60 - 10) / 1.5)
         raw = simulate_session(cohort(5)[0], "maze", n_actions, montage="cyton_daisy", seed=1)
-        files = _files(raw, tmp)
+        files = write_formats(raw, tmp)
         _upload(*files["fif"][:2])  # warm-up: the forkserver starts, imports and reads once
         results = {}
         for name, (path, table, kind) in files.items():

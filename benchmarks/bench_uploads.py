@@ -32,7 +32,9 @@ put_on_path()  # the Django apps (platform/) importable
 logger = logging.getLogger("bench_uploads")
 
 
-def _setup_django(var_dir: Path) -> None:
+def setup_django(var_dir: Path) -> None:
+    """Django on a fresh SQLite database under ``var_dir`` (shared with
+    ``bench_upload_memory.py``)."""
     os.environ["ERRP_VAR_DIR"] = str(var_dir)
     os.environ.setdefault("DJANGO_SETTINGS_MODULE", "config.settings")
     os.environ.pop("DATABASE_URL", None)
@@ -43,8 +45,11 @@ def _setup_django(var_dir: Path) -> None:
     call_command("migrate", verbosity=0)
 
 
-def _write_all(raw, folder: Path) -> dict[str, tuple[Path, Path | None, str]]:
-    """format -> (file to upload, marker side-car or None, MNE reader for the reference)."""
+def write_formats(raw, folder: Path) -> dict[str, tuple[Path, Path | None, str]]:
+    """``raw`` in each upload format: format -> (file to upload, marker side-car or None, MNE
+    reader for the reference). BrainVision goes as a ZIP of its header and the partners the
+    table of recording files names (``rig.upload.partner_files``). Shared with
+    ``bench_upload_memory.py``."""
     from eeg.io import (
         write_brainflow_csv,
         write_brainvision,
@@ -52,19 +57,16 @@ def _write_all(raw, folder: Path) -> dict[str, tuple[Path, Path | None, str]]:
         write_fif,
         write_openvibe_csv,
     )
+    from rig.upload import partner_files
 
-    out = {}
-    fif = write_fif(folder / "session_raw.fif", raw)
-    out["fif"] = (Path(fif if not isinstance(fif, tuple) else fif[0]), None, "fif")
+    out = {"fif": (Path(write_fif(folder / "session_raw.fif", raw)), None, "fif")}
     out["edf"] = (Path(write_edf(folder / "session.edf", raw)), None, "edf")
     header = write_brainvision(folder / "session.vhdr", raw)
     archive = folder / "session.zip"
-    with zipfile.ZipFile(archive, "w") as zf:
-        for path in folder.glob("session.v*"):
-            zf.write(path, path.name)
-        zf.write(folder / "session.eeg", "session.eeg")
+    with zipfile.ZipFile(archive, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for member in (header, *partner_files(header)):
+            zf.write(member, member.name)
     out["brainvision-zip"] = (archive, None, "brainvision")
-    _ = header
     csv, table = write_brainflow_csv(folder / "brainflow.csv", raw)
     out["brainflow-csv"] = (Path(csv), Path(table), "csv")
     written = write_openvibe_csv(folder / "openvibe.csv", raw)
@@ -115,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        _setup_django(tmp / "var")
+        setup_django(tmp / "var")
         from django.core.files.uploadedfile import SimpleUploadedFile
 
         from eeg.simulate import cohort, simulate_session
@@ -124,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
 
         n_actions = int((minutes * 60 - 10) / 1.5)
         raw = simulate_session(cohort(5)[0], "maze", n_actions, montage="cyton_daisy", seed=1)
-        files = _write_all(raw, tmp)
+        files = write_formats(raw, tmp)
         # Warm-up (imports, filter design caches), not timed.
         fif = files["fif"][0]
         recording_upload(
