@@ -10,19 +10,38 @@ jobs API (:mod:`jobs.api`) and the participant API (:mod:`studies.api`).
   (``tests/architecture/test_api_edge.py``).
 - **One reading of the token**: :func:`authorization` parses the ``Authorization`` header
   (``Scheme token``), and only the header: a token in the query string would be written to
-  every access log and browser history, so it is never read.
+  every access log and browser history, so it is never read. :func:`hash_token` is what
+  the database keeps of a token (a rig's, a jobs-API token's).
 - **One "come back later"**: :func:`too_many_requests` (429) and :func:`unavailable` (503),
   both with ``Retry-After`` in the header and ``retry_after`` in the body.
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 from django.http import JsonResponse
 
 MAX_TOKEN_CHARS = 256
 """A longer credential is no token of ours: refused without a look-up."""
+
+
+def hash_token(token: str) -> str:
+    """What the database stores of a token: its SHA-256, in hex.
+
+    Parameters
+    ----------
+    token : str
+        A rig token or a jobs-API token, in clear text.
+
+    Returns
+    -------
+    str
+        64 hex digits. Tokens are random 256-bit strings, so no salt or key derivation is
+        needed.
+    """
+    return hashlib.sha256(token.encode()).hexdigest()
 
 
 def error_body(code: str, detail: str, /, *, field: str = "", **extra) -> dict:

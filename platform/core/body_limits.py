@@ -104,15 +104,12 @@ def check_body_credential(*, token: str, session_key: str) -> BodyCredential | N
         The database cannot answer (the caller answers 503).
     """
     if token and len(token) <= 256:
-        from jobs.models import ApiToken
-        from recordings.models import Rig, hash_token
+        from jobs.selectors import is_active_staff_api_token
+        from recordings.selectors import is_active_rig_token
 
-        digest = hash_token(token)
-        if Rig.objects.filter(token_hash=digest, active=True).exists():
+        if is_active_rig_token(token=token):
             return BodyCredential("rig", upload_limit())
-        if ApiToken.objects.filter(
-            token_hash=digest, active=True, user__is_active=True, user__is_staff=True
-        ).exists():
+        if is_active_staff_api_token(token=token):
             return BodyCredential("jobs_api", jobs_api_limit())
     if session_key and len(session_key) <= 256:
         from django.contrib.auth import get_user

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from jobs.models import Job
+from core.api_edge import hash_token
+from jobs.models import ApiToken, Job
 
 
 def job_get(*, job_id: int) -> Job | None:
@@ -48,6 +49,28 @@ def job_list(*, kind: str | None = None, filters: JobFilters | None = None, limi
     if filters.by:
         jobs = jobs.filter(created_by__username=filters.by)
     return jobs[:limit]
+
+
+def is_active_staff_api_token(*, token: str) -> bool:
+    """Whether ``token`` is an active jobs-API token of an active staff user.
+
+    Reads only (unlike :func:`jobs.services.api_token_user`, it records no use): the
+    request-body check (:mod:`core.body_limits`) asks it before a byte of the body is read.
+
+    Parameters
+    ----------
+    token : str
+        The token as presented, in clear text.
+
+    Returns
+    -------
+    bool
+        True when an active token's stored hash is the token's and its user is active and
+        staff; one ``EXISTS`` query.
+    """
+    return ApiToken.objects.filter(
+        token_hash=hash_token(token), active=True, user__is_active=True, user__is_staff=True
+    ).exists()
 
 
 def job_starters() -> list[str]:

@@ -696,7 +696,7 @@ def api_token_create(*, user, name: str) -> tuple[ApiToken, str]:
     """A new jobs-API token of staff ``user``; returns it in clear text, shown only once."""
     import secrets
 
-    from recordings.models import hash_token
+    from core.api_edge import hash_token
 
     if not (user.is_active and user.is_staff):
         raise ValueError(f"user {user.get_username()!r} is not active staff: no API token")
@@ -710,7 +710,7 @@ def api_token_create(*, user, name: str) -> tuple[ApiToken, str]:
 
 def api_token_user(*, token: str):
     """The active staff user of an active token, or None."""
-    from recordings.models import hash_token
+    from core.api_edge import hash_token
 
     if not token.startswith(API_TOKEN_PREFIX):
         return None

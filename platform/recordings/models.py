@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
-
 from django.conf import settings as django_settings
 from django.core.validators import RegexValidator
 from django.db import models
@@ -29,11 +27,6 @@ class Subject(models.Model):
 
     def __str__(self) -> str:
         return self.code
-
-
-def hash_token(token: str) -> str:
-    """SHA-256 of a rig token: tokens are random 256-bit strings, so no salt/KDF is needed."""
-    return hashlib.sha256(token.encode()).hexdigest()
 
 
 class Rig(models.Model):

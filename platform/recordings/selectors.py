@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from django.db.models import Q
 
-from recordings.models import Recording, subject_code_validator
+from core.api_edge import hash_token
+from recordings.models import Recording, Rig, subject_code_validator
 
 MAX_LIST = 500
 """Most recordings one list answer holds."""
@@ -107,6 +108,26 @@ def recording_list(
 def recording_tasks() -> list[str]:
     """The tasks of stored recordings that are not games, sorted (for the list's filter)."""
     return sorted(set(Recording.objects.exclude(task="").values_list("task", flat=True).distinct()))
+
+
+def is_active_rig_token(*, token: str) -> bool:
+    """Whether ``token`` is the token of an active rig.
+
+    Reads only (unlike :func:`recordings.services.rig_authenticate`, it records no use):
+    the request-body check (:mod:`core.body_limits`) asks it before a byte of an upload is
+    read.
+
+    Parameters
+    ----------
+    token : str
+        The token as presented, in clear text.
+
+    Returns
+    -------
+    bool
+        True when an active rig's stored hash is the token's; one ``EXISTS`` query.
+    """
+    return Rig.objects.filter(token_hash=hash_token(token), active=True).exists()
 
 
 def overlapping_recordings(ids) -> list[tuple[Recording, Recording]]:

@@ -21,9 +21,10 @@ from django.conf import settings
 from django.db import IntegrityError, transaction
 from django.utils import timezone
 
+from core.api_edge import hash_token
 from eeg.io import suffixes as recording_files
 from eeg.io.suffixes import READ_SUFFIXES, recording_suffix
-from recordings.models import GAMES, Recording, Rig, Subject, hash_token
+from recordings.models import GAMES, Recording, Rig, Subject
 
 logger = logging.getLogger(__name__)
 

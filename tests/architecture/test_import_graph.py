@@ -32,14 +32,11 @@ CONFIG_FOUNDATION = ("config", "config.settings", "config.celery")
 CONFIG_COMPOSITION = ("config.urls", "config.asgi", "config.routing", "config.participant_asgi")
 """The modules of ``config`` that wire the apps together: the only ones that import an app."""
 MODEL_IMPORTS_TO_REMOVE = {
-    ("core.body_limits", "jobs.models"),
-    ("core.body_limits", "recordings.models"),
     ("dashboards.selectors", "jobs.models"),
     ("jobs.kinds.decoding", "recordings.models"),
     ("jobs.kinds.sessions", "recordings.models"),
     ("jobs.kinds.subjectivity", "recordings.models"),
     ("jobs.management.commands.seed_demo_lab", "recordings.models"),
-    ("jobs.services", "recordings.models"),
     ("jobs.views", "recordings.models"),
 }
 """Imports of another app's models written before the rule (issue 24): each should read
