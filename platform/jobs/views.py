@@ -214,10 +214,10 @@ def job_artifact(request, job_id: int, name: str):
             if k.rig_files
         )
         return api_error(403, "forbidden", f"a rig token opens {'; '.join(openable)} only")
-    from recordings.models import Recording
+    from recordings.selectors import any_recording_not_of_rig
 
     ids = job.settings.get("recordings") or []
-    if not ids or Recording.objects.filter(pk__in=ids).exclude(rig=caller.rig).exists():
+    if not ids or any_recording_not_of_rig(ids, rig=caller.rig):
         # as for recordings: another rig's data does not exist for this token
         raise Http404(f"job {job_id} has no model of this rig's sessions")
     return _artifact_response(job_id, name)

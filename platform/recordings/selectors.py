@@ -130,6 +130,131 @@ def is_active_rig_token(*, token: str) -> bool:
     return Rig.objects.filter(token_hash=hash_token(token), active=True).exists()
 
 
+def recordings_exist() -> bool:
+    """Whether any recording is stored (one ``EXISTS`` query).
+
+    Returns
+    -------
+    bool
+        False on a platform with no sessions yet (``manage.py seed_demo_lab`` seeds one).
+    """
+    return Recording.objects.exists()
+
+
+def any_recording_not_of_rig(ids, *, rig: Rig) -> bool:
+    """Whether any of the recordings ``ids`` was not uploaded by ``rig``.
+
+    Parameters
+    ----------
+    ids : iterable of int
+        Recording ids (an id of no stored recording counts for nothing).
+    rig : recordings.models.Rig
+        The rig asking (e.g. for a job's decoder model trained on these recordings).
+
+    Returns
+    -------
+    bool
+        True when one of them is another rig's or no rig's (a staff upload); one ``EXISTS``
+        query.
+    """
+    return Recording.objects.filter(pk__in=ids).exclude(rig=rig).exists()
+
+
+def recording_signal_facts(ids):
+    """The sampling rate, channels and file name of the recordings ``ids``, by id.
+
+    Parameters
+    ----------
+    ids : iterable of int
+        Recording ids.
+
+    Returns
+    -------
+    QuerySet of recordings.models.Recording
+        Only ``pk``, ``sfreq``, ``channel_names`` and ``original_name`` loaded, in id order;
+        one query when iterated. What a decoder job checks its band and channels against.
+    """
+    return (
+        Recording.objects.filter(pk__in=ids)
+        .order_by("pk")
+        .only("pk", "sfreq", "channel_names", "original_name")
+    )
+
+
+def recording_games_and_subjects(ids) -> list[tuple[str, str]]:
+    """``(game, subject code)`` of each of the recordings ``ids`` (one query).
+
+    Parameters
+    ----------
+    ids : iterable of int
+        Recording ids.
+
+    Returns
+    -------
+    list of (str, str)
+        One pair per recording, unordered; the game is ``""`` for a dataset's own task.
+    """
+    return list(Recording.objects.filter(pk__in=ids).values_list("game", "subject__code"))
+
+
+def dataset_task_recordings(ids) -> list[tuple[int, str]]:
+    """``(id, task)`` of those of the recordings ``ids`` that are of a dataset's own task,
+    not of one of ErrP Lab's games (one query).
+
+    Parameters
+    ----------
+    ids : iterable of int
+        Recording ids.
+
+    Returns
+    -------
+    list of (int, str)
+        Recordings without a game, unordered; the task may be ``""`` (unnamed).
+    """
+    return list(Recording.objects.filter(pk__in=ids, game="").values_list("pk", "task"))
+
+
+def recordings_by_subject_and_task(ids) -> list[Recording]:
+    """The recordings ``ids`` with their subjects, in the order a job loads them.
+
+    Parameters
+    ----------
+    ids : iterable of int
+        Recording ids.
+
+    Returns
+    -------
+    list of recordings.models.Recording
+        Ordered by subject code, game, task and id, each with its ``subject`` loaded (one
+        query).
+    """
+    return list(
+        Recording.objects.filter(pk__in=ids)
+        .select_related("subject")
+        .order_by("subject__code", "game", "task", "pk")
+    )
+
+
+def recording_subjects_and_tasks(*, games_only: bool = False) -> list[tuple[int, str, str, str]]:
+    """``(id, subject code, game, task)`` of every stored recording, by id (one query).
+
+    Parameters
+    ----------
+    games_only : bool, optional
+        Only the recordings of ErrP Lab's games (leave out a dataset's own tasks).
+
+    Returns
+    -------
+    list of (int, str, str, str)
+        In id order; ``game`` is ``""`` for a dataset's own task, ``task`` ``""`` for most
+        game sessions.
+    """
+    recordings = Recording.objects.order_by("pk")
+    if games_only:
+        recordings = recordings.exclude(game="")
+    return list(recordings.values_list("pk", "subject__code", "game", "task"))
+
+
 def overlapping_recordings(ids) -> list[tuple[Recording, Recording]]:
     """Pairs ``(first, copy)`` among the recordings ``ids`` that are one session (same
     fingerprint and signal sketch, :mod:`recordings.fingerprint`), e.g. the FIF and the

@@ -150,8 +150,7 @@ def _check_recordings(ids: list[int], options: dict) -> None:
     """Refuse recordings one job cannot decode together: two copies of one session (their
     epochs would fall in training and test folds), a band edge at or above a recording's
     Nyquist frequency, a kept channel a recording lacks."""
-    from recordings.models import Recording
-    from recordings.selectors import overlapping_recordings
+    from recordings.selectors import overlapping_recordings, recording_signal_facts
     from recordings.services import recordings_fingerprint_missing
 
     recordings_fingerprint_missing(ids)  # those stored before uploads computed them
@@ -164,9 +163,8 @@ def _check_recordings(ids: list[int], options: dict) -> None:
             "and events): its epochs would be counted twice; keep one of them",
             field="settings.recordings",
         )
-    rows = Recording.objects.filter(pk__in=ids).order_by("pk")
     high = options["band"][1]
-    for row in rows.only("pk", "sfreq", "channel_names", "original_name"):
+    for row in recording_signal_facts(ids):
         if high >= row.sfreq / 2:
             raise SettingsError(
                 f"settings.band: the high edge {high:g} Hz is not below the Nyquist frequency "

@@ -37,15 +37,11 @@ def load_sessions(
         epochs_from_raw,
     )
     from eeg.simulate import is_simulated
-    from recordings.models import Recording
+    from recordings.selectors import recordings_by_subject_and_task
 
     sessions: dict = {}
     loaded = []
-    recordings = list(
-        Recording.objects.filter(pk__in=ids)
-        .select_related("subject")
-        .order_by("subject__code", "game", "task", "pk")
-    )
+    recordings = recordings_by_subject_and_task(ids)
     picks = list(channels) if channels else "eeg"
     for index, recording in enumerate(recordings, 1):
         with media.local_copy(recording.normalised.name) as path:  # a download on S3
@@ -119,10 +115,10 @@ def example_recordings(*, kind: str) -> list[int] | None:
     """
     from collections import defaultdict
 
-    from recordings.models import Recording
+    from recordings.selectors import recording_subjects_and_tasks
 
     if kind == "one_subject":  # the games and tasks of one subject
-        rows = Recording.objects.order_by("pk").values_list("pk", "subject__code", "game", "task")
+        rows = recording_subjects_and_tasks()
         by_subject: dict = defaultdict(dict)
         for pk, subject, game, task in rows:
             by_subject[subject].setdefault(game or task or "custom", pk)
@@ -130,11 +126,10 @@ def example_recordings(*, kind: str) -> list[int] | None:
             return None
         best = max(by_subject.values(), key=len)
         return sorted(best.values())
-    rows = (  # the subjectivity analyses read the games' SAPs: ErrP Lab's recordings only
-        Recording.objects.exclude(game="").order_by("pk").values_list("pk", "subject__code", "game")
-    )
+    # the subjectivity analyses read the games' SAPs: ErrP Lab's recordings only
+    rows = recording_subjects_and_tasks(games_only=True)
     by_game: dict = defaultdict(dict)
-    for pk, subject, game in rows:
+    for pk, subject, game, _task in rows:
         by_game[game].setdefault(subject, pk)
     if not by_game:
         return None

@@ -21,15 +21,12 @@ from jobs.results import SubjectivityResult
 
 
 def validate(settings: dict) -> dict:
-    from recordings.models import Recording
+    from recordings.selectors import dataset_task_recordings, recording_games_and_subjects
 
     reject_unknown(settings, {"recordings", "n_splits", "seed"})
     ids = recording_ids(settings)
-    rows = Recording.objects.filter(pk__in=ids).values_list("game", "subject__code")
-    tasks = sorted(
-        f"{pk} ({task or 'unnamed task'})"
-        for pk, task in Recording.objects.filter(pk__in=ids, game="").values_list("pk", "task")
-    )
+    rows = recording_games_and_subjects(ids)
+    tasks = sorted(f"{pk} ({task or 'unnamed task'})" for pk, task in dataset_task_recordings(ids))
     if tasks:
         # The analyses are per state of a game's agent (its grid, its actions); a dataset's
         # own events carry no state, so its sessions cannot be read here.

@@ -12,7 +12,7 @@ from django.core.management.base import BaseCommand
 
 from jobs.models import Job
 from jobs.services import job_create
-from recordings.models import Recording
+from recordings.selectors import recordings_exist
 
 
 class Command(BaseCommand):
@@ -23,9 +23,7 @@ class Command(BaseCommand):
         parser.add_argument("--actions", type=int, default=150, help="actions per session")
 
     def handle(self, *args, force: bool, actions: int, **options):
-        if not force and (
-            Recording.objects.exists() or Job.objects.filter(kind="demo_lab").exists()
-        ):
+        if not force and (recordings_exist() or Job.objects.filter(kind="demo_lab").exists()):
             self.stdout.write("demo lab      already seeded")
             return
         job = job_create(kind="demo_lab", settings={"actions": actions})
