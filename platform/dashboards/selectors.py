@@ -13,13 +13,13 @@ from eeg.figures import auc_interval, chance_auc, mean_interval
 from eeg.published import PAPER_CV_AUC, PAPER_ZERO_SHOT
 from eeg.stats import mean_of
 from games.sap import paper_order
-from jobs.models import Job
 from jobs.results import chosen_result, finished_jobs
+from jobs.selectors import Job, JobKind  # Job: the type the jobs reads return, for annotations
 
-DECODING_KINDS = (Job.Kind.ZEROSHOT, Job.Kind.DECODER)
-RL_KINDS = (Job.Kind.RL,)
-REPRODUCTION_KINDS = (Job.Kind.REPRODUCE,)
-SUBJECTIVITY_KINDS = (Job.Kind.SUBJECTIVITY,)
+DECODING_KINDS = (JobKind.ZEROSHOT, JobKind.DECODER)
+RL_KINDS = (JobKind.RL,)
+REPRODUCTION_KINDS = (JobKind.REPRODUCE,)
+SUBJECTIVITY_KINDS = (JobKind.SUBJECTIVITY,)
 
 
 def decoding_results(job_id: str | None = None) -> tuple[Job | None, dict | None]:

@@ -7,6 +7,12 @@ from dataclasses import dataclass
 from core.api_edge import hash_token
 from jobs.models import ApiToken, Job
 
+JobKind = Job.Kind
+"""The kinds of job (``Job.Kind``, a ``TextChoices``: each member is the kind's name, a
+``str``): another app names a kind with it (``JobKind.DECODER``) rather than importing the
+jobs app's models. ``Job`` itself is importable from here as the type the reads below
+return, for annotations."""
+
 
 def job_get(*, job_id: int) -> Job | None:
     return Job.objects.filter(pk=job_id).first()

@@ -31,7 +31,7 @@ CONFIG_FOUNDATION = ("config", "config.settings", "config.celery")
 """What every app imports (the settings, the Celery app): none of it imports an app."""
 CONFIG_COMPOSITION = ("config.urls", "config.asgi", "config.routing", "config.participant_asgi")
 """The modules of ``config`` that wire the apps together: the only ones that import an app."""
-MODEL_IMPORTS_TO_REMOVE = {("dashboards.selectors", "jobs.models")}
+MODEL_IMPORTS_TO_REMOVE: set[tuple[str, str]] = set()
 """Imports of another app's models written before the rule (issue 24): each should read
 through the other app's selectors or services. The list only shrinks."""
 

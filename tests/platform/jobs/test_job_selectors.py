@@ -1,9 +1,9 @@
 """The reads other apps make of the jobs app (``jobs.selectors``): a jobs-API token's check
-for the request-body limits."""
+for the request-body limits, and the kinds of job by name."""
 
 import pytest
 
-from jobs.selectors import is_active_staff_api_token
+from jobs.selectors import JobKind, is_active_staff_api_token
 from jobs.services import api_token_create
 
 
@@ -32,3 +32,10 @@ def test_an_active_staff_members_token_is_one_and_no_other_is(
     assert not is_active_staff_api_token(token=of_inactive_user)
     assert not is_active_staff_api_token(token=token[:-1])
     assert ana.api_tokens.get(name="notebook").last_used_at is None, "a read: no use recorded"
+
+
+def test_the_kinds_are_the_registered_kinds_names():
+    from jobs.kinds import KINDS
+
+    assert set(JobKind.values) == set(KINDS)
+    assert JobKind.DECODER == "decoder" and JobKind.ZEROSHOT == "zeroshot"
