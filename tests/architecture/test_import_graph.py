@@ -233,3 +233,51 @@ def test_the_model_checker_sees_another_apps_models():
         ("studies.selectors", "jobs.models"),
         ("studies.views", "recordings.models.fields"),
     }
+
+
+def _foreign_queries(tree: ast.Module, own_app: str) -> list[str]:
+    """``Name.objects`` (or ``Name._default_manager``) where ``Name`` came from another
+    app: a model reached through a re-export (``from jobs.selectors import Job``) is still
+    another app's model queried by hand."""
+    foreign = {
+        alias.asname or alias.name
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0
+        and node.module.split(".")[0] in PLATFORM_APPS
+        and node.module.split(".")[0] not in (own_app, "config")
+        for alias in node.names
+    }  # fmt: skip
+    return [
+        f"line {node.lineno}: {ast.unparse(node)}"
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Attribute)
+        and node.attr in ("objects", "_default_manager", "_base_manager")
+        and isinstance(node.value, ast.Name)
+        and node.value.id in foreign
+    ]
+
+
+def test_no_app_queries_another_apps_models_through_a_re_export():
+    found = {}
+    for name, path in _modules().items():
+        app = name.split(".")[0]
+        if app in PLATFORM_APPS:
+            hits = _foreign_queries(ast.parse(path.read_text(encoding="utf-8")), app)
+            if hits:
+                found[name] = hits
+    assert found == {}, "ask the other app's selectors or services"
+
+
+def test_the_query_checker_sees_a_re_exported_model():
+    tree = ast.parse(
+        "from jobs.selectors import Job, JobKind\n"
+        "from studies.models import Study\n"
+        "def f():\n"
+        "    Study.objects.all()\n"
+        "    return Job.objects.filter(kind=JobKind.RL)\n"
+    )
+    assert sorted(_foreign_queries(tree, "dashboards")) == [
+        "line 4: Study.objects",
+        "line 5: Job.objects",
+    ]
+    assert _foreign_queries(tree, "studies") == ["line 5: Job.objects"]
