@@ -17,7 +17,13 @@ Modules (import what you need; nothing heavy is imported here, so ``import eeg``
   the comparison pipelines.
 - :mod:`eeg.models` -- safe save/load of fitted decoders (no pickle).
 - :mod:`eeg.evaluation` -- the paper's decoding evaluation (10-fold CV, zero-shot,
-  waveforms, subjectivity analyses) returning JSON-able dicts.
+  waveforms, subjectivity analyses) returning JSON-able dicts, and the whole evaluation of
+  each of the platform's decoding jobs (``evaluate_decoders``, ``evaluate_zero_shot``,
+  ``evaluate_subjectivity``).
+- :mod:`eeg.labelling` -- decoded labels measured like people's in the manual-labelling
+  study: TPR on correct and on wrong moves, label latency, the comparison row.
+- :mod:`eeg.figures` -- the data of a decoder's figures (ROC, confusion, waveform, AUC
+  interval) as JSON-able dicts.
 - :mod:`eeg.moabb_adapter` -- run the decoders on MOABB's ERP datasets (optional MOABB).
 - :mod:`eeg.cli` -- ``errp simulate`` and ``errp decode ...`` sub-commands.
 

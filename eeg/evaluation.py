@@ -12,6 +12,18 @@
   per-state mean/std maps, commission vs omission).
 - :func:`compare_pipelines` -- ours, the authors' published pipeline and MOABB's, side by side.
 
+The whole evaluation of each of the platform's decoding jobs, one call each (the job loads
+the sessions, calls one of these and stores what it returns):
+
+- :func:`evaluate_decoders` -- :func:`within_game` with the figures' data
+  (:func:`eeg.figures.decoder_figures`), the final models (one per subject and game, their
+  single-epoch decoding timed) and per game the manual-vs-ErrP comparison row
+  (:func:`eeg.labelling.errp_figure`);
+- :func:`evaluate_zero_shot` -- :func:`within_game` with the figures' data,
+  :func:`zero_shot` and :func:`grand_average`;
+- :func:`evaluate_subjectivity` -- :func:`subjectivity`, the out-of-fold decoded labels per
+  subject and per state of the game, and their comparison row.
+
 Inputs are :class:`eeg.preprocessing.EpochSet` objects (one per recording), organised as
 ``sessions[subject_id][game]``. Labels are the oracle outcomes of the SAPs (what a lab knows
 about the game the decoder is trained on); predictions always come from decoding the EEG.
@@ -21,10 +33,18 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
+from eeg.figures import decoder_figures
+from eeg.labelling import (
+    decode_time_ms,
+    decoded_rates,
+    errp_figure,
+    session_source,
+    tally_states,
+)
 from eeg.preprocessing import EpochSet
 from eeg.stats import error_minus_correct, mean_of, mean_std, std_of
 from games.sap import paper_order
@@ -32,7 +52,11 @@ from games.sap import paper_order
 __all__ = [
     "compare_pipelines",
     "cross_validate",
+    "evaluate_decoders",
+    "evaluate_subjectivity",
+    "evaluate_zero_shot",
     "grand_average",
+    "grid_shape_of",
     "subjectivity",
     "within_game",
     "zero_shot",
@@ -558,3 +582,280 @@ def compare_pipelines(
             "fit_time_s": float(np.mean(times)),
         }
     return out
+
+
+# --------------------------------------------------------------------------- the jobs' evaluations
+def _within_game_figures(
+    sessions: Sessions, *, n_splits: int, seed: int, decoder, on_step: StepCallback | None
+) -> tuple[dict, dict]:
+    """:func:`within_game` and its :func:`eeg.figures.decoder_figures`; the per-epoch
+    decisions the figures are drawn from are then dropped from the CV's result again (the
+    figures' data are kept, not one number per epoch)."""
+    within = within_game(
+        sessions, n_splits=n_splits, seed=seed, decoder=decoder, on_step=on_step,
+        keep_decisions=True,
+    )  # fmt: skip
+    figures = decoder_figures(sessions, within)
+    for games in within["per_subject"].values():
+        for cell in games.values():
+            cell.pop("decision", None)
+            cell.pop("labels", None)
+    return within, figures
+
+
+def evaluate_decoders(
+    sessions: Sessions,
+    *,
+    n_splits: int = 10,
+    seed: int = 0,
+    decoder=None,
+    recordings: Sequence[Mapping] = (),
+    evaluation: str = "decoder evaluation",
+    settings: Mapping | None = None,
+    on_step: StepCallback | None = None,
+    on_model: StepCallback | None = None,
+) -> dict:
+    """The decoder job's evaluation: CV per subject and game, the figures' data, the final
+    models and per game the manual-vs-ErrP comparison row.
+
+    Parameters
+    ----------
+    sessions : mapping
+        ``sessions[subject][game] -> EpochSet``; epochs of unknown outcome (y = -1) are left
+        out everywhere.
+    n_splits, seed : int
+        Folds of the CV and their shuffle (:func:`within_game`).
+    decoder : estimator or None
+        Cloned for every fold and every final model; default
+        :class:`eeg.decoding.ErrPDecoder`.
+    recordings : sequence of mapping
+        What the sessions were read from: per recording its ``game`` (a key of the
+        sessions' games) and whether it is ``simulated`` (each row's
+        :func:`eeg.labelling.session_source`).
+    evaluation : str
+        What the rows call this evaluation (``"decoder job"``): their label is
+        ``"<game>, <pace>, <evaluation>, <n>-fold CV, <k> subjects (<source>)"``.
+    settings : mapping or None
+        Stored with each row (:func:`eeg.labelling.errp_figure`): what tells this
+        evaluation apart from others (the caller leaves out what does not, such as which
+        sessions).
+    on_step : callable or None
+        ``on_step(folds_done, total_folds, "<subject> <game> fold k/n")`` after each fold of
+        the CV.
+    on_model : callable or None
+        ``on_model(done, n_models, "<subject> <game>")`` after each final model is fitted
+        and timed.
+
+    Returns
+    -------
+    result : dict
+        ``within_game`` (:func:`within_game`, without per-epoch decisions), ``figures``
+        (per game :func:`eeg.figures.decoder_figures`), ``models`` (per subject and game in
+        the sessions' order ``{subject, game, model, n_epochs, ch_names, sfreq}``: the
+        decoder fitted on every epoch of known outcome, an estimator, not JSON; the rest
+        JSON-able) and ``errp_figures`` (per game in paper order one
+        :func:`eeg.labelling.errp_figure`: the subjects' CV specificity and sensitivity as
+        TPR on correct / wrong moves, latency = epoch end + median single-epoch decoding
+        time of the game's final models).
+    """
+    within, figures = _within_game_figures(
+        sessions, n_splits=n_splits, seed=seed, decoder=decoder, on_step=on_step
+    )
+    models = []
+    decode_ms: dict[str, list[float]] = {}
+    final = [(subject, game) for subject, games in sessions.items() for game in games]
+    for index, (subject, game) in enumerate(final, 1):
+        epochs = _known(sessions[subject][game])
+        model = _make_decoder(decoder).fit(epochs.X, epochs.y)
+        decode_ms.setdefault(game, []).append(decode_time_ms(model, epochs.X))
+        models.append(
+            {
+                "subject": subject,
+                "game": game,
+                "model": model,
+                "n_epochs": len(epochs.y),
+                "ch_names": list(epochs.ch_names),
+                "sfreq": float(epochs.sfreq),
+            }
+        )
+        if on_model is not None:
+            on_model(index, len(final), f"{subject} {game}")
+    per_subject = within["per_subject"]
+    rows = []
+    for game in sorted(decode_ms, key=paper_order):
+        subjects = [s for s in per_subject if game in per_subject[s]]
+        rates = [
+            (per_subject[s][game]["specificity"], per_subject[s][game]["sensitivity"])
+            for s in subjects
+        ]
+        source = session_source(r for r in recordings if r["game"] == game)
+        rows.append(
+            errp_figure(
+                game=game,
+                label=f"{evaluation}, {n_splits}-fold CV, {len(subjects)} subjects ({source})",
+                source=source,
+                per_subject_rates=rates,
+                epoch_end_s=float(sessions[subjects[0]][game].times[-1]),
+                decode_ms=decode_ms[game],
+                pace_s=figures.get(game, {}).get("pace_s"),
+                settings=settings,
+            )
+        )
+    return {"within_game": within, "figures": figures, "models": models, "errp_figures": rows}
+
+
+def evaluate_zero_shot(
+    sessions: Sessions,
+    *,
+    n_splits: int = 10,
+    seed: int = 0,
+    decoder=None,
+    on_step: StepCallback | None = None,
+    on_model: StepCallback | None = None,
+    on_averages: Callable[[], None] | None = None,
+) -> dict:
+    """The zero-shot job's evaluation: the zero-shot matrix with the within-game CV on its
+    diagonal, the CV's figures' data and the grand-average waveforms.
+
+    Parameters
+    ----------
+    sessions : mapping
+        ``sessions[subject][game] -> EpochSet``; a subject's games share channels and rate.
+    n_splits, seed, decoder :
+        As :func:`within_game`'s.
+    on_step : callable or None
+        ``on_step(folds_done, total_folds, "<subject> <game> fold k/n")`` after each fold of
+        the CV.
+    on_model : callable or None
+        ``on_model(done, total, "<subject> trained on <game>")`` after each zero-shot model
+        (:func:`zero_shot`'s ``on_step``).
+    on_averages : callable or None
+        Called with no arguments before the grand averages, the last step.
+
+    Returns
+    -------
+    result : dict
+        ``within_game`` (without per-epoch decisions), ``zero_shot`` (:func:`zero_shot`),
+        ``grand_average`` (:func:`grand_average`) and ``figures`` (per game
+        :func:`eeg.figures.decoder_figures`).
+    """
+    within, figures = _within_game_figures(
+        sessions, n_splits=n_splits, seed=seed, decoder=decoder, on_step=on_step
+    )
+    matrix = zero_shot(
+        sessions, n_splits=n_splits, seed=seed, within=within, decoder=decoder, on_step=on_model
+    )
+    if on_averages is not None:
+        on_averages()
+    return {
+        "within_game": within,
+        "zero_shot": matrix,
+        "grand_average": grand_average(sessions),
+        "figures": figures,
+    }
+
+
+def grid_shape_of(game: str) -> tuple[int, int] | None:
+    """The (rows, columns) of ``game``'s per-state maps (:func:`subjectivity`'s experiment
+    3): Maze's grid; None for a game whose states are not grid cells."""
+    if game != "maze":
+        return None
+    from games.maze import LAYOUT
+
+    return (len(LAYOUT), len(LAYOUT[0]))
+
+
+def evaluate_subjectivity(
+    sessions: Mapping[str, EpochSet],
+    *,
+    game: str,
+    n_splits: int = 10,
+    seed: int = 0,
+    decoder=None,
+    recordings: Sequence[Mapping] = (),
+    evaluation: str = "subjectivity evaluation",
+    on_step: StepCallback | None = None,
+    on_label_folds: Callable[[int, int], StepCallback | None] | None = None,
+) -> dict:
+    """The subjectivity job's evaluation: :func:`subjectivity` on one game, each subject's
+    out-of-fold decoded labels (TPRs, counts per state of the game) and their comparison row.
+
+    The decoded labels are those of the same k-fold CV within each subject as the analyses'
+    (same folds, same decoder), run again because :func:`subjectivity` returns only its
+    analyses.
+
+    Parameters
+    ----------
+    sessions : mapping
+        ``subject -> EpochSet`` of ``game`` (SAP epochs: each move's state and outcome).
+    game : str
+        Which game (the per-state maps' shape, :func:`grid_shape_of`; the row's game).
+    n_splits, seed, decoder :
+        As :func:`cross_validate`'s.
+    recordings : sequence of mapping
+        What the sessions were read from, each with its ``simulated`` flag (the row's
+        :func:`eeg.labelling.session_source`).
+    evaluation : str
+        What the row calls this evaluation (``"subjectivity job"``).
+    on_step : callable or None
+        :func:`subjectivity`'s ``on_step``.
+    on_label_folds : callable or None
+        ``on_label_folds(index, n_subjects)`` -> the ``on_step`` of the decoded-labels CV
+        of subject ``index`` (from 0, subjects sorted), called ``(k, n_splits, "fold k/n")``
+        after each fold.
+
+    Returns
+    -------
+    result : dict
+        ``n_splits``, ``grid_shape`` (list or None), ``analyses`` (:func:`subjectivity`),
+        ``per_subject_decoded`` (per subject ``{tpr_correct, tpr_incorrect, n_correct,
+        n_wrong, auc}``, :func:`eeg.labelling.decoded_rates` of its out-of-fold labels),
+        ``trials`` (per state of the game, sorted, ``{state, actions, wrong, decoded_error,
+        commission, omission}``: :func:`eeg.labelling.tally_states` over every subject)
+        and ``errp_figures`` (one :func:`eeg.labelling.errp_figure`: latency = epoch end +
+        median single-epoch decoding time of a decoder fitted on each subject's epochs).
+    """
+    grid = grid_shape_of(game)
+    analyses = subjectivity(
+        sessions, n_splits=n_splits, seed=seed, decoder=decoder, grid_shape=grid,
+        on_step=on_step,
+    )  # fmt: skip
+    states: dict[tuple, dict] = {}
+    decoded, rates, decode_ms = {}, [], []
+    subjects = sorted(sessions.items())
+    for index, (subject, epochs) in enumerate(subjects):
+        epochs = _known(epochs)
+        X, y = epochs.X, np.asarray(epochs.y)
+        cv = cross_validate(
+            X, y, n_splits=n_splits, seed=seed, decoder=decoder,
+            on_step=None if on_label_folds is None else on_label_folds(index, len(subjects)),
+        )  # fmt: skip
+        predicted = np.asarray(cv["predicted"])
+        tpr_correct, tpr_incorrect = decoded_rates(y, predicted)
+        decoded[subject] = {
+            "tpr_correct": tpr_correct,
+            "tpr_incorrect": tpr_incorrect,
+            "n_correct": int((y == 0).sum()),
+            "n_wrong": int((y == 1).sum()),
+            "auc": cv["auc"],
+        }
+        rates.append((tpr_correct, tpr_incorrect))
+        tally_states(epochs.saps, y, predicted, states)
+        decode_ms.append(decode_time_ms(_make_decoder(decoder).fit(X, y), X))
+    source = session_source(recordings)
+    row = errp_figure(
+        game=game,
+        label=f"{evaluation}, {n_splits}-fold CV, {len(sessions)} subjects ({source})",
+        source=source,
+        per_subject_rates=rates,
+        epoch_end_s=float(next(iter(sessions.values())).times[-1]),
+        decode_ms=decode_ms,
+    )
+    return {
+        "n_splits": n_splits,
+        "grid_shape": list(grid) if grid else None,
+        "analyses": analyses,
+        "per_subject_decoded": decoded,
+        "trials": [{"state": list(state), **counts} for state, counts in sorted(states.items())],
+        "errp_figures": [row],
+    }

@@ -1,4 +1,5 @@
-"""The paper's evaluation functions on a tiny simulated cohort (2 subjects x 2 games)."""
+"""The paper's evaluation functions on a tiny simulated cohort (2 subjects x 2 games), and the
+whole evaluations the platform's decoding jobs run (``evaluate_*``)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,11 @@ import pytest
 from eeg.evaluation import (
     compare_pipelines,
     cross_validate,
+    evaluate_decoders,
+    evaluate_subjectivity,
+    evaluate_zero_shot,
     grand_average,
+    grid_shape_of,
     subjectivity,
     within_game,
     zero_shot,
@@ -108,3 +113,165 @@ def test_long_evaluations_report_every_fold_and_stop_where_the_caller_raises(ses
 
     with pytest.raises(Stop):  # a cancelled job stops at its next fold
         within_game(sessions, n_splits=3, on_step=stop_at_second)
+
+
+# --------------------------------------------------------------------------- the jobs' evaluations
+def _fast():
+    """The paper's decoder with its elastic-net strength fixed (no inner CV): 20x faster."""
+    from eeg.decoding import DecoderSettings
+
+    return DecoderSettings(alpha_grid=()).make()
+
+
+def _first(sessions, n=120, games=("maze",)):
+    """The first ``n`` epochs of each subject's ``games``."""
+    return {
+        s: {g: ep.subset(np.arange(n)) for g, ep in by_game.items() if g in games}
+        for s, by_game in sessions.items()
+    }
+
+
+def _without_timing(result):
+    rows = [
+        {k: v for k, v in row.items() if k not in ("decode_ms", "latency_ms")}
+        for row in result["errp_figures"]
+    ]
+    return {**{k: v for k, v in result.items() if k != "models"}, "errp_figures": rows}
+
+
+@pytest.fixture(scope="module")
+def maze_sessions(sessions):
+    return _first(sessions)
+
+
+@pytest.fixture(scope="module")
+def decoders(maze_sessions):
+    steps, models = [], []
+    recordings = [{"game": "maze", "simulated": True}, {"game": "maze", "simulated": True}]
+    result = evaluate_decoders(
+        maze_sessions, n_splits=3, seed=2, decoder=_fast(), recordings=recordings,
+        evaluation="decoder job", settings={"n_splits": 3},
+        on_step=lambda *a: steps.append(a), on_model=lambda *a: models.append(a),
+    )  # fmt: skip
+    return result, steps, models
+
+
+def test_evaluate_decoders_cross_validates_and_fits_one_final_model_per_subject_and_game(
+    maze_sessions, decoders
+):
+    result, steps, models = decoders
+    json.dumps({k: v for k, v in result.items() if k != "models"}, allow_nan=False)
+    assert [s[:2] for s in steps] == [(k, 6) for k in range(1, 7)]  # 2 subjects x 3 folds
+    assert models == [(1, 2, "S01 maze"), (2, 2, "S02 maze")]
+    within = within_game(maze_sessions, n_splits=3, seed=2, decoder=_fast())
+    assert result["within_game"] == within  # the per-epoch decisions are not kept
+    assert set(result["figures"]) == {"maze"}
+    assert result["figures"]["maze"]["subjects"] == ["S01", "S02"]
+    for fitted, subject in zip(result["models"], ("S01", "S02"), strict=True):
+        ep = maze_sessions[subject]["maze"]
+        assert (fitted["subject"], fitted["game"], fitted["n_epochs"]) == (subject, "maze", 120)
+        assert fitted["ch_names"] == ep.ch_names and fitted["sfreq"] == ep.sfreq
+        again = _fast().fit(ep.X, ep.y)  # fitted on every epoch
+        np.testing.assert_allclose(
+            fitted["model"].decision_function(ep.X), again.decision_function(ep.X)
+        )
+
+
+def test_evaluate_decoders_rows_are_the_subjects_cv_rates_and_the_label_latency(
+    maze_sessions, decoders
+):
+    result, _, _ = decoders
+    (row,) = result["errp_figures"]
+    cells = [result["within_game"]["per_subject"][s]["maze"] for s in ("S01", "S02")]
+    assert row["tpr_correct"] == pytest.approx(np.mean([c["specificity"] for c in cells]))
+    assert row["tpr_incorrect"] == pytest.approx(np.mean([c["sensitivity"] for c in cells]))
+    assert row["n_subjects"] == 2 and row["source"] == "simulated cohort"
+    assert row["epoch_end_ms"] == pytest.approx(1000 * maze_sessions["S01"]["maze"].times[-1])
+    assert row["decode_ms"] > 0
+    assert row["latency_ms"] == pytest.approx(row["epoch_end_ms"] + row["decode_ms"])
+    assert row["pace_s"] == result["figures"]["maze"]["pace_s"]
+    assert row["label"].endswith("decoder job, 3-fold CV, 2 subjects (simulated cohort)")
+    assert row["settings"] == {"n_splits": 3}
+
+
+def test_evaluate_decoders_is_the_same_for_the_same_seed(maze_sessions, decoders):
+    result, _, _ = decoders
+    again = evaluate_decoders(maze_sessions, n_splits=3, seed=2, decoder=_fast(),
+                              evaluation="decoder job", settings={"n_splits": 3},
+                              recordings=[{"game": "maze", "simulated": True}])  # fmt: skip
+    assert _without_timing(again) == _without_timing(result)  # timings are measured
+    X = maze_sessions["S02"]["maze"].X
+    for a, b in zip(again["models"], result["models"], strict=True):
+        np.testing.assert_array_equal(
+            a["model"].decision_function(X), b["model"].decision_function(X)
+        )
+    other = within_game(maze_sessions, n_splits=3, seed=3, decoder=_fast())
+    assert other["per_subject"] != result["within_game"]["per_subject"]  # the seed is used
+
+
+def test_evaluate_zero_shot_is_the_cv_the_matrix_and_the_grand_averages(sessions):
+    both = _first(sessions, games=("maze", "catch"))
+    calls = []
+    result = evaluate_zero_shot(
+        both, n_splits=3, decoder=_fast(),
+        on_step=lambda *a: calls.append(("fold", *a[:2])),
+        on_model=lambda *a: calls.append(("model", *a[:2])),
+        on_averages=lambda: calls.append(("averages",)),
+    )  # fmt: skip
+    json.dumps(result, allow_nan=False)
+    assert calls == [
+        *(("fold", k, 12) for k in range(1, 13)),
+        *(("model", k, 4) for k in range(1, 5)),
+        ("averages",),
+    ]
+    within = result["within_game"]
+    assert "decision" not in within["per_subject"]["S01"]["maze"]
+    matrix = result["zero_shot"]["matrix"]
+    assert matrix["maze"]["maze"]["mean"] == pytest.approx(within["summary"]["maze"]["auc"]["mean"])
+    assert result["grand_average"] == grand_average(both)
+    assert set(result["figures"]) == {"maze", "catch"}
+
+
+def test_grid_shape_of():
+    from games.maze import LAYOUT
+
+    assert grid_shape_of("maze") == (len(LAYOUT), len(LAYOUT[0]))
+    assert grid_shape_of("catch") is None
+
+
+def test_evaluate_subjectivity_counts_the_decoded_labels_per_subject_and_state(maze_sessions):
+    per_subject = {s: g["maze"] for s, g in maze_sessions.items()}
+    folds = []
+
+    def label_folds(index, count):
+        return lambda done, total, label: folds.append((index, count, done, total, label))
+
+    result = evaluate_subjectivity(
+        per_subject, game="maze", n_splits=3, decoder=_fast(),
+        recordings=[{"simulated": False}], evaluation="subjectivity job",
+        on_label_folds=label_folds,
+    )  # fmt: skip
+    json.dumps(result, allow_nan=False)
+    assert folds == [(i, 2, k, 3, f"fold {k}/3") for i in (0, 1) for k in (1, 2, 3)]
+    assert result["grid_shape"] == list(grid_shape_of("maze")) and result["n_splits"] == 3
+    assert result["analyses"]["n_trials"] == 240
+    decoded = result["per_subject_decoded"]
+    trials = result["trials"]
+    assert sum(t["actions"] for t in trials) == 240
+    assert sum(t["wrong"] for t in trials) == sum(int(ep.y.sum()) for ep in per_subject.values())
+    assert sum(t["commission"] + t["omission"] for t in trials) == sum(t["wrong"] for t in trials)
+    # the errors decoded per state are the subjects' decoded labels: hits plus false alarms
+    flagged = sum(
+        d["n_wrong"] * d["tpr_incorrect"] + d["n_correct"] * (1 - d["tpr_correct"])
+        for d in decoded.values()
+    )
+    assert sum(t["decoded_error"] for t in trials) == pytest.approx(flagged)
+    for subject, ep in per_subject.items():
+        cv = cross_validate(ep.X, ep.y, n_splits=3, decoder=_fast())
+        assert decoded[subject]["auc"] == cv["auc"]  # the same folds as the analyses'
+    (row,) = result["errp_figures"]
+    assert row["tpr_correct"] == pytest.approx(
+        np.mean([d["tpr_correct"] for d in decoded.values()])
+    )
+    assert row["label"] == "maze, subjectivity job, 3-fold CV, 2 subjects (lab sessions)"
+    assert row["latency_ms"] == pytest.approx(row["epoch_end_ms"] + row["decode_ms"])
