@@ -12,9 +12,21 @@ from typing import Any, NotRequired, TypedDict
 
 from jobs.models import Job
 
+COMPARED_SETTINGS_IGNORED = ("recordings", "seed")
+"""Settings that do not make two decoder evaluations different rows of the manual-vs-ErrP
+comparison (which sessions, the fold shuffle): the newest evaluation of a game, pace and
+the other settings stands for the others."""
+
+
+def compared_settings(settings: dict | None) -> dict:
+    """A job's settings but :data:`COMPARED_SETTINGS_IGNORED`: what a comparison row stores
+    to tell evaluations apart (:attr:`ErrpFigure.settings`)."""
+    return {k: v for k, v in (settings or {}).items() if k not in COMPARED_SETTINGS_IGNORED}
+
 
 class ErrpFigure(TypedDict):
-    """The manual-vs-ErrP comparison row a decoding job stores (:mod:`jobs.decoded`)."""
+    """The manual-vs-ErrP comparison row a decoding job stores (:func:`eeg.labelling.errp_figure`
+    makes it)."""
 
     game: str
     source: str
@@ -28,7 +40,7 @@ class ErrpFigure(TypedDict):
     pace_s: NotRequired[float | None]
     """Time between the decoded sessions' actions (s); absent in results from before."""
     settings: NotRequired[dict[str, Any]]
-    """The job's settings but its recordings and seed (:func:`jobs.decoded.comparison_key`)."""
+    """The job's settings but its recordings and seed (:func:`compared_settings`)."""
 
 
 class LoadedRecording(TypedDict):

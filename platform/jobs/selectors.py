@@ -72,12 +72,39 @@ def rerun_settings(job: Job) -> dict:
     return {k: v for k, v in job.settings.items() if k in documented}
 
 
+def comparison_key(figure: dict) -> tuple:
+    """What tells manual-vs-ErrP rows apart: game, pace, source and the decoding settings
+    (but :data:`jobs.results.COMPARED_SETTINGS_IGNORED`)."""
+    import json
+
+    from jobs.results import compared_settings
+
+    return (
+        figure.get("game"),
+        figure.get("pace_s"),
+        figure.get("source"),
+        json.dumps(compared_settings(figure.get("settings")), sort_keys=True),
+    )
+
+
+def newest_per_setting(figures: list[dict]) -> list[dict]:
+    """The first (newest, when ``figures`` are newest first) of each :func:`comparison_key`:
+    not every decoder job ever run adds a row."""
+    seen, kept = set(), []
+    for figure in figures:
+        key = comparison_key(figure)
+        if key not in seen:
+            seen.add(key)
+            kept.append(figure)
+    return kept
+
+
 def decoding_evaluations(*, game: str, scan: int = 20) -> list[tuple[Job, dict]]:
     """The ErrP decoding evaluations of ``game`` that finished decoder and subjectivity jobs
-    stored (``result["errp_figures"]``, :mod:`jobs.decoded`), each with its job: of the
-    ``scan`` newest such jobs, newest first, the newest only of each game, pace and
-    settings (:func:`jobs.decoded.comparison_key`). Read by the studies' comparison page."""
-    from jobs.decoded import comparison_key
+    stored (``result["errp_figures"]``, rows of :func:`eeg.labelling.errp_figure`), each
+    with its job: of the ``scan`` newest such jobs, newest first, the newest only of each
+    game, pace and settings (:func:`comparison_key`). Read by the studies' comparison
+    page."""
     from jobs.results import errp_figures
 
     jobs = Job.objects.filter(

@@ -536,9 +536,9 @@ def errp_decoding_figures(*, game: str = "maze") -> list[dict]:
       decoding time), or None.
 
     The evaluations are the ``errp_figures`` that finished decoder and subjectivity jobs
-    store with their result (:mod:`jobs.decoded`: out-of-fold decoded labels, the epoch's
+    store with their result (:mod:`eeg.labelling`: out-of-fold decoded labels, the epoch's
     end after the onset plus the measured single-epoch decoding time), newest first, the
-    newest only of each game, pace and settings (:func:`jobs.decoded.comparison_key`). With
+    newest only of each game, pace and settings (:func:`jobs.selectors.comparison_key`). With
     none stored this is an empty list and the comparison page says so; nothing is made up
     in their place.
     """

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import re
 
-from games.sap import paper_order
 from jobs.kinds.base import JobKind, RunContext, Setting, SettingsError
 from jobs.kinds.fields import (
     choice_field,
@@ -28,7 +27,7 @@ from jobs.kinds.fields import (
     reject_unknown,
 )
 from jobs.kinds.sessions import example_recordings, load_sessions, progress_between
-from jobs.results import DecoderResult, ZeroShotResult
+from jobs.results import DecoderResult, ZeroShotResult, compared_settings
 
 MODEL_SUFFIX = ".errp.npz"
 """The decoder models a decoder job writes (``eeg.models`` files): what a rig may fetch."""
@@ -197,79 +196,47 @@ def validate(settings: dict) -> dict:
 
 
 def run_decoder(settings: dict, context: RunContext) -> DecoderResult:
-    """10-fold CV of the decoder per subject and game (AUC, sensitivity, specificity), the
-    final models, and per game the figures the manual-vs-ErrP comparison shows."""
-    from eeg.evaluation import within_game
+    """:func:`eeg.evaluation.evaluate_decoders` on the stored sessions (10-fold CV per
+    subject and game, the figures' data, the final models, per game the manual-vs-ErrP
+    row); the final models are saved as job files."""
+    from eeg.evaluation import evaluate_decoders
     from eeg.models import save_model
-    from jobs.decoded import decode_time_ms, errp_figure, figures_of, session_source
 
     progress = context.progress
     sessions, loaded = load_sessions(
         settings["recordings"], progress, 0.2, preprocessing=preprocessing_of(settings),
         channels=settings.get("channels"),
     )  # fmt: skip
-    within = within_game(
+    evaluation = evaluate_decoders(
         sessions, n_splits=settings["n_splits"], seed=settings["seed"],
-        decoder=decoder_of(settings),
+        decoder=decoder_of(settings), recordings=loaded, evaluation="decoder job",
+        settings=compared_settings(settings),
         on_step=progress_between(progress, 0.2, 0.9, "cross-validation: fold"),
-        keep_decisions=True,
+        on_model=progress_between(progress, 0.9, 0.98, "final models"),
     )  # fmt: skip
-    decoder_figures = figures_of(sessions, within)  # ROC, confusion, waveform per game
-    models = []
-    decode_ms: dict[str, list[float]] = {}
-    final = [(subject, game) for subject, games in sessions.items() for game in games]
-    for index, (subject, game) in enumerate(final, 1):
-        epochs = sessions[subject][game]
-        known = epochs.y >= 0
-        model = decoder_of(settings).fit(epochs.X[known], epochs.y[known])
-        decode_ms.setdefault(game, []).append(decode_time_ms(model, epochs.X[known]))
-        if context.artifact_dir is not None:
+    models = []  # the job's files: one model per subject and game
+    if context.artifact_dir is not None:
+        for fitted in evaluation["models"]:
+            subject, game = fitted["subject"], fitted["game"]
             name = f"decoder-{subject}-{game}{MODEL_SUFFIX}"
             save_model(
-                context.artifact_dir / name, model, ch_names=epochs.ch_names, sfreq=epochs.sfreq,
-                preprocessing=preprocessing_of(settings).to_dict(),
-                provenance={"subject": subject, "game": game, "epochs": int(known.sum()), "job": context.job_id},
+                context.artifact_dir / name, fitted["model"], ch_names=fitted["ch_names"],
+                sfreq=fitted["sfreq"], preprocessing=preprocessing_of(settings).to_dict(),
+                provenance={"subject": subject, "game": game, "epochs": fitted["n_epochs"], "job": context.job_id},
             )  # fmt: skip
             models.append(name)
-        progress(
-            0.9 + 0.08 * index / len(final), f"final models {index}/{len(final)} ({subject} {game})"
-        )
-    figures = []
-    for game in sorted(decode_ms, key=paper_order):
-        subjects = [s for s in within["per_subject"] if game in within["per_subject"][s]]
-        rates = [
-            (
-                within["per_subject"][s][game]["specificity"],
-                within["per_subject"][s][game]["sensitivity"],
-            )
-            for s in subjects
-        ]
-        source = session_source([e for e in loaded if e["game"] == game])
-        epochs = next(sessions[s][game] for s in subjects)
-        pace_s = decoder_figures.get(game, {}).get("pace_s")
-        figures.append(
-            errp_figure(
-                game=game,
-                label=f"decoder job, {settings['n_splits']}-fold CV, {len(subjects)} subjects ({source})",
-                source=source,
-                per_subject_rates=rates,
-                epoch_end_s=float(epochs.times[-1]),
-                decode_ms=decode_ms[game],
-                pace_s=pace_s,
-                settings=settings,
-            )
-        )
     return {
-        "recordings": loaded, "within_game": within, "models": models, "errp_figures": figures,
-        "figures": decoder_figures, "settings": settings,
+        "recordings": loaded, "within_game": evaluation["within_game"], "models": models,
+        "errp_figures": evaluation["errp_figures"], "figures": evaluation["figures"],
+        "settings": settings,
     }  # fmt: skip
 
 
 def run_zeroshot(settings: dict, context: RunContext) -> ZeroShotResult:
-    """The zero-shot matrix (train on one game, test on another), with the within-game CV on
-    its diagonal, and the grand-average error-minus-correct waveforms per game."""
-    from eeg.evaluation import grand_average, within_game, zero_shot
-    from jobs.decoded import figures_of
+    """:func:`eeg.evaluation.evaluate_zero_shot` on the stored sessions: the zero-shot matrix
+    (train on one game, test on another) with the within-game CV on its diagonal, and the
+    grand-average error-minus-correct waveforms per game."""
+    from eeg.evaluation import evaluate_zero_shot
 
     progress = context.progress
     sessions, loaded = load_sessions(
@@ -277,25 +244,19 @@ def run_zeroshot(settings: dict, context: RunContext) -> ZeroShotResult:
         channels=settings.get("channels"),
     )  # fmt: skip
     _check_shared_channels(sessions)
-    within = within_game(
+    evaluation = evaluate_zero_shot(
         sessions, n_splits=settings["n_splits"], seed=settings["seed"],
         decoder=decoder_of(settings),
         on_step=progress_between(progress, 0.15, 0.7, "cross-validation: fold"),
-        keep_decisions=True,
+        on_model=progress_between(progress, 0.7, 0.95, "zero-shot: model"),
+        on_averages=lambda: progress(0.95, "grand averages"),
     )  # fmt: skip
-    decoder_figures = figures_of(sessions, within)
-    matrix = zero_shot(
-        sessions, n_splits=settings["n_splits"], seed=settings["seed"], within=within,
-        decoder=decoder_of(settings),
-        on_step=progress_between(progress, 0.7, 0.95, "zero-shot: model"),
-    )  # fmt: skip
-    progress(0.95, "grand averages")
     return {
         "recordings": loaded,
-        "within_game": within,
-        "zero_shot": matrix,
-        "grand_average": grand_average(sessions),
-        "figures": decoder_figures,
+        "within_game": evaluation["within_game"],
+        "zero_shot": evaluation["zero_shot"],
+        "grand_average": evaluation["grand_average"],
+        "figures": evaluation["figures"],
         "settings": settings,
     }
 

@@ -1,4 +1,5 @@
-"""Kind ``subjectivity``: :func:`eeg.evaluation.subjectivity` on stored sessions of one game.
+"""Kind ``subjectivity``: :func:`eeg.evaluation.evaluate_subjectivity` on stored sessions of
+one game.
 
 Settings: ``{"recordings": [ids...], "n_splits": 10, "seed": 0}`` (sessions of one game, at
 least two subjects; several sessions of a subject are pooled). The result holds the four
@@ -9,7 +10,9 @@ EEG package, plus what the dashboard draws that the analyses do not return:
   how many of them were wrong (oracle) and how many were decoded as errors (the out-of-fold
   predictions of the same k-fold CV within each subject);
 - ``per_subject_decoded``: per subject the decoded TPR on correct and wrong moves;
-- ``errp_figures``: the row the manual-vs-ErrP comparison shows (see :mod:`jobs.decoded`).
+- ``errp_figures``: the row the manual-vs-ErrP comparison shows (see :mod:`eeg.labelling`).
+
+The kind checks the settings, loads the sessions and stores what the EEG package returns.
 """
 
 from __future__ import annotations
@@ -56,91 +59,28 @@ def validate(settings: dict) -> dict:
     }
 
 
-def _grid_shape(game: str) -> tuple[int, int] | None:
-    if game != "maze":
-        return None
-    from games.maze import LAYOUT
-
-    return (len(LAYOUT), len(LAYOUT[0]))
-
-
 def run(settings: dict, context: RunContext) -> SubjectivityResult:
-    import numpy as np
-
-    from eeg.decoding import ErrPDecoder
-    from eeg.evaluation import cross_validate, subjectivity
-    from jobs.decoded import decode_time_ms, errp_figure, session_source
+    from eeg.evaluation import evaluate_subjectivity
 
     progress = context.progress
     sessions, loaded = load_sessions(settings["recordings"], progress, 0.2)
     game = loaded[0]["game"]
-    per_subject = {subject: games[game] for subject, games in sessions.items()}
-    n_splits, seed = settings["n_splits"], settings["seed"]
-    grid = _grid_shape(game)
 
-    analyses = subjectivity(
-        per_subject, n_splits=n_splits, seed=seed, grid_shape=grid,
-        on_step=progress_between(progress, 0.2, 0.6, "subjectivity analyses: fold"),
-    )  # fmt: skip
-
-    # The same CV again, for the per-trial decoded labels the analyses do not return.
-    states: dict[tuple, dict] = {}
-    decoded, rates, decode_ms = {}, [], []
-    subjects = sorted(per_subject.items())
-    for index, (subject, epochs) in enumerate(subjects):
-        known = epochs.y >= 0
-        X, y = epochs.X[known], epochs.y[known]
-        saps = [s for s, k in zip(epochs.saps, known, strict=True) if k]
-        start = 0.6 + 0.35 * index / len(subjects)
-        cv = cross_validate(
-            X, y, n_splits=n_splits, seed=seed,
-            on_step=progress_between(
-                progress, start, start + 0.35 / len(subjects),
-                f"decoded labels: subject {index + 1}/{len(subjects)}, fold",
-            ),
+    def label_folds(index: int, count: int):
+        start = 0.6 + 0.35 * index / count
+        return progress_between(
+            progress, start, start + 0.35 / count,
+            f"decoded labels: subject {index + 1}/{count}, fold",
         )  # fmt: skip
-        predicted = np.asarray(cv["predicted"])
-        tpr_correct = float((predicted[y == 0] == 0).mean()) if (y == 0).any() else None
-        tpr_incorrect = float((predicted[y == 1] == 1).mean()) if (y == 1).any() else None
-        decoded[subject] = {
-            "tpr_correct": tpr_correct,
-            "tpr_incorrect": tpr_incorrect,
-            "n_correct": int((y == 0).sum()),
-            "n_wrong": int((y == 1).sum()),
-            "auc": cv["auc"],
-        }
-        rates.append((tpr_correct, tpr_incorrect))
-        for sap, label, guess in zip(saps, y, predicted, strict=True):
-            cell = states.setdefault(
-                tuple(int(v) for v in sap.state),
-                {"actions": 0, "wrong": 0, "decoded_error": 0, "commission": 0, "omission": 0},
-            )
-            cell["actions"] += 1
-            cell["wrong"] += int(label == 1)
-            cell["decoded_error"] += int(guess == 1)
-            if sap.outcome in ("commission", "omission"):
-                cell[sap.outcome] += 1
-        decode_ms.append(decode_time_ms(ErrPDecoder().fit(X, y), X))
 
-    source = session_source(loaded)
-    figure = errp_figure(
-        game=game,
-        label=f"subjectivity job, {n_splits}-fold CV, {len(per_subject)} subjects ({source})",
-        source=source,
-        per_subject_rates=rates,
-        epoch_end_s=float(next(iter(per_subject.values())).times[-1]),
-        decode_ms=decode_ms,
-    )
-    return {
-        "game": game,
-        "recordings": loaded,
-        "n_splits": n_splits,
-        "grid_shape": list(grid) if grid else None,
-        "analyses": analyses,
-        "per_subject_decoded": decoded,
-        "trials": [{"state": list(state), **counts} for state, counts in sorted(states.items())],
-        "errp_figures": [figure],
-    }
+    evaluation = evaluate_subjectivity(
+        {subject: games[game] for subject, games in sessions.items()}, game=game,
+        n_splits=settings["n_splits"], seed=settings["seed"], recordings=loaded,
+        evaluation="subjectivity job",
+        on_step=progress_between(progress, 0.2, 0.6, "subjectivity analyses: fold"),
+        on_label_folds=label_folds,
+    )  # fmt: skip
+    return {"game": game, "recordings": loaded, **evaluation}
 
 
 SETTINGS = (

@@ -69,8 +69,8 @@ def test_the_job_stores_figure_data_and_the_dashboard_draws_them(admin_client, d
 
 
 def test_manual_vs_errp_rows_name_game_and_pace_and_keep_the_newest_per_setting(decoder_job):
-    from jobs.decoded import newest_per_setting
     from jobs.results import errp_figures
+    from jobs.selectors import newest_per_setting
 
     (figure,) = errp_figures(decoder_job)
     assert figure["label"].startswith("maze, 1.5 s pace, decoder job, 4-fold CV, 2 subjects")

@@ -6,7 +6,7 @@ from datetime import timedelta
 import pytest
 from django.utils import timezone
 
-from jobs.decoded import errp_figure
+from eeg.labelling import errp_figure
 from jobs.models import Job
 
 pytestmark = pytest.mark.django_db
