@@ -366,6 +366,7 @@ def subjectivity(
     grid_shape: tuple[int, int] | None = (10, 10),
     progress: bool = False,
     on_step: StepCallback | None = None,
+    out_of_fold: dict | None = None,
 ) -> dict:
     """The paper's four subjectivity analyses on one game (Maze in the paper).
 
@@ -383,6 +384,10 @@ def subjectivity(
     on_step : callable or None
         ``on_step(folds_done, total_folds, "<subject> fold k/n")`` after each fold of the
         per-subject CV.
+    out_of_fold : dict or None
+        When given, filled with each subject's CV: ``subject -> {"predicted": ndarray of
+        int, shape (n_known,), "auc": float}`` (epochs of known outcome, in order), so a
+        caller needing the decoded labels does not run the same CV again.
 
     Returns
     -------
@@ -407,6 +412,8 @@ def subjectivity(
             on_step=_nested(on_step, index, n_splits, len(subjects), subject),
         )  # fmt: skip
         acc = np.asarray(r["predicted"]) == ep.y
+        if out_of_fold is not None:
+            out_of_fold[subject] = {"predicted": np.asarray(r["predicted"]), "auc": r["auc"]}
         for sap, a in zip(ep.saps, acc, strict=True):
             trials.append((subject, _state_action(sap), tuple(sap.state), sap.outcome, bool(a)))
 
@@ -775,14 +782,12 @@ def evaluate_subjectivity(
     recordings: Sequence[Mapping] = (),
     evaluation: str = "subjectivity evaluation",
     on_step: StepCallback | None = None,
-    on_label_folds: Callable[[int, int], StepCallback | None] | None = None,
 ) -> dict:
     """The subjectivity job's evaluation: :func:`subjectivity` on one game, each subject's
     out-of-fold decoded labels (TPRs, counts per state of the game) and their comparison row.
 
-    The decoded labels are those of the same k-fold CV within each subject as the analyses'
-    (same folds, same decoder), run again because :func:`subjectivity` returns only its
-    analyses.
+    The decoded labels are the out-of-fold predictions of the analyses' own k-fold CV within
+    each subject (one CV, not two).
 
     Parameters
     ----------
@@ -798,11 +803,7 @@ def evaluate_subjectivity(
     evaluation : str
         What the row calls this evaluation (``"subjectivity job"``).
     on_step : callable or None
-        :func:`subjectivity`'s ``on_step``.
-    on_label_folds : callable or None
-        ``on_label_folds(index, n_subjects)`` -> the ``on_step`` of the decoded-labels CV
-        of subject ``index`` (from 0, subjects sorted), called ``(k, n_splits, "fold k/n")``
-        after each fold.
+        :func:`subjectivity`'s ``on_step`` (the one CV of the job).
 
     Returns
     -------
@@ -816,21 +817,19 @@ def evaluate_subjectivity(
         median single-epoch decoding time of a decoder fitted on each subject's epochs).
     """
     grid = grid_shape_of(game)
+    out_of_fold: dict = {}
     analyses = subjectivity(
         sessions, n_splits=n_splits, seed=seed, decoder=decoder, grid_shape=grid,
-        on_step=on_step,
+        on_step=on_step, out_of_fold=out_of_fold,
     )  # fmt: skip
     states: dict[tuple, dict] = {}
     decoded, rates, decode_ms = {}, [], []
     subjects = sorted(sessions.items())
-    for index, (subject, epochs) in enumerate(subjects):
+    for subject, epochs in subjects:
         epochs = _known(epochs)
         X, y = epochs.X, np.asarray(epochs.y)
-        cv = cross_validate(
-            X, y, n_splits=n_splits, seed=seed, decoder=decoder,
-            on_step=None if on_label_folds is None else on_label_folds(index, len(subjects)),
-        )  # fmt: skip
-        predicted = np.asarray(cv["predicted"])
+        cv = out_of_fold[subject]
+        predicted = cv["predicted"]
         tpr_correct, tpr_incorrect = decoded_rates(y, predicted)
         decoded[subject] = {
             "tpr_correct": tpr_correct,

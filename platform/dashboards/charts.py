@@ -10,6 +10,7 @@ drawn smaller than its 11 px.
 from __future__ import annotations
 
 from core import svg
+from eeg.labelling import pace_text
 
 ROC_WIDTH, WAVE_WIDTH, CONFUSION_CELL = 400, 400, 72
 
@@ -128,7 +129,7 @@ def decoder_charts(result: dict) -> list[dict]:
                     "band": wave.get("band"),
                 },
                 "pace_s": figure.get("pace_s"),
-                "pace_text": f"{figure['pace_s']:g} s pace" if figure.get("pace_s") else "",
+                "pace_text": pace_text(figure["pace_s"]) if figure.get("pace_s") else "",
                 "subjects": figure.get("subjects", []),
             }
         )

@@ -242,17 +242,13 @@ def test_grid_shape_of():
 def test_evaluate_subjectivity_counts_the_decoded_labels_per_subject_and_state(maze_sessions):
     per_subject = {s: g["maze"] for s, g in maze_sessions.items()}
     folds = []
-
-    def label_folds(index, count):
-        return lambda done, total, label: folds.append((index, count, done, total, label))
-
     result = evaluate_subjectivity(
         per_subject, game="maze", n_splits=3, decoder=_fast(),
         recordings=[{"simulated": False}], evaluation="subjectivity job",
-        on_label_folds=label_folds,
+        on_step=lambda done, total, label: folds.append((done, total)),
     )  # fmt: skip
     json.dumps(result, allow_nan=False)
-    assert folds == [(i, 2, k, 3, f"fold {k}/3") for i in (0, 1) for k in (1, 2, 3)]
+    assert folds == [(k, 6) for k in range(1, 7)]  # one CV of 3 folds per subject, not two
     assert result["grid_shape"] == list(grid_shape_of("maze")) and result["n_splits"] == 3
     assert result["analyses"]["n_trials"] == 240
     decoded = result["per_subject_decoded"]

@@ -63,19 +63,11 @@ def run(settings: dict, context: RunContext) -> SubjectivityResult:
     sessions, loaded = load_sessions(settings["recordings"], progress, 0.2)
     game = loaded[0]["game"]
 
-    def label_folds(index: int, count: int):
-        start = 0.6 + 0.35 * index / count
-        return progress_between(
-            progress, start, start + 0.35 / count,
-            f"decoded labels: subject {index + 1}/{count}, fold",
-        )  # fmt: skip
-
     evaluation = evaluate_subjectivity(
         {subject: games[game] for subject, games in sessions.items()}, game=game,
         n_splits=settings["n_splits"], seed=settings["seed"], recordings=loaded,
         evaluation="subjectivity job",
-        on_step=progress_between(progress, 0.2, 0.6, "subjectivity analyses: fold"),
-        on_label_folds=label_folds,
+        on_step=progress_between(progress, 0.2, 0.95, "subjectivity analyses: fold"),
     )  # fmt: skip
     return {"game": game, "recordings": loaded, **evaluation}
 
