@@ -1,9 +1,10 @@
-"""The paper's published decoding figures: the one place they are written down.
+"""The paper's published figures: the one module they are written in (decoding,
+subjectivity and the RL claims).
 
 Everything that prints the paper beside our numbers (the calibration, the reproduction
-report, the dashboards, the benchmarks) reads them from here. Values as the paper prints
-them (mean, standard deviation over its 5 subjects; 12 subjects for the subjectivity
-figures).
+report, the dashboards, the benchmarks) reads them from here (the RL package through
+:mod:`rl.published`, which re-exports :data:`PAPER_RL`). Values as the paper prints them
+(mean, standard deviation over its 5 subjects; 12 subjects for the subjectivity figures).
 """
 
 from __future__ import annotations
@@ -38,3 +39,14 @@ errors"), printed beside ours, never in their place."""
 def zero_shot_arrow_keys() -> dict[str, tuple[float, float]]:
     """:data:`PAPER_ZERO_SHOT` keyed ``"catch->maze"`` (the reproduction's JSON keys)."""
     return {f"{a}->{b}": value for (a, b), value in PAPER_ZERO_SHOT.items()}
+
+
+PAPER_RL: dict[str, object] = {
+    "speed_up": 2.25,
+    "query_reduction": 0.7556,
+    "queries_full_access": (1879.4, 2072.1, 2293.7, 1975.4, 2130.1),
+    "queries_proposed": (505.7, 394.7, 587.1, 681.4, 361.3),
+}
+"""The paper's RL claims: robust shaping completes 2.25x faster than no feedback with 75.56 %
+fewer queries than full access; its queries table per subject (full access vs the proposed
+method)."""

@@ -1,7 +1,8 @@
-"""Published RL figures to compare with: the paper's, and the authors' own 60 runs.
+"""The authors' own 60 published RL runs, and the paper's figures as the RL reports use them.
 
-The one home of these numbers in the RL package: reports, dashboards and benchmarks import
-them from here, and nothing else states them.
+The paper's figures themselves (its RL claims among them, :data:`PAPER_RL`) are written in
+one module, :mod:`eeg.published`; this one re-exports them beside the authors' runs, whose
+lengths it is the one home of.
 
 **The authors' runs** come from their public repository (``meagmohit/errp_decode``,
 ``motivation_results/plot/*.npz``). Each file holds ``res``, the win-rate series of one run
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from eeg.published import PAPER_CV_AUC, zero_shot_arrow_keys
+from eeg.published import PAPER_CV_AUC, PAPER_RL, zero_shot_arrow_keys
 
 AUTHORS_RUNS: dict[str, tuple[int, ...]] = {
     "no_feedback": (135, 178, 139, 240, 162),
@@ -49,16 +50,7 @@ def authors_summary(condition: str) -> dict[str, float | int]:
     }
 
 
-PAPER_RL: dict[str, object] = {
-    "speed_up": 2.25,
-    "query_reduction": 0.7556,
-    "queries_full_access": (1879.4, 2072.1, 2293.7, 1975.4, 2130.1),
-    "queries_proposed": (505.7, 394.7, 587.1, 681.4, 361.3),
-}
-"""The paper's RL claims: robust shaping completes 2.25x faster than no feedback with 75.56 %
-fewer queries than full access; its queries table per subject (full access vs the proposed
-method)."""
-
+__all__ = ["AUTHORS_RUNS", "PAPER_DECODING", "PAPER_RL", "authors_summary"]
 
 PAPER_DECODING: dict[str, dict] = {"cv_auc": PAPER_CV_AUC, "zeroshot_auc": zero_shot_arrow_keys()}
 """The paper's decoding figures as the reproduction's ``results.json`` carries them (from

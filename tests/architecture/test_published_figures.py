@@ -1,7 +1,8 @@
-"""The paper's published figures are written in one home: ``eeg/published.py`` (decoding,
-subjectivity) and ``rl/published.py`` (RL, the authors' runs). A second copy in another
-Python module, exact or rounded as a report prints it, fails here: a (mean, std) pair, a
-series of runs or per-subject values, or a figure with three or more decimals."""
+"""The paper's published figures are written in one module, ``eeg/published.py`` (decoding,
+subjectivity, the RL claims), and the authors' published runs in ``rl/published.py``. A
+second copy in another Python module, exact or rounded as a report prints it, fails here: a
+(mean, std) pair, a series of runs or per-subject values, or a figure with three or more
+decimals."""
 
 from __future__ import annotations
 
@@ -89,3 +90,22 @@ def test_the_checker_sees_a_rounded_copy():
     assert copies_in('PAPER = {"cv": (0.81, 0.02)}', sequences, precise)
     assert copies_in("x = 0.7556", sequences, precise)
     assert not copies_in("x = (0.5, 0.25)", sequences, precise)
+
+
+def test_the_papers_figures_are_typed_in_one_module():
+    """``rl.published`` states no paper figure of its own: what it has of the paper it
+    imports from ``eeg.published``."""
+    tree = ast.parse((ROOT / "rl" / "published.py").read_text(encoding="utf-8"))
+    assigned = {
+        target.id
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Assign | ast.AnnAssign)
+        for target in (node.targets if isinstance(node, ast.Assign) else [node.target])
+        if isinstance(target, ast.Name)
+    }
+    assert {name for name in assigned if name.startswith("PAPER_")} <= {"PAPER_DECODING"}
+    import eeg.published
+    import rl.published
+
+    assert rl.published.PAPER_RL is eeg.published.PAPER_RL
+    assert rl.published.PAPER_DECODING["cv_auc"] is eeg.published.PAPER_CV_AUC
