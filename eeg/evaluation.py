@@ -782,6 +782,7 @@ def evaluate_subjectivity(
     recordings: Sequence[Mapping] = (),
     evaluation: str = "subjectivity evaluation",
     on_step: StepCallback | None = None,
+    on_model: StepCallback | None = None,
 ) -> dict:
     """The subjectivity job's evaluation: :func:`subjectivity` on one game, each subject's
     out-of-fold decoded labels (TPRs, counts per state of the game) and their comparison row.
@@ -804,6 +805,9 @@ def evaluate_subjectivity(
         What the row calls this evaluation (``"subjectivity job"``).
     on_step : callable or None
         :func:`subjectivity`'s ``on_step`` (the one CV of the job).
+    on_model : callable or None
+        ``on_model(done, n_subjects, "<subject>")`` after each subject's decoder is fitted on
+        all its epochs to time single-epoch decoding (a full fit each, with its inner CV).
 
     Returns
     -------
@@ -841,6 +845,8 @@ def evaluate_subjectivity(
         rates.append((tpr_correct, tpr_incorrect))
         tally_states(epochs.saps, y, predicted, states)
         decode_ms.append(decode_time_ms(_make_decoder(decoder).fit(X, y), X))
+        if on_model is not None:
+            on_model(len(decode_ms), len(subjects), subject)
     source = session_source(recordings)
     row = errp_figure(
         game=game,

@@ -137,13 +137,14 @@ class Result:
         the wall time."""
         cap = self.settings.max_episodes
         runs = summarise_runs(self.runs, cap)
+        completed_only = runs.pop("complete_episode_completed_only")
         first_wins = [r.first_win_episode or cap for r in self.runs]
         return {
             "label": self.settings.label,
             "protocol": self.settings.protocol,
             "feedback": self.settings.feedback.label,
             **runs,
-            "complete_episode_completed": runs["complete_episode_completed_only"],
+            "complete_episode_completed": completed_only,
             "first_win_episode": {
                 **run_stats(first_wins),
                 "median": float(np.median(first_wins)) if first_wins else None,

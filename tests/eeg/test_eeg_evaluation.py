@@ -271,3 +271,48 @@ def test_evaluate_subjectivity_counts_the_decoded_labels_per_subject_and_state(m
     )
     assert row["label"] == "maze, subjectivity job, 3-fold CV, 2 subjects (lab sessions)"
     assert row["latency_ms"] == pytest.approx(row["epoch_end_ms"] + row["decode_ms"])
+
+
+def test_evaluate_subjectivity_pairs_each_subjects_own_out_of_fold_labels_with_its_moves(
+    maze_sessions,
+):
+    """Epochs of unknown outcome are left out on both sides, and subjects given in another
+    order than sorted still get their own predictions: the per-subject rates and the
+    per-state tally equal those built here from each subject's own CV."""
+    import dataclasses
+
+    from eeg.labelling import tally_states
+
+    per_subject = {}
+    for subject in sorted(maze_sessions, reverse=True):  # not the order results are sorted in
+        ep = maze_sessions[subject]["maze"]
+        y = ep.y.copy()
+        y[::7] = -1  # every 7th move of unknown outcome
+        per_subject[subject] = dataclasses.replace(ep, y=y)
+    models = []
+    result = evaluate_subjectivity(
+        per_subject, game="maze", n_splits=3, decoder=_fast(),
+        on_model=lambda done, total, label: models.append((done, total, label)),
+    )  # fmt: skip
+    assert models == [(1, 2, "S01"), (2, 2, "S02")]
+    expected_states: dict = {}
+    for subject, ep in sorted(per_subject.items()):
+        known = ep.y >= 0
+        X, y = ep.X[known], ep.y[known]
+        cv = cross_validate(X, y, n_splits=3, decoder=_fast())
+        predicted = np.asarray(cv["predicted"])
+        assert result["per_subject_decoded"][subject] == {
+            "tpr_correct": float((predicted[y == 0] == 0).mean()),
+            "tpr_incorrect": float((predicted[y == 1] == 1).mean()),
+            "n_correct": int((y == 0).sum()),
+            "n_wrong": int((y == 1).sum()),
+            "auc": cv["auc"],
+        }
+        tally_states([s for s, k in zip(ep.saps, known, strict=True) if k], y, predicted,
+                     expected_states)  # fmt: skip
+    assert result["trials"] == [
+        {"state": list(state), **counts} for state, counts in sorted(expected_states.items())
+    ]
+    assert result["analyses"]["n_trials"] == sum(
+        int((e.y >= 0).sum()) for e in per_subject.values()
+    )

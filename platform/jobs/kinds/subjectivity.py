@@ -67,7 +67,8 @@ def run(settings: dict, context: RunContext) -> SubjectivityResult:
         {subject: games[game] for subject, games in sessions.items()}, game=game,
         n_splits=settings["n_splits"], seed=settings["seed"], recordings=loaded,
         evaluation="subjectivity job",
-        on_step=progress_between(progress, 0.2, 0.95, "subjectivity analyses: fold"),
+        on_step=progress_between(progress, 0.2, 0.85, "subjectivity analyses: fold"),
+        on_model=progress_between(progress, 0.85, 0.98, "decoding time: subject"),
     )  # fmt: skip
     return {"game": game, "recordings": loaded, **evaluation}
 

@@ -129,6 +129,9 @@ def test_the_handler_answers_in_json_for_every_refusal(started, settings):
     status, headers, answer = _call("GET", "/study/small/api/nothing", bearer)
     assert status == 404 and answer["error"] == "not_found"
     assert headers[b"X-Content-Type-Options"] == b"nosniff"
+    for other in ("Records", "records-v2", "session_"):  # endpoints of any slug shape
+        status, _, answer = _call("POST", f"/study/small/api/{other}", bearer, b"{}")
+        assert (status, answer["error"]) == (404, "not_found"), other
     status, _, _ = _call("GET", "/study/small/api/records", bearer)
     assert status == 405
     settings.STUDIES_MAX_BATCH_BYTES = 1000
