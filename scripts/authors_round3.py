@@ -377,21 +377,43 @@ def _wait_diagnostic(results) -> dict[str, Any] | None:
     (:func:`rl.authors_bdqn.greedy_check_failures` at every episode the check ran): over the
     failed checks, the mean number of failing cells and the shares of those that end pushing
     into a wall, in a two-cycle or in a longer loop; the mean beta and mean shaping per step
-    over those episodes; the median number of failed checks per run."""
+    over those episodes; the median number of failed checks per run. Where the episodes go:
+    of the runs of units that recorded the diagnostic (a unit whose runs record none ran
+    before it existed: stage B's block 0), how many reached the 32-win streak (a run that
+    never did records no check), the median episode of its first check (the streak reached)
+    and, over completed runs, the median wait from there to completion (0: the first check
+    passed), with the mean share of the wait's episodes lost (over runs that waited)."""
     import numpy as np
 
-    failed, per_run = [], []
+    failed, per_run, streak_at, waits, lost, diagnosed = [], [], [], [], [], 0
     for res in results:
+        if not any("check_diagnostic" in r.info for r in res.runs):
+            continue
+        diagnosed += len(res.runs)
         for r in res.runs:
-            checks = [d for d in r.info.get("check_diagnostic", []) if d["failing_cells"] > 0]
-            if "check_diagnostic" in r.info:
-                per_run.append(len(checks))
+            if "check_diagnostic" not in r.info:
+                continue
+            record = r.info["check_diagnostic"]
+            checks = [d for d in record if d["failing_cells"] > 0]
+            per_run.append(len(checks))
             failed.extend(checks)
+            streak_at.append(record[0]["episode"])
+            if r.completed:
+                waits.append(r.complete_episode - record[0]["episode"])
+                # the episodes after the first check up to completion; a loss there breaks
+                # the streak, and the check runs again only after 32 more wins
+                after = r.successes[record[0]["episode"] : r.complete_episode]
+                if after:
+                    lost.append(1.0 - float(np.mean(after)))
     if not per_run:
         return None
     cells = sum(d["failing_cells"] for d in failed)
     return {
         "n_runs": len(per_run),
+        "n_runs_diagnosed": diagnosed,
+        "streak_episode_median": float(np.median(streak_at)),
+        "wait_median": float(np.median(waits)) if waits else None,
+        "wait_lost_share_mean": float(np.mean(lost)) if lost else None,
         "failed_checks_per_run_median": float(np.median(per_run)),
         "failing_cells_mean": cells / len(failed) if failed else 0.0,
         "share_wall": sum(d["wall"] for d in failed) / cells if cells else None,
@@ -518,9 +540,15 @@ def _markdown(entries, verdicts, walls) -> str:
             "",
             "## The completion wait, measured (every episode whose greedy check ran and failed)",
             "",
-            "| condition | runs | failed checks per run (median) | failing cells (mean) "
+            "Runs: those that reached the 32-win streak, of the runs that recorded the "
+            "diagnostic (stage B's block 0 ran before it existed). Streak: the median episode "
+            "of the first check; wait: median episodes from there to completion (completed "
+            "runs).",
+            "",
+            "| condition | runs | streak (median) | wait (median) | lost in the wait "
+            "| failed checks per run (median) | failing cells (mean) "
             "| into a wall | two-cycle | longer loop | beta (mean) | shaping per step (mean) |",
-            "|---|---|---|---|---|---|---|---|---|",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
 
         def pct(v):
@@ -531,7 +559,10 @@ def _markdown(entries, verdicts, walls) -> str:
 
         for n, w in waits.items():
             lines.append(
-                f"| {n} | {w['n_runs']} | {w['failed_checks_per_run_median']:g} "
+                f"| {n} | {w['n_runs']}/{w['n_runs_diagnosed']} "
+                f"| {w['streak_episode_median']:g} | {'-' if w['wait_median'] is None else format(w['wait_median'], 'g')} "
+                f"| {pct(w['wait_lost_share_mean'])} "
+                f"| {w['failed_checks_per_run_median']:g} "
                 f"| {w['failing_cells_mean']:.1f} | {pct(w['share_wall'])} "
                 f"| {pct(w['share_two_cycle'])} | {pct(w['share_longer_loop'])} "
                 f"| {num(w['beta_mean'], 2)} | {num(w['shaping_mean'])} |"

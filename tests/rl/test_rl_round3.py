@@ -9,6 +9,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "scripts"))
 
 import authors_round3 as r3  # noqa: E402
+import pytest  # noqa: E402
 
 
 def test_seeds_are_new_and_every_arm_has_the_same_fifty():
@@ -65,3 +66,120 @@ def test_a_saved_unit_is_not_run_again_and_the_report_reads_it(tmp_path, monkeyp
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["conditions"]["B:no_feedback"]["n_runs"] == 2
     assert "speedup_vs_no_feedback" in data["conditions"]["B:full_access"]
+
+
+# --- the pre-registered decision rules, on hand-built entries -----------------------------
+
+
+def _entries(speedups: dict[str, tuple[float, float, float]], per_pair=None):
+    """Every condition of the plan, finished, with the given ``(median, low, high)`` speed-ups
+    (others 1 [0.9, 1.1]) and, for stage C, ``per_pair``: label -> ``(median, low, high)``."""
+    out = {}
+    for name, cond in r3.conditions().items():
+        m, lo, hi = speedups.get(name, (1.0, 0.9, 1.1))
+        out[name] = {
+            "stage": cond["stage"],
+            "complete": True,
+            "units_expected": 5,
+            "speedup_vs_no_feedback": {"median": m, "low": lo, "high": hi},
+            "queries_saved_vs_full_access": {"median": 0.9, "low": 0.85, "high": 0.95},
+        }
+    ratios = {"robust_20": (1.0, 0.9, 1.1), "primary_20": (1.0, 0.9, 1.1), **(per_pair or {})}
+    for label, (m, lo, hi) in ratios.items():
+        out[f"C:{label} oracle p={r3.P_DECODED:g} errors=per_pair"]["per_pair_vs_independent"] = {
+            "median": m, "low": lo, "high": hi,
+        }  # fmt: skip
+    return out
+
+
+def _robust(alpha, j1="log_likelihood", check="network"):
+    return f"A:robust_20 alpha={alpha:g} j1={j1} check={check}"
+
+
+def test_algorithm_2_is_slower_stands_only_when_its_interval_is_below_one_at_every_alpha():
+    slower_everywhere = {_robust(a, "likelihood_sum"): (0.4, 0.3, 0.6) for a in r3.ALPHAS}
+    mixed = {
+        _robust(0.1): (0.4, 0.3, 0.5),  # slower
+        _robust(0.03): (1.1, 0.7, 1.4),  # interval across 1: neither
+        _robust(0.01): (1.3, 1.1, 1.6),  # faster
+    }
+    verdicts = r3._verdicts(_entries({**slower_everywhere, **mixed}, {}))
+    a = verdicts["A"]
+    assert a["network j1=likelihood_sum"]["slower_stands"] is True
+    assert a["network j1=log_likelihood"] == {
+        "slower_stands": False,
+        "slower_at_alpha": [0.1],
+        "faster_at_alpha": [0.01],
+    }
+    # an interval that touches 1 is not "below 1"
+    touching = {_robust(a, check="posterior_mean"): (0.5, 0.3, 1.0) for a in r3.ALPHAS}
+    a = r3._verdicts(_entries(touching, {}))["A"]
+    assert a["posterior_mean j1=log_likelihood"]["slower_stands"] is False
+
+
+def test_the_error_structure_hypothesis_reads_the_per_pair_over_independent_ratio():
+    verdicts = r3._verdicts(
+        _entries({}, {"robust_20": (2.0, 1.2, 3.0), "primary_20": (0.7, 0.5, 0.9)})
+    )
+    assert verdicts["C"]["robust_20"]["hypothesis"] == "supported"  # per-pair errors slower
+    assert verdicts["C"]["primary_20"]["hypothesis"] == "contradicted"
+    undecided = r3._verdicts(_entries({}, {"robust_20": (1.2, 0.8, 1.9), "primary_20": (1, 1, 1)}))
+    assert {v["hypothesis"] for v in undecided["C"].values()} == {"undecided"}
+
+
+def test_a_stage_with_one_unit_missing_gives_no_verdict_while_the_others_do():
+    entries = _entries({"B:primary_20": (2.3, 1.6, 2.9)}, {"robust_20": (1, 1, 1)})
+    entries["C:primary_20 oracle p=0.83 errors=independent"]["complete"] = False
+    verdicts = r3._verdicts(entries)
+    assert verdicts["C"] == "not finished: no verdict"
+    assert verdicts["B"] == {
+        "primary_confirmed": True,
+        "goal_met": {"B:primary_20": True, "B:primary_20_coverage": False},
+    }
+
+
+# --- the completion-wait diagnostic -------------------------------------------------------
+
+
+def _run(checks, complete=None, successes=()):
+    """A run whose greedy check ran at ``checks``: ``[(episode, failing cells, wall), ...]``
+    (the rest of its failing cells two-cycle)."""
+    from types import SimpleNamespace
+
+    info = {}
+    if checks:
+        info["check_diagnostic"] = [
+            {"episode": ep, "failing_cells": f, "wall": w, "two_cycle": f - w, "longer_loop": 0,
+             "beta": 0.5, "shaping_mean": 0.1}
+            for ep, f, w in checks
+        ]  # fmt: skip
+    return SimpleNamespace(
+        info=info,
+        completed=complete is not None,
+        complete_episode=complete,
+        successes=list(successes),
+    )
+
+
+def test_the_wait_diagnostic_splits_reaching_the_streak_from_the_wait_after_it():
+    from types import SimpleNamespace
+
+    wins = [True] * 100
+    lossy = [True] * 50 + [False, False] + [True] * 48  # 2 of the 50 episodes after 50 lost
+    diagnosed_unit = SimpleNamespace(
+        runs=[
+            _run([(40, 0, 0)], complete=40, successes=wins),  # the first check passed
+            _run([(50, 4, 3), (51, 2, 1), (100, 0, 0)], complete=100, successes=lossy),
+            _run([]),  # never reached the streak: records no check
+        ]
+    )
+    unit_before_the_diagnostic = SimpleNamespace(runs=[_run([]), _run([])])
+    w = r3._wait_diagnostic([diagnosed_unit, unit_before_the_diagnostic])
+    assert w["n_runs"] == 2 and w["n_runs_diagnosed"] == 3
+    assert w["streak_episode_median"] == 45.0
+    assert w["wait_median"] == 25.0  # waits of 0 and 50 episodes
+    assert w["wait_lost_share_mean"] == pytest.approx(2 / 50)  # the run with no wait has no share
+    assert w["failed_checks_per_run_median"] == 1.0
+    assert w["failing_cells_mean"] == 3.0
+    assert w["share_wall"] == 4 / 6
+    assert r3._wait_diagnostic([unit_before_the_diagnostic]) is None
