@@ -591,26 +591,45 @@ def _median_text(ce: dict | None) -> str:
 
 
 def _figure(entries, path: Path) -> None:
+    """Two panels, one row per condition in the plan's order: the speed-up over no feedback
+    with its paired 95 % interval (log scale: a ratio), and where the episodes go (the median
+    episode the 32-win streak is first reached, then the median wait to completion)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = [
-        (n, e["speedup_vs_no_feedback"])
-        for n, e in entries.items()
-        if e.get("speedup_vs_no_feedback") and e["speedup_vs_no_feedback"]["median"] is not None
-    ]
-    fig, ax = plt.subplots(figsize=(8, 0.4 * len(rows) + 1.2))
-    for i, (_name, sp) in enumerate(rows):
-        lo = sp["low"] if sp["low"] is not None else sp["median"]
-        hi = sp["high"] if sp["high"] is not None else sp["median"]
-        ax.plot([lo, hi], [i, i], color="tab:blue")
-        ax.plot([sp["median"]], [i], "o", color="tab:blue")
+    names = list(entries)[::-1]  # the plan's first condition on top
+    colours = {"A": "tab:orange", "B": "tab:blue", "C": "tab:purple"}
+    fig, (ax, ax2) = plt.subplots(
+        1, 2, figsize=(12, 0.32 * len(names) + 1.6), sharey=True,
+        gridspec_kw={"width_ratios": [3, 2]},
+    )  # fmt: skip
+    for i, name in enumerate(names):
+        e, colour = entries[name], colours[entries[name]["stage"]]
+        sp = e.get("speedup_vs_no_feedback")
+        if sp and sp["median"] is not None:
+            lo = sp["low"] if sp["low"] is not None else sp["median"]
+            hi = sp["high"] if sp["high"] is not None else sp["median"]
+            ax.plot([max(lo, 0.05), hi], [i, i], color=colour)
+            ax.plot([sp["median"]], [i], "o", color=colour)
+        w = e.get("check_wait_diagnostic")
+        if w:
+            wait = w["wait_median"] or 0.0
+            ax2.barh(i, w["streak_episode_median"], color=colour, alpha=0.45)
+            ax2.barh(i, wait, left=w["streak_episode_median"], color=colour)
     ax.axvline(1.0, color="grey", lw=1)
-    ax.axvline(SPEEDUP_FLOOR, color="tab:green", lw=1, ls="--")
-    ax.set_yticks(range(len(rows)), [n for n, _ in rows], fontsize=7)
-    ax.set_xlabel("speed-up vs no feedback (ratio of KM medians, paired bootstrap 95 %)")
+    ax.axvline(SPEEDUP_FLOOR, color="tab:green", lw=1, ls="--", label="stage B's floor (1.5)")
+    ax.set_xscale("log")
+    ticks = [0.25, 0.5, 1, 1.5, 2, 3]
+    ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+    ax.minorticks_off()
+    ax.set_yticks(range(len(names)), names, fontsize=7)
+    ax.set_xlabel("speed-up vs no feedback under the same check [paired 95 %]")
+    ax.legend(loc="lower right", fontsize=7)
+    ax2.set_xlabel("median episodes: to the streak, then the wait")
+    ax2.set_xlim(0, None)
+    fig.suptitle("Round 3 of the authors' protocol (50 seeds a condition)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
