@@ -46,10 +46,11 @@ def speedup_intervals(results: dict) -> dict:
     return out
 
 
-def run_quick(protocol: str, seed_list: str | None = None) -> dict:
+def run_quick(protocol: str, seed_list: str | None = None, keep: Path | None = None) -> dict:
     """``errp reproduce --quick --protocol PROTOCOL [--seed-list ...]`` in a new process; its
     wall time, the stage timings of its ``results.json`` and every method's speed-up
-    interval."""
+    interval. With ``keep``, the reproduction's folder is moved there afterwards (replacing
+    it), so the committed output is the timed run's."""
     out = Path(tempfile.mkdtemp(prefix=f"errp-bench-quick-{protocol}-"))
     load_before = os.getloadavg()[0]
     started = time.perf_counter()
@@ -63,7 +64,11 @@ def run_quick(protocol: str, seed_list: str | None = None) -> dict:
     results = json.loads((out / "results.json").read_text())
     meta = results["meta"]
     intervals = speedup_intervals(results)
-    shutil.rmtree(out, ignore_errors=True)
+    if keep is not None:
+        shutil.rmtree(keep, ignore_errors=True)
+        shutil.move(str(out), str(keep))
+    else:
+        shutil.rmtree(out, ignore_errors=True)
     return {
         "seed_list": seed_list,
         "speedup_intervals": intervals,
@@ -88,9 +93,15 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--seed-list", default=None, help="passed to errp reproduce")
     parser.add_argument("--output", type=Path, default=RESULTS)
+    parser.add_argument(
+        "--keep",
+        type=Path,
+        default=None,
+        help="move the authors' protocol's reproduction folder here (e.g. rl/results/authors-quick)",
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    runs = [run_quick("authors", args.seed_list)]
+    runs = [run_quick("authors", args.seed_list, args.keep)]
     if args.reference_protocol:
         runs.append(run_quick(args.reference_protocol))
     logger.info("%-10s %8s %8s  %s", "protocol", "wall s", "budget", "stages (s)")
