@@ -490,6 +490,52 @@ def _verdicts(entries: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def verdict_sentence(stage: str, verdict: Any) -> str:
+    """One stage's verdict (from :func:`_verdicts`) in words, as its rule is written."""
+    if not isinstance(verdict, dict):
+        return "not finished: no verdict."
+    if stage == "B":
+        goal = [n.split(":")[1] for n, met in verdict["goal_met"].items() if met]
+        return (
+            "the primary is "
+            + ("**confirmed**" if verdict["primary_confirmed"] else "**not confirmed**")
+            + "; the goal is "
+            + (f"met by {', '.join(goal)}." if goal else "met by neither variant.")
+        )
+    if stage == "A":
+        parts = []
+        for key, v in verdict.items():
+            check, j1 = key.split(" j1=")
+            where = f"{check.replace('_', '-')} check, J1 = {j1}"
+
+            def alphas(xs):
+                return ", ".join(f"{a:g}" for a in xs)
+
+            if v["slower_stands"]:
+                text = '"Algorithm 2 is slower than no feedback" **stands** (every alpha)'
+            else:
+                text = '"Algorithm 2 is slower" **does not stand**: ' + (
+                    f"slower at alpha {alphas(v['slower_at_alpha'])} only"
+                    if v["slower_at_alpha"]
+                    else "slower at no alpha"
+                )
+                neither = [
+                    a for a in ALPHAS if a not in v["slower_at_alpha"] + v["faster_at_alpha"]
+                ]
+                if neither:
+                    text += f"; not distinguishable from no feedback at alpha {alphas(neither)}"
+            if v["faster_at_alpha"]:
+                text += f"; **faster** at alpha {alphas(v['faster_at_alpha'])}"
+            parts.append(f"{where}: {text}.")
+        return "".join(f"\n  - {part}" for part in parts)
+    parts = [
+        f"{label}: the per-pair hypothesis is **{v['hypothesis']}** "
+        f"(per-pair / independent {_interval_text(v['per_pair_over_independent'])})"
+        for label, v in verdict.items()
+    ]
+    return "; ".join(parts) + "."
+
+
 def _markdown(entries, verdicts, walls) -> str:
     lines = ["# Round 3 of the authors' protocol (pre-registered)", ""]
     lines.append(
@@ -515,7 +561,8 @@ def _markdown(entries, verdicts, walls) -> str:
         lines.append("**Headline.** Stage B has not finished: no verdict yet.")
     lines += ["", "## Verdicts (stages finished in full only)", ""]
     for stage in STAGE_ORDER:
-        lines.append(f"- Stage {stage}: `{json.dumps(verdicts[stage])}`")
+        lines.append(f"- Stage {stage}: {verdict_sentence(stage, verdicts[stage])}")
+        lines.append(f"  (`{json.dumps(verdicts[stage])}`)")
     lines += [
         "",
         "## Conditions",

@@ -111,6 +111,10 @@ def test_algorithm_2_is_slower_stands_only_when_its_interval_is_below_one_at_eve
         "slower_at_alpha": [0.1],
         "faster_at_alpha": [0.01],
     }
+    words = r3.verdict_sentence("A", a)
+    assert 'J1 = likelihood_sum: "Algorithm 2 is slower than no feedback" **stands**' in words
+    assert "slower at alpha 0.1 only; not distinguishable from no feedback at alpha 0.03" in words
+    assert "**faster** at alpha 0.01" in words
     # an interval that touches 1 is not "below 1"
     touching = {_robust(a, check="posterior_mean"): (0.5, 0.3, 1.0) for a in r3.ALPHAS}
     a = r3._verdicts(_entries(touching, {}))["A"]
@@ -123,6 +127,10 @@ def test_the_error_structure_hypothesis_reads_the_per_pair_over_independent_rati
     )
     assert verdicts["C"]["robust_20"]["hypothesis"] == "supported"  # per-pair errors slower
     assert verdicts["C"]["primary_20"]["hypothesis"] == "contradicted"
+    words = r3.verdict_sentence("C", verdicts["C"])
+    assert (
+        "robust_20: the per-pair hypothesis is **supported** (per-pair / independent 2.00x" in words
+    )
     undecided = r3._verdicts(_entries({}, {"robust_20": (1.2, 0.8, 1.9), "primary_20": (1, 1, 1)}))
     assert {v["hypothesis"] for v in undecided["C"].values()} == {"undecided"}
 
