@@ -382,10 +382,12 @@ def _wait_diagnostic(results) -> dict[str, Any] | None:
     before it existed: stage B's block 0), how many reached the 32-win streak (a run that
     never did records no check), the median episode of its first check (the streak reached)
     and, over completed runs, the median wait from there to completion (0: the first check
-    passed), with the mean share of the wait's episodes lost (over runs that waited)."""
+    passed), with the mean share of the wait's episodes lost (over runs that waited); the
+    median beta at a run's first failed check and at its passing check."""
     import numpy as np
 
     failed, per_run, streak_at, waits, lost, diagnosed = [], [], [], [], [], 0
+    beta_first_failed, beta_at_pass = [], []
     for res in results:
         if not any("check_diagnostic" in r.info for r in res.runs):
             continue
@@ -398,6 +400,11 @@ def _wait_diagnostic(results) -> dict[str, Any] | None:
             per_run.append(len(checks))
             failed.extend(checks)
             streak_at.append(record[0]["episode"])
+            if checks:
+                beta_first_failed.append(checks[0]["beta"])
+            passed = [d for d in record if d["failing_cells"] == 0]
+            if passed:
+                beta_at_pass.append(passed[0]["beta"])
             if r.completed:
                 waits.append(r.complete_episode - record[0]["episode"])
                 # the episodes after the first check up to completion; a loss there breaks
@@ -414,6 +421,10 @@ def _wait_diagnostic(results) -> dict[str, Any] | None:
         "streak_episode_median": float(np.median(streak_at)),
         "wait_median": float(np.median(waits)) if waits else None,
         "wait_lost_share_mean": float(np.mean(lost)) if lost else None,
+        "beta_first_failed_median": (
+            float(np.median(beta_first_failed)) if beta_first_failed else None
+        ),
+        "beta_at_pass_median": float(np.median(beta_at_pass)) if beta_at_pass else None,
         "failed_checks_per_run_median": float(np.median(per_run)),
         "failing_cells_mean": cells / len(failed) if failed else 0.0,
         "share_wall": sum(d["wall"] for d in failed) / cells if cells else None,
@@ -590,12 +601,15 @@ def _markdown(entries, verdicts, walls) -> str:
             "Runs: those that reached the 32-win streak, of the runs that recorded the "
             "diagnostic (stage B's block 0 ran before it existed). Streak: the median episode "
             "of the first check; wait: median episodes from there to completion (completed "
-            "runs).",
+            "runs). Beta is the schedule 3 exp(-e / 80) of the episode e (recorded for every "
+            "method, used only by shaping): its columns say when the checks came, not why.",
             "",
             "| condition | runs | streak (median) | wait (median) | lost in the wait "
             "| failed checks per run (median) | failing cells (mean) "
-            "| into a wall | two-cycle | longer loop | beta (mean) | shaping per step (mean) |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|",
+            "| into a wall | two-cycle | longer loop | beta (mean) "
+            "| beta at the first failed check / at the pass (medians) "
+            "| shaping per step (mean) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
 
         def pct(v):
@@ -612,7 +626,9 @@ def _markdown(entries, verdicts, walls) -> str:
                 f"| {w['failed_checks_per_run_median']:g} "
                 f"| {w['failing_cells_mean']:.1f} | {pct(w['share_wall'])} "
                 f"| {pct(w['share_two_cycle'])} | {pct(w['share_longer_loop'])} "
-                f"| {num(w['beta_mean'], 2)} | {num(w['shaping_mean'])} |"
+                f"| {num(w['beta_mean'], 2)} "
+                f"| {num(w['beta_first_failed_median'], 2)} / {num(w['beta_at_pass_median'], 2)} "
+                f"| {num(w['shaping_mean'])} |"
             )
     remaining = [n for n, e in entries.items() if not e["complete"]]
     lines += [

@@ -190,4 +190,5 @@ def test_the_wait_diagnostic_splits_reaching_the_streak_from_the_wait_after_it()
     assert w["failed_checks_per_run_median"] == 1.0
     assert w["failing_cells_mean"] == 3.0
     assert w["share_wall"] == 4 / 6
+    assert w["beta_first_failed_median"] == 0.5 and w["beta_at_pass_median"] == 0.5
     assert r3._wait_diagnostic([unit_before_the_diagnostic]) is None
