@@ -360,7 +360,7 @@ def run_job(self, job_id: int) -> None:
             with contextlib.suppress(JobCancelled):
                 progress.flush()  # the last report of the last phase
     except JobCancelled:
-        job_mark_cancelled(job_id=job.pk)  # a no-op when another attempt finished it
+        job_mark_cancelled(job_id=job.pk, attempt=attempt)  # another attempt's outcome stays
     except SoftTimeLimitExceeded:
         job_fail(job_id=job.pk, error="stopped: the job ran past its time limit", attempt=attempt)
     except TRANSIENT_ERRORS:

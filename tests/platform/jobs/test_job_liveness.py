@@ -119,9 +119,15 @@ def test_a_frozen_worker_is_found_out_and_its_job_runs_again_on_another(workers)
         assert _worker_of(job, workers) is not frozen
     finally:
         os.killpg(frozen.pid, signal.SIGCONT)
-    # Thawed, the first attempt ends too: its result is the second and is not kept.
-    time.sleep(6)
-    job.refresh_from_db()
+    # Thawed, the first attempt ends too, stopped at its next beat or with a result not kept.
+    job = _wait(
+        job,
+        lambda j: (
+            "attempt 1 stopped: attempt 2 had succeeded" in j.history
+            or "result of attempt 1 arrived after the job's and is not kept" in j.history
+        ),
+        timeout=30,
+    )
     assert job.status == "succeeded" and job.attempts == 2 and job.result["steps"] == 80
 
 

@@ -14,6 +14,7 @@ from jobs.services import (
     job_claim,
     job_create,
     job_fail,
+    job_mark_cancelled,
     job_reap_stale,
     job_report_progress,
     job_succeed,
@@ -235,6 +236,23 @@ def test_when_two_attempts_run_the_first_result_wins_and_the_other_is_ignored():
     job_succeed(job_id=job.pk, result={"from": 1}, attempt=1)  # the thawed first attempt
     job.refresh_from_db()
     assert job.status == "succeeded" and job.result == {"from": 2}
+    assert "result of attempt 1 arrived after the job's and is not kept" in job.history
+
+
+def test_an_attempt_stopped_after_another_finished_the_job_leaves_the_outcome_and_a_line():
+    job = _job()
+    job_claim(job_id=job.pk, task_id="t1")
+    Job.objects.filter(pk=job.pk).update(status="queued", lost_at=timezone.now(), task_id="t2")
+    job_claim(job_id=job.pk, task_id="t2")
+    job_succeed(job_id=job.pk, result={"from": 2}, attempt=2)
+    job_mark_cancelled(job_id=job.pk, attempt=1)  # the thawed first attempt told to stop
+    job.refresh_from_db()
+    assert job.status == "succeeded" and job.result == {"from": 2} and job.error == ""
+    assert "attempt 1 stopped: attempt 2 had succeeded" in job.history
+    before = job.history
+    job_mark_cancelled(job_id=job.pk, attempt=2)  # the job's own attempt: nothing to say
+    job.refresh_from_db()
+    assert job.history == before and job.status == "succeeded"
 
 
 def test_a_result_of_an_attempt_given_up_on_is_kept_while_another_waits():
