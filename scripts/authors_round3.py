@@ -89,6 +89,13 @@ GOAL_SPEEDUP, GOAL_QUERIES_SAVED = 2.25, 0.80
 UNITS_PER_SWEEP = 4
 """Units trained together in one sweep (batched), then saved."""
 STAGE_ORDER = ("B", "A", "C")
+DECODED_COUNTERPARTS = {
+    "robust_20": "A:robust_20 alpha=0.1 j1=log_likelihood check=network",
+    "primary_20": "B:primary_20",
+}
+"""Stage C's methods on decoded labels with the same settings (shaping defaults, network
+check): the report places them between the two oracles. Descriptive, added on 24 Dec 2026
+after the round ran, not one of its rules."""
 
 HEADLINE = (
     "On the authors' exact agent (their exploration term, Cov_W[0] for every action), the "
@@ -356,6 +363,26 @@ def report(out: Path) -> Path:
                 pp["seeds"],
                 ind["seeds"],
             )
+    # Descriptive, added after the round ran (not a rule): decoded labels of the same method
+    # and settings against each oracle, paired by seed, to place decoded labels between them.
+    for label, decoded_name in DECODED_COUNTERPARTS.items():
+        dec = arm(decoded_name)
+        for errors in ("per_pair", "independent"):
+            name = f"C:{label} oracle p={P_DECODED:g} errors={errors}"
+            orc = arm(name)
+            shared = set(dec["seeds"]) & set(orc["seeds"])
+            if shared:
+                d_s, o_s = restricted(dec, shared), restricted(orc, shared)
+                entries[name]["decoded_over_this_oracle"] = {
+                    **median_ratio_interval(
+                        (d_s["times"], d_s["completed"]),
+                        (o_s["times"], o_s["completed"]),
+                        d_s["seeds"],
+                        o_s["seeds"],
+                    ),
+                    "decoded": decoded_name,
+                    "descriptive": True,
+                }
     verdicts = _verdicts(entries)
     data = {
         "round": 3,
@@ -590,6 +617,24 @@ def _markdown(entries, verdicts, walls) -> str:
             f"{_interval_text(e.get('speedup_vs_no_feedback')) if 'speedup_vs_no_feedback' in e else '-'} | "
             f"{_interval_text(e.get('queries_saved_vs_full_access'), '%') if 'queries_saved_vs_full_access' in e else '-'} |"
         )
+    placed = {
+        n: e["decoded_over_this_oracle"]
+        for n, e in entries.items()
+        if "decoded_over_this_oracle" in e
+    }
+    if placed:
+        lines += [
+            "",
+            "## Decoded labels between the two oracles (descriptive, not a pre-registered rule)",
+            "",
+            "Median complete episode on decoded labels (same method and settings) over the "
+            "oracle's, paired by seed: above 1, decoded labels are slower than that oracle.",
+            "",
+            "| oracle | decoded labels | decoded / oracle [95 %, paired] |",
+            "|---|---|---|",
+        ]
+        for n, iv in placed.items():
+            lines.append(f"| {n} | {iv['decoded']} | {_interval_text(iv)} |")
     waits = {
         n: e["check_wait_diagnostic"] for n, e in entries.items() if "check_wait_diagnostic" in e
     }

@@ -51,13 +51,24 @@ def test_a_saved_unit_is_not_run_again_and_the_report_reads_it(tmp_path, monkeyp
     tiny = [
         (uid, name, s.replace(max_episodes=2, seeds=s.seeds[:2]))
         for uid, name, s in r3.units()
-        if uid in ("B_no_feedback-block0", "B_full_access-block0")
+        if uid
+        in (
+            "B_no_feedback-block0",
+            "B_full_access-block0",
+            "B_primary_20-block0",
+            "C_primary_20_oracle_p0.83_errorsindependent-block0",
+        )
     ]
     monkeypatch.setattr(r3, "units", lambda: tiny)
     monkeypatch.setattr(r3, "ROOT", tmp_path)
     r3.run(tmp_path, workers=1, max_sweeps=None)
     saved = sorted(p.name for p in (tmp_path / "runs").glob("*.json"))
-    assert saved == ["B_full_access-block0.json", "B_no_feedback-block0.json"]
+    assert saved == [
+        "B_full_access-block0.json",
+        "B_no_feedback-block0.json",
+        "B_primary_20-block0.json",
+        "C_primary_20_oracle_p0.83_errorsindependent-block0.json",
+    ]
     stamp = (tmp_path / "runs" / saved[0]).stat().st_mtime_ns
     r3.run(tmp_path, workers=1, max_sweeps=None)  # resumes: nothing left to run
     assert (tmp_path / "runs" / saved[0]).stat().st_mtime_ns == stamp
@@ -66,6 +77,14 @@ def test_a_saved_unit_is_not_run_again_and_the_report_reads_it(tmp_path, monkeyp
     data = json.loads((tmp_path / "results.json").read_text())
     assert data["conditions"]["B:no_feedback"]["n_runs"] == 2
     assert "speedup_vs_no_feedback" in data["conditions"]["B:full_access"]
+    # decoded labels placed against the oracle, paired by seed (descriptive)
+    placed = data["conditions"]["C:primary_20 oracle p=0.83 errors=independent"]
+    assert placed["decoded_over_this_oracle"]["decoded"] == "B:primary_20"
+    assert placed["decoded_over_this_oracle"]["paired"] is True
+    assert (
+        "decoded_over_this_oracle"
+        not in data["conditions"]["C:primary_20 oracle p=0.83 errors=per_pair"]
+    )  # nothing saved for it
 
 
 # --- the pre-registered decision rules, on hand-built entries -----------------------------
