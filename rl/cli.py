@@ -264,7 +264,8 @@ def add_reproduce_parser(subparsers: argparse._SubParsersAction) -> argparse.Arg
     parser.add_argument(
         "--quick", action="store_true",
         help="the protocol's quick plan: 3 seeds, 2 subjects, cap 300 episodes (measured: "
-        "about 10 min on 2 cores for the authors' protocol; the full plan takes hours)",
+        "3-7 min on 2 cores for the authors' protocol, within its 10-min budget; the full plan "
+        "takes hours)",
     )  # fmt: skip
     parser.add_argument(
         "--seed-list", default=None, help="explicit seeds for every experiment, e.g. 0,1,2"

@@ -592,7 +592,8 @@ def render_markdown(data: dict[str, Any], results: Sequence[Result]) -> str:
         "",
         f"Plan: {'quick' if plan.get('quick') else 'full'}; {plan.get('n_seeds')} seeds per "
         f"experiment; subjects {', '.join(plan.get('subjects', []))}; robustness subjects "
-        f"{', '.join(plan.get('robustness_subjects', []))}; episode cap {plan.get('max_episodes')}; "
+        f"{', '.join(plan.get('robustness_subjects', [])) or 'none'}; "
+        f"episode cap {plan.get('max_episodes')}; "
         f"{meta.get('workers')} worker processes. Wall time: "
         + ", ".join(f"{k} {v:.0f} s" for k, v in meta.get("timings_s", {}).items())
         + ".",
@@ -675,9 +676,13 @@ def render_markdown(data: dict[str, Any], results: Sequence[Result]) -> str:
                 if head[key] is None
                 else f"**{_ratio(entry, 'speedup_vs_no_feedback')}**"
             )
-            lines.append(
-                f"- {key.replace('_', ' ')} (ratio of medians [95 %]): {value} (paper, robust: 2.25x)"
+            # the paper gives a speed-up for its proposed (robust) method only
+            paper = (
+                ""
+                if key == "speed_up_full_access"
+                else f" (paper, robust: {PAPER_RL['speed_up']:g}x)"
             )
+            lines.append(f"- {key.replace('_', ' ')} (ratio of medians [95 %]): {value}{paper}")
     for key in (
         "query_reduction_robust_20",
         "query_reduction_primary_20",
@@ -687,7 +692,7 @@ def render_markdown(data: dict[str, Any], results: Sequence[Result]) -> str:
             entry = rl.get(key[len("query_reduction_") :], {})
             lines.append(
                 f"- {key.replace('_', ' ')} vs full access: "
-                f"**{_ratio(entry, 'queries_saved_vs_full_access')}** (paper: 75.56 %)"
+                f"**{_ratio(entry, 'queries_saved_vs_full_access')}** (paper: {100 * PAPER_RL['query_reduction']:.2f} %)"
             )
     per = head.get("queries_per_subject", {})
     if per:
