@@ -6,7 +6,11 @@
 
 Everything below (methods, seeds, decision rules, the order of the work and the report's
 headline) was written and committed on 23 Dec 2026 before any run of this round (issue 23).
-Nothing is tuned on its results.
+Nothing is tuned on its results. Changed after runs had started, and only in the report: the
+wait diagnostic (23 Dec, recording only; stage B's block 0 ran before it), and on 24 Dec the
+report's columns on where the episodes go, the verdicts in words, the figure and the
+descriptive placing of decoded labels between stage C's oracles (:data:`DECODED_COUNTERPARTS`).
+No condition, seed, rule or headline changed (``git log -p scripts/authors_round3.py``).
 
 Seeds
 -----
