@@ -545,14 +545,14 @@ def verdict_sentence(stage: str, verdict: Any) -> str:
             + (f"met by {', '.join(goal)}." if goal else "met by neither variant.")
         )
     if stage == "A":
+
+        def alphas(xs):
+            return ", ".join(f"{a:g}" for a in xs)
+
         parts = []
         for key, v in verdict.items():
             check, j1 = key.split(" j1=")
             where = f"{check.replace('_', '-')} check, J1 = {j1}"
-
-            def alphas(xs):
-                return ", ".join(f"{a:g}" for a in xs)
-
             if v["slower_stands"]:
                 text = '"Algorithm 2 is slower than no feedback" **stands** (every alpha)'
             else:

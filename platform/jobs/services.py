@@ -394,11 +394,13 @@ def job_succeed(
         if job.finished and not (job.status == Job.Status.FAILED and job.lost_at is not None):
             if attempt is not None and job.status == Job.Status.SUCCEEDED:
                 logger.warning("job %s: a second result (attempt %s) ignored", job.pk, attempt)
-                if attempt != job.attempts:
-                    _note(
-                        job, f"result of attempt {attempt} arrived after the job's and is not kept"
-                    )
-                    job.save(update_fields=["history"])
+                # the first result won: this one, whichever attempt sent it, is not kept
+                _note(
+                    job,
+                    f"a result of attempt {attempt} arrived after the job had succeeded "
+                    "and is not kept",
+                )
+                job.save(update_fields=["history"])
             return job  # results are written once
         now = timezone.now()
         late = attempt is not None and (job.attempts != attempt or job.status != Job.Status.RUNNING)
@@ -477,14 +479,15 @@ def job_fail(*, job_id: int, error: str, attempt: int | None = None) -> Job:
 
 
 def job_mark_cancelled(*, job_id: int, attempt: int | None = None) -> Job:
-    """Mark the job cancelled after its attempt stopped on a cancel; a job another attempt
-    finished meanwhile keeps its outcome, and its history says that ``attempt`` stopped."""
+    """Mark the job cancelled after its attempt stopped on a cancel. A job that succeeded or
+    failed meanwhile (another attempt's outcome) keeps it, and its history says that
+    ``attempt`` stopped; a cancel is already in the history."""
     with transaction.atomic():
         job = Job.objects.select_for_update().get(pk=job_id)
         if not job.finished:
             _finish(job, Job.Status.CANCELLED, error="cancelled by staff")
-        elif attempt is not None and attempt != job.attempts:
-            _note(job, f"attempt {attempt} stopped: attempt {job.attempts} had {job.status}")
+        elif attempt is not None and job.status != Job.Status.CANCELLED:
+            _note(job, f"attempt {attempt} stopped: the job had already {job.status}")
             job.save(update_fields=["history"])
     return job
 

@@ -123,8 +123,9 @@ def test_a_frozen_worker_is_found_out_and_its_job_runs_again_on_another(workers)
     job = _wait(
         job,
         lambda j: (
-            "attempt 1 stopped: attempt 2 had succeeded" in j.history
-            or "result of attempt 1 arrived after the job's and is not kept" in j.history
+            "attempt 1 stopped: the job had already succeeded" in j.history
+            or "a result of attempt 1 arrived after the job had succeeded and is not kept"
+            in j.history
         ),
         timeout=30,
     )

@@ -236,7 +236,9 @@ def test_when_two_attempts_run_the_first_result_wins_and_the_other_is_ignored():
     job_succeed(job_id=job.pk, result={"from": 1}, attempt=1)  # the thawed first attempt
     job.refresh_from_db()
     assert job.status == "succeeded" and job.result == {"from": 2}
-    assert "result of attempt 1 arrived after the job's and is not kept" in job.history
+    assert (
+        "a result of attempt 1 arrived after the job had succeeded and is not kept" in job.history
+    )
 
 
 def test_an_attempt_stopped_after_another_finished_the_job_leaves_the_outcome_and_a_line():
@@ -248,11 +250,20 @@ def test_an_attempt_stopped_after_another_finished_the_job_leaves_the_outcome_an
     job_mark_cancelled(job_id=job.pk, attempt=1)  # the thawed first attempt told to stop
     job.refresh_from_db()
     assert job.status == "succeeded" and job.result == {"from": 2} and job.error == ""
-    assert "attempt 1 stopped: attempt 2 had succeeded" in job.history
-    before = job.history
-    job_mark_cancelled(job_id=job.pk, attempt=2)  # the job's own attempt: nothing to say
+    assert "attempt 1 stopped: the job had already succeeded" in job.history
+
+
+def test_an_attempt_stopped_by_a_staff_cancel_adds_nothing_to_the_cancel_line():
+    job = _job()
+    job_claim(job_id=job.pk, task_id="t1")
     job.refresh_from_db()
-    assert job.history == before and job.status == "succeeded"
+    job_cancel(job=job)
+    job.refresh_from_db()
+    before = job.history
+    assert job.status == "cancelled" and "during attempt 1" in before
+    job_mark_cancelled(job_id=job.pk, attempt=1)  # the attempt sees the cancel and stops
+    job.refresh_from_db()
+    assert job.status == "cancelled" and job.history == before
 
 
 def test_a_result_of_an_attempt_given_up_on_is_kept_while_another_waits():
